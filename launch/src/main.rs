@@ -1,0 +1,46 @@
+//! `uwbnav`: the one front door of the project.
+//!
+//! Each subcommand lives in its own module and reads the same launch files
+//! ([`uwbnav_types::LaunchFile`]). Errors reach the user as one clear message (with the file,
+//! the key and what was expected for a bad launch file) and a non-zero exit code, never a
+//! panic.
+
+mod scenario;
+mod simulate;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Uncertainty-aware navigation of indoor robots localised by UWB ranging.
+///
+/// Implements "Indoor Localisation Uncertainty Control based on Wireless Ranging for Robots
+/// Path Planning": an observability-based filter (ObF) estimates the pose from UWB ranges and
+/// wheel odometry, and an artificial-potential-field planner steers the robot to its goal
+/// along the path that keeps the localisation uncertainty low.
+#[derive(Debug, Parser)]
+#[command(name = "uwbnav", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run one closed-loop simulation in process and print its summary.
+    Simulate(simulate::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(args) => simulate::main(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("uwbnav: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

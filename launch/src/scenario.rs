@@ -1,0 +1,37 @@
+//! Finding and loading launch files.
+//!
+//! Without a FILE argument every command uses the paper's Fig. 4 scenario: the file
+//! `launch/paper-fig4.toml` of the working directory when there is one (so an edited copy in
+//! a checkout wins), otherwise the copy built into the binary.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use uwbnav_types::LaunchFile;
+
+/// The default scenario's path relative to the project root.
+pub const DEFAULT_SCENARIO: &str = "launch/paper-fig4.toml";
+
+/// The built-in copy of the default scenario.
+const BUILTIN_FIG4: &str = include_str!("../paper-fig4.toml");
+
+/// Load `file`, or the default scenario without one. Returns the launch file and the name
+/// of where it came from.
+pub fn load(file: Option<&Path>) -> Result<(LaunchFile, String)> {
+    match file {
+        Some(p) => Ok((LaunchFile::from_path(p)?, p.display().to_string())),
+        None => {
+            let local = PathBuf::from(DEFAULT_SCENARIO);
+            if local.is_file() {
+                Ok((LaunchFile::from_path(&local)?, DEFAULT_SCENARIO.to_string()))
+            } else {
+                let name = format!("<built-in {DEFAULT_SCENARIO}>");
+                let mut lf = LaunchFile::from_toml_str(BUILTIN_FIG4, &name)?;
+                if lf.name.is_empty() {
+                    lf.name = "paper-fig4".into();
+                }
+                Ok((lf, name))
+            }
+        }
+    }
+}

@@ -1,0 +1,433 @@
+//! One step of the navigation algorithm of Section III:
+//! 1. take the estimate `(x̂, ŷ, θ̂)` and its Γ;
+//! 2. compute `∇V_tot = α ∇V_goal + ∇Ṽ` at `(x̂, ŷ)` (eq. 14) with α from its schedule;
+//! 3. choose the step `δ = γ u`, `u = -∇V_tot / |∇V_tot|` (descent), γ from eqs. (19)-(22);
+//! 4. invert the unicycle to `(v, ω)` with explicit saturation ([`unicycle::invert`]).
+//!
+//! Around that core, what a real robot needs:
+//! - **Goal tolerance**: within `goal_tolerance` of the goal the planner commands zero and
+//!   reports [`PlanStatus::Reached`]; after `max_steps` it stops with [`PlanStatus::StepLimit`].
+//! - **Holding**: no estimate yet, or an estimate whose position standard deviation
+//!   `sqrt(Tr Ξ)` exceeds `hold_std`: zero velocity, [`PlanStatus::Holding`].
+//! - **Probing**: while the heading is unknown (the robot has not moved, so the heading is
+//!   unobservable: errata.md) it drives straight ahead by the longest step, which makes the
+//!   heading observable from the next fix: [`PlanStatus::Probing`].
+//!
+//! The step index `k` that drives schedule (27) counts the planner's steps since the start (or
+//! [`Planner::reset`]).
+
+use nalgebra::{Matrix2, Vector2};
+use obf_estimator::ranges::PlanarRange;
+use obf_estimator::wls::covariance_at;
+use obf_estimator::{Estimate, EstimateFlags};
+use unicycle::{Limits, Twist};
+use uwbnav_types::{AlphaSchedule, LaunchFile, MAX_ANCHORS, Potential};
+
+use crate::gamma::{golden_section, heading_variance_term};
+use crate::{alpha, potential};
+
+/// Why the planner commanded what it did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum PlanStatus {
+    /// Descending the potential.
+    Moving = 0,
+    /// Driving straight to make the heading observable.
+    Probing = 1,
+    /// Zero velocity: no usable estimate.
+    Holding = 2,
+    /// Zero velocity: the goal is reached.
+    Reached = 3,
+    /// Zero velocity: the step limit is exhausted.
+    StepLimit = 4,
+}
+
+/// One planner output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// The commanded twist.
+    pub twist: Twist,
+    /// Why.
+    pub status: PlanStatus,
+    /// α used.
+    pub alpha: f64,
+    /// Step length γ, m.
+    pub gamma: f64,
+    /// `V_goal` at the estimate.
+    pub v_goal: f64,
+    /// `Ṽ` at the estimate.
+    pub v_tilde: f64,
+    /// `∇V_tot` at the estimate.
+    pub grad: Vector2<f64>,
+    /// Planner step index.
+    pub step: u32,
+    /// A velocity limit shaped the command.
+    pub saturated: bool,
+}
+
+impl Command {
+    fn stop(status: PlanStatus, step: u32) -> Self {
+        Self {
+            twist: Twist::ZERO,
+            status,
+            alpha: 0.0,
+            gamma: 0.0,
+            v_goal: 0.0,
+            v_tilde: 0.0,
+            grad: Vector2::zeros(),
+            step,
+            saturated: false,
+        }
+    }
+}
+
+/// Everything the planner needs, stack-sized.
+#[derive(Debug, Clone, Copy)]
+pub struct PlannerParams {
+    /// Uncertainty potential.
+    pub potential: Potential,
+    /// α schedule.
+    pub alpha: AlphaSchedule,
+    /// Goal, m.
+    pub goal: Vector2<f64>,
+    /// Goal tolerance, m.
+    pub goal_tolerance: f64,
+    /// Smallest γ, m.
+    pub gamma_min: f64,
+    /// Velocity limits.
+    pub limits: Limits,
+    /// Period Ts, s.
+    pub ts: f64,
+    /// Step limit.
+    pub max_steps: u32,
+    /// Hold when `sqrt(Tr Ξ)` exceeds this, m.
+    pub hold_std: f64,
+    /// Absolute tolerance of the γ search, m.
+    pub gamma_tol: f64,
+    /// Anchors in the plane with their range variances (for Ξ in the γ choice).
+    anchors: [PlanarRange; MAX_ANCHORS],
+    /// Anchor positions (for the potentials).
+    positions: [Vector2<f64>; MAX_ANCHORS],
+    /// Number of anchors.
+    m: usize,
+}
+
+/// Default [`PlannerParams::hold_std`]: beyond 2 m of position uncertainty no step is safe.
+pub const DEFAULT_HOLD_STD: f64 = 2.0;
+
+impl PlannerParams {
+    /// The parameters of a launch file.
+    pub fn from_config(lf: &LaunchFile) -> Self {
+        let mut anchors = [PlanarRange::new(Vector2::zeros(), 0.0, 1.0); MAX_ANCHORS];
+        let mut positions = [Vector2::zeros(); MAX_ANCHORS];
+        let var = lf.noise.range_std * lf.noise.range_std;
+        let m = lf.anchors.len().min(MAX_ANCHORS);
+        for (i, a) in lf.anchors.iter().take(m).enumerate() {
+            positions[i] = Vector2::new(a.x, a.y);
+            anchors[i] = PlanarRange::new(positions[i], 0.0, var);
+        }
+        let p = &lf.planner;
+        Self {
+            potential: p.potential,
+            alpha: p.alpha,
+            goal: Vector2::new(lf.goal.x, lf.goal.y),
+            goal_tolerance: lf.goal.tolerance,
+            gamma_min: p.gamma_min,
+            limits: Limits {
+                v_max: p.v_max,
+                omega_max: p.omega_max,
+            },
+            ts: lf.rates.ts,
+            max_steps: p.max_steps,
+            hold_std: DEFAULT_HOLD_STD,
+            gamma_tol: 1e-4,
+            anchors,
+            positions,
+            m,
+        }
+    }
+
+    /// Anchor positions in the plane.
+    pub fn anchor_positions(&self) -> &[Vector2<f64>] {
+        &self.positions[..self.m]
+    }
+
+    /// Largest step length `v_max Ts`, m.
+    pub fn gamma_max(&self) -> f64 {
+        self.limits.v_max * self.ts
+    }
+
+    /// Value and gradient of the uncertainty potential Ṽ at `p`.
+    pub fn v_tilde(&self, p: Vector2<f64>) -> (f64, Vector2<f64>) {
+        let a = self.anchor_positions();
+        match self.potential {
+            Potential::Tm => potential::tm(p, a),
+            Potential::Gm => potential::gm(p, a),
+            Potential::Trace => potential::trace(p, a),
+            Potential::None => (0.0, Vector2::zeros()),
+        }
+    }
+
+    /// The position covariance the γ choice uses at `p`: Ξ of eq. (9) for TM, trace and
+    /// none; the GDOP covariance `σρ² (HᵀH)⁻¹` for GM (Section III-B).
+    fn xi_at(&self, p: Vector2<f64>) -> Option<Matrix2<f64>> {
+        match self.potential {
+            Potential::Gm => {
+                let var = self.anchors[0].variance;
+                potential::gdop_information(p, self.anchor_positions())
+                    .try_inverse()
+                    .map(|m| m * var)
+            }
+            _ => covariance_at(p, &self.anchors[..self.m]).ok(),
+        }
+    }
+}
+
+/// The planner: parameters and the step counter.
+#[derive(Debug, Clone)]
+pub struct Planner {
+    params: PlannerParams,
+    k: u32,
+}
+
+impl Planner {
+    /// A planner at step 0.
+    pub fn new(params: PlannerParams) -> Self {
+        Self { params, k: 0 }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &PlannerParams {
+        &self.params
+    }
+
+    /// Back to step 0.
+    pub fn reset(&mut self) {
+        self.k = 0;
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u32 {
+        self.k
+    }
+
+    /// Choose γ in `[γ_min, v_max Ts]` minimising σθ²(γ) along `u` from `p` (eqs. 19-22).
+    pub fn choose_gamma(&self, p: Vector2<f64>, xi_k: &Matrix2<f64>, u: Vector2<f64>) -> f64 {
+        let prm = &self.params;
+        let (lo, hi) = (prm.gamma_min, prm.gamma_max());
+        let f = |g: f64| match prm.xi_at(p + g * u) {
+            Some(xi_next) => heading_variance_term(u, xi_k, &xi_next, g),
+            None => f64::INFINITY,
+        };
+        let (g, v) = golden_section(f, lo, hi, prm.gamma_tol);
+        if v.is_finite() { g } else { hi }
+    }
+
+    /// One planner step for the estimate `est`.
+    pub fn step(&mut self, est: &Estimate) -> Command {
+        let k = self.k;
+        let prm = self.params;
+        if !est.is_valid() {
+            return Command::stop(PlanStatus::Holding, k);
+        }
+        let p = est.position();
+        if (p - prm.goal).norm() <= prm.goal_tolerance {
+            return Command::stop(PlanStatus::Reached, k);
+        }
+        if k >= prm.max_steps {
+            return Command::stop(PlanStatus::StepLimit, k);
+        }
+        let xi = est.xi();
+        let std_xy = xi.trace().max(0.0).sqrt();
+        if !std_xy.is_finite() || std_xy > prm.hold_std {
+            return Command::stop(PlanStatus::Holding, k);
+        }
+        self.k += 1;
+        let a = alpha::alpha(&prm.alpha, k, &est.cov);
+        let (v_goal, g_goal) = potential::goal(p, prm.goal);
+        let (v_tilde, g_tilde) = self.params.v_tilde(p);
+        let grad = a * g_goal + g_tilde;
+        let base = Command {
+            twist: Twist::ZERO,
+            status: PlanStatus::Moving,
+            alpha: a,
+            gamma: 0.0,
+            v_goal,
+            v_tilde,
+            grad,
+            step: k,
+            saturated: false,
+        };
+        if est.flags.contains(EstimateFlags::HEADING_UNKNOWN) {
+            let gamma = prm.gamma_max();
+            return Command {
+                twist: Twist::new(gamma / prm.ts, 0.0),
+                status: PlanStatus::Probing,
+                gamma,
+                ..base
+            };
+        }
+        let n = grad.norm();
+        if !(n.is_finite() && n > 0.0) {
+            // exactly at the equilibrium of V_tot: nothing to descend
+            return base;
+        }
+        let u = -grad / n;
+        let gamma = self.choose_gamma(p, &xi, u);
+        let d = gamma * u;
+        let (twist, sat) = unicycle::invert(est.pose.theta, d.x, d.y, prm.ts, prm.limits);
+        Command {
+            twist,
+            gamma,
+            saturated: sat.any(),
+            ..base
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix3;
+    use unicycle::Pose;
+
+    fn launch(potential: &str, alpha: &str) -> LaunchFile {
+        LaunchFile::from_toml_str(
+            &format!(
+                r#"
+            anchors = [ {{ id = 1, x = 0.0, y = 0.0 }}, {{ id = 2, x = 10.0, y = 0.0 }},
+                        {{ id = 3, x = 10.0, y = 10.0 }}, {{ id = 4, x = 0.0, y = 10.0 }} ]
+            start = {{ x = 1.0, y = 1.0 }}
+            goal = {{ x = 10.0, y = 10.0, tolerance = 0.2 }}
+            [planner]
+            potential = "{potential}"
+            alpha = {alpha}
+            "#
+            ),
+            "t.toml",
+        )
+        .unwrap()
+    }
+
+    fn est(x: f64, y: f64, theta: f64, var: f64) -> Estimate {
+        let mut cov = Matrix3::from_diagonal_element(var);
+        cov[(2, 2)] = 0.01;
+        Estimate {
+            pose: Pose::new(x, y, theta),
+            cov,
+            flags: EstimateFlags::POSITION_FIX,
+            ranges_used: 4,
+            ranges_rejected: 0,
+        }
+    }
+
+    /// With constant α and exact positions, TM descent settles at the closed-form
+    /// equilibrium `p* = ((m-1)a₁ + Σᵢ≥₂ aᵢ + α g) / (2(m-1) + α)` (errata.md).
+    #[test]
+    fn tm_equilibrium_with_constant_alpha_matches_the_closed_form() {
+        let lf = launch("tm", "{ schedule = \"constant\", value = 3.0 }");
+        let mut prm = PlannerParams::from_config(&lf);
+        prm.goal_tolerance = 1e-9;
+        prm.max_steps = 100_000;
+        prm.gamma_min = 1e-4;
+        prm.limits.omega_max = 1e3;
+        let mut planner = Planner::new(prm);
+        let mut pose = Pose::new(1.0, 1.0, 0.0);
+        let mut mean = Vector2::zeros();
+        for k in 0..3000 {
+            let c = planner.step(&est(pose.x, pose.y, pose.theta, 1e-4));
+            pose = unicycle::step(pose, c.twist, prm.ts);
+            if k >= 2000 {
+                mean += Vector2::new(pose.x, pose.y) / 1000.0;
+            }
+        }
+        let a: Vec<Vector2<f64>> = prm.anchor_positions().to_vec();
+        let m = a.len() as f64;
+        let alpha = 3.0;
+        let g = prm.goal;
+        let sum: Vector2<f64> = a[1..].iter().sum();
+        let pstar = ((m - 1.0) * a[0] + sum + alpha * g) / (2.0 * (m - 1.0) + alpha);
+        // the robot circles p* within one step, its mean position is p*
+        let dist = (Vector2::new(pose.x, pose.y) - pstar).norm();
+        assert!(dist < prm.gamma_max(), "ended {dist} m from p* = {pstar:?}");
+        let mean_dist = (mean - pstar).norm();
+        assert!(
+            mean_dist < 0.01,
+            "mean position {mean:?} is {mean_dist} m from p* = {pstar:?}"
+        );
+        // the gradient at p* vanishes
+        let (_, gt) = potential::tm(pstar, &a);
+        assert!((alpha * 2.0 * (pstar - g) + gt).norm() < 1e-9);
+    }
+
+    #[test]
+    fn stops_at_the_goal_and_at_the_step_limit() {
+        let lf = launch("tm", "{ schedule = \"constant\", value = 30.0 }");
+        let mut planner = Planner::new(PlannerParams::from_config(&lf));
+        let c = planner.step(&est(9.9, 9.9, 0.0, 1e-4));
+        assert_eq!(c.status, PlanStatus::Reached);
+        assert_eq!(c.twist, Twist::ZERO);
+        let mut prm = PlannerParams::from_config(&lf);
+        prm.max_steps = 2;
+        let mut planner = Planner::new(prm);
+        assert_eq!(
+            planner.step(&est(1.0, 1.0, 0.0, 1e-4)).status,
+            PlanStatus::Moving
+        );
+        assert_eq!(
+            planner.step(&est(1.0, 1.0, 0.0, 1e-4)).status,
+            PlanStatus::Moving
+        );
+        assert_eq!(
+            planner.step(&est(1.0, 1.0, 0.0, 1e-4)).status,
+            PlanStatus::StepLimit
+        );
+    }
+
+    #[test]
+    fn holds_without_estimate_or_with_huge_uncertainty_and_probes_unknown_heading() {
+        let lf = launch("gm", "{ schedule = \"information\", zeta = 0.05 }");
+        let mut planner = Planner::new(PlannerParams::from_config(&lf));
+        assert_eq!(planner.step(&Estimate::none()).status, PlanStatus::Holding);
+        assert_eq!(
+            planner.step(&est(1.0, 1.0, 0.0, 25.0)).status,
+            PlanStatus::Holding
+        );
+        let mut e = est(1.0, 1.0, 0.0, 1e-4);
+        e.flags.insert(EstimateFlags::HEADING_UNKNOWN);
+        let c = planner.step(&e);
+        assert_eq!(c.status, PlanStatus::Probing);
+        assert_eq!(c.twist.omega, 0.0);
+        assert!(c.twist.v > 0.0);
+    }
+
+    #[test]
+    fn the_command_descends_v_tot_within_limits() {
+        for pot in ["tm", "gm", "trace", "none"] {
+            let lf = launch(pot, "{ schedule = \"exponential\", phi = 0.1, tau = 0.15 }");
+            let prm = PlannerParams::from_config(&lf);
+            // head roughly down the gradient so that no limit turns the step uphill
+            let probe = Planner::new(prm).step(&est(2.0, 3.0, 0.0, 1e-3));
+            let heading = (-probe.grad.y).atan2(-probe.grad.x) + 0.1;
+            let mut planner = Planner::new(prm);
+            let e = est(2.0, 3.0, heading, 1e-3);
+            let c = planner.step(&e);
+            assert_eq!(c.status, PlanStatus::Moving, "{pot}");
+            assert!(c.twist.v <= prm.limits.v_max && c.twist.omega.abs() <= prm.limits.omega_max);
+            assert!(c.gamma >= prm.gamma_min && c.gamma <= prm.gamma_max() + 1e-12);
+            let next = unicycle::step(e.pose, c.twist, prm.ts);
+            let moved = Vector2::new(next.x - e.pose.x, next.y - e.pose.y);
+            assert!(moved.dot(&c.grad) < 0.0, "{pot}: the step must go downhill");
+        }
+    }
+
+    #[test]
+    fn gamma_usually_takes_the_upper_bound() {
+        let lf = launch("tm", "{ schedule = \"constant\", value = 30.0 }");
+        let prm = PlannerParams::from_config(&lf);
+        let planner = Planner::new(prm);
+        let xi = Matrix2::from_diagonal_element(0.0025);
+        let g = planner.choose_gamma(Vector2::new(4.0, 4.0), &xi, Vector2::new(0.6, 0.8));
+        assert!((g - prm.gamma_max()).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,286 @@
+//! The potentials of eq. (14) and their gradients. The robot descends `∇V_tot`.
+//!
+//! - `V_goal = |p - g|²`, `∇ = 2 (p - g)`.
+//! - TM, eqs. (16)-(18): `Tr(N)/σρ² = (m-1) |p - a₁|² + Σᵢ≥₂ |p - aᵢ|²`, the proxy for
+//!   `Tr(Ξ)` of (15). As in the paper, σρ² is dropped so that its values of α, φ, τ, ζ carry
+//!   over. The reference anchor 1 is weighted by `m-1`: the TM minimum is the weighted centroid
+//!   `((m-1) a₁ + Σᵢ≥₂ aᵢ) / (2(m-1))` (errata.md).
+//! - GM, eq. (25): `GDOP = sqrt(m / β)`, `β = Σ_{i<j} sin²(ηᵢ - ηⱼ)`,
+//!   `ηᵢ = atan2(y - Yᵢ, x - Xᵢ)`; the gradient (26) is garbled in the paper, the correct one
+//!   (errata.md) is `∇GDOP = -½ √m β^(-3/2) Σ_{i<j} sin(2(ηᵢ - ηⱼ)) (∇ηᵢ - ∇ηⱼ)`,
+//!   `∇ηᵢ = (-sin ηᵢ, cos ηᵢ) / ρᵢ`.
+//! - Exact trace: `Tr(Ξ(p))` of eq. (9) with unit range variance, gradient in closed form:
+//!   `∂Tr(Ξ)/∂pⱼ = Tr(Kᵀ ∂N/∂pⱼ K)`, `K = N⁻¹ Σ Ξ`, evaluated through the Sherman–Morrison
+//!   structure of N in O(m) without storing K.
+//!
+//! Where a potential is undefined (GM on an anchor, or with every anchor on one line through
+//! the robot) the functions return a finite value and a zero gradient, never NaN.
+
+use nalgebra::{Matrix2, Vector2};
+
+/// Value and gradient of `V_goal = |p - g|²`.
+#[inline]
+pub fn goal(p: Vector2<f64>, g: Vector2<f64>) -> (f64, Vector2<f64>) {
+    let d = p - g;
+    (d.norm_squared(), 2.0 * d)
+}
+
+/// Value and gradient of the TM potential `Tr(N)/σρ²`, eqs. (16)-(17).
+#[inline]
+pub fn tm(p: Vector2<f64>, anchors: &[Vector2<f64>]) -> (f64, Vector2<f64>) {
+    let m = anchors.len();
+    if m == 0 {
+        return (0.0, Vector2::zeros());
+    }
+    let w1 = (m - 1) as f64;
+    let d1 = p - anchors[0];
+    let mut v = w1 * d1.norm_squared();
+    let mut g = 2.0 * w1 * d1;
+    for a in &anchors[1..] {
+        let d = p - a;
+        v += d.norm_squared();
+        g += 2.0 * d;
+    }
+    (v, g)
+}
+
+/// The TM minimum: the weighted centroid `((m-1) a₁ + Σᵢ≥₂ aᵢ) / (2(m-1))`.
+pub fn tm_minimum(anchors: &[Vector2<f64>]) -> Vector2<f64> {
+    let m = anchors.len();
+    let w1 = (m - 1) as f64;
+    let mut s = w1 * anchors[0];
+    for a in &anchors[1..] {
+        s += a;
+    }
+    s / (2.0 * w1)
+}
+
+/// Smallest β (and range) at which GDOP is still differentiated.
+const GM_EPS: f64 = 1e-12;
+
+/// Value and gradient of GDOP, eqs. (23)-(25) and the corrected (26).
+#[inline]
+pub fn gm(p: Vector2<f64>, anchors: &[Vector2<f64>]) -> (f64, Vector2<f64>) {
+    let m = anchors.len();
+    let mut eta = [0.0f64; uwbnav_types::MAX_ANCHORS];
+    let mut grad_eta = [Vector2::zeros(); uwbnav_types::MAX_ANCHORS];
+    let mut on_anchor = false;
+    for (i, a) in anchors.iter().enumerate() {
+        let d = p - a;
+        let rho2 = d.norm_squared();
+        eta[i] = d.y.atan2(d.x);
+        if rho2 < GM_EPS {
+            on_anchor = true;
+        } else {
+            grad_eta[i] = Vector2::new(-d.y, d.x) / rho2;
+        }
+    }
+    let mut beta = 0.0;
+    let mut s = Vector2::zeros();
+    for i in 0..m {
+        for j in i + 1..m {
+            let de = eta[i] - eta[j];
+            beta += de.sin().powi(2);
+            s += (2.0 * de).sin() * (grad_eta[i] - grad_eta[j]);
+        }
+    }
+    let mf = m as f64;
+    if beta < GM_EPS {
+        return ((mf / GM_EPS).sqrt(), Vector2::zeros());
+    }
+    let v = (mf / beta).sqrt();
+    if on_anchor {
+        return (v, Vector2::zeros());
+    }
+    (v, -0.5 * mf.sqrt() * beta.powf(-1.5) * s)
+}
+
+/// GDOP in matrix form, `sqrt(Tr((HᵀH)⁻¹))` with H of eq. (23): the closed form (25) must
+/// agree with it.
+pub fn gdop_matrix(p: Vector2<f64>, anchors: &[Vector2<f64>]) -> Option<f64> {
+    let hth = gdop_information(p, anchors);
+    hth.try_inverse().map(|inv| inv.trace().sqrt())
+}
+
+/// `HᵀH` of eq. (24) at `p`.
+pub fn gdop_information(p: Vector2<f64>, anchors: &[Vector2<f64>]) -> Matrix2<f64> {
+    let mut hth = Matrix2::zeros();
+    for a in anchors {
+        let d = p - a;
+        let n = d.norm();
+        if n > 0.0 {
+            let h = d / n;
+            hth += h * h.transpose();
+        }
+    }
+    hth
+}
+
+/// Value and gradient of the exact `Tr(Ξ(p))` of eq. (9) with unit range variance.
+/// Returns a finite value and zero gradient where Ξ does not exist (collinear view).
+pub fn trace(p: Vector2<f64>, anchors: &[Vector2<f64>]) -> (f64, Vector2<f64>) {
+    let m = anchors.len();
+    if m < 3 {
+        return (0.0, Vector2::zeros());
+    }
+    let a1 = anchors[0];
+    let floor = |z2: f64| z2.max(1.0);
+    // unit variances: d_i = max(z_i², 1)·1, s = max(z_1², 1); the floor matches wls's
+    // σ² floor with σ = 1 (it only acts within 1 m of an anchor, where the derivative of
+    // the floored term is zero).
+    let d1 = p - a1;
+    let z1 = d1.norm_squared();
+    let s = floor(z1);
+    let mut sw = 0.0;
+    let mut swr = Vector2::zeros();
+    let mut swrr = Matrix2::zeros();
+    for a in &anchors[1..] {
+        let r = a - a1;
+        let w = 1.0 / floor((p - a).norm_squared());
+        sw += w;
+        swr += w * r;
+        swrr += (w * r) * r.transpose();
+    }
+    let c = s / (1.0 + s * sw);
+    let info = swrr - (c * swr) * swr.transpose();
+    let Some(xi) = info.try_inverse() else {
+        return (1e12, Vector2::zeros());
+    };
+    let tr = xi.trace();
+    if !tr.is_finite() || tr <= 0.0 {
+        return (1e12, Vector2::zeros());
+    }
+    // K_i = (w_i r_i - c w_i Σ_j w_j r_j)ᵀ Ξ, gradient Σ_i ∂d_i |K_i|² + ∂s |Σ_i K_i|²
+    let mut g = Vector2::zeros();
+    let mut ksum = Vector2::zeros();
+    for a in &anchors[1..] {
+        let r = a - a1;
+        let zi = (p - a).norm_squared();
+        let w = 1.0 / floor(zi);
+        let k = xi * (w * r - c * w * swr);
+        ksum += k;
+        if zi > 1.0 {
+            g += 2.0 * (p - a) * k.norm_squared();
+        }
+    }
+    if z1 > 1.0 {
+        g += 2.0 * d1 * ksum.norm_squared();
+    }
+    (tr, g)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn anchors() -> Vec<Vector2<f64>> {
+        vec![
+            Vector2::new(1.0, 2.0),
+            Vector2::new(14.0, 3.0),
+            Vector2::new(6.0, 13.0),
+            Vector2::new(-3.0, 9.0),
+        ]
+    }
+
+    fn central(f: impl Fn(Vector2<f64>) -> f64, p: Vector2<f64>) -> Vector2<f64> {
+        let h = 1e-5;
+        Vector2::new(
+            (f(p + Vector2::new(h, 0.0)) - f(p - Vector2::new(h, 0.0))) / (2.0 * h),
+            (f(p + Vector2::new(0.0, h)) - f(p - Vector2::new(0.0, h))) / (2.0 * h),
+        )
+    }
+
+    fn rel_err(a: Vector2<f64>, b: Vector2<f64>) -> f64 {
+        (a - b).norm() / b.norm().max(1e-300)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(500))]
+
+        #[test]
+        fn tm_gradient_matches_central_differences(x in -5.0f64..20.0, y in -5.0f64..20.0, m in 3usize..5) {
+            let a = &anchors()[..m];
+            let p = Vector2::new(x, y);
+            let (_, g) = tm(p, a);
+            let n = central(|q| tm(q, a).0, p);
+            prop_assert!(rel_err(g, n) < 1e-6 || (g - n).norm() < 1e-8, "{g:?} {n:?}");
+        }
+
+        #[test]
+        fn gm_gradient_matches_central_differences(x in -5.0f64..20.0, y in -5.0f64..20.0, m in 3usize..5) {
+            let a = &anchors()[..m];
+            let p = Vector2::new(x, y);
+            prop_assume!(a.iter().all(|q| (p - q).norm() > 0.2));
+            let (v, g) = gm(p, a);
+            prop_assume!(v < 1e3); // away from the lines where GDOP blows up
+            let n = central(|q| gm(q, a).0, p);
+            prop_assert!(rel_err(g, n) < 1e-6, "{g:?} {n:?}");
+        }
+
+        #[test]
+        fn trace_gradient_matches_central_differences(x in -5.0f64..20.0, y in -5.0f64..20.0, m in 3usize..5) {
+            let a = &anchors()[..m];
+            let p = Vector2::new(x, y);
+            prop_assume!(a.iter().all(|q| (p - q).norm() > 1.01));
+            let (v, g) = trace(p, a);
+            prop_assume!(v < 1e3);
+            let n = central(|q| trace(q, a).0, p);
+            prop_assert!(rel_err(g, n) < 1e-6, "{g:?} {n:?}");
+        }
+
+        #[test]
+        fn goal_gradient_matches_central_differences(x in -5.0f64..20.0, y in -5.0f64..20.0) {
+            let g0 = Vector2::new(12.0, 10.0);
+            let p = Vector2::new(x, y);
+            let n = central(|q| goal(q, g0).0, p);
+            prop_assert!(rel_err(goal(p, g0).1, n) < 1e-6 || (goal(p, g0).1 - n).norm() < 1e-8);
+        }
+
+        #[test]
+        fn gdop_closed_form_equals_matrix_form(x in -5.0f64..20.0, y in -5.0f64..20.0, m in 3usize..5) {
+            let a = &anchors()[..m];
+            let p = Vector2::new(x, y);
+            prop_assume!(a.iter().all(|q| (p - q).norm() > 1e-3));
+            let (v, _) = gm(p, a);
+            prop_assume!(v < 1e4);
+            let mat = gdop_matrix(p, a).unwrap();
+            prop_assert!((v - mat).abs() < 1e-9 * mat, "{v} {mat}");
+        }
+    }
+
+    #[test]
+    fn trace_equals_wls_covariance_trace() {
+        use obf_estimator::ranges::PlanarRange;
+        let p = Vector2::new(4.0, 6.0);
+        let rs: Vec<PlanarRange> = anchors()
+            .iter()
+            .map(|a| PlanarRange::new(*a, 0.0, 1.0))
+            .collect();
+        let xi = obf_estimator::wls::covariance_at(p, &rs).unwrap();
+        assert!((trace(p, &anchors()).0 - xi.trace()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tm_minimum_is_the_weighted_centroid() {
+        let a = anchors();
+        let c = tm_minimum(&a);
+        assert!(tm(c, &a).1.norm() < 1e-12);
+    }
+
+    #[test]
+    fn undefined_places_are_finite() {
+        let a = anchors();
+        let (v, g) = gm(a[1], &a);
+        assert!(v.is_finite() && g == Vector2::zeros());
+        let line = [
+            Vector2::new(0.0, 0.0),
+            Vector2::new(1.0, 0.0),
+            Vector2::new(2.0, 0.0),
+        ];
+        let (v, g) = gm(Vector2::new(5.0, 0.0), &line);
+        assert!(v.is_finite() && g.iter().all(|c| c.is_finite()));
+        let (v, g) = trace(Vector2::new(5.0, 3.0), &line);
+        assert!(v.is_finite() && g == Vector2::zeros());
+    }
+}

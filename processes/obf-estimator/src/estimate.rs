@@ -1,0 +1,155 @@
+//! What an estimator returns, and the trait both estimators implement.
+
+use nalgebra::{Matrix2, Matrix3, Vector2};
+use unicycle::{Pose, Twist};
+use uwbnav_types::{HeadingMode, LaunchFile};
+
+use crate::ranges::RangeSet;
+
+/// Status bits of an [`Estimate`]; they travel unchanged in the `PoseEstimate` sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub struct EstimateFlags(pub u32);
+
+impl EstimateFlags {
+    /// This epoch produced a position fix from ranges.
+    pub const POSITION_FIX: Self = Self(1);
+    /// No fix this epoch: the pose was predicted with odometry and Γ inflated.
+    pub const DEAD_RECKONING: Self = Self(1 << 1);
+    /// The heading is not (yet) known: its standard deviation exceeds the limit of
+    /// [`EstimatorParams::heading_known_std`] (the robot has not moved enough to observe it).
+    pub const HEADING_UNKNOWN: Self = Self(1 << 2);
+    /// The ranges were enough in number but their geometry was degenerate (collinear).
+    pub const DEGENERATE_GEOMETRY: Self = Self(1 << 3);
+    /// No estimate exists yet (never had a fix): the pose is meaningless.
+    pub const NO_ESTIMATE: Self = Self(1 << 4);
+    /// Some ranges of the epoch were rejected (NaN, negative, absurd, overflow).
+    pub const RANGES_REJECTED: Self = Self(1 << 5);
+
+    /// All bits of `other` are set.
+    pub fn contains(self, other: Self) -> bool {
+        self.0 & other.0 == other.0
+    }
+    /// Set the bits of `other`.
+    pub fn insert(&mut self, other: Self) {
+        self.0 |= other.0;
+    }
+}
+
+impl std::ops::BitOr for EstimateFlags {
+    type Output = Self;
+    fn bitor(self, rhs: Self) -> Self {
+        Self(self.0 | rhs.0)
+    }
+}
+
+/// The state estimate of one epoch: pose and its covariance Γ (eq. 13), order (x, y, θ).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Estimated pose; θ wrapped to (-π, π].
+    pub pose: Pose,
+    /// Covariance Γ of (x, y, θ), m², m·rad, rad².
+    pub cov: Matrix3<f64>,
+    /// Status bits.
+    pub flags: EstimateFlags,
+    /// Ranges used by this update.
+    pub ranges_used: u32,
+    /// Ranges rejected by validation in this update.
+    pub ranges_rejected: u32,
+}
+
+impl Estimate {
+    /// The "nothing known yet" estimate.
+    pub fn none() -> Self {
+        Self {
+            pose: Pose::default(),
+            cov: Matrix3::from_diagonal_element(f64::MAX.sqrt()),
+            flags: EstimateFlags::NO_ESTIMATE | EstimateFlags::HEADING_UNKNOWN,
+            ranges_used: 0,
+            ranges_rejected: 0,
+        }
+    }
+    /// Position as a vector.
+    pub fn position(&self) -> Vector2<f64> {
+        Vector2::new(self.pose.x, self.pose.y)
+    }
+    /// Position block Ξ of Γ.
+    pub fn xi(&self) -> Matrix2<f64> {
+        self.cov.fixed_view::<2, 2>(0, 0).into_owned()
+    }
+    /// Heading variance σθ².
+    pub fn var_theta(&self) -> f64 {
+        self.cov[(2, 2)]
+    }
+    /// A pose exists (at least one fix so far).
+    pub fn is_valid(&self) -> bool {
+        !self.flags.contains(EstimateFlags::NO_ESTIMATE)
+    }
+}
+
+/// Odometry over the interval since the previous update: mean twist over `dt` seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Odometry {
+    /// Mean measured twist.
+    pub twist: Twist,
+    /// Length of the interval, s (0 for the very first update).
+    pub dt: f64,
+}
+
+impl Odometry {
+    /// Odometry of `twist` held for `dt`.
+    pub fn new(twist: Twist, dt: f64) -> Self {
+        Self { twist, dt }
+    }
+}
+
+/// Parameters shared by both estimators.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorParams {
+    /// σv of the odometry, m/s.
+    pub v_std: f64,
+    /// σω of the odometry, rad/s.
+    pub omega_std: f64,
+    /// Tag height: ranges are projected onto this plane, m.
+    pub tag_height: f64,
+    /// Ranges above this are rejected, m.
+    pub max_range: f64,
+    /// ObF heading mode.
+    pub heading: HeadingMode,
+    /// Above this heading standard deviation the heading is flagged unknown, rad.
+    pub heading_known_std: f64,
+}
+
+impl EstimatorParams {
+    /// The parameters a launch file gives.
+    pub fn from_config(lf: &LaunchFile) -> Self {
+        Self {
+            v_std: lf.noise.v_std,
+            omega_std: lf.noise.omega_std,
+            tag_height: lf.robot.tag_height,
+            max_range: lf.estimator.max_range,
+            heading: lf.estimator.heading,
+            heading_known_std: DEFAULT_HEADING_KNOWN_STD,
+        }
+    }
+}
+
+/// Default limit of [`EstimatorParams::heading_known_std`]: beyond one radian a heading is
+/// no use for steering.
+pub const DEFAULT_HEADING_KNOWN_STD: f64 = 1.0;
+
+/// Heading variance given before the heading has ever been observed, rad² (uniform on the
+/// circle: π²/3).
+pub const UNKNOWN_HEADING_VAR: f64 = std::f64::consts::PI * std::f64::consts::PI / 3.0;
+
+/// A pose estimator fed once per epoch with the epoch's ranges and the odometry since the
+/// previous epoch. Implementations allocate nothing per update.
+pub trait Estimator {
+    /// Consume one epoch.
+    fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate;
+    /// Forget everything (as after a restart).
+    fn reset(&mut self);
+    /// Short name ("obf", "ekf").
+    fn name(&self) -> &'static str;
+    /// The latest estimate.
+    fn last(&self) -> Estimate;
+}

@@ -1,0 +1,391 @@
+//! The observability-based filter (ObF), eqs. (5)-(13).
+//!
+//! Each epoch with at least three valid, non-degenerate ranges:
+//! 1. Position: the WLS fix of eqs. (8)-(10) with covariance Ξ (9) ([`crate::wls`]). It needs
+//!    no prior: this is the global observability the paper builds on, and why the ObF
+//!    re-acquires from any initial state (after a restart, a wrong initialisation, a dropout).
+//! 2. Heading from the chord of the last two positions (eq. 11, errata): the exact unicycle
+//!    chord points at `θ_k + φ̄`, `φ̄ = ω̂ Ts / 2`, so `θ̂_{k+1} = atan2(Δy, Δx) + φ̄` (taking
+//!    `atan2` alone would bias the heading by `φ̄`). Its variance is (19):
+//!    `σθ² = 5 σω² Ts² / 4 + B (Ξ_k + Ξ_{k+1}) Bᵀ / A⁴`, `B = [δy, -δx]`, `A² = δx² + δy²`:
+//!    unobservable when the robot stands still (the term grows like `1/A²`).
+//! 3. Γ (13): the position block is Ξ; the heading-position cross term is the first-order
+//!    covariance `cov(ξ_{k+1}, θ̃) = -Ξ_{k+1} Bᵀ / A²`, since `∂θ/∂p_{k+1} = -B / A²`. The paper
+//!    prints `Ξ Bᵀ`, which is not dimensionally a covariance (m³ instead of m·rad); we use the
+//!    derivative it stands for.
+//!
+//! With [`HeadingMode::Fused`] (the default) the chord heading is fused, by inverse variance
+//! on the circle, with the previous heading propagated by odometry (`θ̂ + ω̂ Ts`, variance
+//! `+ σω² Ts²`). The paper's memoryless heading is [`HeadingMode::Chord`]. Fusion treats the
+//! successive chords as independent although they share a fix; that error is small and
+//! conservative in practice (the chords' errors are negatively correlated).
+//!
+//! Fewer than three valid ranges, or degenerate geometry: the pose is predicted with
+//! odometry and Γ inflated by the motion noise ([`crate::motion::propagate`]); the estimate is
+//! flagged [`EstimateFlags::DEAD_RECKONING`].
+
+use nalgebra::{Matrix2, Matrix3, RowVector2, Vector2};
+use unicycle::{Pose, wrap_angle};
+use uwbnav_types::HeadingMode;
+
+use crate::estimate::{
+    Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry, UNKNOWN_HEADING_VAR,
+};
+use crate::motion::propagate;
+use crate::ranges::{RangeSet, planar};
+use crate::wls::{FixError, wls_fix};
+
+/// Smallest chord length squared that still says something about the heading, m².
+const MIN_CHORD_SQ: f64 = 1e-12;
+
+/// The ObF. Holds only the previous estimate: O(1) state, no allocation.
+#[derive(Debug, Clone)]
+pub struct Obf {
+    params: EstimatorParams,
+    last: Estimate,
+}
+
+impl Obf {
+    /// A filter that knows nothing yet.
+    pub fn new(params: EstimatorParams) -> Self {
+        Self {
+            params,
+            last: Estimate::none(),
+        }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &EstimatorParams {
+        &self.params
+    }
+
+    fn heading_flag(&self, var_theta: f64) -> EstimateFlags {
+        if var_theta > self.params.heading_known_std.powi(2) {
+            EstimateFlags::HEADING_UNKNOWN
+        } else {
+            EstimateFlags::default()
+        }
+    }
+}
+
+/// Heading from the chord of two fixes (eqs. 11, 19) and the cross term of (13).
+/// Returns `(θ̂_{k+1}, σθ², cov(ξ_{k+1}, θ̃))` or `None` when the chord is too short.
+pub fn chord_heading(
+    p_prev: Vector2<f64>,
+    xi_prev: &Matrix2<f64>,
+    p: Vector2<f64>,
+    xi: &Matrix2<f64>,
+    odometry: Odometry,
+    omega_std: f64,
+) -> Option<(f64, f64, Vector2<f64>)> {
+    let d = p - p_prev;
+    let a2 = d.norm_squared();
+    if a2 < MIN_CHORD_SQ {
+        return None;
+    }
+    let phi_bar = 0.5 * odometry.twist.omega * odometry.dt;
+    let theta = wrap_angle(d.y.atan2(d.x) + phi_bar);
+    let b = RowVector2::new(d.y, -d.x);
+    let geo = (b * (xi_prev + xi) * b.transpose())[0] / (a2 * a2);
+    let var = 1.25 * omega_std * omega_std * odometry.dt * odometry.dt + geo;
+    let cross = -(xi * b.transpose()) / a2;
+    Some((theta, var, cross))
+}
+
+impl Estimator for Obf {
+    fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
+        let valid = planar(ranges, self.params.tag_height, self.params.max_range);
+        let mut flags = EstimateFlags::default();
+        if valid.rejected > 0 {
+            flags.insert(EstimateFlags::RANGES_REJECTED);
+        }
+        let fix = wls_fix(valid.as_slice());
+        let est = match fix {
+            Ok(fix) => {
+                flags.insert(EstimateFlags::POSITION_FIX);
+                let had = self.last.is_valid();
+                let chord = if had {
+                    chord_heading(
+                        self.last.position(),
+                        &self.last.xi(),
+                        fix.p,
+                        &fix.xi,
+                        odometry,
+                        self.params.omega_std,
+                    )
+                } else {
+                    None
+                };
+                let dt = odometry.dt;
+                let q_theta = (self.params.omega_std * dt).powi(2);
+                let pred_theta = self.last.pose.theta + odometry.twist.omega * dt;
+                let pred_var = self.last.var_theta() + q_theta;
+                let (theta, var, cross) = match (had, chord, self.params.heading) {
+                    (false, _, _) => (0.0, UNKNOWN_HEADING_VAR, Vector2::zeros()),
+                    (true, Some(c), HeadingMode::Chord) => c,
+                    (true, Some((tc, rc, cc)), HeadingMode::Fused) => {
+                        let pv = pred_var.min(UNKNOWN_HEADING_VAR);
+                        let k = pv / (pv + rc);
+                        let theta = wrap_angle(pred_theta + k * wrap_angle(tc - pred_theta));
+                        ((theta), (1.0 - k) * pv, k * cc)
+                    }
+                    (true, None, _) => (
+                        wrap_angle(pred_theta),
+                        pred_var.min(UNKNOWN_HEADING_VAR),
+                        Vector2::zeros(),
+                    ),
+                };
+                flags.insert(self.heading_flag(var));
+                let mut cov = Matrix3::zeros();
+                cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
+                cov[(0, 2)] = cross.x;
+                cov[(1, 2)] = cross.y;
+                cov[(2, 0)] = cross.x;
+                cov[(2, 1)] = cross.y;
+                cov[(2, 2)] = var;
+                Estimate {
+                    pose: Pose::new(fix.p.x, fix.p.y, theta),
+                    cov,
+                    flags,
+                    ranges_used: valid.len() as u32,
+                    ranges_rejected: valid.rejected,
+                }
+            }
+            Err(e) => {
+                if e == FixError::Degenerate {
+                    flags.insert(EstimateFlags::DEGENERATE_GEOMETRY);
+                }
+                if self.last.is_valid() {
+                    let (mut pose, cov) = propagate(
+                        self.last.pose,
+                        self.last.cov,
+                        odometry.twist,
+                        odometry.dt,
+                        self.params.v_std,
+                        self.params.omega_std,
+                    );
+                    pose.theta = wrap_angle(pose.theta);
+                    flags.insert(EstimateFlags::DEAD_RECKONING);
+                    flags.insert(self.heading_flag(cov[(2, 2)]));
+                    Estimate {
+                        pose,
+                        cov,
+                        flags,
+                        ranges_used: 0,
+                        ranges_rejected: valid.rejected,
+                    }
+                } else {
+                    let mut none = Estimate::none();
+                    none.flags.insert(flags);
+                    none.ranges_rejected = valid.rejected;
+                    none
+                }
+            }
+        };
+        self.last = est;
+        est
+    }
+
+    fn reset(&mut self) {
+        self.last = Estimate::none();
+    }
+
+    fn name(&self) -> &'static str {
+        "obf"
+    }
+
+    fn last(&self) -> Estimate {
+        self.last
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ranges::Range;
+    use nalgebra::Vector3;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+    use unicycle::Twist;
+
+    const ANCHORS: [(f64, f64); 4] = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)];
+    const TS: f64 = 0.1;
+
+    fn params(heading: HeadingMode) -> EstimatorParams {
+        EstimatorParams {
+            v_std: 0.01,
+            omega_std: 0.01,
+            tag_height: 0.0,
+            max_range: 100.0,
+            heading,
+            heading_known_std: 1.0,
+        }
+    }
+
+    fn sweep(p: Pose, sigma: f64, rng: &mut ChaCha8Rng) -> RangeSet {
+        let n = Normal::new(0.0, sigma).unwrap();
+        let mut s = RangeSet::new();
+        for &(x, y) in &ANCHORS {
+            let d = (p.x - x).hypot(p.y - y) + n.sample(rng);
+            s.push(Range::new(Vector3::new(x, y, 0.0), d, sigma * sigma));
+        }
+        s
+    }
+
+    #[test]
+    fn first_fix_has_unknown_heading_and_needs_no_prior() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut f = Obf::new(params(HeadingMode::Fused));
+        let e = f.update(
+            &sweep(Pose::new(3.0, 4.0, 1.0), 0.01, &mut rng),
+            Odometry::default(),
+        );
+        assert!(e.flags.contains(EstimateFlags::POSITION_FIX));
+        assert!(e.flags.contains(EstimateFlags::HEADING_UNKNOWN));
+        assert!((e.position() - Vector2::new(3.0, 4.0)).norm() < 0.05);
+    }
+
+    #[test]
+    fn chord_heading_is_exact_on_an_arc_without_noise() {
+        // exact ranges on a turning path: θ̂ must equal the true heading (not atan2 alone)
+        for mode in [HeadingMode::Chord, HeadingMode::Fused] {
+            let mut p = params(mode);
+            p.omega_std = 0.0; // exact odometry: the chord and the prediction agree exactly
+            let mut f = Obf::new(p);
+            let mut truth = Pose::new(2.0, 3.0, 0.4);
+            let tw = Twist::new(0.8, 1.5);
+            let mut rng = ChaCha8Rng::seed_from_u64(0);
+            f.update(&sweep(truth, 1e-12, &mut rng), Odometry::default());
+            for _ in 0..10 {
+                truth = unicycle::step(truth, tw, TS);
+                let e = f.update(&sweep(truth, 1e-12, &mut rng), Odometry::new(tw, TS));
+                assert!(
+                    wrap_angle(e.pose.theta - truth.theta).abs() < 1e-8,
+                    "{mode:?}"
+                );
+                assert!(!e.flags.contains(EstimateFlags::HEADING_UNKNOWN));
+            }
+        }
+    }
+
+    #[test]
+    fn reacquires_from_any_state_after_reset_and_garbage() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut f = Obf::new(params(HeadingMode::Fused));
+        let mut truth = Pose::new(5.0, 5.0, -2.0);
+        let tw = Twist::new(0.5, 0.3);
+        // feed a wildly wrong history, then the truth
+        f.update(
+            &sweep(Pose::new(-50.0, 80.0, 0.0), 0.05, &mut rng),
+            Odometry::default(),
+        );
+        f.reset();
+        f.update(&sweep(truth, 0.02, &mut rng), Odometry::default());
+        let mut e = f.last();
+        for _ in 0..2 {
+            truth = unicycle::step(truth, tw, TS);
+            e = f.update(&sweep(truth, 0.02, &mut rng), Odometry::new(tw, TS));
+        }
+        assert!((e.position() - Vector2::new(truth.x, truth.y)).norm() < 0.1);
+    }
+
+    #[test]
+    fn dead_reckons_with_too_few_ranges_and_inflates_gamma() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut f = Obf::new(params(HeadingMode::Fused));
+        let mut truth = Pose::new(3.0, 3.0, 0.0);
+        let tw = Twist::new(1.0, 0.0);
+        f.update(&sweep(truth, 0.01, &mut rng), Odometry::default());
+        for _ in 0..5 {
+            truth = unicycle::step(truth, tw, TS);
+            f.update(&sweep(truth, 0.01, &mut rng), Odometry::new(tw, TS));
+        }
+        let before = f.last();
+        let mut two = RangeSet::new();
+        for r in sweep(truth, 0.01, &mut rng).as_slice().iter().take(2) {
+            two.push(*r);
+        }
+        let e = f.update(&two, Odometry::new(tw, TS));
+        assert!(e.flags.contains(EstimateFlags::DEAD_RECKONING));
+        assert!(!e.flags.contains(EstimateFlags::POSITION_FIX));
+        assert!(e.cov.trace() > before.cov.trace());
+        let expect = unicycle::step(before.pose, tw, TS);
+        assert!((e.pose.x - expect.x).abs() < 1e-12 && (e.pose.y - expect.y).abs() < 1e-12);
+        assert!(e.cov.iter().all(|c| c.is_finite()));
+    }
+
+    #[test]
+    fn nan_ranges_are_counted_not_propagated() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut f = Obf::new(params(HeadingMode::Fused));
+        let mut s = sweep(Pose::new(3.0, 3.0, 0.0), 0.01, &mut rng);
+        s.push(Range::new(Vector3::new(5.0, 5.0, 0.0), f64::NAN, 0.01));
+        s.push(Range::new(Vector3::new(5.0, 5.0, 0.0), -1.0, 0.01));
+        let e = f.update(&s, Odometry::default());
+        assert_eq!(e.ranges_used, 4);
+        assert_eq!(e.ranges_rejected, 2);
+        assert!(e.flags.contains(EstimateFlags::RANGES_REJECTED));
+        assert!(e.pose.x.is_finite() && e.cov.iter().all(|c| c.is_finite()));
+    }
+
+    #[test]
+    fn collinear_view_is_flagged_degenerate() {
+        let mut f = Obf::new(params(HeadingMode::Fused));
+        let mut s = RangeSet::new();
+        for x in [0.0, 5.0, 10.0] {
+            s.push(Range::new(
+                Vector3::new(x, 0.0, 0.0),
+                (x - 2.0f64).hypot(3.0),
+                0.01,
+            ));
+        }
+        let e = f.update(&s, Odometry::default());
+        assert!(e.flags.contains(EstimateFlags::DEGENERATE_GEOMETRY));
+        assert!(e.flags.contains(EstimateFlags::NO_ESTIMATE));
+    }
+
+    /// Monte Carlo check of the heading variance (19) and cross term of (13) in chord mode:
+    /// the sample variance of the chord heading lies within 10 % of the predicted (19)
+    /// (minus the conservative odometry term, which this noise-free odometry does not have),
+    /// and the sample cross-covariance matches -Ξ Bᵀ / A² within 10 %.
+    #[test]
+    fn monte_carlo_chord_heading_and_cross_covariance() {
+        let mut rng = ChaCha8Rng::seed_from_u64(77);
+        let p0 = Pose::new(4.0, 3.0, 0.7);
+        let tw = Twist::new(2.0, 0.5);
+        let p1 = unicycle::step(p0, tw, TS);
+        let n = 4000;
+        let sigma = 0.01;
+        let (mut sum_t, mut sum_t2) = (0.0, 0.0);
+        let mut sum_cross = Vector2::zeros();
+        let mut pred_var = 0.0;
+        let mut pred_cross = Vector2::zeros();
+        let mut p = params(HeadingMode::Chord);
+        p.omega_std = 0.0;
+        for _ in 0..n {
+            let mut f = Obf::new(p);
+            f.update(&sweep(p0, sigma, &mut rng), Odometry::default());
+            let e = f.update(&sweep(p1, sigma, &mut rng), Odometry::new(tw, TS));
+            let et = wrap_angle(e.pose.theta - p1.theta);
+            sum_t += et;
+            sum_t2 += et * et;
+            sum_cross += (e.position() - Vector2::new(p1.x, p1.y)) * et;
+            pred_var += e.cov[(2, 2)];
+            pred_cross += Vector2::new(e.cov[(0, 2)], e.cov[(1, 2)]);
+        }
+        let nf = n as f64;
+        let var = sum_t2 / nf - (sum_t / nf).powi(2);
+        let pred_var = pred_var / nf;
+        assert!(
+            (var / pred_var - 1.0).abs() < 0.1,
+            "heading var {var} vs {pred_var}"
+        );
+        let cross = sum_cross / nf;
+        let pred_cross = pred_cross / nf;
+        assert!(
+            (cross - pred_cross).norm() < 0.1 * pred_cross.norm(),
+            "{cross:?} vs {pred_cross:?}"
+        );
+    }
+}

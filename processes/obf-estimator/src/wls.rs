@@ -1,0 +1,381 @@
+//! The ObF position fix, eqs. (5)-(10), and the plain least-squares baseline.
+//!
+//! Row i of (5), with the reference anchor `a₁`: `2 (aᵢ - a₁)ᵀ p = z₁² - zᵢ² - |a₁|² + |aᵢ|²`,
+//! i.e. `h = 2 Σ p`. The WLS solution (8) `p̂ = ½ (ΣᵀN⁻¹Σ)⁻¹ ΣᵀN⁻¹ h` with the full weighting
+//! matrix (10) `N = diag(σᵢ² zᵢ²)ᵢ≥₂ + σ₁² z₁² 11ᵀ` has covariance (9) `Ξ = (ΣᵀN⁻¹Σ)⁻¹`
+//! (errata.md: consistent as written; N is *not* diagonal). The paper has one σρ for all
+//! anchors; here each range carries its own variance, which reduces to (10) when they agree.
+//!
+//! Computation, allocation-free and O(m): N is a diagonal plus a rank-one term, so
+//! Sherman–Morrison gives `N⁻¹ = D⁻¹ - c D⁻¹11ᵀD⁻¹` with `c = s / (1 + s Σ 1/dᵢ)`,
+//! `s = σ₁² z₁²`, and `ΣᵀN⁻¹Σ`, `ΣᵀN⁻¹h` are sums of 2×2 and 2×1 terms. Coordinates are taken
+//! relative to the reference anchor, which removes the large `|aᵢ|²` terms and their
+//! cancellation. The result does not depend on which anchor is the reference (a test checks
+//! it): differencing against another anchor is an invertible transform of the same data.
+//!
+//! Degenerate geometry (collinear anchors, a robot on their line with three anchors) makes
+//! `ΣᵀN⁻¹Σ` singular: it is detected from its condition and reported as
+//! [`FixError::Degenerate`], never returned as NaN.
+//!
+//! `zᵢ²` in N is floored at `σᵢ²` so that a robot standing on an anchor does not make N
+//! singular (the exact variance of `z²` is `4ρ²σ² + 2σ⁴`, never zero).
+
+use nalgebra::{Matrix2, Vector2};
+
+use crate::ranges::PlanarRange;
+
+/// A position fix and its covariance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionFix {
+    /// Estimated position, m.
+    pub p: Vector2<f64>,
+    /// Its covariance Ξ, eq. (9), m².
+    pub xi: Matrix2<f64>,
+}
+
+/// Why no fix could be computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum FixError {
+    /// Fewer than three ranges.
+    #[error("{0} ranges: a position fix needs at least 3")]
+    TooFew(usize),
+    /// The anchors (as seen from here) are collinear: ΣᵀN⁻¹Σ is singular.
+    #[error("degenerate anchor geometry: the anchors are (nearly) collinear")]
+    Degenerate,
+}
+
+/// Smallest accepted ratio of the information matrix's determinant to its squared trace
+/// (≈ λmin/λmax): below it the fix is reported as degenerate.
+pub const MIN_INFORMATION_RATIO: f64 = 1e-12;
+
+/// Solve `M p = ½ b` for the fix and its covariance, or report degeneracy.
+fn solve(m: Matrix2<f64>, b: Vector2<f64>, origin: Vector2<f64>) -> Result<PositionFix, FixError> {
+    let tr = m[(0, 0)] + m[(1, 1)];
+    let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
+    if !(tr.is_finite() && det.is_finite()) || tr <= 0.0 || det <= MIN_INFORMATION_RATIO * tr * tr {
+        return Err(FixError::Degenerate);
+    }
+    let inv = Matrix2::new(m[(1, 1)], -m[(0, 1)], -m[(1, 0)], m[(0, 0)]) / det;
+    let p = origin + 0.5 * (inv * b);
+    if !p.iter().all(|c| c.is_finite()) {
+        return Err(FixError::Degenerate);
+    }
+    Ok(PositionFix {
+        p,
+        xi: 0.5 * (inv + inv.transpose()),
+    })
+}
+
+/// The WLS fix of eqs. (8)-(10) from ranges (the first is the reference anchor).
+pub fn wls_fix(ranges: &[PlanarRange]) -> Result<PositionFix, FixError> {
+    if ranges.len() < 3 {
+        return Err(FixError::TooFew(ranges.len()));
+    }
+    let r1 = &ranges[0];
+    let z1sq = r1.range * r1.range;
+    let s = r1.variance * z1sq.max(r1.variance);
+    let (m, b) = accumulate(
+        ranges,
+        |r| r.range * r.range,
+        |r, zsq| r.variance * zsq.max(r.variance),
+        s,
+        z1sq,
+    );
+    solve(m, b, r1.anchor)
+}
+
+/// Sums of the Sherman–Morrison form: returns `(ΣᵀN⁻¹Σ, ΣᵀN⁻¹h)` in coordinates relative to
+/// the first anchor. `zsq` gives `zᵢ²` (measured or predicted), `d` the diagonal term.
+#[inline]
+fn accumulate(
+    ranges: &[PlanarRange],
+    zsq: impl Fn(&PlanarRange) -> f64,
+    d: impl Fn(&PlanarRange, f64) -> f64,
+    s: f64,
+    z1sq: f64,
+) -> (Matrix2<f64>, Vector2<f64>) {
+    let a1 = ranges[0].anchor;
+    let mut sw = 0.0;
+    let mut swr = Vector2::zeros();
+    let mut swh = 0.0;
+    let mut swrh = Vector2::zeros();
+    let mut swrr = Matrix2::zeros();
+    for r in &ranges[1..] {
+        let rel = r.anchor - a1;
+        let zi = zsq(r);
+        let w = 1.0 / d(r, zi);
+        let h = z1sq - zi + rel.norm_squared();
+        sw += w;
+        swr += w * rel;
+        swh += w * h;
+        swrh += (w * h) * rel;
+        swrr += (w * rel) * rel.transpose();
+    }
+    let c = s / (1.0 + s * sw);
+    let m = swrr - (c * swr) * swr.transpose();
+    let b = swrh - (c * swh) * swr;
+    (m, b)
+}
+
+/// Plain (unweighted) least-squares multilateration: `p̂ = ½ (ΣᵀΣ)⁻¹ Σᵀ h`. The baseline of
+/// `uwbnav evaluate`; its `xi` is the WLS covariance formula's value with unit weights scaled
+/// by the mean range variance, a rough indication only.
+pub fn ls_fix(ranges: &[PlanarRange]) -> Result<PositionFix, FixError> {
+    if ranges.len() < 3 {
+        return Err(FixError::TooFew(ranges.len()));
+    }
+    let a1 = ranges[0].anchor;
+    let z1sq = ranges[0].range * ranges[0].range;
+    let mut m = Matrix2::zeros();
+    let mut b = Vector2::zeros();
+    for r in &ranges[1..] {
+        let rel = r.anchor - a1;
+        let h = z1sq - r.range * r.range + rel.norm_squared();
+        m += rel * rel.transpose();
+        b += h * rel;
+    }
+    let mean_var = ranges.iter().map(|r| r.variance).sum::<f64>() / ranges.len() as f64;
+    let mut fix = solve(m, b, a1)?;
+    fix.xi *= mean_var;
+    Ok(fix)
+}
+
+/// Ξ of eq. (9) that a fix taken at position `p` would have: the ranges are the noise-free
+/// distances from `p` to each anchor (the `range` field of the input is ignored), the
+/// variances those of the input. Used by the planner's step-length choice (eqs. 20-22) and
+/// the exact-trace potential.
+pub fn covariance_at(p: Vector2<f64>, ranges: &[PlanarRange]) -> Result<Matrix2<f64>, FixError> {
+    information_at(p, ranges)
+        .and_then(|m| solve(m, Vector2::zeros(), Vector2::zeros()).map(|f| f.xi))
+}
+
+/// The information matrix `ΣᵀN⁻¹Σ` at position `p` (noise-free ranges).
+pub fn information_at(p: Vector2<f64>, ranges: &[PlanarRange]) -> Result<Matrix2<f64>, FixError> {
+    if ranges.len() < 3 {
+        return Err(FixError::TooFew(ranges.len()));
+    }
+    let r1 = &ranges[0];
+    let z1sq = (p - r1.anchor).norm_squared();
+    let s = r1.variance * z1sq.max(r1.variance);
+    let (m, _) = accumulate(
+        ranges,
+        |r| (p - r.anchor).norm_squared(),
+        |r, zsq| r.variance * zsq.max(r.variance),
+        s,
+        z1sq,
+    );
+    Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::chi2_mean_interval;
+    use nalgebra::{DMatrix, DVector};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    fn ranges_at(p: Vector2<f64>, anchors: &[(f64, f64)], sigma: f64) -> Vec<PlanarRange> {
+        anchors
+            .iter()
+            .map(|&(x, y)| {
+                let a = Vector2::new(x, y);
+                PlanarRange::new(a, (p - a).norm(), sigma * sigma)
+            })
+            .collect()
+    }
+
+    /// The textbook form with the full m-1 × m-1 matrix N, as written in the paper.
+    fn dense_fix(ranges: &[PlanarRange]) -> (Vector2<f64>, Matrix2<f64>) {
+        let m = ranges.len();
+        let a1 = ranges[0].anchor;
+        let z1 = ranges[0].range;
+        let mut sig = DMatrix::zeros(m - 1, 2);
+        let mut h = DVector::zeros(m - 1);
+        let mut n = DMatrix::zeros(m - 1, m - 1);
+        for i in 1..m {
+            let a = ranges[i].anchor;
+            sig[(i - 1, 0)] = a.x - a1.x;
+            sig[(i - 1, 1)] = a.y - a1.y;
+            h[i - 1] = z1 * z1 - ranges[i].range.powi(2) - a1.norm_squared() + a.norm_squared();
+            for j in 1..m {
+                n[(i - 1, j - 1)] = ranges[0].variance * z1 * z1;
+            }
+            n[(i - 1, i - 1)] += ranges[i].variance * ranges[i].range.powi(2);
+        }
+        let ninv = n.try_inverse().unwrap();
+        let info = sig.transpose() * &ninv * &sig;
+        let xi = info.clone().try_inverse().unwrap();
+        let p = 0.5 * &xi * sig.transpose() * &ninv * h;
+        (
+            Vector2::new(p[0], p[1]),
+            Matrix2::new(xi[(0, 0)], xi[(0, 1)], xi[(1, 0)], xi[(1, 1)]),
+        )
+    }
+
+    const SQUARE: [(f64, f64); 4] = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)];
+
+    #[test]
+    fn exact_ranges_give_the_exact_position() {
+        let p = Vector2::new(3.3, 7.1);
+        let fix = wls_fix(&ranges_at(p, &SQUARE, 0.1)).unwrap();
+        assert!((fix.p - p).norm() < 1e-12, "{:?}", fix.p);
+        let fix = ls_fix(&ranges_at(p, &SQUARE, 0.1)).unwrap();
+        assert!((fix.p - p).norm() < 1e-12);
+    }
+
+    #[test]
+    fn sherman_morrison_equals_the_dense_form_of_eq_8_to_10() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let noise = Normal::new(0.0, 0.1).unwrap();
+        for k in 0..50 {
+            let anchors: Vec<(f64, f64)> = (0..3 + k % 10)
+                .map(|i| {
+                    let t = i as f64 * 2.1 + k as f64;
+                    (20.0 * t.cos() + 3.0, 15.0 * t.sin() - 4.0)
+                })
+                .collect();
+            let p = Vector2::new(1.0 + k as f64 * 0.1, -2.0);
+            let mut rs = ranges_at(p, &anchors, 0.1);
+            for r in rs.iter_mut() {
+                r.range += noise.sample(&mut rng);
+                r.variance *= 1.0 + 0.1 * (k % 3) as f64;
+            }
+            let fix = wls_fix(&rs).unwrap();
+            let (pd, xid) = dense_fix(&rs);
+            assert!(
+                (fix.p - pd).norm() < 1e-8 * (1.0 + pd.norm()),
+                "{k}: {:?} {:?}",
+                fix.p,
+                pd
+            );
+            assert!((fix.xi - xid).norm() < 1e-9 * xid.norm(), "{k}");
+        }
+    }
+
+    #[test]
+    fn the_reference_anchor_does_not_matter() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let noise = Normal::new(0.0, 0.2).unwrap();
+        let p = Vector2::new(4.0, 6.0);
+        let mut rs = ranges_at(
+            p,
+            &[
+                (0.0, 0.0),
+                (10.0, 1.0),
+                (9.0, 11.0),
+                (-1.0, 9.0),
+                (5.0, -3.0),
+            ],
+            0.2,
+        );
+        for r in rs.iter_mut() {
+            r.range += noise.sample(&mut rng);
+        }
+        let base = wls_fix(&rs).unwrap();
+        for k in 1..rs.len() {
+            let mut rot = rs.clone();
+            rot.rotate_left(k);
+            let f = wls_fix(&rot).unwrap();
+            assert!((f.p - base.p).norm() < 1e-10, "reference {k}");
+            assert!((f.xi - base.xi).norm() < 1e-12, "reference {k}");
+        }
+    }
+
+    #[test]
+    fn collinear_anchors_are_degenerate_not_nan() {
+        let rs = ranges_at(
+            Vector2::new(1.0, 5.0),
+            &[(0.0, 0.0), (5.0, 0.0), (10.0, 0.0)],
+            0.1,
+        );
+        assert_eq!(wls_fix(&rs), Err(FixError::Degenerate));
+        assert_eq!(ls_fix(&rs), Err(FixError::Degenerate));
+        let rs = ranges_at(
+            Vector2::new(1.0, 5.0),
+            &[(0.0, 0.0), (5.0, 1e-9), (10.0, 0.0)],
+            0.1,
+        );
+        assert_eq!(wls_fix(&rs), Err(FixError::Degenerate));
+    }
+
+    #[test]
+    fn too_few_ranges() {
+        let rs = ranges_at(Vector2::new(1.0, 5.0), &[(0.0, 0.0), (5.0, 0.0)], 0.1);
+        assert_eq!(wls_fix(&rs), Err(FixError::TooFew(2)));
+    }
+
+    #[test]
+    fn robot_on_an_anchor_is_finite() {
+        let rs = ranges_at(Vector2::new(10.0, 0.0), &SQUARE, 0.1);
+        let fix = wls_fix(&rs).unwrap();
+        assert!(fix.p.iter().all(|c| c.is_finite()) && fix.xi.iter().all(|c| c.is_finite()));
+        assert!((fix.p - Vector2::new(10.0, 0.0)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn covariance_at_matches_the_fix_with_exact_ranges() {
+        let p = Vector2::new(2.0, 8.0);
+        let rs = ranges_at(p, &SQUARE, 0.05);
+        let xi = covariance_at(p, &rs).unwrap();
+        assert!((xi - wls_fix(&rs).unwrap().xi).norm() < 1e-15);
+    }
+
+    /// Monte Carlo consistency of Ξ: for each layout of 3, 4 and 8 anchors, 2000 seeded trials
+    /// spread over several positions; the mean NEES lies in the two-sided 95 % interval of
+    /// χ²(2n)/n, and the mean squared error is within 10 % of the mean predicted trace.
+    /// (With 40 000 trials per case the mean NEES is 1.975-2.015: consistent to ~1 %.)
+    #[test]
+    fn monte_carlo_consistency_of_xi() {
+        let layouts: [&[(f64, f64)]; 3] = [
+            &[(0.0, 0.0), (10.0, 2.0), (3.0, 9.0)],
+            &SQUARE,
+            &[
+                (0.0, 0.0),
+                (5.0, -1.0),
+                (10.0, 0.0),
+                (11.0, 5.0),
+                (10.0, 10.0),
+                (5.0, 11.0),
+                (0.0, 10.0),
+                (-1.0, 5.0),
+            ],
+        ];
+        let positions = [
+            Vector2::new(2.0, 3.0),
+            Vector2::new(5.0, 5.0),
+            Vector2::new(8.5, 1.5),
+        ];
+        let n = 2000;
+        let (lo, hi) = chi2_mean_interval(2, n);
+        let mut rng = ChaCha8Rng::seed_from_u64(20261213);
+        let sigma = 0.1;
+        let noise = Normal::new(0.0, sigma).unwrap();
+        for (li, layout) in layouts.iter().enumerate() {
+            let (mut nees, mut pred_tr, mut mse) = (0.0, 0.0, 0.0);
+            for t in 0..n {
+                let p = positions[t % positions.len()];
+                let mut rs = ranges_at(p, layout, sigma);
+                for r in rs.iter_mut() {
+                    r.range += noise.sample(&mut rng);
+                }
+                let fix = wls_fix(&rs).unwrap();
+                let e = fix.p - p;
+                nees += (e.transpose() * fix.xi.try_inverse().unwrap() * e)[0];
+                pred_tr += fix.xi.trace();
+                mse += e.norm_squared();
+            }
+            let mean_nees = nees / n as f64;
+            let ratio = mse / pred_tr;
+            assert!(
+                mean_nees > lo && mean_nees < hi,
+                "layout {li}: mean NEES {mean_nees:.3} outside [{lo:.3}, {hi:.3}]"
+            );
+            assert!(
+                (ratio - 1.0).abs() < 0.10,
+                "layout {li}: MSE / predicted trace = {ratio:.3}"
+            );
+        }
+    }
+}

@@ -1,0 +1,312 @@
+//! The closed loop of one simulated run, once per period Ts:
+//!
+//! 1. the sensors measure the truth: the ranges of the sweep that ends at this epoch
+//!    (all at the epoch when ranging is simultaneous; with TDMA, anchor `j` of `m` at
+//!    `(m-1-j) · slot` before the epoch, where the robot was elsewhere) and the odometry of the
+//!    last period;
+//! 2. the estimator (ObF or EKF) turns them into an estimate with Γ;
+//! 3. the planner turns the estimate into a command;
+//! 4. the truth moves under the command for Ts (the exact unicycle step).
+//!
+//! The run ends when the planner reports the goal reached or its step limit. Nothing here
+//! allocates per step; [`run`] hands each [`StepRecord`] to an observer closure, and
+//! [`run_summary`] folds them into a [`RunSummary`].
+
+use apf_planner::{Command, PlanStatus, Planner, PlannerParams};
+use nalgebra::Vector3;
+use obf_estimator::{Estimate, EstimateFlags, Odometry, Range, RangeSet};
+use serde::Serialize;
+use unicycle::{Pose, Twist, wrap_angle};
+use uwbnav_types::{LaunchFile, RangingMode};
+
+use crate::rng::run_rng;
+use crate::sensors::Sensors;
+
+/// Everything known about one step of a run.
+#[derive(Debug, Clone, Copy)]
+pub struct StepRecord {
+    /// Step index.
+    pub k: u32,
+    /// Time of the epoch, s.
+    pub t: f64,
+    /// True pose at the epoch.
+    pub truth: Pose,
+    /// The estimate.
+    pub estimate: Estimate,
+    /// The planner's command for the next period.
+    pub command: Command,
+}
+
+/// Short summary of a run, as `uwbnav simulate --summary-json` writes it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Estimator name.
+    pub estimator: String,
+    /// Potential name.
+    pub potential: String,
+    /// Seed of the run.
+    pub seed: u64,
+    /// The planner stopped at the goal (its estimate within the goal tolerance).
+    pub goal_reached: bool,
+    /// Planner steps taken.
+    pub steps: u32,
+    /// Simulated duration, s.
+    pub duration_s: f64,
+    /// True distance from the goal at the end, m.
+    pub final_error_m: f64,
+    /// RMS position error of the estimate against truth over the run, m.
+    pub rmse_xy_m: f64,
+    /// RMS heading error over the steps whose heading was known, rad.
+    pub rmse_theta_rad: f64,
+    /// Largest position standard deviation `sqrt(Tr Ξ)` along the path, m.
+    pub max_std_xy_m: f64,
+    /// Path length of the truth, m.
+    pub path_length_m: f64,
+    /// Steps in which the estimator dead-reckoned.
+    pub dead_reckoning_steps: u32,
+    /// Steps in which the planner probed for the heading.
+    pub probing_steps: u32,
+    /// Final true pose.
+    pub final_pose: [f64; 3],
+}
+
+/// Run one closed loop of the launch file `lf` with random stream `(seed, stream)`,
+/// calling `observe` once per step. Returns the last record.
+pub fn run(
+    lf: &LaunchFile,
+    seed: u64,
+    stream: u64,
+    mut observe: impl FnMut(&StepRecord),
+) -> StepRecord {
+    let mut rng = run_rng(seed, stream);
+    let sensors = Sensors::from_config(lf);
+    let mut estimator = obf_estimator::from_config(lf);
+    let mut planner = Planner::new(PlannerParams::from_config(lf));
+    let ts = lf.rates.ts;
+    let slot = lf.rates.uwb_slot;
+    let var = lf.noise.range_std * lf.noise.range_std;
+    let m = sensors.anchors().len();
+    let mut truth = Pose::new(lf.start.x, lf.start.y, lf.start.theta);
+    // the command applied during the last period, and the pose at its start
+    let mut applied = Twist::ZERO;
+    let mut prev_truth = truth;
+    let mut odometry = Odometry::new(Twist::ZERO, 0.0);
+    let mut ranges = RangeSet::new();
+    let mut k = 0u32;
+    loop {
+        ranges.clear();
+        for (j, a) in sensors.anchors().iter().enumerate() {
+            let age = match lf.rates.ranging {
+                RangingMode::Simultaneous => 0.0,
+                RangingMode::Tdma => (m - 1 - j) as f64 * slot,
+            };
+            let at = if age == 0.0 || k == 0 {
+                truth
+            } else {
+                unicycle::step(prev_truth, applied, ts - age)
+            };
+            let z = sensors.range(j, &at, &mut rng);
+            let mut r = Range::new(
+                Vector3::new(a.position.x, a.position.y, a.position.z),
+                z,
+                var,
+            );
+            r.age = age;
+            ranges.push(r);
+        }
+        let estimate = estimator.update(&ranges, odometry);
+        let command = planner.step(&estimate);
+        let rec = StepRecord {
+            k,
+            t: k as f64 * ts,
+            truth,
+            estimate,
+            command,
+        };
+        observe(&rec);
+        if matches!(command.status, PlanStatus::Reached | PlanStatus::StepLimit) {
+            return rec;
+        }
+        prev_truth = truth;
+        applied = command.twist;
+        truth = unicycle::step(truth, applied, ts);
+        odometry = Odometry::new(sensors.odometry(applied, &mut rng), ts);
+        k += 1;
+    }
+}
+
+/// Accumulates the statistics of a run, step by step, without allocating.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SummaryAccumulator {
+    n_xy: u32,
+    se_xy: f64,
+    n_theta: u32,
+    se_theta: f64,
+    max_std: f64,
+    path: f64,
+    last_truth: Option<Pose>,
+    dead: u32,
+    probing: u32,
+}
+
+impl SummaryAccumulator {
+    /// Fold in one step.
+    pub fn add(&mut self, r: &StepRecord) {
+        if let Some(prev) = self.last_truth {
+            self.path += (r.truth.x - prev.x).hypot(r.truth.y - prev.y);
+        }
+        self.last_truth = Some(r.truth);
+        let e = &r.estimate;
+        if e.is_valid() {
+            self.n_xy += 1;
+            self.se_xy += (e.pose.x - r.truth.x).powi(2) + (e.pose.y - r.truth.y).powi(2);
+            self.max_std = self.max_std.max(e.xi().trace().max(0.0).sqrt());
+            if !e.flags.contains(EstimateFlags::HEADING_UNKNOWN) {
+                self.n_theta += 1;
+                self.se_theta += wrap_angle(e.pose.theta - r.truth.theta).powi(2);
+            }
+            if e.flags.contains(EstimateFlags::DEAD_RECKONING) {
+                self.dead += 1;
+            }
+        }
+        if r.command.status == PlanStatus::Probing {
+            self.probing += 1;
+        }
+    }
+
+    /// RMS position error so far, m.
+    pub fn rmse_xy(&self) -> f64 {
+        if self.n_xy == 0 {
+            f64::NAN
+        } else {
+            (self.se_xy / self.n_xy as f64).sqrt()
+        }
+    }
+
+    /// RMS heading error so far, rad.
+    pub fn rmse_theta(&self) -> f64 {
+        if self.n_theta == 0 {
+            f64::NAN
+        } else {
+            (self.se_theta / self.n_theta as f64).sqrt()
+        }
+    }
+
+    /// Largest `sqrt(Tr Ξ)` so far, m.
+    pub fn max_std(&self) -> f64 {
+        self.max_std
+    }
+}
+
+/// Run one closed loop and summarise it; `observe` still sees every step.
+pub fn run_summary(
+    lf: &LaunchFile,
+    seed: u64,
+    stream: u64,
+    mut observe: impl FnMut(&StepRecord),
+) -> RunSummary {
+    let mut acc = SummaryAccumulator::default();
+    let last = run(lf, seed, stream, |r| {
+        acc.add(r);
+        observe(r);
+    });
+    let goal = (lf.goal.x, lf.goal.y);
+    RunSummary {
+        scenario: lf.name.clone(),
+        estimator: lf.estimator.kind.name().to_string(),
+        potential: lf.planner.potential.name().to_string(),
+        seed,
+        goal_reached: last.command.status == PlanStatus::Reached,
+        steps: last.k,
+        duration_s: last.t,
+        final_error_m: (last.truth.x - goal.0).hypot(last.truth.y - goal.1),
+        rmse_xy_m: acc.rmse_xy(),
+        rmse_theta_rad: acc.rmse_theta(),
+        max_std_xy_m: acc.max_std(),
+        path_length_m: acc.path,
+        dead_reckoning_steps: acc.dead,
+        probing_steps: acc.probing,
+        final_pose: [last.truth.x, last.truth.y, wrap_angle(last.truth.theta)],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lf(extra: &str) -> LaunchFile {
+        LaunchFile::from_toml_str(
+            &format!(
+                r#"
+            name = "t"
+            anchors = [ {{ id = 1, x = 0.0, y = 0.0 }}, {{ id = 2, x = 10.0, y = 0.0 }},
+                        {{ id = 3, x = 10.0, y = 10.0 }}, {{ id = 4, x = 0.0, y = 10.0 }} ]
+            start = {{ x = 1.0, y = 1.0 }}
+            goal = {{ x = 9.0, y = 8.0 }}
+            {extra}
+            "#
+            ),
+            "t.toml",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn same_seed_same_run_other_seed_other_run() {
+        let l = lf("");
+        let a = run_summary(&l, 5, 0, |_| {});
+        let b = run_summary(&l, 5, 0, |_| {});
+        let c = run_summary(&l, 5, 1, |_| {});
+        assert_eq!(a, b);
+        assert_ne!(a.rmse_xy_m, c.rmse_xy_m);
+    }
+
+    #[test]
+    fn reaches_the_goal_with_both_estimators_and_every_potential() {
+        for est in ["obf", "ekf"] {
+            for pot in ["tm", "gm", "trace", "none"] {
+                let l = lf(&format!(
+                    "[estimator]\nkind = \"{est}\"\n[planner]\npotential = \"{pot}\"\nalpha = {{ schedule = \"exponential\", phi = 0.5, tau = 0.1 }}\n"
+                ));
+                let s = run_summary(&l, 1, 0, |_| {});
+                assert!(s.goal_reached, "{est}/{pot}: {s:?}");
+                assert!(s.final_error_m < 0.5, "{est}/{pot}: {s:?}");
+                assert!(
+                    s.rmse_xy_m < 0.1 && s.rmse_theta_rad.is_finite(),
+                    "{est}/{pot}: {s:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn tdma_ranges_are_taken_along_the_path() {
+        // with a fast robot, stacking TDMA ranges as simultaneous costs accuracy (Table II)
+        let fast =
+            "[rates]\nranging = \"tdma\"\n[planner]\nv_max = 2.0\n[noise]\nrange_std = 0.01\n";
+        let slow = "[planner]\nv_max = 2.0\n[noise]\nrange_std = 0.01\n";
+        let (mut tdma, mut simul) = (0.0, 0.0);
+        for s in 0..5 {
+            tdma += run_summary(&lf(fast), s, 0, |_| {}).rmse_xy_m;
+            simul += run_summary(&lf(slow), s, 0, |_| {}).rmse_xy_m;
+        }
+        assert!(tdma > 1.5 * simul, "tdma {tdma} vs simultaneous {simul}");
+    }
+
+    #[test]
+    fn records_are_consistent() {
+        let l = lf("");
+        let mut last_k = None;
+        let mut steps = 0;
+        run(&l, 2, 0, |r| {
+            assert_eq!(r.k, last_k.map_or(0, |k: u32| k + 1));
+            last_k = Some(r.k);
+            steps += 1;
+            assert!(r.estimate.cov.iter().all(|c| c.is_finite()));
+            assert!(r.command.twist.v.is_finite());
+        });
+        assert!(steps > 10);
+    }
+}

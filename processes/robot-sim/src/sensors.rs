@@ -1,0 +1,103 @@
+//! Simulated sensors.
+//!
+//! - UWB: `z = |p_tag - a| + bias_a + n`, `n ~ N(0, σρ²)`, the tag at `robot.tag_height`;
+//!   with probability `nlos_probability` a non-line-of-sight outlier adds `U(0, nlos_max)`.
+//!   A range is never negative (clamped at 0, as a device would report).
+//! - Encoders: `v̂ = v + N(0, σv²)`, `ω̂ = ω + N(0, σω²)`.
+
+use nalgebra::Vector3;
+use rand::{Rng, RngExt};
+use rand_distr::StandardNormal;
+use unicycle::{Pose, Twist};
+use uwbnav_types::{LaunchFile, MAX_ANCHORS};
+
+/// One anchor as the simulator sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimAnchor {
+    /// Device id.
+    pub id: u32,
+    /// Position, m.
+    pub position: Vector3<f64>,
+    /// Constant range bias, m.
+    pub bias: f64,
+}
+
+/// The sensor models of a launch file.
+#[derive(Debug, Clone, Copy)]
+pub struct Sensors {
+    anchors: [SimAnchor; MAX_ANCHORS],
+    m: usize,
+    /// σρ, m.
+    pub range_std: f64,
+    /// σv, m/s.
+    pub v_std: f64,
+    /// σω, rad/s.
+    pub omega_std: f64,
+    /// Outlier probability.
+    pub nlos_probability: f64,
+    /// Largest outlier, m.
+    pub nlos_max: f64,
+    /// Tag height, m.
+    pub tag_height: f64,
+}
+
+impl Sensors {
+    /// The sensors a launch file describes.
+    pub fn from_config(lf: &LaunchFile) -> Self {
+        let mut anchors = [SimAnchor {
+            id: 0,
+            position: Vector3::zeros(),
+            bias: 0.0,
+        }; MAX_ANCHORS];
+        let m = lf.anchors.len().min(MAX_ANCHORS);
+        for (i, a) in lf.anchors.iter().take(m).enumerate() {
+            anchors[i] = SimAnchor {
+                id: a.id,
+                position: Vector3::new(a.x, a.y, a.z),
+                bias: a.bias,
+            };
+        }
+        Self {
+            anchors,
+            m,
+            range_std: lf.noise.range_std,
+            v_std: lf.noise.v_std,
+            omega_std: lf.noise.omega_std,
+            nlos_probability: lf.noise.nlos_probability,
+            nlos_max: lf.noise.nlos_max,
+            tag_height: lf.robot.tag_height,
+        }
+    }
+
+    /// The anchors.
+    pub fn anchors(&self) -> &[SimAnchor] {
+        &self.anchors[..self.m]
+    }
+
+    /// The true distance from the tag at `pose` to anchor `i`.
+    #[inline]
+    pub fn true_range(&self, i: usize, pose: &Pose) -> f64 {
+        let a = &self.anchors[i].position;
+        let dz = a.z - self.tag_height;
+        ((pose.x - a.x).powi(2) + (pose.y - a.y).powi(2) + dz * dz).sqrt()
+    }
+
+    /// A noisy range to anchor `i` from `pose`.
+    #[inline]
+    pub fn range<R: Rng + ?Sized>(&self, i: usize, pose: &Pose, rng: &mut R) -> f64 {
+        let n: f64 = rng.sample(StandardNormal);
+        let mut z = self.true_range(i, pose) + self.anchors[i].bias + self.range_std * n;
+        if self.nlos_probability > 0.0 && rng.random::<f64>() < self.nlos_probability {
+            z += self.nlos_max * rng.random::<f64>();
+        }
+        z.max(0.0)
+    }
+
+    /// Noisy odometry of the true twist.
+    #[inline]
+    pub fn odometry<R: Rng + ?Sized>(&self, twist: Twist, rng: &mut R) -> Twist {
+        let nv: f64 = rng.sample(StandardNormal);
+        let nw: f64 = rng.sample(StandardNormal);
+        Twist::new(twist.v + self.v_std * nv, twist.omega + self.omega_std * nw)
+    }
+}

@@ -1,0 +1,851 @@
+//! The launch file: one TOML document that describes a scenario (anchors, start, goal, noise,
+//! rates), how the robot plans (potential, α schedule, limits) and estimates (ObF or EKF).
+//!
+//! Every command and every process reads the same file through [`LaunchFile::from_path`] or
+//! [`LaunchFile::from_toml_str`]. Both parse strictly (unknown keys are errors, so a typo never
+//! silently falls back to a default) and then [`LaunchFile::validate`] checks the values. Every
+//! error names the file, the key (a dotted path such as `anchors[2].x` or `noise.range_std`)
+//! and what was expected.
+//!
+//! Units: metres, seconds, radians, everywhere. The anchor coordinates of the paper's figures
+//! are not in the paper; each shipped file states the ones it chose.
+
+use std::fmt;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::MAX_ANCHORS;
+
+/// A launch-file problem: which file, which key, what is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read at all.
+    #[error("{file}: cannot read the launch file: {reason}")]
+    Read {
+        /// The file.
+        file: String,
+        /// The operating system's reason.
+        reason: String,
+    },
+    /// The file is not valid TOML, or a key has the wrong type or is unknown.
+    #[error("{file}: {}{message}", key_prefix(.key))]
+    Parse {
+        /// The file.
+        file: String,
+        /// Dotted path of the offending key, when known.
+        key: Option<String>,
+        /// What the parser expected, with the line where it stopped.
+        message: String,
+    },
+    /// A value is out of its range, or values contradict one another.
+    #[error("{file}: key `{key}`: {message}")]
+    Invalid {
+        /// The file.
+        file: String,
+        /// Dotted path of the offending key.
+        key: String,
+        /// What is expected.
+        message: String,
+    },
+}
+
+fn key_prefix(key: &Option<String>) -> String {
+    match key {
+        Some(k) if !k.is_empty() && k != "." => format!("key `{k}`: "),
+        _ => String::new(),
+    }
+}
+
+impl ConfigError {
+    /// The dotted key the error is about, if any.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            ConfigError::Read { .. } => None,
+            ConfigError::Parse { key, .. } => key.as_deref(),
+            ConfigError::Invalid { key, .. } => Some(key),
+        }
+    }
+}
+
+/// One UWB anchor, fixed in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnchorConfig {
+    /// Identifier, as the UWB device reports it (unique within the file).
+    pub id: u32,
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// Height, m. Ranges are projected onto the plane of the tag (`robot.tag_height`).
+    #[serde(default)]
+    pub z: f64,
+    /// Simulation only: constant bias added to this anchor's simulated ranges, m.
+    #[serde(default)]
+    pub bias: f64,
+}
+
+/// Initial pose of the robot (the truth, in simulation; the estimator is not told it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartConfig {
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// Heading, rad.
+    #[serde(default)]
+    pub theta: f64,
+}
+
+/// The goal position and when it counts as reached.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalConfig {
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// The planner stops when its estimate is within this distance of the goal, m.
+    #[serde(default = "default_goal_tolerance")]
+    pub tolerance: f64,
+}
+
+fn default_goal_tolerance() -> f64 {
+    0.3
+}
+
+/// Sensor noise, used by the simulated sensors and by the estimators' weights.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseConfig {
+    /// Standard deviation of a UWB range, σρ, m.
+    #[serde(default = "default_range_std")]
+    pub range_std: f64,
+    /// Standard deviation of the measured forward speed, σv, m/s.
+    #[serde(default = "default_v_std")]
+    pub v_std: f64,
+    /// Standard deviation of the measured turn rate, σω, rad/s.
+    #[serde(default = "default_omega_std")]
+    pub omega_std: f64,
+    /// Simulation only: probability that a range is a non-line-of-sight outlier.
+    #[serde(default)]
+    pub nlos_probability: f64,
+    /// Simulation only: an outlier adds a positive error drawn uniformly from `[0, nlos_max]`, m.
+    #[serde(default = "default_nlos_max")]
+    pub nlos_max: f64,
+}
+
+fn default_range_std() -> f64 {
+    0.05
+}
+fn default_v_std() -> f64 {
+    0.01
+}
+fn default_omega_std() -> f64 {
+    0.01
+}
+fn default_nlos_max() -> f64 {
+    1.0
+}
+
+impl Default for NoiseConfig {
+    fn default() -> Self {
+        Self {
+            range_std: default_range_std(),
+            v_std: default_v_std(),
+            omega_std: default_omega_std(),
+            nlos_probability: 0.0,
+            nlos_max: default_nlos_max(),
+        }
+    }
+}
+
+/// How the ranges of one estimation period are taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RangingMode {
+    /// All anchors ranged at the same instant, once per `ts` (the paper's simulations).
+    #[default]
+    Simultaneous,
+    /// One anchor per `uwb_slot`, round robin (the paper's DWM1001 experiments, Section V):
+    /// the ranges of one sweep are taken at different positions of a moving robot.
+    Tdma,
+}
+
+/// Rates of the pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RatesConfig {
+    /// Sampling period of odometry, estimator and planner, Ts, s (the paper: 0.1).
+    #[serde(default = "default_ts")]
+    pub ts: f64,
+    /// Length of one UWB ranging slot, s (the paper's devices: 0.025).
+    #[serde(default = "default_uwb_slot")]
+    pub uwb_slot: f64,
+    /// Simultaneous ranging or one anchor per slot.
+    #[serde(default)]
+    pub ranging: RangingMode,
+}
+
+fn default_ts() -> f64 {
+    0.1
+}
+fn default_uwb_slot() -> f64 {
+    0.025
+}
+
+impl Default for RatesConfig {
+    fn default() -> Self {
+        Self {
+            ts: default_ts(),
+            uwb_slot: default_uwb_slot(),
+            ranging: RangingMode::default(),
+        }
+    }
+}
+
+/// The uncertainty potential Ṽ of eq. (14).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Potential {
+    /// Trace minimisation, eqs. (15)-(18): the proxy Tr(N) (a paraboloid).
+    #[default]
+    Tm,
+    /// GDOP minimisation, eqs. (23)-(26), with the corrected gradient of errata.md.
+    Gm,
+    /// The exact trace Tr(Ξ(p)) of eq. (9), differentiated in closed form.
+    Trace,
+    /// No uncertainty term: straight to the goal (the paper's "shortest-time" paths).
+    None,
+}
+
+impl Potential {
+    /// Parse the names used on command lines and in files.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "tm" => Some(Self::Tm),
+            "gm" => Some(Self::Gm),
+            "trace" => Some(Self::Trace),
+            "none" => Some(Self::None),
+            _ => None,
+        }
+    }
+    /// The name used on command lines and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Tm => "tm",
+            Self::Gm => "gm",
+            Self::Trace => "trace",
+            Self::None => "none",
+        }
+    }
+}
+
+impl fmt::Display for Potential {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How α of eq. (14) evolves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "schedule", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum AlphaSchedule {
+    /// A constant α (Section IV-A uses 30).
+    Constant {
+        /// α.
+        value: f64,
+    },
+    /// Eq. (27): α = φ (1 + τ)^k, k the step index (errata.md).
+    Exponential {
+        /// φ, the initial value.
+        phi: f64,
+        /// τ, the growth rate per step.
+        tau: f64,
+    },
+    /// Eq. (28): α = ζ Tr(Γ⁻¹), which grows as the uncertainty falls. Tr mixes m⁻² and rad⁻²,
+    /// as in the paper.
+    Information {
+        /// ζ.
+        zeta: f64,
+    },
+}
+
+impl Default for AlphaSchedule {
+    fn default() -> Self {
+        AlphaSchedule::Constant { value: 30.0 }
+    }
+}
+
+/// The APF planner of Section III.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerConfig {
+    /// The uncertainty potential.
+    #[serde(default)]
+    pub potential: Potential,
+    /// The α schedule.
+    #[serde(default)]
+    pub alpha: AlphaSchedule,
+    /// Smallest step length γ, m; γ is chosen in `[gamma_min, v_max · ts]` (eqs. 19-22).
+    #[serde(default = "default_gamma_min")]
+    pub gamma_min: f64,
+    /// Largest forward speed, m/s.
+    #[serde(default = "default_v_max")]
+    pub v_max: f64,
+    /// Largest turn rate, rad/s.
+    #[serde(default = "default_omega_max")]
+    pub omega_max: f64,
+    /// The run stops, unreached, after this many planner steps.
+    #[serde(default = "default_max_steps")]
+    pub max_steps: u32,
+}
+
+fn default_gamma_min() -> f64 {
+    0.01
+}
+fn default_v_max() -> f64 {
+    1.0
+}
+fn default_omega_max() -> f64 {
+    3.0
+}
+fn default_max_steps() -> u32 {
+    1000
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            potential: Potential::default(),
+            alpha: AlphaSchedule::default(),
+            gamma_min: default_gamma_min(),
+            v_max: default_v_max(),
+            omega_max: default_omega_max(),
+            max_steps: default_max_steps(),
+        }
+    }
+}
+
+/// Which estimator runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum EstimatorKind {
+    /// The observability-based filter, eqs. (5)-(13).
+    #[default]
+    Obf,
+    /// The extended Kalman filter baseline (range-only updates, unicycle motion model).
+    Ekf,
+}
+
+impl EstimatorKind {
+    /// Parse the names used on command lines and in files.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "obf" => Some(Self::Obf),
+            "ekf" => Some(Self::Ekf),
+            _ => None,
+        }
+    }
+    /// The name used on command lines and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Obf => "obf",
+            Self::Ekf => "ekf",
+        }
+    }
+}
+
+/// How the ObF obtains its heading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum HeadingMode {
+    /// The paper's heading: the chord of two consecutive position fixes, eq. (11), propagated
+    /// with odometry, variance (12)/(19). Memoryless.
+    Chord,
+    /// The chord heading fused (inverse-variance, on the circle) with the previous heading
+    /// propagated by odometry. Keeps the heading usable when the chord alone is noisy.
+    #[default]
+    Fused,
+}
+
+/// The estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorConfig {
+    /// ObF or EKF.
+    #[serde(default)]
+    pub kind: EstimatorKind,
+    /// ObF heading mode.
+    #[serde(default)]
+    pub heading: HeadingMode,
+    /// Ranges above this are rejected as absurd, m.
+    #[serde(default = "default_max_range")]
+    pub max_range: f64,
+}
+
+fn default_max_range() -> f64 {
+    200.0
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            kind: EstimatorKind::default(),
+            heading: HeadingMode::default(),
+            max_range: default_max_range(),
+        }
+    }
+}
+
+/// The robot's physical description.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Height of the UWB tag above the floor, m (the anchors' `z` share this reference).
+    #[serde(default)]
+    pub tag_height: f64,
+}
+
+/// A whole launch file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchFile {
+    /// Short name of the scenario (defaults to the file's stem).
+    #[serde(default)]
+    pub name: String,
+    /// What the scenario is and where its numbers come from.
+    #[serde(default)]
+    pub description: String,
+    /// Seed of every random stream of a run (overridden by `--seed`).
+    #[serde(default)]
+    pub seed: u64,
+    /// The anchors, 3 to [`MAX_ANCHORS`], not all on one line. The first is the reference
+    /// anchor of eq. (5).
+    pub anchors: Vec<AnchorConfig>,
+    /// Start pose.
+    pub start: StartConfig,
+    /// Goal.
+    pub goal: GoalConfig,
+    /// Sensor noise.
+    #[serde(default)]
+    pub noise: NoiseConfig,
+    /// Rates.
+    #[serde(default)]
+    pub rates: RatesConfig,
+    /// Planner.
+    #[serde(default)]
+    pub planner: PlannerConfig,
+    /// Estimator.
+    #[serde(default)]
+    pub estimator: EstimatorConfig,
+    /// Robot.
+    #[serde(default)]
+    pub robot: RobotConfig,
+}
+
+/// Smallest ratio of the anchor spread's minor to major axis accepted as "not collinear".
+///
+/// The anchors' scatter matrix must have eigenvalues λmin/λmax above this: below it the WLS
+/// information matrix ΣᵀN⁻¹Σ is (nearly) singular everywhere and the position cannot be
+/// estimated.
+pub const MIN_ANCHOR_SPREAD_RATIO: f64 = 1e-6;
+
+impl LaunchFile {
+    /// Read, parse and validate a launch file.
+    pub fn from_path(path: &Path) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+            file: file.clone(),
+            reason: e.to_string(),
+        })?;
+        let mut lf = Self::from_toml_str(&text, &file)?;
+        if lf.name.is_empty() {
+            lf.name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+        }
+        Ok(lf)
+    }
+
+    /// Parse and validate a launch file's text; `file` names it in errors.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ConfigError> {
+        let de = toml::Deserializer::parse(text).map_err(|e| ConfigError::Parse {
+            file: file.to_string(),
+            key: None,
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let lf: LaunchFile = serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            ConfigError::Parse {
+                file: file.to_string(),
+                key: Some(key),
+                message: e.into_inner().to_string().trim_end().to_string(),
+            }
+        })?;
+        lf.validate(file)?;
+        Ok(lf)
+    }
+
+    /// Check every value; the first problem found is returned.
+    pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
+        let bad = |key: String, message: String| ConfigError::Invalid {
+            file: file.to_string(),
+            key,
+            message,
+        };
+        let m = self.anchors.len();
+        if m < 3 {
+            return Err(bad(
+                "anchors".into(),
+                format!("at least 3 anchors are needed for a position fix, found {m}"),
+            ));
+        }
+        if m > MAX_ANCHORS {
+            return Err(bad(
+                "anchors".into(),
+                format!("at most {MAX_ANCHORS} anchors are supported, found {m}"),
+            ));
+        }
+        for (i, a) in self.anchors.iter().enumerate() {
+            for (name, v) in [("x", a.x), ("y", a.y), ("z", a.z), ("bias", a.bias)] {
+                finite(v).map_err(|msg| bad(format!("anchors[{i}].{name}"), msg))?;
+            }
+            if let Some(j) = self.anchors[..i].iter().position(|b| b.id == a.id) {
+                return Err(bad(
+                    format!("anchors[{i}].id"),
+                    format!("anchor id {} is used twice (also anchors[{j}])", a.id),
+                ));
+            }
+            if let Some(j) = self.anchors[..i]
+                .iter()
+                .position(|b| (b.x - a.x).hypot(b.y - a.y) < 1e-6)
+            {
+                return Err(bad(
+                    format!("anchors[{i}]"),
+                    format!(
+                        "anchor {} stands on anchor {} (anchors[{j}])",
+                        a.id, self.anchors[j].id
+                    ),
+                ));
+            }
+        }
+        if let Some(ratio) = anchor_spread_ratio(&self.anchors)
+            && ratio < MIN_ANCHOR_SPREAD_RATIO
+        {
+            return Err(bad(
+                "anchors".into(),
+                format!(
+                    "the anchors are collinear (spread ratio {ratio:.1e}): no position can be \
+                     estimated; place at least one anchor off the line of the others"
+                ),
+            ));
+        }
+        for (key, v) in [
+            ("start.x", self.start.x),
+            ("start.y", self.start.y),
+            ("start.theta", self.start.theta),
+            ("goal.x", self.goal.x),
+            ("goal.y", self.goal.y),
+            ("robot.tag_height", self.robot.tag_height),
+        ] {
+            finite(v).map_err(|msg| bad(key.into(), msg))?;
+        }
+        positive("goal.tolerance", self.goal.tolerance).map_err(|(k, m)| bad(k, m))?;
+        for (key, v) in [
+            ("noise.range_std", self.noise.range_std),
+            ("noise.v_std", self.noise.v_std),
+            ("noise.omega_std", self.noise.omega_std),
+            ("noise.nlos_max", self.noise.nlos_max),
+        ] {
+            non_negative(key, v).map_err(|(k, m)| bad(k, m))?;
+        }
+        if self.noise.range_std == 0.0 {
+            return Err(bad(
+                "noise.range_std".into(),
+                "must be > 0: the estimator weights ranges by 1/σρ²".into(),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.noise.nlos_probability) {
+            return Err(bad(
+                "noise.nlos_probability".into(),
+                format!("must be in [0, 1], got {}", self.noise.nlos_probability),
+            ));
+        }
+        positive("rates.ts", self.rates.ts).map_err(|(k, m)| bad(k, m))?;
+        positive("rates.uwb_slot", self.rates.uwb_slot).map_err(|(k, m)| bad(k, m))?;
+        if self.rates.ranging == RangingMode::Tdma {
+            let sweep = self.rates.uwb_slot * m as f64;
+            if sweep > self.rates.ts * (1.0 + 1e-9) {
+                return Err(bad(
+                    "rates.uwb_slot".into(),
+                    format!(
+                        "a TDMA sweep of {m} anchors takes {sweep} s, longer than rates.ts = {} s",
+                        self.rates.ts
+                    ),
+                ));
+            }
+        }
+        let p = &self.planner;
+        positive("planner.gamma_min", p.gamma_min).map_err(|(k, m)| bad(k, m))?;
+        positive("planner.v_max", p.v_max).map_err(|(k, m)| bad(k, m))?;
+        positive("planner.omega_max", p.omega_max).map_err(|(k, m)| bad(k, m))?;
+        if p.gamma_min > p.v_max * self.rates.ts {
+            return Err(bad(
+                "planner.gamma_min".into(),
+                format!(
+                    "must not exceed planner.v_max * rates.ts = {} m, got {}",
+                    p.v_max * self.rates.ts,
+                    p.gamma_min
+                ),
+            ));
+        }
+        if p.max_steps == 0 {
+            return Err(bad("planner.max_steps".into(), "must be at least 1".into()));
+        }
+        match p.alpha {
+            AlphaSchedule::Constant { value } => {
+                positive("planner.alpha.value", value).map_err(|(k, m)| bad(k, m))?
+            }
+            AlphaSchedule::Exponential { phi, tau } => {
+                positive("planner.alpha.phi", phi).map_err(|(k, m)| bad(k, m))?;
+                non_negative("planner.alpha.tau", tau).map_err(|(k, m)| bad(k, m))?;
+            }
+            AlphaSchedule::Information { zeta } => {
+                positive("planner.alpha.zeta", zeta).map_err(|(k, m)| bad(k, m))?
+            }
+        }
+        positive("estimator.max_range", self.estimator.max_range).map_err(|(k, m)| bad(k, m))?;
+        Ok(())
+    }
+
+    /// The anchor with this id and its index.
+    pub fn anchor(&self, id: u32) -> Option<(usize, &AnchorConfig)> {
+        self.anchors.iter().enumerate().find(|(_, a)| a.id == id)
+    }
+}
+
+/// Ratio of the smaller to the larger eigenvalue of the anchors' planar scatter matrix:
+/// 0 when they are collinear, 1 when they spread evenly. `None` with fewer than two anchors.
+pub fn anchor_spread_ratio(anchors: &[AnchorConfig]) -> Option<f64> {
+    if anchors.len() < 2 {
+        return None;
+    }
+    let n = anchors.len() as f64;
+    let (mx, my) = anchors
+        .iter()
+        .fold((0.0, 0.0), |(sx, sy), a| (sx + a.x / n, sy + a.y / n));
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for a in anchors {
+        let (dx, dy) = (a.x - mx, a.y - my);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    let tr = sxx + syy;
+    let det = sxx * syy - sxy * sxy;
+    let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
+    let (l1, l2) = (0.5 * tr + disc, 0.5 * tr - disc);
+    if l1 <= 0.0 {
+        return Some(0.0);
+    }
+    Some((l2 / l1).max(0.0))
+}
+
+fn finite(v: f64) -> Result<(), String> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("must be a finite number, got {v}"))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<(), (String, String)> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err((key.into(), format!("must be a finite number > 0, got {v}")))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<(), (String, String)> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err((key.into(), format!("must be a finite number ≥ 0, got {v}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+        name = "t"
+        seed = 3
+        anchors = [
+          { id = 1, x = 0.0, y = 0.0 },
+          { id = 2, x = 10.0, y = 0.0 },
+          { id = 3, x = 0.0, y = 10.0 },
+        ]
+        start = { x = 1.0, y = 1.0, theta = 0.0 }
+        goal = { x = 9.0, y = 9.0 }
+        [planner]
+        potential = "gm"
+        alpha = { schedule = "exponential", phi = 0.1, tau = 0.15 }
+    "#;
+
+    fn err(text: &str) -> ConfigError {
+        LaunchFile::from_toml_str(text, "x.toml").expect_err("should be rejected")
+    }
+
+    #[test]
+    fn good_file_parses_with_defaults() {
+        let lf = LaunchFile::from_toml_str(GOOD, "x.toml").unwrap();
+        assert_eq!(lf.anchors.len(), 3);
+        assert_eq!(lf.planner.potential, Potential::Gm);
+        assert_eq!(
+            lf.planner.alpha,
+            AlphaSchedule::Exponential {
+                phi: 0.1,
+                tau: 0.15
+            }
+        );
+        assert_eq!(lf.rates.ts, 0.1);
+        assert_eq!(lf.goal.tolerance, 0.3);
+        assert_eq!(lf.estimator.kind, EstimatorKind::Obf);
+    }
+
+    #[test]
+    fn syntax_error_names_the_file_and_line() {
+        let e = err("this is = not [valid\n");
+        let s = e.to_string();
+        assert!(s.starts_with("x.toml: "), "{s}");
+        assert!(s.contains("line 1"), "{s}");
+    }
+
+    #[test]
+    fn wrong_type_names_the_key() {
+        let e = err(&GOOD.replace("seed = 3", "seed = \"three\""));
+        assert_eq!(e.key(), Some("seed"));
+        assert!(e.to_string().contains("x.toml: key `seed`"), "{e}");
+    }
+
+    #[test]
+    fn unknown_key_is_rejected_with_its_path() {
+        let e = err(&format!("{GOOD}\n[noise]\nrange_sdt = 0.1\n"));
+        let s = e.to_string();
+        assert!(s.contains("range_sdt"), "{s}");
+        assert!(
+            s.contains("range_std"),
+            "the message lists the expected keys: {s}"
+        );
+        assert!(e.key().unwrap().starts_with("noise"), "{s}");
+    }
+
+    #[test]
+    fn unknown_potential_is_rejected() {
+        let e = err(&GOOD.replace("\"gm\"", "\"gdop\""));
+        assert_eq!(e.key(), Some("planner.potential"));
+        assert!(e.to_string().contains("tm"), "lists the known ones: {e}");
+    }
+
+    #[test]
+    fn too_few_anchors() {
+        let e = err(&GOOD.replace("{ id = 3, x = 0.0, y = 10.0 },", ""));
+        assert_eq!(e.key(), Some("anchors"));
+        assert!(e.to_string().contains("at least 3"), "{e}");
+    }
+
+    #[test]
+    fn collinear_anchors() {
+        let e = err(&GOOD.replace(
+            "{ id = 3, x = 0.0, y = 10.0 }",
+            "{ id = 3, x = 20.0, y = 0.0 }",
+        ));
+        assert_eq!(e.key(), Some("anchors"));
+        assert!(e.to_string().contains("collinear"), "{e}");
+    }
+
+    #[test]
+    fn duplicate_anchor_id() {
+        let e = err(&GOOD.replace("id = 3", "id = 1"));
+        assert_eq!(e.key(), Some("anchors[2].id"));
+    }
+
+    #[test]
+    fn negative_noise() {
+        let e = err(&format!("{GOOD}\n[noise]\nv_std = -0.1\n"));
+        assert_eq!(e.key(), Some("noise.v_std"));
+        assert!(e.to_string().contains("≥ 0"), "{e}");
+    }
+
+    #[test]
+    fn nan_coordinate() {
+        let e = err(&GOOD.replace("x = 10.0", "x = nan"));
+        assert_eq!(e.key(), Some("anchors[1].x"));
+    }
+
+    #[test]
+    fn missing_goal() {
+        let e = err(&GOOD.replace("goal = { x = 9.0, y = 9.0 }", ""));
+        assert!(e.to_string().contains("goal"), "{e}");
+    }
+
+    #[test]
+    fn unknown_alpha_schedule() {
+        let e = err(&GOOD.replace("exponential", "linear"));
+        assert!(e.to_string().contains("planner.alpha"), "{e}");
+        assert!(e.to_string().contains("information"), "{e}");
+    }
+
+    #[test]
+    fn tdma_sweep_must_fit_in_ts() {
+        let e = err(&format!(
+            "{GOOD}\n[rates]\nranging = \"tdma\"\nuwb_slot = 0.05\n"
+        ));
+        assert_eq!(e.key(), Some("rates.uwb_slot"));
+    }
+
+    #[test]
+    fn missing_file_is_a_read_error() {
+        let e = LaunchFile::from_path(Path::new("/nonexistent/x.toml")).unwrap_err();
+        assert!(matches!(e, ConfigError::Read { .. }));
+        assert!(e.to_string().contains("/nonexistent/x.toml"));
+    }
+
+    #[test]
+    fn spread_ratio() {
+        let a = |x, y| AnchorConfig {
+            id: 0,
+            x,
+            y,
+            z: 0.0,
+            bias: 0.0,
+        };
+        let r = anchor_spread_ratio(&[a(0.0, 0.0), a(1.0, 0.0), a(0.0, 1.0), a(1.0, 1.0)]).unwrap();
+        assert!((r - 1.0).abs() < 1e-12);
+        let r = anchor_spread_ratio(&[a(0.0, 0.0), a(1.0, 1.0), a(2.0, 2.0)]).unwrap();
+        assert!(r < 1e-12);
+    }
+
+    proptest::proptest! {
+        /// Whatever the text, parsing returns a value or an error, never a panic.
+        #[test]
+        fn parser_never_panics(s in ".{0,400}") {
+            let _ = LaunchFile::from_toml_str(&s, "fuzz.toml");
+        }
+        /// Mutations of a good file never panic either.
+        #[test]
+        fn mutated_good_file_never_panics(cut in 0usize..400, junk in "[ -~]{0,12}") {
+            let mut s = GOOD.to_string();
+            let at = cut.min(s.len());
+            let at = (0..=at).rev().find(|i| s.is_char_boundary(*i)).unwrap_or(0);
+            s.insert_str(at, &junk);
+            let _ = LaunchFile::from_toml_str(&s, "fuzz.toml");
+        }
+    }
+}

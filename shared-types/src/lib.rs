@@ -1,0 +1,24 @@
+//! What every uwbnav process and tool shares.
+//!
+//! Why a crate of its own: the launch file is read by every command (`simulate`, `launch`, the
+//! Monte Carlo campaigns) and by every process, and the limits such as [`MAX_ANCHORS`] fix the
+//! layout of the samples that cross process boundaries. Keeping them in one small crate with
+//! no heavy dependencies means one definition, one validation, and one place to change them.
+//!
+//! - [`config`]: the launch-file schema (TOML, serde) and its validation, whose errors name the
+//!   file, the key and what was expected.
+#![forbid(unsafe_code)]
+
+pub mod config;
+
+/// Largest number of anchors a launch file, a sweep of ranges or a sample can hold.
+///
+/// Fixed so that every sample has a fixed size and the estimator's working storage lives on
+/// the stack; 16 covers every deployment of the paper (3 and 4 anchors) with room to spare.
+pub const MAX_ANCHORS: usize = 16;
+
+pub use config::{
+    AlphaSchedule, AnchorConfig, ConfigError, EstimatorConfig, EstimatorKind, GoalConfig,
+    HeadingMode, LaunchFile, NoiseConfig, PlannerConfig, Potential, RangingMode, RatesConfig,
+    RobotConfig, StartConfig,
+};
