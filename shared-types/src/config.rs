@@ -384,6 +384,15 @@ pub struct EstimatorConfig {
     /// Ranges above this are rejected as absurd, m.
     #[serde(default = "default_max_range")]
     pub max_range: f64,
+    /// Align every range of a TDMA sweep to the sweep's epoch with the odometry between the
+    /// two instants (on by default; off reproduces the paper's stacking of the ranges as if
+    /// simultaneous, its Table II baseline). No effect on simultaneous ranging.
+    #[serde(default = "default_true")]
+    pub align_tdma: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_max_range() -> f64 {
@@ -396,6 +405,7 @@ impl Default for EstimatorConfig {
             kind: EstimatorKind::default(),
             heading: HeadingMode::default(),
             max_range: default_max_range(),
+            align_tdma: true,
         }
     }
 }

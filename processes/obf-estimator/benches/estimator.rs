@@ -28,6 +28,7 @@ fn params() -> EstimatorParams {
         max_range: 100.0,
         heading: HeadingMode::Fused,
         heading_known_std: 1.0,
+        align_tdma: true,
     }
 }
 

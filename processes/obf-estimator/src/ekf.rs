@@ -15,6 +15,7 @@ use unicycle::{Pose, wrap_angle};
 
 use crate::estimate::{
     Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry, UNKNOWN_HEADING_VAR,
+    sweep_for_update,
 };
 use crate::motion::propagate;
 use crate::ranges::{RangeSet, planar};
@@ -47,7 +48,8 @@ impl Ekf {
 
 impl Estimator for Ekf {
     fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
-        let valid = planar(ranges, self.params.tag_height, self.params.max_range);
+        let sweep = sweep_for_update(&self.params, &self.last, ranges, odometry);
+        let valid = planar(&sweep, self.params.tag_height, self.params.max_range);
         let mut flags = EstimateFlags::default();
         if valid.rejected > 0 {
             flags.insert(EstimateFlags::RANGES_REJECTED);
@@ -201,6 +203,7 @@ mod tests {
             max_range: 100.0,
             heading: HeadingMode::Fused,
             heading_known_std: 1.0,
+            align_tdma: true,
         };
         let mut rng = ChaCha8Rng::seed_from_u64(99);
         let nv = Normal::new(0.0, v_std).unwrap();
@@ -256,6 +259,7 @@ mod tests {
             max_range: 100.0,
             heading: HeadingMode::Fused,
             heading_known_std: 1.0,
+            align_tdma: true,
         };
         let mut f = Ekf::new(params);
         let mut truth = Pose::new(2.0, 5.0, 2.5);

@@ -117,6 +117,8 @@ pub struct EstimatorParams {
     pub heading: HeadingMode,
     /// Above this heading standard deviation the heading is flagged unknown, rad.
     pub heading_known_std: f64,
+    /// Align the ranges of a TDMA sweep to the epoch ([`crate::ranges::align_to_epoch`]).
+    pub align_tdma: bool,
 }
 
 impl EstimatorParams {
@@ -129,6 +131,7 @@ impl EstimatorParams {
             max_range: lf.estimator.max_range,
             heading: lf.estimator.heading,
             heading_known_std: DEFAULT_HEADING_KNOWN_STD,
+            align_tdma: lf.estimator.align_tdma,
         }
     }
 }
@@ -140,6 +143,29 @@ pub const DEFAULT_HEADING_KNOWN_STD: f64 = 1.0;
 /// Heading variance given before the heading has ever been observed, rad² (uniform on the
 /// circle: π²/3).
 pub const UNKNOWN_HEADING_VAR: f64 = std::f64::consts::PI * std::f64::consts::PI / 3.0;
+
+/// The sweep an estimator works on: `ranges` aligned to the epoch when alignment is on and
+/// the previous estimate has a known heading ([`crate::ranges::align_to_epoch`]), otherwise
+/// the ranges as given (stacked as if simultaneous, the paper's baseline).
+pub fn sweep_for_update(
+    params: &EstimatorParams,
+    last: &Estimate,
+    ranges: &RangeSet,
+    odometry: Odometry,
+) -> RangeSet {
+    let mut set = *ranges;
+    if params.align_tdma && last.is_valid() && !last.flags.contains(EstimateFlags::HEADING_UNKNOWN)
+    {
+        crate::ranges::align_to_epoch(
+            &mut set,
+            last.pose.theta,
+            last.var_theta(),
+            odometry,
+            params.v_std,
+        );
+    }
+    set
+}
 
 /// A pose estimator fed once per epoch with the epoch's ranges and the odometry since the
 /// previous epoch. Implementations allocate nothing per update.

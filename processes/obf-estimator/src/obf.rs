@@ -30,6 +30,7 @@ use uwbnav_types::HeadingMode;
 
 use crate::estimate::{
     Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry, UNKNOWN_HEADING_VAR,
+    sweep_for_update,
 };
 use crate::motion::propagate;
 use crate::ranges::{RangeSet, planar};
@@ -94,7 +95,8 @@ pub fn chord_heading(
 
 impl Estimator for Obf {
     fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
-        let valid = planar(ranges, self.params.tag_height, self.params.max_range);
+        let sweep = sweep_for_update(&self.params, &self.last, ranges, odometry);
+        let valid = planar(&sweep, self.params.tag_height, self.params.max_range);
         let mut flags = EstimateFlags::default();
         if valid.rejected > 0 {
             flags.insert(EstimateFlags::RANGES_REJECTED);
@@ -220,6 +222,7 @@ mod tests {
             max_range: 100.0,
             heading,
             heading_known_std: 1.0,
+            align_tdma: true,
         }
     }
 

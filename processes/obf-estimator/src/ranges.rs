@@ -4,10 +4,23 @@
 //! everything the outside world can send (NaN, infinities, negative or absurd ranges, zero or
 //! negative variances, a range shorter than the anchor's height above the tag) into a counted
 //! rejection, never into a NaN downstream. Valid ranges are projected onto the tag's plane.
+//!
+//! # Aligning a TDMA sweep to its epoch
+//! On the real devices one anchor is ranged per 25 ms slot, so the ranges of one sweep are
+//! taken at different positions of a moving robot; stacking them as if simultaneous costs
+//! accuracy at speed (the paper's Table II). [`align_to_epoch`] moves each range to the
+//! epoch: a range taken `age` seconds before the epoch, when the robot was at
+//! `p(t_e - age) = p(t_e) - δ`, equals the distance from `p(t_e)` to a *virtual anchor* at
+//! `a + δ`. `δ` is the unicycle displacement over the last `age` seconds under the odometry,
+//! from the previous epoch's heading: `δ = D(dt) - D(dt - age)`, `D(τ)` the chord of eq. (2)
+//! after `τ` seconds. Its uncertainty is added to the range variance:
+//! `(age σv)² + |δ|² σθ²`.
 
 use nalgebra::{Vector2, Vector3};
+use unicycle::displacement;
 
 use crate::MAX_ANCHORS;
+use crate::estimate::Odometry;
 
 /// One anchor range.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -133,6 +146,44 @@ impl RangeSet {
     pub fn overflow(&self) -> u32 {
         self.overflow
     }
+    /// The ranges held, mutably.
+    pub fn as_mut_slice(&mut self) -> &mut [Range] {
+        &mut self.items[..self.len]
+    }
+}
+
+/// Align the ranges of a sweep to its epoch (see the module documentation): each range with
+/// `age > 0` gets a virtual anchor shifted by the displacement the robot made since it was
+/// taken, and its variance grows by that shift's uncertainty. `heading` and `heading_var` are
+/// those of the previous epoch's estimate (the start of the odometry interval); ages beyond
+/// the interval are clamped to it. Returns the number of ranges aligned.
+pub fn align_to_epoch(
+    set: &mut RangeSet,
+    heading: f64,
+    heading_var: f64,
+    odometry: Odometry,
+    v_std: f64,
+) -> u32 {
+    let dt = odometry.dt;
+    if !(dt > 0.0 && heading.is_finite() && heading_var.is_finite()) {
+        return 0;
+    }
+    let (ex, ey, _) = displacement(heading, odometry.twist, dt);
+    let mut n = 0;
+    for r in set.as_mut_slice() {
+        if !(r.age > 0.0 && r.age.is_finite()) {
+            continue;
+        }
+        let age = r.age.min(dt);
+        let (bx, by, _) = displacement(heading, odometry.twist, dt - age);
+        let (dx, dy) = (ex - bx, ey - by);
+        r.anchor.x += dx;
+        r.anchor.y += dy;
+        r.variance += (age * v_std).powi(2) + (dx * dx + dy * dy) * heading_var;
+        r.age = 0.0;
+        n += 1;
+    }
+    n
 }
 
 /// Valid planar ranges of one epoch, on the stack.
@@ -273,6 +324,41 @@ mod tests {
         let p = validate(&a, 0.0, 100.0).unwrap();
         assert!((p.range - 4.0).abs() < 1e-12);
         assert!((p.variance - 0.01 * (5.0f64 / 4.0).powi(2)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn aligned_ranges_are_the_distances_from_the_epoch_position() {
+        use unicycle::{Pose, Twist};
+        let tw = Twist::new(0.8, 0.9);
+        let start = Pose::new(2.0, 3.0, 0.4);
+        let dt = 0.1;
+        let epoch = unicycle::step(start, tw, dt);
+        let anchors = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(6.0, 0.0, 0.0),
+            Vector3::new(6.0, 6.0, 0.0),
+        ];
+        let mut s = RangeSet::new();
+        for (j, a) in anchors.iter().enumerate() {
+            let age = (2 - j) as f64 * 0.025;
+            let at = unicycle::step(start, tw, dt - age);
+            let mut r = Range::new(*a, (at.x - a.x).hypot(at.y - a.y), 1e-4);
+            r.age = age;
+            s.push(r);
+        }
+        let n = align_to_epoch(&mut s, start.theta, 0.0, Odometry::new(tw, dt), 0.0);
+        assert_eq!(n, 2, "the newest range (age 0) needs no alignment");
+        for r in s.as_slice() {
+            let d = (epoch.x - r.anchor.x).hypot(epoch.y - r.anchor.y);
+            assert!((d - r.range).abs() < 1e-12, "{d} vs {}", r.range);
+        }
+        // without odometry nothing is touched
+        let before = s;
+        assert_eq!(
+            align_to_epoch(&mut s, 0.0, 0.0, Odometry::default(), 0.0),
+            0
+        );
+        assert_eq!(before.as_slice(), s.as_slice());
     }
 
     #[test]

@@ -282,17 +282,21 @@ mod tests {
     }
 
     #[test]
-    fn tdma_ranges_are_taken_along_the_path() {
-        // with a fast robot, stacking TDMA ranges as simultaneous costs accuracy (Table II)
-        let fast =
-            "[rates]\nranging = \"tdma\"\n[planner]\nv_max = 2.0\n[noise]\nrange_std = 0.01\n";
-        let slow = "[planner]\nv_max = 2.0\n[noise]\nrange_std = 0.01\n";
-        let (mut tdma, mut simul) = (0.0, 0.0);
-        for s in 0..5 {
-            tdma += run_summary(&lf(fast), s, 0, |_| {}).rmse_xy_m;
-            simul += run_summary(&lf(slow), s, 0, |_| {}).rmse_xy_m;
+    fn tdma_ranges_are_taken_along_the_path_and_alignment_recovers_the_accuracy() {
+        // a fast robot: stacking TDMA ranges as if simultaneous costs accuracy (Table II);
+        // aligning them to the epoch with odometry wins most of it back
+        let common = "[planner]\nv_max = 2.0\n[noise]\nrange_std = 0.01\n";
+        let stacked =
+            format!("{common}[rates]\nranging = \"tdma\"\n[estimator]\nalign_tdma = false\n");
+        let aligned = format!("{common}[rates]\nranging = \"tdma\"\n");
+        let (mut st, mut al, mut si) = (0.0, 0.0, 0.0);
+        for s in 0..8 {
+            st += run_summary(&lf(&stacked), s, 0, |_| {}).rmse_xy_m;
+            al += run_summary(&lf(&aligned), s, 0, |_| {}).rmse_xy_m;
+            si += run_summary(&lf(common), s, 0, |_| {}).rmse_xy_m;
         }
-        assert!(tdma > 1.5 * simul, "tdma {tdma} vs simultaneous {simul}");
+        assert!(st > 1.5 * si, "stacked {st} vs simultaneous {si}");
+        assert!(al < 0.75 * st, "aligned {al} vs stacked {st}");
     }
 
     #[test]
