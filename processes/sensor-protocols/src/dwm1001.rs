@@ -1,0 +1,253 @@
+//! The DWM1001 `lec` stream.
+//!
+//! In its UART shell (`\r\r` to enter, then `lec` to start the stream) the DWM1001 tag
+//! prints one line per position update:
+//!
+//! ```text
+//! DIST,4,AN0,1C2B,0.00,0.00,2.00,3.21,AN1,9A04,6.00,0.00,2.00,4.02,...,POS,1.23,2.34,0.00,87
+//! ```
+//!
+//! `DIST,<n>` then `n` groups `AN<i>,<id>,<x>,<y>,<z>,<dist>` (the anchor's short id in hex,
+//! its configured position and the measured distance, m), and optionally
+//! `POS,<x>,<y>,<z>,<qf>`: the device's own position estimate and its quality factor
+//! (0-100). [`parse_lec`] accepts exactly that, rejects everything else with a
+//! [`LecError`] saying why, and never panics. A distance that is not a finite number is an
+//! error for the whole line: a device that prints garbage in one field is not trusted for the
+//! others.
+
+use uwbnav_types::MAX_ANCHORS;
+
+/// One anchor group of a `lec` line.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LecAnchor {
+    /// Anchor short id (printed in hex by the device).
+    pub id: u32,
+    /// Anchor position as configured in the device, m.
+    pub position: [f64; 3],
+    /// Measured distance, m.
+    pub distance: f64,
+}
+
+/// The device's own position estimate (the optional `POS` group).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LecPosition {
+    /// Position, m.
+    pub position: [f64; 3],
+    /// Quality factor, 0-100.
+    pub quality: u8,
+}
+
+/// One parsed `lec` line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LecLine {
+    anchors: [LecAnchor; MAX_ANCHORS],
+    count: usize,
+    /// The device's own position, if printed.
+    pub position: Option<LecPosition>,
+}
+
+impl LecLine {
+    /// The anchor groups, in the order printed.
+    pub fn anchors(&self) -> &[LecAnchor] {
+        &self.anchors[..self.count]
+    }
+}
+
+/// Why a line was rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum LecError {
+    /// The line does not start with `DIST`.
+    #[error("not a DIST line")]
+    NotDist,
+    /// The anchor count is missing or not a number.
+    #[error("bad anchor count")]
+    BadCount,
+    /// More anchor groups than [`MAX_ANCHORS`].
+    #[error("more than {MAX_ANCHORS} anchors")]
+    TooManyAnchors,
+    /// An anchor group is cut short or its label is not `AN<i>`.
+    #[error("anchor group {0} is malformed")]
+    BadAnchor(usize),
+    /// A number of anchor group `{0}` did not parse or is not finite.
+    #[error("anchor group {0} has a bad number")]
+    BadNumber(usize),
+    /// The `POS` group is malformed.
+    #[error("bad POS group")]
+    BadPosition,
+    /// Fields after the last group.
+    #[error("trailing fields")]
+    Trailing,
+}
+
+fn finite(s: Option<&str>) -> Option<f64> {
+    let v: f64 = s?.trim().parse().ok()?;
+    v.is_finite().then_some(v)
+}
+
+/// Parse one `lec` line (without its line end).
+pub fn parse_lec(line: &str) -> Result<LecLine, LecError> {
+    let mut f = line.trim().split(',');
+    if f.next().map(str::trim) != Some("DIST") {
+        return Err(LecError::NotDist);
+    }
+    let n: usize = f
+        .next()
+        .and_then(|s| s.trim().parse().ok())
+        .ok_or(LecError::BadCount)?;
+    if n > MAX_ANCHORS {
+        return Err(LecError::TooManyAnchors);
+    }
+    let mut out = LecLine {
+        anchors: [LecAnchor::default(); MAX_ANCHORS],
+        count: n,
+        position: None,
+    };
+    for i in 0..n {
+        let label = f.next().map(str::trim).ok_or(LecError::BadAnchor(i))?;
+        if label
+            .strip_prefix("AN")
+            .and_then(|d| d.parse::<usize>().ok())
+            != Some(i)
+        {
+            return Err(LecError::BadAnchor(i));
+        }
+        let id = f
+            .next()
+            .and_then(|s| u32::from_str_radix(s.trim(), 16).ok())
+            .ok_or(LecError::BadAnchor(i))?;
+        let x = finite(f.next()).ok_or(LecError::BadNumber(i))?;
+        let y = finite(f.next()).ok_or(LecError::BadNumber(i))?;
+        let z = finite(f.next()).ok_or(LecError::BadNumber(i))?;
+        let d = finite(f.next()).ok_or(LecError::BadNumber(i))?;
+        out.anchors[i] = LecAnchor {
+            id,
+            position: [x, y, z],
+            distance: d,
+        };
+    }
+    match f.next().map(str::trim) {
+        None => {}
+        Some("POS") => {
+            let x = finite(f.next()).ok_or(LecError::BadPosition)?;
+            let y = finite(f.next()).ok_or(LecError::BadPosition)?;
+            let z = finite(f.next()).ok_or(LecError::BadPosition)?;
+            let q: u8 = f
+                .next()
+                .and_then(|s| s.trim().parse().ok())
+                .filter(|q| *q <= 100)
+                .ok_or(LecError::BadPosition)?;
+            out.position = Some(LecPosition {
+                position: [x, y, z],
+                quality: q,
+            });
+        }
+        Some(_) => return Err(LecError::Trailing),
+    }
+    if f.next().is_some() {
+        return Err(LecError::Trailing);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const LINE: &str = "DIST,4,AN0,1C2B,0.00,0.00,2.00,3.21,AN1,9A04,6.00,0.00,2.00,4.02,\
+AN2,0A3F,6.00,6.00,2.00,5.10,AN3,D2E1,0.00,6.00,2.00,4.44,POS,2.31,2.05,0.00,87";
+
+    #[test]
+    fn parses_a_full_line() {
+        let l = parse_lec(LINE).unwrap();
+        assert_eq!(l.anchors().len(), 4);
+        assert_eq!(l.anchors()[0].id, 0x1C2B);
+        assert_eq!(l.anchors()[1].position, [6.0, 0.0, 2.0]);
+        assert_eq!(l.anchors()[3].distance, 4.44);
+        assert_eq!(l.position.unwrap().quality, 87);
+    }
+
+    #[test]
+    fn parses_without_pos_and_with_spaces() {
+        let l = parse_lec(" DIST, 1, AN0, 00FF, 1.5, -2.0, 0.0, 2.5 ").unwrap();
+        assert_eq!(l.anchors()[0].id, 0xFF);
+        assert!(l.position.is_none());
+        assert_eq!(parse_lec("DIST,0").unwrap().anchors().len(), 0);
+    }
+
+    #[test]
+    fn rejects_what_is_wrong() {
+        assert_eq!(parse_lec("dwm> "), Err(LecError::NotDist));
+        assert_eq!(parse_lec("DIST,x"), Err(LecError::BadCount));
+        assert_eq!(parse_lec("DIST,99"), Err(LecError::TooManyAnchors));
+        assert_eq!(
+            parse_lec("DIST,2,AN0,1,0,0,0,1.0"),
+            Err(LecError::BadAnchor(1))
+        );
+        assert_eq!(
+            parse_lec("DIST,1,AN1,1,0,0,0,1.0"),
+            Err(LecError::BadAnchor(0))
+        );
+        assert_eq!(
+            parse_lec("DIST,1,AN0,zz,0,0,0,1.0"),
+            Err(LecError::BadAnchor(0))
+        );
+        assert_eq!(
+            parse_lec("DIST,1,AN0,1,0,0,0,nan"),
+            Err(LecError::BadNumber(0))
+        );
+        assert_eq!(
+            parse_lec("DIST,1,AN0,1,0,0,0,inf"),
+            Err(LecError::BadNumber(0))
+        );
+        assert_eq!(
+            parse_lec("DIST,1,AN0,1,0,0,0,1.0,POS,1,2"),
+            Err(LecError::BadPosition)
+        );
+        assert_eq!(
+            parse_lec("DIST,1,AN0,1,0,0,0,1.0,POS,1,2,3,101"),
+            Err(LecError::BadPosition)
+        );
+        assert_eq!(
+            parse_lec("DIST,1,AN0,1,0,0,0,1.0,XYZ"),
+            Err(LecError::Trailing)
+        );
+        assert_eq!(
+            parse_lec("DIST,1,AN0,1,0,0,0,1.0,POS,1,2,3,4,5"),
+            Err(LecError::Trailing)
+        );
+        // a line cut mid-way (the device was unplugged)
+        assert!(parse_lec(&LINE[..60]).is_err());
+    }
+
+    proptest! {
+        #[test]
+        fn never_panics(s in ".{0,300}") {
+            let _ = parse_lec(&s);
+        }
+        #[test]
+        fn never_panics_on_mutated_lines(cut in 0usize..200, junk in "[ -~]{0,8}") {
+            let mut s = LINE.to_string();
+            let at = cut.min(s.len());
+            s.insert_str(at, &junk);
+            if let Ok(l) = parse_lec(&s) {
+                for a in l.anchors() {
+                    prop_assert!(a.distance.is_finite());
+                }
+            }
+        }
+        #[test]
+        fn round_trips_printed_lines(ds in prop::collection::vec(0.0f64..100.0, 0..16), ids in prop::collection::vec(0u32..0xFFFF, 16)) {
+            let mut s = format!("DIST,{}", ds.len());
+            for (i, d) in ds.iter().enumerate() {
+                s.push_str(&format!(",AN{i},{:04X},1.00,2.00,0.50,{d:.3}", ids[i]));
+            }
+            let l = parse_lec(&s).unwrap();
+            prop_assert_eq!(l.anchors().len(), ds.len());
+            for (i, a) in l.anchors().iter().enumerate() {
+                prop_assert_eq!(a.id, ids[i]);
+                prop_assert!((a.distance - ds[i]).abs() < 1e-3);
+            }
+        }
+    }
+}

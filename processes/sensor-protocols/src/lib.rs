@@ -1,0 +1,19 @@
+//! Pure parsers of the serial line protocols the robot's devices speak.
+//!
+//! Why a crate of its own: serial input is where the outside world enters the pipeline
+//! byte by byte: garbage, partial lines, unplugged cables. The parsing is kept apart from
+//! the port handling (in the reader processes) so it can be tested exhaustively and fuzzed
+//! (property tests assert that no input panics), and it allocates nothing per line.
+//!
+//! - [`framer`]: bytes to complete lines, with a length cap, discarding partial and overlong
+//!   lines and counting what it discards.
+//! - [`dwm1001`]: the `lec` CSV stream of the Decawave/Qorvo DWM1001 UART shell
+//!   (`DIST,<n>,AN0,<id>,<x>,<y>,<z>,<dist>,...[,POS,<x>,<y>,<z>,<qf>]`).
+//! - [`encoder`]: uwbnav's documented encoder line protocol
+//!   (`ENC,<device_time_us>,<left_ticks>,<right_ticks>[*<checksum>]`) and the conversion of
+//!   tick differences, with counter wrap-around, to forward and turn rates.
+#![forbid(unsafe_code)]
+
+pub mod dwm1001;
+pub mod encoder;
+pub mod framer;
