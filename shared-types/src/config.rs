@@ -389,6 +389,12 @@ pub struct EstimatorConfig {
     /// simultaneous, its Table II baseline). No effect on simultaneous ranging.
     #[serde(default = "default_true")]
     pub align_tdma: bool,
+    /// Innovation gate for outliers (NLOS), in standard deviations; absent: no gating.
+    /// The ObF drops the range with the largest normalised residual of its own fix while that
+    /// exceeds the gate and at least four ranges remain (no prior needed); the EKF skips a
+    /// range whose normalised innovation exceeds it.
+    #[serde(default)]
+    pub gate_sigma: Option<f64>,
 }
 
 fn default_true() -> bool {
@@ -406,6 +412,7 @@ impl Default for EstimatorConfig {
             heading: HeadingMode::default(),
             max_range: default_max_range(),
             align_tdma: true,
+            gate_sigma: None,
         }
     }
 }
@@ -629,6 +636,9 @@ impl LaunchFile {
             }
         }
         positive("estimator.max_range", self.estimator.max_range).map_err(|(k, m)| bad(k, m))?;
+        if let Some(g) = self.estimator.gate_sigma {
+            positive("estimator.gate_sigma", g).map_err(|(k, m)| bad(k, m))?;
+        }
         Ok(())
     }
 

@@ -6,7 +6,6 @@ use nalgebra::Vector3;
 use obf_estimator::{Ekf, Estimator, EstimatorParams, Obf, Odometry, Range, RangeSet};
 use std::hint::black_box;
 use unicycle::Twist;
-use uwbnav_types::HeadingMode;
 
 fn sweep(m: usize, t: f64) -> RangeSet {
     let mut s = RangeSet::new();
@@ -21,15 +20,7 @@ fn sweep(m: usize, t: f64) -> RangeSet {
 }
 
 fn params() -> EstimatorParams {
-    EstimatorParams {
-        v_std: 0.01,
-        omega_std: 0.01,
-        tag_height: 0.0,
-        max_range: 100.0,
-        heading: HeadingMode::Fused,
-        heading_known_std: 1.0,
-        align_tdma: true,
-    }
+    EstimatorParams::new(0.01, 0.01)
 }
 
 fn bench(c: &mut Criterion) {

@@ -6,6 +6,10 @@
 //! `h(s) = |p - a|`, `H = [(x - X)/h, (y - Y)/h, 0]`, Joseph form. Sequential scalar updates
 //! equal one batch update for independent ranges, up to the relinearisation between them.
 //!
+//! With `gate_sigma` a range whose normalised innovation exceeds the gate is skipped, but
+//! only when at least three ranges (and half of them) pass: otherwise the prediction is the
+//! likelier culprit and every range is taken, so the filter can never lock itself out.
+//!
 //! Unlike the ObF, an EKF needs an initial state. It is initialised from the first WLS fix
 //! ([`crate::wls`]) with heading 0 and the uniform heading variance π²/3, so the comparison
 //! with the ObF is fair: neither is told the start pose.
@@ -94,6 +98,27 @@ impl Estimator for Ekf {
         );
         let mut s = Vector3::new(pose.x, pose.y, pose.theta);
         let mut used = 0u32;
+        let mut gated = 0u32;
+        // Gate only when most ranges agree with the prediction: when fewer than three (or
+        // than half) would pass, the prediction is the likelier culprit, and gating would lock
+        // the filter out of every measurement for good. Then every range is taken.
+        let gate = self.params.gate_sigma.filter(|g| {
+            let pass = valid
+                .as_slice()
+                .iter()
+                .filter(|r| {
+                    let (dx, dy) = (s.x - r.anchor.x, s.y - r.anchor.y);
+                    let h = dx.hypot(dy);
+                    if h < 1e-9 {
+                        return true;
+                    }
+                    let hrow = RowVector3::new(dx / h, dy / h, 0.0);
+                    let iv = (hrow * p * hrow.transpose())[0] + r.variance;
+                    (r.range - h).powi(2) <= g * g * iv
+                })
+                .count();
+            pass >= 3 && 2 * pass >= valid.len()
+        });
         for r in valid.as_slice() {
             let dx = s.x - r.anchor.x;
             let dy = s.y - r.anchor.y;
@@ -107,8 +132,15 @@ impl Estimator for Ekf {
             if !(innov_var.is_finite() && innov_var > 0.0) {
                 continue;
             }
+            let innov = r.range - h;
+            if let Some(gate) = gate
+                && innov * innov > gate * gate * innov_var
+            {
+                gated += 1;
+                continue;
+            }
             let k = ph / innov_var;
-            s += k * (r.range - h);
+            s += k * innov;
             let ikh = Matrix3::identity() - k * hrow;
             p = ikh * p * ikh.transpose() + k * r.variance * k.transpose();
             used += 1;
@@ -123,12 +155,15 @@ impl Estimator for Ekf {
             }
         }
         flags.insert(self.heading_flag(p[(2, 2)]));
+        if gated > 0 {
+            flags.insert(EstimateFlags::RANGES_GATED);
+        }
         let est = Estimate {
             pose: Pose::new(s.x, s.y, wrap_angle(s.z)),
             cov: p,
             flags,
             ranges_used: used,
-            ranges_rejected: valid.rejected,
+            ranges_rejected: valid.rejected + gated,
         };
         self.last = est;
         est
@@ -156,7 +191,6 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
     use unicycle::Twist;
-    use uwbnav_types::HeadingMode;
 
     const TS: f64 = 0.1;
 
@@ -196,15 +230,7 @@ mod tests {
         let n = 2000;
         let (lo, hi) = crate::testutil::chi2_mean_interval(2, n);
         let (sigma, v_std, omega_std) = (0.05, 0.02, 0.02);
-        let params = EstimatorParams {
-            v_std,
-            omega_std,
-            tag_height: 0.0,
-            max_range: 100.0,
-            heading: HeadingMode::Fused,
-            heading_known_std: 1.0,
-            align_tdma: true,
-        };
+        let params = EstimatorParams::new(v_std, omega_std);
         let mut rng = ChaCha8Rng::seed_from_u64(99);
         let nv = Normal::new(0.0, v_std).unwrap();
         let nw = Normal::new(0.0, omega_std).unwrap();
@@ -252,15 +278,7 @@ mod tests {
     fn converges_from_an_unknown_heading() {
         let anchors = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)];
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let params = EstimatorParams {
-            v_std: 0.01,
-            omega_std: 0.01,
-            tag_height: 0.0,
-            max_range: 100.0,
-            heading: HeadingMode::Fused,
-            heading_known_std: 1.0,
-            align_tdma: true,
-        };
+        let params = EstimatorParams::new(0.01, 0.01);
         let mut f = Ekf::new(params);
         let mut truth = Pose::new(2.0, 5.0, 2.5);
         let tw = Twist::new(0.5, 0.0);

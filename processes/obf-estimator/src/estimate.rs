@@ -24,6 +24,8 @@ impl EstimateFlags {
     pub const NO_ESTIMATE: Self = Self(1 << 4);
     /// Some ranges of the epoch were rejected (NaN, negative, absurd, overflow).
     pub const RANGES_REJECTED: Self = Self(1 << 5);
+    /// Some ranges were dropped by the outlier gate (counted in `ranges_rejected`).
+    pub const RANGES_GATED: Self = Self(1 << 6);
 
     /// All bits of `other` are set.
     pub fn contains(self, other: Self) -> bool {
@@ -119,9 +121,27 @@ pub struct EstimatorParams {
     pub heading_known_std: f64,
     /// Align the ranges of a TDMA sweep to the epoch ([`crate::ranges::align_to_epoch`]).
     pub align_tdma: bool,
+    /// Outlier gate in standard deviations (`None`: off).
+    pub gate_sigma: Option<f64>,
 }
 
 impl EstimatorParams {
+    /// Parameters for odometry noise `(v_std, omega_std)` with every other field at its
+    /// default: tag at height 0, ranges up to 200 m, fused heading, TDMA alignment on, no
+    /// outlier gate.
+    pub fn new(v_std: f64, omega_std: f64) -> Self {
+        Self {
+            v_std,
+            omega_std,
+            tag_height: 0.0,
+            max_range: 200.0,
+            heading: HeadingMode::Fused,
+            heading_known_std: DEFAULT_HEADING_KNOWN_STD,
+            align_tdma: true,
+            gate_sigma: None,
+        }
+    }
+
     /// The parameters a launch file gives.
     pub fn from_config(lf: &LaunchFile) -> Self {
         Self {
@@ -132,6 +152,7 @@ impl EstimatorParams {
             heading: lf.estimator.heading,
             heading_known_std: DEFAULT_HEADING_KNOWN_STD,
             align_tdma: lf.estimator.align_tdma,
+            gate_sigma: lf.estimator.gate_sigma,
         }
     }
 }

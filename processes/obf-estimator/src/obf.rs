@@ -34,7 +34,7 @@ use crate::estimate::{
 };
 use crate::motion::propagate;
 use crate::ranges::{RangeSet, planar};
-use crate::wls::{FixError, wls_fix};
+use crate::wls::{FixError, gated_wls_fix, wls_fix};
 
 /// Smallest chord length squared that still says something about the heading, m².
 const MIN_CHORD_SQ: f64 = 1e-12;
@@ -101,7 +101,18 @@ impl Estimator for Obf {
         if valid.rejected > 0 {
             flags.insert(EstimateFlags::RANGES_REJECTED);
         }
-        let fix = wls_fix(valid.as_slice());
+        let (fix, valid) = match self.params.gate_sigma {
+            Some(gate) => {
+                let (fix, kept, dropped) = gated_wls_fix(&valid, gate);
+                if dropped > 0 {
+                    flags.insert(EstimateFlags::RANGES_GATED);
+                }
+                let mut kept = kept;
+                kept.rejected += dropped;
+                (fix, kept)
+            }
+            None => (wls_fix(valid.as_slice()), valid),
+        };
         let est = match fix {
             Ok(fix) => {
                 flags.insert(EstimateFlags::POSITION_FIX);
@@ -216,13 +227,8 @@ mod tests {
 
     fn params(heading: HeadingMode) -> EstimatorParams {
         EstimatorParams {
-            v_std: 0.01,
-            omega_std: 0.01,
-            tag_height: 0.0,
-            max_range: 100.0,
             heading,
-            heading_known_std: 1.0,
-            align_tdma: true,
+            ..EstimatorParams::new(0.01, 0.01)
         }
     }
 

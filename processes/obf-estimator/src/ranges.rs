@@ -236,6 +236,14 @@ impl PlanarSet {
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
+    /// Remove the range at `i` (order of the others kept; the first stays the reference
+    /// anchor unless it is the one removed).
+    pub fn remove(&mut self, i: usize) {
+        if i < self.len {
+            self.items.copy_within(i + 1..self.len, i);
+            self.len -= 1;
+        }
+    }
 }
 
 /// Check one range and project it onto the plane of a tag at `tag_height`.

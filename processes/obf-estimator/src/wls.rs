@@ -22,7 +22,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 
-use crate::ranges::PlanarRange;
+use crate::ranges::{PlanarRange, PlanarSet};
 
 /// A position fix and its covariance.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -115,6 +115,58 @@ fn accumulate(
     let m = swrr - (c * swr) * swr.transpose();
     let b = swrh - (c * swh) * swr;
     (m, b)
+}
+
+/// Largest normalised residual `|zᵢ - |p - aᵢ|| / σᵢ` of a fix at `p`.
+fn worst_residual(ranges: &[PlanarRange], p: Vector2<f64>) -> f64 {
+    ranges
+        .iter()
+        .map(|r| ((r.range - (p - r.anchor).norm()) / r.variance.sqrt()).abs())
+        .fold(0.0, f64::max)
+}
+
+/// The WLS fix with outlier detection and exclusion: when the largest normalised residual
+/// `|zᵢ - |p̂ - aᵢ|| / σᵢ` of the fix exceeds `gate`, every leave-one-out subset (of at least
+/// three ranges that still over-determine... i.e. from four ranges up) is fitted and the
+/// subset whose own worst residual is smallest is kept; this repeats while it helps and at
+/// least four ranges remain. Removing the worst residual of the full fit instead is
+/// unreliable with few anchors, because one outlier pulls the fix towards itself and
+/// spreads its error over the others. No prior is used, so the ObF stays globally
+/// observable. Returns the fix, the ranges kept and how many were dropped.
+pub fn gated_wls_fix(
+    ranges: &PlanarSet,
+    gate: f64,
+) -> (Result<PositionFix, FixError>, PlanarSet, u32) {
+    let mut kept = *ranges;
+    let mut dropped = 0;
+    loop {
+        let fix = wls_fix(kept.as_slice());
+        let score = match &fix {
+            Ok(f) => worst_residual(kept.as_slice(), f.p),
+            Err(_) => f64::INFINITY,
+        };
+        if score <= gate || kept.len() < 4 {
+            return (fix, kept, dropped);
+        }
+        let mut best: Option<(usize, f64)> = None;
+        for i in 0..kept.len() {
+            let mut sub = kept;
+            sub.remove(i);
+            if let Ok(f) = wls_fix(sub.as_slice()) {
+                let sc = worst_residual(sub.as_slice(), f.p);
+                if best.is_none_or(|(_, b)| sc < b) {
+                    best = Some((i, sc));
+                }
+            }
+        }
+        match best {
+            Some((i, sc)) if sc < score => {
+                kept.remove(i);
+                dropped += 1;
+            }
+            _ => return (fix, kept, dropped),
+        }
+    }
 }
 
 /// Plain (unweighted) least-squares multilateration: `p̂ = ½ (ΣᵀΣ)⁻¹ Σᵀ h`. The baseline of
@@ -298,6 +350,40 @@ mod tests {
             0.1,
         );
         assert_eq!(wls_fix(&rs), Err(FixError::Degenerate));
+    }
+
+    #[test]
+    fn gating_drops_an_nlos_outlier_and_keeps_clean_sweeps() {
+        let p = Vector2::new(3.0, 4.0);
+        let five = [
+            (0.0, 0.0),
+            (10.0, 0.0),
+            (10.0, 10.0),
+            (0.0, 10.0),
+            (5.0, -2.0),
+        ];
+        let mut set = PlanarSet::new();
+        for r in ranges_at(p, &five, 0.05) {
+            set.push(r);
+        }
+        let (fix, kept, dropped) = gated_wls_fix(&set, 3.0);
+        assert_eq!((dropped, kept.len()), (0, 5));
+        assert!((fix.unwrap().p - p).norm() < 1e-9);
+        let mut bad = set;
+        bad.remove(2);
+        bad.push(PlanarRange::new(
+            Vector2::new(10.0, 10.0),
+            (p - Vector2::new(10.0, 10.0)).norm() + 1.5,
+            0.0025,
+        ));
+        let (fix, kept, dropped) = gated_wls_fix(&bad, 3.0);
+        assert_eq!((dropped, kept.len()), (1, 4));
+        assert!((fix.unwrap().p - p).norm() < 1e-9, "the outlier is gone");
+        let (fix, _, _) = gated_wls_fix(&bad, 1e9);
+        assert!(
+            (fix.unwrap().p - p).norm() > 0.1,
+            "without gating the outlier pulls the fix"
+        );
     }
 
     #[test]

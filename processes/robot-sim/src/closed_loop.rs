@@ -300,6 +300,24 @@ mod tests {
     }
 
     #[test]
+    fn gating_rejects_nlos_outliers_in_both_estimators() {
+        let nlos = "[noise]\nrange_std = 0.02\nnlos_probability = 0.1\nnlos_max = 2.0\n";
+        for est in ["obf", "ekf"] {
+            let (mut plain, mut gated) = (0.0, 0.0);
+            for s in 0..10 {
+                let base = format!("{nlos}[estimator]\nkind = \"{est}\"\n");
+                plain += run_summary(&lf(&base), s, 0, |_| {}).rmse_xy_m;
+                gated +=
+                    run_summary(&lf(&format!("{base}gate_sigma = 4.0\n")), s, 0, |_| {}).rmse_xy_m;
+            }
+            assert!(
+                gated < 0.85 * plain,
+                "{est}: gated {gated} vs plain {plain}"
+            );
+        }
+    }
+
+    #[test]
     fn records_are_consistent() {
         let l = lf("");
         let mut last_k = None;
