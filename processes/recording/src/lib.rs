@@ -1,0 +1,32 @@
+//! uwbnav's recording format.
+//!
+//! Why a crate of its own: the recorder process, the replayer, and the `uwbnav info`, `diff`,
+//! `latency`, `import` and `recover` commands all read or write the same files, and a
+//! recording is only as good as the guarantees of its format: readable by Foxglove and the
+//! ROS 2 tools, rebuildable bit for bit into the samples that were on the wire, and readable
+//! up to the last flush when the robot lost power mid-write.
+//!
+//! - [`ros2`]: CDR (through serde and the `cdr` crate) and the `ros2msg` definitions of the
+//!   standard messages we record (`geometry_msgs/...`, `std_msgs/Header`).
+//! - [`writer`]: MCAP, profile `ros2`, zstd chunks, a chunk closed and flushed at least once a
+//!   second so that a crash loses at most the open chunk.
+//! - [`reader`]: every message of every complete chunk, and, for a truncated or damaged file,
+//!   the byte offset where it stops; [`reader::recover`] rebuilds an indexed file from it.
+#![forbid(unsafe_code)]
+
+pub mod reader;
+pub mod ros2;
+pub mod writer;
+
+pub use reader::{
+    ReadError, RecordedChannel, RecordedMessage, Recording, RecoveryReport, Truncation, read_bytes,
+    read_file, recover,
+};
+pub use writer::{RecordingWriter, WriteError};
+
+/// The MCAP profile of every uwbnav recording.
+pub const PROFILE: &str = "ros2";
+/// Schema encoding of every channel.
+pub const SCHEMA_ENCODING: &str = "ros2msg";
+/// Message encoding of every channel.
+pub const MESSAGE_ENCODING: &str = "cdr";
