@@ -36,6 +36,18 @@ fn num(file: &str, line: usize, s: Option<&str>, what: &str) -> Result<f64, Pars
     })
 }
 
+/// The non-blank, non-comment lines of a file: `(line number, type, remaining fields)`.
+fn records(text: &str) -> impl Iterator<Item = (usize, &str, std::str::SplitWhitespace<'_>)> {
+    text.lines().enumerate().filter_map(|(i, raw)| {
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            return None;
+        }
+        let mut f = line.split_whitespace();
+        f.next().map(|kind| (i + 1, kind, f))
+    })
+}
+
 /// Parse the sensor file (`range2`, `odom2diff` lines) and, if given, the ground-truth file
 /// (`point2` lines). `input_name` and `truth_name` name them in errors.
 pub fn parse(
@@ -44,15 +56,9 @@ pub fn parse(
     truth: Option<(&str, &str)>,
 ) -> Result<Dataset, ParseError> {
     let mut ds = Dataset::default();
-    for (i, raw) in input.lines().enumerate() {
-        let ln = i + 1;
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let mut f = line.split_whitespace();
-        match f.next() {
-            Some("range2") => {
+    for (ln, kind, mut f) in records(input) {
+        match kind {
+            "range2" => {
                 let t = num(input_name, ln, f.next(), "time stamp")?;
                 let range = num(input_name, ln, f.next(), "range")?;
                 let var = num(input_name, ln, f.next(), "range covariance")?;
@@ -92,7 +98,7 @@ pub fn parse(
                     variance: (var > 0.0).then_some(var),
                 });
             }
-            Some("odom2diff") => {
+            "odom2diff" => {
                 let t = num(input_name, ln, f.next(), "time stamp")?;
                 // see the module documentation: column 3 is the left wheel, 4 the right
                 let vl = num(input_name, ln, f.next(), "wheel velocity (column 3)")?;
@@ -112,7 +118,7 @@ pub fn parse(
                     omega: (vr - vl) / (2.0 * half_base),
                 });
             }
-            Some(other) => {
+            other => {
                 return Err(ParseError {
                     file: input_name.into(),
                     line: ln,
@@ -121,19 +127,12 @@ pub fn parse(
                     ),
                 });
             }
-            None => {}
         }
     }
     if let Some((text, name)) = truth {
-        for (i, raw) in text.lines().enumerate() {
-            let ln = i + 1;
-            let line = raw.trim();
-            if line.is_empty() || line.starts_with('#') {
-                continue;
-            }
-            let mut f = line.split_whitespace();
-            match f.next() {
-                Some("point2") => {
+        for (ln, kind, mut f) in records(text) {
+            match kind {
+                "point2" => {
                     let t = num(name, ln, f.next(), "time stamp")?;
                     let x = num(name, ln, f.next(), "x")?;
                     let y = num(name, ln, f.next(), "y")?;
@@ -144,14 +143,13 @@ pub fn parse(
                         theta: None,
                     });
                 }
-                Some(other) => {
+                other => {
                     return Err(ParseError {
                         file: name.into(),
                         line: ln,
                         message: format!("unknown ground-truth type `{other}` (expected point2)"),
                     });
                 }
-                None => {}
             }
         }
     }

@@ -40,14 +40,6 @@ impl Ekf {
             last: Estimate::none(),
         }
     }
-
-    fn heading_flag(&self, var_theta: f64) -> EstimateFlags {
-        if var_theta > self.params.heading_known_std.powi(2) {
-            EstimateFlags::HEADING_UNKNOWN
-        } else {
-            EstimateFlags::default()
-        }
-    }
 }
 
 impl Estimator for Ekf {
@@ -66,7 +58,7 @@ impl Estimator for Ekf {
                     cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
                     cov[(2, 2)] = UNKNOWN_HEADING_VAR;
                     flags.insert(EstimateFlags::POSITION_FIX);
-                    flags.insert(self.heading_flag(cov[(2, 2)]));
+                    flags.insert(self.params.heading_flag(cov[(2, 2)]));
                     Estimate {
                         pose: Pose::new(fix.p.x, fix.p.y, 0.0),
                         cov,
@@ -154,7 +146,7 @@ impl Estimator for Ekf {
                 flags.insert(EstimateFlags::DEGENERATE_GEOMETRY);
             }
         }
-        flags.insert(self.heading_flag(p[(2, 2)]));
+        flags.insert(self.params.heading_flag(p[(2, 2)]));
         if gated > 0 {
             flags.insert(EstimateFlags::RANGES_GATED);
         }
@@ -213,20 +205,7 @@ mod tests {
     /// covariance trace is within 10 % of the mean predicted trace.
     #[test]
     fn monte_carlo_consistency_after_convergence() {
-        let layouts: [&[(f64, f64)]; 3] = [
-            &[(0.0, 0.0), (10.0, 2.0), (3.0, 9.0)],
-            &[(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)],
-            &[
-                (0.0, 0.0),
-                (5.0, -1.0),
-                (10.0, 0.0),
-                (11.0, 5.0),
-                (10.0, 10.0),
-                (5.0, 11.0),
-                (0.0, 10.0),
-                (-1.0, 5.0),
-            ],
-        ];
+        let layouts = crate::testutil::LAYOUTS;
         let n = 2000;
         let (lo, hi) = crate::testutil::chi2_mean_interval(2, n);
         let (sigma, v_std, omega_std) = (0.05, 0.02, 0.02);

@@ -142,6 +142,15 @@ impl EstimatorParams {
         }
     }
 
+    /// [`EstimateFlags::HEADING_UNKNOWN`] when a heading variance exceeds the known limit.
+    pub fn heading_flag(&self, var_theta: f64) -> EstimateFlags {
+        if var_theta > self.heading_known_std.powi(2) {
+            EstimateFlags::HEADING_UNKNOWN
+        } else {
+            EstimateFlags::default()
+        }
+    }
+
     /// The parameters a launch file gives.
     pub fn from_config(lf: &LaunchFile) -> Self {
         Self {

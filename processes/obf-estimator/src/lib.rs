@@ -44,6 +44,22 @@ pub fn from_config(lf: &uwbnav_types::LaunchFile) -> Box<dyn Estimator + Send> {
 /// Helpers shared by the statistical tests.
 #[cfg(test)]
 pub(crate) mod testutil {
+    /// The anchor layouts of the consistency tests: 3, 4 and 8 anchors.
+    pub const LAYOUTS: [&[(f64, f64)]; 3] = [
+        &[(0.0, 0.0), (10.0, 2.0), (3.0, 9.0)],
+        &[(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)],
+        &[
+            (0.0, 0.0),
+            (5.0, -1.0),
+            (10.0, 0.0),
+            (11.0, 5.0),
+            (10.0, 10.0),
+            (5.0, 11.0),
+            (0.0, 10.0),
+            (-1.0, 5.0),
+        ],
+    ];
+
     /// Two-sided 95 % interval of the mean of `n` independent χ²(`dof`) values, i.e. of
     /// χ²(n·dof)/n (Wilson–Hilferty approximation, accurate to 1e-4 here).
     pub fn chi2_mean_interval(dof: usize, n: usize) -> (f64, f64) {

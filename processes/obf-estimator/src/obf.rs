@@ -59,14 +59,6 @@ impl Obf {
     pub fn params(&self) -> &EstimatorParams {
         &self.params
     }
-
-    fn heading_flag(&self, var_theta: f64) -> EstimateFlags {
-        if var_theta > self.params.heading_known_std.powi(2) {
-            EstimateFlags::HEADING_UNKNOWN
-        } else {
-            EstimateFlags::default()
-        }
-    }
 }
 
 /// Heading from the chord of two fixes (eqs. 11, 19) and the cross term of (13).
@@ -148,7 +140,7 @@ impl Estimator for Obf {
                         Vector2::zeros(),
                     ),
                 };
-                flags.insert(self.heading_flag(var));
+                flags.insert(self.params.heading_flag(var));
                 let mut cov = Matrix3::zeros();
                 cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
                 cov[(0, 2)] = cross.x;
@@ -179,7 +171,7 @@ impl Estimator for Obf {
                     );
                     pose.theta = wrap_angle(pose.theta);
                     flags.insert(EstimateFlags::DEAD_RECKONING);
-                    flags.insert(self.heading_flag(cov[(2, 2)]));
+                    flags.insert(self.params.heading_flag(cov[(2, 2)]));
                     Estimate {
                         pose,
                         cov,

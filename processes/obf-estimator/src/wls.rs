@@ -414,20 +414,7 @@ mod tests {
     /// (With 40 000 trials per case the mean NEES is 1.975-2.015: consistent to ~1 %.)
     #[test]
     fn monte_carlo_consistency_of_xi() {
-        let layouts: [&[(f64, f64)]; 3] = [
-            &[(0.0, 0.0), (10.0, 2.0), (3.0, 9.0)],
-            &SQUARE,
-            &[
-                (0.0, 0.0),
-                (5.0, -1.0),
-                (10.0, 0.0),
-                (11.0, 5.0),
-                (10.0, 10.0),
-                (5.0, 11.0),
-                (0.0, 10.0),
-                (-1.0, 5.0),
-            ],
-        ];
+        let layouts = crate::testutil::LAYOUTS;
         let positions = [
             Vector2::new(2.0, 3.0),
             Vector2::new(5.0, 5.0),
