@@ -5,6 +5,8 @@
 //! the key and what was expected for a bad launch file) and a non-zero exit code, never a
 //! panic.
 
+mod info;
+mod recover;
 mod scenario;
 mod simulate;
 
@@ -29,12 +31,18 @@ struct Cli {
 enum Command {
     /// Run one closed-loop simulation in process and print its summary.
     Simulate(simulate::Args),
+    /// Show what a recording holds: topics, counts, duration, metadata, completeness.
+    Info(info::Args),
+    /// Rebuild a readable, indexed recording from a truncated one.
+    Recover(recover::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => simulate::main(args),
+        Command::Info(args) => info::main(args),
+        Command::Recover(args) => recover::main(args),
     };
     match result {
         Ok(code) => code,
