@@ -81,8 +81,8 @@ pub struct Point {
     pub z: f64,
 }
 
-/// `geometry_msgs/Quaternion`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+/// `geometry_msgs/Quaternion` (the default is the identity rotation, as in ROS).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Quaternion {
     /// x.
     pub x: f64,
@@ -92,6 +92,12 @@ pub struct Quaternion {
     pub z: f64,
     /// w.
     pub w: f64,
+}
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Self::from_yaw(0.0)
+    }
 }
 
 impl Quaternion {
@@ -282,6 +288,12 @@ mod tests {
                 nanosec: 500_000_123
             }
         );
+    }
+
+    #[test]
+    fn the_default_orientation_is_the_identity() {
+        assert_eq!(Pose::default().orientation.w, 1.0);
+        assert_eq!(Quaternion::default().yaw(), 0.0);
     }
 
     #[test]
