@@ -5,6 +5,8 @@
 //! the key and what was expected for a bad launch file) and a non-zero exit code, never a
 //! panic.
 
+mod montecarlo;
+mod plot;
 mod scenario;
 mod simulate;
 
@@ -29,12 +31,18 @@ struct Cli {
 enum Command {
     /// Run one closed-loop simulation in process and print its summary.
     Simulate(simulate::Args),
+    /// Run a Monte Carlo campaign (launch/campaigns/*.toml) over every core, or merge shards.
+    Montecarlo(montecarlo::Args),
+    /// Draw the potential field of a launch file or a simulated run.
+    Plot(plot::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => simulate::main(args),
+        Command::Montecarlo(args) => montecarlo::main(args),
+        Command::Plot(args) => plot::main(args),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,494 @@
+//! What a campaign's rows say about the paper's claims: `summary.json` states each claim,
+//! our figure and whether it holds, and the tables (`table.csv`) have the paper's columns.
+//!
+//! Every function here reads only the rows of `conditions.csv` (and the campaign), so a
+//! merged sharded campaign reports exactly what the unsharded one does.
+
+use serde::Serialize;
+
+use crate::campaign::{Analysis, Campaign};
+use crate::rows::Row;
+
+/// One claim of the paper and what we found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Claim {
+    /// Where in the paper.
+    pub source: String,
+    /// The paper's statement.
+    pub paper: String,
+    /// Our figure, in words and numbers.
+    pub ours: String,
+    /// Whether our reproduction agrees.
+    pub holds: bool,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Campaign name.
+    pub campaign: String,
+    /// What it reproduces.
+    pub description: String,
+    /// The paper's claim as the campaign file states it.
+    pub paper_claim: String,
+    /// Analysis.
+    pub analysis: String,
+    /// Seed.
+    pub seed: u64,
+    /// Runs per condition.
+    pub runs_per_condition: u32,
+    /// Conditions.
+    pub conditions: usize,
+    /// Trajectories simulated.
+    pub trajectories: u64,
+    /// Each claim checked.
+    pub claims: Vec<Claim>,
+    /// Every claim holds.
+    pub all_hold: bool,
+}
+
+/// Rows whose labels match every `(axis name, label)` given.
+pub fn select<'a>(c: &Campaign, rows: &'a [Row], want: &[(&str, &str)]) -> Vec<&'a Row> {
+    let idx: Vec<(usize, &str)> = want
+        .iter()
+        .filter_map(|(a, l)| c.axis(a).map(|i| (i, *l)))
+        .collect();
+    rows.iter()
+        .filter(|r| idx.iter().all(|(i, l)| r.labels[*i] == *l))
+        .collect()
+}
+
+fn labels(c: &Campaign, axis: &str) -> Vec<String> {
+    c.axis(axis)
+        .map(|i| c.axes[i].levels.iter().map(|l| l.label.clone()).collect())
+        .unwrap_or_default()
+}
+
+fn num(s: &str) -> f64 {
+    s.parse().unwrap_or(f64::NAN)
+}
+
+/// The summary of a campaign's rows.
+pub fn summarize(c: &Campaign, rows: &[Row], runs: u32, seed: u64) -> Summary {
+    let claims = match c.spec.analysis {
+        Analysis::TmVsGm => tm_vs_gm(c, rows),
+        Analysis::AlphaExp => alpha_exp(c, rows),
+        Analysis::AlphaInfo => alpha_info(c, rows),
+        Analysis::Optimality => optimality(c, rows),
+        Analysis::Experiment => experiment(c, rows),
+        Analysis::None => Vec::new(),
+    };
+    Summary {
+        campaign: c.spec.name.clone(),
+        description: c.spec.description.clone(),
+        paper_claim: c.spec.claim.clone(),
+        analysis: c.spec.analysis.name().to_string(),
+        seed,
+        runs_per_condition: runs,
+        conditions: rows.len(),
+        trajectories: rows.iter().map(|r| r.stats.runs as u64).sum(),
+        all_hold: !claims.is_empty() && claims.iter().all(|c| c.holds),
+        claims,
+    }
+}
+
+fn tm_vs_gm(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
+    let noise = labels(c, "noise");
+    let pair = |n: &str| {
+        let tm = select(c, rows, &[("noise", n), ("potential", "tm")]);
+        let gm = select(c, rows, &[("noise", n), ("potential", "gm")]);
+        match (tm.first(), gm.first()) {
+            (Some(t), Some(g)) => Some((t.stats, g.stats)),
+            _ => None,
+        }
+    };
+    let mut out = Vec::new();
+    let (Some(lo), Some(hi)) = (noise.first(), noise.last()) else {
+        return out;
+    };
+    let (Some((t0, g0)), Some((t1, g1))) = (pair(lo), pair(hi)) else {
+        return out;
+    };
+    let tm_pos_wins = noise
+        .iter()
+        .filter_map(|n| pair(n))
+        .filter(|(t, g)| t.rmse_xy < g.rmse_xy)
+        .count();
+    let gm_head_wins = noise
+        .iter()
+        .filter_map(|n| pair(n))
+        .filter(|(t, g)| g.rmse_theta < t.rmse_theta)
+        .count();
+    out.push(Claim {
+        source: "Section IV-A, Fig. 5-a".into(),
+        paper: "TM has the lower position RMSE (GM a larger positioning RMS error)".into(),
+        ours: format!(
+            "lowest noise `{lo}`: TM {:.4} m, GM {:.4} m; TM lower in {tm_pos_wins} of {} \
+             noise conditions",
+            t0.rmse_xy,
+            g0.rmse_xy,
+            noise.len()
+        ),
+        holds: t0.rmse_xy < g0.rmse_xy,
+    });
+    out.push(Claim {
+        source: "Section IV-A, Fig. 5-b".into(),
+        paper: "GM yields the lower orientation RMSE".into(),
+        ours: format!(
+            "lowest noise `{lo}`: TM {:.4} rad, GM {:.4} rad; GM lower in {gm_head_wins} of {} \
+             noise conditions",
+            t0.rmse_theta,
+            g0.rmse_theta,
+            noise.len()
+        ),
+        holds: g0.rmse_theta < t0.rmse_theta,
+    });
+    let rel = |a: f64, b: f64| (a - b).abs() / (0.5 * (a + b));
+    let (d0, d1) = (rel(t0.rmse_xy, g0.rmse_xy), rel(t1.rmse_xy, g1.rmse_xy));
+    out.push(Claim {
+        source: "Section IV-A".into(),
+        paper: "as the uncertainties grow, the difference between TM and GM becomes minor".into(),
+        ours: format!(
+            "relative difference of position RMSE: {:.1} % at `{lo}`, {:.1} % at `{hi}`",
+            100.0 * d0,
+            100.0 * d1
+        ),
+        holds: d1 < d0,
+    });
+    out
+}
+
+fn alpha_exp(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
+    let mut out = Vec::new();
+    let pi = c.axis("phi").unwrap_or(0);
+    let ti = c.axis("tau").unwrap_or(0);
+    for layout in labels(c, "layout") {
+        for target in labels(c, "target") {
+            let cells = select(c, rows, &[("layout", &layout), ("target", &target)]);
+            if cells.is_empty() {
+                continue;
+            }
+            let region: Vec<&&Row> = cells
+                .iter()
+                .filter(|r| num(&r.labels[pi]) >= 0.1 - 1e-9 && num(&r.labels[ti]) >= 0.15 - 1e-9)
+                .collect();
+            let rms = |r: &Row| (r.stats.final_error_mean.powi(2) + r.stats.final_error_var).sqrt();
+            let ok = region.iter().filter(|r| rms(r) <= 1.0).count();
+            let worst = region.iter().map(|r| rms(r)).fold(0.0f64, f64::max);
+            let outside: Vec<&&Row> = cells
+                .iter()
+                .filter(|r| num(&r.labels[ti]) < 0.1 - 1e-9 && num(&r.labels[pi]) < 0.1 - 1e-9)
+                .collect();
+            let out_mean = outside
+                .iter()
+                .map(|r| r.stats.final_error_mean)
+                .sum::<f64>()
+                / outside.len().max(1) as f64;
+            let frac = ok as f64 / region.len().max(1) as f64;
+            out.push(Claim {
+                source: "Section IV-B, Figs. 7-8".into(),
+                paper: format!(
+                    "layout {layout}, target {target}: with φ ≥ 0.1 and τ ≥ 0.15 the destination \
+                     is reached with a standard uncertainty of about 1 m"
+                ),
+                ours: format!(
+                    "{ok} of {} grid points with φ ≥ 0.1, τ ≥ 0.15 end within 1 m RMS of the \
+                     target (worst {worst:.2} m); with φ, τ < 0.1 the mean final distance is \
+                     {out_mean:.2} m",
+                    region.len()
+                ),
+                holds: !region.is_empty() && frac >= 0.95,
+            });
+        }
+    }
+    out
+}
+
+fn alpha_info(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
+    let mut out = Vec::new();
+    let zi = c.axis("zeta").unwrap_or(0);
+    let zetas = labels(c, "zeta");
+    let big: Vec<&Row> = rows
+        .iter()
+        .filter(|r| num(&r.labels[zi]) >= 0.05 - 1e-12)
+        .collect();
+    let worst = big
+        .iter()
+        .map(|r| r.stats.final_error_mean)
+        .fold(0.0f64, f64::max);
+    let below = big
+        .iter()
+        .filter(|r| r.stats.final_error_mean < 1.0)
+        .count();
+    out.push(Claim {
+        source: "Section IV-B, Fig. 10".into(),
+        paper: "with eq. (28), ζ ≥ 0.05 gives an average target error below 1 m".into(),
+        ours: format!(
+            "{below} of {} conditions with ζ ≥ 0.05 (layouts × targets × noise) have a mean \
+             target error below 1 m; the worst is {worst:.2} m",
+            big.len()
+        ),
+        holds: !big.is_empty() && below == big.len(),
+    });
+    let (Some(z0), Some(z1)) = (zetas.first(), zetas.last()) else {
+        return out;
+    };
+    let mut gains = Vec::new();
+    for layout in labels(c, "layout") {
+        for target in labels(c, "target") {
+            let g = |noise: &str| {
+                let a = select(
+                    c,
+                    rows,
+                    &[
+                        ("layout", &layout),
+                        ("target", &target),
+                        ("noise", noise),
+                        ("zeta", z0),
+                    ],
+                );
+                let b = select(
+                    c,
+                    rows,
+                    &[
+                        ("layout", &layout),
+                        ("target", &target),
+                        ("noise", noise),
+                        ("zeta", z1),
+                    ],
+                );
+                match (a.first(), b.first()) {
+                    (Some(a), Some(b)) => a.stats.max_std_xy - b.stats.max_std_xy,
+                    _ => f64::NAN,
+                }
+            };
+            gains.push((layout.clone(), target.clone(), g("medium"), g("high")));
+        }
+    }
+    let more = gains.iter().filter(|(_, _, m, h)| h > m).count();
+    out.push(Claim {
+        source: "Section IV-B, Fig. 11".into(),
+        paper: "the benefit of increasing ζ is more evident with high uncertainties".into(),
+        ours: format!(
+            "reduction of the worst position std along the path from ζ = {z0} to ζ = {z1}: {}; \
+             larger at high noise in {more} of {}",
+            gains
+                .iter()
+                .map(|(l, t, m, h)| format!("{l}/{t}: medium {m:.3} m, high {h:.3} m"))
+                .collect::<Vec<_>>()
+                .join("; "),
+            gains.len()
+        ),
+        holds: !gains.is_empty() && more == gains.len(),
+    });
+    out
+}
+
+fn optimality(_c: &Campaign, rows: &[Row]) -> Vec<Claim> {
+    let mut out = Vec::new();
+    let with_ref: Vec<&Row> = rows.iter().filter(|r| r.reference.is_some()).collect();
+    let never_worse = with_ref.iter().all(|r| {
+        r.reference
+            .is_some_and(|x| x.cost <= r.stats.path_cost_min || r.stats.path_cost_min.is_nan())
+    });
+    let agree = with_ref.iter().all(|r| {
+        r.reference
+            .is_some_and(|x| (x.cost - x.cost_bellman_ford).abs() <= 1e-9 * x.cost.abs())
+    });
+    let detail = |f: &dyn Fn(&Row) -> String| {
+        with_ref
+            .iter()
+            .map(|r| format!("{}: {}", r.labels.join("/"), f(r)))
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    out.push(Claim {
+        source: "Section IV-C, Table I".into(),
+        paper: "the graph-based solution is optimal: no APF run does better on the graph's cost"
+            .into(),
+        ours: format!(
+            "optimal cost ∫TrΞ ds vs the best and the mean APF run: {}",
+            detail(&|r| {
+                let x = r.reference.map_or(f64::NAN, |x| x.cost);
+                format!(
+                    "{x:.4} vs {:.4} / {:.4} m³",
+                    r.stats.path_cost_min, r.stats.path_cost
+                )
+            })
+        ),
+        holds: !with_ref.is_empty() && never_worse,
+    });
+    out.push(Claim {
+        source: "Section IV-C (errata.md)".into(),
+        paper: "Bellman-Ford and Dijkstra give the same optimum (non-negative weights)".into(),
+        ours: detail(&|r| {
+            let x = r
+                .reference
+                .map_or((f64::NAN, f64::NAN), |x| (x.cost, x.cost_bellman_ford));
+            format!("{:.6} vs {:.6}", x.0, x.1)
+        }),
+        holds: !with_ref.is_empty() && agree,
+    });
+    let ratio = |r: &Row| {
+        r.reference.map_or(f64::NAN, |x| {
+            r.stats.max_std_x.max(r.stats.max_std_y) / x.px.max(x.py)
+        })
+    };
+    let ratios: Vec<f64> = with_ref.iter().map(|r| ratio(r)).collect();
+    let ok = ratios.iter().all(|q| *q >= 1.0 && *q <= 2.0);
+    out.push(Claim {
+        source: "Section IV-C, Table I".into(),
+        paper: "the APF's worst-case position std (0.017-0.020 m) compares well with the \
+                optimum's (0.011-0.015 m): about 1.3-1.6 times it"
+            .into(),
+        ours: format!(
+            "APF worst-case position std over the optimum's: {}",
+            detail(&|r| format!("{:.2}", ratio(r)))
+        ),
+        holds: !ratios.is_empty() && ok,
+    });
+    out
+}
+
+fn experiment(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
+    let mut out = Vec::new();
+    let mut better = Vec::new();
+    let mut slower_better = Vec::new();
+    for speed in labels(c, "speed") {
+        for target in labels(c, "target") {
+            let get = |path: &str| {
+                select(
+                    c,
+                    rows,
+                    &[("speed", &speed), ("path", path), ("target", &target)],
+                )
+                .first()
+                .map_or(f64::NAN, |r| r.stats.rmse_xy)
+            };
+            better.push((
+                speed.clone(),
+                target.clone(),
+                get("optimal"),
+                get("non-optimal"),
+            ));
+        }
+    }
+    let speeds = labels(c, "speed");
+    if let (Some(s0), Some(s1)) = (speeds.first(), speeds.last()) {
+        for path in labels(c, "path") {
+            for target in labels(c, "target") {
+                let get = |s: &str| {
+                    select(
+                        c,
+                        rows,
+                        &[("speed", s), ("path", &path), ("target", &target)],
+                    )
+                    .first()
+                    .map_or(f64::NAN, |r| r.stats.rmse_xy)
+                };
+                slower_better.push((path.clone(), target.clone(), get(s0), get(s1)));
+            }
+        }
+    }
+    let n_ok = better.iter().filter(|(_, _, o, n)| o < n).count();
+    out.push(Claim {
+        source: "Section V, Table II".into(),
+        paper: "the TM (\"optimal\") path has a lower position RMSE than the shortest-time path, \
+                at both speeds and every target"
+            .into(),
+        ours: better
+            .iter()
+            .map(|(s, t, o, n)| format!("v {s}, target {t}: {o:.4} vs {n:.4} m"))
+            .collect::<Vec<_>>()
+            .join("; "),
+        holds: !better.is_empty() && n_ok == better.len(),
+    });
+    let n_slow = slower_better.iter().filter(|(_, _, a, b)| a < b).count();
+    out.push(Claim {
+        source: "Section V, Table II, Fig. 15".into(),
+        paper: "the RMSE is larger at 0.8 m/s than at 0.4 m/s (TDMA latency)".into(),
+        ours: slower_better
+            .iter()
+            .map(|(p, t, a, b)| format!("{p}, target {t}: {a:.4} → {b:.4} m"))
+            .collect::<Vec<_>>()
+            .join("; "),
+        holds: !slower_better.is_empty() && n_slow == slower_better.len(),
+    });
+    out
+}
+
+/// The paper-style table of an analysis (`table.csv`), as a header and lines.
+pub fn table(c: &Campaign, rows: &[Row]) -> Option<(String, Vec<String>)> {
+    match c.spec.analysis {
+        Analysis::TmVsGm => {
+            let mut lines = Vec::new();
+            for n in labels(c, "noise") {
+                let g = |p: &str| {
+                    select(c, rows, &[("noise", &n), ("potential", p)])
+                        .first()
+                        .map(|r| r.stats)
+                };
+                if let (Some(t), Some(m)) = (g("tm"), g("gm")) {
+                    lines.push(format!(
+                        "{n},{},{},{},{}",
+                        t.rmse_xy, m.rmse_xy, t.rmse_theta, m.rmse_theta
+                    ));
+                }
+            }
+            Some((
+                "noise,tm_rmse_xy_m,gm_rmse_xy_m,tm_rmse_theta_rad,gm_rmse_theta_rad".into(),
+                lines,
+            ))
+        }
+        Analysis::Optimality => {
+            let mut lines = Vec::new();
+            for method in ["Graph", "APF"] {
+                for target in labels(c, "target") {
+                    for layout in labels(c, "layout") {
+                        if let Some(r) =
+                            select(c, rows, &[("target", &target), ("layout", &layout)]).first()
+                        {
+                            let (px, py, pt, cost) = match (method, r.reference) {
+                                ("Graph", Some(x)) => (x.px, x.py, x.ptheta, x.cost),
+                                _ => (
+                                    r.stats.max_std_x,
+                                    r.stats.max_std_y,
+                                    r.stats.max_std_theta,
+                                    r.stats.path_cost,
+                                ),
+                            };
+                            lines.push(format!("{method},{target},{layout},{px},{py},{pt},{cost}"));
+                        }
+                    }
+                }
+            }
+            Some((
+                "method,target,anchors,p_x_m,p_y_m,p_theta_rad,cost".into(),
+                lines,
+            ))
+        }
+        Analysis::Experiment => {
+            let mut lines = Vec::new();
+            for path in labels(c, "path") {
+                for speed in labels(c, "speed") {
+                    for target in labels(c, "target") {
+                        if let Some(r) = select(
+                            c,
+                            rows,
+                            &[("path", &path), ("speed", &speed), ("target", &target)],
+                        )
+                        .first()
+                        {
+                            lines.push(format!(
+                                "{path},{speed},{target},{},{}",
+                                r.stats.rmse_xy, r.stats.reached
+                            ));
+                        }
+                    }
+                }
+            }
+            Some(("path,v_mps,target,rmse_xy_m,reached".into(), lines))
+        }
+        _ => None,
+    }
+}

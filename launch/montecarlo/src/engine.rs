@@ -1,0 +1,341 @@
+//! Running a campaign: every run of every condition of a shard, over worker threads, with
+//! results that do not depend on the thread count nor on sharding.
+//!
+//! Determinism: run `r` of every condition draws from the stream `run_rng(seed, r)`
+//! ([`robot_sim::rng::run_rng`]), so conditions share their random numbers (common random
+//! numbers make the comparisons between conditions sharper), and a run's result depends only
+//! on `(condition, seed, r)`. Workers take chunks of runs from a channel and send results back;
+//! the collector puts them in place by index and reduces a condition, in run order, only when
+//! all its runs are in. A shard is a contiguous block of conditions, so a sharded campaign's
+//! rows are computed by the same code on the same inputs in the same order as the unsharded
+//! one: merged, they are equal byte for byte.
+
+use std::num::NonZeroUsize;
+
+use apf_planner::PlanStatus;
+use crossbeam::channel;
+use obf_estimator::EstimateFlags;
+use robot_sim::closed_loop::SummaryAccumulator;
+use uwbnav_types::LaunchFile;
+
+use crate::campaign::{Campaign, Condition, ReferenceConfig};
+use crate::graph::{self, CostModel, ReferenceResult};
+use crate::stats::{self, ConditionStats};
+
+/// The outcome of one run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunResult {
+    /// The planner stopped at the goal.
+    pub reached: bool,
+    /// Planner steps.
+    pub steps: u32,
+    /// True distance from the goal at the end, m.
+    pub final_error: f64,
+    /// RMS position error over the run, m.
+    pub rmse_xy: f64,
+    /// RMS heading error over the steps with a known heading, rad.
+    pub rmse_theta: f64,
+    /// Largest `sqrt(Tr Ξ)` along the path, m.
+    pub max_std_xy: f64,
+    /// Largest `sqrt(Γxx)` along the path, m.
+    pub max_std_x: f64,
+    /// Largest `sqrt(Γyy)` along the path, m.
+    pub max_std_y: f64,
+    /// Largest `sqrt(Γθθ)` over the steps with a known heading, rad.
+    pub max_std_theta: f64,
+    /// `sqrt(Tr Ξ)` of the last estimate, m.
+    pub final_std_xy: f64,
+    /// `sqrt(Γθθ)` of the last estimate, rad (NaN while the heading is unknown).
+    pub final_std_theta: f64,
+    /// Length of the true path, m.
+    pub path_length: f64,
+    /// The reference's cost of the true path, `∫ Tr Ξ ds` closed to the goal
+    /// ([`graph::CostModel::path_cost`]); NaN without a reference.
+    pub path_cost: f64,
+}
+
+/// Run `r` of a launch file with the campaign seed; `cost` evaluates the path's cost for the
+/// optimal reference; `path` (if given) receives the true positions.
+pub fn simulate(
+    lf: &LaunchFile,
+    seed: u64,
+    r: u64,
+    cost: Option<&CostModel>,
+    mut path: Option<&mut Vec<nalgebra::Vector2<f64>>>,
+) -> RunResult {
+    let mut acc = SummaryAccumulator::default();
+    let mut out = RunResult::default();
+    let mut cost_sum = 0.0;
+    let mut prev: Option<nalgebra::Vector2<f64>> = None;
+    let mut path_len = 0.0;
+    let last = robot_sim::run(lf, seed, r, |rec| {
+        acc.add(rec);
+        let p = nalgebra::Vector2::new(rec.truth.x, rec.truth.y);
+        if let Some(q) = prev {
+            path_len += (p - q).norm();
+            if let Some(c) = cost {
+                cost_sum += c.segment(q, p);
+            }
+        }
+        prev = Some(p);
+        if let Some(v) = path.as_deref_mut() {
+            v.push(p);
+        }
+        let e = &rec.estimate;
+        if e.is_valid() {
+            out.max_std_x = out.max_std_x.max(e.cov[(0, 0)].max(0.0).sqrt());
+            out.max_std_y = out.max_std_y.max(e.cov[(1, 1)].max(0.0).sqrt());
+            if !e.flags.contains(EstimateFlags::HEADING_UNKNOWN) {
+                out.max_std_theta = out.max_std_theta.max(e.cov[(2, 2)].max(0.0).sqrt());
+            }
+        }
+    });
+    let goal = nalgebra::Vector2::new(lf.goal.x, lf.goal.y);
+    let end = nalgebra::Vector2::new(last.truth.x, last.truth.y);
+    out.reached = last.command.status == PlanStatus::Reached;
+    out.steps = last.k;
+    out.final_error = (end - goal).norm();
+    out.rmse_xy = acc.rmse_xy();
+    out.rmse_theta = acc.rmse_theta();
+    out.max_std_xy = acc.max_std();
+    let e = &last.estimate;
+    out.final_std_xy = if e.is_valid() {
+        e.xi().trace().max(0.0).sqrt()
+    } else {
+        f64::NAN
+    };
+    out.final_std_theta = if e.is_valid() && !e.flags.contains(EstimateFlags::HEADING_UNKNOWN) {
+        e.cov[(2, 2)].max(0.0).sqrt()
+    } else {
+        f64::NAN
+    };
+    out.path_length = path_len;
+    out.path_cost = match cost {
+        Some(c) => cost_sum + c.segment(end, goal),
+        None => f64::NAN,
+    };
+    out
+}
+
+/// Shard `k` of `n` (0-based, as a Slurm array index or a Kubernetes completion index).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, `0 ≤ k < n`.
+    pub k: usize,
+    /// Number of shards.
+    pub n: usize,
+}
+
+impl Shard {
+    /// The whole campaign.
+    pub const ALL: Shard = Shard { k: 0, n: 1 };
+
+    /// Parse `K/N`.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let (k, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("`{s}`: expected K/N, e.g. 0/4 (K counts from 0)"))?;
+        let k: usize = k
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{s}`: K must be a whole number"))?;
+        let n: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{s}`: N must be a whole number"))?;
+        if n == 0 || k >= n {
+            return Err(format!("`{s}`: need 0 ≤ K < N"));
+        }
+        Ok(Self { k, n })
+    }
+
+    /// The conditions `[lo, hi)` of this shard among `count`.
+    pub fn range(self, count: usize) -> (usize, usize) {
+        (self.k * count / self.n, (self.k + 1) * count / self.n)
+    }
+}
+
+/// What one condition produced.
+#[derive(Debug, Clone)]
+pub struct ConditionResult {
+    /// Condition index.
+    pub index: usize,
+    /// Statistics over its runs.
+    pub stats: ConditionStats,
+    /// The runs, in order (empty when the campaign does not keep them).
+    pub runs: Vec<RunResult>,
+    /// The optimal reference, when the campaign asks for one.
+    pub reference: Option<ReferenceResult>,
+}
+
+/// How a campaign is run.
+#[derive(Debug, Clone, Copy)]
+pub struct RunOptions {
+    /// Runs per condition.
+    pub runs: u32,
+    /// Campaign seed.
+    pub seed: u64,
+    /// Worker threads.
+    pub threads: NonZeroUsize,
+    /// Which shard.
+    pub shard: Shard,
+    /// Keep every run's result.
+    pub keep_runs: bool,
+}
+
+/// Runs per work item: small enough to balance the threads and to show progress, big enough
+/// that the channel is not the cost.
+const CHUNK: u32 = 64;
+
+enum Job {
+    Runs { cond: usize, lo: u32, hi: u32 },
+    Reference { cond: usize },
+}
+
+enum Done {
+    Runs {
+        cond: usize,
+        lo: u32,
+        results: Vec<RunResult>,
+    },
+    Reference {
+        cond: usize,
+        result: ReferenceResult,
+    },
+}
+
+struct Pending {
+    runs: Vec<RunResult>,
+    filled: u32,
+    reference: Option<ReferenceResult>,
+}
+
+/// Run the conditions of `opts.shard`; `progress(done, total)` is called (on the calling
+/// thread) as runs complete. Results are in condition order.
+pub fn run_campaign(
+    campaign: &Campaign,
+    opts: &RunOptions,
+    mut progress: impl FnMut(u64, u64),
+) -> Vec<ConditionResult> {
+    let (lo, hi) = opts.shard.range(campaign.conditions.len());
+    let conds = &campaign.conditions[lo..hi];
+    let reference = campaign.spec.reference;
+    let runs = opts.runs.max(1);
+    let costs: Vec<Option<CostModel>> = conds
+        .iter()
+        .map(|c| reference.map(|_| CostModel::from_launch(&c.launch)))
+        .collect();
+    let total = conds.len() as u64 * runs as u64;
+    let (job_tx, job_rx) = channel::unbounded::<Job>();
+    let (done_tx, done_rx) = channel::unbounded::<Done>();
+    for (i, _) in conds.iter().enumerate() {
+        if reference.is_some() {
+            let _ = job_tx.send(Job::Reference { cond: i });
+        }
+        let mut r = 0;
+        while r < runs {
+            let e = (r + CHUNK).min(runs);
+            let _ = job_tx.send(Job::Runs {
+                cond: i,
+                lo: r,
+                hi: e,
+            });
+            r = e;
+        }
+    }
+    drop(job_tx);
+    let mut pending: Vec<Option<Pending>> = (0..conds.len())
+        .map(|_| {
+            Some(Pending {
+                runs: vec![RunResult::default(); runs as usize],
+                filled: 0,
+                reference: None,
+            })
+        })
+        .collect();
+    let mut out: Vec<Option<ConditionResult>> = (0..conds.len()).map(|_| None).collect();
+    let seed = opts.seed;
+    crossbeam::scope(|s| {
+        for _ in 0..opts.threads.get() {
+            let job_rx = job_rx.clone();
+            let done_tx = done_tx.clone();
+            let costs = &costs;
+            s.spawn(move |_| {
+                for job in job_rx.iter() {
+                    let done = match job {
+                        Job::Runs { cond, lo, hi } => {
+                            let lf = &conds[cond].launch;
+                            let cost = costs[cond].as_ref();
+                            let results = (lo..hi)
+                                .map(|r| simulate(lf, seed, r as u64, cost, None))
+                                .collect();
+                            Done::Runs { cond, lo, results }
+                        }
+                        Job::Reference { cond } => {
+                            let cfg = reference.unwrap_or(ReferenceConfig {
+                                area: [0.0, 0.0, 1.0, 1.0],
+                                resolution: 1.0,
+                                apf_paths: 0,
+                            });
+                            let result = reference_for(&conds[cond], &cfg, seed, runs);
+                            Done::Reference { cond, result }
+                        }
+                    };
+                    if done_tx.send(done).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(done_tx);
+        let mut done_runs = 0u64;
+        for d in done_rx.iter() {
+            let cond = match d {
+                Done::Runs { cond, lo, results } => {
+                    if let Some(p) = pending[cond].as_mut() {
+                        let n = results.len() as u32;
+                        p.runs[lo as usize..lo as usize + results.len()].copy_from_slice(&results);
+                        p.filled += n;
+                        done_runs += n as u64;
+                        progress(done_runs, total);
+                    }
+                    cond
+                }
+                Done::Reference { cond, result } => {
+                    if let Some(p) = pending[cond].as_mut() {
+                        p.reference = Some(result);
+                    }
+                    cond
+                }
+            };
+            let complete = pending[cond].as_ref().is_some_and(|p| {
+                p.filled == runs && (reference.is_none() || p.reference.is_some())
+            });
+            if complete && let Some(p) = pending[cond].take() {
+                let stats = stats::reduce(&p.runs);
+                out[cond] = Some(ConditionResult {
+                    index: lo + cond,
+                    stats,
+                    runs: if opts.keep_runs { p.runs } else { Vec::new() },
+                    reference: p.reference,
+                });
+            }
+        }
+    })
+    .unwrap_or_else(|_| panic!("a campaign worker thread panicked"));
+    out.into_iter().flatten().collect()
+}
+
+/// The optimal reference of a condition: the lattice plus the true paths of its first
+/// `apf_paths` runs (re-simulated: a run depends only on its index).
+fn reference_for(cond: &Condition, cfg: &ReferenceConfig, seed: u64, runs: u32) -> ReferenceResult {
+    let lf = &cond.launch;
+    let model = CostModel::from_launch(lf);
+    let mut paths = Vec::new();
+    for r in 0..cfg.apf_paths.min(runs) {
+        let mut p = Vec::new();
+        simulate(lf, seed, r as u64, Some(&model), Some(&mut p));
+        paths.push(p);
+    }
+    graph::reference(lf, &model, cfg, &paths)
+}

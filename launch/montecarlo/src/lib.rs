@@ -1,0 +1,24 @@
+//! The Monte Carlo campaign engine that reproduces the paper's Section IV.
+//!
+//! Why a crate of its own: the campaigns are the project's evidence, so the engine is a pure
+//! library with its own tests (determinism, statistics, the optimal reference's property
+//! test), and the `uwbnav montecarlo` command is only its shell (files, progress bar, plots).
+//!
+//! - [`campaign`]: campaign files (a base launch file, overrides, axes) and their conditions.
+//! - [`engine`]: one run's outcome, and a campaign's runs over crossbeam worker threads,
+//!   deterministic whatever the thread count or sharding.
+//! - [`stats`]: per-condition statistics, reduced in run order.
+//! - [`rows`]: the CSV rows a shard writes and `merge` reads back.
+//! - [`graph`]: the optimal reference of Table I (state lattice, Dijkstra, Bellman-Ford).
+//! - [`analysis`]: the paper's claims checked against the rows, and the paper's tables.
+#![forbid(unsafe_code)]
+
+pub mod analysis;
+pub mod campaign;
+pub mod engine;
+pub mod graph;
+pub mod rows;
+pub mod stats;
+
+pub use campaign::{Analysis, Campaign, CampaignError};
+pub use engine::{RunOptions, RunResult, Shard, run_campaign, simulate};
