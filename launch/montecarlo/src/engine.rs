@@ -247,7 +247,7 @@ pub fn run_campaign(
     let mut pending: Vec<Option<Pending>> = (0..conds.len())
         .map(|_| {
             Some(Pending {
-                runs: vec![RunResult::default(); runs as usize],
+                runs: Vec::new(),
                 filled: 0,
                 reference: None,
             })
@@ -293,6 +293,11 @@ pub fn run_campaign(
             let cond = match d {
                 Done::Runs { cond, lo, results } => {
                     if let Some(p) = pending[cond].as_mut() {
+                        // allocated when the condition's first results arrive: only the
+                        // conditions in flight hold memory
+                        if p.runs.is_empty() {
+                            p.runs = vec![RunResult::default(); runs as usize];
+                        }
                         let n = results.len() as u32;
                         p.runs[lo as usize..lo as usize + results.len()].copy_from_slice(&results);
                         p.filled += n;

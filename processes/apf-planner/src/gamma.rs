@@ -11,10 +11,12 @@
 
 use nalgebra::{Matrix2, RowVector2, Vector2};
 
+/// `1/φ`, the golden ratio's inverse: the interior points of a golden-section step.
+pub const INV_PHI: f64 = 0.618_033_988_749_894_8;
+
 /// Golden-section minimisation of `f` on `[lo, hi]` to an absolute tolerance `tol`;
 /// returns `(argmin, min)`, comparing the interior optimum with both end points.
 pub fn golden_section(f: impl Fn(f64) -> f64, lo: f64, hi: f64, tol: f64) -> (f64, f64) {
-    const INV_PHI: f64 = 0.618_033_988_749_894_8;
     if hi <= lo {
         return (lo, f(lo));
     }

@@ -23,7 +23,7 @@ use obf_estimator::{Estimate, EstimateFlags};
 use unicycle::{Limits, Twist};
 use uwbnav_types::{AlphaSchedule, LaunchFile, MAX_ANCHORS, Potential};
 
-use crate::gamma::{golden_section, heading_variance_term};
+use crate::gamma::{INV_PHI, golden_section, heading_variance_term};
 use crate::{alpha, potential};
 
 /// Why the planner commanded what it did.
@@ -170,6 +170,7 @@ impl PlannerParams {
 
     /// The position covariance the γ choice uses at `p`: Ξ of eq. (9) for TM, trace and
     /// none; the GDOP covariance `σρ² (HᵀH)⁻¹` for GM (Section III-B).
+    #[inline]
     fn xi_at(&self, p: Vector2<f64>) -> Option<Matrix2<f64>> {
         match self.potential {
             Potential::Gm => {
@@ -219,6 +220,23 @@ impl Planner {
             Some(xi_next) => heading_variance_term(u, xi_k, &xi_next, g),
             None => f64::INFINITY,
         };
+        // Shortcut for the usual case (errata.md: σθ² usually decreases with γ): if σθ² still
+        // decreases just below the upper bound and the upper bound beats the golden-section's
+        // two first interior points, the upper bound is the answer. For a σθ² with one minimum
+        // on the interval (the usual shape) this is what the full search returns, at 4
+        // evaluations instead of about 20; it can differ only when the minimum lies within
+        // `gamma_tol` of the bound (by less than the search's tolerance) or when σθ² has
+        // several local minima.
+        if hi > lo + prm.gamma_tol {
+            let f_hi = f(hi);
+            if f_hi.is_finite() && f_hi < f(hi - prm.gamma_tol) {
+                let c = hi - INV_PHI * (hi - lo);
+                let d = lo + INV_PHI * (hi - lo);
+                if f_hi < f(d) && f_hi < f(c) {
+                    return hi;
+                }
+            }
+        }
         let (g, v) = golden_section(f, lo, hi, prm.gamma_tol);
         if v.is_finite() { g } else { hi }
     }

@@ -49,6 +49,7 @@ pub enum FixError {
 pub const MIN_INFORMATION_RATIO: f64 = 1e-12;
 
 /// Solve `M p = ½ b` for the fix and its covariance, or report degeneracy.
+#[inline]
 fn solve(m: Matrix2<f64>, b: Vector2<f64>, origin: Vector2<f64>) -> Result<PositionFix, FixError> {
     let tr = m[(0, 0)] + m[(1, 1)];
     let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
@@ -144,12 +145,14 @@ pub fn ls_fix(ranges: &[PlanarRange]) -> Result<PositionFix, FixError> {
 /// distances from `p` to each anchor (the `range` field of the input is ignored), the
 /// variances those of the input. Used by the planner's step-length choice (eqs. 20-22) and
 /// the exact-trace potential.
+#[inline]
 pub fn covariance_at(p: Vector2<f64>, ranges: &[PlanarRange]) -> Result<Matrix2<f64>, FixError> {
     information_at(p, ranges)
         .and_then(|m| solve(m, Vector2::zeros(), Vector2::zeros()).map(|f| f.xi))
 }
 
 /// The information matrix `ΣᵀN⁻¹Σ` at position `p` (noise-free ranges).
+#[inline]
 pub fn information_at(p: Vector2<f64>, ranges: &[PlanarRange]) -> Result<Matrix2<f64>, FixError> {
     if ranges.len() < 3 {
         return Err(FixError::TooFew(ranges.len()));

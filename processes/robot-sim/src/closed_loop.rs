@@ -8,7 +8,8 @@
 //! 3. the planner turns the estimate into a command;
 //! 4. the truth moves under the command for Ts (the exact unicycle step).
 //!
-//! The run ends when the planner reports the goal reached or its step limit. Nothing here
+//! The run ends when the planner reports the goal reached or its step limit, or after
+//! `planner.max_steps` periods in any case (a planner that holds does not count its steps). Nothing here
 //! allocates per step; [`run`] hands each [`StepRecord`] to an observer closure, and
 //! [`run_summary`] folds them into a [`RunSummary`].
 
@@ -126,7 +127,12 @@ pub fn run(
             command,
         };
         observe(&rec);
-        if matches!(command.status, PlanStatus::Reached | PlanStatus::StepLimit) {
+        // The planner counts only the steps it moves; a run in which it holds (the position
+        // is too uncertain) must still end, so the loop also stops after `max_steps` periods.
+        // Without holding both counts agree and this changes nothing.
+        if matches!(command.status, PlanStatus::Reached | PlanStatus::StepLimit)
+            || k >= lf.planner.max_steps
+        {
             return rec;
         }
         prev_truth = truth;
@@ -293,6 +299,16 @@ mod tests {
             simul += run_summary(&lf(slow), s, 0, |_| {}).rmse_xy_m;
         }
         assert!(tdma > 1.5 * simul, "tdma {tdma} vs simultaneous {simul}");
+    }
+
+    #[test]
+    fn a_run_whose_planner_holds_still_ends() {
+        // σρ = 5 m: sqrt(Tr Ξ) is far above the planner's 2 m hold threshold
+        let l = lf("[noise]\nrange_std = 5.0\n[planner]\nmax_steps = 40\n");
+        let mut n = 0;
+        let last = run(&l, 1, 0, |_| n += 1);
+        assert_eq!(last.command.status, PlanStatus::Holding);
+        assert_eq!(n, 41);
     }
 
     #[test]

@@ -1,0 +1,320 @@
+//! `uwbnav montecarlo` and `uwbnav plot` as a user runs them: determinism across thread
+//! counts, shard-merge equality, every shipped campaign runs, the plots are written, the
+//! TM-vs-GM result is either reproduced or reported as not reproduced in the README.
+
+#![allow(clippy::unwrap_used)] // test helpers: a failure is a test failure
+
+use std::path::{Path, PathBuf};
+
+use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+
+fn small_campaign(dir: &Path) -> PathBuf {
+    let base = project_root().join("launch/paper-fig4.toml");
+    let text = format!(
+        r#"
+name = "small"
+analysis = "tm-vs-gm"
+base = "{}"
+seed = 4
+runs = 12
+set = {{ planner = {{ max_steps = 200 }} }}
+[[axes]]
+name = "noise"
+levels = [
+  {{ label = "low", set = {{ noise = {{ range_std = 0.02, v_std = 0.01, omega_std = 0.01 }} }} }},
+  {{ label = "mid", set = {{ noise = {{ range_std = 0.05, v_std = 0.05, omega_std = 0.05 }} }} }},
+  {{ label = "high", set = {{ noise = {{ range_std = 0.1, v_std = 0.2, omega_std = 0.2 }} }} }},
+]
+[[axes]]
+name = "potential"
+key = "planner.potential"
+values = ["tm", "gm"]
+"#,
+        base.display()
+    );
+    let p = dir.join("small.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn mc(args: &[&str]) -> std::process::Output {
+    let o = run(uwbnav().arg("montecarlo").args(args));
+    assert!(
+        o.status.success(),
+        "uwbnav montecarlo {args:?} failed: {}{}",
+        stdout(&o),
+        stderr(&o)
+    );
+    o
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn results_do_not_depend_on_threads_nor_on_sharding() {
+    let d = scratch("mc-determinism");
+    let c = small_campaign(&d);
+    let c = c.to_str().unwrap();
+    let out = |n: &str| d.join(n).to_str().unwrap().to_string();
+    mc(&[c, "--threads", "1", "--out", &out("one"), "--no-plots"]);
+    mc(&[c, "--threads", "2", "--out", &out("two"), "--no-plots"]);
+    for f in ["conditions.csv", "runs.csv", "summary.json", "table.csv"] {
+        assert_eq!(
+            read(&d.join("one").join(f)),
+            read(&d.join("two").join(f)),
+            "{f} differs between 1 and 2 threads"
+        );
+    }
+    // 6 conditions over 4 shards (one shard gets one condition), given out of order to merge
+    for k in 0..4 {
+        mc(&[
+            c,
+            "--threads",
+            "2",
+            "--shard",
+            &format!("{k}/4"),
+            "--out",
+            &out(&format!("s{k}")),
+        ]);
+        assert!(
+            !d.join(format!("s{k}/summary.json")).exists(),
+            "a shard has no summary"
+        );
+    }
+    mc(&[
+        "merge",
+        &out("s2"),
+        &out("s0"),
+        &out("s3"),
+        &out("s1"),
+        "--out",
+        &out("merged"),
+        "--no-plots",
+    ]);
+    for f in ["conditions.csv", "runs.csv", "summary.json", "table.csv"] {
+        assert_eq!(
+            read(&d.join("one").join(f)),
+            read(&d.join("merged").join(f)),
+            "{f}: the merged shards differ from the unsharded run"
+        );
+    }
+    let runs = String::from_utf8(read(&d.join("one/runs.csv"))).unwrap();
+    assert_eq!(runs.lines().count(), 1 + 6 * 12);
+    // another seed gives other results
+    mc(&[c, "--seed", "5", "--out", &out("other"), "--no-plots"]);
+    assert_ne!(
+        read(&d.join("one/runs.csv")),
+        read(&d.join("other/runs.csv"))
+    );
+}
+
+#[test]
+fn merge_refuses_incomplete_or_mixed_shards() {
+    let d = scratch("mc-merge-errors");
+    let c = small_campaign(&d);
+    let c = c.to_str().unwrap();
+    let out = |n: &str| d.join(n).to_str().unwrap().to_string();
+    mc(&[c, "--runs", "2", "--shard", "0/2", "--out", &out("a")]);
+    mc(&[
+        c,
+        "--runs",
+        "2",
+        "--shard",
+        "1/2",
+        "--seed",
+        "8",
+        "--out",
+        &out("b"),
+    ]);
+    let o = run(uwbnav().args(["montecarlo", "merge", &out("a"), "--out", &out("m")]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("0..2"), "{}", stderr(&o));
+    let o = run(uwbnav().args([
+        "montecarlo",
+        "merge",
+        &out("a"),
+        &out("b"),
+        "--out",
+        &out("m"),
+    ]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("another campaign run"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(uwbnav().args(["montecarlo", c, "--shard", "2/2", "--out", &out("x")]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("K < N"), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_campaign_files_get_clear_errors() {
+    let d = scratch("mc-bad");
+    let c = small_campaign(&d);
+    let good = std::fs::read_to_string(&c).unwrap();
+    for (bad, want) in [
+        (good.replace("runs = 12", "runs = 12\nrunz = 1"), "runz"),
+        (
+            good.replace("range_std = 0.05", "range_std = -1.0"),
+            "noise.range_std",
+        ),
+        (
+            good.replace("name = \"potential\"", "name = \"pot\""),
+            "potential",
+        ),
+        (good.replace("\"gm\"]", "\"gdop\"]"), "planner.potential"),
+    ] {
+        let p = d.join("bad.toml");
+        std::fs::write(&p, &bad).unwrap();
+        let o = run(uwbnav().args([
+            "montecarlo",
+            p.to_str().unwrap(),
+            "--out",
+            d.join("o").to_str().unwrap(),
+        ]));
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains("bad.toml"), "names the file: {e}");
+        assert!(e.contains(want), "names `{want}`: {e}");
+        assert!(!e.contains("panicked"), "{e}");
+    }
+}
+
+fn campaigns() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(project_root().join("launch/campaigns"))
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn non_empty(p: &Path) {
+    let n = std::fs::metadata(p)
+        .unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+        .len();
+    assert!(n > 1000, "{} is only {n} bytes", p.display());
+}
+
+#[test]
+fn every_shipped_campaign_runs_and_writes_its_summary_and_plots() {
+    let list = campaigns();
+    for want in [
+        "tm-vs-gm",
+        "alpha-exp",
+        "alpha-info",
+        "optimality",
+        "experiment-sim",
+    ] {
+        assert!(
+            list.iter().any(|p| p.file_stem().unwrap() == want),
+            "launch/campaigns/{want}.toml is missing"
+        );
+    }
+    let d = scratch("mc-all");
+    for c in &list {
+        let name = c.file_stem().unwrap().to_str().unwrap();
+        let out = d.join(name);
+        mc(&[
+            c.to_str().unwrap(),
+            "--runs",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let s = read_json(&out.join("summary.json"));
+        let claims = s["claims"].as_array().expect("claims");
+        assert!(!claims.is_empty(), "{name}: no claim checked");
+        for cl in claims {
+            assert!(cl["holds"].is_boolean(), "{name}: {cl}");
+            assert!(!cl["paper"].as_str().unwrap().is_empty());
+            assert!(!cl["ours"].as_str().unwrap().is_empty());
+        }
+        assert!(!s["paper_claim"].as_str().unwrap().is_empty(), "{name}");
+        let plots: Vec<PathBuf> = std::fs::read_dir(out.join("plots"))
+            .unwrap()
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
+        assert!(
+            plots
+                .iter()
+                .any(|p| p.extension().is_some_and(|x| x == "png"))
+                && plots
+                    .iter()
+                    .any(|p| p.extension().is_some_and(|x| x == "svg")),
+            "{name}: PNG and SVG plots expected, found {plots:?}"
+        );
+        for p in &plots {
+            non_empty(p);
+            if p.extension().is_some_and(|x| x == "png") {
+                assert_eq!(&read(p)[..8], b"\x89PNG\r\n\x1a\n", "{}", p.display());
+            }
+        }
+        let conds = String::from_utf8(read(&out.join("conditions.csv"))).unwrap();
+        let n = s["conditions"].as_u64().unwrap() as usize;
+        assert_eq!(conds.lines().count(), n + 1, "{name}");
+    }
+}
+
+#[test]
+fn plot_field_and_trajectory_write_png_and_svg() {
+    let d = scratch("plots");
+    for pot in ["tm", "gm"] {
+        let stem = d.join(format!("field-{pot}"));
+        let o = run(uwbnav().args([
+            "plot",
+            "field",
+            "launch/paper-fig4.toml",
+            "--potential",
+            pot,
+            "--out",
+            stem.to_str().unwrap(),
+        ]));
+        assert!(o.status.success(), "{}", stderr(&o));
+        non_empty(&stem.with_extension("png"));
+        non_empty(&stem.with_extension("svg"));
+    }
+    let csv = d.join("run.csv");
+    let o = run(uwbnav().args(["simulate", "--trajectory", csv.to_str().unwrap()]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = run(uwbnav().args(["plot", "trajectory", csv.to_str().unwrap()]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    non_empty(&d.join("run.png"));
+    non_empty(&d.join("run.svg"));
+    // not a trajectory: a clear error, no panic
+    let o = run(uwbnav().args(["plot", "trajectory", "launch/paper-fig4.toml"]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("x_m"), "{}", stderr(&o));
+}
+
+/// Fig. 5's claim at low noise: TM the lower position RMSE, GM the lower heading RMSE. Either
+/// our reproduction shows it, or the README says plainly that it does not.
+#[test]
+fn tm_vs_gm_result_is_reproduced_or_reported_as_not_reproduced() {
+    let d = scratch("mc-tmgm");
+    let out = d.join("o");
+    mc(&[
+        "launch/campaigns/tm-vs-gm.toml",
+        "--runs",
+        "200",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = read_json(&out.join("summary.json"));
+    let claims = s["claims"].as_array().unwrap();
+    let pos = claims[0]["holds"].as_bool().unwrap();
+    let head = claims[1]["holds"].as_bool().unwrap();
+    if !(pos && head) {
+        let readme = std::fs::read_to_string(project_root().join("README.md")).unwrap();
+        assert!(
+            readme.contains("Fig. 5: our reproduction disagrees"),
+            "the TM-vs-GM claim does not hold (position {pos}, heading {head}) and README \
+             does not say so: {claims:?}"
+        );
+    }
+}
