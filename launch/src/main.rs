@@ -6,6 +6,8 @@
 //! panic.
 
 mod info;
+mod montecarlo;
+mod plot;
 mod recover;
 mod scenario;
 mod simulate;
@@ -35,6 +37,10 @@ enum Command {
     Info(info::Args),
     /// Rebuild a readable, indexed recording from a truncated one.
     Recover(recover::Args),
+    /// Run a Monte Carlo campaign (launch/campaigns/*.toml) over every core, or merge shards.
+    Montecarlo(montecarlo::Args),
+    /// Draw the potential field of a launch file or a simulated run.
+    Plot(plot::Args),
 }
 
 fn main() -> ExitCode {
@@ -43,6 +49,8 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::main(args),
         Command::Info(args) => info::main(args),
         Command::Recover(args) => recover::main(args),
+        Command::Montecarlo(args) => montecarlo::main(args),
+        Command::Plot(args) => plot::main(args),
     };
     match result {
         Ok(code) => code,
