@@ -103,8 +103,11 @@ pub fn main(args: Args) -> Result<ExitCode> {
     };
     let campaign = Campaign::from_path(&path)?;
     let runs = args.runs.unwrap_or(campaign.spec.runs);
-    if runs == 0 {
-        bail!("--runs must be at least 1");
+    if runs == 0 || runs > montecarlo::campaign::MAX_RUNS {
+        bail!(
+            "--runs must be in 1..={}, got {runs}",
+            montecarlo::campaign::MAX_RUNS
+        );
     }
     let seed = args.seed.unwrap_or(campaign.spec.seed);
     let threads = args

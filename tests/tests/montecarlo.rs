@@ -145,6 +145,9 @@ fn merge_refuses_incomplete_or_mixed_shards() {
         "{}",
         stderr(&o)
     );
+    let o = run(uwbnav().args(["montecarlo", c, "--runs", "0", "--out", &out("x")]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--runs"), "{}", stderr(&o));
     let o = run(uwbnav().args(["montecarlo", c, "--shard", "2/2", "--out", &out("x")]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("K < N"), "{}", stderr(&o));

@@ -255,6 +255,9 @@ impl Condition {
 /// Most conditions a campaign may have (a typo in `linspace` should not eat the memory).
 pub const MAX_CONDITIONS: usize = 1_000_000;
 
+/// Most runs per condition (a condition's results are held in memory until it completes).
+pub const MAX_RUNS: u32 = 10_000_000;
+
 impl Campaign {
     /// Read, parse and validate a campaign and every condition's launch file.
     pub fn from_path(path: &Path) -> Result<Self, CampaignError> {
@@ -288,8 +291,11 @@ impl Campaign {
             let key = e.path().to_string();
             err(Some(key), e.into_inner().to_string().trim_end().to_string())
         })?;
-        if spec.runs == 0 {
-            return Err(err(Some("runs".into()), "must be at least 1".into()));
+        if spec.runs == 0 || spec.runs > MAX_RUNS {
+            return Err(err(
+                Some("runs".into()),
+                format!("must be in 1..={MAX_RUNS}, got {}", spec.runs),
+            ));
         }
         let mut axes = Vec::new();
         for (i, a) in spec.axes.iter().enumerate() {
