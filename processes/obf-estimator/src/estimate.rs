@@ -174,27 +174,33 @@ pub const DEFAULT_HEADING_KNOWN_STD: f64 = 1.0;
 /// circle: π²/3).
 pub const UNKNOWN_HEADING_VAR: f64 = std::f64::consts::PI * std::f64::consts::PI / 3.0;
 
-/// The sweep an estimator works on: `ranges` aligned to the epoch when alignment is on and
-/// the previous estimate has a known heading ([`crate::ranges::align_to_epoch`]), otherwise
-/// the ranges as given (stacked as if simultaneous, the paper's baseline).
+/// The sweep an estimator works on: `Some(aligned copy)` of `ranges` when alignment is on,
+/// the previous estimate has a known heading and some range was taken before the epoch
+/// ([`crate::ranges::align_to_epoch`]); `None` when the ranges are to be used as given
+/// (simultaneous ranging, or stacked as if simultaneous: the paper's baseline). The copy
+/// is made only when something changes.
 pub fn sweep_for_update(
     params: &EstimatorParams,
     last: &Estimate,
     ranges: &RangeSet,
     odometry: Odometry,
-) -> RangeSet {
-    let mut set = *ranges;
-    if params.align_tdma && last.is_valid() && !last.flags.contains(EstimateFlags::HEADING_UNKNOWN)
+) -> Option<RangeSet> {
+    if !(params.align_tdma
+        && last.is_valid()
+        && !last.flags.contains(EstimateFlags::HEADING_UNKNOWN)
+        && ranges.as_slice().iter().any(|r| r.age > 0.0))
     {
-        crate::ranges::align_to_epoch(
-            &mut set,
-            last.pose.theta,
-            last.var_theta(),
-            odometry,
-            params.v_std,
-        );
+        return None;
     }
-    set
+    let mut set = *ranges;
+    crate::ranges::align_to_epoch(
+        &mut set,
+        last.pose.theta,
+        last.var_theta(),
+        odometry,
+        params.v_std,
+    );
+    Some(set)
 }
 
 /// A pose estimator fed once per epoch with the epoch's ranges and the odometry since the

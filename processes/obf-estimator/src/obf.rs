@@ -87,8 +87,9 @@ pub fn chord_heading(
 
 impl Estimator for Obf {
     fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
-        let sweep = sweep_for_update(&self.params, &self.last, ranges, odometry);
-        let valid = planar(&sweep, self.params.tag_height, self.params.max_range);
+        let aligned = sweep_for_update(&self.params, &self.last, ranges, odometry);
+        let sweep = aligned.as_ref().unwrap_or(ranges);
+        let valid = planar(sweep, self.params.tag_height, self.params.max_range);
         let mut flags = EstimateFlags::default();
         if valid.rejected > 0 {
             flags.insert(EstimateFlags::RANGES_REJECTED);
