@@ -32,6 +32,10 @@ pub struct StepRecord {
     pub t: f64,
     /// True pose at the epoch.
     pub truth: Pose,
+    /// The measurements of the epoch: the sweep of ranges (with their ages under TDMA).
+    pub ranges: RangeSet,
+    /// The measured odometry of the period that ended at the epoch.
+    pub odometry: Odometry,
     /// The estimate.
     pub estimate: Estimate,
     /// The planner's command for the next period.
@@ -123,6 +127,8 @@ pub fn run(
             k,
             t: k as f64 * ts,
             truth,
+            ranges,
+            odometry,
             estimate,
             command,
         };
@@ -335,10 +341,22 @@ mod tests {
 
     #[test]
     fn records_are_consistent() {
-        let l = lf("");
+        let l = lf("[noise]\nrange_std = 1e-9\nv_std = 1e-9\nomega_std = 1e-9\n");
         let mut last_k = None;
         let mut steps = 0;
         run(&l, 2, 0, |r| {
+            // the measurements are those of the truth at the epoch (noise-free here)
+            assert_eq!(r.ranges.len(), 4);
+            for (rg, a) in r.ranges.as_slice().iter().zip(&l.anchors) {
+                let d = (r.truth.x - a.x).hypot(r.truth.y - a.y);
+                assert!(
+                    (rg.range - d).abs() < 1e-6,
+                    "k {}: {} vs {d}",
+                    r.k,
+                    rg.range
+                );
+            }
+            assert_eq!(r.odometry.dt, if r.k == 0 { 0.0 } else { 0.1 });
             assert_eq!(r.k, last_k.map_or(0, |k: u32| k + 1));
             last_k = Some(r.k);
             steps += 1;
