@@ -5,6 +5,7 @@
 //! the key and what was expected for a bad launch file) and a non-zero exit code, never a
 //! panic.
 
+mod launch;
 mod scenario;
 mod simulate;
 
@@ -27,6 +28,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run the real-time pipeline: every part its own process, over iceoryx2 shared memory.
+    Launch(launch::Args),
     /// Run one closed-loop simulation in process and print its summary.
     Simulate(simulate::Args),
 }
@@ -34,6 +37,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Launch(args) => launch::main(args),
         Command::Simulate(args) => simulate::main(args),
     };
     match result {

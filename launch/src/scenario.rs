@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use uwbnav_types::LaunchFile;
 
 /// The default scenario's path relative to the project root.
@@ -14,6 +14,23 @@ pub const DEFAULT_SCENARIO: &str = "launch/paper-fig4.toml";
 
 /// The built-in copy of the default scenario.
 const BUILTIN_FIG4: &str = include_str!("../paper-fig4.toml");
+
+/// The path of the launch file the pipeline's processes read: `file`, or the default
+/// scenario's file; when neither exists on disk (the built-in copy), it is written to
+/// `scratch/launch.toml`. Absolute, so children started elsewhere find it.
+pub fn file_for_children(file: Option<&Path>, scratch: &Path) -> Result<PathBuf> {
+    let p = match file {
+        Some(p) => p.to_path_buf(),
+        None if Path::new(DEFAULT_SCENARIO).is_file() => PathBuf::from(DEFAULT_SCENARIO),
+        None => {
+            let p = scratch.join("launch.toml");
+            std::fs::write(&p, BUILTIN_FIG4)
+                .with_context(|| format!("cannot write {}", p.display()))?;
+            p
+        }
+    };
+    std::path::absolute(&p).with_context(|| format!("cannot resolve {}", p.display()))
+}
 
 /// Load `file`, or the default scenario without one. Returns the launch file and the name
 /// of where it came from.

@@ -409,6 +409,97 @@ pub struct RobotConfig {
     pub tag_height: f64,
 }
 
+/// Real-time settings of one pipeline process; every field is optional.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessRtConfig {
+    /// SCHED_FIFO priority 1..=99; none: the default time-sharing scheduler.
+    #[serde(default)]
+    pub priority: Option<u8>,
+    /// Pin the process to this CPU; none: any CPU.
+    #[serde(default)]
+    pub cpu: Option<usize>,
+    /// Lock all the process's memory (mlockall) so it never pages.
+    #[serde(default)]
+    pub mlockall: bool,
+}
+
+/// The real-time process pipeline (`uwbnav launch`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct PipelineConfig {
+    /// An input stream misses its deadline when nothing arrives for its period times this.
+    #[serde(default = "default_deadline_tolerance")]
+    pub deadline_tolerance: f64,
+    /// The planner keeps planning on up to this many consecutive degraded (dead-reckoned)
+    /// estimates and holds (zero velocity) on the next ones.
+    #[serde(default = "default_max_degraded")]
+    pub max_degraded_estimates: u32,
+    /// Integration step of robot-sim, s (must divide `rates.uwb_slot` and `rates.ts`).
+    #[serde(default = "default_sim_step")]
+    pub sim_step: f64,
+    /// robot-sim.
+    #[serde(default)]
+    pub robot_sim: ProcessRtConfig,
+    /// uwb-reader.
+    #[serde(default)]
+    pub uwb_reader: ProcessRtConfig,
+    /// encoder-reader.
+    #[serde(default)]
+    pub encoder_reader: ProcessRtConfig,
+    /// obf-estimator.
+    #[serde(default)]
+    pub obf_estimator: ProcessRtConfig,
+    /// apf-planner.
+    #[serde(default)]
+    pub apf_planner: ProcessRtConfig,
+}
+
+fn default_deadline_tolerance() -> f64 {
+    1.5
+}
+fn default_max_degraded() -> u32 {
+    1
+}
+fn default_sim_step() -> f64 {
+    0.005
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            deadline_tolerance: default_deadline_tolerance(),
+            max_degraded_estimates: default_max_degraded(),
+            sim_step: default_sim_step(),
+            robot_sim: ProcessRtConfig::default(),
+            uwb_reader: ProcessRtConfig::default(),
+            encoder_reader: ProcessRtConfig::default(),
+            obf_estimator: ProcessRtConfig::default(),
+            apf_planner: ProcessRtConfig::default(),
+        }
+    }
+}
+
+impl PipelineConfig {
+    /// The real-time settings of a role (`robot-sim`, `uwb-reader`, ...); none for others.
+    pub fn rt(&self, role: &str) -> Option<ProcessRtConfig> {
+        match role {
+            "robot-sim" => Some(self.robot_sim),
+            "uwb-reader" => Some(self.uwb_reader),
+            "encoder-reader" => Some(self.encoder_reader),
+            "obf-estimator" => Some(self.obf_estimator),
+            "apf-planner" => Some(self.apf_planner),
+            _ => None,
+        }
+    }
+}
+
+/// Whether `step` divides `period` into a whole number of steps (to 1 ns).
+fn divides(step: f64, period: f64) -> bool {
+    let (s, p) = ((step * 1e9).round() as i64, (period * 1e9).round() as i64);
+    s > 0 && p % s == 0
+}
+
 /// A whole launch file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -444,6 +535,9 @@ pub struct LaunchFile {
     /// Robot.
     #[serde(default)]
     pub robot: RobotConfig,
+    /// The process pipeline of `uwbnav launch`.
+    #[serde(default)]
+    pub pipeline: PipelineConfig,
 }
 
 /// Smallest ratio of the anchor spread's minor to major axis accepted as "not collinear".
@@ -619,6 +713,55 @@ impl LaunchFile {
             }
         }
         positive("estimator.max_range", self.estimator.max_range).map_err(|(k, m)| bad(k, m))?;
+        let pl = &self.pipeline;
+        if !(pl.deadline_tolerance.is_finite() && pl.deadline_tolerance >= 1.0) {
+            return Err(bad(
+                "pipeline.deadline-tolerance".into(),
+                format!(
+                    "must be a finite number ≥ 1 (a deadline shorter than the period always \
+                     misses), got {}",
+                    pl.deadline_tolerance
+                ),
+            ));
+        }
+        positive("pipeline.sim-step", pl.sim_step).map_err(|(k, m)| bad(k, m))?;
+        if !divides(pl.sim_step, self.rates.uwb_slot) || !divides(pl.sim_step, self.rates.ts) {
+            return Err(bad(
+                "pipeline.sim-step".into(),
+                format!(
+                    "must divide rates.uwb_slot = {} s and rates.ts = {} s into whole steps, got {}",
+                    self.rates.uwb_slot, self.rates.ts, pl.sim_step
+                ),
+            ));
+        }
+        if self.rates.uwb_slot * m as f64 > self.rates.ts * (1.0 + 1e-9) {
+            return Err(bad(
+                "rates.uwb_slot".into(),
+                format!(
+                    "the pipeline ranges one anchor per slot: a sweep of {m} anchors takes {} s, \
+                     longer than rates.ts = {} s",
+                    self.rates.uwb_slot * m as f64,
+                    self.rates.ts
+                ),
+            ));
+        }
+        for role in [
+            "robot-sim",
+            "uwb-reader",
+            "encoder-reader",
+            "obf-estimator",
+            "apf-planner",
+        ] {
+            let rt = pl.rt(role).unwrap_or_default();
+            if let Some(p) = rt.priority
+                && !(1..=99).contains(&p)
+            {
+                return Err(bad(
+                    format!("pipeline.{role}.priority"),
+                    format!("a SCHED_FIFO priority is 1 ..= 99, got {p}"),
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -808,6 +951,28 @@ mod tests {
             "{GOOD}\n[rates]\nranging = \"tdma\"\nuwb_slot = 0.05\n"
         ));
         assert_eq!(e.key(), Some("rates.uwb_slot"));
+    }
+
+    #[test]
+    fn pipeline_section_has_defaults_and_is_checked() {
+        let lf = LaunchFile::from_toml_str(GOOD, "x.toml").unwrap();
+        assert_eq!(lf.pipeline, PipelineConfig::default());
+        let lf = LaunchFile::from_toml_str(
+            &format!("{GOOD}\n[pipeline]\ndeadline-tolerance = 2.0\n[pipeline.obf-estimator]\npriority = 40\ncpu = 1\nmlockall = true\n"),
+            "x.toml",
+        )
+        .unwrap();
+        assert_eq!(lf.pipeline.deadline_tolerance, 2.0);
+        assert_eq!(lf.pipeline.rt("obf-estimator").unwrap().priority, Some(40));
+        let e = err(&format!("{GOOD}\n[pipeline.apf-planner]\npriority = 0\n"));
+        assert_eq!(e.key(), Some("pipeline.apf-planner.priority"));
+        let e = err(&format!("{GOOD}\n[pipeline]\ndeadline-tolerance = 0.5\n"));
+        assert_eq!(e.key(), Some("pipeline.deadline-tolerance"));
+        let e = err(&format!("{GOOD}\n[pipeline]\nsim-step = 0.007\n"));
+        assert_eq!(e.key(), Some("pipeline.sim-step"));
+        let e = err(&format!("{GOOD}\n[pipeline.uwb-reader]\nprio = 3\n"));
+        assert!(e.to_string().contains("prio"), "{e}");
+        assert!(e.key().unwrap().starts_with("pipeline"), "{e}");
     }
 
     #[test]

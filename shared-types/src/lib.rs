@@ -7,9 +7,12 @@
 //!
 //! - [`config`]: the launch-file schema (TOML, serde) and its validation, whose errors name the
 //!   file, the key and what was expected.
-#![forbid(unsafe_code)]
+//! - [`samples`]: the fixed-layout samples every pipeline process exchanges over iceoryx2
+//!   shared memory, their common header and their topic names.
+#![deny(unsafe_code)]
 
 pub mod config;
+pub mod samples;
 
 /// Largest number of anchors a launch file, a sweep of ranges or a sample can hold.
 ///
@@ -19,6 +22,6 @@ pub const MAX_ANCHORS: usize = 16;
 
 pub use config::{
     AlphaSchedule, AnchorConfig, ConfigError, EstimatorConfig, EstimatorKind, GoalConfig,
-    HeadingMode, LaunchFile, NoiseConfig, PlannerConfig, Potential, RangingMode, RatesConfig,
-    RobotConfig, StartConfig,
+    HeadingMode, LaunchFile, NoiseConfig, PipelineConfig, PlannerConfig, Potential,
+    ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig,
 };

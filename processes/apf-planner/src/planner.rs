@@ -65,8 +65,23 @@ pub struct Command {
     pub saturated: bool,
 }
 
+impl PlanStatus {
+    /// The status of its `u8` value (as carried by the `PlannerCommand` sample).
+    pub fn from_u8(v: u8) -> Option<Self> {
+        Some(match v {
+            0 => Self::Moving,
+            1 => Self::Probing,
+            2 => Self::Holding,
+            3 => Self::Reached,
+            4 => Self::StepLimit,
+            _ => return None,
+        })
+    }
+}
+
 impl Command {
-    fn stop(status: PlanStatus, step: u32) -> Self {
+    /// A zero-velocity command with this status at planner step `step`.
+    pub fn stop(status: PlanStatus, step: u32) -> Self {
         Self {
             twist: Twist::ZERO,
             status,

@@ -1,0 +1,925 @@
+//! `uwbnav launch`: the real-time pipeline, each part its own OS process, exchanging samples
+//! only through iceoryx2 shared memory.
+//!
+//! The launcher starts the process set (robot-sim, uwb-reader, encoder-reader, obf-estimator,
+//! apf-planner: the binaries next to the running `uwbnav`), each with its role as program
+//! name and `--domain NAME` on its command line. It waits until each has created its ports
+//! (its first health sample says so) and then sends the start signal: robot-sim starts
+//! simulated time. It observes every topic as one more subscriber, shows a status line, and
+//! ends the run on goal reached, on `--duration` (simulated seconds), on the planner's step
+//! limit, when a process dies, or on Ctrl-C. It stops every process (SIGTERM, SIGKILL after
+//! 3 s), removes what the domain left in shared memory, and prints a summary (JSON with
+//! `--summary-json`).
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::{Child, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use apf_planner::PlanStatus;
+use hdrhistogram::Histogram;
+use nix::sys::signal::{Signal, kill};
+use nix::sys::wait::{Id, WaitPidFlag, waitid};
+use nix::unistd::Pid;
+use obf_estimator::EstimateFlags;
+use serde::Serialize;
+use uwbnav_node::iceoryx2::prelude::*;
+use uwbnav_node::iceoryx2::waitset::WaitSetRunResult;
+use uwbnav_node::{Ipc, check_domain, check_time_scale, domain_prefix, mono_ns};
+use uwbnav_types::LaunchFile;
+use uwbnav_types::samples::*;
+
+use crate::scenario;
+
+/// The processes of a simulated run, in start order.
+pub const ROLES: [&str; 5] = [
+    "robot-sim",
+    "uwb-reader",
+    "encoder-reader",
+    "obf-estimator",
+    "apf-planner",
+];
+
+/// How long the processes may take to start and connect.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(20);
+/// How long a process may take to exit after SIGTERM before SIGKILL.
+const STOP_TIMEOUT: Duration = Duration::from_secs(3);
+/// Without ground truth for this long (real time) the run is declared stuck.
+const STUCK_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Run the pipeline of a launch file as separate processes over iceoryx2.
+///
+/// Simulated time runs `--time-scale` times faster than real time. The run ends when the
+/// planner reports the goal reached (exit code 0), at its step limit or at `--duration`
+/// (exit code 1), on Ctrl-C (exit code 130), or when a process fails (exit code 2).
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Launch file (TOML). Default: launch/paper-fig4.toml, or the built-in copy of it.
+    pub file: Option<PathBuf>,
+    /// Simulated time runs this many times faster than real time.
+    #[arg(long, value_name = "K", default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// Seed of the run's random streams (default: the launch file's `seed`).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// End the run after this many simulated seconds (default: the planner's step limit
+    /// times Ts, plus 5 s).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Domain of the run's iceoryx2 services (default: unique per launch, from the pid).
+    #[arg(long, value_name = "NAME")]
+    pub domain: Option<String>,
+    /// Write the summary as JSON to this file.
+    #[arg(long, value_name = "PATH")]
+    pub summary_json: Option<PathBuf>,
+}
+
+/// Percentiles of a latency distribution, µs.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+    /// Number of samples.
+    pub count: u64,
+}
+
+/// One process of the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProcessReport {
+    /// Role.
+    pub name: String,
+    /// Process id.
+    pub pid: u32,
+    /// User + system CPU time, s.
+    pub cpu_s: f64,
+    /// CPU time per simulated second, s/s (a fraction of one core at 1x).
+    pub cpu_per_sim_s: f64,
+    /// Exit code (-1 when killed by a signal).
+    pub exit_code: i32,
+    /// SIGKILL was needed.
+    pub killed: bool,
+}
+
+/// A run of estimates flagged by the uwb deadline: when the estimator reported it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Detection {
+    /// Pipeline time of the first flagged estimate, s.
+    pub at_s: f64,
+    /// Pipeline time from the previous normal estimate to it, s.
+    pub after_s: f64,
+    /// Flagged estimates in the run.
+    pub estimates: u32,
+    /// Of them, dead-reckoned (degraded).
+    pub degraded: u32,
+}
+
+/// The summary of a launch.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Domain.
+    pub domain: String,
+    /// Seed.
+    pub seed: u64,
+    /// Time scale.
+    pub time_scale: f64,
+    /// Why the run ended: goal, step-limit, duration, interrupted, process-exited, stuck.
+    pub ended: String,
+    /// The planner reported the goal reached.
+    pub goal_reached: bool,
+    /// True distance from the goal when the planner reported it reached (or at the end), m.
+    pub final_error_m: f64,
+    /// RMS position error of the estimates against the truth at their stamps, m.
+    pub rmse_xy_m: f64,
+    /// RMS heading error over the estimates whose heading was known, rad.
+    pub rmse_theta_rad: f64,
+    /// Planner commands observed.
+    pub cycles: u64,
+    /// Estimates observed.
+    pub estimates: u64,
+    /// Estimates flagged degraded (dead-reckoned for lack of ranges).
+    pub degraded_estimates: u64,
+    /// Estimates published on a missed uwb deadline or an incomplete sweep.
+    pub uwb_deadline_estimates: u64,
+    /// Commands holding because of the pipeline (missed estimate deadline, degraded input).
+    pub holding_commands: u64,
+    /// When the estimator reported missing ranges.
+    pub detections: Vec<Detection>,
+    /// Simulated time at the end, s.
+    pub sim_time_s: f64,
+    /// Real time from the start signal to the end, s.
+    pub real_time_s: f64,
+    /// Missed deadlines, per "process:stream", from the processes' health.
+    pub deadline_misses: BTreeMap<String, u64>,
+    /// Samples lost (seq gaps), per "process:stream".
+    pub lost_samples: BTreeMap<String, u64>,
+    /// Samples rejected, per "process:stream".
+    pub rejected_samples: BTreeMap<String, u64>,
+    /// End to end: acquisition of the newest range used → publication of the command, µs.
+    pub latency_us: Percentiles,
+    /// Per hop, µs.
+    pub latency_hops_us: BTreeMap<String, Percentiles>,
+    /// Pids that published health in this domain (must all be this run's processes).
+    pub health_pids: Vec<u32>,
+    /// The processes.
+    pub processes: Vec<ProcessReport>,
+    /// Shared-memory files of the domain the processes left behind (removed by the launcher).
+    pub leftover_files: Vec<String>,
+}
+
+fn histogram() -> Result<Histogram<u64>> {
+    Histogram::new_with_bounds(1, 60_000_000_000, 3).map_err(|e| anyhow!("histogram: {e}"))
+}
+
+fn percentiles(h: &Histogram<u64>) -> Percentiles {
+    if h.is_empty() {
+        return Percentiles::default();
+    }
+    let us = |ns: u64| (ns as f64 / 100.0).round() / 10.0;
+    Percentiles {
+        p50: us(h.value_at_quantile(0.5)),
+        p90: us(h.value_at_quantile(0.9)),
+        p99: us(h.value_at_quantile(0.99)),
+        max: us(h.max()),
+        count: h.len(),
+    }
+}
+
+/// CPU time (user + system) of a live or zombie process, s.
+fn cpu_seconds(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // after the comm: state is field 3, utime 14, stime 15 (1-based) -> index 11, 12
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    let hz = nix::unistd::sysconf(nix::unistd::SysconfVar::CLK_TCK)
+        .ok()
+        .flatten()
+        .unwrap_or(100) as f64;
+    Some(ticks / hz)
+}
+
+/// A started process.
+struct Proc {
+    role: &'static str,
+    child: Child,
+    pid: u32,
+    cpu_s: f64,
+    exit: Option<i32>,
+    killed: bool,
+}
+
+impl Proc {
+    /// Reap the process if it has exited, reading its CPU time first (while a zombie).
+    fn poll_exit(&mut self) -> Result<bool> {
+        if self.exit.is_some() {
+            return Ok(true);
+        }
+        let flags = WaitPidFlag::WEXITED | WaitPidFlag::WNOHANG | WaitPidFlag::WNOWAIT;
+        match waitid(Id::Pid(Pid::from_raw(self.pid as i32)), flags) {
+            Ok(nix::sys::wait::WaitStatus::StillAlive) => {
+                if let Some(c) = cpu_seconds(self.pid) {
+                    self.cpu_s = c;
+                }
+                Ok(false)
+            }
+            Ok(_) | Err(_) => {
+                if let Some(c) = cpu_seconds(self.pid) {
+                    self.cpu_s = c;
+                }
+                let status = self.child.wait().context("wait for a process")?;
+                self.exit = Some(status.code().unwrap_or(-1));
+                Ok(true)
+            }
+        }
+    }
+}
+
+fn start_processes(
+    dir: &Path,
+    launch: &Path,
+    domain: &str,
+    time_scale: f64,
+    seed: u64,
+) -> Result<Vec<Proc>> {
+    let mut procs = Vec::new();
+    for role in ROLES {
+        let exe = dir.join(role);
+        let child = std::process::Command::new(&exe)
+            .arg("--launch")
+            .arg(launch)
+            .args(["--domain", domain])
+            .args(["--time-scale", &time_scale.to_string()])
+            .args(["--seed", &seed.to_string()])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn();
+        let child = match child {
+            Ok(c) => c,
+            Err(e) => {
+                stop_all(&mut procs);
+                bail!(
+                    "cannot start {} ({e}): build every binary with `cargo build --release \
+                     --workspace`",
+                    exe.display()
+                );
+            }
+        };
+        let pid = child.id();
+        eprintln!("uwbnav launch: {role} pid {pid}");
+        procs.push(Proc {
+            role,
+            child,
+            pid,
+            cpu_s: 0.0,
+            exit: None,
+            killed: false,
+        });
+    }
+    Ok(procs)
+}
+
+/// SIGTERM every live process, SIGKILL what is left after [`STOP_TIMEOUT`], reap all.
+fn stop_all(procs: &mut [Proc]) {
+    for p in procs.iter_mut() {
+        if !p.poll_exit().unwrap_or(true) {
+            let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGTERM);
+        }
+    }
+    let t0 = Instant::now();
+    loop {
+        let mut all = true;
+        for p in procs.iter_mut() {
+            all &= p.poll_exit().unwrap_or(true);
+        }
+        if all {
+            return;
+        }
+        if t0.elapsed() > STOP_TIMEOUT {
+            for p in procs.iter_mut() {
+                if p.exit.is_none() {
+                    eprintln!("uwbnav launch: {} did not stop: SIGKILL", p.role);
+                    let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGKILL);
+                    p.killed = true;
+                    let _ = p.poll_exit();
+                    if p.exit.is_none()
+                        && let Ok(s) = p.child.wait()
+                    {
+                        p.exit = Some(s.code().unwrap_or(-1));
+                    }
+                }
+            }
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Remove whatever files the domain left in /dev/shm and under /tmp/iceoryx2 (only once
+/// every process of the domain is gone: they carry the domain's prefix in their names).
+/// Returns the files removed other than iceoryx2's persistent node counter (`global_mgmt`):
+/// after a clean run there are none, the processes removed their own.
+fn remove_domain_files(domain: &str) -> Vec<String> {
+    let mut removed = Vec::new();
+    let prefix = domain_prefix(domain);
+    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(d) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                if p.starts_with("/tmp/iceoryx2") {
+                    dirs.push(p);
+                }
+            } else if name.starts_with(&prefix) {
+                if !name.ends_with("global_mgmt") {
+                    removed.push(p.display().to_string());
+                }
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+    }
+    removed
+}
+
+/// What the launcher observes on the topics.
+#[derive(Default)]
+struct Observed {
+    truth: Vec<(i64, f64, f64, f64)>,
+    estimates: Vec<PoseEstimate>,
+    ranges: HashMap<u64, UwbRange>,
+    est_by_seq: HashMap<u64, PoseEstimate>,
+    commands: u64,
+    command_list: Vec<PlannerCommand>,
+    holding: u64,
+    reached_at: Option<i64>,
+    step_limit: bool,
+    health: BTreeMap<String, Health>,
+    health_pids: std::collections::BTreeSet<u32>,
+    last_step: u32,
+}
+
+/// Run the command.
+pub fn main(args: Args) -> Result<ExitCode> {
+    check_time_scale(args.time_scale)?;
+    let (lf, source) = scenario::load(args.file.as_deref())?;
+    let seed = args.seed.unwrap_or(lf.seed);
+    let domain = args
+        .domain
+        .clone()
+        .unwrap_or_else(|| format!("launch{}", std::process::id()));
+    check_domain(&domain)?;
+    let duration = args
+        .duration
+        .unwrap_or(lf.planner.max_steps as f64 * lf.rates.ts + 5.0);
+    if !(duration.is_finite() && duration > 0.0) {
+        bail!("bad --duration {duration}: expected a number of seconds > 0");
+    }
+    let scratch = std::env::temp_dir().join(format!("uwbnav-{domain}"));
+    std::fs::create_dir_all(&scratch)
+        .with_context(|| format!("cannot create {}", scratch.display()))?;
+    let launch_file = scenario::file_for_children(args.file.as_deref(), &scratch)?;
+    let exe = std::env::current_exe().context("cannot find the uwbnav executable")?;
+    let dir = exe
+        .parent()
+        .map(Path::to_path_buf)
+        .ok_or_else(|| anyhow!("the uwbnav executable has no directory"))?;
+    uwbnav_node::init_logging();
+
+    let result = run(
+        &args,
+        &lf,
+        &source,
+        seed,
+        &domain,
+        duration,
+        &launch_file,
+        &dir,
+    );
+    let leftover = remove_domain_files(&domain);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let mut summary = result?;
+    summary.leftover_files = leftover;
+    print_summary(&summary, &source);
+    if let Some(p) = &args.summary_json {
+        let json = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(p, format!("{json}\n"))
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    let clean = summary
+        .processes
+        .iter()
+        .all(|p| p.exit_code == 0 && !p.killed);
+    Ok(match summary.ended.as_str() {
+        "goal" if clean => ExitCode::SUCCESS,
+        "goal" => {
+            eprintln!("uwbnav launch: the goal was reached but a process did not exit cleanly");
+            ExitCode::from(2)
+        }
+        "interrupted" => ExitCode::from(130),
+        "step-limit" | "duration" => ExitCode::from(1),
+        _ => ExitCode::from(2),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run(
+    args: &Args,
+    lf: &LaunchFile,
+    source: &str,
+    seed: u64,
+    domain: &str,
+    duration: f64,
+    launch_file: &Path,
+    dir: &Path,
+) -> Result<Summary> {
+    let ipc = Ipc::new(domain, "launcher")?;
+    // create every service of the domain before any process opens it, and subscribe
+    // only the commands and the health wake the launcher: the pipeline's own hops notify no
+    // listener of the launcher (each listener costs the publisher a datagram per sample)
+    let mut truth = ipc.poller::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
+    let mut ranges = ipc.poller::<UwbRange>(TOPIC_UWB_RANGE)?;
+    let mut odo = ipc.poller::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+    let mut ests = ipc.poller::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
+    let mut prog = ipc.poller::<Progress>(TOPIC_PROGRESS)?;
+    let (l_cmd, mut cmds) = ipc.subscriber::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
+    let (l_health, mut health) = ipc.subscriber::<Health>(TOPIC_HEALTH)?;
+    let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
+
+    eprintln!(
+        "uwbnav launch: {} ({source}), domain {domain}, seed {seed}, time scale {}",
+        lf.name, args.time_scale
+    );
+    let mut procs = start_processes(dir, launch_file, domain, args.time_scale, seed)?;
+    let mut obs = Observed::default();
+
+    // wait until every process has created its ports
+    let t0 = Instant::now();
+    let mut ready = std::collections::BTreeSet::new();
+    let connect = (|| -> Result<()> {
+        while ready.len() < ROLES.len() {
+            if !uwbnav_node::sleep(&ipc, Duration::from_millis(2)) {
+                bail!("interrupted while the processes were starting");
+            }
+            health.drain(&l_health, |h| {
+                ready.insert(name_str(&h.process));
+                obs.health_pids.insert(h.pid);
+            })?;
+            for p in procs.iter_mut() {
+                if p.poll_exit()? {
+                    bail!(
+                        "{} exited with code {:?} while starting",
+                        p.role,
+                        p.exit.unwrap_or(-1)
+                    );
+                }
+            }
+            if t0.elapsed() > CONNECT_TIMEOUT {
+                bail!(
+                    "the processes did not connect within {CONNECT_TIMEOUT:?} (ready: {ready:?})"
+                );
+            }
+        }
+        Ok(())
+    })();
+    if let Err(e) = connect {
+        stop_all(&mut procs);
+        return Err(e);
+    }
+    control.publish(0, mono_ns(), 0, |header| Control {
+        header,
+        command: control_command::START,
+        reserved: 0,
+    })?;
+    eprintln!(
+        "uwbnav launch: all {} processes connected after {:.0} ms: time started",
+        ROLES.len(),
+        t0.elapsed().as_secs_f64() * 1e3
+    );
+    let started = Instant::now();
+    let tty = std::io::stderr().is_terminal();
+    let duration_ns = uwbnav_node::s_to_ns(duration);
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let attach = |l| {
+        waitset
+            .attach_notification(l)
+            .map_err(|e| anyhow!("attach: {e:?}"))
+    };
+    // woken by the planner's commands (the end of every cycle) and the health topic; the
+    // other topics are drained at those wake-ups and on a 5 ms tick, so that observing does
+    // not add wake-ups to the CPUs the pipeline runs on
+    let _g = [attach(&l_cmd)?, attach(&l_health)?];
+    let g_tick = waitset
+        .attach_interval(Duration::from_millis(5))
+        .map_err(|e| anyhow!("attach: {e:?}"))?;
+    let mut ticks = 0u64;
+    let mut ended: Option<String> = None;
+    let mut failure: Option<anyhow::Error> = None;
+    let mut last_truth_at = Instant::now();
+    let mut last_status = Instant::now();
+    let run_result = uwbnav_node::wait_loop(&waitset, |id| {
+        let r = (|| -> Result<()> {
+            let n_truth = obs.truth.len();
+            truth.poll(|t| {
+                obs.truth.push((t.header.stamp_ns, t.x, t.y, t.theta));
+            })?;
+            if obs.truth.len() > n_truth {
+                last_truth_at = Instant::now();
+            }
+            ranges.poll(|r| {
+                obs.ranges.insert(r.header.seq, r);
+            })?;
+            odo.poll(|_| {})?;
+            ests.poll(|e| {
+                obs.est_by_seq.insert(e.header.seq, e);
+                obs.estimates.push(e);
+            })?;
+            cmds.drain(&l_cmd, |c| {
+                obs.commands += 1;
+                obs.command_list.push(c);
+                if c.hold_reason != hold_reason::NONE {
+                    obs.holding += 1;
+                }
+                obs.last_step = c.step;
+                match PlanStatus::from_u8(c.status) {
+                    Some(PlanStatus::Reached) if obs.reached_at.is_none() => {
+                        obs.reached_at = Some(c.header.stamp_ns);
+                    }
+                    Some(PlanStatus::StepLimit) => obs.step_limit = true,
+                    _ => {}
+                }
+            })?;
+            health.drain(&l_health, |h| {
+                obs.health_pids.insert(h.pid);
+                obs.health.insert(name_str(&h.process), h);
+            })?;
+            prog.poll(|_| {})?;
+            if id.has_event_from(&g_tick) {
+                ticks += 1;
+            }
+            if id.has_event_from(&g_tick) && ticks.is_multiple_of(20) {
+                for p in procs.iter_mut() {
+                    if p.poll_exit()? && ended.is_none() {
+                        ended = Some("process-exited".into());
+                        failure = Some(anyhow!(
+                            "{} exited with code {} during the run",
+                            p.role,
+                            p.exit.unwrap_or(-1)
+                        ));
+                    }
+                }
+                if last_truth_at.elapsed() > STUCK_TIMEOUT && ended.is_none() {
+                    ended = Some("stuck".into());
+                    failure = Some(anyhow!("no ground truth for {STUCK_TIMEOUT:?}: stuck"));
+                }
+            }
+            let t_ns = obs.truth.last().map_or(0, |t| t.0);
+            if ended.is_none() {
+                if obs.reached_at.is_some() {
+                    ended = Some("goal".into());
+                } else if obs.step_limit {
+                    ended = Some("step-limit".into());
+                } else if t_ns >= duration_ns {
+                    ended = Some("duration".into());
+                }
+            }
+            if tty && last_status.elapsed() > Duration::from_millis(200) {
+                last_status = Instant::now();
+                let misses: u64 = obs
+                    .health
+                    .values()
+                    .flat_map(|h| h.streams[..h.n_streams as usize].iter())
+                    .map(|s| s.missed_deadlines)
+                    .sum();
+                let (x, y) = obs.truth.last().map_or((0.0, 0.0), |t| (t.1, t.2));
+                eprint!(
+                    "\r  t {:6.2} s  step {:4}  pose ({x:6.2}, {y:6.2})  to goal {:5.2} m  \
+                     estimates {:4}  misses {:3}  ",
+                    t_ns as f64 * 1e-9,
+                    obs.last_step,
+                    (x - lf.goal.x).hypot(y - lf.goal.y),
+                    obs.estimates.len(),
+                    misses
+                );
+            }
+            Ok(())
+        })();
+        match r {
+            Err(e) => {
+                failure = Some(e);
+                ended = Some("error".into());
+                CallbackProgression::Stop
+            }
+            Ok(()) if ended.is_some() => CallbackProgression::Stop,
+            Ok(()) => CallbackProgression::Continue,
+        }
+    });
+    if tty {
+        eprintln!();
+    }
+    let real_time_s = started.elapsed().as_secs_f64();
+    match run_result {
+        Ok(WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest) => {
+            ended = Some("interrupted".into());
+        }
+        Ok(_) => {}
+        Err(e) => {
+            failure = Some(e);
+        }
+    }
+    // stop the processes, still collecting their last health samples
+    let mut procs_left = procs;
+    for p in procs_left.iter_mut() {
+        if !p.poll_exit().unwrap_or(true) {
+            let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGTERM);
+        }
+    }
+    let t_stop = Instant::now();
+    loop {
+        health.poll(|h| {
+            obs.health.insert(name_str(&h.process), h);
+        })?;
+        let mut all = true;
+        for p in procs_left.iter_mut() {
+            all &= p.poll_exit()?;
+        }
+        if all || t_stop.elapsed() > STOP_TIMEOUT {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    stop_all(&mut procs_left);
+    health.poll(|h| {
+        obs.health.insert(name_str(&h.process), h);
+    })?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    summarise(
+        lf,
+        seed,
+        domain,
+        args.time_scale,
+        ended.unwrap_or_else(|| "interrupted".into()),
+        real_time_s,
+        &obs,
+        &procs_left,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summarise(
+    lf: &LaunchFile,
+    seed: u64,
+    domain: &str,
+    time_scale: f64,
+    ended: String,
+    real_time_s: f64,
+    obs: &Observed,
+    procs: &[Proc],
+) -> Result<Summary> {
+    let mut truth = obs.truth.clone();
+    truth.sort_by_key(|t| t.0);
+    let truth_at = |stamp: i64| -> Option<(f64, f64, f64)> {
+        let i = truth.partition_point(|t| t.0 < stamp);
+        let near = [i.checked_sub(1), Some(i)]
+            .into_iter()
+            .flatten()
+            .filter_map(|j| truth.get(j))
+            .min_by_key(|t| (t.0 - stamp).abs())?;
+        Some((near.1, near.2, near.3))
+    };
+    let (mut se_xy, mut n_xy, mut se_th, mut n_th) = (0.0, 0u64, 0.0, 0u64);
+    let mut detections: Vec<Detection> = Vec::new();
+    let mut last_normal: Option<i64> = None;
+    let mut in_run = false;
+    let (mut degraded, mut uwb_deadline) = (0u64, 0u64);
+    for e in &obs.estimates {
+        let flags = EstimateFlags(e.flags & pose_flags::ESTIMATOR_MASK);
+        if e.flags & pose_flags::DEGRADED != 0 {
+            degraded += 1;
+        }
+        if e.flags & pose_flags::UWB_DEADLINE != 0 {
+            uwb_deadline += 1;
+            if !in_run {
+                in_run = true;
+                detections.push(Detection {
+                    at_s: e.header.stamp_ns as f64 * 1e-9,
+                    after_s: last_normal
+                        .map_or(f64::NAN, |t| (e.header.stamp_ns - t) as f64 * 1e-9),
+                    estimates: 0,
+                    degraded: 0,
+                });
+            }
+            if let Some(d) = detections.last_mut() {
+                d.estimates += 1;
+                if e.flags & pose_flags::DEGRADED != 0 {
+                    d.degraded += 1;
+                }
+            }
+        } else {
+            in_run = false;
+            last_normal = Some(e.header.stamp_ns);
+        }
+        if flags.contains(EstimateFlags::NO_ESTIMATE) {
+            continue;
+        }
+        if let Some((x, y, th)) = truth_at(e.header.stamp_ns) {
+            se_xy += (e.x - x).powi(2) + (e.y - y).powi(2);
+            n_xy += 1;
+            if !flags.contains(EstimateFlags::HEADING_UNKNOWN) {
+                se_th += unicycle::wrap_angle(e.theta - th).powi(2);
+                n_th += 1;
+            }
+        }
+    }
+    let rms = |se: f64, n: u64| {
+        if n == 0 {
+            f64::NAN
+        } else {
+            (se / n as f64).sqrt()
+        }
+    };
+    let end_stamp = obs
+        .reached_at
+        .unwrap_or_else(|| truth.last().map_or(0, |t| t.0));
+    let final_error_m =
+        truth_at(end_stamp).map_or(f64::NAN, |(x, y, _)| (x - lf.goal.x).hypot(y - lf.goal.y));
+
+    // latency: commands planned from normal estimates (not holds, not dead reckoning)
+    let mut e2e = histogram()?;
+    let mut hops: BTreeMap<String, Histogram<u64>> = BTreeMap::new();
+    for k in [
+        "uwb-reader: acquisition -> uwb/range",
+        "uwb/range -> estimate/pose",
+        "estimate/pose -> planner/command",
+    ] {
+        hops.insert(k.into(), histogram()?);
+    }
+    let rec = |h: Option<&mut Histogram<u64>>, a: u64, b: u64| {
+        if let Some(h) = h
+            && b >= a
+        {
+            h.saturating_record((b - a).max(1));
+        }
+    };
+    for c in obs
+        .command_list
+        .iter()
+        .filter(|c| c.hold_reason == hold_reason::NONE)
+    {
+        let Some(e) = obs.est_by_seq.get(&c.header.cause_seq) else {
+            continue;
+        };
+        if e.flags & (pose_flags::DEGRADED | pose_flags::UWB_DEADLINE) != 0 {
+            continue;
+        }
+        rec(
+            Some(&mut e2e),
+            c.header.origin_mono_ns,
+            c.header.publish_mono_ns,
+        );
+        rec(
+            hops.get_mut("estimate/pose -> planner/command"),
+            e.header.publish_mono_ns,
+            c.header.publish_mono_ns,
+        );
+        if let Some(r) = obs.ranges.get(&e.header.cause_seq) {
+            rec(
+                hops.get_mut("uwb-reader: acquisition -> uwb/range"),
+                r.header.origin_mono_ns,
+                r.header.publish_mono_ns,
+            );
+            rec(
+                hops.get_mut("uwb/range -> estimate/pose"),
+                r.header.publish_mono_ns,
+                e.header.publish_mono_ns,
+            );
+        }
+    }
+    let mut deadline_misses = BTreeMap::new();
+    let mut lost = BTreeMap::new();
+    let mut rejected = BTreeMap::new();
+    for (name, h) in &obs.health {
+        for s in &h.streams[..(h.n_streams as usize).min(MAX_STREAMS)] {
+            let key = format!("{name}:{}", name_str(&s.name));
+            deadline_misses.insert(key.clone(), s.missed_deadlines);
+            lost.insert(key.clone(), s.lost);
+            rejected.insert(key, s.rejected);
+        }
+    }
+    let sim_time_s = truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9);
+    let processes = procs
+        .iter()
+        .map(|p| ProcessReport {
+            name: p.role.to_string(),
+            pid: p.pid,
+            cpu_s: p.cpu_s,
+            cpu_per_sim_s: if sim_time_s > 0.0 {
+                p.cpu_s / sim_time_s
+            } else {
+                0.0
+            },
+            exit_code: p.exit.unwrap_or(-1),
+            killed: p.killed,
+        })
+        .collect();
+    Ok(Summary {
+        scenario: lf.name.clone(),
+        domain: domain.to_string(),
+        seed,
+        time_scale,
+        goal_reached: ended == "goal",
+        ended,
+        final_error_m,
+        rmse_xy_m: rms(se_xy, n_xy),
+        rmse_theta_rad: rms(se_th, n_th),
+        cycles: obs.commands,
+        estimates: obs.estimates.len() as u64,
+        degraded_estimates: degraded,
+        uwb_deadline_estimates: uwb_deadline,
+        holding_commands: obs.holding,
+        detections,
+        sim_time_s,
+        real_time_s,
+        deadline_misses,
+        lost_samples: lost,
+        rejected_samples: rejected,
+        latency_us: percentiles(&e2e),
+        latency_hops_us: hops
+            .iter()
+            .map(|(k, h)| (k.clone(), percentiles(h)))
+            .collect(),
+        health_pids: obs.health_pids.iter().copied().collect(),
+        processes,
+        leftover_files: Vec::new(),
+    })
+}
+
+fn print_summary(s: &Summary, source: &str) {
+    println!("scenario        {} ({source})", s.scenario);
+    println!(
+        "pipeline        {} processes, domain {}, seed {}, time scale {}",
+        s.processes.len(),
+        s.domain,
+        s.seed,
+        s.time_scale
+    );
+    println!(
+        "ended           {}   goal reached {}   after {} commands ({:.1} s simulated, {:.1} s real)",
+        s.ended,
+        if s.goal_reached { "yes" } else { "NO" },
+        s.cycles,
+        s.sim_time_s,
+        s.real_time_s
+    );
+    println!("final error     {:.3} m from the goal", s.final_error_m);
+    println!("RMSE position   {:.4} m", s.rmse_xy_m);
+    println!("RMSE heading    {:.4} rad", s.rmse_theta_rad);
+    let l = &s.latency_us;
+    println!(
+        "latency e2e     p50 {:.1} us  p90 {:.1}  p99 {:.1}  max {:.1}  (n = {})",
+        l.p50, l.p90, l.p99, l.max, l.count
+    );
+    for (k, l) in &s.latency_hops_us {
+        println!(
+            "  {k:<38} p50 {:.1} us  p90 {:.1}  p99 {:.1}  max {:.1}",
+            l.p50, l.p90, l.p99, l.max
+        );
+    }
+    let misses: u64 = s.deadline_misses.values().sum();
+    println!(
+        "deadline misses {misses}   degraded estimates {}   holding commands {}",
+        s.degraded_estimates, s.holding_commands
+    );
+    for (k, v) in s.deadline_misses.iter().filter(|(_, v)| **v > 0) {
+        println!("  {k:<38} {v}");
+    }
+    for p in &s.processes {
+        println!(
+            "  {:<15} pid {:<8} cpu {:.3} s ({:.2} % of a core per simulated s)  exit {}{}",
+            p.name,
+            p.pid,
+            p.cpu_s,
+            100.0 * p.cpu_per_sim_s,
+            p.exit_code,
+            if p.killed { " (killed)" } else { "" }
+        );
+    }
+}

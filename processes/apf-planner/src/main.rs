@@ -1,0 +1,168 @@
+//! `apf-planner`: the planning process of the pipeline.
+//!
+//! One [`PlannerCommand`] per [`PoseEstimate`], from the library's [`Planner::step`]. Around
+//! it, what the pipeline adds:
+//!
+//! - **the estimate stream misses its deadline** (nothing for Ts × tolerance): a zero-velocity
+//!   command, status holding, reason `ESTIMATE_DEADLINE`, once per missed deadline;
+//! - **degraded estimates** (dead-reckoned for lack of ranges): it keeps planning on up to
+//!   `pipeline.max-degraded-estimates` in a row, then holds (reason `DEGRADED`) until a
+//!   normal estimate arrives;
+//! - **goal reached**: it stops, and keeps commanding zero (status reached) from then on.
+//!
+//! The command's header carries the estimate's stamp and `origin_mono_ns` (the acquisition of
+//! the newest range used) so that `publish_mono_ns - origin_mono_ns` is the end-to-end latency.
+
+use anyhow::Result;
+use apf_planner::{Command, PlanStatus, Planner, PlannerParams};
+use clap::Parser;
+use nalgebra::Matrix3;
+use obf_estimator::{Estimate, EstimateFlags};
+use unicycle::Pose;
+use uwbnav_node::iceoryx2::prelude::*;
+use uwbnav_node::{
+    FirstError, HealthReporter, NodeArgs, Output, deadline, exit_code, mono_ns, run_result_text,
+};
+use uwbnav_types::samples::*;
+
+const ROLE: &str = "apf-planner";
+
+/// The planner process.
+#[derive(Debug, Parser)]
+#[command(name = "apf-planner", version, about)]
+struct Cli {
+    #[command(flatten)]
+    node: NodeArgs,
+}
+
+/// The library's estimate from the sample.
+fn estimate_of(s: &PoseEstimate) -> Estimate {
+    Estimate {
+        pose: Pose::new(s.x, s.y, s.theta),
+        cov: Matrix3::from_row_slice(&s.cov),
+        flags: EstimateFlags(s.flags & pose_flags::ESTIMATOR_MASK),
+        ranges_used: s.ranges_used,
+        ranges_rejected: s.ranges_rejected,
+    }
+}
+
+fn publish(
+    out: &mut Output<PlannerCommand>,
+    c: &Command,
+    hold: u8,
+    stamp: i64,
+    origin: u64,
+    cause: u64,
+) -> Result<u64> {
+    let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
+    out.publish(stamp, origin, cause, |header| PlannerCommand {
+        header,
+        v: finite(c.twist.v),
+        omega: finite(c.twist.omega),
+        alpha: finite(c.alpha),
+        gamma: finite(c.gamma),
+        v_goal: finite(c.v_goal),
+        v_tilde: finite(c.v_tilde),
+        grad: [finite(c.grad.x), finite(c.grad.y)],
+        step: c.step,
+        status: c.status as u8,
+        hold_reason: hold,
+        reserved: [0; 2],
+    })
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    let mut planner = Planner::new(PlannerParams::from_config(&lf));
+    let max_degraded = lf.pipeline.max_degraded_estimates;
+    let (est_listener, mut estimates) = ipc.subscriber::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
+    let mut out = ipc.publisher::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
+    let mut progress = ipc.publisher::<Progress>(TOPIC_PROGRESS)?;
+    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    health.publish(health_state::READY, 0, &[estimates.health])?;
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let g_est = waitset
+        .attach_deadline(
+            &est_listener,
+            deadline(
+                lf.rates.ts,
+                lf.pipeline.deadline_tolerance,
+                cli.node.time_scale,
+            ),
+        )
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let g_tick = waitset
+        .attach_interval(std::time::Duration::from_secs(1))
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let mut buf: Vec<PoseEstimate> = Vec::with_capacity(uwbnav_node::BUFFER);
+    let mut degraded_in_row = 0u32;
+    let mut reached: Option<Command> = None;
+    let (mut stamp, mut last_seq) = (0i64, 0u64);
+    let mut err = FirstError::default();
+    let result = uwbnav_node::wait_loop(&waitset, |id| {
+        let r = (|| -> Result<()> {
+            if id.has_event_from(&g_est) {
+                buf.clear();
+                estimates.drain(&est_listener, |e| buf.push(e))?;
+                for s in buf.iter() {
+                    let h = s.header;
+                    stamp = h.stamp_ns;
+                    last_seq = h.seq;
+                    if s.flags & pose_flags::DEGRADED != 0 {
+                        degraded_in_row += 1;
+                    } else {
+                        degraded_in_row = 0;
+                    }
+                    let (cmd, hold) = if let Some(c) = reached {
+                        (c, hold_reason::NONE)
+                    } else if degraded_in_row > max_degraded {
+                        (
+                            Command::stop(PlanStatus::Holding, planner.steps()),
+                            hold_reason::DEGRADED,
+                        )
+                    } else {
+                        let c = planner.step(&estimate_of(s));
+                        if c.status == PlanStatus::Reached {
+                            reached = Some(c);
+                            tracing::info!("{ROLE}: goal reached at step {}", c.step);
+                        }
+                        (c, hold_reason::NONE)
+                    };
+                    publish(&mut out, &cmd, hold, h.stamp_ns, h.origin_mono_ns, h.seq)?;
+                    health.cycles += 1;
+                    progress.publish(h.stamp_ns, h.origin_mono_ns, h.seq, |header| Progress {
+                        header,
+                        process: fixed_name(ROLE),
+                        input: fixed_name(TOPIC_POSE_ESTIMATE),
+                        watermark: h.seq,
+                    })?;
+                }
+            } else if id.has_missed_deadline(&g_est) && estimates.missed_deadline() {
+                let (cmd, hold) = match reached {
+                    Some(c) => (c, hold_reason::NONE),
+                    None => (
+                        Command::stop(PlanStatus::Holding, planner.steps()),
+                        hold_reason::ESTIMATE_DEADLINE,
+                    ),
+                };
+                publish(&mut out, &cmd, hold, stamp, mono_ns(), last_seq)?;
+            }
+            if id.has_event_from(&g_tick) {
+                health.publish(health_state::RUNNING, stamp, &[estimates.health])?;
+            }
+            Ok(())
+        })();
+        err.check(r)
+    })?;
+    tracing::info!("{ROLE}: {}", run_result_text(&result));
+    health.finish(stamp, &[estimates.health]);
+    err.into_result()
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    exit_code(ROLE, run(cli))
+}

@@ -1,0 +1,160 @@
+//! `encoder-reader`: the wheel-odometry process of the pipeline.
+//!
+//! Why a process of its own: on the robot it owns the wheel encoders; its output is one
+//! [`WheelOdometry`] per Ts, the mean twist since the previous one, which the estimator uses
+//! to propagate the pose between fixes (and alone, when the ranges stop).
+//!
+//! Source `sim` (the only one so far): it integrates the twist robot-sim applied during each
+//! step (carried in the ground truth) over the period, and adds the launch file's encoder
+//! noise ([`robot_sim::sensors::Sensors::odometry`]) from its own random stream `(seed, 2)`.
+//! The first sample (time 0) has `dt = 0`, as the first update of `uwbnav simulate`.
+
+use anyhow::Result;
+use clap::Parser;
+use robot_sim::rng::run_rng;
+use robot_sim::sensors::Sensors;
+use unicycle::Twist;
+use uwbnav_node::iceoryx2::prelude::*;
+use uwbnav_node::{
+    FirstError, HealthReporter, NodeArgs, deadline, exit_code, mono_ns, run_result_text, s_to_ns,
+};
+use uwbnav_types::samples::*;
+
+const ROLE: &str = "encoder-reader";
+/// The random stream of the encoder noise (the UWB reader uses stream 1).
+const RNG_STREAM: u64 = 2;
+
+/// The wheel-encoder reader (source: sim).
+#[derive(Debug, Parser)]
+#[command(name = "encoder-reader", version, about)]
+struct Cli {
+    #[command(flatten)]
+    node: NodeArgs,
+}
+
+/// The twist integrated over the current period.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Integrator {
+    v_dt: f64,
+    omega_dt: f64,
+    dt: f64,
+}
+
+impl Integrator {
+    fn add(&mut self, v: f64, omega: f64, dt: f64) {
+        self.v_dt += v * dt;
+        self.omega_dt += omega * dt;
+        self.dt += dt;
+    }
+    /// The mean twist and the interval, and start again.
+    fn take(&mut self) -> (Twist, f64) {
+        let out = if self.dt > 0.0 {
+            (
+                Twist::new(self.v_dt / self.dt, self.omega_dt / self.dt),
+                self.dt,
+            )
+        } else {
+            (Twist::ZERO, 0.0)
+        };
+        *self = Self::default();
+        out
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    let seed = cli.node.seed.unwrap_or(lf.seed);
+    let mut rng = run_rng(seed, RNG_STREAM);
+    let sensors = Sensors::from_config(&lf);
+    let ts_ns = s_to_ns(lf.rates.ts);
+    let (truth_listener, mut truth) = ipc.subscriber::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
+    let mut out = ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    health.publish(health_state::READY, 0, &[truth.health])?;
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let truth_deadline = deadline(
+        lf.rates.uwb_slot,
+        lf.pipeline.deadline_tolerance,
+        cli.node.time_scale,
+    );
+    let g_truth = waitset
+        .attach_deadline(&truth_listener, truth_deadline)
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let g_tick = waitset
+        .attach_interval(std::time::Duration::from_secs(1))
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let mut next_epoch_ns = 0i64;
+    let mut acc = Integrator::default();
+    let mut stamp = 0i64;
+    let mut err = FirstError::default();
+    let result = uwbnav_node::wait_loop(&waitset, |id| {
+        let r = (|| -> Result<()> {
+            if id.has_event_from(&g_truth) {
+                let mut batch = Vec::new();
+                truth.drain(&truth_listener, |s| batch.push(s))?;
+                for s in batch {
+                    if !(s.v.is_finite() && s.omega.is_finite() && s.dt >= 0.0) {
+                        truth.reject();
+                        continue;
+                    }
+                    acc.add(s.v, s.omega, s.dt);
+                    stamp = s.header.stamp_ns;
+                    if s.header.stamp_ns >= next_epoch_ns {
+                        let (twist, dt) = acc.take();
+                        let measured = if dt > 0.0 {
+                            sensors.odometry(twist, &mut rng)
+                        } else {
+                            Twist::ZERO
+                        };
+                        out.publish(s.header.stamp_ns, mono_ns(), s.header.seq, |header| {
+                            WheelOdometry {
+                                header,
+                                v: measured.v,
+                                omega: measured.omega,
+                                dt,
+                            }
+                        })?;
+                        health.cycles += 1;
+                        next_epoch_ns += ts_ns;
+                    }
+                }
+            } else if id.has_missed_deadline(&g_truth) {
+                truth.missed_deadline();
+            }
+            if id.has_event_from(&g_tick) {
+                health.publish(health_state::RUNNING, stamp, &[truth.health])?;
+            }
+            Ok(())
+        })();
+        err.check(r)
+    })?;
+    tracing::info!("{ROLE}: {}", run_result_text(&result));
+    health.finish(stamp, &[truth.health]);
+    err.into_result()
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    exit_code(ROLE, run(cli))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_twist_over_the_period() {
+        let mut i = Integrator::default();
+        assert_eq!(i.take(), (Twist::ZERO, 0.0));
+        for k in 0..20 {
+            i.add(if k < 10 { 1.0 } else { 0.0 }, 0.5, 0.005);
+        }
+        let (t, dt) = i.take();
+        assert!((dt - 0.1).abs() < 1e-12);
+        assert!((t.v - 0.5).abs() < 1e-12 && (t.omega - 0.5).abs() < 1e-12);
+        assert_eq!(i, Integrator::default());
+    }
+}

@@ -1,0 +1,657 @@
+//! The process shell every uwbnav pipeline process uses.
+//!
+//! Why a crate of its own: every process of the pipeline (readers, estimator, planner,
+//! robot-sim, and the launcher observing them) must build its iceoryx2 node, its services and
+//! its ports *the same way*: iceoryx2 checks the settings of a service against the ones it was
+//! created with, so one function ([`Ipc::services`]) builds them all. Around that it gives each
+//! process the same command line ([`NodeArgs`]), logging ([`init_logging`]), real-time setup
+//! ([`rt::apply`]), monotonic clock ([`mono_ns`]), per-stream deadline and health counters
+//! ([`Input`], [`HealthReporter`]) and clean shutdown on SIGINT/SIGTERM (iceoryx2 catches both;
+//! the WaitSet returns and dropping the ports and the node removes the process's shared memory).
+//!
+//! Domains: a domain name isolates one pipeline from every other on the machine. Its services
+//! are named `uwbnav/<domain>/<topic>` *and* live under the iceoryx2 prefix `uwbnav_<domain>_`,
+//! so their files in `/dev/shm` and `/tmp/iceoryx2` carry the domain in their names and two
+//! pipelines never share a service, a node list or a dead-node cleanup.
+#![deny(unsafe_code)]
+
+pub mod rt;
+
+use std::fmt::Debug;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result, anyhow, bail};
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher as IoxPublisher;
+use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+use iceoryx2::waitset::WaitSetRunResult;
+use uwbnav_types::LaunchFile;
+use uwbnav_types::samples::*;
+
+pub use iceoryx2;
+
+/// Queue depth of every subscriber, and the most samples a service keeps per subscriber.
+///
+/// The fastest stream is the ground truth at 200 Hz of simulated time, 2 kHz at
+/// `--time-scale 10`: 64 samples cover a 32 ms stall of a consumer without loss.
+pub const BUFFER: usize = 64;
+/// Most publishers of one service (the health topic has one per process).
+pub const MAX_PUBLISHERS: usize = 8;
+/// Most subscribers of one service (the consumers and the launcher).
+pub const MAX_SUBSCRIBERS: usize = 8;
+/// Most nodes that may open one service.
+pub const MAX_NODES: usize = 16;
+
+/// CLOCK_MONOTONIC now, ns. System-wide, so stamps compare across processes.
+pub fn mono_ns() -> u64 {
+    match nix::time::clock_gettime(nix::time::ClockId::CLOCK_MONOTONIC) {
+        Ok(ts) => (ts.tv_sec() as u64).saturating_mul(1_000_000_000) + ts.tv_nsec() as u64,
+        // CLOCK_MONOTONIC cannot fail on Linux; 0 marks "unknown" if it ever did
+        Err(_) => 0,
+    }
+}
+
+/// The command line every pipeline process takes.
+#[derive(Debug, Clone, clap::Args)]
+pub struct NodeArgs {
+    /// Launch file (TOML).
+    #[arg(long, value_name = "FILE")]
+    pub launch: PathBuf,
+    /// Domain: the pipeline this process belongs to (letters, digits, `-`, `_`).
+    #[arg(long, value_name = "NAME")]
+    pub domain: String,
+    /// Simulated time runs this many times faster than real time.
+    #[arg(long, value_name = "K", default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// Seed of the process's random stream (default: the launch file's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+}
+
+impl NodeArgs {
+    /// Load the launch file and check the arguments.
+    pub fn load(&self) -> Result<LaunchFile> {
+        check_domain(&self.domain)?;
+        check_time_scale(self.time_scale)?;
+        Ok(LaunchFile::from_path(&self.launch)?)
+    }
+}
+
+/// Set up a pipeline process: logging, the launch file, the real-time settings of `role`
+/// from it, and the iceoryx2 node in the domain.
+pub fn start(role: &str, args: &NodeArgs) -> Result<(LaunchFile, Ipc)> {
+    init_logging();
+    let lf = args
+        .load()
+        .with_context(|| format!("{role}: cannot start"))?;
+    rt::apply(role, &lf.pipeline.rt(role).unwrap_or_default());
+    let ipc = Ipc::new(&args.domain, role)?;
+    tracing::info!(
+        "{role} pid {} in domain {} (time scale {})",
+        std::process::id(),
+        args.domain,
+        args.time_scale
+    );
+    Ok((lf, ipc))
+}
+
+/// Run a process's main function and turn its result into an exit code: 0 on a clean
+/// shutdown, 2 with the error's chain on standard error.
+pub fn exit_code(role: &str, r: Result<()>) -> std::process::ExitCode {
+    match r {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{role}: error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}
+
+/// A domain name must be short and made of `[A-Za-z0-9_-]` (it becomes part of file names).
+pub fn check_domain(domain: &str) -> Result<()> {
+    if domain.is_empty()
+        || domain.len() > 40
+        || !domain
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+    {
+        bail!(
+            "bad --domain `{domain}`: use 1 to 40 letters, digits, `-` or `_` (it names \
+             shared-memory files)"
+        );
+    }
+    Ok(())
+}
+
+/// The time scale must be a finite positive number, at most 1000.
+pub fn check_time_scale(k: f64) -> Result<()> {
+    if !(k.is_finite() && k > 0.0 && k <= 1000.0) {
+        bail!("bad --time-scale {k}: expected a number in (0, 1000]");
+    }
+    Ok(())
+}
+
+/// The iceoryx2 file prefix of a domain: its shared-memory files start with it.
+pub fn domain_prefix(domain: &str) -> String {
+    format!("uwbnav_{domain}_")
+}
+
+/// Logs through `tracing`, to standard error, level from `RUST_LOG` (default `info` for our
+/// crates, `warn` otherwise); iceoryx2's own log from `IOX2_LOG_LEVEL` (default warn).
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+    set_log_level_from_env_or(LogLevel::Warn);
+}
+
+/// How long an input stream may stay silent, in real time: its period (pipeline time) times
+/// the tolerance, divided by the time scale.
+pub fn deadline(period_s: f64, tolerance: f64, time_scale: f64) -> Duration {
+    Duration::from_secs_f64((period_s * tolerance / time_scale).max(1e-4))
+}
+
+/// Seconds to pipeline nanoseconds, rounded.
+pub fn s_to_ns(s: f64) -> i64 {
+    (s * 1e9).round() as i64
+}
+
+/// A sample with the common header.
+pub trait Sample: Debug + Copy + ZeroCopySend + 'static {
+    /// The header.
+    fn header(&self) -> &Header;
+}
+
+macro_rules! sample {
+    ($($t:ty),*) => {$(
+        impl Sample for $t {
+            fn header(&self) -> &Header {
+                &self.header
+            }
+        }
+    )*};
+}
+sample!(
+    UwbRange,
+    WheelOdometry,
+    PoseEstimate,
+    PlannerCommand,
+    GroundTruth,
+    Health,
+    Progress,
+    Control
+);
+
+/// One process's iceoryx2 node in its domain.
+pub struct Ipc {
+    node: Node<ipc::Service>,
+    domain: String,
+}
+
+impl Ipc {
+    /// The node of `role` in `domain`.
+    pub fn new(domain: &str, role: &str) -> Result<Self> {
+        check_domain(domain)?;
+        let mut config = Config::default();
+        config.global.prefix = FileName::new(domain_prefix(domain).as_bytes())
+            .map_err(|e| anyhow!("domain prefix for `{domain}`: {e:?}"))?;
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(role).map_err(|e| anyhow!("node name `{role}`: {e:?}"))?)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<ipc::Service>()
+            .map_err(|e| anyhow!("cannot create the iceoryx2 node of {role}: {e:?}"))?;
+        Ok(Self {
+            node,
+            domain: domain.to_string(),
+        })
+    }
+
+    /// The node.
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    /// The domain.
+    pub fn domain(&self) -> &str {
+        &self.domain
+    }
+
+    /// The publish-subscribe and event services of `topic`, with the settings every process
+    /// uses (the one place they are set).
+    #[allow(clippy::type_complexity)]
+    pub fn services<T: Sample>(
+        &self,
+        topic: &str,
+    ) -> Result<(
+        PubSubFactory<ipc::Service, T, ()>,
+        EventFactory<ipc::Service>,
+    )> {
+        let name = format!("uwbnav/{}/{topic}", self.domain);
+        let service_name: ServiceName = name
+            .as_str()
+            .try_into()
+            .map_err(|e| anyhow!("service name `{name}`: {e:?}"))?;
+        let pubsub = self
+            .node
+            .service_builder(&service_name)
+            .publish_subscribe::<T>()
+            .max_publishers(MAX_PUBLISHERS)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .history_size(0)
+            .subscriber_max_buffer_size(BUFFER)
+            .subscriber_max_borrowed_samples(2)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| anyhow!("cannot open the service {name}: {e:?}"))?;
+        let event = self
+            .node
+            .service_builder(&service_name)
+            .event()
+            .max_notifiers(MAX_PUBLISHERS)
+            .max_listeners(MAX_SUBSCRIBERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| anyhow!("cannot open the event service {name}: {e:?}"))?;
+        Ok((pubsub, event))
+    }
+
+    /// A publisher of `topic`.
+    pub fn publisher<T: Sample>(&self, topic: &str) -> Result<Output<T>> {
+        let (ps, ev) = self.services::<T>(topic)?;
+        let publisher = ps
+            .publisher_builder()
+            .create()
+            .map_err(|e| anyhow!("cannot create a publisher of {topic}: {e:?}"))?;
+        let notifier = ev
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("cannot create a notifier of {topic}: {e:?}"))?;
+        Ok(Output {
+            publisher,
+            notifier,
+            seq: 0,
+            _ps: ps,
+            _ev: ev,
+        })
+    }
+
+    /// A subscriber of `topic` without a listener: it is read with [`Input::poll`] (an
+    /// observer that does not want to be woken, so that publishers do not notify it).
+    pub fn poller<T: Sample>(&self, topic: &str) -> Result<Input<T>> {
+        let (ps, ev) = self.services::<T>(topic)?;
+        let subscriber = ps
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| anyhow!("cannot create a subscriber of {topic}: {e:?}"))?;
+        Ok(Input {
+            subscriber,
+            health: StreamHealth {
+                name: fixed_name(topic),
+                ..StreamHealth::default()
+            },
+            next_seq: None,
+            _ps: ps,
+            _ev: ev,
+        })
+    }
+
+    /// A subscriber of `topic`, and the listener that wakes its WaitSet.
+    pub fn subscriber<T: Sample>(&self, topic: &str) -> Result<(Listener<ipc::Service>, Input<T>)> {
+        let (ps, ev) = self.services::<T>(topic)?;
+        let subscriber = ps
+            .subscriber_builder()
+            .buffer_size(BUFFER)
+            .create()
+            .map_err(|e| anyhow!("cannot create a subscriber of {topic}: {e:?}"))?;
+        let listener = ev
+            .listener_builder()
+            .create()
+            .map_err(|e| anyhow!("cannot create a listener of {topic}: {e:?}"))?;
+        let mut health = StreamHealth {
+            name: fixed_name(topic),
+            ..StreamHealth::default()
+        };
+        health.name = fixed_name(topic);
+        Ok((
+            listener,
+            Input {
+                subscriber,
+                health,
+                next_seq: None,
+                _ps: ps,
+                _ev: ev,
+            },
+        ))
+    }
+}
+
+/// A publisher with its notifier and its sequence counter.
+pub struct Output<T: Sample> {
+    publisher: IoxPublisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    seq: u64,
+    _ps: PubSubFactory<ipc::Service, T, ()>,
+    _ev: EventFactory<ipc::Service>,
+}
+
+impl<T: Sample> Output<T> {
+    /// Publish zero-copy (loan, write, send) and notify the listeners. `build` receives the
+    /// header (seq and publish time filled in) and returns the sample. Returns its seq.
+    pub fn publish(
+        &mut self,
+        stamp_ns: i64,
+        origin_mono_ns: u64,
+        cause_seq: u64,
+        build: impl FnOnce(Header) -> T,
+    ) -> Result<u64> {
+        let seq = self.send(stamp_ns, origin_mono_ns, cause_seq, build)?;
+        self.notify()?;
+        Ok(seq)
+    }
+
+    /// Publish zero-copy without waking the listeners: they receive the sample at their next
+    /// wake-up (for a fast stream whose consumers need it less often; see [`Self::notify`]).
+    pub fn send(
+        &mut self,
+        stamp_ns: i64,
+        origin_mono_ns: u64,
+        cause_seq: u64,
+        build: impl FnOnce(Header) -> T,
+    ) -> Result<u64> {
+        let seq = self.seq;
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| anyhow!("loan failed: {e:?}"))?;
+        let header = Header {
+            seq,
+            stamp_ns,
+            origin_mono_ns,
+            publish_mono_ns: mono_ns(),
+            cause_seq,
+        };
+        let sample = sample.write_payload(build(header));
+        sample.send().map_err(|e| anyhow!("send failed: {e:?}"))?;
+        self.seq += 1;
+        Ok(seq)
+    }
+
+    /// Wake the listeners of the topic.
+    pub fn notify(&self) -> Result<()> {
+        self.notifier
+            .notify()
+            .map_err(|e| anyhow!("notify failed: {e:?}"))?;
+        Ok(())
+    }
+
+    /// The seq the next sample gets.
+    pub fn next_seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+/// An input stream: its subscriber and its counters.
+pub struct Input<T: Sample> {
+    subscriber: IoxSubscriber<ipc::Service, T, ()>,
+    /// Counters published on the health topic.
+    pub health: StreamHealth,
+    next_seq: Option<u64>,
+    _ps: PubSubFactory<ipc::Service, T, ()>,
+    _ev: EventFactory<ipc::Service>,
+}
+
+impl<T: Sample> Input<T> {
+    /// Consume the listener's notifications, then hand every queued sample (copied out of
+    /// shared memory) to `f`. Counts received samples and seq gaps.
+    pub fn drain(&mut self, listener: &Listener<ipc::Service>, mut f: impl FnMut(T)) -> Result<()> {
+        listener
+            .try_wait(|_| {})
+            .map_err(|e| anyhow!("listener: {e:?}"))?;
+        self.poll(&mut f)
+    }
+
+    /// Hand every queued sample to `f` without touching the listener.
+    pub fn poll(&mut self, mut f: impl FnMut(T)) -> Result<()> {
+        while let Some(s) = self
+            .subscriber
+            .receive()
+            .map_err(|e| anyhow!("receive: {e:?}"))?
+        {
+            let v: T = *s;
+            drop(s);
+            let seq = v.header().seq;
+            if let Some(n) = self.next_seq
+                && seq > n
+            {
+                self.health.lost += seq - n;
+            }
+            self.next_seq = Some(seq + 1);
+            self.health.received += 1;
+            f(v);
+        }
+        Ok(())
+    }
+
+    /// Record a missed deadline; misses before the first sample are not counted (the stream
+    /// has not started). Returns whether it counted.
+    pub fn missed_deadline(&mut self) -> bool {
+        if self.health.received > 0 {
+            self.health.missed_deadlines += 1;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Count a rejected sample.
+    pub fn reject(&mut self) {
+        self.health.rejected += 1;
+    }
+
+    /// At least one sample arrived.
+    pub fn started(&self) -> bool {
+        self.health.received > 0
+    }
+}
+
+/// Publishes a process's [`Health`] and prints it at exit.
+pub struct HealthReporter {
+    out: Output<Health>,
+    role: String,
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles past their deadline.
+    pub overruns: u64,
+}
+
+impl HealthReporter {
+    /// The reporter of `role`.
+    pub fn new(ipc: &Ipc, role: &str) -> Result<Self> {
+        Ok(Self {
+            out: ipc.publisher(TOPIC_HEALTH)?,
+            role: role.to_string(),
+            cycles: 0,
+            overruns: 0,
+        })
+    }
+
+    /// Publish the counters of `streams` with `state` ([`health_state`]).
+    pub fn publish(&mut self, state: u32, stamp_ns: i64, streams: &[StreamHealth]) -> Result<()> {
+        let mut arr = [StreamHealth::default(); MAX_STREAMS];
+        let n = streams.len().min(MAX_STREAMS);
+        arr[..n].copy_from_slice(&streams[..n]);
+        let (role, cycles, overruns) = (fixed_name(&self.role), self.cycles, self.overruns);
+        self.out
+            .publish(stamp_ns, mono_ns(), 0, |header| Health {
+                header,
+                process: role,
+                pid: std::process::id(),
+                n_streams: n as u32,
+                streams: arr,
+                cycle_overruns: overruns,
+                cycles,
+                state,
+                reserved: 0,
+            })
+            .context("publishing health")?;
+        Ok(())
+    }
+
+    /// Publish the last health sample and log the counters (at exit).
+    pub fn finish(&mut self, stamp_ns: i64, streams: &[StreamHealth]) {
+        if let Err(e) = self.publish(health_state::EXITING, stamp_ns, streams) {
+            tracing::warn!("{}: last health sample not sent: {e:#}", self.role);
+        }
+        let mut line = format!(
+            "{} exiting: {} cycles, {} overruns",
+            self.role, self.cycles, self.overruns
+        );
+        for s in streams {
+            line.push_str(&format!(
+                "; {}: received {}, missed deadlines {}, rejected {}, lost {}",
+                name_str(&s.name),
+                s.received,
+                s.missed_deadlines,
+                s.rejected,
+                s.lost
+            ));
+        }
+        tracing::info!("{line}");
+    }
+}
+
+/// Keeps the first error raised inside a WaitSet callback (which cannot return one).
+#[derive(Debug, Default)]
+pub struct FirstError(Option<anyhow::Error>);
+
+impl FirstError {
+    /// Record `r`'s error if it is the first; returns whether the callback should go on.
+    pub fn check(&mut self, r: Result<()>) -> CallbackProgression {
+        match r {
+            Ok(()) => CallbackProgression::Continue,
+            Err(e) => {
+                if self.0.is_none() {
+                    self.0 = Some(e);
+                }
+                CallbackProgression::Stop
+            }
+        }
+    }
+
+    /// The recorded error, if any.
+    pub fn into_result(self) -> Result<()> {
+        match self.0 {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Run a WaitSet until the callback stops it or termination is requested (SIGINT/SIGTERM).
+///
+/// An `Interrupt` result only means that a signal interrupted the wait: SIGCONT after a
+/// SIGSTOP does that, and a stopped-and-continued process must go on. Waiting again returns
+/// `TerminationRequest` at once when SIGINT/SIGTERM was the signal (iceoryx2 checks its
+/// termination flag first), so this loops on `Interrupt`.
+pub fn wait_loop(
+    waitset: &WaitSet<ipc::Service>,
+    mut callback: impl FnMut(WaitSetAttachmentId<ipc::Service>) -> CallbackProgression,
+) -> Result<WaitSetRunResult> {
+    loop {
+        match waitset.wait_and_process(&mut callback) {
+            Ok(WaitSetRunResult::Interrupt) => continue,
+            Ok(r) => return Ok(r),
+            Err(e) => bail!("waitset: {e:?}"),
+        }
+    }
+}
+
+/// Sleep on the node for `d`; false when termination is requested (SIGINT/SIGTERM). A
+/// signal that only interrupts the sleep (SIGCONT) shortens it and returns true.
+pub fn sleep(ipc: &Ipc, d: Duration) -> bool {
+    match ipc.node().wait(d) {
+        Ok(()) => true,
+        Err(NodeWaitFailure::Interrupt) => ipc.node().wait(Duration::ZERO).is_ok(),
+        Err(_) => false,
+    }
+}
+
+/// Why a WaitSet loop ended, as text for the logs.
+pub fn run_result_text(r: &WaitSetRunResult) -> &'static str {
+    match r {
+        WaitSetRunResult::Interrupt => "interrupted (SIGINT/SIGTERM)",
+        WaitSetRunResult::TerminationRequest => "termination requested (SIGINT/SIGTERM)",
+        WaitSetRunResult::StopRequest => "stopped",
+        WaitSetRunResult::AllEventsHandled => "all events handled",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn domains_are_checked() {
+        assert!(check_domain("bars123_a-b").is_ok());
+        for bad in ["", "a/b", "a b", "..", &"x".repeat(41)] {
+            assert!(check_domain(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn deadlines_scale_with_time() {
+        assert_eq!(deadline(0.1, 1.5, 1.0), Duration::from_millis(150));
+        assert_eq!(deadline(0.1, 1.5, 10.0), Duration::from_millis(15));
+    }
+
+    #[test]
+    fn monotonic_clock_advances() {
+        let a = mono_ns();
+        std::thread::sleep(Duration::from_millis(2));
+        assert!(mono_ns() >= a + 2_000_000);
+    }
+
+    /// Publish and receive through real iceoryx2 services of a private domain, with the
+    /// deadline counter and seq-gap accounting.
+    #[test]
+    fn publish_receive_round_trip() -> Result<()> {
+        let domain = format!("unit{}", std::process::id());
+        let ipc = Ipc::new(&domain, "test")?;
+        let (listener, mut input) = ipc.subscriber::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+        let mut out = ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+        assert!(
+            !input.missed_deadline(),
+            "not counted before the first sample"
+        );
+        for i in 0..3 {
+            out.publish(i * 100, mono_ns(), 0, |header| WheelOdometry {
+                header,
+                v: i as f64,
+                omega: 0.0,
+                dt: 0.1,
+            })?;
+        }
+        let mut got = Vec::new();
+        input.drain(&listener, |s| {
+            got.push((s.header.seq, s.header.stamp_ns, s.v))
+        })?;
+        assert_eq!(got, vec![(0, 0, 0.0), (1, 100, 1.0), (2, 200, 2.0)]);
+        assert_eq!(input.health.received, 3);
+        assert!(input.missed_deadline());
+        assert_eq!(input.health.missed_deadlines, 1);
+        Ok(())
+    }
+}

@@ -1,0 +1,331 @@
+//! `obf-estimator`: the estimation process of the pipeline.
+//!
+//! It collects the ranges of one sweep (one per anchor, as the uwb-reader ranges them one slot
+//! at a time) and the wheel odometry, and runs the launch file's estimator (ObF or EKF, the
+//! library's [`obf_estimator::from_config`]) once per sweep:
+//!
+//! - **complete sweep**: when the last anchor of the sweep has arrived and the odometry up to
+//!   the sweep's epoch too: a normal update;
+//! - **next sweep started** before this one completed (a range was lost): update with what
+//!   there is, flagged `UWB_DEADLINE`;
+//! - **the uwb stream missed its deadline** (nothing for 1.5 × its longest gap): update now
+//!   with the fresh ranges: with at least 3 the estimator makes a fix; with fewer it
+//!   dead-reckons on odometry and the estimate is flagged `DEGRADED` (the planner holds after
+//!   `pipeline.max-degraded-estimates` of them in a row);
+//! - **the odometry stream missed its deadline** with a complete sweep waiting: update with
+//!   the odometry there is, flagged `ODOMETRY_STALE`.
+//!
+//! It publishes the [`PoseEstimate`] (header: the epoch, the acquisition of the newest range
+//! used, that range's seq) and its [`Progress`] watermark (highest range seq processed).
+
+use std::collections::VecDeque;
+
+use anyhow::Result;
+use clap::Parser;
+use nalgebra::Vector3;
+use obf_estimator::{Estimate, Odometry, Range, RangeSet};
+use unicycle::Twist;
+use uwbnav_node::iceoryx2::prelude::*;
+use uwbnav_node::{
+    FirstError, HealthReporter, NodeArgs, Output, deadline, exit_code, mono_ns, run_result_text,
+};
+use uwbnav_types::samples::*;
+use uwbnav_types::{LaunchFile, MAX_ANCHORS};
+
+const ROLE: &str = "obf-estimator";
+
+/// The estimator process (ObF or EKF per launch file).
+#[derive(Debug, Parser)]
+#[command(name = "obf-estimator", version, about)]
+struct Cli {
+    #[command(flatten)]
+    node: NodeArgs,
+}
+
+/// Why an update runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Trigger {
+    Complete,
+    NextSweep,
+    UwbDeadline,
+    OdometryDeadline,
+}
+
+struct State {
+    estimator: Box<dyn obf_estimator::Estimator + Send>,
+    lf: LaunchFile,
+    m: usize,
+    /// The sweep being collected: its epoch, its epoch time, and one range per slot.
+    sweep: Option<(u64, i64)>,
+    slots: [Option<UwbRange>; MAX_ANCHORS],
+    last_epoch_done: Option<u64>,
+    odometry: VecDeque<WheelOdometry>,
+    odo_stamp: i64,
+    last_odo_seq: u64,
+    watermark: u64,
+    out: Output<PoseEstimate>,
+    progress: Output<Progress>,
+    updates: u64,
+}
+
+impl State {
+    /// Take a range into the sweep; false when it is rejected.
+    fn on_range(&mut self, r: UwbRange) -> Result<bool> {
+        let valid_anchor = self
+            .lf
+            .anchor(r.anchor_id)
+            .is_some_and(|(i, _)| i == r.slot as usize);
+        if !valid_anchor
+            || r.sweep_len as usize != self.m
+            || self.last_epoch_done.is_some_and(|e| r.epoch <= e)
+            || !(r.range.is_finite() && r.variance.is_finite())
+        {
+            return Ok(false);
+        }
+        self.watermark = self.watermark.max(r.header.seq);
+        if let Some((e, _)) = self.sweep
+            && r.epoch != e
+        {
+            if r.epoch < e {
+                return Ok(false);
+            }
+            self.update(Trigger::NextSweep)?;
+        }
+        if self.sweep.is_none() {
+            self.sweep = Some((r.epoch, r.epoch_ns));
+        }
+        self.slots[r.slot as usize] = Some(r);
+        Ok(true)
+    }
+
+    /// Queue an odometry sample; false when it is rejected.
+    fn on_odometry(&mut self, o: WheelOdometry) -> bool {
+        if !(o.v.is_finite() && o.omega.is_finite() && o.dt.is_finite() && o.dt >= 0.0) {
+            return false;
+        }
+        if self.odometry.len() == self.odometry.capacity() {
+            self.odometry.pop_front();
+        }
+        self.odo_stamp = self.odo_stamp.max(o.header.stamp_ns);
+        self.last_odo_seq = o.header.seq;
+        self.odometry.push_back(o);
+        true
+    }
+
+    fn fresh(&self) -> usize {
+        self.slots[..self.m].iter().flatten().count()
+    }
+
+    /// Update when the sweep is complete and the odometry has caught up with its epoch.
+    fn try_complete(&mut self) -> Result<()> {
+        if let Some((_, epoch_ns)) = self.sweep
+            && self.fresh() == self.m
+            && self.odo_stamp >= epoch_ns
+        {
+            self.update(Trigger::Complete)?;
+        }
+        Ok(())
+    }
+
+    fn update(&mut self, trigger: Trigger) -> Result<()> {
+        let stamp = match self.sweep {
+            Some((_, epoch_ns)) if trigger != Trigger::UwbDeadline => epoch_ns,
+            Some((_, epoch_ns)) => epoch_ns.max(self.odo_stamp),
+            None => self.odo_stamp,
+        };
+        // the odometry up to the stamp: mean twist over its intervals
+        let (mut v_dt, mut w_dt, mut dt) = (0.0, 0.0, 0.0);
+        while let Some(o) = self.odometry.front() {
+            if o.header.stamp_ns > stamp {
+                break;
+            }
+            v_dt += o.v * o.dt;
+            w_dt += o.omega * o.dt;
+            dt += o.dt;
+            self.odometry.pop_front();
+        }
+        let odometry = if dt > 0.0 {
+            Odometry::new(Twist::new(v_dt / dt, w_dt / dt), dt)
+        } else {
+            Odometry::new(Twist::ZERO, 0.0)
+        };
+        let mut ranges = RangeSet::new();
+        let (mut newest, mut oldest, mut cause) = (None::<u64>, None::<u64>, None::<u64>);
+        for r in self.slots[..self.m].iter().flatten() {
+            let mut range = Range::new(
+                Vector3::new(r.anchor[0], r.anchor[1], r.anchor[2]),
+                r.range,
+                r.variance,
+            );
+            range.age = ((stamp - r.header.stamp_ns) as f64 * 1e-9).max(0.0);
+            ranges.push(range);
+            let o = r.header.origin_mono_ns;
+            if newest.is_none_or(|n| o > n) {
+                newest = Some(o);
+                cause = Some(r.header.seq);
+            }
+            oldest = Some(oldest.map_or(o, |x: u64| x.min(o)));
+        }
+        let fresh = ranges.len();
+        let est: Estimate = self.estimator.update(&ranges, odometry);
+        let mut flags = est.flags.0 & pose_flags::ESTIMATOR_MASK;
+        if matches!(trigger, Trigger::NextSweep | Trigger::UwbDeadline) {
+            flags |= pose_flags::UWB_DEADLINE;
+        }
+        if fresh < 3 {
+            flags |= pose_flags::DEGRADED;
+        }
+        if trigger == Trigger::OdometryDeadline {
+            flags |= pose_flags::ODOMETRY_STALE;
+        }
+        let epoch = self.sweep.map_or(0, |(e, _)| e) as u32;
+        let origin = newest.unwrap_or_else(mono_ns);
+        let cause = cause.unwrap_or(self.last_odo_seq);
+        let c = est.cov;
+        let cov = [
+            c[(0, 0)],
+            c[(0, 1)],
+            c[(0, 2)],
+            c[(1, 0)],
+            c[(1, 1)],
+            c[(1, 2)],
+            c[(2, 0)],
+            c[(2, 1)],
+            c[(2, 2)],
+        ];
+        let finite = est.pose.x.is_finite()
+            && est.pose.y.is_finite()
+            && est.pose.theta.is_finite()
+            && cov.iter().all(|v| v.is_finite());
+        if finite {
+            let seq = self
+                .out
+                .publish(stamp, origin, cause, |header| PoseEstimate {
+                    header,
+                    x: est.pose.x,
+                    y: est.pose.y,
+                    theta: est.pose.theta,
+                    cov,
+                    oldest_origin_mono_ns: oldest.unwrap_or(0),
+                    flags,
+                    ranges_used: est.ranges_used,
+                    ranges_rejected: est.ranges_rejected,
+                    epoch,
+                })?;
+            let wm = self.watermark;
+            self.progress
+                .publish(stamp, origin, seq, |header| Progress {
+                    header,
+                    process: fixed_name(ROLE),
+                    input: fixed_name(TOPIC_UWB_RANGE),
+                    watermark: wm,
+                })?;
+        } else {
+            // never publish a NaN: the estimator reports its state, it does not invent one
+            tracing::warn!("{ROLE}: non-finite estimate not published ({trigger:?})");
+        }
+        self.updates += 1;
+        if let Some((e, _)) = self.sweep.take() {
+            self.last_epoch_done = Some(e);
+        }
+        self.slots = [None; MAX_ANCHORS];
+        Ok(())
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    let k = cli.node.time_scale;
+    let tol = lf.pipeline.deadline_tolerance;
+    let m = lf.anchors.len();
+    // the longest gap between two ranges of the round robin
+    let uwb_gap = lf
+        .rates
+        .uwb_slot
+        .max(lf.rates.ts - (m as f64 - 1.0) * lf.rates.uwb_slot);
+    let (uwb_listener, mut uwb) = ipc.subscriber::<UwbRange>(TOPIC_UWB_RANGE)?;
+    let (odo_listener, mut odo) = ipc.subscriber::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+    let mut st = State {
+        estimator: obf_estimator::from_config(&lf),
+        m,
+        sweep: None,
+        slots: [None; MAX_ANCHORS],
+        last_epoch_done: None,
+        odometry: VecDeque::with_capacity(64),
+        odo_stamp: i64::MIN,
+        last_odo_seq: 0,
+        watermark: 0,
+        out: ipc.publisher(TOPIC_POSE_ESTIMATE)?,
+        progress: ipc.publisher(TOPIC_PROGRESS)?,
+        updates: 0,
+        lf,
+    };
+    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    health.publish(health_state::READY, 0, &[uwb.health, odo.health])?;
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let g_uwb = waitset
+        .attach_deadline(&uwb_listener, deadline(uwb_gap, tol, k))
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let g_odo = waitset
+        .attach_deadline(&odo_listener, deadline(st.lf.rates.ts, tol, k))
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let g_tick = waitset
+        .attach_interval(std::time::Duration::from_secs(1))
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    // reused every wake-up: no allocation once they have grown to the queue depth
+    let mut rbuf: Vec<UwbRange> = Vec::with_capacity(uwbnav_node::BUFFER);
+    let mut obuf: Vec<WheelOdometry> = Vec::with_capacity(uwbnav_node::BUFFER);
+    let mut err = FirstError::default();
+    let result = uwbnav_node::wait_loop(&waitset, |id| {
+        let r = (|| -> Result<()> {
+            if id.has_event_from(&g_odo) {
+                obuf.clear();
+                odo.drain(&odo_listener, |o| obuf.push(o))?;
+                for o in obuf.iter() {
+                    if !st.on_odometry(*o) {
+                        odo.reject();
+                    }
+                }
+            } else if id.has_missed_deadline(&g_odo)
+                && odo.missed_deadline()
+                && st.sweep.is_some()
+                && st.fresh() == st.m
+            {
+                st.update(Trigger::OdometryDeadline)?;
+            }
+            if id.has_event_from(&g_uwb) {
+                rbuf.clear();
+                uwb.drain(&uwb_listener, |r| rbuf.push(r))?;
+                for r in rbuf.iter() {
+                    if !st.on_range(*r)? {
+                        uwb.reject();
+                    }
+                }
+            } else if id.has_missed_deadline(&g_uwb) && uwb.missed_deadline() {
+                st.update(Trigger::UwbDeadline)?;
+            }
+            st.try_complete()?;
+            health.cycles = st.updates;
+            if id.has_event_from(&g_tick) {
+                health.publish(
+                    health_state::RUNNING,
+                    st.odo_stamp.max(0),
+                    &[uwb.health, odo.health],
+                )?;
+            }
+            Ok(())
+        })();
+        err.check(r)
+    })?;
+    tracing::info!("{ROLE}: {}", run_result_text(&result));
+    health.finish(st.odo_stamp.max(0), &[uwb.health, odo.health]);
+    err.into_result()
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    exit_code(ROLE, run(cli))
+}

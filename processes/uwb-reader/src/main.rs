@@ -1,0 +1,182 @@
+//! `uwb-reader`: the UWB ranging process of the pipeline.
+//!
+//! Why a process of its own: on the robot it owns the UWB device (one anchor ranged per
+//! 25 ms slot, round robin), and a stalled or crashed device must show up as a missed
+//! deadline downstream, not take the estimator with it.
+//!
+//! Source `sim` (the only one so far): it subscribes to the ground truth of robot-sim and
+//! ranges anchor `j` of `m` at `epoch - (m-1-j)·slot`, one epoch every Ts, exactly as
+//! `uwbnav simulate` does with `ranging = "tdma"`, with the launch file's noise
+//! ([`robot_sim::sensors::Sensors`]) from its own random stream `(seed, 1)`. Each range says
+//! which epoch (sweep) and slot it belongs to, so the estimator knows when a sweep is complete.
+//! The ranges of epoch 0 fall before time 0, when the robot stood at its start pose.
+
+use anyhow::Result;
+use clap::Parser;
+use robot_sim::rng::run_rng;
+use robot_sim::sensors::Sensors;
+use unicycle::Pose;
+use uwbnav_node::iceoryx2::prelude::*;
+use uwbnav_node::{
+    FirstError, HealthReporter, NodeArgs, deadline, exit_code, mono_ns, run_result_text, s_to_ns,
+};
+use uwbnav_types::samples::*;
+
+const ROLE: &str = "uwb-reader";
+/// The random stream of the UWB noise (the encoder uses stream 2).
+const RNG_STREAM: u64 = 1;
+
+/// The UWB reader (source: sim).
+#[derive(Debug, Parser)]
+#[command(name = "uwb-reader", version, about)]
+struct Cli {
+    #[command(flatten)]
+    node: NodeArgs,
+}
+
+/// When each range of the round robin is taken: anchor `j` of epoch `k` at
+/// `k·ts - (m-1-j)·slot`, in pipeline nanoseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Schedule {
+    m: usize,
+    ts_ns: i64,
+    slot_ns: i64,
+    epoch: u64,
+    j: usize,
+}
+
+impl Schedule {
+    fn new(m: usize, ts: f64, slot: f64) -> Self {
+        Self {
+            m,
+            ts_ns: s_to_ns(ts),
+            slot_ns: s_to_ns(slot),
+            epoch: 0,
+            j: 0,
+        }
+    }
+    fn epoch_ns(&self) -> i64 {
+        self.epoch as i64 * self.ts_ns
+    }
+    fn time_ns(&self) -> i64 {
+        self.epoch_ns() - (self.m - 1 - self.j) as i64 * self.slot_ns
+    }
+    fn advance(&mut self) {
+        self.j += 1;
+        if self.j == self.m {
+            self.j = 0;
+            self.epoch += 1;
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    let seed = cli.node.seed.unwrap_or(lf.seed);
+    let mut rng = run_rng(seed, RNG_STREAM);
+    let sensors = Sensors::from_config(&lf);
+    let variance = lf.noise.range_std * lf.noise.range_std;
+    let mut schedule = Schedule::new(sensors.anchors().len(), lf.rates.ts, lf.rates.uwb_slot);
+    let (truth_listener, mut truth) = ipc.subscriber::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
+    let mut out = ipc.publisher::<UwbRange>(TOPIC_UWB_RANGE)?;
+    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    health.publish(health_state::READY, 0, &[truth.health])?;
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    // the reader needs the truth at least once per slot
+    let truth_deadline = deadline(
+        lf.rates.uwb_slot,
+        lf.pipeline.deadline_tolerance,
+        cli.node.time_scale,
+    );
+    let g_truth = waitset
+        .attach_deadline(&truth_listener, truth_deadline)
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let g_tick = waitset
+        .attach_interval(std::time::Duration::from_secs(1))
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let mut stamp = 0i64;
+    let mut err = FirstError::default();
+    let result = uwbnav_node::wait_loop(&waitset, |id| {
+        let r = (|| -> Result<()> {
+            if id.has_event_from(&g_truth) {
+                let mut last = None;
+                truth.drain(&truth_listener, |s| last = Some(s))?;
+                if let Some(s) = last {
+                    if !(s.x.is_finite() && s.y.is_finite()) {
+                        truth.reject();
+                        return Ok(());
+                    }
+                    stamp = s.header.stamp_ns;
+                    let pose = Pose::new(s.x, s.y, s.theta);
+                    while schedule.time_ns() <= s.header.stamp_ns {
+                        let j = schedule.j;
+                        let a = sensors.anchors()[j];
+                        let z = sensors.range(j, &pose, &mut rng);
+                        let (epoch, epoch_ns, t) =
+                            (schedule.epoch, schedule.epoch_ns(), schedule.time_ns());
+                        out.publish(t, mono_ns(), s.header.seq, |header| UwbRange {
+                            header,
+                            anchor_id: a.id,
+                            quality: 0,
+                            anchor: [a.position.x, a.position.y, a.position.z],
+                            range: z,
+                            variance,
+                            epoch_ns,
+                            epoch,
+                            slot: j as u32,
+                            sweep_len: schedule.m as u32,
+                        })?;
+                        health.cycles += 1;
+                        schedule.advance();
+                    }
+                }
+            } else if id.has_missed_deadline(&g_truth) {
+                truth.missed_deadline();
+            }
+            if id.has_event_from(&g_tick) {
+                health.publish(health_state::RUNNING, stamp, &[truth.health])?;
+            }
+            Ok(())
+        })();
+        err.check(r)
+    })?;
+    tracing::info!("{ROLE}: {}", run_result_text(&result));
+    health.finish(stamp, &[truth.health]);
+    err.into_result()
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    exit_code(ROLE, run(cli))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same instants as `uwbnav simulate --ranging tdma`: anchor j of m at
+    /// epoch - (m-1-j)·slot.
+    #[test]
+    fn tdma_schedule() {
+        let mut s = Schedule::new(3, 0.1, 0.025);
+        let mut times = Vec::new();
+        for _ in 0..6 {
+            times.push((s.epoch, s.j, s.time_ns()));
+            s.advance();
+        }
+        assert_eq!(
+            times,
+            vec![
+                (0, 0, -50_000_000),
+                (0, 1, -25_000_000),
+                (0, 2, 0),
+                (1, 0, 50_000_000),
+                (1, 1, 75_000_000),
+                (1, 2, 100_000_000),
+            ]
+        );
+    }
+}

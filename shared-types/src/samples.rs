@@ -1,0 +1,379 @@
+//! The samples that cross process boundaries over iceoryx2 shared memory, and their topics.
+//!
+//! Every sample is `#[repr(C)]`, `Copy`, fixed size, pointer-free and `ZeroCopySend`, so a
+//! publisher writes it straight into shared memory (`loan_uninit` → `write_payload` → `send`)
+//! and no serialisation happens on the IPC path. Each pins its iceoryx2 type name with
+//! `#[type_name]`, so processes built from different crates agree on the type identity.
+//!
+//! Every sample starts with the same [`Header`]:
+//! - `seq`: per publisher, from 0, no gaps (a gap seen by a subscriber is a lost sample);
+//! - `stamp_ns`: when the measured quantity was valid, in *pipeline time* (simulated time in
+//!   simulation, owned by robot-sim; CLOCK_MONOTONIC on a robot);
+//! - `origin_mono_ns`: CLOCK_MONOTONIC when the measurement behind the sample was acquired,
+//!   carried through the pipeline for end-to-end latency. For a [`PoseEstimate`] and a
+//!   [`PlannerCommand`] it is the acquisition of the *newest* range used (the one that
+//!   completed the sweep), so `publish_mono_ns - origin_mono_ns` of a command is the
+//!   end-to-end latency from the last measurement to the command;
+//! - `publish_mono_ns`: CLOCK_MONOTONIC just before `send`;
+//! - `cause_seq`: the `seq` of the input sample that caused this one.
+//!
+//! The algorithms use only `stamp_ns`; latency uses only the `*_mono_ns` fields.
+
+use iceoryx2::prelude::*;
+
+use crate::MAX_ANCHORS;
+
+/// Topic of [`UwbRange`]: one range per UWB slot.
+pub const TOPIC_UWB_RANGE: &str = "uwb/range";
+/// Topic of [`WheelOdometry`]: one per Ts.
+pub const TOPIC_WHEEL_ODOMETRY: &str = "odom/wheel";
+/// Topic of [`PoseEstimate`]: one per sweep (or per missed uwb deadline).
+pub const TOPIC_POSE_ESTIMATE: &str = "estimate/pose";
+/// Topic of [`PlannerCommand`]: one per estimate (or per missed estimate deadline).
+pub const TOPIC_PLANNER_COMMAND: &str = "planner/command";
+/// Topic of [`GroundTruth`] (simulation only): one per simulation step.
+pub const TOPIC_GROUND_TRUTH: &str = "sim/truth";
+/// Topic of [`Health`]: every process, once a second, once at start (ready) and once at exit.
+pub const TOPIC_HEALTH: &str = "sys/health";
+/// Topic of [`Progress`]: watermarks of the processes that consume inputs.
+pub const TOPIC_PROGRESS: &str = "sys/progress";
+/// Topic of [`Control`]: the launcher's start signal.
+pub const TOPIC_CONTROL: &str = "sys/control";
+
+/// Every topic of a domain.
+pub const ALL_TOPICS: [&str; 8] = [
+    TOPIC_UWB_RANGE,
+    TOPIC_WHEEL_ODOMETRY,
+    TOPIC_POSE_ESTIMATE,
+    TOPIC_PLANNER_COMMAND,
+    TOPIC_GROUND_TRUTH,
+    TOPIC_HEALTH,
+    TOPIC_PROGRESS,
+    TOPIC_CONTROL,
+];
+
+/// Length of the fixed name fields ([`Health`], [`Progress`]); names are UTF-8, NUL padded.
+pub const NAME_LEN: usize = 24;
+
+/// A fixed-size, NUL-padded name. Longer names are cut at a character boundary.
+pub fn fixed_name(s: &str) -> [u8; NAME_LEN] {
+    let mut out = [0u8; NAME_LEN];
+    let mut end = s.len().min(NAME_LEN);
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    out[..end].copy_from_slice(&s.as_bytes()[..end]);
+    out
+}
+
+/// The text of a fixed-size name (up to the first NUL; invalid UTF-8 becomes `?`).
+pub fn name_str(n: &[u8; NAME_LEN]) -> String {
+    let end = n.iter().position(|&b| b == 0).unwrap_or(NAME_LEN);
+    String::from_utf8_lossy(&n[..end]).into_owned()
+}
+
+/// The header every sample starts with (see the module documentation).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("uwbnav::Header")]
+pub struct Header {
+    /// Per publisher, from 0, without gaps.
+    pub seq: u64,
+    /// Pipeline time at which the content was valid, ns.
+    pub stamp_ns: i64,
+    /// CLOCK_MONOTONIC at the acquisition of the measurement behind this sample, ns.
+    pub origin_mono_ns: u64,
+    /// CLOCK_MONOTONIC just before publication, ns.
+    pub publish_mono_ns: u64,
+    /// `seq` of the input sample that caused this one (0 when none).
+    pub cause_seq: u64,
+}
+
+/// Bits of [`UwbRange::quality`].
+pub mod range_quality {
+    /// Simulated non-line-of-sight outlier (known to the simulator only; the estimator
+    /// does not read it).
+    pub const SIM_NLOS: u32 = 1;
+}
+
+/// One UWB range: one anchor, one slot.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("uwbnav::UwbRange")]
+pub struct UwbRange {
+    /// Common header; `stamp_ns` is when the range was taken.
+    pub header: Header,
+    /// The anchor's device id.
+    pub anchor_id: u32,
+    /// Quality bits ([`range_quality`]).
+    pub quality: u32,
+    /// The anchor's position (x, y, z), m.
+    pub anchor: [f64; 3],
+    /// Measured distance, m.
+    pub range: f64,
+    /// Its variance, m².
+    pub variance: f64,
+    /// Pipeline time of the epoch (end of the sweep) this range belongs to, ns.
+    pub epoch_ns: i64,
+    /// Index of the epoch (sweep) from 0.
+    pub epoch: u64,
+    /// Slot of this anchor within the sweep, 0 ..= `sweep_len - 1` (the last completes it).
+    pub slot: u32,
+    /// Number of anchors in a sweep.
+    pub sweep_len: u32,
+}
+
+/// Wheel odometry over one period: the mean measured twist over `dt`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("uwbnav::WheelOdometry")]
+pub struct WheelOdometry {
+    /// Common header; `stamp_ns` is the end of the interval.
+    pub header: Header,
+    /// Mean forward speed, m/s.
+    pub v: f64,
+    /// Mean turn rate, rad/s.
+    pub omega: f64,
+    /// Length of the interval, s (0 for the very first sample).
+    pub dt: f64,
+}
+
+/// Bits of [`PoseEstimate::flags`] set by the pipeline, above the estimator's own bits
+/// (`obf_estimator::EstimateFlags`, bits 0-7, carried unchanged).
+pub mod pose_flags {
+    /// The estimators' own bits.
+    pub const ESTIMATOR_MASK: u32 = 0xff;
+    /// Published because the uwb stream missed its deadline, with the sweep incomplete.
+    pub const UWB_DEADLINE: u32 = 1 << 8;
+    /// Fewer than three fresh ranges: the estimate was dead-reckoned (degraded).
+    pub const DEGRADED: u32 = 1 << 9;
+    /// The odometry stream missed its deadline: the odometry of this update is incomplete.
+    pub const ODOMETRY_STALE: u32 = 1 << 10;
+}
+
+/// The pose estimate of one epoch with its covariance Γ.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("uwbnav::PoseEstimate")]
+pub struct PoseEstimate {
+    /// Common header; `stamp_ns` is the epoch; `origin_mono_ns` the acquisition of the newest
+    /// range used; `cause_seq` the seq of that range.
+    pub header: Header,
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// Heading, rad, in (-π, π].
+    pub theta: f64,
+    /// Γ of (x, y, θ), row major.
+    pub cov: [f64; 9],
+    /// CLOCK_MONOTONIC at the acquisition of the oldest range used, ns (0 without ranges).
+    pub oldest_origin_mono_ns: u64,
+    /// Estimator bits (0-7) and pipeline bits ([`pose_flags`]).
+    pub flags: u32,
+    /// Ranges used by the update.
+    pub ranges_used: u32,
+    /// Ranges rejected by the update's validation.
+    pub ranges_rejected: u32,
+    /// Index of the sweep (epoch) the ranges belonged to.
+    pub epoch: u32,
+}
+
+/// The planner's command for the next period.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("uwbnav::PlannerCommand")]
+pub struct PlannerCommand {
+    /// Common header; `stamp_ns` and `origin_mono_ns` are the estimate's; `cause_seq` is the
+    /// estimate's seq.
+    pub header: Header,
+    /// Forward speed, m/s.
+    pub v: f64,
+    /// Turn rate, rad/s.
+    pub omega: f64,
+    /// α used.
+    pub alpha: f64,
+    /// Step length γ, m.
+    pub gamma: f64,
+    /// `V_goal` at the estimate.
+    pub v_goal: f64,
+    /// `Ṽ` at the estimate.
+    pub v_tilde: f64,
+    /// `∇V_tot` at the estimate.
+    pub grad: [f64; 2],
+    /// Planner step index.
+    pub step: u32,
+    /// `apf_planner::PlanStatus` as its `u8` value (0 moving, 1 probing, 2 holding,
+    /// 3 reached, 4 step limit).
+    pub status: u8,
+    /// Why the pipeline held, when it did ([`hold_reason`]); 0 otherwise.
+    pub hold_reason: u8,
+    /// Padding, zero.
+    pub reserved: [u8; 2],
+}
+
+/// Values of [`PlannerCommand::hold_reason`].
+pub mod hold_reason {
+    /// Not held by the pipeline (the planner's own status applies).
+    pub const NONE: u8 = 0;
+    /// The estimate stream missed its deadline.
+    pub const ESTIMATE_DEADLINE: u8 = 1;
+    /// Too many consecutive degraded (dead-reckoned) estimates.
+    pub const DEGRADED: u8 = 2;
+}
+
+/// The true state of the simulated robot (simulation only).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("uwbnav::GroundTruth")]
+pub struct GroundTruth {
+    /// Common header; `stamp_ns` is simulated time; `cause_seq` the seq of the command in force.
+    pub header: Header,
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// Heading, rad (unwrapped).
+    pub theta: f64,
+    /// Forward speed applied during the step that ended at `stamp_ns`, m/s.
+    pub v: f64,
+    /// Turn rate applied during that step, rad/s.
+    pub omega: f64,
+    /// Length of that step, s (0 for the first sample).
+    pub dt: f64,
+}
+
+/// Most input streams one process monitors.
+pub const MAX_STREAMS: usize = 4;
+
+/// Counters of one input stream of a process.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[type_name("uwbnav::StreamHealth")]
+pub struct StreamHealth {
+    /// The topic, NUL padded.
+    pub name: [u8; NAME_LEN],
+    /// Samples received.
+    pub received: u64,
+    /// Deadlines missed (after the first sample).
+    pub missed_deadlines: u64,
+    /// Samples rejected (invalid content, out of order, unknown anchor).
+    pub rejected: u64,
+    /// Samples lost (gaps in `seq`).
+    pub lost: u64,
+}
+
+/// A process's health: its input streams and its own cycle overruns.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("uwbnav::Health")]
+pub struct Health {
+    /// Common header; `stamp_ns` is the latest pipeline time the process knows.
+    pub header: Header,
+    /// The process's role, NUL padded.
+    pub process: [u8; NAME_LEN],
+    /// The process id.
+    pub pid: u32,
+    /// Valid entries of `streams`.
+    pub n_streams: u32,
+    /// Input streams.
+    pub streams: [StreamHealth; MAX_STREAMS],
+    /// Cycles that ran past their deadline (robot-sim: steps started late).
+    pub cycle_overruns: u64,
+    /// Cycles run.
+    pub cycles: u64,
+    /// 0 starting up, 1 ready (every port created), 2 running, 3 exiting.
+    pub state: u32,
+    /// Padding, zero.
+    pub reserved: u32,
+}
+
+/// Values of [`Health::state`].
+pub mod health_state {
+    /// Every port is created: the process can start.
+    pub const READY: u32 = 1;
+    /// Running.
+    pub const RUNNING: u32 = 2;
+    /// Shutting down (the last health sample).
+    pub const EXITING: u32 = 3;
+}
+
+/// A progress watermark: the highest input `seq` a process has fully processed.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("uwbnav::Progress")]
+pub struct Progress {
+    /// Common header.
+    pub header: Header,
+    /// The process's role, NUL padded.
+    pub process: [u8; NAME_LEN],
+    /// The input topic, NUL padded.
+    pub input: [u8; NAME_LEN],
+    /// Highest input seq fully processed.
+    pub watermark: u64,
+}
+
+/// The launcher's control signal.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[type_name("uwbnav::Control")]
+pub struct Control {
+    /// Common header.
+    pub header: Header,
+    /// [`control_command`].
+    pub command: u32,
+    /// Padding, zero.
+    pub reserved: u32,
+}
+
+/// Values of [`Control::command`].
+pub mod control_command {
+    /// Every process is connected: start pipeline time.
+    pub const START: u32 = 1;
+}
+
+const _: () = assert!(MAX_ANCHORS <= u32::MAX as usize);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, size_of};
+
+    /// A change of layout breaks every process built before it: make it deliberate.
+    #[test]
+    fn layouts_are_fixed() {
+        assert_eq!((size_of::<Header>(), align_of::<Header>()), (40, 8));
+        assert_eq!((size_of::<UwbRange>(), align_of::<UwbRange>()), (112, 8));
+        assert_eq!(
+            (size_of::<WheelOdometry>(), align_of::<WheelOdometry>()),
+            (64, 8)
+        );
+        assert_eq!(
+            (size_of::<PoseEstimate>(), align_of::<PoseEstimate>()),
+            (160, 8)
+        );
+        assert_eq!(
+            (size_of::<PlannerCommand>(), align_of::<PlannerCommand>()),
+            (112, 8)
+        );
+        assert_eq!(
+            (size_of::<GroundTruth>(), align_of::<GroundTruth>()),
+            (88, 8)
+        );
+        assert_eq!(
+            (size_of::<StreamHealth>(), align_of::<StreamHealth>()),
+            (56, 8)
+        );
+        assert_eq!((size_of::<Health>(), align_of::<Health>()), (320, 8));
+        assert_eq!((size_of::<Progress>(), align_of::<Progress>()), (96, 8));
+        assert_eq!((size_of::<Control>(), align_of::<Control>()), (48, 8));
+    }
+
+    #[test]
+    fn names_round_trip_and_are_cut_safely() {
+        assert_eq!(name_str(&fixed_name("uwb/range")), "uwb/range");
+        let long = "é".repeat(20);
+        let n = name_str(&fixed_name(&long));
+        assert!(n.len() <= NAME_LEN && long.starts_with(&n), "{n}");
+    }
+}

@@ -1,0 +1,313 @@
+//! `uwbnav launch` as a user runs it: real processes, real iceoryx2 shared memory.
+//!
+//! Timing: this machine's host may pause it for up to ~150 ms. Nothing here asserts the
+//! absence of a late sample; the fault test asserts that an *injected* fault is detected,
+//! and robot-sim lets simulated time slip through a whole-machine pause, so a pause looks to
+//! the pipeline like a pause, not like lost sensors.
+
+#![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+
+fn domain(tag: &str) -> String {
+    format!("t{}{tag}", std::process::id())
+}
+
+/// Files of a domain in /dev/shm and /tmp/iceoryx2 (names carry the domain's prefix).
+fn domain_files(domain: &str) -> Vec<String> {
+    let prefix = format!("uwbnav_{domain}_");
+    let mut out = Vec::new();
+    let mut dirs = vec![
+        std::path::PathBuf::from("/dev/shm"),
+        std::path::PathBuf::from("/tmp/iceoryx2"),
+    ];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                dirs.push(e.path());
+            } else if e.file_name().to_string_lossy().starts_with(&prefix) {
+                out.push(e.path().display().to_string());
+            }
+        }
+    }
+    out
+}
+
+fn pids(s: &Value) -> Vec<u64> {
+    s["processes"]
+        .as_array()
+        .expect("processes")
+        .iter()
+        .map(|p| p["pid"].as_u64().expect("pid"))
+        .collect()
+}
+
+fn check_clean_run(s: &Value) {
+    assert_eq!(s["goal_reached"], true, "{s}");
+    let procs = s["processes"].as_array().expect("processes");
+    let mut p = pids(s);
+    p.sort();
+    p.dedup();
+    assert!(p.len() >= 5, "only {} distinct pids: {s}", p.len());
+    for pr in procs {
+        assert_eq!(pr["exit_code"], 0, "{pr} did not exit cleanly: {s}");
+        assert_eq!(pr["killed"], false, "{pr}");
+    }
+    // every health sample in the domain came from this run's processes
+    for h in s["health_pids"].as_array().expect("health_pids") {
+        assert!(p.contains(&h.as_u64().unwrap()), "foreign pid {h}: {s}");
+    }
+    assert!(s["latency_us"]["count"].as_u64().unwrap() > 20, "{s}");
+    for k in ["p50", "p90", "p99", "max"] {
+        assert!(s["latency_us"][k].as_f64().unwrap() > 0.0, "{s}");
+    }
+    for k in ["final_error_m", "rmse_xy_m", "rmse_theta_rad"] {
+        assert!(s[k].is_number(), "{k}: {s}");
+    }
+}
+
+#[test]
+fn launch_reaches_the_goal_with_separate_processes_and_cleans_up() {
+    let dir = scratch("launch");
+    let d = domain("a");
+    let json = dir.join("s.json");
+    let o = run(uwbnav()
+        .args([
+            "launch",
+            "--time-scale",
+            "10",
+            "--seed",
+            "3",
+            "--domain",
+            &d,
+        ])
+        .arg("--summary-json")
+        .arg(&json));
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let s = read_json(&json);
+    check_clean_run(&s);
+    assert!(
+        s["final_error_m"].as_f64().unwrap() < 0.5,
+        "final error: {s}"
+    );
+    let names: Vec<&str> = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    for role in [
+        "robot-sim",
+        "uwb-reader",
+        "encoder-reader",
+        "obf-estimator",
+        "apf-planner",
+    ] {
+        assert!(names.contains(&role), "{role} missing: {names:?}");
+    }
+    // the processes removed their own shared memory on SIGTERM: the launcher found nothing
+    // of the domain to sweep but the persistent iceoryx2 node counter (global_mgmt)
+    let left: Vec<&Value> = s["leftover_files"].as_array().unwrap().iter().collect();
+    assert!(left.is_empty(), "left behind by the processes: {left:?}");
+    assert!(domain_files(&d).is_empty(), "{:?}", domain_files(&d));
+    assert!(stdout(&o).contains("goal reached    yes") || stdout(&o).contains("goal reached yes"));
+}
+
+/// A copy of the Fig. 4 scenario with TDMA ranging: the pipeline always ranges one anchor per
+/// slot, so this is the `uwbnav simulate` run it is compared with.
+fn tdma_fig4(dir: &Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(project_root().join("launch/paper-fig4.toml"))
+        .expect("launch/paper-fig4.toml");
+    let text = text.replace("ranging = \"simultaneous\"", "ranging = \"tdma\"");
+    assert!(text.contains("ranging = \"tdma\""));
+    let p = dir.join("fig4-tdma.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The pipeline and the in-process loop run the same libraries on the same scenario, but not
+/// the same random numbers: in the pipeline each reader draws from its own stream
+/// (`(seed, 1)` for the ranges, `(seed, 2)` for the encoders; simulate has one stream), and a
+/// command takes effect at the next 5 ms step after it is published instead of exactly at the
+/// epoch. So the runs are statistically, not bitwise, alike. Tolerance: both reach the goal,
+/// their final errors are both within the goal tolerance plus one step (0.3 + 0.1 m), their
+/// position RMSEs differ by less than 0.1 m (both are ~0.05-0.1 m with σρ = 5 cm), and their
+/// step counts by less than 30 %.
+#[test]
+fn launch_agrees_with_simulate_on_the_same_scenario_and_seed() {
+    let dir = scratch("agree");
+    let file = tdma_fig4(&dir);
+    let sim_json = dir.join("sim.json");
+    let o = run(uwbnav()
+        .arg("simulate")
+        .arg(&file)
+        .args(["--seed", "3", "--summary-json"])
+        .arg(&sim_json));
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let sim = read_json(&sim_json);
+    let launch_json = dir.join("launch.json");
+    let d = domain("b");
+    let o = run(uwbnav()
+        .arg("launch")
+        .arg(&file)
+        .args(["--time-scale", "10", "--seed", "3", "--domain", &d])
+        .arg("--summary-json")
+        .arg(&launch_json));
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let pipe = read_json(&launch_json);
+    check_clean_run(&pipe);
+    assert_eq!(sim["goal_reached"], true, "{sim}");
+    let f = |v: &Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    for v in [&sim, &pipe] {
+        assert!(f(v, "final_error_m") < 0.4, "{v}");
+    }
+    assert!(
+        (f(&sim, "rmse_xy_m") - f(&pipe, "rmse_xy_m")).abs() < 0.1,
+        "simulate {sim}\nlaunch {pipe}"
+    );
+    let steps = sim["steps"].as_f64().unwrap();
+    let cycles = pipe["cycles"].as_f64().unwrap();
+    assert!(
+        (cycles - steps).abs() < 0.3 * steps,
+        "simulate {steps} steps, launch {cycles} cycles"
+    );
+}
+
+/// SIGSTOP the uwb-reader for 300 ms of simulated time: the estimator reports the missed
+/// deadline on the uwb stream within two periods (in pipeline time, which a whole-machine
+/// pause does not advance), it dead-reckons and flags the estimates degraded, the planner
+/// holds, and after SIGCONT the run still reaches the goal.
+#[test]
+fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
+    let dir = scratch("fault");
+    let json = dir.join("s.json");
+    let d = domain("c");
+    let k = 2.0;
+    let mut child = uwbnav()
+        .args(["launch", "--time-scale", "2", "--seed", "3", "--domain", &d])
+        .arg("--summary-json")
+        .arg(&json)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("uwbnav launch");
+    let err = BufReader::new(child.stderr.take().expect("stderr"));
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in err.lines().map_while(Result::ok) {
+            all.push_str(&line);
+            all.push('\n');
+            let _ = tx.send(line);
+        }
+        all
+    });
+    let mut uwb_pid = None;
+    let t0 = Instant::now();
+    loop {
+        let line = rx
+            .recv_timeout(Duration::from_secs(30))
+            .expect("the launcher started the processes");
+        if let Some(rest) = line.strip_prefix("uwbnav launch: uwb-reader pid ") {
+            uwb_pid = Some(rest.trim().to_string());
+        }
+        if line.contains("time started") {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30));
+    }
+    let pid = uwb_pid.expect("the launcher printed the uwb-reader's pid");
+    // let the robot move for 3 s of simulated time, then stop the reader for 300 ms of it
+    std::thread::sleep(Duration::from_secs_f64(3.0 / k));
+    let sig = |s: &str| {
+        let st = std::process::Command::new("kill")
+            .args([s, &pid])
+            .status()
+            .expect("kill");
+        assert!(st.success(), "kill {s} {pid}");
+    };
+    sig("-STOP");
+    std::thread::sleep(Duration::from_secs_f64(0.3 / k));
+    sig("-CONT");
+    let status = child.wait().expect("wait for uwbnav launch");
+    let log = reader.join().expect("stderr reader");
+    assert!(status.success(), "{log}");
+    let s = read_json(&json);
+    check_clean_run(&s);
+    let misses = s["deadline_misses"]["obf-estimator:uwb/range"]
+        .as_u64()
+        .unwrap_or(0);
+    assert!(misses >= 1, "the estimator did not report the stall: {s}");
+    // the detection of the injected stall: a run of estimates flagged by the uwb deadline,
+    // at least two of them dead-reckoned, reported within two periods (2 Ts = 0.2 s)
+    let dets = s["detections"].as_array().expect("detections");
+    let stall = dets
+        .iter()
+        .find(|d| d["degraded"].as_u64().unwrap_or(0) >= 2)
+        .unwrap_or_else(|| panic!("no detection of the stall: {s}"));
+    let after = stall["after_s"].as_f64().expect("after_s");
+    assert!(
+        after <= 0.2 + 1e-6,
+        "detected {after} s after the last estimate: {s}"
+    );
+    assert!(
+        s["holding_commands"].as_u64().unwrap_or(0) >= 1,
+        "the planner did not hold: {s}"
+    );
+}
+
+/// Two pipelines at once, in two domains, on two scenarios: neither sees the other's
+/// samples (every health sample each launcher saw came from its own processes, and each
+/// reaches its own goal).
+#[test]
+fn two_domains_at_the_same_time_do_not_see_each_other() {
+    let dir = scratch("domains");
+    let (da, db) = (domain("d"), domain("e"));
+    let ja = dir.join("a.json");
+    let jb = dir.join("b.json");
+    let spawn = |file: &str, d: &str, j: &Path| {
+        uwbnav()
+            .arg("launch")
+            .arg(project_root().join(file))
+            .args(["--time-scale", "10", "--seed", "5", "--domain", d])
+            .arg("--summary-json")
+            .arg(j)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("uwbnav launch")
+    };
+    let a = spawn("launch/paper-fig4.toml", &da, &ja);
+    let b = spawn("launch/symmetric-10m.toml", &db, &jb);
+    let oa = a.wait_with_output().expect("a");
+    let ob = b.wait_with_output().expect("b");
+    assert!(oa.status.success(), "{}{}", stdout(&oa), stderr(&oa));
+    assert!(ob.status.success(), "{}{}", stdout(&ob), stderr(&ob));
+    let (sa, sb) = (read_json(&ja), read_json(&jb));
+    check_clean_run(&sa);
+    check_clean_run(&sb);
+    let (pa, pb) = (pids(&sa), pids(&sb));
+    assert!(pa.iter().all(|p| !pb.contains(p)), "{pa:?} {pb:?}");
+    assert_eq!(sa["scenario"], "paper-fig4");
+    assert_eq!(sb["scenario"], "symmetric-10m");
+    assert!(domain_files(&da).is_empty() && domain_files(&db).is_empty());
+}
+
+#[test]
+fn bad_arguments_are_refused_clearly() {
+    let o = run(uwbnav().args(["launch", "--domain", "a/b"]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--domain"), "{}", stderr(&o));
+    let o = run(uwbnav().args(["launch", "--time-scale", "0"]));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("time-scale"), "{}", stderr(&o));
+    let o = run(uwbnav().args(["launch", "/nonexistent.toml"]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("/nonexistent.toml"), "{}", stderr(&o));
+}
