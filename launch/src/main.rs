@@ -9,6 +9,7 @@ mod info;
 mod montecarlo;
 mod plot;
 mod recover;
+mod launch;
 mod scenario;
 mod simulate;
 
@@ -31,6 +32,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run the real-time pipeline: every part its own process, over iceoryx2 shared memory.
+    Launch(launch::Args),
     /// Run one closed-loop simulation in process and print its summary.
     Simulate(simulate::Args),
     /// Show what a recording holds: topics, counts, duration, metadata, completeness.
@@ -46,6 +49,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Launch(args) => launch::main(args),
         Command::Simulate(args) => simulate::main(args),
         Command::Info(args) => info::main(args),
         Command::Recover(args) => recover::main(args),
