@@ -652,6 +652,20 @@ mod tests {
         assert_eq!(input.health.received, 3);
         assert!(input.missed_deadline());
         assert_eq!(input.health.missed_deadlines, 1);
+        drop((listener, input, out, ipc));
+        // the domain's only file left is iceoryx2's persistent node counter: remove it too
+        let prefix = domain_prefix(&domain);
+        for e in std::fs::read_dir("/dev/shm")
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) {
+                assert!(name.ends_with("global_mgmt"), "left behind: {name}");
+                std::fs::remove_file(e.path())?;
+            }
+        }
         Ok(())
     }
 }
