@@ -6,10 +6,10 @@
 //! panic.
 
 mod info;
+mod launch;
 mod montecarlo;
 mod plot;
 mod recover;
-mod launch;
 mod scenario;
 mod simulate;
 
