@@ -443,7 +443,7 @@ pub struct ProcessRtConfig {
 
 /// The real-time process pipeline (`uwbnav launch`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+#[serde(deny_unknown_fields)]
 pub struct PipelineConfig {
     /// An input stream misses its deadline when nothing arrives for its period times this.
     #[serde(default = "default_deadline_tolerance")]
@@ -736,7 +736,7 @@ impl LaunchFile {
         let pl = &self.pipeline;
         if !(pl.deadline_tolerance.is_finite() && pl.deadline_tolerance >= 1.0) {
             return Err(bad(
-                "pipeline.deadline-tolerance".into(),
+                "pipeline.deadline_tolerance".into(),
                 format!(
                     "must be a finite number ≥ 1 (a deadline shorter than the period always \
                      misses), got {}",
@@ -744,10 +744,10 @@ impl LaunchFile {
                 ),
             ));
         }
-        positive("pipeline.sim-step", pl.sim_step).map_err(|(k, m)| bad(k, m))?;
+        positive("pipeline.sim_step", pl.sim_step).map_err(|(k, m)| bad(k, m))?;
         if !divides(pl.sim_step, self.rates.uwb_slot) || !divides(pl.sim_step, self.rates.ts) {
             return Err(bad(
-                "pipeline.sim-step".into(),
+                "pipeline.sim_step".into(),
                 format!(
                     "must divide rates.uwb_slot = {} s and rates.ts = {} s into whole steps, got {}",
                     self.rates.uwb_slot, self.rates.ts, pl.sim_step
@@ -777,7 +777,7 @@ impl LaunchFile {
                 && !(1..=99).contains(&p)
             {
                 return Err(bad(
-                    format!("pipeline.{role}.priority"),
+                    format!("pipeline.{}.priority", role.replace('-', "_")),
                     format!("a SCHED_FIFO priority is 1 ..= 99, got {p}"),
                 ));
             }
@@ -978,19 +978,19 @@ mod tests {
         let lf = LaunchFile::from_toml_str(GOOD, "x.toml").unwrap();
         assert_eq!(lf.pipeline, PipelineConfig::default());
         let lf = LaunchFile::from_toml_str(
-            &format!("{GOOD}\n[pipeline]\ndeadline-tolerance = 2.0\n[pipeline.obf-estimator]\npriority = 40\ncpu = 1\nmlockall = true\n"),
+            &format!("{GOOD}\n[pipeline]\ndeadline_tolerance = 2.0\n[pipeline.obf_estimator]\npriority = 40\ncpu = 1\nmlockall = true\n"),
             "x.toml",
         )
         .unwrap();
         assert_eq!(lf.pipeline.deadline_tolerance, 2.0);
         assert_eq!(lf.pipeline.rt("obf-estimator").unwrap().priority, Some(40));
-        let e = err(&format!("{GOOD}\n[pipeline.apf-planner]\npriority = 0\n"));
-        assert_eq!(e.key(), Some("pipeline.apf-planner.priority"));
-        let e = err(&format!("{GOOD}\n[pipeline]\ndeadline-tolerance = 0.5\n"));
-        assert_eq!(e.key(), Some("pipeline.deadline-tolerance"));
-        let e = err(&format!("{GOOD}\n[pipeline]\nsim-step = 0.007\n"));
-        assert_eq!(e.key(), Some("pipeline.sim-step"));
-        let e = err(&format!("{GOOD}\n[pipeline.uwb-reader]\nprio = 3\n"));
+        let e = err(&format!("{GOOD}\n[pipeline.apf_planner]\npriority = 0\n"));
+        assert_eq!(e.key(), Some("pipeline.apf_planner.priority"));
+        let e = err(&format!("{GOOD}\n[pipeline]\ndeadline_tolerance = 0.5\n"));
+        assert_eq!(e.key(), Some("pipeline.deadline_tolerance"));
+        let e = err(&format!("{GOOD}\n[pipeline]\nsim_step = 0.007\n"));
+        assert_eq!(e.key(), Some("pipeline.sim_step"));
+        let e = err(&format!("{GOOD}\n[pipeline.uwb_reader]\nprio = 3\n"));
         assert!(e.to_string().contains("prio"), "{e}");
         assert!(e.key().unwrap().starts_with("pipeline"), "{e}");
     }

@@ -6,7 +6,7 @@
 //! - **the estimate stream misses its deadline** (nothing for Ts × tolerance): a zero-velocity
 //!   command, status holding, reason `ESTIMATE_DEADLINE`, once per missed deadline;
 //! - **degraded estimates** (dead-reckoned for lack of ranges): it keeps planning on up to
-//!   `pipeline.max-degraded-estimates` in a row, then holds (reason `DEGRADED`) until a
+//!   `pipeline.max_degraded_estimates` in a row, then holds (reason `DEGRADED`) until a
 //!   normal estimate arrives;
 //! - **goal reached**: it stops, and keeps commanding zero (status reached) from then on.
 //!

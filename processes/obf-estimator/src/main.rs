@@ -11,7 +11,7 @@
 //! - **the uwb stream missed its deadline** (nothing for 1.5 × its longest gap): update now
 //!   with the fresh ranges: with at least 3 the estimator makes a fix; with fewer it
 //!   dead-reckons on odometry and the estimate is flagged `DEGRADED` (the planner holds after
-//!   `pipeline.max-degraded-estimates` of them in a row);
+//!   `pipeline.max_degraded_estimates` of them in a row);
 //! - **the odometry stream missed its deadline** with a complete sweep waiting: update with
 //!   the odometry there is, flagged `ODOMETRY_STALE`.
 //!

@@ -2,7 +2,7 @@
 //!
 //! It waits for the launcher's start signal (every process connected), then integrates the
 //! exact unicycle ([`unicycle::step`]) under the latest [`PlannerCommand`] at a fine step
-//! (`pipeline.sim-step`, 5 ms), sleeping so that simulated time runs at `--time-scale` times
+//! (`pipeline.sim_step`, 5 ms), sleeping so that simulated time runs at `--time-scale` times
 //! real time, and publishes [`GroundTruth`] after every step (and at time 0). The simulated
 //! readers turn that truth into measurements. The truth is *sent* every step but its
 //! listeners are *woken* only at the uwb slot boundaries (every 25 ms of simulated time): the
