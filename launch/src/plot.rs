@@ -301,14 +301,7 @@ fn boxes<DB: DrawingBackend>(
         .configure_mesh()
         .disable_x_mesh()
         .x_labels(n)
-        .x_label_formatter(&|x| {
-            let i = x.round();
-            if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
-                labels[i as usize].clone()
-            } else {
-                String::new()
-            }
-        })
+        .x_label_formatter(&|x| category_label(&labels, *x))
         .x_desc(xlabel)
         .y_desc(ylabel)
         .label_style(("sans-serif", 12))
@@ -358,6 +351,17 @@ fn boxes<DB: DrawingBackend>(
 }
 
 /// Grouped bars: for each group label, one bar per series.
+/// The label of the category at integer position `x` of a categorical axis (empty between
+/// categories and outside them).
+fn category_label(labels: &[String], x: f64) -> String {
+    let i = x.round();
+    if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+        labels[i as usize].clone()
+    } else {
+        String::new()
+    }
+}
+
 fn bars<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,
@@ -381,14 +385,7 @@ fn bars<DB: DrawingBackend>(
         .configure_mesh()
         .disable_x_mesh()
         .x_labels(n)
-        .x_label_formatter(&|x| {
-            let i = x.round();
-            if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < groups.len() {
-                groups[i as usize].clone()
-            } else {
-                String::new()
-            }
-        })
+        .x_label_formatter(&|x| category_label(groups, *x))
         .y_desc(ylabel)
         .label_style(("sans-serif", 12))
         .draw()?;

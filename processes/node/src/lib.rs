@@ -291,6 +291,25 @@ impl Ipc {
     /// observer that does not want to be woken, so that publishers do not notify it).
     pub fn poller<T: Sample>(&self, topic: &str) -> Result<Input<T>> {
         let (ps, ev) = self.services::<T>(topic)?;
+        Self::input(topic, ps, ev)
+    }
+
+    /// A subscriber of `topic`, and the listener that wakes its WaitSet.
+    pub fn subscriber<T: Sample>(&self, topic: &str) -> Result<(Listener<ipc::Service>, Input<T>)> {
+        let (ps, ev) = self.services::<T>(topic)?;
+        let listener = ev
+            .listener_builder()
+            .create()
+            .map_err(|e| anyhow!("cannot create a listener of {topic}: {e:?}"))?;
+        Ok((listener, Self::input(topic, ps, ev)?))
+    }
+
+    /// The subscriber side of `topic` on its opened services.
+    fn input<T: Sample>(
+        topic: &str,
+        ps: PubSubFactory<ipc::Service, T, ()>,
+        ev: EventFactory<ipc::Service>,
+    ) -> Result<Input<T>> {
         let subscriber = ps
             .subscriber_builder()
             .buffer_size(BUFFER)
@@ -306,35 +325,6 @@ impl Ipc {
             _ps: ps,
             _ev: ev,
         })
-    }
-
-    /// A subscriber of `topic`, and the listener that wakes its WaitSet.
-    pub fn subscriber<T: Sample>(&self, topic: &str) -> Result<(Listener<ipc::Service>, Input<T>)> {
-        let (ps, ev) = self.services::<T>(topic)?;
-        let subscriber = ps
-            .subscriber_builder()
-            .buffer_size(BUFFER)
-            .create()
-            .map_err(|e| anyhow!("cannot create a subscriber of {topic}: {e:?}"))?;
-        let listener = ev
-            .listener_builder()
-            .create()
-            .map_err(|e| anyhow!("cannot create a listener of {topic}: {e:?}"))?;
-        let mut health = StreamHealth {
-            name: fixed_name(topic),
-            ..StreamHealth::default()
-        };
-        health.name = fixed_name(topic);
-        Ok((
-            listener,
-            Input {
-                subscriber,
-                health,
-                next_seq: None,
-                _ps: ps,
-                _ev: ev,
-            },
-        ))
     }
 }
 
