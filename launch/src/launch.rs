@@ -503,6 +503,7 @@ fn run(
         header,
         command: control_command::START,
         reserved: 0,
+        input: [0; NAME_LEN],
     })?;
     eprintln!(
         "uwbnav launch: all {} processes connected after {:.0} ms: time started",

@@ -18,8 +18,13 @@
 //! - `cause_seq`: the `seq` of the input sample that caused this one.
 //!
 //! The algorithms use only `stamp_ns`; latency uses only the `*_mono_ns` fields.
+//!
+//! The samples also derive serde, field by field in declaration order: the recorder encodes
+//! them as CDR with `uwbnav_msgs` schemas of the same fields, so a recorded sample decodes
+//! back to the IPC sample bit for bit.
 
 use iceoryx2::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::MAX_ANCHORS;
 
@@ -74,7 +79,7 @@ pub fn name_str(n: &[u8; NAME_LEN]) -> String {
 
 /// The header every sample starts with (see the module documentation).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::Header")]
 pub struct Header {
     /// Per publisher, from 0, without gaps.
@@ -98,7 +103,7 @@ pub mod range_quality {
 
 /// One UWB range: one anchor, one slot.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::UwbRange")]
 pub struct UwbRange {
     /// Common header; `stamp_ns` is when the range was taken.
@@ -125,7 +130,7 @@ pub struct UwbRange {
 
 /// Wheel odometry over one period: the mean measured twist over `dt`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::WheelOdometry")]
 pub struct WheelOdometry {
     /// Common header; `stamp_ns` is the end of the interval.
@@ -153,7 +158,7 @@ pub mod pose_flags {
 
 /// The pose estimate of one epoch with its covariance Γ.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::PoseEstimate")]
 pub struct PoseEstimate {
     /// Common header; `stamp_ns` is the epoch; `origin_mono_ns` the acquisition of the newest
@@ -177,11 +182,36 @@ pub struct PoseEstimate {
     pub ranges_rejected: u32,
     /// Index of the sweep (epoch) the ranges belonged to.
     pub epoch: u32,
+    /// What ran the update ([`estimate_trigger`]).
+    pub trigger: u32,
+    /// Padding, zero.
+    pub reserved: u32,
+    /// Highest `seq` of `uwb/range` the estimator had received when the update ran
+    /// ([`NO_SEQ`] before the first). With `last_odometry_seq` it says exactly where in the
+    /// input streams a deadline-triggered update happened, so lockstep replay can repeat it.
+    pub last_range_seq: u64,
+    /// Highest `seq` of `odom/wheel` received when the update ran ([`NO_SEQ`] before the first).
+    pub last_odometry_seq: u64,
+}
+
+/// "No sample received yet" in the `last_*_seq` fields.
+pub const NO_SEQ: u64 = u64::MAX;
+
+/// Values of [`PoseEstimate::trigger`]: why the estimator ran an update.
+pub mod estimate_trigger {
+    /// The sweep was complete and the odometry had caught up with its epoch.
+    pub const COMPLETE: u32 = 0;
+    /// A range of the next sweep arrived before this one was complete.
+    pub const NEXT_SWEEP: u32 = 1;
+    /// The uwb stream missed its deadline (a wall-clock event).
+    pub const UWB_DEADLINE: u32 = 2;
+    /// The odometry stream missed its deadline with a complete sweep waiting (wall clock).
+    pub const ODOMETRY_DEADLINE: u32 = 3;
 }
 
 /// The planner's command for the next period.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::PlannerCommand")]
 pub struct PlannerCommand {
     /// Common header; `stamp_ns` and `origin_mono_ns` are the estimate's; `cause_seq` is the
@@ -208,8 +238,19 @@ pub struct PlannerCommand {
     pub status: u8,
     /// Why the pipeline held, when it did ([`hold_reason`]); 0 otherwise.
     pub hold_reason: u8,
+    /// What made the planner publish ([`command_trigger`]).
+    pub trigger: u8,
     /// Padding, zero.
-    pub reserved: [u8; 2],
+    pub reserved: u8,
+}
+
+/// Values of [`PlannerCommand::trigger`].
+pub mod command_trigger {
+    /// An estimate arrived (`cause_seq` is its seq).
+    pub const ESTIMATE: u8 = 0;
+    /// The estimate stream missed its deadline (a wall-clock event; `cause_seq` is the seq of
+    /// the last estimate received).
+    pub const ESTIMATE_DEADLINE: u8 = 1;
 }
 
 /// Values of [`PlannerCommand::hold_reason`].
@@ -224,7 +265,7 @@ pub mod hold_reason {
 
 /// The true state of the simulated robot (simulation only).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::GroundTruth")]
 pub struct GroundTruth {
     /// Common header; `stamp_ns` is simulated time; `cause_seq` the seq of the command in force.
@@ -248,7 +289,7 @@ pub const MAX_STREAMS: usize = 4;
 
 /// Counters of one input stream of a process.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::StreamHealth")]
 pub struct StreamHealth {
     /// The topic, NUL padded.
@@ -265,7 +306,7 @@ pub struct StreamHealth {
 
 /// A process's health: its input streams and its own cycle overruns.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::Health")]
 pub struct Health {
     /// Common header; `stamp_ns` is the latest pipeline time the process knows.
@@ -300,7 +341,7 @@ pub mod health_state {
 
 /// A progress watermark: the highest input `seq` a process has fully processed.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::Progress")]
 pub struct Progress {
     /// Common header.
@@ -311,11 +352,15 @@ pub struct Progress {
     pub input: [u8; NAME_LEN],
     /// Highest input seq fully processed.
     pub watermark: u64,
+    /// Samples the process has published on its output topic so far (the next output's seq),
+    /// so that a lockstep replayer knows which outputs the input caused and can wait for the
+    /// processes downstream of them.
+    pub outputs: u64,
 }
 
-/// The launcher's control signal.
+/// The launcher's (or the replayer's) control signal.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("uwbnav::Control")]
 pub struct Control {
     /// Common header.
@@ -324,12 +369,18 @@ pub struct Control {
     pub command: u32,
     /// Padding, zero.
     pub reserved: u32,
+    /// For [`control_command::DEADLINE`]: the input topic whose deadline is declared missed,
+    /// NUL padded; zero otherwise.
+    pub input: [u8; NAME_LEN],
 }
 
 /// Values of [`Control::command`].
 pub mod control_command {
     /// Every process is connected: start pipeline time.
     pub const START: u32 = 1;
+    /// Lockstep replay: act as if the stream `input` had missed its deadline now (repeats a
+    /// wall-clock event of the recorded run at the same point of the input streams).
+    pub const DEADLINE: u32 = 2;
 }
 
 const _: () = assert!(MAX_ANCHORS <= u32::MAX as usize);
@@ -350,7 +401,7 @@ mod tests {
         );
         assert_eq!(
             (size_of::<PoseEstimate>(), align_of::<PoseEstimate>()),
-            (160, 8)
+            (184, 8)
         );
         assert_eq!(
             (size_of::<PlannerCommand>(), align_of::<PlannerCommand>()),
@@ -365,8 +416,8 @@ mod tests {
             (56, 8)
         );
         assert_eq!((size_of::<Health>(), align_of::<Health>()), (320, 8));
-        assert_eq!((size_of::<Progress>(), align_of::<Progress>()), (96, 8));
-        assert_eq!((size_of::<Control>(), align_of::<Control>()), (48, 8));
+        assert_eq!((size_of::<Progress>(), align_of::<Progress>()), (104, 8));
+        assert_eq!((size_of::<Control>(), align_of::<Control>()), (72, 8));
     }
 
     #[test]

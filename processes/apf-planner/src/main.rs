@@ -10,6 +10,9 @@
 //!   normal estimate arrives;
 //! - **goal reached**: it stops, and keeps commanding zero (status reached) from then on.
 //!
+//! In lockstep replay (`--lockstep`) the wall-clock deadline is not acted on: the replayer
+//! sends a [`control_command::DEADLINE`] where the recorded run's deadline fired.
+//!
 //! The command's header carries the estimate's stamp and `origin_mono_ns` (the acquisition of
 //! the newest range used) so that `publish_mono_ns - origin_mono_ns` is the end-to-end latency.
 
@@ -21,7 +24,8 @@ use obf_estimator::{Estimate, EstimateFlags};
 use unicycle::Pose;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, Output, deadline, exit_code, mono_ns, run_result_text,
+    FirstError, HealthReporter, NodeArgs, Output, Watermarks, deadline, exit_code, mono_ns,
+    run_result_text,
 };
 use uwbnav_types::samples::*;
 
@@ -33,6 +37,10 @@ const ROLE: &str = "apf-planner";
 struct Cli {
     #[command(flatten)]
     node: NodeArgs,
+    /// Lockstep replay: ignore the wall-clock deadline of the estimate stream and act on the
+    /// replayer's DEADLINE control samples instead.
+    #[arg(long)]
+    lockstep: bool,
 }
 
 /// The library's estimate from the sample.
@@ -50,6 +58,7 @@ fn publish(
     out: &mut Output<PlannerCommand>,
     c: &Command,
     hold: u8,
+    trigger: u8,
     stamp: i64,
     origin: u64,
     cause: u64,
@@ -67,7 +76,8 @@ fn publish(
         step: c.step,
         status: c.status as u8,
         hold_reason: hold,
-        reserved: [0; 2],
+        trigger,
+        reserved: 0,
     })
 }
 
@@ -77,7 +87,8 @@ fn run(cli: Cli) -> Result<()> {
     let max_degraded = lf.pipeline.max_degraded_estimates;
     let (est_listener, mut estimates) = ipc.subscriber::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
     let mut out = ipc.publisher::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
-    let mut progress = ipc.publisher::<Progress>(TOPIC_PROGRESS)?;
+    let mut progress = Watermarks::new(&ipc, ROLE)?;
+    let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
     let mut health = HealthReporter::new(&ipc, ROLE)?;
     health.publish(health_state::READY, 0, &[estimates.health])?;
 
@@ -94,6 +105,9 @@ fn run(cli: Cli) -> Result<()> {
             ),
         )
         .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let g_ctl = waitset
+        .attach_notification(&ctl_listener)
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
     let g_tick = waitset
         .attach_interval(std::time::Duration::from_secs(1))
         .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
@@ -104,6 +118,19 @@ fn run(cli: Cli) -> Result<()> {
     let mut err = FirstError::default();
     let result = uwbnav_node::wait_loop(&waitset, |id| {
         let r = (|| -> Result<()> {
+            let mut missed = !cli.lockstep && id.has_missed_deadline(&g_est);
+            let mut last_control = None;
+            if id.has_event_from(&g_ctl) {
+                control.drain(&ctl_listener, |c| {
+                    last_control = Some(c.header.seq);
+                    if cli.lockstep
+                        && c.command == control_command::DEADLINE
+                        && name_str(&c.input) == TOPIC_POSE_ESTIMATE
+                    {
+                        missed = true;
+                    }
+                })?;
+            }
             if id.has_event_from(&g_est) {
                 buf.clear();
                 estimates.drain(&est_listener, |e| buf.push(e))?;
@@ -131,16 +158,19 @@ fn run(cli: Cli) -> Result<()> {
                         }
                         (c, hold_reason::NONE)
                     };
-                    publish(&mut out, &cmd, hold, h.stamp_ns, h.origin_mono_ns, h.seq)?;
+                    publish(
+                        &mut out,
+                        &cmd,
+                        hold,
+                        command_trigger::ESTIMATE,
+                        h.stamp_ns,
+                        h.origin_mono_ns,
+                        h.seq,
+                    )?;
                     health.cycles += 1;
-                    progress.publish(h.stamp_ns, h.origin_mono_ns, h.seq, |header| Progress {
-                        header,
-                        process: fixed_name(ROLE),
-                        input: fixed_name(TOPIC_POSE_ESTIMATE),
-                        watermark: h.seq,
-                    })?;
+                    progress.publish(TOPIC_POSE_ESTIMATE, h.seq, out.next_seq(), h.stamp_ns)?;
                 }
-            } else if id.has_missed_deadline(&g_est) && estimates.missed_deadline() {
+            } else if missed && estimates.missed_deadline() {
                 let (cmd, hold) = match reached {
                     Some(c) => (c, hold_reason::NONE),
                     None => (
@@ -148,7 +178,18 @@ fn run(cli: Cli) -> Result<()> {
                         hold_reason::ESTIMATE_DEADLINE,
                     ),
                 };
-                publish(&mut out, &cmd, hold, stamp, mono_ns(), last_seq)?;
+                publish(
+                    &mut out,
+                    &cmd,
+                    hold,
+                    command_trigger::ESTIMATE_DEADLINE,
+                    stamp,
+                    mono_ns(),
+                    last_seq,
+                )?;
+            }
+            if let Some(seq) = last_control {
+                progress.publish(TOPIC_CONTROL, seq, out.next_seq(), stamp)?;
             }
             if id.has_event_from(&g_tick) {
                 health.publish(health_state::RUNNING, stamp, &[estimates.health])?;

@@ -457,6 +457,50 @@ impl<T: Sample> Input<T> {
     }
 }
 
+/// Publishes a process's [`Progress`] watermarks: after it has finished with an input, the
+/// highest seq it received on that input and how many outputs it has published so far. A
+/// lockstep replayer waits on them; a recording shows how far each process got.
+pub struct Watermarks {
+    out: Output<Progress>,
+    role: [u8; NAME_LEN],
+}
+
+impl Watermarks {
+    /// The watermarks of `role`.
+    pub fn new(ipc: &Ipc, role: &str) -> Result<Self> {
+        Ok(Self {
+            out: ipc.publisher(TOPIC_PROGRESS)?,
+            role: fixed_name(role),
+        })
+    }
+
+    /// Publish that every sample of `input` up to seq `watermark` is processed, and that
+    /// `outputs` samples have been published; `stamp_ns` is the process's pipeline time.
+    pub fn publish(
+        &mut self,
+        input: &str,
+        watermark: u64,
+        outputs: u64,
+        stamp_ns: i64,
+    ) -> Result<()> {
+        let role = self.role;
+        self.out
+            .publish(stamp_ns, mono_ns(), watermark, |header| Progress {
+                header,
+                process: role,
+                input: fixed_name(input),
+                watermark,
+                outputs,
+            })
+            .context("publishing progress")?;
+        Ok(())
+    }
+}
+
+/// How long a process stays after its last health sample, so that the observers polling the
+/// topic (the launcher, the recorder: every few ms) read it before its shared memory goes.
+const LAST_WORDS: Duration = Duration::from_millis(30);
+
 /// Publishes a process's [`Health`] and prints it at exit.
 pub struct HealthReporter {
     out: Output<Health>,
@@ -505,6 +549,7 @@ impl HealthReporter {
         if let Err(e) = self.publish(health_state::EXITING, stamp_ns, streams) {
             tracing::warn!("{}: last health sample not sent: {e:#}", self.role);
         }
+        std::thread::sleep(LAST_WORDS);
         let mut line = format!(
             "{} exiting: {} cycles, {} overruns",
             self.role, self.cycles, self.overruns

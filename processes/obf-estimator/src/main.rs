@@ -16,7 +16,16 @@
 //!   the odometry there is, flagged `ODOMETRY_STALE`.
 //!
 //! It publishes the [`PoseEstimate`] (header: the epoch, the acquisition of the newest range
-//! used, that range's seq) and its [`Progress`] watermark (highest range seq processed).
+//! used, that range's seq; body: the trigger and the last seq of each input received, which
+//! locate a deadline-triggered update in the input streams) and, after every wake-up that
+//! brought an input, a [`Progress`] watermark per input (highest seq processed, estimates
+//! published so far).
+//!
+//! **Lockstep replay** (`--lockstep`): the wall-clock deadlines are not acted on, because
+//! replay time is not the recorded run's time. The replayer instead sends a
+//! [`control_command::DEADLINE`] on `sys/control` at the point of the input streams where
+//! the recorded run's deadline fired, and the estimator acts on it exactly as it did then;
+//! that is what makes the replayed estimates bit-identical to the recorded ones.
 
 use std::collections::VecDeque;
 
@@ -27,7 +36,8 @@ use obf_estimator::{Estimate, Odometry, Range, RangeSet};
 use unicycle::Twist;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, Output, deadline, exit_code, mono_ns, run_result_text,
+    FirstError, HealthReporter, NodeArgs, Output, Watermarks, deadline, exit_code, mono_ns,
+    run_result_text,
 };
 use uwbnav_types::samples::*;
 use uwbnav_types::{LaunchFile, MAX_ANCHORS};
@@ -40,6 +50,10 @@ const ROLE: &str = "obf-estimator";
 struct Cli {
     #[command(flatten)]
     node: NodeArgs,
+    /// Lockstep replay: ignore the wall-clock deadlines and act on the replayer's DEADLINE
+    /// control samples instead.
+    #[arg(long)]
+    lockstep: bool,
 }
 
 /// Why an update runs.
@@ -61,16 +75,33 @@ struct State {
     last_epoch_done: Option<u64>,
     odometry: VecDeque<WheelOdometry>,
     odo_stamp: i64,
+    /// Highest seq received per input ([`NO_SEQ`] before the first).
+    last_range_seq: u64,
     last_odo_seq: u64,
-    watermark: u64,
     out: Output<PoseEstimate>,
-    progress: Output<Progress>,
     updates: u64,
+}
+
+impl Trigger {
+    fn code(self) -> u32 {
+        match self {
+            Trigger::Complete => estimate_trigger::COMPLETE,
+            Trigger::NextSweep => estimate_trigger::NEXT_SWEEP,
+            Trigger::UwbDeadline => estimate_trigger::UWB_DEADLINE,
+            Trigger::OdometryDeadline => estimate_trigger::ODOMETRY_DEADLINE,
+        }
+    }
+}
+
+/// The highest of two seqs where [`NO_SEQ`] is below every seq.
+fn max_seq(a: u64, b: u64) -> u64 {
+    if a == NO_SEQ { b } else { a.max(b) }
 }
 
 impl State {
     /// Take a range into the sweep; false when it is rejected.
     fn on_range(&mut self, r: UwbRange) -> Result<bool> {
+        self.last_range_seq = max_seq(self.last_range_seq, r.header.seq);
         let valid_anchor = self
             .lf
             .anchor(r.anchor_id)
@@ -82,7 +113,6 @@ impl State {
         {
             return Ok(false);
         }
-        self.watermark = self.watermark.max(r.header.seq);
         if let Some((e, _)) = self.sweep
             && r.epoch != e
         {
@@ -100,6 +130,7 @@ impl State {
 
     /// Queue an odometry sample; false when it is rejected.
     fn on_odometry(&mut self, o: WheelOdometry) -> bool {
+        self.last_odo_seq = max_seq(self.last_odo_seq, o.header.seq);
         if !(o.v.is_finite() && o.omega.is_finite() && o.dt.is_finite() && o.dt >= 0.0) {
             return false;
         }
@@ -107,7 +138,6 @@ impl State {
             self.odometry.pop_front();
         }
         self.odo_stamp = self.odo_stamp.max(o.header.stamp_ns);
-        self.last_odo_seq = o.header.seq;
         self.odometry.push_back(o);
         true
     }
@@ -180,7 +210,11 @@ impl State {
         }
         let epoch = self.sweep.map_or(0, |(e, _)| e) as u32;
         let origin = newest.unwrap_or_else(mono_ns);
-        let cause = cause.unwrap_or(self.last_odo_seq);
+        let cause = cause.unwrap_or(if self.last_odo_seq == NO_SEQ {
+            0
+        } else {
+            self.last_odo_seq
+        });
         let c = est.cov;
         let cov = [
             c[(0, 0)],
@@ -197,9 +231,9 @@ impl State {
             && est.pose.y.is_finite()
             && est.pose.theta.is_finite()
             && cov.iter().all(|v| v.is_finite());
+        let (last_range_seq, last_odometry_seq) = (self.last_range_seq, self.last_odo_seq);
         if finite {
-            let seq = self
-                .out
+            self.out
                 .publish(stamp, origin, cause, |header| PoseEstimate {
                     header,
                     x: est.pose.x,
@@ -211,14 +245,10 @@ impl State {
                     ranges_used: est.ranges_used,
                     ranges_rejected: est.ranges_rejected,
                     epoch,
-                })?;
-            let wm = self.watermark;
-            self.progress
-                .publish(stamp, origin, seq, |header| Progress {
-                    header,
-                    process: fixed_name(ROLE),
-                    input: fixed_name(TOPIC_UWB_RANGE),
-                    watermark: wm,
+                    trigger: trigger.code(),
+                    reserved: 0,
+                    last_range_seq,
+                    last_odometry_seq,
                 })?;
         } else {
             // never publish a NaN: the estimator reports its state, it does not invent one
@@ -245,6 +275,8 @@ fn run(cli: Cli) -> Result<()> {
         .max(lf.rates.ts - (m as f64 - 1.0) * lf.rates.uwb_slot);
     let (uwb_listener, mut uwb) = ipc.subscriber::<UwbRange>(TOPIC_UWB_RANGE)?;
     let (odo_listener, mut odo) = ipc.subscriber::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+    let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
+    let mut progress = Watermarks::new(&ipc, ROLE)?;
     let mut st = State {
         estimator: obf_estimator::from_config(&lf),
         m,
@@ -253,10 +285,9 @@ fn run(cli: Cli) -> Result<()> {
         last_epoch_done: None,
         odometry: VecDeque::with_capacity(64),
         odo_stamp: i64::MIN,
-        last_odo_seq: 0,
-        watermark: 0,
+        last_range_seq: NO_SEQ,
+        last_odo_seq: NO_SEQ,
         out: ipc.publisher(TOPIC_POSE_ESTIMATE)?,
-        progress: ipc.publisher(TOPIC_PROGRESS)?,
         updates: 0,
         lf,
     };
@@ -272,15 +303,45 @@ fn run(cli: Cli) -> Result<()> {
     let g_odo = waitset
         .attach_deadline(&odo_listener, deadline(st.lf.rates.ts, tol, k))
         .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    // the control topic matters only in lockstep replay; live, its notifications (the
+    // launcher's start signal) are drained and ignored
+    let g_ctl = waitset
+        .attach_notification(&ctl_listener)
+        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
     let g_tick = waitset
         .attach_interval(std::time::Duration::from_secs(1))
         .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let lockstep = cli.lockstep;
     // reused every wake-up: no allocation once they have grown to the queue depth
     let mut rbuf: Vec<UwbRange> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut obuf: Vec<WheelOdometry> = Vec::with_capacity(uwbnav_node::BUFFER);
+    let mut cbuf: Vec<Control> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut err = FirstError::default();
     let result = uwbnav_node::wait_loop(&waitset, |id| {
         let r = (|| -> Result<()> {
+            // a deadline: live, from the WaitSet; in lockstep, from the replayer
+            let (mut odo_missed, mut uwb_missed) = (false, false);
+            let mut last_control = None;
+            if id.has_event_from(&g_ctl) {
+                cbuf.clear();
+                control.drain(&ctl_listener, |c| cbuf.push(c))?;
+                for c in cbuf.iter() {
+                    last_control = Some(c.header.seq);
+                    if !lockstep || c.command != control_command::DEADLINE {
+                        continue;
+                    }
+                    match name_str(&c.input).as_str() {
+                        TOPIC_UWB_RANGE => uwb_missed = true,
+                        TOPIC_WHEEL_ODOMETRY => odo_missed = true,
+                        _ => control.reject(),
+                    }
+                }
+            }
+            if !lockstep {
+                odo_missed = id.has_missed_deadline(&g_odo);
+                uwb_missed = id.has_missed_deadline(&g_uwb);
+            }
+            let (odo_seq, uwb_seq) = (st.last_odo_seq, st.last_range_seq);
             if id.has_event_from(&g_odo) {
                 obuf.clear();
                 odo.drain(&odo_listener, |o| obuf.push(o))?;
@@ -289,7 +350,7 @@ fn run(cli: Cli) -> Result<()> {
                         odo.reject();
                     }
                 }
-            } else if id.has_missed_deadline(&g_odo)
+            } else if odo_missed
                 && odo.missed_deadline()
                 && st.sweep.is_some()
                 && st.fresh() == st.m
@@ -304,11 +365,23 @@ fn run(cli: Cli) -> Result<()> {
                         uwb.reject();
                     }
                 }
-            } else if id.has_missed_deadline(&g_uwb) && uwb.missed_deadline() {
+            } else if uwb_missed && uwb.missed_deadline() {
                 st.update(Trigger::UwbDeadline)?;
             }
             st.try_complete()?;
             health.cycles = st.updates;
+            // the watermarks, after the outputs they may have caused
+            let outputs = st.out.next_seq();
+            let stamp = st.odo_stamp.max(0);
+            if st.last_odo_seq != odo_seq {
+                progress.publish(TOPIC_WHEEL_ODOMETRY, st.last_odo_seq, outputs, stamp)?;
+            }
+            if st.last_range_seq != uwb_seq {
+                progress.publish(TOPIC_UWB_RANGE, st.last_range_seq, outputs, stamp)?;
+            }
+            if let Some(seq) = last_control {
+                progress.publish(TOPIC_CONTROL, seq, outputs, stamp)?;
+            }
             if id.has_event_from(&g_tick) {
                 health.publish(
                     health_state::RUNNING,
