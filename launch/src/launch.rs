@@ -14,23 +14,23 @@
 use std::collections::{BTreeMap, HashMap};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::process::{Child, ExitCode, Stdio};
+use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use apf_planner::PlanStatus;
-use hdrhistogram::Histogram;
-use nix::sys::signal::{Signal, kill};
-use nix::sys::wait::{Id, WaitPidFlag, waitid};
-use nix::unistd::Pid;
 use obf_estimator::EstimateFlags;
 use serde::Serialize;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::iceoryx2::waitset::WaitSetRunResult;
-use uwbnav_node::{Ipc, check_domain, check_time_scale, domain_prefix, mono_ns};
+use uwbnav_node::{Ipc, check_domain, check_time_scale, mono_ns};
+use uwbnav_recording::channels::AnySample;
+use uwbnav_recording::latency::{LatencyReport, LatencyTracker, Percentiles};
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::*;
 
+pub use crate::procs::ProcessReport;
+use crate::procs::{self, Proc, Spec};
 use crate::scenario;
 
 /// The processes of a simulated run, in start order.
@@ -42,10 +42,6 @@ pub const ROLES: [&str; 5] = [
     "apf-planner",
 ];
 
-/// How long the processes may take to start and connect.
-const CONNECT_TIMEOUT: Duration = Duration::from_secs(20);
-/// How long a process may take to exit after SIGTERM before SIGKILL.
-const STOP_TIMEOUT: Duration = Duration::from_secs(3);
 /// Without ground truth for this long (real time) the run is declared stuck.
 const STUCK_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -74,38 +70,35 @@ pub struct Args {
     /// Write the summary as JSON to this file.
     #[arg(long, value_name = "PATH")]
     pub summary_json: Option<PathBuf>,
+    /// Record every topic to this MCAP file (default: runs/<scenario>-<UTC time>.mcap).
+    #[arg(long, value_name = "PATH", conflicts_with = "no_record")]
+    pub record: Option<PathBuf>,
+    /// Do not record.
+    #[arg(long)]
+    pub no_record: bool,
 }
 
-/// Percentiles of a latency distribution, µs.
-#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
-pub struct Percentiles {
-    /// Median.
-    pub p50: f64,
-    /// 90th percentile.
-    pub p90: f64,
-    /// 99th percentile.
-    pub p99: f64,
-    /// Largest.
-    pub max: f64,
-    /// Number of samples.
-    pub count: u64,
+/// What the recorder recorded of one topic.
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize, PartialEq, Eq)]
+pub struct TopicRecord {
+    /// Samples written to the file.
+    pub recorded: u64,
+    /// Samples missing (gaps in the seq of a publisher).
+    pub lost: u64,
 }
 
-/// One process of the run.
-#[derive(Debug, Clone, Serialize)]
-pub struct ProcessReport {
-    /// Role.
-    pub name: String,
-    /// Process id.
-    pub pid: u32,
-    /// User + system CPU time, s.
-    pub cpu_s: f64,
-    /// CPU time per simulated second, s/s (a fraction of one core at 1x).
-    pub cpu_per_sim_s: f64,
-    /// Exit code (-1 when killed by a signal).
-    pub exit_code: i32,
-    /// SIGKILL was needed.
-    pub killed: bool,
+/// The recorder's account of a run (its `--stats` file).
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
+pub struct RecorderStats {
+    /// The file written.
+    pub path: String,
+    /// Per topic.
+    pub topics: BTreeMap<String, TopicRecord>,
+    /// Times the hand-over channel to the writer thread was full (the receive thread then
+    /// waited for the writer).
+    pub channel_full: u64,
+    /// Messages written, derived ones (sys/latency, the ROS mirrors) included.
+    pub messages: u64,
 }
 
 /// A run of estimates flagged by the uwb deadline: when the estimator reported it.
@@ -174,185 +167,12 @@ pub struct Summary {
     pub processes: Vec<ProcessReport>,
     /// Shared-memory files of the domain the processes left behind (removed by the launcher).
     pub leftover_files: Vec<String>,
-}
-
-fn histogram() -> Result<Histogram<u64>> {
-    Histogram::new_with_bounds(1, 60_000_000_000, 3).map_err(|e| anyhow!("histogram: {e}"))
-}
-
-fn percentiles(h: &Histogram<u64>) -> Percentiles {
-    if h.is_empty() {
-        return Percentiles::default();
-    }
-    let us = |ns: u64| (ns as f64 / 100.0).round() / 10.0;
-    Percentiles {
-        p50: us(h.value_at_quantile(0.5)),
-        p90: us(h.value_at_quantile(0.9)),
-        p99: us(h.value_at_quantile(0.99)),
-        max: us(h.max()),
-        count: h.len(),
-    }
-}
-
-/// CPU time (user + system) of a live or zombie process, s.
-fn cpu_seconds(pid: u32) -> Option<f64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    let rest = &stat[stat.rfind(')')? + 1..];
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    // after the comm: state is field 3, utime 14, stime 15 (1-based) -> index 11, 12
-    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
-    let hz = nix::unistd::sysconf(nix::unistd::SysconfVar::CLK_TCK)
-        .ok()
-        .flatten()
-        .unwrap_or(100) as f64;
-    Some(ticks / hz)
-}
-
-/// A started process.
-struct Proc {
-    role: &'static str,
-    child: Child,
-    pid: u32,
-    cpu_s: f64,
-    exit: Option<i32>,
-    killed: bool,
-}
-
-impl Proc {
-    /// Reap the process if it has exited, reading its CPU time first (while a zombie).
-    fn poll_exit(&mut self) -> Result<bool> {
-        if self.exit.is_some() {
-            return Ok(true);
-        }
-        let flags = WaitPidFlag::WEXITED | WaitPidFlag::WNOHANG | WaitPidFlag::WNOWAIT;
-        match waitid(Id::Pid(Pid::from_raw(self.pid as i32)), flags) {
-            Ok(nix::sys::wait::WaitStatus::StillAlive) => {
-                if let Some(c) = cpu_seconds(self.pid) {
-                    self.cpu_s = c;
-                }
-                Ok(false)
-            }
-            Ok(_) | Err(_) => {
-                if let Some(c) = cpu_seconds(self.pid) {
-                    self.cpu_s = c;
-                }
-                let status = self.child.wait().context("wait for a process")?;
-                self.exit = Some(status.code().unwrap_or(-1));
-                Ok(true)
-            }
-        }
-    }
-}
-
-fn start_processes(
-    dir: &Path,
-    launch: &Path,
-    domain: &str,
-    time_scale: f64,
-    seed: u64,
-) -> Result<Vec<Proc>> {
-    let mut procs = Vec::new();
-    for role in ROLES {
-        let exe = dir.join(role);
-        let child = std::process::Command::new(&exe)
-            .arg("--launch")
-            .arg(launch)
-            .args(["--domain", domain])
-            .args(["--time-scale", &time_scale.to_string()])
-            .args(["--seed", &seed.to_string()])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn();
-        let child = match child {
-            Ok(c) => c,
-            Err(e) => {
-                stop_all(&mut procs);
-                bail!(
-                    "cannot start {} ({e}): build every binary with `cargo build --release \
-                     --workspace`",
-                    exe.display()
-                );
-            }
-        };
-        let pid = child.id();
-        eprintln!("uwbnav launch: {role} pid {pid}");
-        procs.push(Proc {
-            role,
-            child,
-            pid,
-            cpu_s: 0.0,
-            exit: None,
-            killed: false,
-        });
-    }
-    Ok(procs)
-}
-
-/// SIGTERM every live process, SIGKILL what is left after [`STOP_TIMEOUT`], reap all.
-fn stop_all(procs: &mut [Proc]) {
-    for p in procs.iter_mut() {
-        if !p.poll_exit().unwrap_or(true) {
-            let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGTERM);
-        }
-    }
-    let t0 = Instant::now();
-    loop {
-        let mut all = true;
-        for p in procs.iter_mut() {
-            all &= p.poll_exit().unwrap_or(true);
-        }
-        if all {
-            return;
-        }
-        if t0.elapsed() > STOP_TIMEOUT {
-            for p in procs.iter_mut() {
-                if p.exit.is_none() {
-                    eprintln!("uwbnav launch: {} did not stop: SIGKILL", p.role);
-                    let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGKILL);
-                    p.killed = true;
-                    let _ = p.poll_exit();
-                    if p.exit.is_none()
-                        && let Ok(s) = p.child.wait()
-                    {
-                        p.exit = Some(s.code().unwrap_or(-1));
-                    }
-                }
-            }
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-/// Remove whatever files the domain left in /dev/shm and under /tmp/iceoryx2 (only once
-/// every process of the domain is gone: they carry the domain's prefix in their names).
-/// Returns the files removed other than iceoryx2's persistent node counter (`global_mgmt`):
-/// after a clean run there are none, the processes removed their own.
-fn remove_domain_files(domain: &str) -> Vec<String> {
-    let mut removed = Vec::new();
-    let prefix = domain_prefix(domain);
-    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
-    while let Some(d) = dirs.pop() {
-        let Ok(entries) = std::fs::read_dir(&d) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            let p = e.path();
-            let name = e.file_name().to_string_lossy().into_owned();
-            if e.file_type().is_ok_and(|t| t.is_dir()) {
-                if p.starts_with("/tmp/iceoryx2") {
-                    dirs.push(p);
-                }
-            } else if name.starts_with(&prefix) {
-                if !name.ends_with("global_mgmt") {
-                    removed.push(p.display().to_string());
-                }
-                let _ = std::fs::remove_file(&p);
-            }
-        }
-    }
-    removed
+    /// The recording (none with `--no-record`).
+    pub recording: Option<String>,
+    /// What the recorder recorded and lost, per topic.
+    pub recorded: BTreeMap<String, TopicRecord>,
+    /// Times the recorder's hand-over channel was full.
+    pub recorder_channel_full: u64,
 }
 
 /// What the launcher observes on the topics.
@@ -398,6 +218,17 @@ pub fn main(args: Args) -> Result<ExitCode> {
         .map(Path::to_path_buf)
         .ok_or_else(|| anyhow!("the uwbnav executable has no directory"))?;
     uwbnav_node::init_logging();
+    let record = match (&args.record, args.no_record) {
+        (_, true) => None,
+        (Some(p), false) => Some(p.clone()),
+        (None, false) => Some(default_recording_path(&lf.name)),
+    };
+    if let Some(p) = &record
+        && let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty())
+    {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the directory of {}", p.display()))?;
+    }
 
     let result = run(
         &args,
@@ -408,8 +239,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
         duration,
         &launch_file,
         &dir,
+        record.as_deref(),
+        &scratch,
     );
-    let leftover = remove_domain_files(&domain);
+    let leftover = procs::remove_domain_files(&domain);
     let _ = std::fs::remove_dir_all(&scratch);
     let mut summary = result?;
     summary.leftover_files = leftover;
@@ -445,6 +278,8 @@ fn run(
     duration: f64,
     launch_file: &Path,
     dir: &Path,
+    record: Option<&Path>,
+    scratch: &Path,
 ) -> Result<Summary> {
     let ipc = Ipc::new(domain, "launcher")?;
     // create every service of the domain before any process opens it, and subscribe
@@ -463,42 +298,50 @@ fn run(
         "uwbnav launch: {} ({source}), domain {domain}, seed {seed}, time scale {}",
         lf.name, args.time_scale
     );
-    let mut procs = start_processes(dir, launch_file, domain, args.time_scale, seed)?;
+    let common = |extra: &[String]| -> Vec<String> {
+        let mut v = vec![
+            "--launch".to_string(),
+            launch_file.display().to_string(),
+            "--domain".into(),
+            domain.into(),
+            "--time-scale".into(),
+            args.time_scale.to_string(),
+            "--seed".into(),
+            seed.to_string(),
+        ];
+        v.extend_from_slice(extra);
+        v
+    };
+    let stats_path = scratch.join("recorder-stats.json");
+    let mut specs = Vec::new();
+    if let Some(path) = record {
+        // first, so that it is subscribed before anything is published
+        specs.push(Spec {
+            role: "recorder",
+            args: common(&[
+                "--output".into(),
+                path.display().to_string(),
+                "--stats".into(),
+                stats_path.display().to_string(),
+                "--source".into(),
+                format!("uwbnav launch {source}"),
+            ]),
+        });
+    }
+    for role in ROLES {
+        specs.push(Spec {
+            role,
+            args: common(&[]),
+        });
+    }
+    let n_procs = specs.len();
     let mut obs = Observed::default();
 
-    // wait until every process has created its ports
     let t0 = Instant::now();
-    let mut ready = std::collections::BTreeSet::new();
-    let connect = (|| -> Result<()> {
-        while ready.len() < ROLES.len() {
-            if !uwbnav_node::sleep(&ipc, Duration::from_millis(2)) {
-                bail!("interrupted while the processes were starting");
-            }
-            health.drain(&l_health, |h| {
-                ready.insert(name_str(&h.process));
-                obs.health_pids.insert(h.pid);
-            })?;
-            for p in procs.iter_mut() {
-                if p.poll_exit()? {
-                    bail!(
-                        "{} exited with code {:?} while starting",
-                        p.role,
-                        p.exit.unwrap_or(-1)
-                    );
-                }
-            }
-            if t0.elapsed() > CONNECT_TIMEOUT {
-                bail!(
-                    "the processes did not connect within {CONNECT_TIMEOUT:?} (ready: {ready:?})"
-                );
-            }
-        }
-        Ok(())
-    })();
-    if let Err(e) = connect {
-        stop_all(&mut procs);
-        return Err(e);
-    }
+    let mut procs =
+        procs::start_connected(&ipc, &l_health, &mut health, dir, &specs, "launch", |h| {
+            obs.health_pids.insert(h.pid);
+        })?;
     control.publish(0, mono_ns(), 0, |header| Control {
         header,
         command: control_command::START,
@@ -507,7 +350,7 @@ fn run(
     })?;
     eprintln!(
         "uwbnav launch: all {} processes connected after {:.0} ms: time started",
-        ROLES.len(),
+        n_procs,
         t0.elapsed().as_secs_f64() * 1e3
     );
     let started = Instant::now();
@@ -644,31 +487,18 @@ fn run(
             failure = Some(e);
         }
     }
-    // stop the processes, still collecting their last health samples
+    // stop the pipeline, still collecting its last health samples, and the recorder last,
+    // once every sample it could receive was published
     let mut procs_left = procs;
-    for p in procs_left.iter_mut() {
-        if !p.poll_exit().unwrap_or(true) {
-            let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGTERM);
-        }
-    }
-    let t_stop = Instant::now();
-    loop {
+    procs::stop_in_order(&mut procs_left, || {
         health.poll(|h| {
             obs.health.insert(name_str(&h.process), h);
-        })?;
-        let mut all = true;
-        for p in procs_left.iter_mut() {
-            all &= p.poll_exit()?;
-        }
-        if all || t_stop.elapsed() > STOP_TIMEOUT {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    stop_all(&mut procs_left);
-    health.poll(|h| {
-        obs.health.insert(name_str(&h.process), h);
+        })
     })?;
+    let stats = match record {
+        Some(path) => Some(read_recorder_stats(&stats_path, path)?),
+        None => None,
+    };
     if let Some(e) = failure {
         return Err(e);
     }
@@ -681,7 +511,53 @@ fn run(
         real_time_s,
         &obs,
         &procs_left,
+        stats,
     )
+}
+
+/// The recorder's account of the run, written when it exits.
+pub(crate) fn read_recorder_stats(stats: &Path, recording: &Path) -> Result<RecorderStats> {
+    let text = std::fs::read_to_string(stats).with_context(|| {
+        format!(
+            "the recorder left no account of {} (did it fail? see its messages above)",
+            recording.display()
+        )
+    })?;
+    serde_json::from_str(&text).with_context(|| format!("cannot parse {}", stats.display()))
+}
+
+/// `runs/<scenario>-<UTC date>-<UTC time>.mcap` (relative to the working directory).
+fn default_recording_path(scenario: &str) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // civil date from days since 1970-01-01 (H. Hinnant's algorithm)
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    let name: String = scenario
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    PathBuf::from("runs").join(format!(
+        "{name}-{y:04}{m:02}{d:02}-{:02}{:02}{:02}.mcap",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    ))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -694,6 +570,7 @@ fn summarise(
     real_time_s: f64,
     obs: &Observed,
     procs: &[Proc],
+    stats: Option<RecorderStats>,
 ) -> Result<Summary> {
     let mut truth = obs.truth.clone();
     truth.sort_by_key(|t| t.0);
@@ -763,57 +640,18 @@ fn summarise(
     let final_error_m =
         truth_at(end_stamp).map_or(f64::NAN, |(x, y, _)| (x - lf.goal.x).hypot(y - lf.goal.y));
 
-    // latency: commands planned from normal estimates (not holds, not dead reckoning)
-    let mut e2e = histogram()?;
-    let mut hops: BTreeMap<String, Histogram<u64>> = BTreeMap::new();
-    for k in [
-        "uwb-reader: acquisition -> uwb/range",
-        "uwb/range -> estimate/pose",
-        "estimate/pose -> planner/command",
-    ] {
-        hops.insert(k.into(), histogram()?);
-    }
-    let rec = |h: Option<&mut Histogram<u64>>, a: u64, b: u64| {
-        if let Some(h) = h
-            && b >= a
-        {
-            h.saturating_record((b - a).max(1));
-        }
-    };
-    for c in obs
-        .command_list
-        .iter()
-        .filter(|c| c.hold_reason == hold_reason::NONE)
-    {
-        let Some(e) = obs.est_by_seq.get(&c.header.cause_seq) else {
-            continue;
-        };
-        if e.flags & (pose_flags::DEGRADED | pose_flags::UWB_DEADLINE) != 0 {
-            continue;
-        }
-        rec(
-            Some(&mut e2e),
-            c.header.origin_mono_ns,
-            c.header.publish_mono_ns,
-        );
-        rec(
-            hops.get_mut("estimate/pose -> planner/command"),
-            e.header.publish_mono_ns,
-            c.header.publish_mono_ns,
-        );
-        if let Some(r) = obs.ranges.get(&e.header.cause_seq) {
-            rec(
-                hops.get_mut("uwb-reader: acquisition -> uwb/range"),
-                r.header.origin_mono_ns,
-                r.header.publish_mono_ns,
-            );
-            rec(
-                hops.get_mut("uwb/range -> estimate/pose"),
-                r.header.publish_mono_ns,
-                e.header.publish_mono_ns,
-            );
-        }
-    }
+    // latency: the one computation the recorder and `uwbnav latency` use too
+    let mut timeline: Vec<AnySample> = obs
+        .ranges
+        .values()
+        .map(|r| AnySample::Range(*r))
+        .chain(obs.estimates.iter().map(|e| AnySample::Estimate(*e)))
+        .chain(obs.command_list.iter().map(|c| AnySample::Command(*c)))
+        .collect();
+    timeline.sort_by_key(|s| (s.header().publish_mono_ns, s.topic()));
+    let mut tracker = LatencyTracker::default();
+    let records: Vec<_> = timeline.iter().filter_map(|s| tracker.observe(s)).collect();
+    let latency = LatencyReport::from_records(&records);
     let mut deadline_misses = BTreeMap::new();
     let mut lost = BTreeMap::new();
     let mut rejected = BTreeMap::new();
@@ -826,21 +664,7 @@ fn summarise(
         }
     }
     let sim_time_s = truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9);
-    let processes = procs
-        .iter()
-        .map(|p| ProcessReport {
-            name: p.role.to_string(),
-            pid: p.pid,
-            cpu_s: p.cpu_s,
-            cpu_per_sim_s: if sim_time_s > 0.0 {
-                p.cpu_s / sim_time_s
-            } else {
-                0.0
-            },
-            exit_code: p.exit.unwrap_or(-1),
-            killed: p.killed,
-        })
-        .collect();
+    let processes = procs.iter().map(|p| p.report(sim_time_s)).collect();
     Ok(Summary {
         scenario: lf.name.clone(),
         domain: domain.to_string(),
@@ -862,14 +686,14 @@ fn summarise(
         deadline_misses,
         lost_samples: lost,
         rejected_samples: rejected,
-        latency_us: percentiles(&e2e),
-        latency_hops_us: hops
-            .iter()
-            .map(|(k, h)| (k.clone(), percentiles(h)))
-            .collect(),
+        latency_us: latency.e2e_us,
+        latency_hops_us: latency.hops_us,
         health_pids: obs.health_pids.iter().copied().collect(),
         processes,
         leftover_files: Vec::new(),
+        recording: stats.as_ref().map(|s| s.path.clone()),
+        recorded: stats.as_ref().map(|s| s.topics.clone()).unwrap_or_default(),
+        recorder_channel_full: stats.map_or(0, |s| s.channel_full),
     })
 }
 
@@ -911,6 +735,21 @@ fn print_summary(s: &Summary, source: &str) {
     );
     for (k, v) in s.deadline_misses.iter().filter(|(_, v)| **v > 0) {
         println!("  {k:<38} {v}");
+    }
+    match &s.recording {
+        Some(r) => {
+            println!("recording       {r}");
+            for (topic, t) in &s.recorded {
+                println!("  {topic:<38} recorded {:<7} lost {}", t.recorded, t.lost);
+            }
+            if s.recorder_channel_full > 0 {
+                println!(
+                    "  the writer fell behind {} times (the receiver waited; nothing lost)",
+                    s.recorder_channel_full
+                );
+            }
+        }
+        None => println!("recording       none (--no-record)"),
     }
     for p in &s.processes {
         println!(

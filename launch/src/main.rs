@@ -9,7 +9,9 @@ mod info;
 mod launch;
 mod montecarlo;
 mod plot;
+mod procs;
 mod recover;
+mod replay;
 mod scenario;
 mod simulate;
 
@@ -38,6 +40,8 @@ enum Command {
     Simulate(simulate::Args),
     /// Show what a recording holds: topics, counts, duration, metadata, completeness.
     Info(info::Args),
+    /// Replay a recording into the estimator and planner (rate or lockstep mode).
+    Replay(replay::Args),
     /// Rebuild a readable, indexed recording from a truncated one.
     Recover(recover::Args),
     /// Run a Monte Carlo campaign (launch/campaigns/*.toml) over every core, or merge shards.
@@ -53,6 +57,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::main(args),
         Command::Info(args) => info::main(args),
         Command::Recover(args) => recover::main(args),
+        Command::Replay(args) => replay::main(args),
         Command::Montecarlo(args) => montecarlo::main(args),
         Command::Plot(args) => plot::main(args),
     };

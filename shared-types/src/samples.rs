@@ -358,6 +358,10 @@ pub struct Progress {
     pub outputs: u64,
 }
 
+/// The pseudo-input of the replayer's last watermark: `watermark` is the number of inputs it
+/// published, `outputs` the number of recorded deadline events it repeated.
+pub const PROGRESS_REPLAY_DONE: &str = "replay";
+
 /// The launcher's (or the replayer's) control signal.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]

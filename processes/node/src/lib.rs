@@ -41,6 +41,9 @@ pub use iceoryx2;
 /// The fastest stream is the ground truth at 200 Hz of simulated time, 2 kHz at
 /// `--time-scale 10`: 64 samples cover a 32 ms stall of a consumer without loss.
 pub const BUFFER: usize = 64;
+/// Queue depth of the recorder's subscribers (the most a service allows): 128 ms of the
+/// 2 kHz ground truth at `--time-scale 10`, so a recorder the host stalls loses nothing.
+pub const RECORDER_BUFFER: usize = 256;
 /// Most publishers of one service (the health topic has one per process).
 pub const MAX_PUBLISHERS: usize = 8;
 /// Most subscribers of one service (the consumers and the launcher).
@@ -170,6 +173,8 @@ pub fn s_to_ns(s: f64) -> i64 {
 pub trait Sample: Debug + Copy + ZeroCopySend + 'static {
     /// The header.
     fn header(&self) -> &Header;
+    /// The header, to change.
+    fn header_mut(&mut self) -> &mut Header;
 }
 
 macro_rules! sample {
@@ -177,6 +182,9 @@ macro_rules! sample {
         impl Sample for $t {
             fn header(&self) -> &Header {
                 &self.header
+            }
+            fn header_mut(&mut self) -> &mut Header {
+                &mut self.header
             }
         }
     )*};
@@ -250,7 +258,7 @@ impl Ipc {
             .max_subscribers(MAX_SUBSCRIBERS)
             .max_nodes(MAX_NODES)
             .history_size(0)
-            .subscriber_max_buffer_size(BUFFER)
+            .subscriber_max_buffer_size(RECORDER_BUFFER)
             .subscriber_max_borrowed_samples(2)
             .enable_safe_overflow(true)
             .open_or_create()
@@ -291,7 +299,13 @@ impl Ipc {
     /// observer that does not want to be woken, so that publishers do not notify it).
     pub fn poller<T: Sample>(&self, topic: &str) -> Result<Input<T>> {
         let (ps, ev) = self.services::<T>(topic)?;
-        Self::input(topic, ps, ev)
+        Self::input(topic, ps, ev, BUFFER)
+    }
+
+    /// A poller with the recorder's deeper queue ([`RECORDER_BUFFER`]).
+    pub fn deep_poller<T: Sample>(&self, topic: &str) -> Result<Input<T>> {
+        let (ps, ev) = self.services::<T>(topic)?;
+        Self::input(topic, ps, ev, RECORDER_BUFFER)
     }
 
     /// A subscriber of `topic`, and the listener that wakes its WaitSet.
@@ -301,7 +315,7 @@ impl Ipc {
             .listener_builder()
             .create()
             .map_err(|e| anyhow!("cannot create a listener of {topic}: {e:?}"))?;
-        Ok((listener, Self::input(topic, ps, ev)?))
+        Ok((listener, Self::input(topic, ps, ev, BUFFER)?))
     }
 
     /// The subscriber side of `topic` on its opened services.
@@ -309,10 +323,11 @@ impl Ipc {
         topic: &str,
         ps: PubSubFactory<ipc::Service, T, ()>,
         ev: EventFactory<ipc::Service>,
+        buffer: usize,
     ) -> Result<Input<T>> {
         let subscriber = ps
             .subscriber_builder()
-            .buffer_size(BUFFER)
+            .buffer_size(buffer)
             .create()
             .map_err(|e| anyhow!("cannot create a subscriber of {topic}: {e:?}"))?;
         Ok(Input {
@@ -376,6 +391,29 @@ impl<T: Sample> Output<T> {
         let sample = sample.write_payload(build(header));
         sample.send().map_err(|e| anyhow!("send failed: {e:?}"))?;
         self.seq += 1;
+        Ok(seq)
+    }
+
+    /// Publish a recorded sample again (replay), zero-copy, and notify: its header keeps the
+    /// recorded `seq`, `stamp_ns` and `cause_seq`; `origin_mono_ns` and `publish_mono_ns`
+    /// become now (replay is the acquisition). The next [`Self::publish`] continues after its seq.
+    pub fn republish(&mut self, mut sample: T, notify: bool) -> Result<u64> {
+        let now = mono_ns();
+        let h = sample.header_mut();
+        h.origin_mono_ns = now;
+        h.publish_mono_ns = now;
+        let seq = h.seq;
+        let loan = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| anyhow!("loan failed: {e:?}"))?;
+        loan.write_payload(sample)
+            .send()
+            .map_err(|e| anyhow!("send failed: {e:?}"))?;
+        self.seq = seq.wrapping_add(1);
+        if notify {
+            self.notify()?;
+        }
         Ok(seq)
     }
 

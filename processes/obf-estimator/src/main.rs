@@ -330,10 +330,11 @@ fn run(cli: Cli) -> Result<()> {
                     if !lockstep || c.command != control_command::DEADLINE {
                         continue;
                     }
+                    // a deadline of another process's input is not ours
                     match name_str(&c.input).as_str() {
                         TOPIC_UWB_RANGE => uwb_missed = true,
                         TOPIC_WHEEL_ODOMETRY => odo_missed = true,
-                        _ => control.reject(),
+                        _ => {}
                     }
                 }
             }
@@ -341,7 +342,7 @@ fn run(cli: Cli) -> Result<()> {
                 odo_missed = id.has_missed_deadline(&g_odo);
                 uwb_missed = id.has_missed_deadline(&g_uwb);
             }
-            let (odo_seq, uwb_seq) = (st.last_odo_seq, st.last_range_seq);
+            let (odo_n, uwb_n) = (odo.health.received, uwb.health.received);
             if id.has_event_from(&g_odo) {
                 obuf.clear();
                 odo.drain(&odo_listener, |o| obuf.push(o))?;
@@ -373,10 +374,10 @@ fn run(cli: Cli) -> Result<()> {
             // the watermarks, after the outputs they may have caused
             let outputs = st.out.next_seq();
             let stamp = st.odo_stamp.max(0);
-            if st.last_odo_seq != odo_seq {
+            if odo.health.received != odo_n {
                 progress.publish(TOPIC_WHEEL_ODOMETRY, st.last_odo_seq, outputs, stamp)?;
             }
-            if st.last_range_seq != uwb_seq {
+            if uwb.health.received != uwb_n {
                 progress.publish(TOPIC_UWB_RANGE, st.last_range_seq, outputs, stamp)?;
             }
             if let Some(seq) = last_control {

@@ -1,0 +1,345 @@
+//! The process set of a run: start the binaries next to `uwbnav`, watch them, stop them,
+//! and clean what their domain left in shared memory.
+//!
+//! Shared by `uwbnav launch` (the simulated robot's five processes and the recorder) and
+//! `uwbnav replay` (estimator, planner, recorder and replayer): both must start processes the
+//! same way, reap them without losing their CPU time, and stop them in an order that lets the
+//! recorder read every sample before its publisher goes away.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use nix::sys::signal::{Signal, kill};
+use nix::sys::wait::{Id, WaitPidFlag, waitid};
+use nix::unistd::Pid;
+use serde::Serialize;
+use uwbnav_node::domain_prefix;
+use uwbnav_node::iceoryx2::port::listener::Listener;
+use uwbnav_node::iceoryx2::prelude::ipc;
+use uwbnav_node::{Input, Ipc};
+use uwbnav_types::samples::{Health, name_str};
+
+/// How long the processes may take to start and connect.
+pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(20);
+/// How long a process may take to exit after SIGTERM before SIGKILL.
+pub const STOP_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// CPU time (user + system) of a live or zombie process, s.
+pub fn cpu_seconds(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    // after the comm: state is field 3, utime 14, stime 15 (1-based) -> index 11, 12
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    let hz = nix::unistd::sysconf(nix::unistd::SysconfVar::CLK_TCK)
+        .ok()
+        .flatten()
+        .unwrap_or(100) as f64;
+    Some(ticks / hz)
+}
+
+/// One process of the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProcessReport {
+    /// Role.
+    pub name: String,
+    /// Process id.
+    pub pid: u32,
+    /// User + system CPU time, s.
+    pub cpu_s: f64,
+    /// CPU time per simulated second, s/s (a fraction of one core at 1x).
+    pub cpu_per_sim_s: f64,
+    /// Exit code (-1 when killed by a signal).
+    pub exit_code: i32,
+    /// SIGKILL was needed.
+    pub killed: bool,
+}
+
+impl Proc {
+    /// Its line of a summary; `sim_time_s` (0 when there is none) scales the CPU time.
+    pub fn report(&self, sim_time_s: f64) -> ProcessReport {
+        ProcessReport {
+            name: self.role.to_string(),
+            pid: self.pid,
+            cpu_s: self.cpu_s,
+            cpu_per_sim_s: if sim_time_s > 0.0 {
+                self.cpu_s / sim_time_s
+            } else {
+                0.0
+            },
+            exit_code: self.exit.unwrap_or(-1),
+            killed: self.killed,
+        }
+    }
+}
+
+/// A started process.
+pub struct Proc {
+    /// Role (the binary's name).
+    pub role: &'static str,
+    child: Child,
+    /// Process id.
+    pub pid: u32,
+    /// CPU time so far (final once reaped), s.
+    pub cpu_s: f64,
+    /// Exit code once reaped (-1 when killed by a signal).
+    pub exit: Option<i32>,
+    /// SIGKILL was needed.
+    pub killed: bool,
+}
+
+impl Proc {
+    /// Reap the process if it has exited, reading its CPU time first (while a zombie).
+    pub fn poll_exit(&mut self) -> Result<bool> {
+        if self.exit.is_some() {
+            return Ok(true);
+        }
+        let flags = WaitPidFlag::WEXITED | WaitPidFlag::WNOHANG | WaitPidFlag::WNOWAIT;
+        match waitid(Id::Pid(Pid::from_raw(self.pid as i32)), flags) {
+            Ok(nix::sys::wait::WaitStatus::StillAlive) => {
+                if let Some(c) = cpu_seconds(self.pid) {
+                    self.cpu_s = c;
+                }
+                Ok(false)
+            }
+            Ok(_) | Err(_) => {
+                if let Some(c) = cpu_seconds(self.pid) {
+                    self.cpu_s = c;
+                }
+                let status = self.child.wait().context("wait for a process")?;
+                self.exit = Some(status.code().unwrap_or(-1));
+                Ok(true)
+            }
+        }
+    }
+}
+
+/// A process to start: its role (binary name) and its arguments.
+pub struct Spec {
+    /// Role: the binary next to `uwbnav`.
+    pub role: &'static str,
+    /// Command line.
+    pub args: Vec<String>,
+}
+
+/// Start every process of `specs` from `dir`, in order (stopping those started if one
+/// cannot be). Standard output goes nowhere; standard error is the user's.
+pub fn start(dir: &Path, specs: &[Spec], who: &str) -> Result<Vec<Proc>> {
+    let mut procs = Vec::new();
+    for spec in specs {
+        let exe = dir.join(spec.role);
+        let child = std::process::Command::new(&exe)
+            .args(&spec.args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn();
+        let child = match child {
+            Ok(c) => c,
+            Err(e) => {
+                stop_all(&mut procs);
+                bail!(
+                    "cannot start {} ({e}): build every binary with `cargo build --release \
+                     --workspace`",
+                    exe.display()
+                );
+            }
+        };
+        let pid = child.id();
+        eprintln!("uwbnav {who}: {} pid {pid}", spec.role);
+        procs.push(Proc {
+            role: spec.role,
+            child,
+            pid,
+            cpu_s: 0.0,
+            exit: None,
+            killed: false,
+        });
+    }
+    Ok(procs)
+}
+
+/// SIGTERM one process (if it is still running).
+pub fn terminate(p: &mut Proc) {
+    if !p.poll_exit().unwrap_or(true) {
+        let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGTERM);
+    }
+}
+
+/// SIGTERM every live process, SIGKILL what is left after [`STOP_TIMEOUT`], reap all.
+pub fn stop_all(procs: &mut [Proc]) {
+    for p in procs.iter_mut() {
+        if !p.poll_exit().unwrap_or(true) {
+            let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGTERM);
+        }
+    }
+    let t0 = Instant::now();
+    loop {
+        let mut all = true;
+        for p in procs.iter_mut() {
+            all &= p.poll_exit().unwrap_or(true);
+        }
+        if all {
+            return;
+        }
+        if t0.elapsed() > STOP_TIMEOUT {
+            for p in procs.iter_mut() {
+                if p.exit.is_none() {
+                    eprintln!("uwbnav launch: {} did not stop: SIGKILL", p.role);
+                    let _ = kill(Pid::from_raw(p.pid as i32), Signal::SIGKILL);
+                    p.killed = true;
+                    let _ = p.poll_exit();
+                    if p.exit.is_none()
+                        && let Ok(s) = p.child.wait()
+                    {
+                        p.exit = Some(s.code().unwrap_or(-1));
+                    }
+                }
+            }
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Remove whatever files the domain left in /dev/shm and under /tmp/iceoryx2 (only once
+/// every process of the domain is gone: they carry the domain's prefix in their names).
+/// Returns the files removed other than iceoryx2's persistent node counter (`global_mgmt`):
+/// after a clean run there are none, the processes removed their own.
+pub fn remove_domain_files(domain: &str) -> Vec<String> {
+    let mut removed = Vec::new();
+    let prefix = domain_prefix(domain);
+    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(d) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                if p.starts_with("/tmp/iceoryx2") {
+                    dirs.push(p);
+                }
+            } else if name.starts_with(&prefix) {
+                if !name.ends_with("global_mgmt") {
+                    removed.push(p.display().to_string());
+                }
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+    }
+    removed
+}
+
+/// Stop a run's processes in the order that loses nothing: every process but the recorder
+/// first (SIGTERM; `observe` runs meanwhile, to collect their last samples), then the
+/// recorder, which reads what they published last before it closes its file. SIGKILL for
+/// whatever is left after the timeouts.
+pub fn stop_in_order(procs: &mut [Proc], mut observe: impl FnMut() -> Result<()>) -> Result<()> {
+    for p in procs.iter_mut().filter(|p| p.role != "recorder") {
+        terminate(p);
+    }
+    let t_stop = Instant::now();
+    let mut recorder_stopped = false;
+    let result = loop {
+        if let Err(e) = observe() {
+            break Err(e);
+        }
+        let mut all = true;
+        for p in procs.iter_mut().filter(|p| p.role != "recorder") {
+            all &= p.poll_exit().unwrap_or(true);
+        }
+        if (all || t_stop.elapsed() > STOP_TIMEOUT) && !recorder_stopped {
+            for p in procs.iter_mut().filter(|p| p.role == "recorder") {
+                terminate(p);
+            }
+            recorder_stopped = true;
+        }
+        if procs.iter_mut().all(|p| p.poll_exit().unwrap_or(true))
+            || t_stop.elapsed() > 2 * STOP_TIMEOUT
+        {
+            break Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    stop_all(procs);
+    observe()?;
+    result
+}
+
+/// Wait until every process has created its ports (its first health sample says so); stop
+/// them all if one exits first, on Ctrl-C, or after [`CONNECT_TIMEOUT`]. `seen` gets every
+/// health sample.
+pub fn connect(
+    ipc: &Ipc,
+    listener: &Listener<ipc::Service>,
+    health: &mut Input<Health>,
+    procs: &mut [Proc],
+    mut seen: impl FnMut(&Health),
+) -> Result<()> {
+    let t0 = Instant::now();
+    let mut ready = std::collections::BTreeSet::new();
+    let roles: std::collections::BTreeSet<&str> = procs.iter().map(|p| p.role).collect();
+    let r = (|| -> Result<()> {
+        while !roles.iter().all(|r| ready.contains(*r)) {
+            if !uwbnav_node::sleep(ipc, Duration::from_millis(2)) {
+                bail!("interrupted while the processes were starting");
+            }
+            health.drain(listener, |h| {
+                ready.insert(name_str(&h.process));
+                seen(&h);
+            })?;
+            for p in procs.iter_mut() {
+                if p.poll_exit()? {
+                    bail!(
+                        "{} exited with code {:?} while starting",
+                        p.role,
+                        p.exit.unwrap_or(-1)
+                    );
+                }
+            }
+            if t0.elapsed() > CONNECT_TIMEOUT {
+                bail!(
+                    "the processes did not connect within {CONNECT_TIMEOUT:?} (ready: {ready:?})"
+                );
+            }
+        }
+        Ok(())
+    })();
+    if r.is_err() {
+        stop_all(procs);
+    }
+    r
+}
+
+/// Start a run's processes and wait until each has connected: the recorder first (when
+/// there is one) and alone, so that it is subscribed to every topic before anything is
+/// published and records every sample from seq 0; then the others.
+#[allow(clippy::too_many_arguments)]
+pub fn start_connected(
+    ipc: &Ipc,
+    listener: &Listener<ipc::Service>,
+    health: &mut Input<Health>,
+    dir: &Path,
+    specs: &[Spec],
+    who: &str,
+    mut seen: impl FnMut(&Health),
+) -> Result<Vec<Proc>> {
+    let (first, rest) = specs.split_at(usize::from(
+        specs.first().is_some_and(|s| s.role == "recorder"),
+    ));
+    let mut procs = start(dir, first, who)?;
+    connect(ipc, listener, health, &mut procs, &mut seen)?;
+    match start(dir, rest, who) {
+        Ok(more) => procs.extend(more),
+        Err(e) => {
+            stop_all(&mut procs);
+            return Err(e);
+        }
+    }
+    connect(ipc, listener, health, &mut procs, &mut seen)?;
+    Ok(procs)
+}

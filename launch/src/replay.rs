@@ -1,0 +1,484 @@
+//! `uwbnav replay FILE.mcap`: a recording back into the pipeline.
+//!
+//! It starts the estimator and the planner as a launch does (with the launch file the
+//! recording holds in its metadata, or `--launch`), a recorder when `--record` is given, and
+//! the `replayer` process, which publishes the recorded sensor topics in place of the readers
+//! and robot-sim (see that process's documentation for the rate and lockstep modes). When the
+//! replayer has published everything and the pipeline has finished with it, the processes
+//! are stopped (the recorder last) and a summary is printed: inputs, outputs, throughput,
+//! latency, what was recorded.
+//!
+//! Bad input is answered before any process starts: a file that is not MCAP, a schema the
+//! recording format does not know, a recording without `uwb/range`, a recording without a
+//! launch file (give `--launch`). A truncated file (a recorder killed mid-chunk) replays
+//! every complete chunk, then the command fails naming the file and the offset, unless
+//! `--allow-truncated`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use serde::Serialize;
+use uwbnav_node::{Ipc, check_domain, mono_ns};
+use uwbnav_recording::channels::{AnySample, samples};
+use uwbnav_recording::latency::{LatencyReport, LatencyTracker};
+use uwbnav_types::LaunchFile;
+use uwbnav_types::samples::*;
+
+use crate::launch::{ProcessReport, RecorderStats, TopicRecord, read_recorder_stats};
+use crate::procs::{self, Spec};
+
+/// Without progress from the replay for this long (real time) it is declared stuck.
+const STUCK_TIMEOUT: Duration = Duration::from_secs(30);
+/// How long the recorder may take to catch up with the last samples.
+const CATCH_UP: Duration = Duration::from_secs(5);
+
+/// Replay a recording into the estimator and the planner.
+///
+/// Rate mode (the default, `--rate 1`) keeps the recorded spacing, divided by R; the
+/// processes run as live, deadlines and all. Lockstep mode (`--lockstep`) publishes one input
+/// at a time and waits until the estimator and the planner have finished with it, repeating
+/// the recorded run's deadline events at the same points: the outputs are then bit-identical
+/// to the recorded ones (check with `uwbnav diff`) however loaded the machine is.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The recording (MCAP, as `uwbnav launch` or `uwbnav import` write it).
+    pub file: PathBuf,
+    /// Lockstep: one input at a time; bit-identical outputs.
+    #[arg(long, conflicts_with = "rate")]
+    pub lockstep: bool,
+    /// Rate mode: the recorded spacing divided by R (2 = twice as fast).
+    #[arg(long, value_name = "R")]
+    pub rate: Option<f64>,
+    /// Start again at the end, until Ctrl-C (seqs and stamps continue; in lockstep, deadline
+    /// events are repeated on the first pass only).
+    #[arg(long = "loop")]
+    pub looped: bool,
+    /// Skip the first S seconds (pipeline time) of the recording.
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    pub start_offset: f64,
+    /// Replay at most S seconds (pipeline time).
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Topics to replay, comma separated (default: uwb/range,odom/wheel,sim/truth).
+    #[arg(long, value_delimiter = ',', value_name = "T,...")]
+    pub topics: Option<Vec<String>>,
+    /// Domain of the replay's iceoryx2 services (default: unique, from the pid).
+    #[arg(long, value_name = "NAME")]
+    pub domain: Option<String>,
+    /// Record the replay (inputs and new outputs) to this MCAP file.
+    #[arg(long, value_name = "OUT.mcap")]
+    pub record: Option<PathBuf>,
+    /// Write the summary as JSON to this file.
+    #[arg(long, value_name = "PATH")]
+    pub summary_json: Option<PathBuf>,
+    /// The launch file for the estimator and planner (default: the one in the recording).
+    #[arg(long, value_name = "FILE")]
+    pub launch: Option<PathBuf>,
+    /// Exit 0 after replaying what a truncated file holds.
+    #[arg(long)]
+    pub allow_truncated: bool,
+}
+
+/// The summary of a replay.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    /// The recording replayed.
+    pub file: String,
+    /// `lockstep` or `rate R`.
+    pub mode: String,
+    /// Domain.
+    pub domain: String,
+    /// Inputs the replayer published.
+    pub inputs: u64,
+    /// Recorded deadline events it repeated (lockstep).
+    pub deadline_events_repeated: u64,
+    /// Estimates and commands the pipeline published.
+    pub estimates: u64,
+    /// Commands.
+    pub commands: u64,
+    /// Real time from the start signal to the last input, s.
+    pub real_time_s: f64,
+    /// Inputs per second of real time.
+    pub inputs_per_s: f64,
+    /// Latency of the replayed pipeline.
+    pub latency: LatencyReport,
+    /// Where the file stops early, when it does.
+    pub truncated_at: Option<u64>,
+    /// The replay's recording.
+    pub recording: Option<String>,
+    /// What the recorder recorded and lost, per topic.
+    pub recorded: BTreeMap<String, TopicRecord>,
+    /// The processes.
+    pub processes: Vec<ProcessReport>,
+}
+
+/// The launch file of a recording: `--launch`, or the text in its `uwbnav` metadata.
+fn launch_text(args: &Args, rec: &uwbnav_recording::Recording) -> Result<(String, String)> {
+    if let Some(p) = &args.launch {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+        return Ok((text, p.display().to_string()));
+    }
+    match rec.metadata("uwbnav").and_then(|m| m.get("launch_file")) {
+        Some(t) => Ok((
+            t.clone(),
+            format!("the launch file recorded in {}", args.file.display()),
+        )),
+        None => bail!(
+            "{} holds no launch file (metadata `uwbnav`, key `launch_file`): give one with \
+             --launch FILE",
+            args.file.display()
+        ),
+    }
+}
+
+/// Run the command.
+pub fn main(args: Args) -> Result<ExitCode> {
+    let rate = args.rate.unwrap_or(1.0);
+    if !(rate.is_finite() && rate > 0.0) {
+        bail!("bad --rate {rate}: expected a number > 0");
+    }
+    let rec = uwbnav_recording::read_file(&args.file)?;
+    let all = samples(&rec).with_context(|| format!("cannot decode {}", args.file.display()))?;
+    if !all.iter().any(|s| matches!(s, AnySample::Range(_))) {
+        bail!(
+            "{} has no uwb/range messages: replay needs the ranges (and odom/wheel) of a \
+             recording made by `uwbnav launch` or `uwbnav import`",
+            args.file.display()
+        );
+    }
+    let domain = args
+        .domain
+        .clone()
+        .unwrap_or_else(|| format!("replay{}", std::process::id()));
+    check_domain(&domain)?;
+    let scratch = std::env::temp_dir().join(format!("uwbnav-{domain}"));
+    std::fs::create_dir_all(&scratch)
+        .with_context(|| format!("cannot create {}", scratch.display()))?;
+    let (text, origin) = launch_text(&args, &rec)?;
+    let launch_file = scratch.join("launch.toml");
+    std::fs::write(&launch_file, &text)
+        .with_context(|| format!("cannot write {}", launch_file.display()))?;
+    LaunchFile::from_path(&launch_file).with_context(|| format!("bad launch file: {origin}"))?;
+    let recorded_scale: f64 = rec
+        .metadata("uwbnav")
+        .and_then(|m| m.get("time_scale"))
+        .and_then(|t| t.parse().ok())
+        .filter(|k: &f64| k.is_finite() && *k > 0.0)
+        .unwrap_or(1.0);
+    let exe = std::env::current_exe().context("cannot find the uwbnav executable")?;
+    let dir = exe
+        .parent()
+        .map(Path::to_path_buf)
+        .ok_or_else(|| anyhow!("the uwbnav executable has no directory"))?;
+    uwbnav_node::init_logging();
+    if let Some(p) = &args.record
+        && let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty())
+    {
+        std::fs::create_dir_all(d)
+            .with_context(|| format!("cannot create the directory of {}", p.display()))?;
+    }
+
+    let result = run(
+        &args,
+        &domain,
+        &launch_file,
+        &dir,
+        &scratch,
+        (recorded_scale * rate).min(1000.0),
+    );
+    procs::remove_domain_files(&domain);
+    let _ = std::fs::remove_dir_all(&scratch);
+    let mut summary = result?;
+    summary.truncated_at = rec.truncation.as_ref().map(|t| t.offset);
+    print_summary(&summary);
+    if let Some(p) = &args.summary_json {
+        std::fs::write(p, serde_json::to_string_pretty(&summary)? + "\n")
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if let Some(t) = &rec.truncation {
+        let msg = format!(
+            "{} is truncated at byte {} of {} ({}): replayed the {} complete chunks before it \
+             (`uwbnav recover` rebuilds an indexed file)",
+            args.file.display(),
+            t.offset,
+            t.file_len,
+            t.reason,
+            rec.chunks
+        );
+        if !args.allow_truncated {
+            bail!("{msg}");
+        }
+        eprintln!("uwbnav replay: {msg}");
+    }
+    let clean = summary
+        .processes
+        .iter()
+        .all(|p| p.exit_code == 0 && !p.killed);
+    Ok(if clean {
+        ExitCode::SUCCESS
+    } else {
+        eprintln!("uwbnav replay: a process did not exit cleanly");
+        ExitCode::from(2)
+    })
+}
+
+fn run(
+    args: &Args,
+    domain: &str,
+    launch_file: &Path,
+    dir: &Path,
+    scratch: &Path,
+    time_scale: f64,
+) -> Result<Summary> {
+    let ipc = Ipc::new(domain, "replay-launcher")?;
+    let mut ranges = ipc.poller::<UwbRange>(TOPIC_UWB_RANGE)?;
+    let mut ests = ipc.poller::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
+    let mut cmds = ipc.poller::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
+    let (l_health, mut health) = ipc.subscriber::<Health>(TOPIC_HEALTH)?;
+    let (l_prog, mut prog) = ipc.subscriber::<Progress>(TOPIC_PROGRESS)?;
+    let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
+
+    let node_args = |extra: &[&str]| -> Vec<String> {
+        let mut v = vec![
+            "--launch".to_string(),
+            launch_file.display().to_string(),
+            "--domain".into(),
+            domain.into(),
+            "--time-scale".into(),
+            time_scale.to_string(),
+        ];
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let lockstep: &[&str] = if args.lockstep { &["--lockstep"] } else { &[] };
+    let stats_path = scratch.join("recorder-stats.json");
+    let mut specs = Vec::new();
+    if let Some(out) = &args.record {
+        specs.push(Spec {
+            role: "recorder",
+            args: node_args(&[
+                "--output",
+                &out.display().to_string(),
+                "--stats",
+                &stats_path.display().to_string(),
+                "--source",
+                &format!("uwbnav replay {}", args.file.display()),
+            ]),
+        });
+    }
+    specs.push(Spec {
+        role: "obf-estimator",
+        args: node_args(lockstep),
+    });
+    specs.push(Spec {
+        role: "apf-planner",
+        args: node_args(lockstep),
+    });
+    let mut rargs = vec![
+        "--input".to_string(),
+        args.file.display().to_string(),
+        "--domain".into(),
+        domain.into(),
+        "--start-offset".into(),
+        args.start_offset.to_string(),
+    ];
+    if args.lockstep {
+        rargs.push("--lockstep".into());
+    } else {
+        rargs.extend(["--rate".into(), args.rate.unwrap_or(1.0).to_string()]);
+    }
+    if args.looped {
+        rargs.push("--loop".into());
+    }
+    if let Some(d) = args.duration {
+        rargs.extend(["--duration".into(), d.to_string()]);
+    }
+    if let Some(t) = &args.topics {
+        rargs.extend(["--topics".into(), t.join(",")]);
+    }
+    specs.push(Spec {
+        role: "replayer",
+        args: rargs,
+    });
+    eprintln!(
+        "uwbnav replay: {} ({}), domain {domain}",
+        args.file.display(),
+        mode(args)
+    );
+    let mut procs =
+        procs::start_connected(&ipc, &l_health, &mut health, dir, &specs, "replay", |_| {})?;
+    control.publish(0, mono_ns(), 0, |header| Control {
+        header,
+        command: control_command::START,
+        reserved: 0,
+        input: [0; NAME_LEN],
+    })?;
+    let started = Instant::now();
+
+    let mut seen: Vec<AnySample> = Vec::new();
+    let mut done: Option<Progress> = None;
+    let mut recorder_marks: BTreeMap<String, u64> = BTreeMap::new();
+    let mut last_progress = Instant::now();
+    let mut failure = None;
+    let mut finished_at = None;
+    let mut observe = |seen: &mut Vec<AnySample>,
+                       done: &mut Option<Progress>,
+                       marks: &mut BTreeMap<String, u64>|
+     -> Result<bool> {
+        let n = seen.len();
+        ranges.poll(|r| seen.push(AnySample::Range(r)))?;
+        ests.poll(|e| seen.push(AnySample::Estimate(e)))?;
+        cmds.poll(|c| seen.push(AnySample::Command(c)))?;
+        health.drain(&l_health, |_| {})?;
+        let mut any = seen.len() > n;
+        prog.drain(&l_prog, |p| {
+            any = true;
+            let (who, input) = (name_str(&p.process), name_str(&p.input));
+            if who == "replayer" && input == PROGRESS_REPLAY_DONE {
+                *done = Some(p);
+            } else if who == "recorder" {
+                marks.insert(input, p.watermark);
+            }
+        })?;
+        Ok(any)
+    };
+    loop {
+        if !uwbnav_node::sleep(&ipc, Duration::from_millis(2)) {
+            failure = Some(anyhow!("interrupted"));
+            break;
+        }
+        if observe(&mut seen, &mut done, &mut recorder_marks)? {
+            last_progress = Instant::now();
+        }
+        if done.is_some() && finished_at.is_none() {
+            finished_at = Some(started.elapsed().as_secs_f64());
+        }
+        if done.is_some() {
+            // the recorder has everything the replay published
+            let last = |topic: &str| {
+                seen.iter()
+                    .filter(|s| s.topic() == topic)
+                    .map(|s| s.header().seq)
+                    .max()
+            };
+            let caught_up = args.record.is_none()
+                || [TOPIC_UWB_RANGE, TOPIC_POSE_ESTIMATE, TOPIC_PLANNER_COMMAND]
+                    .iter()
+                    .all(|t| {
+                        last(t).is_none_or(|s| recorder_marks.get(*t).is_some_and(|m| *m >= s))
+                    });
+            if caught_up || last_progress.elapsed() > CATCH_UP {
+                if !caught_up {
+                    eprintln!("uwbnav replay: the recorder did not catch up within {CATCH_UP:?}");
+                }
+                break;
+            }
+        }
+        for p in procs.iter_mut() {
+            if p.poll_exit()? && failure.is_none() {
+                failure = Some(anyhow!(
+                    "{} exited with code {} during the replay",
+                    p.role,
+                    p.exit.unwrap_or(-1)
+                ));
+            }
+        }
+        if failure.is_some() {
+            break;
+        }
+        if last_progress.elapsed() > STUCK_TIMEOUT {
+            failure = Some(anyhow!(
+                "no progress for {STUCK_TIMEOUT:?}: the replay is stuck"
+            ));
+            break;
+        }
+    }
+    let real_time_s = finished_at.unwrap_or_else(|| started.elapsed().as_secs_f64());
+    procs::stop_in_order(&mut procs, || {
+        observe(&mut seen, &mut done, &mut recorder_marks).map(|_| ())
+    })?;
+    let interrupted = failure
+        .as_ref()
+        .is_some_and(|e| e.to_string() == "interrupted");
+    if let Some(e) = failure
+        && !(interrupted && args.looped)
+    {
+        return Err(e);
+    }
+    let stats: Option<RecorderStats> = match &args.record {
+        Some(p) => Some(read_recorder_stats(&stats_path, p)?),
+        None => None,
+    };
+    seen.sort_by_key(|s| s.header().publish_mono_ns);
+    let mut tracker = LatencyTracker::default();
+    let records: Vec<_> = seen.iter().filter_map(|s| tracker.observe(s)).collect();
+    let count = |f: fn(&AnySample) -> bool| seen.iter().filter(|s| f(s)).count() as u64;
+    let inputs = done.map_or(0, |d| d.watermark);
+    Ok(Summary {
+        file: args.file.display().to_string(),
+        mode: mode(args),
+        domain: domain.to_string(),
+        inputs,
+        deadline_events_repeated: done.map_or(0, |d| d.outputs),
+        estimates: count(|s| matches!(s, AnySample::Estimate(_))),
+        commands: count(|s| matches!(s, AnySample::Command(_))),
+        real_time_s,
+        inputs_per_s: inputs as f64 / real_time_s.max(1e-9),
+        latency: LatencyReport::from_records(&records),
+        truncated_at: None,
+        recording: stats.as_ref().map(|s| s.path.clone()),
+        recorded: stats.map(|s| s.topics).unwrap_or_default(),
+        processes: procs.iter().map(|p| p.report(0.0)).collect(),
+    })
+}
+
+fn mode(args: &Args) -> String {
+    if args.lockstep {
+        "lockstep".into()
+    } else {
+        format!("rate {}", args.rate.unwrap_or(1.0))
+    }
+}
+
+fn print_summary(s: &Summary) {
+    println!(
+        "replayed        {} ({}), domain {}",
+        s.file, s.mode, s.domain
+    );
+    println!(
+        "inputs          {} in {:.2} s ({:.0} per s), {} deadline events repeated",
+        s.inputs, s.real_time_s, s.inputs_per_s, s.deadline_events_repeated
+    );
+    println!(
+        "outputs         {} estimates, {} commands",
+        s.estimates, s.commands
+    );
+    let l = &s.latency.e2e_us;
+    println!(
+        "latency e2e     p50 {:.1} us  p90 {:.1}  p99 {:.1}  max {:.1}  (n = {})",
+        l.p50, l.p90, l.p99, l.max, l.count
+    );
+    match &s.recording {
+        Some(r) => {
+            println!("recording       {r}");
+            for (topic, t) in s.recorded.iter().filter(|(_, t)| t.recorded > 0) {
+                println!("  {topic:<38} recorded {:<7} lost {}", t.recorded, t.lost);
+            }
+        }
+        None => println!("recording       none (no --record)"),
+    }
+    for p in &s.processes {
+        println!(
+            "  {:<15} pid {:<8} cpu {:.3} s  exit {}{}",
+            p.name,
+            p.pid,
+            p.cpu_s,
+            p.exit_code,
+            if p.killed { " (killed)" } else { "" }
+        );
+    }
+}

@@ -1,0 +1,386 @@
+//! `recorder`: every topic of a domain to one MCAP file.
+//!
+//! The file is what Foxglove and the ROS 2 tools read (profile `ros2`, `ros2msg` schemas, CDR
+//! messages, zstd chunks; see `uwbnav_recording::channels`), and what `uwbnav replay`,
+//! `diff`, `latency` and `info` read back: every sample decodes bit for bit into the IPC
+//! sample that was on the wire.
+//!
+//! Two threads, so that receiving never waits on compression or the disk:
+//!
+//! - the **receive thread** (the process's main thread) polls every topic each millisecond
+//!   with the deepest queues the services allow ([`uwbnav_node::RECORDER_BUFFER`]: 128 ms of
+//!   the fastest stream at `--time-scale 10`). It is a poller, not a listener, so publishers
+//!   do not pay a wake-up for it. It orders each batch by publication time, counts the gaps
+//!   in every publisher's `seq` (lost samples), derives the latency of every command
+//!   (`sys/latency`, from the one [`LatencyTracker`] the launcher and `uwbnav latency` use
+//!   too) and hands everything to
+//! - the **writer thread** over a bounded crossbeam channel. A full channel is counted (the
+//!   receive thread then waits for the writer: the iceoryx2 queues absorb the wait, and a
+//!   sample they could not hold would show as a seq gap, never silently).
+//!
+//! The writer closes a chunk and flushes the file at least once a second, so a crash or a
+//! power cut loses at most the last second. A metadata record `uwbnav` holds the launch file,
+//! its anchors, the seed, the version and the source of the data. Every 50 ms the recorder
+//! publishes a [`Progress`] watermark per data topic (the highest seq it holds), so the
+//! launcher can stop it only once it has everything. At exit it writes its account (per
+//! topic: recorded, lost) to `--stats` and into the file as the metadata record
+//! `uwbnav.recorder`.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Parser;
+use crossbeam::channel::{Receiver, Sender, TrySendError, bounded};
+use serde::Serialize;
+use uwbnav_node::{HealthReporter, Input, NodeArgs, Sample, Watermarks, exit_code, mono_ns};
+use uwbnav_recording::channels::{AnySample, add_channels, write_latency, write_sample};
+use uwbnav_recording::latency::{LatencyRecord, LatencyTracker};
+use uwbnav_recording::{RecordingWriter, WriteError};
+use uwbnav_types::samples::*;
+
+const ROLE: &str = "recorder";
+/// Poll period of the receive thread.
+const POLL: Duration = Duration::from_millis(1);
+/// Capacity of the hand-over channel (about two seconds of every topic at `--time-scale 10`).
+const CHANNEL: usize = 16_384;
+/// Period of the recorder's watermarks.
+const WATERMARK_PERIOD: Duration = Duration::from_millis(50);
+/// The topics whose watermarks the recorder publishes (its own `sys/progress` is not one:
+/// publishing on it would feed itself).
+const DATA_TOPICS: [&str; 5] = [
+    TOPIC_UWB_RANGE,
+    TOPIC_WHEEL_ODOMETRY,
+    TOPIC_POSE_ESTIMATE,
+    TOPIC_PLANNER_COMMAND,
+    TOPIC_GROUND_TRUTH,
+];
+
+/// The recorder process.
+#[derive(Debug, Parser)]
+#[command(name = "recorder", version, about)]
+struct Cli {
+    #[command(flatten)]
+    node: NodeArgs,
+    /// The MCAP file to write (replaced if it exists).
+    #[arg(long, value_name = "PATH")]
+    output: PathBuf,
+    /// Write the account of the recording (per topic: recorded, lost) as JSON here at exit.
+    #[arg(long, value_name = "PATH")]
+    stats: Option<PathBuf>,
+    /// Where the data comes from, for the metadata (e.g. `uwbnav launch`, `replay of X`).
+    #[arg(long, default_value = "uwbnav recorder")]
+    source: String,
+}
+
+/// What the receive thread hands to the writer.
+enum Msg {
+    Sample(AnySample),
+    Latency(LatencyRecord, u64),
+}
+
+/// The recorder's account, as `uwbnav launch` reads it.
+#[derive(Debug, Default, Serialize)]
+struct Stats {
+    path: String,
+    topics: BTreeMap<String, TopicStats>,
+    channel_full: u64,
+    messages: u64,
+}
+
+#[derive(Debug, Default, Clone, Copy, Serialize)]
+struct TopicStats {
+    recorded: u64,
+    lost: u64,
+}
+
+/// Gaps in each publisher's seq. Publishers are told apart by topic and, on the topics every
+/// process publishes (health, progress), by the process's name; a seq going backwards is a
+/// new publisher (a restarted process), not a loss. The launchers start the recorder before
+/// every other process, so a publisher's first sample seen with seq k means k were lost.
+#[derive(Default)]
+struct Gaps {
+    last: HashMap<(&'static str, [u8; NAME_LEN]), u64>,
+    lost: HashMap<&'static str, u64>,
+}
+
+impl Gaps {
+    fn observe(&mut self, s: &AnySample) {
+        let who = match s {
+            AnySample::Health(h) => h.process,
+            AnySample::Progress(p) => p.process,
+            _ => [0; NAME_LEN],
+        };
+        let seq = s.header().seq;
+        let topic = s.topic();
+        // every publisher of a run starts after the recorder, from seq 0
+        let lost = match self.last.insert((topic, who), seq) {
+            Some(last) if seq > last + 1 => seq - last - 1,
+            Some(_) => 0,
+            None => seq,
+        };
+        if lost > 0 {
+            *self.lost.entry(topic).or_default() += lost;
+        }
+    }
+}
+
+/// Poll one input into the batch.
+fn take<T: Sample>(
+    input: &mut Input<T>,
+    batch: &mut Vec<AnySample>,
+    f: fn(T) -> AnySample,
+) -> Result<()> {
+    input.poll(|s| batch.push(f(s)))
+}
+
+/// The receive side: every topic, polled.
+struct Inputs {
+    range: Input<UwbRange>,
+    odometry: Input<WheelOdometry>,
+    estimate: Input<PoseEstimate>,
+    command: Input<PlannerCommand>,
+    truth: Input<GroundTruth>,
+    health: Input<Health>,
+    progress: Input<Progress>,
+    control: Input<Control>,
+}
+
+impl Inputs {
+    fn new(ipc: &uwbnav_node::Ipc) -> Result<Self> {
+        Ok(Self {
+            range: ipc.deep_poller(TOPIC_UWB_RANGE)?,
+            odometry: ipc.deep_poller(TOPIC_WHEEL_ODOMETRY)?,
+            estimate: ipc.deep_poller(TOPIC_POSE_ESTIMATE)?,
+            command: ipc.deep_poller(TOPIC_PLANNER_COMMAND)?,
+            truth: ipc.deep_poller(TOPIC_GROUND_TRUTH)?,
+            health: ipc.deep_poller(TOPIC_HEALTH)?,
+            progress: ipc.deep_poller(TOPIC_PROGRESS)?,
+            control: ipc.deep_poller(TOPIC_CONTROL)?,
+        })
+    }
+
+    /// Everything queued, in publication order.
+    fn poll(&mut self, batch: &mut Vec<AnySample>) -> Result<()> {
+        batch.clear();
+        take(&mut self.range, batch, AnySample::Range)?;
+        take(&mut self.odometry, batch, AnySample::Odometry)?;
+        take(&mut self.estimate, batch, AnySample::Estimate)?;
+        take(&mut self.command, batch, AnySample::Command)?;
+        take(&mut self.truth, batch, AnySample::Truth)?;
+        take(&mut self.health, batch, AnySample::Health)?;
+        take(&mut self.progress, batch, AnySample::Progress)?;
+        take(&mut self.control, batch, AnySample::Control)?;
+        batch.sort_by_key(|s| s.header().publish_mono_ns);
+        Ok(())
+    }
+}
+
+/// The receive thread's state.
+struct ReceiveSide {
+    inputs: Inputs,
+    batch: Vec<AnySample>,
+    gaps: Gaps,
+    tracker: LatencyTracker,
+    channel_full: u64,
+    /// Highest seq received per data topic.
+    held: BTreeMap<&'static str, u64>,
+    /// Latest pipeline time seen (the truth's).
+    stamp: i64,
+    tx: Sender<Msg>,
+}
+
+impl ReceiveSide {
+    /// Poll every topic and hand what arrived to the writer.
+    fn receive(&mut self) -> Result<()> {
+        self.inputs.poll(&mut self.batch)?;
+        for s in self.batch.drain(..) {
+            self.gaps.observe(&s);
+            if let AnySample::Truth(t) = &s {
+                self.stamp = self.stamp.max(t.header.stamp_ns);
+            }
+            if DATA_TOPICS.contains(&s.topic()) {
+                self.held.insert(s.topic(), s.header().seq);
+            }
+            if let Some(l) = self.tracker.observe(&s) {
+                let t = s.header().publish_mono_ns;
+                hand_over(&self.tx, Msg::Latency(l, t), &mut self.channel_full)?;
+            }
+            hand_over(&self.tx, Msg::Sample(s), &mut self.channel_full)?;
+        }
+        Ok(())
+    }
+}
+
+/// Hand a message to the writer; a full channel is counted, then waited on.
+fn hand_over(tx: &Sender<Msg>, m: Msg, full: &mut u64) -> Result<()> {
+    match tx.try_send(m) {
+        Ok(()) => Ok(()),
+        Err(TrySendError::Full(m)) => {
+            *full += 1;
+            tx.send(m)
+                .map_err(|_| anyhow!("the writer thread stopped (see its error)"))
+        }
+        Err(TrySendError::Disconnected(_)) => {
+            bail!("the writer thread stopped (see its error)")
+        }
+    }
+}
+
+/// The writer thread: write, flush every second, finish. Returns the messages written and
+/// the samples written per topic.
+fn write_loop(
+    mut w: RecordingWriter,
+    rx: Receiver<Msg>,
+) -> Result<(RecordingWriter, HashMap<&'static str, u64>), WriteError> {
+    let mut per_topic: HashMap<&'static str, u64> = HashMap::new();
+    loop {
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(Msg::Sample(s)) => {
+                write_sample(&mut w, &s)?;
+                *per_topic.entry(s.topic()).or_default() += 1;
+            }
+            Ok(Msg::Latency(l, t)) => write_latency(&mut w, &l, t)?,
+            Err(crossbeam::channel::RecvTimeoutError::Timeout) => {}
+            Err(crossbeam::channel::RecvTimeoutError::Disconnected) => break,
+        }
+        w.flush_if_due(mono_ns())?;
+    }
+    Ok((w, per_topic))
+}
+
+fn metadata(cli: &Cli, lf: &uwbnav_types::LaunchFile) -> Result<BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(&cli.node.launch)
+        .with_context(|| format!("cannot read {}", cli.node.launch.display()))?;
+    let anchors: Vec<serde_json::Value> = lf
+        .anchors
+        .iter()
+        .map(|a| serde_json::json!({"id": a.id, "x": a.x, "y": a.y, "z": a.z}))
+        .collect();
+    let mut m = BTreeMap::new();
+    m.insert("launch_file".into(), text);
+    m.insert("launch_path".into(), cli.node.launch.display().to_string());
+    m.insert("scenario".into(), lf.name.clone());
+    m.insert("anchors".into(), serde_json::to_string(&anchors)?);
+    m.insert("seed".into(), cli.node.seed.unwrap_or(lf.seed).to_string());
+    m.insert("time_scale".into(), cli.node.time_scale.to_string());
+    m.insert("domain".into(), cli.node.domain.clone());
+    m.insert("source".into(), cli.source.clone());
+    m.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    Ok(m)
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    let inputs = Inputs::new(&ipc)?;
+    let mut watermarks = Watermarks::new(&ipc, ROLE)?;
+    let mut health = HealthReporter::new(&ipc, ROLE)?;
+
+    let library = format!("uwbnav-recorder {}", env!("CARGO_PKG_VERSION"));
+    let mut writer = RecordingWriter::create(&cli.output, &library)?;
+    add_channels(&mut writer)?;
+    writer.write_metadata("uwbnav", metadata(&cli, &lf)?)?;
+    let (tx, rx) = bounded::<Msg>(CHANNEL);
+    let handle = std::thread::Builder::new()
+        .name("recorder-writer".into())
+        .spawn(move || write_loop(writer, rx))
+        .context("cannot start the writer thread")?;
+    health.publish(health_state::READY, 0, &[])?;
+    tracing::info!("{ROLE}: recording to {}", cli.output.display());
+
+    let mut rx_side = ReceiveSide {
+        inputs,
+        batch: Vec::with_capacity(8 * uwbnav_node::RECORDER_BUFFER),
+        gaps: Gaps::default(),
+        tracker: LatencyTracker::default(),
+        channel_full: 0,
+        held: BTreeMap::new(),
+        stamp: 0,
+        tx,
+    };
+    let mut announced: BTreeMap<&'static str, u64> = BTreeMap::new();
+    let (mut last_watermarks, mut last_health) = (Instant::now(), Instant::now());
+    let result = (|| -> Result<()> {
+        loop {
+            rx_side.receive()?;
+            if last_watermarks.elapsed() >= WATERMARK_PERIOD {
+                last_watermarks = Instant::now();
+                for (topic, seq) in &rx_side.held {
+                    if announced.get(topic) != Some(seq) {
+                        watermarks.publish(topic, *seq, 0, rx_side.stamp)?;
+                        announced.insert(topic, *seq);
+                    }
+                }
+            }
+            if last_health.elapsed() >= Duration::from_secs(1) {
+                last_health = Instant::now();
+                health.cycles += 1;
+                health.publish(health_state::RUNNING, rx_side.stamp, &[])?;
+            }
+            if !uwbnav_node::sleep(&ipc, POLL) {
+                // what arrived while the stop request did
+                return rx_side.receive();
+            }
+        }
+    })();
+    let ReceiveSide {
+        gaps,
+        channel_full,
+        stamp,
+        tx,
+        ..
+    } = rx_side;
+    drop(tx);
+    let written = handle
+        .join()
+        .map_err(|_| anyhow!("the writer thread panicked"))?;
+    let (mut writer, per_topic) = match (result, written) {
+        (Ok(()), Ok(w)) => w,
+        (Err(e), _) => return Err(e),
+        (Ok(()), Err(e)) => return Err(e.into()),
+    };
+    let mut stats = Stats {
+        path: cli.output.display().to_string(),
+        channel_full,
+        ..Stats::default()
+    };
+    for topic in ALL_TOPICS {
+        stats.topics.insert(
+            topic.to_string(),
+            TopicStats {
+                recorded: per_topic.get(topic).copied().unwrap_or(0),
+                lost: gaps.lost.get(topic).copied().unwrap_or(0),
+            },
+        );
+    }
+    let mut account: BTreeMap<String, String> = stats
+        .topics
+        .iter()
+        .map(|(t, s)| {
+            (
+                t.clone(),
+                format!("recorded {} lost {}", s.recorded, s.lost),
+            )
+        })
+        .collect();
+    account.insert("channel_full".into(), channel_full.to_string());
+    writer.write_metadata("uwbnav.recorder", account)?;
+    stats.messages = writer.finish()?;
+    tracing::info!(
+        "{ROLE}: {} messages in {}",
+        stats.messages,
+        cli.output.display()
+    );
+    if let Some(p) = &cli.stats {
+        std::fs::write(p, serde_json::to_string_pretty(&stats)? + "\n")
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    health.finish(stamp, &[]);
+    Ok(())
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    exit_code(ROLE, run(cli))
+}

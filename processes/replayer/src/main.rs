@@ -1,0 +1,471 @@
+//! `replayer`: a recording's sensor topics back into a pipeline, in place of the readers and
+//! robot-sim.
+//!
+//! It publishes the recorded `uwb/range`, `odom/wheel` and `sim/truth` samples (or the
+//! `--topics` chosen) in their recorded order, with their recorded `seq`, stamps and causes;
+//! only the CLOCK_MONOTONIC fields are new (the replay is the acquisition), so latency is
+//! measured afresh while everything the algorithms read is as recorded. Two modes:
+//!
+//! - **rate** (`--rate R`, default 1): the recorded spacing, divided by R. The processes run
+//!   as live, with their wall-clock deadlines.
+//! - **lockstep** (`--lockstep`): one input at a time. After each, it waits for the
+//!   estimator's [`Progress`] watermark on that input and, if the estimator published
+//!   estimates, for the planner's watermark on them; only then the next input. The estimator
+//!   and planner run with `--lockstep`: they ignore their wall-clock deadlines, and the
+//!   replayer repeats each deadline event of the recorded run (an estimate or a command
+//!   whose `trigger` says a deadline fired) with a [`control_command::DEADLINE`] at the same
+//!   point of the input streams (the `last_*_seq` fields of the estimate, the `cause_seq` of
+//!   the command). The outputs are then bit-identical to the recorded ones when the code is
+//!   unchanged, however loaded the machine is.
+//!
+//! The launcher (`uwbnav replay`) starts it with the estimator, the planner and a recorder,
+//! waits for every process's ready health sample and sends the start signal. At the end the
+//! replayer publishes a watermark on the pseudo-input `replay` (the number of inputs it
+//! published, and in `outputs` the deadline events it repeated) and stays until it is told
+//! to stop, so that the recorder can read its last samples.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use uwbnav_node::iceoryx2::port::listener::Listener;
+use uwbnav_node::iceoryx2::prelude::*;
+use uwbnav_node::{HealthReporter, Input, Ipc, Output, Watermarks, exit_code, mono_ns};
+use uwbnav_recording::channels::{AnySample, samples};
+use uwbnav_types::samples::*;
+
+const ROLE: &str = "replayer";
+/// How long a lockstep step may take before the replay is declared stuck (generous: the
+/// host may pause this machine, and a loaded machine is slow).
+const STEP_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// Replay a recording's sensor topics into a pipeline.
+#[derive(Debug, Parser)]
+#[command(name = "replayer", version, about)]
+struct Cli {
+    /// The recording.
+    #[arg(long, value_name = "FILE")]
+    input: PathBuf,
+    /// Domain of the pipeline to feed.
+    #[arg(long, value_name = "NAME")]
+    domain: String,
+    /// Lockstep: one input at a time, each after the pipeline has finished with the last.
+    #[arg(long, conflicts_with = "rate")]
+    lockstep: bool,
+    /// Rate mode: the recorded spacing divided by this.
+    #[arg(long, value_name = "R")]
+    rate: Option<f64>,
+    /// Start again from the beginning at the end (seqs and stamps continue), until stopped.
+    #[arg(long = "loop")]
+    looped: bool,
+    /// Skip the first S seconds of the recording (pipeline time).
+    #[arg(long, value_name = "S", default_value_t = 0.0)]
+    start_offset: f64,
+    /// Replay at most S seconds (pipeline time).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Topics to replay (comma separated).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "uwb/range,odom/wheel,sim/truth"
+    )]
+    topics: Vec<String>,
+}
+
+/// A deadline event of the recorded run, to repeat in lockstep.
+#[derive(Debug, Clone, Copy)]
+enum Event {
+    /// The estimator's deadline on `input` fired with these last seqs received.
+    Estimator {
+        input: &'static str,
+        last_range: u64,
+        last_odometry: u64,
+    },
+    /// The planner's estimate deadline fired after it had received this estimate.
+    Planner { after_estimate: u64 },
+}
+
+/// The deadline events of a recording, in recorded order.
+fn events(all: &[AnySample]) -> Vec<Event> {
+    all.iter()
+        .filter_map(|s| match s {
+            AnySample::Estimate(e) if e.trigger == estimate_trigger::UWB_DEADLINE => {
+                Some(Event::Estimator {
+                    input: TOPIC_UWB_RANGE,
+                    last_range: e.last_range_seq,
+                    last_odometry: e.last_odometry_seq,
+                })
+            }
+            AnySample::Estimate(e) if e.trigger == estimate_trigger::ODOMETRY_DEADLINE => {
+                Some(Event::Estimator {
+                    input: TOPIC_WHEEL_ODOMETRY,
+                    last_range: e.last_range_seq,
+                    last_odometry: e.last_odometry_seq,
+                })
+            }
+            AnySample::Command(c) if c.trigger == command_trigger::ESTIMATE_DEADLINE => {
+                Some(Event::Planner {
+                    after_estimate: c.header.cause_seq,
+                })
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// `a` has reached `b`, where [`NO_SEQ`] means "nothing" (reached by anything).
+fn reached(a: u64, b: u64) -> bool {
+    b == NO_SEQ || (a != NO_SEQ && a >= b)
+}
+
+struct Outputs {
+    range: Output<UwbRange>,
+    odometry: Output<WheelOdometry>,
+    truth: Output<GroundTruth>,
+    control: Output<Control>,
+}
+
+/// What the replayer knows of the pipeline's progress.
+struct Pipeline {
+    listener: Listener<ipc::Service>,
+    progress: Input<Progress>,
+    /// Latest watermark per (process, input).
+    marks: std::collections::HashMap<(String, String), Progress>,
+}
+
+impl Pipeline {
+    fn mark(&self, process: &str, input: &str) -> Option<&Progress> {
+        self.marks.get(&(process.to_string(), input.to_string()))
+    }
+
+    /// Wait until `done` holds on the watermarks (checked at every progress sample).
+    fn wait(&mut self, ipc: &Ipc, what: &str, done: impl Fn(&Self) -> bool) -> Result<()> {
+        let t0 = Instant::now();
+        loop {
+            let marks = &mut self.marks;
+            self.progress.drain(&self.listener, |p| {
+                marks.insert((name_str(&p.process), name_str(&p.input)), p);
+            })?;
+            if done(self) {
+                return Ok(());
+            }
+            if t0.elapsed() > STEP_TIMEOUT {
+                bail!("lockstep: {what} did not happen within {STEP_TIMEOUT:?}");
+            }
+            match self.listener.timed_wait(|_| {}, Duration::from_millis(50)) {
+                Ok(_) => {}
+                Err(e) => bail!("waiting for the pipeline's progress: {e:?}"),
+            }
+            if ipc.node().wait(Duration::ZERO).is_err() {
+                bail!("stopped while waiting for {what}");
+            }
+        }
+    }
+
+    /// Estimates the estimator has published so far.
+    fn estimates(&self) -> u64 {
+        [TOPIC_UWB_RANGE, TOPIC_WHEEL_ODOMETRY, TOPIC_CONTROL]
+            .iter()
+            .filter_map(|i| self.mark("obf-estimator", i))
+            .map(|p| p.outputs)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Wait until the planner has processed every estimate published so far.
+    fn wait_planner(&mut self, ipc: &Ipc, seen: &mut u64) -> Result<()> {
+        let n = self.estimates();
+        if n > *seen {
+            let last = n - 1;
+            self.wait(
+                ipc,
+                &format!("apf-planner processing estimate {last}"),
+                |p| {
+                    p.mark("apf-planner", TOPIC_POSE_ESTIMATE)
+                        .is_some_and(|m| m.watermark >= last)
+                },
+            )?;
+            *seen = n;
+        }
+        Ok(())
+    }
+}
+
+/// Move a sample of pass `k` of a looped replay after the previous pass.
+fn shifted(s: AnySample, k: u64, seq_span: u64, time_span: i64, epoch_span: u64) -> AnySample {
+    if k == 0 {
+        return s;
+    }
+    let dt = time_span * k as i64;
+    let mut s = s;
+    let h = match &mut s {
+        AnySample::Range(r) => {
+            r.epoch += epoch_span * k;
+            r.epoch_ns += dt;
+            &mut r.header
+        }
+        AnySample::Odometry(o) => &mut o.header,
+        AnySample::Truth(t) => &mut t.header,
+        AnySample::Estimate(e) => &mut e.header,
+        AnySample::Command(c) => &mut c.header,
+        AnySample::Health(h) => &mut h.header,
+        AnySample::Progress(p) => &mut p.header,
+        AnySample::Control(c) => &mut c.header,
+    };
+    h.seq += seq_span * k;
+    h.stamp_ns += dt;
+    s
+}
+
+fn run(cli: Cli) -> Result<()> {
+    uwbnav_node::init_logging();
+    let rate = cli.rate.unwrap_or(1.0);
+    if !(rate.is_finite() && rate > 0.0) {
+        bail!("bad --rate {rate}: expected a number > 0");
+    }
+    if !(cli.start_offset.is_finite() && cli.start_offset >= 0.0) {
+        bail!(
+            "bad --start-offset {}: expected seconds >= 0",
+            cli.start_offset
+        );
+    }
+    let rec = uwbnav_recording::read_file(&cli.input)?;
+    if let Some(t) = &rec.truncation {
+        tracing::warn!(
+            "{ROLE}: {} is truncated at byte {} of {} ({}): replaying the {} complete chunks",
+            cli.input.display(),
+            t.offset,
+            t.file_len,
+            t.reason,
+            rec.chunks
+        );
+    }
+    let all = samples(&rec).with_context(|| format!("cannot decode {}", cli.input.display()))?;
+    let known = [TOPIC_UWB_RANGE, TOPIC_WHEEL_ODOMETRY, TOPIC_GROUND_TRUTH];
+    for t in &cli.topics {
+        if !known.contains(&t.as_str()) {
+            bail!("cannot replay topic `{t}`: the replayer feeds {known:?}");
+        }
+    }
+    let mut inputs: Vec<AnySample> = all
+        .iter()
+        .filter(|s| cli.topics.iter().any(|t| t == s.topic()))
+        .copied()
+        .collect();
+    let first_stamp = inputs
+        .iter()
+        .map(|s| s.header().stamp_ns)
+        .min()
+        .unwrap_or(0);
+    let from = first_stamp + uwbnav_node::s_to_ns(cli.start_offset);
+    let to = cli
+        .duration
+        .map_or(i64::MAX, |d| from.saturating_add(uwbnav_node::s_to_ns(d)));
+    inputs.retain(|s| (from..=to).contains(&s.header().stamp_ns));
+    if !inputs.iter().any(|s| matches!(s, AnySample::Range(_))) {
+        bail!(
+            "{} has no uwb/range messages{}: nothing for the estimator to replay",
+            cli.input.display(),
+            if rec.channel(TOPIC_UWB_RANGE).is_some() {
+                " in the chosen window"
+            } else {
+                " (no uwb/range channel)"
+            }
+        );
+    }
+    let mut pending: std::collections::VecDeque<Event> = if cli.lockstep {
+        events(&all).into()
+    } else {
+        Default::default()
+    };
+    let max_seq = inputs.iter().map(|s| s.header().seq).max().unwrap_or(0);
+    let last_stamp = inputs
+        .iter()
+        .map(|s| s.header().stamp_ns)
+        .max()
+        .unwrap_or(0);
+    let max_epoch = inputs
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Range(r) => Some(r.epoch),
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0);
+    let (seq_span, time_span, epoch_span) = (
+        max_seq + 1,
+        last_stamp - first_stamp + 1_000_000_000,
+        max_epoch + 1,
+    );
+
+    let ipc = Ipc::new(&cli.domain, ROLE)?;
+    let mut out = Outputs {
+        range: ipc.publisher(TOPIC_UWB_RANGE)?,
+        odometry: ipc.publisher(TOPIC_WHEEL_ODOMETRY)?,
+        truth: ipc.publisher(TOPIC_GROUND_TRUTH)?,
+        control: ipc.publisher(TOPIC_CONTROL)?,
+    };
+    let (listener, progress) = ipc.subscriber::<Progress>(TOPIC_PROGRESS)?;
+    let mut pipe = Pipeline {
+        listener,
+        progress,
+        marks: Default::default(),
+    };
+    let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
+    let mut watermarks = Watermarks::new(&ipc, ROLE)?;
+    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    health.publish(health_state::READY, 0, &[])?;
+    // the start signal: every process of the replay is connected
+    let mut started = false;
+    while !started {
+        if !uwbnav_node::sleep(&ipc, Duration::from_millis(2)) {
+            health.finish(0, &[]);
+            return Ok(());
+        }
+        control.drain(&ctl_listener, |c| {
+            started |= c.command == control_command::START
+        })?;
+    }
+    tracing::info!(
+        "{ROLE}: {} inputs of {} ({}), {} deadline events to repeat",
+        inputs.len(),
+        cli.input.display(),
+        if cli.lockstep {
+            "lockstep".to_string()
+        } else {
+            format!("rate {rate}")
+        },
+        pending.len()
+    );
+
+    let (mut published, mut repeated) = (0u64, 0u64);
+    let (mut last_range, mut last_odometry) = (NO_SEQ, NO_SEQ);
+    let mut estimates_seen = 0u64;
+    let mut stamp = 0i64;
+    let t0 = Instant::now();
+    let m0 = inputs.first().map_or(0, |s| s.header().publish_mono_ns);
+    let mut pass = 0u64;
+    'passes: loop {
+        for s in &inputs {
+            let s = shifted(*s, pass, seq_span, time_span, epoch_span);
+            if !cli.lockstep {
+                // the recorded spacing, scaled; passes follow each other by one period
+                let due_ns = (s.header().publish_mono_ns.saturating_sub(m0) as f64 / rate) as u64
+                    + pass * (time_span as f64 / rate) as u64;
+                let due = Duration::from_nanos(due_ns);
+                let now = t0.elapsed();
+                if due > now && !uwbnav_node::sleep(&ipc, due - now) {
+                    break 'passes;
+                }
+            }
+            let seq = s.header().seq;
+            stamp = stamp.max(s.header().stamp_ns);
+            match s {
+                AnySample::Range(r) => {
+                    out.range.republish(r, true)?;
+                    last_range = if last_range == NO_SEQ {
+                        seq
+                    } else {
+                        last_range.max(seq)
+                    };
+                }
+                AnySample::Odometry(o) => {
+                    out.odometry.republish(o, true)?;
+                    last_odometry = if last_odometry == NO_SEQ {
+                        seq
+                    } else {
+                        last_odometry.max(seq)
+                    };
+                }
+                AnySample::Truth(t) => {
+                    out.truth.republish(t, false)?;
+                }
+                _ => continue,
+            }
+            published += 1;
+            if !cli.lockstep {
+                continue;
+            }
+            let topic = s.topic();
+            if topic != TOPIC_GROUND_TRUTH {
+                pipe.wait(
+                    &ipc,
+                    &format!("obf-estimator processing {topic} {seq}"),
+                    |p| {
+                        p.mark("obf-estimator", topic)
+                            .is_some_and(|m| m.watermark >= seq)
+                    },
+                )?;
+                pipe.wait_planner(&ipc, &mut estimates_seen)?;
+            }
+            // repeat the recorded deadline events that happened at this point
+            while pass == 0
+                && let Some(ev) = pending.front().copied()
+            {
+                let (process, input) = match ev {
+                    Event::Estimator {
+                        input,
+                        last_range: r,
+                        last_odometry: o,
+                    } if reached(last_range, r) && reached(last_odometry, o) => {
+                        ("obf-estimator", input)
+                    }
+                    Event::Planner { after_estimate }
+                        if pipe
+                            .mark("apf-planner", TOPIC_POSE_ESTIMATE)
+                            .is_some_and(|m| m.watermark >= after_estimate) =>
+                    {
+                        ("apf-planner", TOPIC_POSE_ESTIMATE)
+                    }
+                    _ => break,
+                };
+                pending.pop_front();
+                let cseq = out.control.publish(stamp, mono_ns(), 0, |header| Control {
+                    header,
+                    command: control_command::DEADLINE,
+                    reserved: 0,
+                    input: fixed_name(input),
+                })?;
+                pipe.wait(
+                    &ipc,
+                    &format!("{process} acting on a {input} deadline"),
+                    |p| {
+                        p.mark(process, TOPIC_CONTROL)
+                            .is_some_and(|m| m.watermark >= cseq)
+                    },
+                )?;
+                pipe.wait_planner(&ipc, &mut estimates_seen)?;
+                repeated += 1;
+            }
+        }
+        if !cli.looped {
+            break;
+        }
+        pass += 1;
+    }
+    if !pending.is_empty() {
+        tracing::warn!(
+            "{ROLE}: {} recorded deadline events were not repeated (the replay diverged from \
+             the recording, or a window was chosen)",
+            pending.len()
+        );
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    tracing::info!(
+        "{ROLE}: {published} inputs in {secs:.2} s ({:.0} per s), {repeated} deadline events \
+         repeated",
+        published as f64 / secs.max(1e-9)
+    );
+    watermarks.publish(PROGRESS_REPLAY_DONE, published, repeated, stamp)?;
+    // stay until told to stop, so that the recorder reads the last samples
+    while uwbnav_node::sleep(&ipc, Duration::from_millis(20)) {}
+    health.finish(stamp, &[]);
+    Ok(())
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    exit_code(ROLE, run(cli))
+}
