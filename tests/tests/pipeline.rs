@@ -87,6 +87,8 @@ fn launch_reaches_the_goal_with_separate_processes_and_cleans_up() {
             "--domain",
             &d,
         ])
+        .arg("--record")
+        .arg(dir.join("run.mcap"))
         .arg("--summary-json")
         .arg(&json));
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
@@ -108,9 +110,11 @@ fn launch_reaches_the_goal_with_separate_processes_and_cleans_up() {
         "encoder-reader",
         "obf-estimator",
         "apf-planner",
+        "recorder",
     ] {
         assert!(names.contains(&role), "{role} missing: {names:?}");
     }
+    assert!(dir.join("run.mcap").is_file(), "no recording: {s}");
     // the processes removed their own shared memory on SIGTERM: the launcher found nothing
     // of the domain to sweep but the persistent iceoryx2 node counter (global_mgmt)
     let left: Vec<&Value> = s["leftover_files"].as_array().unwrap().iter().collect();
@@ -154,7 +158,7 @@ fn launch_agrees_with_simulate_on_the_same_scenario_and_seed() {
     let launch_json = dir.join("launch.json");
     let d = domain("b");
     let o = run(uwbnav()
-        .arg("launch")
+        .args(["launch", "--no-record"])
         .arg(&file)
         .args(["--time-scale", "10", "--seed", "3", "--domain", &d])
         .arg("--summary-json")
@@ -190,7 +194,7 @@ fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
     let d = domain("c");
     let k = 2.0;
     let mut child = uwbnav()
-        .args(["launch", "--time-scale", "2", "--seed", "3", "--domain", &d])
+        .args(["launch", "--no-record", "--time-scale", "2", "--seed", "3", "--domain", &d])
         .arg("--summary-json")
         .arg(&json)
         .stdout(Stdio::null())
@@ -273,7 +277,7 @@ fn two_domains_at_the_same_time_do_not_see_each_other() {
     let jb = dir.join("b.json");
     let spawn = |file: &str, d: &str, j: &Path| {
         uwbnav()
-            .arg("launch")
+            .args(["launch", "--no-record"])
             .arg(project_root().join(file))
             .args(["--time-scale", "10", "--seed", "5", "--domain", d])
             .arg("--summary-json")

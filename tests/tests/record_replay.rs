@@ -1,0 +1,396 @@
+//! Recording and replay as a user runs them: `uwbnav launch --record`, `uwbnav replay`,
+//! `uwbnav diff`, `uwbnav latency`, on real processes and real files.
+//!
+//! Timing: this machine's host may pause it for up to ~150 ms. Lockstep replay does not
+//! depend on timing at all (that is its point), and the power-loss test allows for a pause.
+
+#![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
+
+use std::path::{Path, PathBuf};
+use std::os::unix::process::CommandExt;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+
+fn domain(tag: &str) -> String {
+    format!("r{}{tag}", std::process::id())
+}
+
+fn show(o: &Output) -> String {
+    format!("{}{}", stdout(o), stderr(o))
+}
+
+/// `uwbnav launch` with a recording; returns the summary.
+fn launch_recorded(args: &[&str], rec: &Path, json: &Path) -> (Output, Value) {
+    let o = run(uwbnav()
+        .arg("launch")
+        .args(args)
+        .arg("--record")
+        .arg(rec)
+        .arg("--summary-json")
+        .arg(json));
+    let s = if json.is_file() {
+        read_json(json)
+    } else {
+        Value::Null
+    };
+    (o, s)
+}
+
+/// `uwbnav replay FILE --lockstep --record OUT`; asserts success.
+fn replay_lockstep(file: &Path, out: &Path, tag: &str) -> Value {
+    let json = out.with_extension("json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(file)
+        .args(["--lockstep", "--domain", &domain(tag), "--record"])
+        .arg(out)
+        .arg("--summary-json")
+        .arg(&json));
+    assert!(o.status.success(), "replay of {}: {}", file.display(), show(&o));
+    read_json(&json)
+}
+
+fn diff(a: &Path, b: &Path) -> Output {
+    run(uwbnav().arg("diff").arg(a).arg(b))
+}
+
+/// Two processes that keep both cores busy while they live.
+struct Load(Vec<Child>);
+
+impl Load {
+    fn both_cores() -> Self {
+        Load(
+            (0..2)
+                .map(|_| {
+                    Command::new("sh")
+                        .args(["-c", "while :; do :; done"])
+                        .stdout(Stdio::null())
+                        .spawn()
+                        .expect("sh")
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Drop for Load {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+#[test]
+fn a_launch_recording_replays_in_lockstep_bit_identically_even_under_load() {
+    let dir = scratch("lockstep");
+    let rec = dir.join("run.mcap");
+    let (o, s) = launch_recorded(
+        &["--time-scale", "10", "--seed", "5", "--domain", &domain("l")],
+        &rec,
+        &dir.join("s.json"),
+    );
+    assert!(o.status.success(), "{}", show(&o));
+    assert_eq!(s["recording"], rec.display().to_string());
+    for (topic, t) in s["recorded"].as_object().unwrap() {
+        assert_eq!(t["lost"], 0, "{topic}: {s}");
+    }
+    assert!(s["recorded"]["uwb/range"]["recorded"].as_u64().unwrap() > 100);
+    assert!(stdout(&o).contains("recording       "), "{}", stdout(&o));
+
+    let quiet = dir.join("quiet.mcap");
+    let r = replay_lockstep(&rec, &quiet, "q");
+    assert_eq!(r["estimates"], s["estimates"], "{r}");
+    let d = diff(&rec, &quiet);
+    assert!(d.status.success(), "{}", show(&d));
+
+    let loaded = dir.join("loaded.mcap");
+    {
+        let _load = Load::both_cores();
+        replay_lockstep(&rec, &loaded, "b");
+    }
+    let d = diff(&rec, &loaded);
+    assert!(d.status.success(), "under load: {}", show(&d));
+}
+
+#[test]
+fn every_committed_recording_replays_in_lockstep_identically() {
+    let dir = scratch("committed");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(project_root().join("recordings"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 3, "recordings/ holds {files:?}");
+    for (i, f) in files.iter().enumerate() {
+        assert!(
+            std::fs::metadata(f).unwrap().len() < 2 << 20,
+            "{} is over 2 MB",
+            f.display()
+        );
+        let out = dir.join(format!("{i}.mcap"));
+        replay_lockstep(f, &out, &format!("c{i}"));
+        let d = diff(f, &out);
+        assert!(d.status.success(), "{}: {}", f.display(), show(&d));
+    }
+}
+
+/// Fig. 4 with the goal so far that the run lasts `--duration` (v_max 0.15 m/s).
+fn long_run(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(project_root().join("launch/paper-fig4.toml")).unwrap();
+    let text = text
+        .replace("v_max = 1.0 ", "v_max = 0.15 ")
+        .replace("max_steps = 600", "max_steps = 2000");
+    assert!(text.contains("v_max = 0.15"), "paper-fig4.toml changed: {text}");
+    let p = dir.join("slow.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn the_recorder_loses_nothing_in_a_60_s_run_at_time_scale_10() {
+    let dir = scratch("lossless");
+    let rec = dir.join("run.mcap");
+    let launch = long_run(&dir);
+    let (o, s) = launch_recorded(
+        &[
+            launch.to_str().unwrap(),
+            "--time-scale",
+            "10",
+            "--duration",
+            "60",
+            "--domain",
+            &domain("z"),
+        ],
+        &rec,
+        &dir.join("s.json"),
+    );
+    // the run ends on --duration (exit 1), not at the goal
+    assert_eq!(s["ended"], "duration", "{}", show(&o));
+    assert!(s["sim_time_s"].as_f64().unwrap() >= 60.0, "{s}");
+    let topics = s["recorded"].as_object().unwrap();
+    for (topic, t) in topics {
+        assert_eq!(t["lost"], 0, "{topic} lost samples: {s}");
+    }
+    // 200 Hz of truth, 40 ranges and 10 odometry samples per simulated second
+    let n = |t: &str| topics[t]["recorded"].as_u64().unwrap();
+    assert!(n("sim/truth") >= 12_000, "{s}");
+    assert!(n("uwb/range") >= 2_390, "{s}");
+    assert!(n("odom/wheel") >= 595, "{s}");
+    // and what the summary counts is what the file holds
+    let info = run(uwbnav().arg("info").arg(&rec).arg("--json"));
+    assert!(info.status.success(), "{}", show(&info));
+    let info: Value = serde_json::from_slice(&info.stdout).unwrap();
+    for t in info["topics"].as_array().unwrap() {
+        let name = t["topic"].as_str().unwrap();
+        if let Some(r) = topics.get(name) {
+            assert_eq!(t["messages"], r["recorded"], "{name}");
+        }
+    }
+}
+
+#[test]
+fn a_launch_killed_with_sigkill_leaves_a_recording_that_replays_to_the_last_second() {
+    let dir = scratch("powerloss");
+    let rec = dir.join("run.mcap");
+    let launch = long_run(&dir);
+    let d = domain("k");
+    let mut child = uwbnav()
+        .arg("launch")
+        .arg(&launch)
+        .args(["--time-scale", "2", "--domain", &d, "--record"])
+        .arg(&rec)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let pgid = child.id() as i32;
+    // let it run 5 s of real time (10 s simulated), then cut the power of the whole group
+    let t0 = Instant::now();
+    std::thread::sleep(Duration::from_secs(5));
+    let killed_after = t0.elapsed().as_secs_f64();
+    let st = Command::new("kill")
+        .args(["-KILL", "--", &format!("-{pgid}")])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let _ = child.wait();
+    std::thread::sleep(Duration::from_millis(200));
+    // iceoryx2 leaves the killed processes' shared memory: remove the domain's
+    remove_domain_files(&d);
+
+    let info = run(uwbnav().arg("info").arg(&rec).arg("--json"));
+    assert!(info.status.success(), "{}", show(&info));
+    let info: Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(info["complete"], false, "{info}");
+
+    // replay what it holds
+    let out = dir.join("re.mcap");
+    let json = dir.join("re.json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&rec)
+        .args(["--lockstep", "--allow-truncated", "--domain", &domain("kr")])
+        .arg("--record")
+        .arg(&out)
+        .arg("--summary-json")
+        .arg(&json));
+    assert!(o.status.success(), "{}", show(&o));
+    let r = read_json(&json);
+    assert!(r["truncated_at"].as_u64().is_some(), "{r}");
+    // simulated time at the kill: 2x the real time since the start (minus the start-up,
+    // about 0.1 s); the file must hold all but the last second (2 s simulated) of it, with
+    // 0.5 s of real time allowed for a host pause
+    let info = run(uwbnav().arg("info").arg(&out).arg("--json"));
+    let info: Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert!(info["messages"].as_u64().unwrap() > 0, "{info}");
+    let held_s = truth_span_s(&rec);
+    let at_kill_s = 2.0 * killed_after;
+    assert!(
+        held_s >= at_kill_s - 2.0 * (1.0 + 0.5 + 0.2),
+        "the recording holds {held_s:.2} s of {at_kill_s:.2} s simulated"
+    );
+    assert!(r["estimates"].as_u64().unwrap() > 0, "{r}");
+}
+
+/// Simulated time covered by a recording's ground truth, s (from `uwbnav info --json`).
+fn truth_span_s(rec: &Path) -> f64 {
+    let o = run(uwbnav().arg("latency").arg(rec).arg("--json"));
+    assert!(o.status.success(), "{}", show(&o));
+    let recd = uwbnav_recording::read_file(rec).unwrap();
+    let samples = uwbnav_recording::channels::samples(&recd).unwrap();
+    samples
+        .iter()
+        .filter_map(|s| match s {
+            uwbnav_recording::channels::AnySample::Truth(t) => Some(t.header.stamp_ns),
+            _ => None,
+        })
+        .max()
+        .map_or(0.0, |ns| ns as f64 * 1e-9)
+}
+
+fn remove_domain_files(domain: &str) {
+    let prefix = format!("uwbnav_{domain}_");
+    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                dirs.push(e.path());
+            } else if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+#[test]
+fn the_latency_report_of_a_recording_agrees_with_the_live_summary() {
+    let dir = scratch("latency");
+    let rec = dir.join("run.mcap");
+    let (o, s) = launch_recorded(
+        &["--time-scale", "10", "--domain", &domain("t")],
+        &rec,
+        &dir.join("s.json"),
+    );
+    assert!(o.status.success(), "{}", show(&o));
+    let l = run(uwbnav().arg("latency").arg(&rec).arg("--json"));
+    assert!(l.status.success(), "{}", show(&l));
+    let l: Value = serde_json::from_slice(&l.stdout).unwrap();
+    for k in ["p50", "p90", "p99", "max", "count"] {
+        assert_eq!(l["e2e_us"][k], s["latency_us"][k], "{k}: {l} vs {s}");
+    }
+    for (hop, p) in s["latency_hops_us"].as_object().unwrap() {
+        assert_eq!(l["hops_us"][hop]["p50"], p["p50"], "{hop}");
+    }
+    let live: u64 = s["deadline_misses"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(l["deadline_misses_total"], live, "{l}");
+    // the text report has the histogram
+    let t = run(uwbnav().arg("latency").arg(&rec));
+    assert!(stdout(&t).contains('#'), "{}", stdout(&t));
+}
+
+/// A recording cut in the middle of its chunks.
+fn truncated(dir: &Path) -> PathBuf {
+    let files: Vec<PathBuf> = std::fs::read_dir(project_root().join("recordings"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    let bytes = std::fs::read(files.first().expect("a committed recording")).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    cut
+}
+
+#[test]
+fn a_truncated_recording_replays_its_complete_chunks_then_fails_naming_the_offset() {
+    let dir = scratch("truncated");
+    let cut = truncated(&dir);
+    let json = dir.join("s.json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&cut)
+        .args(["--lockstep", "--domain", &domain("x")])
+        .arg("--summary-json")
+        .arg(&json));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.contains("cut.mcap") && err.contains("truncated at byte"), "{err}");
+    // it did replay what was complete
+    let s = read_json(&json);
+    assert!(s["inputs"].as_u64().unwrap() > 0, "{s}");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&cut)
+        .args(["--lockstep", "--allow-truncated", "--domain", &domain("y")]));
+    assert!(o.status.success(), "{}", show(&o));
+}
+
+#[test]
+fn bad_files_get_a_clear_error_and_no_panic() {
+    let dir = scratch("badfiles");
+    let check = |file: &Path, expect: &str| {
+        let o = run(uwbnav()
+            .arg("replay")
+            .arg(file)
+            .args(["--lockstep", "--domain", &domain("e")]));
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{}: {}", file.display(), show(&o));
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(err.contains(expect), "{}: expected `{expect}` in {err}", file.display());
+    };
+    // not MCAP
+    let text = dir.join("notes.mcap");
+    std::fs::write(&text, "these are not the bytes you are looking for\n").unwrap();
+    check(&text, "is not an MCAP file");
+    // MCAP without the topics replay needs: a recording with only the truth
+    let only_truth = dir.join("truth.mcap");
+    let mut w = uwbnav_recording::RecordingWriter::create(&only_truth, "test").unwrap();
+    uwbnav_recording::channels::add_channels(&mut w).unwrap();
+    w.finish().unwrap();
+    check(&only_truth, "no uwb/range");
+    // a schema it does not know on a topic it reads
+    let foreign = dir.join("foreign.mcap");
+    let mut w = uwbnav_recording::RecordingWriter::create(&foreign, "test").unwrap();
+    w.add_topic("uwb/range", "other_msgs/msg/Range", "float32 range\n")
+        .unwrap();
+    w.write("uwb/range", 1, 1, &[0, 1, 0, 0, 0, 0, 128, 63]).unwrap();
+    w.finish().unwrap();
+    check(&foreign, "other_msgs/msg/Range");
+    // no file at all
+    check(&dir.join("missing.mcap"), "missing.mcap");
+}
