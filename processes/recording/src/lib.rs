@@ -6,6 +6,10 @@
 //! ROS 2 tools, rebuildable bit for bit into the samples that were on the wire, and readable
 //! up to the last flush when the robot lost power mid-write.
 //!
+//! - [`channels`]: the channels of a uwbnav recording: every IPC sample on its exact channel
+//!   (`uwbnav_msgs` schemas, bit-exact round trip), ROS mirrors for Foxglove, `sys/latency`.
+//! - [`latency`]: the one latency computation (tracker, records, percentiles) shared by the
+//!   launcher, the recorder and `uwbnav latency`.
 //! - [`ros2`]: CDR (through serde and the `cdr` crate) and the `ros2msg` definitions of the
 //!   standard messages we record (`geometry_msgs/...`, `std_msgs/Header`).
 //! - [`writer`]: MCAP, profile `ros2`, zstd chunks, a chunk closed and flushed at least once a
@@ -14,9 +18,16 @@
 //!   the byte offset where it stops; [`reader::recover`] rebuilds an indexed file from it.
 #![forbid(unsafe_code)]
 
+pub mod channels;
+pub mod latency;
 pub mod reader;
 pub mod ros2;
 pub mod writer;
+
+pub use channels::{
+    AnySample, DecodeError, add_channels, decode, samples, write_latency, write_sample,
+};
+pub use latency::{LatencyRecord, LatencyReport, LatencyTracker, Percentiles};
 
 pub use reader::{
     ReadError, RecordedChannel, RecordedMessage, Recording, RecoveryReport, Truncation, read_bytes,

@@ -37,6 +37,14 @@ pub enum WriteError {
         /// Why.
         source: mcap::McapError,
     },
+    /// A message could not be encoded as CDR.
+    #[error("cannot encode a message for {topic}: {source}")]
+    Encode {
+        /// The topic.
+        topic: String,
+        /// Why.
+        source: crate::ros2::CdrError,
+    },
     /// A message for a topic that was never added.
     #[error("topic {0} was not added to the recording")]
     UnknownTopic(String),
