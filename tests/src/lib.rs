@@ -4,6 +4,8 @@
 //! The binary is the one Cargo built next to the test executable (`target/<profile>/uwbnav`);
 //! the README's test command builds it first (`cargo build --workspace` before `cargo test`).
 
+pub mod recordings;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
