@@ -5,7 +5,9 @@
 //! the key and what was expected for a bad launch file) and a non-zero exit code, never a
 //! panic.
 
+mod diff;
 mod info;
+mod latency;
 mod launch;
 mod montecarlo;
 mod plot;
@@ -40,6 +42,9 @@ enum Command {
     Info(info::Args),
     /// Rebuild a readable, indexed recording from a truncated one.
     Recover(recover::Args),
+    // the long help of these two is their Args' documentation
+    Diff(diff::Args),
+    Latency(latency::Args),
     /// Run a Monte Carlo campaign (launch/campaigns/*.toml) over every core, or merge shards.
     Montecarlo(montecarlo::Args),
     /// Draw the potential field of a launch file or a simulated run.
@@ -53,6 +58,8 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate::main(args),
         Command::Info(args) => info::main(args),
         Command::Recover(args) => recover::main(args),
+        Command::Diff(args) => diff::main(args),
+        Command::Latency(args) => latency::main(args),
         Command::Montecarlo(args) => montecarlo::main(args),
         Command::Plot(args) => plot::main(args),
     };
