@@ -1,0 +1,434 @@
+//! `uwbnav diff` and `uwbnav latency` as a user runs them, on recordings with known content
+//! (tests/src/recordings.rs), and the Python real-client check when asked for.
+
+use std::path::{Path, PathBuf};
+
+use uwbnav_recording::channels::{AnySample, exact_schema_text, write_sample};
+use uwbnav_recording::{RecordingWriter, channels::EXACT_CHANNELS};
+use uwbnav_system_tests::recordings::{synthetic_samples, write_recording};
+use uwbnav_system_tests::{project_root, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_types::LaunchFile;
+use uwbnav_types::samples::*;
+
+fn launch_text() -> String {
+    let p = project_root().join("launch/paper-fig4.toml");
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The synthetic run of paper-fig4 (3 s: 30 estimates and commands).
+fn base_samples() -> Vec<AnySample> {
+    let lf = LaunchFile::from_toml_str(&launch_text(), "paper-fig4.toml").expect("launch file");
+    synthetic_samples(&lf, 3.0)
+}
+
+fn write(path: &Path, samples: &[AnySample]) {
+    write_recording(path, &launch_text(), 7, samples).expect("writing a recording");
+}
+
+/// Write `samples` to `dir/name` and return the path.
+fn recording(dir: &Path, name: &str, samples: &[AnySample]) -> PathBuf {
+    let p = dir.join(name);
+    write(&p, samples);
+    p
+}
+
+fn diff(a: &Path, b: &Path, extra: &[&str]) -> std::process::Output {
+    run(uwbnav().arg("diff").arg(a).arg(b).args(extra))
+}
+
+#[test]
+fn identical_recordings_diff_to_exit_0() {
+    let d = scratch("diff-same");
+    let s = base_samples();
+    let a = recording(&d, "a.mcap", &s);
+    let b = recording(&d, "b.mcap", &s);
+    let o = diff(&a, &b, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    let out = stdout(&o);
+    for t in [
+        "uwb/range",
+        "odom/wheel",
+        "estimate/pose",
+        "planner/command",
+        "sim/truth",
+    ] {
+        assert!(
+            out.lines()
+                .any(|l| l.starts_with(t) && l.contains("identical")),
+            "{t}: {out}"
+        );
+    }
+    assert!(
+        !out.contains("sys/health"),
+        "sys/* are not compared by default: {out}"
+    );
+}
+
+#[test]
+fn one_changed_estimate_field_is_named_with_its_topic_and_seq() {
+    let d = scratch("diff-field");
+    let a_s = base_samples();
+    let mut b_s = a_s.clone();
+    for s in &mut b_s {
+        if let AnySample::Estimate(e) = s
+            && e.header.seq == 5
+        {
+            e.y += 0.25;
+        }
+    }
+    let a = recording(&d, "a.mcap", &a_s);
+    let b = recording(&d, "b.mcap", &b_s);
+    let o = diff(&a, &b, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}{}", stdout(&o), stderr(&o));
+    let out = stdout(&o);
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("estimate/pose"))
+        .expect("a line for estimate/pose");
+    assert!(
+        line.contains("DIFFERS") && line.contains("y differs in 1 message, first at seq 5"),
+        "{line}"
+    );
+    assert!(
+        out.lines()
+            .any(|l| l.starts_with("planner/command") && l.contains("identical")),
+        "{out}"
+    );
+    let last = out.lines().last().unwrap_or("");
+    assert!(
+        last.contains("estimate/pose") && last.contains("seq 5") && last.contains('y'),
+        "the last line says what differs: {last}"
+    );
+    // the JSON report
+    let o = diff(&a, &b, &["--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(j["identical"], false);
+    let t = j["topics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["topic"] == "estimate/pose")
+        .unwrap();
+    assert_eq!(t["identical"], false);
+    assert_eq!(t["first_differing_seq"], 5);
+    assert_eq!(t["fields"].as_array().unwrap().len(), 1);
+    assert_eq!(t["fields"][0]["field"], "y");
+    assert_eq!(t["fields"][0]["first_seq"], 5);
+    assert!((t["fields"][0]["max_abs_diff"].as_f64().unwrap() - 0.25).abs() < 1e-9);
+    assert_eq!(t["count_a"], 30);
+}
+
+#[test]
+fn only_monotonic_stamps_changed_is_identical() {
+    let d = scratch("diff-mono");
+    let a_s = base_samples();
+    let shift = |h: &mut Header| {
+        h.origin_mono_ns += 1_000_000_007;
+        h.publish_mono_ns += 1_000_000_007;
+    };
+    let mut b_s = a_s.clone();
+    for s in &mut b_s {
+        match s {
+            AnySample::Range(x) => shift(&mut x.header),
+            AnySample::Odometry(x) => shift(&mut x.header),
+            AnySample::Estimate(x) => {
+                shift(&mut x.header);
+                x.oldest_origin_mono_ns += 3;
+            }
+            AnySample::Command(x) => shift(&mut x.header),
+            AnySample::Truth(x) => shift(&mut x.header),
+            AnySample::Health(x) => shift(&mut x.header),
+            AnySample::Progress(x) => shift(&mut x.header),
+            AnySample::Control(x) => shift(&mut x.header),
+        }
+    }
+    let a = recording(&d, "a.mcap", &a_s);
+    let b = recording(&d, "b.mcap", &b_s);
+    let o = diff(&a, &b, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+}
+
+#[test]
+fn missing_messages_are_differences() {
+    let d = scratch("diff-missing");
+    let a_s = base_samples();
+    let b_s: Vec<AnySample> = a_s
+        .iter()
+        .filter(|s| !matches!(s, AnySample::Command(c) if c.header.seq == 10 || c.header.seq == 11))
+        .copied()
+        .collect();
+    let a = recording(&d, "a.mcap", &a_s);
+    let b = recording(&d, "b.mcap", &b_s);
+    let o = diff(&a, &b, &[]);
+    assert_eq!(o.status.code(), Some(1), "{}{}", stdout(&o), stderr(&o));
+    let out = stdout(&o);
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("planner/command"))
+        .expect("a planner/command line");
+    assert!(
+        line.contains("30 messages in A, 28 in B") && line.contains("2 only in A (first seq 10)"),
+        "{line}"
+    );
+    // in the other direction, and restricted to a topic that does not differ
+    let o = diff(&b, &a, &["--topics", "planner/command"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stdout(&o).contains("2 only in B"), "{}", stdout(&o));
+    let o = diff(&a, &b, &["--topics", "uwb/range,estimate/pose"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
+}
+
+#[test]
+fn unreadable_inputs_exit_2_with_a_clear_message() {
+    let d = scratch("diff-errors");
+    let s = base_samples();
+    let a = recording(&d, "a.mcap", &s);
+    // not MCAP
+    let notes = d.join("notes.mcap");
+    std::fs::write(&notes, "just some text\n").unwrap();
+    let o = diff(&a, &notes, &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("not an MCAP file") && e.contains("notes.mcap"),
+        "{e}"
+    );
+    assert!(!e.contains("panicked"), "{e}");
+    // truncated
+    let bytes = std::fs::read(&a).unwrap();
+    let cut = d.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let o = diff(&a, &cut, &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("cut.mcap is truncated at byte"), "{e}");
+    assert!(e.contains("uwbnav recover"), "{e}");
+    // a topic in one file only: a recording without sim/truth
+    let no_truth = d.join("no-truth.mcap");
+    let mut w = RecordingWriter::create(&no_truth, "test").unwrap();
+    for (topic, schema) in EXACT_CHANNELS {
+        if topic != TOPIC_GROUND_TRUTH {
+            w.add_topic(topic, schema, &exact_schema_text(topic).unwrap())
+                .unwrap();
+        }
+    }
+    for x in s.iter().filter(|x| {
+        !matches!(
+            x,
+            AnySample::Truth(_) | AnySample::Estimate(_) | AnySample::Command(_)
+        )
+    }) {
+        write_sample(&mut w, x).unwrap();
+    }
+    w.finish().unwrap();
+    let o = diff(&a, &no_truth, &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("topic sim/truth is in")
+            && e.contains("but not in")
+            && e.contains("no-truth.mcap"),
+        "{e}"
+    );
+    // an unknown topic
+    let o = diff(&a, &a, &["--topics", "estimate/pos"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("`estimate/pos` is not a topic"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+fn header(seq: u64, origin: u64, publish: u64, cause: u64) -> Header {
+    Header {
+        seq,
+        stamp_ns: seq as i64 * 100_000_000,
+        origin_mono_ns: origin,
+        publish_mono_ns: publish,
+        cause_seq: cause,
+    }
+}
+
+/// 100 commands with e2e 13 .. 112 µs (acquisition -> range 2 µs, range -> estimate 10 µs,
+/// estimate -> command 1 .. 100 µs), one more on a degraded estimate and one holding (both
+/// left out), and health with deadline misses.
+fn known_latency_samples() -> Vec<AnySample> {
+    let mut out = Vec::new();
+    let t0 = 1_000_000_000u64;
+    for i in 0..102u64 {
+        let t = t0 + i * 100_000_000;
+        out.push(AnySample::Range(UwbRange {
+            header: header(i, t, t + 2_000, 0),
+            anchor_id: 1,
+            quality: 0,
+            anchor: [0.0; 3],
+            range: 1.0,
+            variance: 0.01,
+            epoch_ns: 0,
+            epoch: i,
+            slot: 0,
+            sweep_len: 1,
+        }));
+        out.push(AnySample::Estimate(PoseEstimate {
+            header: header(i, t, t + 12_000, i),
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+            cov: [0.0; 9],
+            oldest_origin_mono_ns: t,
+            flags: if i == 100 { pose_flags::DEGRADED } else { 0 },
+            ranges_used: 1,
+            ranges_rejected: 0,
+            epoch: i as u32,
+            trigger: 0,
+            reserved: 0,
+            last_range_seq: i,
+            last_odometry_seq: NO_SEQ,
+        }));
+        out.push(AnySample::Command(PlannerCommand {
+            header: header(i, t, t + 12_000 + (i % 100 + 1) * 1_000, i),
+            v: 0.0,
+            omega: 0.0,
+            alpha: 0.0,
+            gamma: 0.0,
+            v_goal: 0.0,
+            v_tilde: 0.0,
+            grad: [0.0; 2],
+            step: i as u32,
+            status: 0,
+            hold_reason: if i == 101 {
+                hold_reason::ESTIMATE_DEADLINE
+            } else {
+                hold_reason::NONE
+            },
+            trigger: 0,
+            reserved: 0,
+        }));
+    }
+    let health = |seq: u64, process: &str, streams: &[(&str, u64)]| {
+        let mut all = [StreamHealth::default(); MAX_STREAMS];
+        for (slot, (name, missed)) in all.iter_mut().zip(streams) {
+            slot.name = fixed_name(name);
+            slot.missed_deadlines = *missed;
+        }
+        AnySample::Health(Health {
+            header: header(seq, t0 + seq, t0 + 20_000_000_000 + seq, 0),
+            process: fixed_name(process),
+            pid: 1,
+            n_streams: streams.len() as u32,
+            streams: all,
+            cycle_overruns: 0,
+            cycles: 0,
+            state: health_state::RUNNING,
+            reserved: 0,
+        })
+    };
+    // earlier health samples say less: the last one of each process counts
+    out.push(health(
+        0,
+        "obf-estimator",
+        &[("uwb/range", 1), ("odom/wheel", 0)],
+    ));
+    out.push(health(
+        1,
+        "obf-estimator",
+        &[("uwb/range", 4), ("odom/wheel", 1)],
+    ));
+    out.push(health(0, "apf-planner", &[("estimate/pose", 2)]));
+    out.sort_by_key(|s| s.header().publish_mono_ns);
+    out
+}
+
+#[test]
+fn latency_of_known_records_gives_known_percentiles_and_json_keys() {
+    let d = scratch("latency");
+    let f = recording(&d, "lat.mcap", &known_latency_samples());
+    let o = run(uwbnav().arg("latency").arg(&f).arg("--json"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let keys: Vec<&str> = j.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    for k in [
+        "e2e_us",
+        "hops_us",
+        "deadline_misses",
+        "deadline_misses_total",
+    ] {
+        assert!(keys.contains(&k), "{k} in {keys:?}");
+    }
+    // hdrhistogram at 3 significant digits, then rounded to 0.1 µs
+    let near = |v: &serde_json::Value, want: f64| {
+        let got = v.as_f64().unwrap();
+        assert!((got - want).abs() <= want * 1e-3 + 0.05, "{got} vs {want}");
+    };
+    let e = &j["e2e_us"];
+    assert_eq!(e["count"], 100);
+    near(&e["p50"], 62.0);
+    near(&e["p90"], 102.0);
+    near(&e["p99"], 111.0);
+    near(&e["p999"], 112.0);
+    near(&e["max"], 112.0);
+    let hops = j["hops_us"].as_object().unwrap();
+    let mut names: Vec<&str> = hops.keys().map(|k| k.as_str()).collect();
+    names.sort_unstable();
+    assert_eq!(
+        names,
+        [
+            "estimate/pose -> planner/command",
+            "uwb-reader: acquisition -> uwb/range",
+            "uwb/range -> estimate/pose"
+        ]
+    );
+    near(&hops["uwb-reader: acquisition -> uwb/range"]["p50"], 2.0);
+    near(&hops["uwb/range -> estimate/pose"]["max"], 10.0);
+    near(&hops["estimate/pose -> planner/command"]["p50"], 50.0);
+    assert_eq!(hops["estimate/pose -> planner/command"]["count"], 100);
+    assert_eq!(j["deadline_misses"]["obf-estimator:uwb/range"], 4);
+    assert_eq!(j["deadline_misses"]["obf-estimator:odom/wheel"], 1);
+    assert_eq!(j["deadline_misses"]["apf-planner:estimate/pose"], 2);
+    assert_eq!(j["deadline_misses_total"], 7);
+    // the text: percentiles, the histogram, the misses
+    let o = run(uwbnav().arg("latency").arg(&f));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(out.contains("100 of 102 commands counted"), "{out}");
+    assert!(out.contains("latency e2e     p50 62.0 us"), "{out}");
+    assert!(out.contains("e2e histogram") && out.contains('#'), "{out}");
+    assert!(out.contains("deadline misses 7"), "{out}");
+    // not MCAP: exit 2, clear message
+    let notes = d.join("notes.mcap");
+    std::fs::write(&notes, "x").unwrap();
+    let o = run(uwbnav().arg("latency").arg(&notes));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not an MCAP file"), "{}", stderr(&o));
+}
+
+#[test]
+fn latency_of_the_synthetic_run_matches_its_hops() {
+    let d = scratch("latency-syn");
+    let f = recording(&d, "syn.mcap", &base_samples());
+    let o = run(uwbnav().arg("latency").arg(&f).arg("--json"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(j["e2e_us"]["count"], 30);
+    let e2e = j["e2e_us"]["p50"].as_f64().unwrap();
+    assert!((e2e - 133.0).abs() < 0.2, "3 + 50 + 80 µs: {e2e}");
+}
+
+/// The Python real-client check (needs PyPI for its venv the first time): run with
+/// `UWBNAV_PYTHON_CHECK=1`.
+#[test]
+fn python_readers_decode_a_synthetic_recording() {
+    if std::env::var_os("UWBNAV_PYTHON_CHECK").is_none() {
+        eprintln!("skipped: set UWBNAV_PYTHON_CHECK=1 to run tests/check_recordings.sh");
+        return;
+    }
+    let d = scratch("python");
+    let f = recording(&d, "syn.mcap", &base_samples());
+    let o = run(std::process::Command::new("bash")
+        .arg(project_root().join("tests/check_recordings.sh"))
+        .arg(&f));
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).contains("syn.mcap: ok"), "{}", stdout(&o));
+}
