@@ -1,7 +1,16 @@
 #!/usr/bin/env bash
 # The project's test command (README "Running the tests"): builds every binary in release
-# mode, then runs every test of the workspace against them. Needs only the Rust toolchain.
+# mode, runs every test of the workspace against them, then decodes every recording (the
+# committed ones, a fresh launch's, a synthetic one with every channel) with the real Python
+# MCAP readers. Needs the Rust toolchain and Python 3 with venv/pip (PyPI the first time).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --workspace --bins
 cargo test --release --workspace
+echo "== the Python mcap readers decode every recording (tests/check_recordings.sh)"
+t=$(mktemp -d)
+trap 'rm -rf "$t"' EXIT
+./target/release/uwbnav launch --time-scale 10 --domain "checkfresh$$" --record "$t/fresh.mcap" >"$t/launch.out" 2>&1 \
+  || { cat "$t/launch.out"; exit 1; }
+cargo run --release -q -p uwbnav-system-tests --example synthetic_recording -- "$t/synthetic.mcap"
+bash tests/check_recordings.sh recordings/*.mcap "$t/fresh.mcap" "$t/synthetic.mcap"

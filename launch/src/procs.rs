@@ -271,17 +271,17 @@ pub fn stop_in_order(procs: &mut [Proc], mut observe: impl FnMut() -> Result<()>
 }
 
 /// Wait until every process has created its ports (its first health sample says so); stop
-/// them all if one exits first, on Ctrl-C, or after [`CONNECT_TIMEOUT`]. `seen` gets every
-/// health sample.
+/// them all if one exits first, on Ctrl-C, or after [`CONNECT_TIMEOUT`]. `ready` holds the
+/// roles known to be ready (it grows); `seen` gets every health sample.
 pub fn connect(
     ipc: &Ipc,
     listener: &Listener<ipc::Service>,
     health: &mut Input<Health>,
     procs: &mut [Proc],
+    ready: &mut std::collections::BTreeSet<String>,
     mut seen: impl FnMut(&Health),
 ) -> Result<()> {
     let t0 = Instant::now();
-    let mut ready = std::collections::BTreeSet::new();
     let roles: std::collections::BTreeSet<&str> = procs.iter().map(|p| p.role).collect();
     let r = (|| -> Result<()> {
         while !roles.iter().all(|r| ready.contains(*r)) {
@@ -331,8 +331,9 @@ pub fn start_connected(
     let (first, rest) = specs.split_at(usize::from(
         specs.first().is_some_and(|s| s.role == "recorder"),
     ));
+    let mut ready = std::collections::BTreeSet::new();
     let mut procs = start(dir, first, who)?;
-    connect(ipc, listener, health, &mut procs, &mut seen)?;
+    connect(ipc, listener, health, &mut procs, &mut ready, &mut seen)?;
     match start(dir, rest, who) {
         Ok(more) => procs.extend(more),
         Err(e) => {
@@ -340,6 +341,6 @@ pub fn start_connected(
             return Err(e);
         }
     }
-    connect(ipc, listener, health, &mut procs, &mut seen)?;
+    connect(ipc, listener, health, &mut procs, &mut ready, &mut seen)?;
     Ok(procs)
 }

@@ -294,6 +294,9 @@ fn run(
     if args.looped {
         rargs.push("--loop".into());
     }
+    if args.record.is_some() {
+        rargs.push("--recorder".into());
+    }
     if let Some(d) = args.duration {
         rargs.extend(["--duration".into(), d.to_string()]);
     }

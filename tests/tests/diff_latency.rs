@@ -415,20 +415,3 @@ fn latency_of_the_synthetic_run_matches_its_hops() {
     let e2e = j["e2e_us"]["p50"].as_f64().unwrap();
     assert!((e2e - 133.0).abs() < 0.2, "3 + 50 + 80 µs: {e2e}");
 }
-
-/// The Python real-client check (needs PyPI for its venv the first time): run with
-/// `UWBNAV_PYTHON_CHECK=1`.
-#[test]
-fn python_readers_decode_a_synthetic_recording() {
-    if std::env::var_os("UWBNAV_PYTHON_CHECK").is_none() {
-        eprintln!("skipped: set UWBNAV_PYTHON_CHECK=1 to run tests/check_recordings.sh");
-        return;
-    }
-    let d = scratch("python");
-    let f = recording(&d, "syn.mcap", &base_samples());
-    let o = run(std::process::Command::new("bash")
-        .arg(project_root().join("tests/check_recordings.sh"))
-        .arg(&f));
-    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
-    assert!(stdout(&o).contains("syn.mcap: ok"), "{}", stdout(&o));
-}

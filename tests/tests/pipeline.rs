@@ -186,15 +186,19 @@ fn launch_agrees_with_simulate_on_the_same_scenario_and_seed() {
 /// SIGSTOP the uwb-reader for 300 ms of simulated time: the estimator reports the missed
 /// deadline on the uwb stream within two periods (in pipeline time, which a whole-machine
 /// pause does not advance), it dead-reckons and flags the estimates degraded, the planner
-/// holds, and after SIGCONT the run still reaches the goal.
+/// holds, and after SIGCONT the run still reaches the goal. Its recording then replays in
+/// lockstep bit-identically: the wall-clock deadline events are repeated where they happened.
 #[test]
 fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
     let dir = scratch("fault");
     let json = dir.join("s.json");
+    let rec = dir.join("stall.mcap");
     let d = domain("c");
     let k = 2.0;
     let mut child = uwbnav()
-        .args(["launch", "--no-record", "--time-scale", "2", "--seed", "3", "--domain", &d])
+        .args(["launch", "--time-scale", "2", "--seed", "3", "--domain", &d])
+        .arg("--record")
+        .arg(&rec)
         .arg("--summary-json")
         .arg(&json)
         .stdout(Stdio::null())
@@ -264,6 +268,25 @@ fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
         s["holding_commands"].as_u64().unwrap_or(0) >= 1,
         "the planner did not hold: {s}"
     );
+
+    // the deadline events replay where they happened
+    let re = dir.join("replayed.mcap");
+    let rjson = dir.join("r.json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&rec)
+        .args(["--lockstep", "--domain", &domain("cr"), "--record"])
+        .arg(&re)
+        .arg("--summary-json")
+        .arg(&rjson));
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let r = read_json(&rjson);
+    assert!(
+        r["deadline_events_repeated"].as_u64().unwrap() >= 2,
+        "no deadline event repeated: {r}"
+    );
+    let o = run(uwbnav().arg("diff").arg(&rec).arg(&re));
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
 }
 
 /// Two pipelines at once, in two domains, on two scenarios: neither sees the other's

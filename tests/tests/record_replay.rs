@@ -6,8 +6,8 @@
 
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
-use std::path::{Path, PathBuf};
 use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -49,7 +49,12 @@ fn replay_lockstep(file: &Path, out: &Path, tag: &str) -> Value {
         .arg(out)
         .arg("--summary-json")
         .arg(&json));
-    assert!(o.status.success(), "replay of {}: {}", file.display(), show(&o));
+    assert!(
+        o.status.success(),
+        "replay of {}: {}",
+        file.display(),
+        show(&o)
+    );
     read_json(&json)
 }
 
@@ -90,7 +95,14 @@ fn a_launch_recording_replays_in_lockstep_bit_identically_even_under_load() {
     let dir = scratch("lockstep");
     let rec = dir.join("run.mcap");
     let (o, s) = launch_recorded(
-        &["--time-scale", "10", "--seed", "5", "--domain", &domain("l")],
+        &[
+            "--time-scale",
+            "10",
+            "--seed",
+            "5",
+            "--domain",
+            &domain("l"),
+        ],
         &rec,
         &dir.join("s.json"),
     );
@@ -147,7 +159,10 @@ fn long_run(dir: &Path) -> PathBuf {
     let text = text
         .replace("v_max = 1.0 ", "v_max = 0.15 ")
         .replace("max_steps = 600", "max_steps = 2000");
-    assert!(text.contains("v_max = 0.15"), "paper-fig4.toml changed: {text}");
+    assert!(
+        text.contains("v_max = 0.15"),
+        "paper-fig4.toml changed: {text}"
+    );
     let p = dir.join("slow.toml");
     std::fs::write(&p, text).unwrap();
     p
@@ -178,10 +193,10 @@ fn the_recorder_loses_nothing_in_a_60_s_run_at_time_scale_10() {
     for (topic, t) in topics {
         assert_eq!(t["lost"], 0, "{topic} lost samples: {s}");
     }
-    // 200 Hz of truth, 40 ranges and 10 odometry samples per simulated second
+    // 200 Hz of truth, 30 ranges (3 anchors) and 10 odometry samples per simulated second
     let n = |t: &str| topics[t]["recorded"].as_u64().unwrap();
     assert!(n("sim/truth") >= 12_000, "{s}");
-    assert!(n("uwb/range") >= 2_390, "{s}");
+    assert!(n("uwb/range") >= 1_790, "{s}"); // 3 anchors: 30 per s
     assert!(n("odom/wheel") >= 595, "{s}");
     // and what the summary counts is what the file holds
     let info = run(uwbnav().arg("info").arg(&rec).arg("--json"));
@@ -245,35 +260,20 @@ fn a_launch_killed_with_sigkill_leaves_a_recording_that_replays_to_the_last_seco
     assert!(o.status.success(), "{}", show(&o));
     let r = read_json(&json);
     assert!(r["truncated_at"].as_u64().is_some(), "{r}");
-    // simulated time at the kill: 2x the real time since the start (minus the start-up,
-    // about 0.1 s); the file must hold all but the last second (2 s simulated) of it, with
-    // 0.5 s of real time allowed for a host pause
-    let info = run(uwbnav().arg("info").arg(&out).arg("--json"));
+    // the file spans (in CLOCK_MONOTONIC, the log time) all but the last second before the
+    // kill: allow 1 s for the last flush, 0.5 s for the start-up before the first message
+    // and 0.5 s for a host pause
+    let info = run(uwbnav().arg("info").arg(&rec).arg("--json"));
     let info: Value = serde_json::from_slice(&info.stdout).unwrap();
-    assert!(info["messages"].as_u64().unwrap() > 0, "{info}");
-    let held_s = truth_span_s(&rec);
-    let at_kill_s = 2.0 * killed_after;
+    let held_s = info["duration_s"].as_f64().unwrap();
     assert!(
-        held_s >= at_kill_s - 2.0 * (1.0 + 0.5 + 0.2),
-        "the recording holds {held_s:.2} s of {at_kill_s:.2} s simulated"
+        held_s >= killed_after - 2.0,
+        "the recording spans {held_s:.2} s of the {killed_after:.2} s before the kill: {info}"
     );
+    let out_info = run(uwbnav().arg("info").arg(&out).arg("--json"));
+    let out_info: Value = serde_json::from_slice(&out_info.stdout).unwrap();
+    assert!(out_info["messages"].as_u64().unwrap() > 0, "{out_info}");
     assert!(r["estimates"].as_u64().unwrap() > 0, "{r}");
-}
-
-/// Simulated time covered by a recording's ground truth, s (from `uwbnav info --json`).
-fn truth_span_s(rec: &Path) -> f64 {
-    let o = run(uwbnav().arg("latency").arg(rec).arg("--json"));
-    assert!(o.status.success(), "{}", show(&o));
-    let recd = uwbnav_recording::read_file(rec).unwrap();
-    let samples = uwbnav_recording::channels::samples(&recd).unwrap();
-    samples
-        .iter()
-        .filter_map(|s| match s {
-            uwbnav_recording::channels::AnySample::Truth(t) => Some(t.header.stamp_ns),
-            _ => None,
-        })
-        .max()
-        .map_or(0.0, |ns| ns as f64 * 1e-9)
 }
 
 fn remove_domain_files(domain: &str) {
@@ -349,14 +349,19 @@ fn a_truncated_recording_replays_its_complete_chunks_then_fails_naming_the_offse
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     assert!(!err.contains("panicked"), "{err}");
-    assert!(err.contains("cut.mcap") && err.contains("truncated at byte"), "{err}");
+    assert!(
+        err.contains("cut.mcap") && err.contains("truncated at byte"),
+        "{err}"
+    );
     // it did replay what was complete
     let s = read_json(&json);
     assert!(s["inputs"].as_u64().unwrap() > 0, "{s}");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&cut)
-        .args(["--lockstep", "--allow-truncated", "--domain", &domain("y")]));
+    let o = run(uwbnav().arg("replay").arg(&cut).args([
+        "--lockstep",
+        "--allow-truncated",
+        "--domain",
+        &domain("y"),
+    ]));
     assert!(o.status.success(), "{}", show(&o));
 }
 
@@ -364,14 +369,19 @@ fn a_truncated_recording_replays_its_complete_chunks_then_fails_naming_the_offse
 fn bad_files_get_a_clear_error_and_no_panic() {
     let dir = scratch("badfiles");
     let check = |file: &Path, expect: &str| {
-        let o = run(uwbnav()
-            .arg("replay")
-            .arg(file)
-            .args(["--lockstep", "--domain", &domain("e")]));
+        let o =
+            run(uwbnav()
+                .arg("replay")
+                .arg(file)
+                .args(["--lockstep", "--domain", &domain("e")]));
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{}: {}", file.display(), show(&o));
         assert!(!err.contains("panicked"), "{err}");
-        assert!(err.contains(expect), "{}: expected `{expect}` in {err}", file.display());
+        assert!(
+            err.contains(expect),
+            "{}: expected `{expect}` in {err}",
+            file.display()
+        );
     };
     // not MCAP
     let text = dir.join("notes.mcap");
@@ -388,7 +398,8 @@ fn bad_files_get_a_clear_error_and_no_panic() {
     let mut w = uwbnav_recording::RecordingWriter::create(&foreign, "test").unwrap();
     w.add_topic("uwb/range", "other_msgs/msg/Range", "float32 range\n")
         .unwrap();
-    w.write("uwb/range", 1, 1, &[0, 1, 0, 0, 0, 0, 128, 63]).unwrap();
+    w.write("uwb/range", 1, 1, &[0, 1, 0, 0, 0, 0, 128, 63])
+        .unwrap();
     w.finish().unwrap();
     check(&foreign, "other_msgs/msg/Range");
     // no file at all

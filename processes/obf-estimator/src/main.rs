@@ -343,30 +343,45 @@ fn run(cli: Cli) -> Result<()> {
                 uwb_missed = id.has_missed_deadline(&g_uwb);
             }
             let (odo_n, uwb_n) = (odo.health.received, uwb.health.received);
+            obuf.clear();
+            rbuf.clear();
             if id.has_event_from(&g_odo) {
-                obuf.clear();
                 odo.drain(&odo_listener, |o| obuf.push(o))?;
-                for o in obuf.iter() {
-                    if !st.on_odometry(*o) {
+            }
+            if id.has_event_from(&g_uwb) {
+                uwb.drain(&uwb_listener, |r| rbuf.push(r))?;
+            }
+            // one sample at a time, in publication order, each followed by the completion
+            // check: a wake-up that brings several samples (a reader catching up after a
+            // stall) has the same outcome as samples arriving one by one, which is what
+            // lockstep replay feeds
+            let (mut i, mut j) = (0, 0);
+            while i < obuf.len() || j < rbuf.len() {
+                let odo_first = j == rbuf.len()
+                    || (i < obuf.len()
+                        && obuf[i].header.publish_mono_ns <= rbuf[j].header.publish_mono_ns);
+                if odo_first {
+                    if !st.on_odometry(obuf[i]) {
                         odo.reject();
                     }
+                    i += 1;
+                } else {
+                    if !st.on_range(rbuf[j])? {
+                        uwb.reject();
+                    }
+                    j += 1;
                 }
-            } else if odo_missed
+                st.try_complete()?;
+            }
+            if !id.has_event_from(&g_odo)
+                && odo_missed
                 && odo.missed_deadline()
                 && st.sweep.is_some()
                 && st.fresh() == st.m
             {
                 st.update(Trigger::OdometryDeadline)?;
             }
-            if id.has_event_from(&g_uwb) {
-                rbuf.clear();
-                uwb.drain(&uwb_listener, |r| rbuf.push(r))?;
-                for r in rbuf.iter() {
-                    if !st.on_range(*r)? {
-                        uwb.reject();
-                    }
-                }
-            } else if uwb_missed && uwb.missed_deadline() {
+            if !id.has_event_from(&g_uwb) && uwb_missed && uwb.missed_deadline() {
                 st.update(Trigger::UwbDeadline)?;
             }
             st.try_complete()?;

@@ -20,9 +20,10 @@
 //!
 //! The writer closes a chunk and flushes the file at least once a second, so a crash or a
 //! power cut loses at most the last second. A metadata record `uwbnav` holds the launch file,
-//! its anchors, the seed, the version and the source of the data. Every 50 ms the recorder
-//! publishes a [`Progress`] watermark per data topic (the highest seq it holds), so the
-//! launcher can stop it only once it has everything. At exit it writes its account (per
+//! its anchors, the seed, the version and the source of the data. Every 50 ms, and whenever
+//! 32 new samples of a topic arrived, the recorder publishes a [`Progress`] watermark per data
+//! topic (the highest seq it holds), so that a replayer does not outrun it and a launcher
+//! stops it only once it has everything. At exit it writes its account (per
 //! topic: recorded, lost) to `--stats` and into the file as the metadata record
 //! `uwbnav.recorder`.
 
@@ -47,6 +48,9 @@ const POLL: Duration = Duration::from_millis(1);
 const CHANNEL: usize = 16_384;
 /// Period of the recorder's watermarks.
 const WATERMARK_PERIOD: Duration = Duration::from_millis(50);
+/// A topic's watermark is also published as soon as this many new samples arrived, so that a
+/// replayer that keeps within the recorder's queue (see the replayer) is never held up long.
+const WATERMARK_EVERY: u64 = 32;
 /// The topics whose watermarks the recorder publishes (its own `sys/progress` is not one:
 /// publishing on it would feed itself).
 const DATA_TOPICS: [&str; 5] = [
@@ -74,7 +78,9 @@ struct Cli {
     source: String,
 }
 
-/// What the receive thread hands to the writer.
+/// What the receive thread hands to the writer (by value, on purpose: no allocation per
+/// sample; the channel's slots are the size of the largest sample).
+#[allow(clippy::large_enum_variant)]
 enum Msg {
     Sample(AnySample),
     Latency(LatencyRecord, u64),
@@ -189,6 +195,9 @@ struct ReceiveSide {
     /// Latest pipeline time seen (the truth's).
     stamp: i64,
     tx: Sender<Msg>,
+    watermarks: Watermarks,
+    /// The watermark last published per data topic.
+    announced: BTreeMap<&'static str, u64>,
 }
 
 impl ReceiveSide {
@@ -208,6 +217,24 @@ impl ReceiveSide {
                 hand_over(&self.tx, Msg::Latency(l, t), &mut self.channel_full)?;
             }
             hand_over(&self.tx, Msg::Sample(s), &mut self.channel_full)?;
+        }
+        self.announce(false)
+    }
+
+    /// Publish the watermarks of the data topics that moved: all of them when `all`, else
+    /// those [`WATERMARK_EVERY`] samples or more ahead of their last one.
+    fn announce(&mut self, all: bool) -> Result<()> {
+        for (topic, seq) in &self.held {
+            let last = self.announced.get(topic).copied();
+            let due = match last {
+                None => true,
+                Some(l) if *seq == l => false,
+                Some(l) => all || seq.saturating_sub(l) >= WATERMARK_EVERY,
+            };
+            if due {
+                self.watermarks.publish(topic, *seq, 0, self.stamp)?;
+                self.announced.insert(topic, *seq);
+            }
         }
         Ok(())
     }
@@ -274,7 +301,7 @@ fn metadata(cli: &Cli, lf: &uwbnav_types::LaunchFile) -> Result<BTreeMap<String,
 fn run(cli: Cli) -> Result<()> {
     let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
     let inputs = Inputs::new(&ipc)?;
-    let mut watermarks = Watermarks::new(&ipc, ROLE)?;
+    let watermarks = Watermarks::new(&ipc, ROLE)?;
     let mut health = HealthReporter::new(&ipc, ROLE)?;
 
     let library = format!("uwbnav-recorder {}", env!("CARGO_PKG_VERSION"));
@@ -298,20 +325,16 @@ fn run(cli: Cli) -> Result<()> {
         held: BTreeMap::new(),
         stamp: 0,
         tx,
+        watermarks,
+        announced: BTreeMap::new(),
     };
-    let mut announced: BTreeMap<&'static str, u64> = BTreeMap::new();
     let (mut last_watermarks, mut last_health) = (Instant::now(), Instant::now());
     let result = (|| -> Result<()> {
         loop {
             rx_side.receive()?;
             if last_watermarks.elapsed() >= WATERMARK_PERIOD {
                 last_watermarks = Instant::now();
-                for (topic, seq) in &rx_side.held {
-                    if announced.get(topic) != Some(seq) {
-                        watermarks.publish(topic, *seq, 0, rx_side.stamp)?;
-                        announced.insert(topic, *seq);
-                    }
-                }
+                rx_side.announce(true)?;
             }
             if last_health.elapsed() >= Duration::from_secs(1) {
                 last_health = Instant::now();

@@ -18,6 +18,10 @@
 //!   the command). The outputs are then bit-identical to the recorded ones when the code is
 //!   unchanged, however loaded the machine is.
 //!
+//! With `--recorder` (a recorder records the replay) it never publishes a topic more than
+//! half the recorder's queue ahead of the recorder's watermark on it, so the recording of a
+//! replay loses nothing however fast the replay runs or however loaded the machine is.
+//!
 //! The launcher (`uwbnav replay`) starts it with the estimator, the planner and a recorder,
 //! waits for every process's ready health sample and sends the start signal. At the end the
 //! replayer publishes a watermark on the pseudo-input `replay` (the number of inputs it
@@ -36,6 +40,9 @@ use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_types::samples::*;
 
 const ROLE: &str = "replayer";
+/// How far ahead of the recorder's watermark of a topic the replayer may publish: well
+/// inside the recorder's queue ([`uwbnav_node::RECORDER_BUFFER`]).
+const RECORDER_WINDOW: u64 = (uwbnav_node::RECORDER_BUFFER / 2) as u64;
 /// How long a lockstep step may take before the replay is declared stuck (generous: the
 /// host may pause this machine, and a loaded machine is slow).
 const STEP_TIMEOUT: Duration = Duration::from_secs(20);
@@ -65,6 +72,10 @@ struct Cli {
     /// Replay at most S seconds (pipeline time).
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
+    /// A recorder records this replay: never publish more than its queue holds ahead of its
+    /// watermarks.
+    #[arg(long)]
+    recorder: bool,
     /// Topics to replay (comma separated).
     #[arg(
         long,
@@ -162,6 +173,27 @@ impl Pipeline {
                 bail!("stopped while waiting for {what}");
             }
         }
+    }
+
+    /// Wait until the recorder holds every sample of `topic` up to `seq - RECORDER_WINDOW`.
+    fn wait_recorder(&mut self, ipc: &Ipc, topic: &'static str, seq: u64) -> Result<()> {
+        let Some(need) = seq.checked_sub(RECORDER_WINDOW) else {
+            return Ok(());
+        };
+        if self
+            .mark("recorder", topic)
+            .is_some_and(|m| m.watermark >= need)
+        {
+            return Ok(());
+        }
+        self.wait(
+            ipc,
+            &format!("the recorder receiving {topic} {need}"),
+            |p| {
+                p.mark("recorder", topic)
+                    .is_some_and(|m| m.watermark >= need)
+            },
+        )
     }
 
     /// Estimates the estimator has published so far.
@@ -362,6 +394,9 @@ fn run(cli: Cli) -> Result<()> {
             }
             let seq = s.header().seq;
             stamp = stamp.max(s.header().stamp_ns);
+            if cli.recorder {
+                pipe.wait_recorder(&ipc, s.topic(), seq)?;
+            }
             match s {
                 AnySample::Range(r) => {
                     out.range.republish(r, true)?;
