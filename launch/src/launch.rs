@@ -3,13 +3,15 @@
 //!
 //! The launcher starts the process set (robot-sim, uwb-reader, encoder-reader, obf-estimator,
 //! apf-planner: the binaries next to the running `uwbnav`), each with its role as program
-//! name and `--domain NAME` on its command line. It waits until each has created its ports
-//! (its first health sample says so) and then sends the start signal: robot-sim starts
-//! simulated time. It observes every topic as one more subscriber, shows a status line, and
+//! name and `--domain NAME` on its command line, and before them, alone, the recorder (unless
+//! `--no-record`), so that it is subscribed to every topic before anything is published. It
+//! waits until each has created its ports (its first health sample says so) and then sends
+//! the start signal: robot-sim starts simulated time. It observes every topic as one more subscriber, shows a status line, and
 //! ends the run on goal reached, on `--duration` (simulated seconds), on the planner's step
 //! limit, when a process dies, or on Ctrl-C. It stops every process (SIGTERM, SIGKILL after
-//! 3 s), removes what the domain left in shared memory, and prints a summary (JSON with
-//! `--summary-json`).
+//! 3 s; the recorder last, once it can have read everything), removes what the domain left
+//! in shared memory, and prints a summary (JSON with `--summary-json`) with the recorder's
+//! account of what it recorded and lost.
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::IsTerminal;
