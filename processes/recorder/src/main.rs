@@ -7,9 +7,10 @@
 //!
 //! Two threads, so that receiving never waits on compression or the disk:
 //!
-//! - the **receive thread** (the process's main thread) polls every topic each millisecond
-//!   with the deepest queues the services allow ([`uwbnav_node::RECORDER_BUFFER`]: 128 ms of
-//!   the fastest stream at `--time-scale 10`). It is a poller, not a listener, so publishers
+//! - the **receive thread** (the process's main thread) polls every topic every 20 ms
+//!   divided by the time scale (at least every 1 ms) with the deepest queues the services
+//!   allow ([`uwbnav_node::RECORDER_BUFFER`]: 1.28 s of the fastest stream, the 200 Hz truth,
+//!   divided by the time scale: 64 poll periods). It is a poller, not a listener, so publishers
 //!   do not pay a wake-up for it. It orders each batch by publication time, counts the gaps
 //!   in every publisher's `seq` (lost samples), derives the latency of every command
 //!   (`sys/latency`, from the one [`LatencyTracker`] the launcher and `uwbnav latency` use
@@ -42,8 +43,12 @@ use uwbnav_recording::{RecordingWriter, WriteError};
 use uwbnav_types::samples::*;
 
 const ROLE: &str = "recorder";
-/// Poll period of the receive thread.
-const POLL: Duration = Duration::from_millis(1);
+/// Poll period of the receive thread at `--time-scale 1`, divided by the time scale (at
+/// least [`MIN_POLL`]): 20 ms is 1/64 of what the queues hold of the fastest stream (256
+/// samples of the 200 Hz truth), and costs a fraction of a percent of a core.
+const POLL_1X: Duration = Duration::from_millis(20);
+/// The shortest poll period.
+const MIN_POLL: Duration = Duration::from_millis(1);
 /// Capacity of the hand-over channel (about two seconds of every topic at `--time-scale 10`).
 const CHANNEL: usize = 16_384;
 /// Period of the recorder's watermarks.
@@ -329,6 +334,7 @@ fn run(cli: Cli) -> Result<()> {
         announced: BTreeMap::new(),
     };
     let (mut last_watermarks, mut last_health) = (Instant::now(), Instant::now());
+    let poll = POLL_1X.div_f64(cli.node.time_scale).max(MIN_POLL);
     let result = (|| -> Result<()> {
         loop {
             rx_side.receive()?;
@@ -341,7 +347,7 @@ fn run(cli: Cli) -> Result<()> {
                 health.cycles += 1;
                 health.publish(health_state::RUNNING, rx_side.stamp, &[])?;
             }
-            if !uwbnav_node::sleep(&ipc, POLL) {
+            if !uwbnav_node::sleep(&ipc, poll) {
                 // what arrived while the stop request did
                 return rx_side.receive();
             }
