@@ -405,3 +405,70 @@ fn bad_files_get_a_clear_error_and_no_panic() {
     // no file at all
     check(&dir.join("missing.mcap"), "missing.mcap");
 }
+
+#[test]
+fn rate_mode_keeps_the_recorded_spacing_and_windows_and_loops_select_what_is_replayed() {
+    let dir = scratch("ratemode");
+    let file = project_root().join("recordings/fig4-tm.mcap");
+    let summary = |args: &[&str], tag: &str| -> Value {
+        let json = dir.join(format!("{tag}.json"));
+        let o = run(uwbnav()
+            .arg("replay")
+            .arg(&file)
+            .args(args)
+            .args(["--domain", &domain(tag)])
+            .arg("--summary-json")
+            .arg(&json));
+        assert!(o.status.success(), "{args:?}: {}", show(&o));
+        read_json(&json)
+    };
+    // the whole file at 2x its recorded spacing: it was recorded at 10x (10.2 s simulated in
+    // about 1 s), so about 0.5 s, never much faster
+    let all = summary(&["--rate", "2"], "r2");
+    let n = all["inputs"].as_u64().unwrap();
+    assert!(n > 2000, "{all}");
+    let t = all["real_time_s"].as_f64().unwrap();
+    assert!(t > 0.4, "2x of a 1 s recording took {t} s: {all}");
+    assert!(all["estimates"].as_u64().unwrap() > 90, "{all}");
+    // a window of 3 s of pipeline time from 2 s on: about 3/10.2 of the inputs
+    let w = summary(
+        &["--lockstep", "--start-offset", "2", "--duration", "3"],
+        "w",
+    );
+    let k = w["inputs"].as_u64().unwrap() as f64 / n as f64;
+    assert!(
+        (0.25..0.35).contains(&k),
+        "window holds {k} of the inputs: {w}"
+    );
+    // only the ranges and the odometry: the same estimates as with the truth
+    let s = summary(&["--lockstep", "--topics", "uwb/range,odom/wheel"], "t");
+    assert!(s["inputs"].as_u64().unwrap() < n / 4, "{s}");
+    let full = summary(&["--lockstep"], "f");
+    assert_eq!(s["estimates"], full["estimates"], "{s}");
+
+    // --loop goes on past the end until Ctrl-C
+    let json = dir.join("loop.json");
+    let mut child = uwbnav()
+        .arg("replay")
+        .arg(&file)
+        .args(["--rate", "4", "--loop", "--domain", &domain("lp")])
+        .arg("--summary-json")
+        .arg(&json)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    let l = read_json(&json);
+    assert!(
+        l["inputs"].as_u64().unwrap_or(0) > n,
+        "looped replay published no more than one pass: {l}"
+    );
+}

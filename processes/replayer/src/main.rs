@@ -312,7 +312,12 @@ fn run(cli: Cli) -> Result<()> {
     } else {
         Default::default()
     };
-    let max_seq = inputs.iter().map(|s| s.header().seq).max().unwrap_or(0);
+    // per topic, so that a looped pass continues each topic's seqs without a gap
+    let mut seq_spans: std::collections::HashMap<&'static str, u64> = Default::default();
+    for s in &inputs {
+        let e = seq_spans.entry(s.topic()).or_default();
+        *e = (*e).max(s.header().seq + 1);
+    }
     let last_stamp = inputs
         .iter()
         .map(|s| s.header().stamp_ns)
@@ -326,11 +331,7 @@ fn run(cli: Cli) -> Result<()> {
         })
         .max()
         .unwrap_or(0);
-    let (seq_span, time_span, epoch_span) = (
-        max_seq + 1,
-        last_stamp - first_stamp + 1_000_000_000,
-        max_epoch + 1,
-    );
+    let (time_span, epoch_span) = (last_stamp - first_stamp + 1_000_000_000, max_epoch + 1);
 
     let ipc = Ipc::new(&cli.domain, ROLE)?;
     let mut out = Outputs {
@@ -378,14 +379,22 @@ fn run(cli: Cli) -> Result<()> {
     let mut stamp = 0i64;
     let t0 = Instant::now();
     let m0 = inputs.first().map_or(0, |s| s.header().publish_mono_ns);
+    // a pass of a looped replay lasts the recorded span plus 100 ms (before the scaling)
+    let mono_span = inputs
+        .iter()
+        .map(|s| s.header().publish_mono_ns)
+        .max()
+        .map_or(0, |m| m.saturating_sub(m0))
+        + 100_000_000;
     let mut pass = 0u64;
     'passes: loop {
         for s in &inputs {
+            let seq_span = seq_spans.get(s.topic()).copied().unwrap_or(0);
             let s = shifted(*s, pass, seq_span, time_span, epoch_span);
             if !cli.lockstep {
                 // the recorded spacing, scaled; passes follow each other by one period
                 let due_ns = (s.header().publish_mono_ns.saturating_sub(m0) as f64 / rate) as u64
-                    + pass * (time_span as f64 / rate) as u64;
+                    + pass * (mono_span as f64 / rate) as u64;
                 let due = Duration::from_nanos(due_ns);
                 let now = t0.elapsed();
                 if due > now && !uwbnav_node::sleep(&ipc, due - now) {
