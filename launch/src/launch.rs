@@ -29,6 +29,7 @@ use uwbnav_node::{Ipc, check_domain, check_time_scale, mono_ns};
 use uwbnav_recording::channels::AnySample;
 use uwbnav_recording::latency::{LatencyReport, LatencyTracker, Percentiles};
 use uwbnav_types::LaunchFile;
+use uwbnav_types::config::RestartPolicy;
 use uwbnav_types::samples::*;
 
 pub use crate::procs::ProcessReport;
@@ -171,6 +172,8 @@ pub struct Summary {
     pub leftover_files: Vec<String>,
     /// The recording (none with `--no-record`).
     pub recording: Option<String>,
+    /// Its parts: the recording, then one more per restart of the recorder.
+    pub recording_parts: Vec<String>,
     /// What the recorder recorded and lost, per topic.
     pub recorded: BTreeMap<String, TopicRecord>,
     /// Times the recorder's hand-over channel was full.
@@ -189,7 +192,8 @@ struct Observed {
     holding: u64,
     reached_at: Option<i64>,
     step_limit: bool,
-    health: BTreeMap<String, Health>,
+    /// The last health sample of each process incarnation, by (role, pid).
+    health: BTreeMap<(String, u32), Health>,
     health_pids: std::collections::BTreeSet<u32>,
     last_step: u32,
 }
@@ -375,6 +379,8 @@ fn run(
         .attach_interval(Duration::from_millis(5))
         .map_err(|e| anyhow!("attach: {e:?}"))?;
     let mut ticks = 0u64;
+    let mut restarted_sim = false;
+    let mut parts: Vec<PathBuf> = record.map(Path::to_path_buf).into_iter().collect();
     let mut ended: Option<String> = None;
     let mut failure: Option<anyhow::Error> = None;
     let mut last_truth_at = Instant::now();
@@ -411,23 +417,95 @@ fn run(
                     _ => {}
                 }
             })?;
+            let mut sim_ready = false;
             health.drain(&l_health, |h| {
                 obs.health_pids.insert(h.pid);
-                obs.health.insert(name_str(&h.process), h);
+                sim_ready |= h.state == health_state::READY && name_str(&h.process) == "robot-sim";
+                obs.health.insert((name_str(&h.process), h.pid), h);
             })?;
+            if sim_ready && restarted_sim {
+                // a restarted robot-sim waits for the start signal, like the first
+                restarted_sim = false;
+                control.publish(0, mono_ns(), 0, |header| Control {
+                    header,
+                    command: control_command::START,
+                    reserved: 0,
+                    input: [0; NAME_LEN],
+                })?;
+            }
             prog.poll(|_| {})?;
             if id.has_event_from(&g_tick) {
                 ticks += 1;
             }
-            if id.has_event_from(&g_tick) && ticks.is_multiple_of(20) {
-                for p in procs.iter_mut() {
-                    if p.poll_exit()? && ended.is_none() {
-                        ended = Some("process-exited".into());
-                        failure = Some(anyhow!(
-                            "{} exited with code {} during the run",
-                            p.role,
-                            p.exit.unwrap_or(-1)
-                        ));
+            if id.has_event_from(&g_tick) {
+                // supervision: every 5 ms, so that a process is restarted within its backoff
+                // plus a few ms
+                for (i, p) in procs.iter_mut().enumerate() {
+                    if ended.is_some() {
+                        break;
+                    }
+                    if p.restart_at.is_none() && p.poll_exit()? {
+                        let rt = lf.pipeline.rt(p.role).unwrap_or_default();
+                        let code = p.exit.unwrap_or(-1);
+                        let allowed = match rt.restart {
+                            RestartPolicy::Never => false,
+                            RestartPolicy::OnFailure => code != 0,
+                            RestartPolicy::Always => true,
+                        };
+                        if allowed && p.restarts < rt.max_restarts {
+                            let backoff =
+                                (u64::from(rt.restart_backoff_ms) << p.restarts.min(5)).min(2000);
+                            p.restart_at = Some(Instant::now() + Duration::from_millis(backoff));
+                            eprintln!(
+                                "uwbnav launch: {} (pid {}) exited with code {code}: restart {} \
+                                 of at most {} in {backoff} ms",
+                                p.role,
+                                p.pid,
+                                p.restarts + 1,
+                                rt.max_restarts
+                            );
+                        } else {
+                            ended = Some("process-exited".into());
+                            failure = Some(anyhow!(
+                                "{} exited with code {code} during the run{}",
+                                p.role,
+                                if allowed {
+                                    format!(" (after {} restarts)", p.restarts)
+                                } else {
+                                    String::new()
+                                }
+                            ));
+                        }
+                    }
+                    if p.restart_at.is_some_and(|at| Instant::now() >= at) {
+                        match ipc.clean_dead_nodes() {
+                            Ok(n) if n > 0 => {
+                                eprintln!("uwbnav launch: cleaned {n} dead iceoryx2 node(s)")
+                            }
+                            Ok(_) => {}
+                            Err(e) => eprintln!("uwbnav launch: {e:#}"),
+                        }
+                        let mut spec = specs[i].clone();
+                        match p.role {
+                            "robot-sim" => {
+                                if let Some(&(t, x, y, th)) = obs.truth.last() {
+                                    spec.args.push("--resume".into());
+                                    spec.args.push(format!("{t},{x},{y},{th}"));
+                                }
+                                restarted_sim = true;
+                            }
+                            "recorder" => {
+                                let part = recording_part(
+                                    record.unwrap_or(Path::new("run.mcap")),
+                                    parts.len() + 1,
+                                );
+                                set_arg(&mut spec.args, "--output", &part.display().to_string());
+                                spec.args.push("--continuation".into());
+                                parts.push(part);
+                            }
+                            _ => {}
+                        }
+                        p.respawn(dir, &spec, "launch")?;
                     }
                 }
                 if last_truth_at.elapsed() > STUCK_TIMEOUT && ended.is_none() {
@@ -494,17 +572,18 @@ fn run(
     let mut procs_left = procs;
     procs::stop_in_order(&mut procs_left, || {
         health.poll(|h| {
-            obs.health.insert(name_str(&h.process), h);
+            obs.health.insert((name_str(&h.process), h.pid), h);
         })
     })?;
-    let stats = match record {
-        Some(path) => Some(read_recorder_stats(&stats_path, path)?),
-        None => None,
+    let last_part = parts.last().cloned();
+    let stats = match (record, &last_part) {
+        (Some(_), Some(part)) => Some(read_recorder_stats(&stats_path, part)?),
+        _ => None,
     };
     if let Some(e) = failure {
         return Err(e);
     }
-    summarise(
+    let mut summary = summarise(
         lf,
         seed,
         domain,
@@ -514,7 +593,56 @@ fn run(
         &obs,
         &procs_left,
         stats,
-    )
+    )?;
+    if parts.len() > 1 {
+        // a restarted recorder: account for the parts together, the gap between them
+        // counted as lost
+        summary.recorded = parts_account(&parts)?;
+        summary.recording = parts.first().map(|p| p.display().to_string());
+    }
+    summary.recording_parts = parts.iter().map(|p| p.display().to_string()).collect();
+    Ok(summary)
+}
+
+/// What the parts of a recording hold together, per topic: recorded, and lost (seq gaps,
+/// those between the parts included).
+fn parts_account(parts: &[PathBuf]) -> Result<BTreeMap<String, TopicRecord>> {
+    let mut gaps = uwbnav_recording::gaps::SeqGaps::new(true);
+    let mut out: BTreeMap<String, TopicRecord> = BTreeMap::new();
+    for part in parts {
+        let rec = uwbnav_recording::read_file(part)?;
+        for s in uwbnav_recording::channels::samples(&rec)
+            .with_context(|| format!("cannot decode {}", part.display()))?
+        {
+            gaps.observe(&s);
+            out.entry(s.topic().to_string()).or_default().recorded += 1;
+        }
+    }
+    for (topic, t) in out.iter_mut() {
+        t.lost = gaps.lost(topic);
+    }
+    Ok(out)
+}
+
+/// Part `n` (from 1) of a recording: the path itself, then `<stem>-part<n>.mcap` beside it
+/// (a restarted recorder writes a new part).
+pub fn recording_part(path: &Path, n: usize) -> PathBuf {
+    if n <= 1 {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map_or_else(|| "run".to_string(), |s| s.to_string_lossy().into_owned());
+    path.with_file_name(format!("{stem}-part{n}.mcap"))
+}
+
+/// Replace the value after `flag` in `args`.
+fn set_arg(args: &mut [String], flag: &str, value: &str) {
+    if let Some(i) = args.iter().position(|a| a == flag)
+        && let Some(v) = args.get_mut(i + 1)
+    {
+        *v = value.to_string();
+    }
 }
 
 /// The recorder's account of the run, written when it exits.
@@ -657,12 +785,13 @@ fn summarise(
     let mut deadline_misses = BTreeMap::new();
     let mut lost = BTreeMap::new();
     let mut rejected = BTreeMap::new();
-    for (name, h) in &obs.health {
+    // summed over the incarnations of a restarted process
+    for ((name, _), h) in &obs.health {
         for s in &h.streams[..(h.n_streams as usize).min(MAX_STREAMS)] {
             let key = format!("{name}:{}", name_str(&s.name));
-            deadline_misses.insert(key.clone(), s.missed_deadlines);
-            lost.insert(key.clone(), s.lost);
-            rejected.insert(key, s.rejected);
+            *deadline_misses.entry(key.clone()).or_insert(0) += s.missed_deadlines;
+            *lost.entry(key.clone()).or_insert(0) += s.lost;
+            *rejected.entry(key).or_insert(0) += s.rejected;
         }
     }
     let sim_time_s = truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9);
@@ -694,6 +823,7 @@ fn summarise(
         processes,
         leftover_files: Vec::new(),
         recording: stats.as_ref().map(|s| s.path.clone()),
+        recording_parts: Vec::new(),
         recorded: stats.as_ref().map(|s| s.topics.clone()).unwrap_or_default(),
         recorder_channel_full: stats.map_or(0, |s| s.channel_full),
     })
@@ -755,13 +885,17 @@ fn print_summary(s: &Summary, source: &str) {
     }
     for p in &s.processes {
         println!(
-            "  {:<15} pid {:<8} cpu {:.3} s ({:.2} % of a core per simulated s)  exit {}{}",
+            "  {:<15} pid {:<8} cpu {:.3} s ({:.2} % of a core per simulated s)  exit {}{}{}",
             p.name,
             p.pid,
             p.cpu_s,
             100.0 * p.cpu_per_sim_s,
             p.exit_code,
-            if p.killed { " (killed)" } else { "" }
+            if p.killed { " (killed)" } else { "" },
+            match p.restarts {
+                0 => String::new(),
+                n => format!("  restarts {n}"),
+            }
         );
     }
 }

@@ -55,6 +55,8 @@ pub struct ProcessReport {
     pub exit_code: i32,
     /// SIGKILL was needed.
     pub killed: bool,
+    /// Times it was restarted by the launcher's supervision.
+    pub restarts: u32,
 }
 
 impl Proc {
@@ -63,15 +65,33 @@ impl Proc {
         ProcessReport {
             name: self.role.to_string(),
             pid: self.pid,
-            cpu_s: self.cpu_s,
+            cpu_s: self.cpu_s + self.cpu_earlier_s,
             cpu_per_sim_s: if sim_time_s > 0.0 {
-                self.cpu_s / sim_time_s
+                (self.cpu_s + self.cpu_earlier_s) / sim_time_s
             } else {
                 0.0
             },
             exit_code: self.exit.unwrap_or(-1),
             killed: self.killed,
+            restarts: self.restarts,
         }
+    }
+
+    /// Start it again with `spec` (its previous incarnation has exited and been reaped).
+    pub fn respawn(&mut self, dir: &Path, spec: &Spec, who: &str) -> Result<()> {
+        let mut new = start(dir, std::slice::from_ref(spec), who)?;
+        let Some(n) = new.pop() else {
+            bail!("{} was not restarted", spec.role);
+        };
+        self.cpu_earlier_s += self.cpu_s;
+        self.child = n.child;
+        self.pid = n.pid;
+        self.cpu_s = 0.0;
+        self.exit = None;
+        self.killed = false;
+        self.restarts += 1;
+        self.restart_at = None;
+        Ok(())
     }
 }
 
@@ -88,6 +108,12 @@ pub struct Proc {
     pub exit: Option<i32>,
     /// SIGKILL was needed.
     pub killed: bool,
+    /// Times it was restarted by the launcher's supervision.
+    pub restarts: u32,
+    /// CPU time of its earlier incarnations, s.
+    pub cpu_earlier_s: f64,
+    /// When it is to be restarted.
+    pub restart_at: Option<Instant>,
 }
 
 impl Proc {
@@ -117,6 +143,7 @@ impl Proc {
 }
 
 /// A process to start: its role (binary name) and its arguments.
+#[derive(Debug, Clone)]
 pub struct Spec {
     /// Role: the binary next to `uwbnav`.
     pub role: &'static str,
@@ -156,6 +183,9 @@ pub fn start(dir: &Path, specs: &[Spec], who: &str) -> Result<Vec<Proc>> {
             cpu_s: 0.0,
             exit: None,
             killed: false,
+            restarts: 0,
+            cpu_earlier_s: 0.0,
+            restart_at: None,
         });
     }
     Ok(procs)

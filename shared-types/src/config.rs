@@ -427,7 +427,7 @@ pub struct RobotConfig {
 }
 
 /// Real-time settings of one pipeline process; every field is optional.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProcessRtConfig {
     /// SCHED_FIFO priority 1..=99; none: the default time-sharing scheduler.
@@ -439,6 +439,48 @@ pub struct ProcessRtConfig {
     /// Lock all the process's memory (mlockall) so it never pages.
     #[serde(default)]
     pub mlockall: bool,
+    /// What `uwbnav launch` does when the process exits during a run.
+    #[serde(default)]
+    pub restart: RestartPolicy,
+    /// Most restarts in one run; then the run ends as failed.
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+    /// Wait before the first restart, ms; it doubles with every restart, up to 2 s.
+    #[serde(default = "default_restart_backoff_ms")]
+    pub restart_backoff_ms: u32,
+}
+
+impl Default for ProcessRtConfig {
+    fn default() -> Self {
+        Self {
+            priority: None,
+            cpu: None,
+            mlockall: false,
+            restart: RestartPolicy::default(),
+            max_restarts: default_max_restarts(),
+            restart_backoff_ms: default_restart_backoff_ms(),
+        }
+    }
+}
+
+fn default_max_restarts() -> u32 {
+    5
+}
+fn default_restart_backoff_ms() -> u32 {
+    100
+}
+
+/// When a process of a launch is restarted (as robotics launchers offer).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// Never: its exit ends the run.
+    Never,
+    /// When it fails: a non-zero exit code or a signal (SIGKILL, a crash). The default.
+    #[default]
+    OnFailure,
+    /// Whenever it exits before the end of the run.
+    Always,
 }
 
 /// The real-time process pipeline (`uwbnav launch`).
@@ -470,6 +512,9 @@ pub struct PipelineConfig {
     /// apf-planner.
     #[serde(default)]
     pub apf_planner: ProcessRtConfig,
+    /// recorder.
+    #[serde(default)]
+    pub recorder: ProcessRtConfig,
 }
 
 fn default_deadline_tolerance() -> f64 {
@@ -493,6 +538,7 @@ impl Default for PipelineConfig {
             encoder_reader: ProcessRtConfig::default(),
             obf_estimator: ProcessRtConfig::default(),
             apf_planner: ProcessRtConfig::default(),
+            recorder: ProcessRtConfig::default(),
         }
     }
 }
@@ -506,6 +552,7 @@ impl PipelineConfig {
             "encoder-reader" => Some(self.encoder_reader),
             "obf-estimator" => Some(self.obf_estimator),
             "apf-planner" => Some(self.apf_planner),
+            "recorder" => Some(self.recorder),
             _ => None,
         }
     }
@@ -771,14 +818,31 @@ impl LaunchFile {
             "encoder-reader",
             "obf-estimator",
             "apf-planner",
+            "recorder",
         ] {
             let rt = pl.rt(role).unwrap_or_default();
+            let key = |k: &str| format!("pipeline.{}.{k}", role.replace('-', "_"));
             if let Some(p) = rt.priority
                 && !(1..=99).contains(&p)
             {
                 return Err(bad(
-                    format!("pipeline.{}.priority", role.replace('-', "_")),
+                    key("priority"),
                     format!("a SCHED_FIFO priority is 1 ..= 99, got {p}"),
+                ));
+            }
+            if rt.max_restarts > 100 {
+                return Err(bad(
+                    key("max_restarts"),
+                    format!("at most 100 restarts, got {}", rt.max_restarts),
+                ));
+            }
+            if rt.restart_backoff_ms > 60_000 {
+                return Err(bad(
+                    key("restart_backoff_ms"),
+                    format!(
+                        "a backoff of at most 60000 ms, got {}",
+                        rt.restart_backoff_ms
+                    ),
                 ));
             }
         }
@@ -986,6 +1050,27 @@ mod tests {
         assert_eq!(lf.pipeline.rt("obf-estimator").unwrap().priority, Some(40));
         let e = err(&format!("{GOOD}\n[pipeline.apf_planner]\npriority = 0\n"));
         assert_eq!(e.key(), Some("pipeline.apf_planner.priority"));
+        // restart policies
+        let lf = LaunchFile::from_toml_str(
+            &format!("{GOOD}\n[pipeline.recorder]\nrestart = \"always\"\nmax_restarts = 2\n"),
+            "t.toml",
+        )
+        .unwrap();
+        let r = lf.pipeline.rt("recorder").unwrap();
+        assert_eq!((r.restart, r.max_restarts), (RestartPolicy::Always, 2));
+        assert_eq!(
+            lf.pipeline.rt("obf-estimator").unwrap().restart,
+            RestartPolicy::OnFailure
+        );
+        let e = err(&format!(
+            "{GOOD}\n[pipeline.uwb_reader]\nrestart = \"sometimes\"\n"
+        ));
+        assert_eq!(e.key(), Some("pipeline.uwb_reader.restart"), "{e}");
+        assert!(e.to_string().contains("on-failure"), "{e}");
+        let e = err(&format!(
+            "{GOOD}\n[pipeline.uwb_reader]\nmax_restarts = 1000\n"
+        ));
+        assert_eq!(e.key(), Some("pipeline.uwb_reader.max_restarts"), "{e}");
         let e = err(&format!("{GOOD}\n[pipeline]\ndeadline_tolerance = 0.5\n"));
         assert_eq!(e.key(), Some("pipeline.deadline_tolerance"));
         let e = err(&format!("{GOOD}\n[pipeline]\nsim_step = 0.007\n"));

@@ -211,7 +211,7 @@ fn the_recorder_loses_nothing_in_a_60_s_run_at_time_scale_10() {
 }
 
 #[test]
-fn a_launch_killed_with_sigkill_leaves_a_recording_that_replays_to_the_last_second() {
+fn a_launch_killed_with_sigkill_leaves_a_recording_that_recovers_and_replays_to_the_last_second() {
     let dir = scratch("powerloss");
     let rec = dir.join("run.mcap");
     let launch = long_run(&dir);
@@ -270,6 +270,22 @@ fn a_launch_killed_with_sigkill_leaves_a_recording_that_replays_to_the_last_seco
         held_s >= killed_after - 2.0,
         "the recording spans {held_s:.2} s of the {killed_after:.2} s before the kill: {info}"
     );
+    // `uwbnav recover` makes an indexed, complete file of it that replays as it is
+    let fixed = dir.join("recovered.mcap");
+    let o = run(uwbnav().arg("recover").arg(&rec).arg("-o").arg(&fixed));
+    assert!(o.status.success(), "{}", show(&o));
+    let fi = run(uwbnav().arg("info").arg(&fixed).arg("--json"));
+    let fi: Value = serde_json::from_slice(&fi.stdout).unwrap();
+    assert_eq!(fi["complete"], true, "{fi}");
+    assert_eq!(
+        fi["messages"], info["messages"],
+        "recover kept every message: {fi}"
+    );
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&fixed)
+        .args(["--lockstep", "--domain", &domain("kf")]));
+    assert!(o.status.success(), "{}", show(&o));
     let out_info = run(uwbnav().arg("info").arg(&out).arg("--json"));
     let out_info: Value = serde_json::from_slice(&out_info.stdout).unwrap();
     assert!(out_info["messages"].as_u64().unwrap() > 0, "{out_info}");

@@ -119,6 +119,7 @@ fn run(cli: Cli) -> Result<()> {
     let result = uwbnav_node::wait_loop(&waitset, |id| {
         let r = (|| -> Result<()> {
             let mut missed = !cli.lockstep && id.has_missed_deadline(&g_est);
+            let misses = estimates.health.missed_deadlines;
             let mut last_control = None;
             if id.has_event_from(&g_ctl) {
                 control.drain(&ctl_listener, |c| {
@@ -191,7 +192,8 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(seq) = last_control {
                 progress.publish(TOPIC_CONTROL, seq, out.next_seq(), stamp)?;
             }
-            if id.has_event_from(&g_tick) {
+            // once a second, and at once on a missed deadline
+            if id.has_event_from(&g_tick) || estimates.health.missed_deadlines != misses {
                 health.publish(health_state::RUNNING, stamp, &[estimates.health])?;
             }
             Ok(())

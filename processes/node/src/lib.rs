@@ -235,6 +235,29 @@ impl Ipc {
         &self.domain
     }
 
+    /// Remove what the dead nodes of the domain left (a SIGKILLed process cannot clean up its
+    /// shared memory); returns how many were cleaned. The supervisor calls it before it
+    /// restarts a process, so the new one finds its services' publisher and subscriber slots
+    /// free.
+    pub fn clean_dead_nodes(&self) -> Result<usize> {
+        let mut dead = Vec::new();
+        Node::<ipc::Service>::list(self.node.config(), |state| {
+            if let NodeState::Dead(view) = state {
+                dead.push(view);
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| anyhow!("cannot list the nodes of domain {}: {e:?}", self.domain))?;
+        let mut cleaned = 0;
+        for view in dead {
+            match view.try_remove_stale_resources() {
+                Ok(()) => cleaned += 1,
+                Err(e) => tracing::warn!("cannot clean a dead node of {}: {e:?}", self.domain),
+            }
+        }
+        Ok(cleaned)
+    }
+
     /// The publish-subscribe and event services of `topic`, with the settings every process
     /// uses (the one place they are set).
     #[allow(clippy::type_complexity)]

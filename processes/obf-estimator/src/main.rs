@@ -343,6 +343,7 @@ fn run(cli: Cli) -> Result<()> {
                 uwb_missed = id.has_missed_deadline(&g_uwb);
             }
             let (odo_n, uwb_n) = (odo.health.received, uwb.health.received);
+            let misses = odo.health.missed_deadlines + uwb.health.missed_deadlines;
             obuf.clear();
             rbuf.clear();
             if id.has_event_from(&g_odo) {
@@ -398,7 +399,11 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(seq) = last_control {
                 progress.publish(TOPIC_CONTROL, seq, outputs, stamp)?;
             }
-            if id.has_event_from(&g_tick) {
+            // once a second, and at once on a missed deadline (so a supervisor sees the miss
+            // even if this process dies before its next tick)
+            if id.has_event_from(&g_tick)
+                || odo.health.missed_deadlines + uwb.health.missed_deadlines != misses
+            {
                 health.publish(
                     health_state::RUNNING,
                     st.odo_stamp.max(0),

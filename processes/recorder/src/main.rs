@@ -38,6 +38,7 @@ use crossbeam::channel::{Receiver, Sender, TrySendError, bounded};
 use serde::Serialize;
 use uwbnav_node::{HealthReporter, Input, NodeArgs, Sample, Watermarks, exit_code, mono_ns};
 use uwbnav_recording::channels::{AnySample, add_channels, write_latency, write_sample};
+use uwbnav_recording::gaps::SeqGaps;
 use uwbnav_recording::latency::{LatencyRecord, LatencyTracker};
 use uwbnav_recording::{RecordingWriter, WriteError};
 use uwbnav_types::samples::*;
@@ -78,6 +79,10 @@ struct Cli {
     /// Write the account of the recording (per topic: recorded, lost) as JSON here at exit.
     #[arg(long, value_name = "PATH")]
     stats: Option<PathBuf>,
+    /// A later part of a recording (the recorder was restarted): the first seq seen of each
+    /// publisher is not counted as a loss (the launcher counts the gap between the parts).
+    #[arg(long)]
+    continuation: bool,
     /// Where the data comes from, for the metadata (e.g. `uwbnav launch`, `replay of X`).
     #[arg(long, default_value = "uwbnav recorder")]
     source: String,
@@ -104,37 +109,6 @@ struct Stats {
 struct TopicStats {
     recorded: u64,
     lost: u64,
-}
-
-/// Gaps in each publisher's seq. Publishers are told apart by topic and, on the topics every
-/// process publishes (health, progress), by the process's name; a seq going backwards is a
-/// new publisher (a restarted process), not a loss. The launchers start the recorder before
-/// every other process, so a publisher's first sample seen with seq k means k were lost.
-#[derive(Default)]
-struct Gaps {
-    last: HashMap<(&'static str, [u8; NAME_LEN]), u64>,
-    lost: HashMap<&'static str, u64>,
-}
-
-impl Gaps {
-    fn observe(&mut self, s: &AnySample) {
-        let who = match s {
-            AnySample::Health(h) => h.process,
-            AnySample::Progress(p) => p.process,
-            _ => [0; NAME_LEN],
-        };
-        let seq = s.header().seq;
-        let topic = s.topic();
-        // every publisher of a run starts after the recorder, from seq 0
-        let lost = match self.last.insert((topic, who), seq) {
-            Some(last) if seq > last + 1 => seq - last - 1,
-            Some(_) => 0,
-            None => seq,
-        };
-        if lost > 0 {
-            *self.lost.entry(topic).or_default() += lost;
-        }
-    }
 }
 
 /// Poll one input into the batch.
@@ -192,7 +166,7 @@ impl Inputs {
 struct ReceiveSide {
     inputs: Inputs,
     batch: Vec<AnySample>,
-    gaps: Gaps,
+    gaps: SeqGaps,
     tracker: LatencyTracker,
     channel_full: u64,
     /// Highest seq received per data topic.
@@ -324,7 +298,7 @@ fn run(cli: Cli) -> Result<()> {
     let mut rx_side = ReceiveSide {
         inputs,
         batch: Vec::with_capacity(8 * uwbnav_node::RECORDER_BUFFER),
-        gaps: Gaps::default(),
+        gaps: SeqGaps::new(!cli.continuation),
         tracker: LatencyTracker::default(),
         channel_full: 0,
         held: BTreeMap::new(),
@@ -379,7 +353,7 @@ fn run(cli: Cli) -> Result<()> {
             topic.to_string(),
             TopicStats {
                 recorded: per_topic.get(topic).copied().unwrap_or(0),
-                lost: gaps.lost.get(topic).copied().unwrap_or(0),
+                lost: gaps.lost(topic),
             },
         );
     }

@@ -19,6 +19,7 @@
 #![forbid(unsafe_code)]
 
 pub mod channels;
+pub mod gaps;
 pub mod latency;
 pub mod reader;
 pub mod ros2;

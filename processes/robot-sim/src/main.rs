@@ -10,6 +10,10 @@
 //! would only load the CPUs the latency-critical hops run on. The readers drain every step's
 //! sample at each wake-up (the queues hold 64).
 //!
+//! Without commands for longer than their deadline (the planner died or stalled) it stops
+//! the robot (zero velocity), as a motor driver's watchdog does. Restarted by the launcher, it
+//! resumes from the last truth (`--resume`) instead of starting the run again.
+//!
 //! When the host stalls it (or the machine is paused) by more than 20 ms of real time, it does
 //! not race to catch up: simulated time slips, the step counts as an overrun, and the
 //! pipeline sees a pause rather than a burst.
@@ -32,10 +36,34 @@ const MAX_LAG: Duration = Duration::from_millis(20);
 struct Cli {
     #[command(flatten)]
     node: NodeArgs,
+    /// Resume a run instead of starting one: simulated time (ns) and the true pose
+    /// `T_NS,X,Y,THETA` (the launcher passes the last truth when it restarts robot-sim).
+    #[arg(long, value_name = "T_NS,X,Y,THETA")]
+    resume: Option<String>,
+}
+
+/// The state a restarted robot-sim resumes from.
+fn parse_resume(s: &str) -> Result<(i64, Pose)> {
+    let f: Vec<&str> = s.split(',').collect();
+    let bad = || anyhow::anyhow!("bad --resume `{s}`: expected T_NS,X,Y,THETA");
+    if f.len() != 4 {
+        return Err(bad());
+    }
+    let t: i64 = f[0].trim().parse().map_err(|_| bad())?;
+    let v: Vec<f64> = f[1..]
+        .iter()
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    if t < 0 || v.iter().any(|x| !x.is_finite()) {
+        return Err(bad());
+    }
+    Ok((t, Pose::new(v[0], v[1], v[2])))
 }
 
 fn run(cli: Cli) -> Result<()> {
     let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    let resume = cli.resume.as_deref().map(parse_resume).transpose()?;
     let k = cli.node.time_scale;
     let step_s = lf.pipeline.sim_step;
     let step_ns = s_to_ns(step_s);
@@ -64,10 +92,13 @@ fn run(cli: Cli) -> Result<()> {
         })?;
     }
 
-    let mut pose = Pose::new(lf.start.x, lf.start.y, lf.start.theta);
+    let (mut t_ns, mut pose) =
+        resume.unwrap_or((0, Pose::new(lf.start.x, lf.start.y, lf.start.theta)));
+    if resume.is_some() {
+        tracing::info!("{ROLE}: resuming at t = {:.3} s", t_ns as f64 * 1e-9);
+    }
     let mut twist = Twist::ZERO;
     let mut cmd_seq = 0u64;
-    let mut t_ns = 0i64;
     let slot_ns = s_to_ns(lf.rates.uwb_slot);
     let publish = |out: &mut uwbnav_node::Output<GroundTruth>,
                    t_ns: i64,
@@ -97,6 +128,7 @@ fn run(cli: Cli) -> Result<()> {
     let command_deadline_ns = (lf.rates.ts * lf.pipeline.deadline_tolerance * 1e9 / k) as u64;
     let mut last_cmd_mono: Option<u64> = None;
     let mut misses_in_row = 0u64;
+    let mut reported_misses = 0u64;
     loop {
         let target = origin + (n + 1) * step_real_ns;
         let now = mono_ns();
@@ -120,15 +152,21 @@ fn run(cli: Cli) -> Result<()> {
         if let Some(last) = last_cmd_mono
             && now.saturating_sub(last) > command_deadline_ns * (misses_in_row + 1)
         {
+            // the motor driver's safe stop: without commands the robot does not drive on
             misses_in_row += 1;
             commands.missed_deadline();
+            twist = Twist::ZERO;
         }
         pose = unicycle::step(pose, twist, step_s);
         t_ns += step_ns;
         n += 1;
         health.cycles += 1;
         publish(&mut out, t_ns, pose, twist, step_s, cmd_seq)?;
-        if now.saturating_sub(last_health) >= 1_000_000_000 {
+        // once a second, and at once on a missed deadline
+        if now.saturating_sub(last_health) >= 1_000_000_000
+            || commands.health.missed_deadlines != reported_misses
+        {
+            reported_misses = commands.health.missed_deadlines;
             last_health = now;
             health.publish(health_state::RUNNING, t_ns, &[commands.health])?;
         }

@@ -61,6 +61,15 @@ impl Schedule {
     fn time_ns(&self) -> i64 {
         self.epoch_ns() - (self.m - 1 - self.j) as i64 * self.slot_ns
     }
+    /// Start at the first sweep after `t_ns` when the schedule is more than a sweep behind it
+    /// (a reader restarted mid-run resumes at the next epoch instead of ranging every epoch
+    /// it missed at once).
+    fn catch_up(&mut self, t_ns: i64) {
+        if t_ns - self.time_ns() > self.ts_ns {
+            self.epoch = (t_ns / self.ts_ns) as u64 + 1;
+            self.j = 0;
+        }
+    }
     fn advance(&mut self) {
         self.j += 1;
         if self.j == self.m {
@@ -111,6 +120,7 @@ fn run(cli: Cli) -> Result<()> {
                     }
                     stamp = s.header.stamp_ns;
                     let pose = Pose::new(s.x, s.y, s.theta);
+                    schedule.catch_up(s.header.stamp_ns);
                     while schedule.time_ns() <= s.header.stamp_ns {
                         let j = schedule.j;
                         let a = sensors.anchors()[j];

@@ -1,0 +1,181 @@
+//! Fault injection as a user would do it to a running robot: SIGKILL each process of a launch
+//! in turn, and the launch still reaches its goal.
+//!
+//! Timing: this machine's host may pause it for up to ~150 ms. The test asserts what a user
+//! would notice (the goal reached, the restarts, the gaps reported, nothing left in shared
+//! memory), not how many samples a pause delayed.
+
+#![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use uwbnav_recording::channels::{AnySample, samples};
+use uwbnav_system_tests::{read_json, scratch, uwbnav};
+use uwbnav_types::samples::pose_flags;
+
+fn domain(tag: &str) -> String {
+    format!("f{}{tag}", std::process::id())
+}
+
+/// Files of a domain in /dev/shm and /tmp/iceoryx2 (names carry the domain's prefix).
+fn domain_files(domain: &str) -> Vec<String> {
+    let prefix = format!("uwbnav_{domain}_");
+    let mut out = Vec::new();
+    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                dirs.push(e.path());
+            } else if e.file_name().to_string_lossy().starts_with(&prefix) {
+                out.push(e.path().display().to_string());
+            }
+        }
+    }
+    out
+}
+
+/// The pid of `role` in `domain` now (the newest, after a restart).
+fn pid_of(role: &str, domain: &str) -> Option<String> {
+    let o = Command::new("pgrep")
+        .args([
+            "-n",
+            "-f",
+            &format!("/{role} --launch .* --domain {domain} "),
+        ])
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&o.stdout).trim().to_string();
+    (!s.is_empty()).then_some(s)
+}
+
+#[test]
+fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
+    let dir = scratch("killall");
+    let d = domain("k");
+    let json = dir.join("s.json");
+    let rec = dir.join("run.mcap");
+    let mut child = uwbnav()
+        .arg("launch")
+        .args([
+            "--time-scale",
+            "10",
+            "--seed",
+            "4",
+            "--domain",
+            &d,
+            "--record",
+        ])
+        .arg(&rec)
+        .arg("--summary-json")
+        .arg(&json)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let err = BufReader::new(child.stderr.take().unwrap());
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in err.lines().map_while(Result::ok) {
+            all.push_str(&line);
+            all.push('\n');
+            let _ = tx.send(line);
+        }
+        all
+    });
+    let t0 = Instant::now();
+    loop {
+        let line = rx
+            .recv_timeout(Duration::from_secs(30))
+            .expect("the launch started");
+        if line.contains("time started") {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30));
+    }
+    // one process every 0.2 s of real time (2 s simulated), the whole set, within the
+    // about 1 s the run takes at 10x (each fault holds the robot for a while, so it takes
+    // longer)
+    let order = [
+        "uwb-reader",
+        "robot-sim",
+        "encoder-reader",
+        "obf-estimator",
+        "apf-planner",
+        "recorder",
+    ];
+    for role in order {
+        std::thread::sleep(Duration::from_millis(200));
+        let pid = pid_of(role, &d).unwrap_or_else(|| panic!("no {role} in {d}"));
+        let st = Command::new("kill").args(["-KILL", &pid]).status().unwrap();
+        assert!(st.success(), "kill {role} {pid}");
+    }
+    let status = child.wait().unwrap();
+    let log = reader.join().unwrap();
+    assert!(status.success(), "{log}");
+    let s = read_json(&json);
+    assert_eq!(s["goal_reached"], true, "{s}\n{log}");
+    for p in s["processes"].as_array().unwrap() {
+        assert_eq!(p["restarts"], 1, "{p}: {s}");
+        assert_eq!(p["exit_code"], 0, "{p}");
+    }
+    // the gaps are reported: the consumers of the killed processes missed their deadlines
+    // (each process publishes its health at once on a miss), the estimator flagged the
+    // estimates of the missing sweeps
+    let misses = &s["deadline_misses"];
+    for k in [
+        "obf-estimator:uwb/range",
+        "apf-planner:estimate/pose",
+        "robot-sim:planner/command",
+    ] {
+        assert!(misses[k].as_u64().unwrap_or(0) >= 1, "{k}: {s}");
+    }
+    assert!(s["uwb_deadline_estimates"].as_u64().unwrap() >= 1, "{s}");
+    // nothing of the domain left in shared memory
+    assert!(domain_files(&d).is_empty(), "{:?}", domain_files(&d));
+    // the recording is in two parts; together they miss at most a second of real time
+    // (at 10x: 10 s of simulated truth at 200 Hz), plus the restart's backoff
+    let parts = s["recording_parts"].as_array().unwrap();
+    assert_eq!(parts.len(), 2, "{s}");
+    let lost_truth = s["recorded"]["sim/truth"]["lost"].as_u64().unwrap();
+    assert!(
+        lost_truth <= 2_000 + 400,
+        "lost {lost_truth} truth samples: {s}"
+    );
+
+    // the restarted estimator re-acquired the position from scratch, with no initial
+    // guess, within two sweeps: after its seq went back to 0, its second estimate is a fix
+    // near the truth (the heading needs a chord longer than the fixes' noise)
+    let (mut estimates, mut truth) = (Vec::new(), Vec::new());
+    for p in parts {
+        let r = uwbnav_recording::read_file(Path::new(p.as_str().unwrap())).unwrap();
+        for smp in samples(&r).unwrap() {
+            match smp {
+                AnySample::Estimate(e) => estimates.push(e),
+                AnySample::Truth(t) => truth.push(t),
+                _ => {}
+            }
+        }
+    }
+    let restart = estimates
+        .iter()
+        .skip(1)
+        .position(|e| e.header.seq == 0)
+        .unwrap_or_else(|| {
+            let seqs: Vec<u64> = estimates.iter().map(|e| e.header.seq).collect();
+            panic!("the estimator's seq did not restart: {seqs:?}")
+        })
+        + 1;
+    let second = estimates[restart + 1];
+    assert_eq!(second.header.seq, 1);
+    assert_eq!(second.flags & pose_flags::DEGRADED, 0, "{second:?}");
+    let t = truth
+        .iter()
+        .min_by_key(|t| (t.header.stamp_ns - second.header.stamp_ns).abs())
+        .unwrap();
+    let err = (second.x - t.x).hypot(second.y - t.y);
+    assert!(err < 0.3, "{err} m from the truth: {second:?} vs {t:?}");
+}
