@@ -99,13 +99,15 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
     // one process every 0.2 s of real time (2 s simulated), the whole set, within the
     // about 1 s the run takes at 10x (each fault holds the robot for a while, so it takes
     // longer)
+    // (the recorder first, so that the estimator's restart falls in the second part, which
+    // is closed cleanly: the first part loses its last unflushed second)
     let order = [
+        "recorder",
         "uwb-reader",
         "robot-sim",
         "encoder-reader",
         "obf-estimator",
         "apf-planner",
-        "recorder",
     ];
     for role in order {
         std::thread::sleep(Duration::from_millis(200));
