@@ -7,6 +7,12 @@
 //! error names the file, the key (a dotted path such as `anchors[2].x` or `noise.range_std`)
 //! and what was expected.
 //!
+//! Sources: `[uwb]` and `[encoder]` say where the measurements come from: simulated from
+//! robot-sim's ground truth (`sim`, the default, so every scenario file stays valid) or real
+//! devices on serial ports (`dwm1001`, `serial`), with the port settings and, for the encoders,
+//! the wheel geometry in `[robot]`. Both are simulated or both are real: the simulated sensors
+//! need the simulated robot.
+//!
 //! Units: metres, seconds, radians, everywhere. The anchor coordinates of the paper's figures
 //! are not in the paper; each shipped file states the ones it chose.
 
@@ -418,12 +424,162 @@ impl Default for EstimatorConfig {
 }
 
 /// The robot's physical description.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotConfig {
     /// Height of the UWB tag above the floor, m (the anchors' `z` share this reference).
     #[serde(default)]
     pub tag_height: f64,
+    /// Wheel radius, m (needed by `encoder.source = "serial"`).
+    #[serde(default)]
+    pub wheel_radius: Option<f64>,
+    /// Distance between the two drive wheels, m (needed by `encoder.source = "serial"`).
+    #[serde(default)]
+    pub wheel_base: Option<f64>,
+    /// Encoder ticks per wheel revolution (needed by `encoder.source = "serial"`).
+    #[serde(default)]
+    pub ticks_per_rev: Option<f64>,
+    /// Fastest plausible wheel speed, m/s: an encoder sample implying more is a spike and is
+    /// rejected.
+    #[serde(default = "default_max_wheel_speed")]
+    pub max_wheel_speed: f64,
+}
+
+fn default_max_wheel_speed() -> f64 {
+    2.0
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        Self {
+            tag_height: 0.0,
+            wheel_radius: None,
+            wheel_base: None,
+            ticks_per_rev: None,
+            max_wheel_speed: default_max_wheel_speed(),
+        }
+    }
+}
+
+/// Where the UWB ranges come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum UwbSource {
+    /// Simulated from robot-sim's ground truth with the launch file's noise.
+    #[default]
+    Sim,
+    /// A Decawave/Qorvo DWM1001 tag on a serial port, in UART shell mode, `lec` stream.
+    Dwm1001,
+}
+
+/// What to do with a range from an anchor the launch file does not list.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum UnknownAnchors {
+    /// Count it (health, `rejected`) and drop it.
+    #[default]
+    Ignore,
+    /// Use it, at the coordinates the device reports for that anchor.
+    Device,
+}
+
+/// The UWB source of the pipeline's uwb-reader.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UwbConfig {
+    /// `sim` or `dwm1001`.
+    #[serde(default)]
+    pub source: UwbSource,
+    /// The DWM1001's serial device (required with `dwm1001`), e.g. `/dev/ttyACM0` or a
+    /// `/dev/serial/by-id/...` link. Reopened by this path after an unplug.
+    #[serde(default)]
+    pub device: Option<String>,
+    /// Baud rate of the serial port (the DWM1001's UART: 115200).
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// The tag's position update period, s: one `lec` line per period is expected; silence
+    /// for this times `pipeline.deadline_tolerance` is a missed deadline. Default `rates.ts`.
+    #[serde(default)]
+    pub update_period: Option<f64>,
+    /// Ranges of anchors the launch file does not list: `ignore` (counted) or `device`.
+    #[serde(default)]
+    pub unknown_anchors: UnknownAnchors,
+    /// After every (re)open, wake the UART shell (`\r\r`) and start the stream (`lec\r`
+    /// one second later). Off for a tag that already streams `lec` lines on its own.
+    #[serde(default = "default_true")]
+    pub start_shell: bool,
+    /// Seconds between attempts to reopen a lost device.
+    #[serde(default = "default_reopen_interval")]
+    pub reopen_interval: f64,
+}
+
+fn default_baud() -> u32 {
+    115_200
+}
+fn default_reopen_interval() -> f64 {
+    0.5
+}
+
+impl Default for UwbConfig {
+    fn default() -> Self {
+        Self {
+            source: UwbSource::default(),
+            device: None,
+            baud: default_baud(),
+            update_period: None,
+            unknown_anchors: UnknownAnchors::default(),
+            start_shell: true,
+            reopen_interval: default_reopen_interval(),
+        }
+    }
+}
+
+/// Where the wheel odometry comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum EncoderSource {
+    /// Simulated from robot-sim's ground truth with the launch file's noise.
+    #[default]
+    Sim,
+    /// An encoder board on a serial port printing uwbnav's `ENC` lines.
+    Serial,
+}
+
+/// The odometry source of the pipeline's encoder-reader.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EncoderConfig {
+    /// `sim` or `serial`.
+    #[serde(default)]
+    pub source: EncoderSource,
+    /// The encoder board's serial device (required with `serial`), e.g. `/dev/ttyUSB0`.
+    #[serde(default)]
+    pub device: Option<String>,
+    /// Baud rate.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// Width of the board's tick counters, bits (1-64): they wrap at `2^counter_bits`.
+    #[serde(default = "default_counter_bits")]
+    pub counter_bits: u32,
+    /// Seconds between attempts to reopen a lost device.
+    #[serde(default = "default_reopen_interval")]
+    pub reopen_interval: f64,
+}
+
+fn default_counter_bits() -> u32 {
+    32
+}
+
+impl Default for EncoderConfig {
+    fn default() -> Self {
+        Self {
+            source: EncoderSource::default(),
+            device: None,
+            baud: default_baud(),
+            counter_bits: default_counter_bits(),
+            reopen_interval: default_reopen_interval(),
+        }
+    }
 }
 
 /// Real-time settings of one pipeline process; every field is optional.
@@ -552,6 +708,12 @@ pub struct LaunchFile {
     /// Robot.
     #[serde(default)]
     pub robot: RobotConfig,
+    /// The UWB source (`uwb-reader`).
+    #[serde(default)]
+    pub uwb: UwbConfig,
+    /// The odometry source (`encoder-reader`).
+    #[serde(default)]
+    pub encoder: EncoderConfig,
     /// The process pipeline of `uwbnav launch`.
     #[serde(default)]
     pub pipeline: PipelineConfig,
@@ -754,7 +916,9 @@ impl LaunchFile {
                 ),
             ));
         }
-        if self.rates.uwb_slot * m as f64 > self.rates.ts * (1.0 + 1e-9) {
+        if self.uwb.source == UwbSource::Sim
+            && self.rates.uwb_slot * m as f64 > self.rates.ts * (1.0 + 1e-9)
+        {
             return Err(bad(
                 "rates.uwb_slot".into(),
                 format!(
@@ -782,7 +946,142 @@ impl LaunchFile {
                 ));
             }
         }
+        self.validate_sources(file)
+    }
+
+    /// The `[uwb]`, `[encoder]` and wheel-geometry checks.
+    fn validate_sources(&self, file: &str) -> Result<(), ConfigError> {
+        let bad = |key: &str, message: String| ConfigError::Invalid {
+            file: file.to_string(),
+            key: key.to_string(),
+            message,
+        };
+        let device = |key: &str, d: &Option<String>, what: &str| match d.as_deref() {
+            Some(p) if !p.trim().is_empty() => Ok(()),
+            _ => Err(bad(
+                key,
+                format!("required with this source: the serial device of the {what}"),
+            )),
+        };
+        let u = &self.uwb;
+        if u.source == UwbSource::Dwm1001 {
+            device(
+                "uwb.device",
+                &u.device,
+                "DWM1001 tag, e.g. \"/dev/ttyACM0\"",
+            )?;
+        }
+        if u.baud == 0 {
+            return Err(bad("uwb.baud", "must be at least 1".into()));
+        }
+        if let Some(p) = u.update_period {
+            positive("uwb.update_period", p).map_err(|(k, m)| bad(&k, m))?;
+        }
+        positive("uwb.reopen_interval", u.reopen_interval).map_err(|(k, m)| bad(&k, m))?;
+        let e = &self.encoder;
+        if e.source == EncoderSource::Serial {
+            device(
+                "encoder.device",
+                &e.device,
+                "encoder board, e.g. \"/dev/ttyUSB0\"",
+            )?;
+            for (key, v) in [
+                ("robot.wheel_radius", self.robot.wheel_radius),
+                ("robot.wheel_base", self.robot.wheel_base),
+                ("robot.ticks_per_rev", self.robot.ticks_per_rev),
+            ] {
+                match v {
+                    None => {
+                        return Err(bad(
+                            key,
+                            "required with encoder.source = \"serial\": odometry is computed \
+                             from tick differences and the wheel geometry"
+                                .into(),
+                        ));
+                    }
+                    Some(v) => positive(key, v).map_err(|(k, m)| bad(&k, m))?,
+                }
+            }
+        }
+        for (key, v) in [
+            ("robot.wheel_radius", self.robot.wheel_radius),
+            ("robot.wheel_base", self.robot.wheel_base),
+            ("robot.ticks_per_rev", self.robot.ticks_per_rev),
+        ] {
+            if let Some(v) = v {
+                positive(key, v).map_err(|(k, m)| bad(&k, m))?;
+            }
+        }
+        positive("robot.max_wheel_speed", self.robot.max_wheel_speed)
+            .map_err(|(k, m)| bad(&k, m))?;
+        if e.baud == 0 {
+            return Err(bad("encoder.baud", "must be at least 1".into()));
+        }
+        if !(1..=64).contains(&e.counter_bits) {
+            return Err(bad(
+                "encoder.counter_bits",
+                format!("must be 1 ..= 64, got {}", e.counter_bits),
+            ));
+        }
+        positive("encoder.reopen_interval", e.reopen_interval).map_err(|(k, m)| bad(&k, m))?;
+        let uwb_sim = u.source == UwbSource::Sim;
+        let enc_sim = e.source == EncoderSource::Sim;
+        if uwb_sim != enc_sim {
+            let key = if uwb_sim {
+                "uwb.source"
+            } else {
+                "encoder.source"
+            };
+            return Err(bad(
+                key,
+                "the simulated sources need the simulated robot, which runs only when every \
+                 source is \"sim\": use real devices for both ([uwb] source = \"dwm1001\", \
+                 [encoder] source = \"serial\") or simulate both"
+                    .into(),
+            ));
+        }
         Ok(())
+    }
+
+    /// Every source is simulated: `uwbnav launch` runs robot-sim and simulated time.
+    pub fn is_simulated(&self) -> bool {
+        self.uwb.source == UwbSource::Sim && self.encoder.source == EncoderSource::Sim
+    }
+
+    /// The serial devices a launch of this file opens: `(key, path)`.
+    pub fn serial_devices(&self) -> Vec<(&'static str, &str)> {
+        let mut v = Vec::new();
+        if self.uwb.source == UwbSource::Dwm1001
+            && let Some(d) = self.uwb.device.as_deref()
+        {
+            v.push(("uwb.device", d));
+        }
+        if self.encoder.source == EncoderSource::Serial
+            && let Some(d) = self.encoder.device.as_deref()
+        {
+            v.push(("encoder.device", d));
+        }
+        v
+    }
+
+    /// The DWM1001's update period, s (`uwb.update_period`, default `rates.ts`).
+    pub fn uwb_update_period(&self) -> f64 {
+        self.uwb.update_period.unwrap_or(self.rates.ts)
+    }
+
+    /// The longest gap between two ranges of the uwb stream, s: the basis of its deadline.
+    /// Simulated TDMA: the longest gap of the round robin (one slot, or the rest of Ts after
+    /// the sweep); the DWM1001: its update period (every line brings a whole sweep).
+    pub fn uwb_gap(&self) -> f64 {
+        match self.uwb.source {
+            UwbSource::Sim => {
+                let m = self.anchors.len() as f64;
+                self.rates
+                    .uwb_slot
+                    .max(self.rates.ts - (m - 1.0) * self.rates.uwb_slot)
+            }
+            UwbSource::Dwm1001 => self.uwb_update_period(),
+        }
     }
 
     /// The anchor with this id and its index.
@@ -993,6 +1292,101 @@ mod tests {
         let e = err(&format!("{GOOD}\n[pipeline.uwb_reader]\nprio = 3\n"));
         assert!(e.to_string().contains("prio"), "{e}");
         assert!(e.key().unwrap().starts_with("pipeline"), "{e}");
+    }
+
+    const ROBOT: &str = r#"
+        [uwb]
+        source = "dwm1001"
+        device = "/dev/ttyACM0"
+        [encoder]
+        source = "serial"
+        device = "/dev/ttyUSB0"
+        counter_bits = 16
+        [robot]
+        wheel_radius = 0.05
+        wheel_base = 0.3
+        ticks_per_rev = 1024
+    "#;
+
+    #[test]
+    fn sources_default_to_sim() {
+        let lf = LaunchFile::from_toml_str(GOOD, "x.toml").unwrap();
+        assert!(lf.is_simulated());
+        assert_eq!(lf.uwb, UwbConfig::default());
+        assert_eq!(lf.encoder, EncoderConfig::default());
+        assert!(lf.serial_devices().is_empty());
+        // the round robin of 3 anchors in 25 ms slots leaves a 50 ms gap in every 100 ms
+        assert!((lf.uwb_gap() - 0.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn real_sources_parse_with_their_devices_and_geometry() {
+        let lf = LaunchFile::from_toml_str(&format!("{GOOD}{ROBOT}"), "x.toml").unwrap();
+        assert!(!lf.is_simulated());
+        assert_eq!(lf.uwb.source, UwbSource::Dwm1001);
+        assert_eq!(lf.uwb.baud, 115_200);
+        assert_eq!(lf.uwb.unknown_anchors, UnknownAnchors::Ignore);
+        assert_eq!(lf.encoder.counter_bits, 16);
+        assert_eq!(lf.robot.wheel_base, Some(0.3));
+        assert_eq!(
+            lf.serial_devices(),
+            vec![
+                ("uwb.device", "/dev/ttyACM0"),
+                ("encoder.device", "/dev/ttyUSB0")
+            ]
+        );
+        // a whole sweep per line: the gap is the update period (default Ts)
+        assert_eq!(lf.uwb_gap(), 0.1);
+        let lf = LaunchFile::from_toml_str(
+            &format!(
+                "{GOOD}{}",
+                ROBOT.replace(
+                    "source = \"dwm1001\"",
+                    "source = \"dwm1001\"\nupdate_period = 0.2\nunknown_anchors = \"device\""
+                )
+            ),
+            "x.toml",
+        )
+        .unwrap();
+        assert_eq!(lf.uwb_gap(), 0.2);
+        assert_eq!(lf.uwb.unknown_anchors, UnknownAnchors::Device);
+    }
+
+    #[test]
+    fn real_sources_are_checked_naming_the_key() {
+        let robot = format!("{GOOD}{ROBOT}");
+        let e = err(&robot.replace("device = \"/dev/ttyACM0\"", ""));
+        assert_eq!(e.key(), Some("uwb.device"), "{e}");
+        assert!(
+            e.to_string().contains("x.toml: key `uwb.device`: required"),
+            "{e}"
+        );
+        let e = err(&robot.replace("device = \"/dev/ttyUSB0\"", "device = \" \""));
+        assert_eq!(e.key(), Some("encoder.device"), "{e}");
+        let e = err(&robot.replace("wheel_base = 0.3", ""));
+        assert_eq!(e.key(), Some("robot.wheel_base"), "{e}");
+        assert!(e.to_string().contains("encoder.source"), "{e}");
+        let e = err(&robot.replace("ticks_per_rev = 1024", "ticks_per_rev = -5"));
+        assert_eq!(e.key(), Some("robot.ticks_per_rev"), "{e}");
+        let e = err(&robot.replace("counter_bits = 16", "counter_bits = 65"));
+        assert_eq!(e.key(), Some("encoder.counter_bits"), "{e}");
+        let e = err(&robot.replace("source = \"serial\"", "source = \"sim\""));
+        assert_eq!(e.key(), Some("encoder.source"), "{e}");
+        assert!(e.to_string().contains("simulated robot"), "{e}");
+        let e = err(&robot.replace("source = \"dwm1001\"", "source = \"dw1000\""));
+        assert_eq!(e.key(), Some("uwb.source"), "{e}");
+        assert!(
+            e.to_string().contains("dwm1001"),
+            "lists the known sources: {e}"
+        );
+        let e = err(&format!("{robot}\n[uwb.extra]\n"));
+        assert!(e.key().unwrap_or("").starts_with("uwb"), "{e}");
+        let e = err(&format!("{GOOD}\n[uwb]\nreopen_interval = 0\n"));
+        assert_eq!(e.key(), Some("uwb.reopen_interval"), "{e}");
+        let e = err(&format!("{GOOD}\n[uwb]\nbaud = 0\n"));
+        assert_eq!(e.key(), Some("uwb.baud"), "{e}");
+        let e = err(&format!("{GOOD}\n[robot]\nmax_wheel_speed = 0\n"));
+        assert_eq!(e.key(), Some("robot.max_wheel_speed"), "{e}");
     }
 
     #[test]

@@ -21,7 +21,8 @@ pub mod samples;
 pub const MAX_ANCHORS: usize = 16;
 
 pub use config::{
-    AlphaSchedule, AnchorConfig, ConfigError, EstimatorConfig, EstimatorKind, GoalConfig,
-    HeadingMode, LaunchFile, NoiseConfig, PipelineConfig, PlannerConfig, Potential,
-    ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig,
+    AlphaSchedule, AnchorConfig, ConfigError, EncoderConfig, EncoderSource, EstimatorConfig,
+    EstimatorKind, GoalConfig, HeadingMode, LaunchFile, NoiseConfig, PipelineConfig, PlannerConfig,
+    Potential, ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig, UnknownAnchors,
+    UwbConfig, UwbSource,
 };
