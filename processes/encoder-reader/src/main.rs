@@ -4,7 +4,10 @@
 //! [`WheelOdometry`] per Ts, the mean twist since the previous one, which the estimator uses
 //! to propagate the pose between fixes (and alone, when the ranges stop).
 //!
-//! Source `sim` (the only one so far): it integrates the twist robot-sim applied during each
+//! The launch file's `[encoder] source` picks where the odometry comes from: `sim` (below) or
+//! `serial`, an encoder board on a serial port ([`serial`]).
+//!
+//! Source `sim`: it integrates the twist robot-sim applied during each
 //! step (carried in the ground truth) over the period, and adds the launch file's encoder
 //! noise ([`robot_sim::sensors::Sensors::odometry`]) from its own random stream `(seed, 2)`.
 //! The first sample (time 0) has `dt = 0`, as the first update of `uwbnav simulate`.
@@ -16,15 +19,19 @@ use robot_sim::sensors::Sensors;
 use unicycle::Twist;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, deadline, exit_code, mono_ns, run_result_text, s_to_ns,
+    FirstError, HealthReporter, Ipc, NodeArgs, deadline, exit_code, mono_ns, run_result_text,
+    s_to_ns,
 };
 use uwbnav_types::samples::*;
+use uwbnav_types::{EncoderSource, LaunchFile};
 
-const ROLE: &str = "encoder-reader";
+mod serial;
+
+pub(crate) const ROLE: &str = "encoder-reader";
 /// The random stream of the encoder noise (the UWB reader uses stream 1).
 const RNG_STREAM: u64 = 2;
 
-/// The wheel-encoder reader (source: sim).
+/// The wheel-encoder reader (source: sim or an encoder board on a serial port, per launch file).
 #[derive(Debug, Parser)]
 #[command(name = "encoder-reader", version, about)]
 struct Cli {
@@ -63,13 +70,20 @@ impl Integrator {
 
 fn run(cli: Cli) -> Result<()> {
     let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    match lf.encoder.source {
+        EncoderSource::Sim => run_sim(&cli, &lf, &ipc),
+        EncoderSource::Serial => serial::run(&lf, &ipc, cli.node.time_scale),
+    }
+}
+
+fn run_sim(cli: &Cli, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
     let seed = cli.node.seed.unwrap_or(lf.seed);
     let mut rng = run_rng(seed, RNG_STREAM);
-    let sensors = Sensors::from_config(&lf);
+    let sensors = Sensors::from_config(lf);
     let ts_ns = s_to_ns(lf.rates.ts);
     let (truth_listener, mut truth) = ipc.subscriber::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
     let mut out = ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
-    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    let mut health = HealthReporter::new(ipc, ROLE)?;
     health.publish(health_state::READY, 0, &[truth.health])?;
 
     let waitset = WaitSetBuilder::new()

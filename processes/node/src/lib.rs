@@ -6,7 +6,8 @@
 //! created with, so one function ([`Ipc::services`]) builds them all. Around that it gives each
 //! process the same command line ([`NodeArgs`]), logging ([`init_logging`]), real-time setup
 //! ([`rt::apply`]), monotonic clock ([`mono_ns`]), per-stream deadline and health counters
-//! ([`Input`], [`HealthReporter`]) and clean shutdown on SIGINT/SIGTERM (iceoryx2 catches both;
+//! ([`Input`], [`HealthReporter`]), serial devices that are reopened by path when lost
+//! ([`serial`]) and clean shutdown on SIGINT/SIGTERM (iceoryx2 catches both;
 //! the WaitSet returns and dropping the ports and the node removes the process's shared memory).
 //!
 //! Domains: a domain name isolates one pipeline from every other on the machine. Its services
@@ -16,6 +17,7 @@
 #![deny(unsafe_code)]
 
 pub mod rt;
+pub mod serial;
 
 use std::fmt::Debug;
 use std::path::PathBuf;

@@ -14,11 +14,14 @@
 //!   covariance Γ (eq. 13); dead reckoning when fewer than three ranges are valid.
 //! - [`ekf`]: the EKF baseline with range-only updates.
 //! - [`ranges`]: the fixed-capacity set of ranges one update consumes, and its validation.
+//! - [`epochs`]: the cutting of the range and odometry sample streams into epochs, shared by
+//!   the estimator process and `uwbnav evaluate`.
 //!
 //! Both filters implement [`Estimator`], so every comparison can run either.
 #![forbid(unsafe_code)]
 
 pub mod ekf;
+pub mod epochs;
 pub mod estimate;
 pub mod motion;
 pub mod obf;

@@ -62,7 +62,10 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("recording");
     g.throughput(Throughput::Elements(N));
     for (name, make) in [
-        ("write 10k truth (exact + mirror)", truth as fn(u64) -> AnySample),
+        (
+            "write 10k truth (exact + mirror)",
+            truth as fn(u64) -> AnySample,
+        ),
         ("write 10k estimates (exact + mirror)", estimate),
     ] {
         let batch: Vec<AnySample> = (0..N).map(make).collect();
@@ -94,7 +97,11 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.bench_function("read + decode the file (samples())", |b| {
-        b.iter(|| samples(&read_file(&path).expect("read")).expect("samples").len())
+        b.iter(|| {
+            samples(&read_file(&path).expect("read"))
+                .expect("samples")
+                .len()
+        })
     });
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);

@@ -149,6 +149,89 @@ pub fn parse_lec(line: &str) -> Result<LecLine, LecError> {
     Ok(out)
 }
 
+/// An anchor the launch file lists: its id (the device's short id) and its position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KnownAnchor {
+    /// Short id.
+    pub id: u32,
+    /// Position, m (the launch file's, which wins over what the device reports).
+    pub position: [f64; 3],
+}
+
+/// One range of a line as the reader publishes it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SweepRange {
+    /// Anchor short id.
+    pub anchor_id: u32,
+    /// The anchor's position, m.
+    pub position: [f64; 3],
+    /// Measured distance, m.
+    pub distance: f64,
+}
+
+/// The ranges of one `lec` line that the pipeline takes, in the order printed (their slots
+/// in the sweep), and what was dropped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineSweep {
+    ranges: [SweepRange; MAX_ANCHORS],
+    count: usize,
+    /// Ranges of anchors the launch file does not list, dropped (policy `ignore`).
+    pub unknown: usize,
+    /// Ranges of an anchor already in the line, dropped.
+    pub duplicate: usize,
+}
+
+impl LineSweep {
+    /// The ranges taken; range `i` goes in slot `i` of a sweep of `len()`.
+    pub fn ranges(&self) -> &[SweepRange] {
+        &self.ranges[..self.count]
+    }
+}
+
+/// The sweep of one line: every range of a listed anchor, at the launch file's position;
+/// with `adopt_unknown`, also the ranges of other anchors, at the position the device
+/// reports for them; otherwise those are counted in [`LineSweep::unknown`]. A second range
+/// of the same anchor in one line is counted and dropped.
+pub fn sweep_of(line: &LecLine, known: &[KnownAnchor], adopt_unknown: bool) -> LineSweep {
+    let mut out = LineSweep {
+        ranges: [SweepRange::default(); MAX_ANCHORS],
+        count: 0,
+        unknown: 0,
+        duplicate: 0,
+    };
+    for a in line.anchors() {
+        if out.ranges().iter().any(|r| r.anchor_id == a.id) {
+            out.duplicate += 1;
+            continue;
+        }
+        let position = match known.iter().find(|k| k.id == a.id) {
+            Some(k) => k.position,
+            None if adopt_unknown => a.position,
+            None => {
+                out.unknown += 1;
+                continue;
+            }
+        };
+        // a line holds at most MAX_ANCHORS groups, so this always fits
+        if let Some(slot) = out.ranges.get_mut(out.count) {
+            *slot = SweepRange {
+                anchor_id: a.id,
+                position,
+                distance: a.distance,
+            };
+            out.count += 1;
+        }
+    }
+    out
+}
+
+/// A line of the UART shell itself (its prompt, the echo of a command, a blank line), not
+/// a malformed measurement.
+pub fn is_shell_chatter(line: &str) -> bool {
+    let t = line.trim();
+    t.is_empty() || t.starts_with("dwm>") || t == "lec"
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -218,6 +301,47 @@ AN2,0A3F,6.00,6.00,2.00,5.10,AN3,D2E1,0.00,6.00,2.00,4.44,POS,2.31,2.05,0.00,87"
         );
         // a line cut mid-way (the device was unplugged)
         assert!(parse_lec(&LINE[..60]).is_err());
+    }
+
+    #[test]
+    fn a_line_becomes_a_sweep_of_the_known_anchors() {
+        let known = [
+            KnownAnchor {
+                id: 0x1C2B,
+                position: [0.5, 0.5, 2.0],
+            },
+            KnownAnchor {
+                id: 0x0A3F,
+                position: [6.0, 6.0, 2.0],
+            },
+            KnownAnchor {
+                id: 0xD2E1,
+                position: [0.0, 6.0, 2.0],
+            },
+        ];
+        let l = parse_lec(LINE).unwrap();
+        let s = sweep_of(&l, &known, false);
+        let ids: Vec<u32> = s.ranges().iter().map(|r| r.anchor_id).collect();
+        assert_eq!(ids, vec![0x1C2B, 0x0A3F, 0xD2E1], "in the order printed");
+        assert_eq!(
+            s.ranges()[0].position,
+            [0.5, 0.5, 2.0],
+            "the launch file's position"
+        );
+        assert_eq!(s.ranges()[2].distance, 4.44);
+        assert_eq!((s.unknown, s.duplicate), (1, 0));
+        let s = sweep_of(&l, &known, true);
+        assert_eq!(s.ranges().len(), 4);
+        assert_eq!(
+            s.ranges()[1].position,
+            [6.0, 0.0, 2.0],
+            "the device's position"
+        );
+        let dup = parse_lec("DIST,2,AN0,1C2B,0,0,0,1.0,AN1,1C2B,0,0,0,2.0").unwrap();
+        let s = sweep_of(&dup, &known, false);
+        assert_eq!((s.ranges().len(), s.duplicate), (1, 1));
+        assert!(is_shell_chatter("dwm> ") && is_shell_chatter("") && is_shell_chatter("dwm> lec"));
+        assert!(!is_shell_chatter("DIST,1"));
     }
 
     proptest! {

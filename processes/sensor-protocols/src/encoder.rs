@@ -202,6 +202,42 @@ impl Odometer {
     }
 }
 
+/// The wheel rates of the samples between two publications, accumulated: their mean
+/// weighted by interval, over the sum of their intervals.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RateWindow {
+    v_dt: f64,
+    omega_dt: f64,
+    dt: f64,
+    samples: u32,
+}
+
+impl RateWindow {
+    /// Add the rates of one sample's interval.
+    pub fn add(&mut self, r: WheelRates) {
+        self.v_dt += r.v * r.dt;
+        self.omega_dt += r.omega * r.dt;
+        self.dt += r.dt;
+        self.samples += 1;
+    }
+
+    /// Samples accumulated.
+    pub fn samples(&self) -> u32 {
+        self.samples
+    }
+
+    /// The mean rates over the window, and start a new one; `None` when it is empty.
+    pub fn take(&mut self) -> Option<WheelRates> {
+        let out = (self.samples > 0 && self.dt > 0.0).then(|| WheelRates {
+            v: self.v_dt / self.dt,
+            omega: self.omega_dt / self.dt,
+            dt: self.dt,
+        });
+        *self = Self::default();
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -345,6 +381,27 @@ mod tests {
             }),
             Err(EncoderError::CounterWidth)
         );
+    }
+
+    #[test]
+    fn a_window_averages_its_samples_by_interval() {
+        let mut w = RateWindow::default();
+        assert_eq!(w.take(), None);
+        w.add(WheelRates {
+            v: 1.0,
+            omega: 0.0,
+            dt: 0.03,
+        });
+        w.add(WheelRates {
+            v: 0.0,
+            omega: 2.0,
+            dt: 0.01,
+        });
+        assert_eq!(w.samples(), 2);
+        let r = w.take().unwrap();
+        assert!((r.v - 0.75).abs() < 1e-12 && (r.omega - 0.5).abs() < 1e-12);
+        assert!((r.dt - 0.04).abs() < 1e-12);
+        assert_eq!(w, RateWindow::default());
     }
 
     proptest! {

@@ -4,7 +4,10 @@
 //! 25 ms slot, round robin), and a stalled or crashed device must show up as a missed
 //! deadline downstream, not take the estimator with it.
 //!
-//! Source `sim` (the only one so far): it subscribes to the ground truth of robot-sim and
+//! The launch file's `[uwb] source` picks where the ranges come from: `sim` (below) or
+//! `dwm1001`, a real tag on a serial port ([`dwm1001`]).
+//!
+//! Source `sim`: it subscribes to the ground truth of robot-sim and
 //! ranges anchor `j` of `m` at `epoch - (m-1-j)·slot`, one epoch every Ts, exactly as
 //! `uwbnav simulate` does with `ranging = "tdma"`, with the launch file's noise
 //! ([`robot_sim::sensors::Sensors`]) from its own random stream `(seed, 1)`. Each range says
@@ -18,15 +21,19 @@ use robot_sim::sensors::Sensors;
 use unicycle::Pose;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, deadline, exit_code, mono_ns, run_result_text, s_to_ns,
+    FirstError, HealthReporter, Ipc, NodeArgs, deadline, exit_code, mono_ns, run_result_text,
+    s_to_ns,
 };
 use uwbnav_types::samples::*;
+use uwbnav_types::{LaunchFile, UwbSource};
 
-const ROLE: &str = "uwb-reader";
+mod dwm1001;
+
+pub(crate) const ROLE: &str = "uwb-reader";
 /// The random stream of the UWB noise (the encoder uses stream 2).
 const RNG_STREAM: u64 = 1;
 
-/// The UWB reader (source: sim).
+/// The UWB reader (source: sim or a DWM1001 on a serial port, per launch file).
 #[derive(Debug, Parser)]
 #[command(name = "uwb-reader", version, about)]
 struct Cli {
@@ -72,14 +79,21 @@ impl Schedule {
 
 fn run(cli: Cli) -> Result<()> {
     let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    match lf.uwb.source {
+        UwbSource::Sim => run_sim(&cli, &lf, &ipc),
+        UwbSource::Dwm1001 => dwm1001::run(&lf, &ipc, cli.node.time_scale),
+    }
+}
+
+fn run_sim(cli: &Cli, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
     let seed = cli.node.seed.unwrap_or(lf.seed);
     let mut rng = run_rng(seed, RNG_STREAM);
-    let sensors = Sensors::from_config(&lf);
+    let sensors = Sensors::from_config(lf);
     let variance = lf.noise.range_std * lf.noise.range_std;
     let mut schedule = Schedule::new(sensors.anchors().len(), lf.rates.ts, lf.rates.uwb_slot);
     let (truth_listener, mut truth) = ipc.subscriber::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
     let mut out = ipc.publisher::<UwbRange>(TOPIC_UWB_RANGE)?;
-    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    let mut health = HealthReporter::new(ipc, ROLE)?;
     health.publish(health_state::READY, 0, &[truth.health])?;
 
     let waitset = WaitSetBuilder::new()

@@ -1,0 +1,187 @@
+//! Source `serial`: an encoder board on a serial port printing uwbnav's `ENC` lines
+//! (`ENC,<device_time_us>,<left_ticks>,<right_ticks>[*<checksum>]`, see
+//! `sensor_protocols::encoder`).
+//!
+//! Each line is parsed and turned, with the previous one, into the wheels' mean forward
+//! speed and turn rate over the interval between them (tick and clock differences taken
+//! modulo their counter widths; the wheel geometry is the launch file's `robot.wheel_radius`,
+//! `robot.wheel_base`, `robot.ticks_per_rev`, the counters' width `encoder.counter_bits`).
+//! Every Ts of CLOCK_MONOTONIC (pipeline time on a robot) the intervals that arrived since the
+//! last publication become one [`WheelOdometry`]: their interval-weighted mean `v`, `ω` and the
+//! sum of their intervals `dt`, stamped with the arrival of the newest line. A period without
+//! any line publishes nothing: the estimator's odometry deadline handles it.
+//!
+//! Health stream `encoder`: `received` good lines, `rejected` malformed, checksum-failed,
+//! partial, duplicate, backwards or spiking ones, `missed_deadlines` each Ts ×
+//! `pipeline.deadline_tolerance` of silence after the first line. A lost device is logged and
+//! reopened by its path every `encoder.reopen_interval`; the first line after a reopen starts
+//! a new interval (the gap cannot be bridged). No read waits longer than 10 ms. As for every
+//! real source, nothing is published before the launcher's start signal.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow, bail};
+use sensor_protocols::encoder::{Odometer, RateWindow, WheelGeometry, parse_enc};
+use sensor_protocols::framer::LineFramer;
+use uwbnav_node::serial::{ReadEvent, SerialDevice};
+use uwbnav_node::{HealthReporter, Ipc, mono_ns};
+use uwbnav_types::LaunchFile;
+use uwbnav_types::samples::*;
+
+use crate::ROLE;
+
+/// Longest wait of one read.
+const POLL: Duration = Duration::from_millis(10);
+
+/// The wheel geometry of a launch file (validated: present and positive with this source).
+fn geometry(lf: &LaunchFile) -> Result<WheelGeometry> {
+    let need = |v: Option<f64>, key: &str| v.ok_or_else(|| anyhow!("{key} is not set"));
+    Ok(WheelGeometry {
+        ticks_per_rev: need(lf.robot.ticks_per_rev, "robot.ticks_per_rev")?,
+        wheel_radius: need(lf.robot.wheel_radius, "robot.wheel_radius")?,
+        wheel_base: need(lf.robot.wheel_base, "robot.wheel_base")?,
+        counter_bits: lf.encoder.counter_bits,
+        max_wheel_speed: lf.robot.max_wheel_speed,
+    })
+}
+
+/// Run the `serial` source until a stop request.
+pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
+    if time_scale != 1.0 {
+        bail!(
+            "encoder.source = \"serial\" is a real device: it runs in real time, not at --time-scale {time_scale}"
+        );
+    }
+    let path = lf
+        .encoder
+        .device
+        .as_deref()
+        .ok_or_else(|| anyhow!("encoder.device is not set"))?;
+    let mut odometer = Odometer::new(geometry(lf)?);
+    let reopen = Duration::from_secs_f64(lf.encoder.reopen_interval);
+    let mut dev = SerialDevice::open(path, lf.encoder.baud, reopen)
+        .with_context(|| format!("{ROLE}: encoder.device = {path:?}"))?;
+    let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
+    let mut out = ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+    let mut health = HealthReporter::new(ipc, ROLE)?;
+    let mut stream = StreamHealth {
+        name: fixed_name("encoder"),
+        ..StreamHealth::default()
+    };
+    let mut parse_errors = 0u64;
+    let mut framer = LineFramer::new();
+    let streams = |s: &StreamHealth, parse_errors: u64, f: &LineFramer| {
+        let fs = f.stats();
+        let mut s = *s;
+        s.rejected = parse_errors + fs.overlong + fs.not_utf8 + fs.partial;
+        [s]
+    };
+    health.publish(health_state::READY, 0, &streams(&stream, 0, &framer))?;
+    let ts = Duration::from_secs_f64(lf.rates.ts);
+    let deadline = Duration::from_secs_f64(lf.rates.ts * lf.pipeline.deadline_tolerance);
+    let poll = POLL.min(ts / 4);
+    let mut window = RateWindow::default();
+    let mut newest_ns = 0i64;
+    let mut started = false;
+    let mut next_publish = Instant::now() + ts;
+    let mut silent_since = Instant::now();
+    let mut last_health = Instant::now();
+    let mut buf = [0u8; 512];
+    let result = (|| -> Result<()> {
+        while uwbnav_node::sleep(ipc, Duration::ZERO) {
+            control.drain(&ctl_listener, |s| {
+                if s.command == control_command::START && !started {
+                    started = true;
+                    framer.resync();
+                    odometer.reset();
+                    let now = Instant::now();
+                    silent_since = now;
+                    next_publish = now + ts;
+                }
+            })?;
+            match dev.read(&mut buf, poll) {
+                ReadEvent::Data(n) if started => {
+                    let arrival = mono_ns() as i64;
+                    framer.push(&buf[..n], |line| {
+                        if line.trim().is_empty() {
+                            return;
+                        }
+                        let sample = match parse_enc(line) {
+                            Ok(s) => s,
+                            Err(e) => {
+                                parse_errors += 1;
+                                tracing::debug!("{ROLE}: line rejected ({e}): {line:?}");
+                                return;
+                            }
+                        };
+                        match odometer.update(sample) {
+                            Ok(rates) => {
+                                stream.received += 1;
+                                silent_since = Instant::now();
+                                if let Some(r) = rates {
+                                    window.add(r);
+                                    newest_ns = arrival;
+                                }
+                            }
+                            Err(e) => {
+                                parse_errors += 1;
+                                tracing::debug!("{ROLE}: sample rejected ({e}): {line:?}");
+                            }
+                        }
+                    });
+                }
+                ReadEvent::Data(_) | ReadEvent::Idle => {}
+                ReadEvent::Lost(why) => {
+                    tracing::warn!(
+                        "{ROLE}: {path} lost ({why}); reopening it every {:.1} s",
+                        reopen.as_secs_f64()
+                    );
+                    odometer.reset();
+                }
+                ReadEvent::Reopened => {
+                    tracing::warn!("{ROLE}: {path} reopened");
+                    framer.resync();
+                    odometer.reset();
+                }
+            }
+            let now = Instant::now();
+            if started && now >= next_publish {
+                if let Some(r) = window.take() {
+                    let (v, omega, dt) = (r.v, r.omega, r.dt);
+                    out.publish(newest_ns, newest_ns as u64, 0, |header| WheelOdometry {
+                        header,
+                        v,
+                        omega,
+                        dt,
+                    })?;
+                    health.cycles += 1;
+                }
+                next_publish += ts;
+                if next_publish < now {
+                    // far behind (the process was stopped): start the periods again from now
+                    next_publish = now + ts;
+                }
+            }
+            if started && stream.received > 0 && silent_since.elapsed() >= deadline {
+                stream.missed_deadlines += 1;
+                silent_since = Instant::now();
+            }
+            if last_health.elapsed() >= Duration::from_secs(1) {
+                last_health = Instant::now();
+                health.publish(
+                    health_state::RUNNING,
+                    newest_ns,
+                    &streams(&stream, parse_errors, &framer),
+                )?;
+            }
+        }
+        Ok(())
+    })();
+    tracing::info!(
+        "{ROLE}: {path}: lost {} times, reopened {} times",
+        dev.losses,
+        dev.reopens
+    );
+    health.finish(newest_ns, &streams(&stream, parse_errors, &framer));
+    result
+}

@@ -1,0 +1,455 @@
+//! One epoch's inputs: the ranges of a sweep and the odometry since the previous epoch.
+//!
+//! Why a module of its own: the estimator process and `uwbnav evaluate` must cut the input
+//! streams into epochs *the same way*, or an offline evaluation of a recording would not say
+//! what the pipeline did with it. [`EpochCollector`] is that cutting, pure (no clock, no IPC):
+//! the process feeds it the samples it receives and its deadline events, `uwbnav evaluate`
+//! feeds it a recording's samples in publication order (as lockstep replay does), and both
+//! run the estimator on the [`EpochInputs`] it hands back.
+//!
+//! A sweep is the set of [`UwbRange`]s with the same `epoch`; each carries its `slot` in the
+//! sweep and the sweep's length `sweep_len`. The sweep is complete when every slot holds a
+//! range and the odometry has caught up with the sweep's epoch time; a range of a later
+//! epoch closes an incomplete sweep at once (a range was lost). The simulated reader ranges
+//! anchor `j` of `m` in slot `j` of a sweep of `m`; the DWM1001 reader puts the ranges of
+//! one `lec` line in slots `0..k`, `k` the ranges of the line it accepted; `uwbnav import`
+//! numbers the ranges of each assembled sweep in order.
+//!
+//! A range is rejected (counted by the caller) when its anchor is not in the launch file
+//! (unless `uwb.unknown_anchors = "device"`), its slot is outside its sweep, its sweep length
+//! disagrees with its sweep's, it belongs to an epoch already done, or its value is not a
+//! finite number.
+//!
+//! The odometry samples are the mean twist over their interval `dt`, ending at their stamp;
+//! an epoch takes every sample up to its stamp and uses their `dt`-weighted mean twist over
+//! the sum of their intervals.
+
+use std::collections::VecDeque;
+
+use nalgebra::Vector3;
+use unicycle::Twist;
+use uwbnav_types::samples::{UwbRange, WheelOdometry, estimate_trigger, pose_flags};
+use uwbnav_types::{LaunchFile, MAX_ANCHORS, UnknownAnchors};
+
+use crate::estimate::Odometry;
+use crate::ranges::{Range, RangeSet};
+
+/// "No sample received yet" in the seq fields (the samples' `NO_SEQ`).
+pub const NO_SEQ: u64 = uwbnav_types::samples::NO_SEQ;
+
+/// Odometry samples held while they wait for their epoch.
+const ODOMETRY_QUEUE: usize = 64;
+
+/// Why an epoch is closed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Trigger {
+    /// The sweep is complete and the odometry has caught up with its epoch.
+    Complete,
+    /// A range of the next sweep arrived before this one was complete.
+    NextSweep,
+    /// The uwb stream missed its deadline (a wall-clock event).
+    UwbDeadline,
+    /// The odometry stream missed its deadline with a complete sweep waiting (wall clock).
+    OdometryDeadline,
+}
+
+impl Trigger {
+    /// The `PoseEstimate::trigger` value.
+    pub fn code(self) -> u32 {
+        match self {
+            Trigger::Complete => estimate_trigger::COMPLETE,
+            Trigger::NextSweep => estimate_trigger::NEXT_SWEEP,
+            Trigger::UwbDeadline => estimate_trigger::UWB_DEADLINE,
+            Trigger::OdometryDeadline => estimate_trigger::ODOMETRY_DEADLINE,
+        }
+    }
+}
+
+/// What the estimator is updated with, and what the pipeline says about it.
+#[derive(Debug, Clone, Copy)]
+pub struct EpochInputs {
+    /// Why the epoch was closed.
+    pub trigger: Trigger,
+    /// Pipeline time of the update, ns: the sweep's epoch (or, on a uwb deadline, the later
+    /// of it and the newest odometry).
+    pub stamp_ns: i64,
+    /// The sweep's ranges, each with its age before the stamp.
+    pub ranges: RangeSet,
+    /// The odometry since the previous epoch.
+    pub odometry: Odometry,
+    /// The sweep's index, when there was a sweep.
+    pub epoch: Option<u64>,
+    /// CLOCK_MONOTONIC acquisition of the newest range used, and that range's seq.
+    pub newest: Option<(u64, u64)>,
+    /// CLOCK_MONOTONIC acquisition of the oldest range used.
+    pub oldest_origin_mono_ns: Option<u64>,
+    /// Highest seq of each input received when the epoch was closed ([`NO_SEQ`]: none).
+    pub last_range_seq: u64,
+    /// See `last_range_seq`.
+    pub last_odometry_seq: u64,
+}
+
+impl EpochInputs {
+    /// Fresh ranges of the sweep.
+    pub fn fresh(&self) -> usize {
+        self.ranges.len()
+    }
+
+    /// The pipeline's bits of the estimate ([`pose_flags`]).
+    pub fn pipeline_flags(&self) -> u32 {
+        let mut flags = 0;
+        if matches!(self.trigger, Trigger::NextSweep | Trigger::UwbDeadline) {
+            flags |= pose_flags::UWB_DEADLINE;
+        }
+        if self.fresh() < 3 {
+            flags |= pose_flags::DEGRADED;
+        }
+        if self.trigger == Trigger::OdometryDeadline {
+            flags |= pose_flags::ODOMETRY_STALE;
+        }
+        flags
+    }
+}
+
+/// The highest of two seqs where [`NO_SEQ`] is below every seq.
+fn max_seq(a: u64, b: u64) -> u64 {
+    if a == NO_SEQ { b } else { a.max(b) }
+}
+
+/// Cuts the range and odometry streams into epochs (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct EpochCollector {
+    known: [u32; MAX_ANCHORS],
+    n_known: usize,
+    adopt_unknown: bool,
+    /// The sweep being collected: its epoch, its epoch time and its length.
+    sweep: Option<(u64, i64, u32)>,
+    slots: [Option<UwbRange>; MAX_ANCHORS],
+    last_epoch_done: Option<u64>,
+    odometry: VecDeque<WheelOdometry>,
+    odo_stamp: i64,
+    last_range_seq: u64,
+    last_odo_seq: u64,
+}
+
+impl EpochCollector {
+    /// A collector for the anchors of a launch file (and, with `uwb.unknown_anchors =
+    /// "device"`, any other anchor at the position its ranges carry).
+    pub fn new(lf: &LaunchFile) -> Self {
+        let mut known = [0; MAX_ANCHORS];
+        let n_known = lf.anchors.len().min(MAX_ANCHORS);
+        for (k, a) in known.iter_mut().zip(&lf.anchors) {
+            *k = a.id;
+        }
+        Self {
+            known,
+            n_known,
+            adopt_unknown: lf.uwb.unknown_anchors == UnknownAnchors::Device,
+            sweep: None,
+            slots: [None; MAX_ANCHORS],
+            last_epoch_done: None,
+            odometry: VecDeque::with_capacity(ODOMETRY_QUEUE),
+            odo_stamp: i64::MIN,
+            last_range_seq: NO_SEQ,
+            last_odo_seq: NO_SEQ,
+        }
+    }
+
+    fn known(&self, id: u32) -> bool {
+        self.adopt_unknown || self.known[..self.n_known].contains(&id)
+    }
+
+    /// Take a range. Returns whether it was accepted and, when it starts a new sweep before
+    /// the current one was complete, the current one's inputs (to update with first: the
+    /// range is not part of them).
+    pub fn on_range(&mut self, r: UwbRange) -> (bool, Option<EpochInputs>) {
+        self.last_range_seq = max_seq(self.last_range_seq, r.header.seq);
+        let len = r.sweep_len as usize;
+        if !self.known(r.anchor_id)
+            || len == 0
+            || len > MAX_ANCHORS
+            || r.slot >= r.sweep_len
+            || self.last_epoch_done.is_some_and(|e| r.epoch <= e)
+            || !(r.range.is_finite() && r.variance.is_finite())
+        {
+            return (false, None);
+        }
+        let mut closed = None;
+        if let Some((e, _, n)) = self.sweep {
+            if r.epoch < e || (r.epoch == e && r.sweep_len != n) {
+                return (false, None);
+            }
+            if r.epoch != e {
+                closed = Some(self.close(Trigger::NextSweep));
+            }
+        }
+        if self.sweep.is_none() {
+            self.sweep = Some((r.epoch, r.epoch_ns, r.sweep_len));
+        }
+        self.slots[r.slot as usize] = Some(r);
+        (true, closed)
+    }
+
+    /// Queue an odometry sample; false when it is rejected (not finite, negative interval).
+    pub fn on_odometry(&mut self, o: WheelOdometry) -> bool {
+        self.last_odo_seq = max_seq(self.last_odo_seq, o.header.seq);
+        if !(o.v.is_finite() && o.omega.is_finite() && o.dt.is_finite() && o.dt >= 0.0) {
+            return false;
+        }
+        if self.odometry.len() == ODOMETRY_QUEUE {
+            self.odometry.pop_front();
+        }
+        self.odo_stamp = self.odo_stamp.max(o.header.stamp_ns);
+        self.odometry.push_back(o);
+        true
+    }
+
+    /// Fresh ranges of the sweep being collected.
+    pub fn fresh(&self) -> usize {
+        self.slots.iter().flatten().count()
+    }
+
+    /// A sweep is being collected and every one of its slots holds a range.
+    pub fn sweep_complete(&self) -> bool {
+        self.sweep
+            .is_some_and(|(_, _, n)| self.fresh() == n as usize)
+    }
+
+    /// The newest odometry stamp received (`i64::MIN` before the first).
+    pub fn odometry_stamp(&self) -> i64 {
+        self.odo_stamp
+    }
+
+    /// Highest seq of `uwb/range` received ([`NO_SEQ`] before the first).
+    pub fn last_range_seq(&self) -> u64 {
+        self.last_range_seq
+    }
+
+    /// Highest seq of `odom/wheel` received ([`NO_SEQ`] before the first).
+    pub fn last_odometry_seq(&self) -> u64 {
+        self.last_odo_seq
+    }
+
+    /// The complete sweep's inputs, once the odometry has caught up with its epoch.
+    pub fn try_complete(&mut self) -> Option<EpochInputs> {
+        match self.sweep {
+            Some((_, epoch_ns, _)) if self.sweep_complete() && self.odo_stamp >= epoch_ns => {
+                Some(self.close(Trigger::Complete))
+            }
+            _ => None,
+        }
+    }
+
+    /// Close the epoch now with what there is (a deadline, or the next sweep) and start
+    /// collecting the next one.
+    pub fn close(&mut self, trigger: Trigger) -> EpochInputs {
+        let stamp = match self.sweep {
+            Some((_, epoch_ns, _)) if trigger != Trigger::UwbDeadline => epoch_ns,
+            Some((_, epoch_ns, _)) => epoch_ns.max(self.odo_stamp),
+            None => self.odo_stamp,
+        };
+        // the odometry up to the stamp: mean twist over its intervals
+        let (mut v_dt, mut w_dt, mut dt) = (0.0, 0.0, 0.0);
+        while let Some(o) = self.odometry.front() {
+            if o.header.stamp_ns > stamp {
+                break;
+            }
+            v_dt += o.v * o.dt;
+            w_dt += o.omega * o.dt;
+            dt += o.dt;
+            self.odometry.pop_front();
+        }
+        let odometry = if dt > 0.0 {
+            Odometry::new(Twist::new(v_dt / dt, w_dt / dt), dt)
+        } else {
+            Odometry::new(Twist::ZERO, 0.0)
+        };
+        let mut ranges = RangeSet::new();
+        let (mut newest, mut oldest) = (None::<(u64, u64)>, None::<u64>);
+        for r in self.slots.iter().flatten() {
+            let mut range = Range::new(
+                Vector3::new(r.anchor[0], r.anchor[1], r.anchor[2]),
+                r.range,
+                r.variance,
+            );
+            range.age = ((stamp - r.header.stamp_ns) as f64 * 1e-9).max(0.0);
+            ranges.push(range);
+            let o = r.header.origin_mono_ns;
+            if newest.is_none_or(|(n, _)| o > n) {
+                newest = Some((o, r.header.seq));
+            }
+            oldest = Some(oldest.map_or(o, |x| x.min(o)));
+        }
+        let epoch = self.sweep.map(|(e, _, _)| e);
+        if let Some(e) = epoch {
+            self.last_epoch_done = Some(e);
+        }
+        self.sweep = None;
+        self.slots = [None; MAX_ANCHORS];
+        EpochInputs {
+            trigger,
+            stamp_ns: stamp,
+            ranges,
+            odometry,
+            epoch,
+            newest,
+            oldest_origin_mono_ns: oldest,
+            last_range_seq: self.last_range_seq,
+            last_odometry_seq: self.last_odo_seq,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use uwbnav_types::samples::Header;
+
+    const LF: &str = r#"
+        anchors = [
+          { id = 1, x = 0.0, y = 0.0 },
+          { id = 2, x = 10.0, y = 0.0 },
+          { id = 3, x = 0.0, y = 10.0 },
+        ]
+        start = { x = 1.0, y = 1.0 }
+        goal = { x = 9.0, y = 9.0 }
+    "#;
+
+    fn lf(extra: &str) -> LaunchFile {
+        LaunchFile::from_toml_str(&format!("{LF}{extra}"), "t.toml").unwrap()
+    }
+
+    fn range(seq: u64, id: u32, epoch: u64, slot: u32, len: u32, stamp: i64) -> UwbRange {
+        UwbRange {
+            header: Header {
+                seq,
+                stamp_ns: stamp,
+                origin_mono_ns: 1000 + seq,
+                ..Header::default()
+            },
+            anchor_id: id,
+            quality: 0,
+            anchor: [id as f64, 0.0, 0.0],
+            range: 5.0,
+            variance: 0.01,
+            epoch_ns: epoch as i64 * 100,
+            epoch,
+            slot,
+            sweep_len: len,
+        }
+    }
+
+    fn odo(seq: u64, stamp: i64, v: f64, dt: f64) -> WheelOdometry {
+        WheelOdometry {
+            header: Header {
+                seq,
+                stamp_ns: stamp,
+                ..Header::default()
+            },
+            v,
+            omega: 0.0,
+            dt,
+        }
+    }
+
+    #[test]
+    fn a_complete_sweep_waits_for_its_odometry() {
+        let mut c = EpochCollector::new(&lf(""));
+        for (k, id) in [1, 2, 3].into_iter().enumerate() {
+            let (ok, closed) = c.on_range(range(k as u64, id, 1, k as u32, 3, 50 + 25 * k as i64));
+            assert!(ok && closed.is_none());
+            assert!(c.try_complete().is_none(), "no odometry yet");
+        }
+        assert!(c.sweep_complete());
+        assert!(c.on_odometry(odo(0, 50, 1.0, 0.05)));
+        assert!(c.on_odometry(odo(1, 100, 3.0, 0.05)));
+        let e = c.try_complete().unwrap();
+        assert_eq!(
+            (e.trigger, e.stamp_ns, e.epoch, e.fresh()),
+            (Trigger::Complete, 100, Some(1), 3)
+        );
+        assert!((e.odometry.twist.v - 2.0).abs() < 1e-12 && (e.odometry.dt - 0.1).abs() < 1e-12);
+        let ages: Vec<f64> = e.ranges.as_slice().iter().map(|r| r.age).collect();
+        assert_eq!(ages, vec![50.0 * 1e-9, 25.0 * 1e-9, 0.0]);
+        assert_eq!(e.newest, Some((1002, 2)));
+        assert_eq!(e.oldest_origin_mono_ns, Some(1000));
+        assert_eq!(e.pipeline_flags(), 0);
+        // a range of that epoch again is late
+        assert!(!c.on_range(range(3, 1, 1, 0, 3, 110)).0);
+    }
+
+    #[test]
+    fn a_sweep_of_any_length_up_to_max_anchors() {
+        let mut c = EpochCollector::new(&lf(""));
+        c.on_odometry(odo(0, 1000, 0.0, 0.1));
+        // a line of the DWM1001 that brought two of the three anchors
+        assert!(c.on_range(range(0, 3, 7, 0, 2, 700)).0);
+        assert!(c.try_complete().is_none());
+        assert!(c.on_range(range(1, 1, 7, 1, 2, 700)).0);
+        let e = c.try_complete().unwrap();
+        assert_eq!(e.fresh(), 2);
+        assert_ne!(e.pipeline_flags() & pose_flags::DEGRADED, 0);
+    }
+
+    #[test]
+    fn the_next_sweep_closes_an_incomplete_one_first() {
+        let mut c = EpochCollector::new(&lf(""));
+        assert!(c.on_range(range(0, 1, 1, 0, 3, 50)).0);
+        assert!(c.on_range(range(1, 2, 1, 1, 3, 75)).0);
+        let (ok, closed) = c.on_range(range(2, 1, 2, 0, 3, 150));
+        let e = closed.unwrap();
+        assert!(ok);
+        assert_eq!(
+            (e.trigger, e.epoch, e.fresh(), e.stamp_ns),
+            (Trigger::NextSweep, Some(1), 2, 100)
+        );
+        assert_eq!(e.last_range_seq, 2, "the closing range was received");
+        assert_ne!(e.pipeline_flags() & pose_flags::UWB_DEADLINE, 0);
+        assert_eq!(c.fresh(), 1);
+    }
+
+    #[test]
+    fn bad_ranges_are_rejected() {
+        let mut c = EpochCollector::new(&lf(""));
+        assert!(!c.on_range(range(0, 9, 1, 0, 3, 0)).0, "unknown anchor");
+        assert!(
+            !c.on_range(range(1, 1, 1, 3, 3, 0)).0,
+            "slot outside the sweep"
+        );
+        assert!(!c.on_range(range(2, 1, 1, 0, 0, 0)).0, "empty sweep");
+        assert!(
+            !c.on_range(range(3, 1, 1, 0, 17, 0)).0,
+            "longer than MAX_ANCHORS"
+        );
+        let mut nan = range(4, 1, 1, 0, 3, 0);
+        nan.range = f64::NAN;
+        assert!(!c.on_range(nan).0);
+        assert!(c.on_range(range(5, 1, 1, 0, 3, 0)).0);
+        assert!(
+            !c.on_range(range(6, 2, 1, 1, 4, 0)).0,
+            "disagrees with its sweep's length"
+        );
+        assert!(!c.on_range(range(7, 2, 0, 1, 3, 0)).0, "an older epoch");
+        assert_eq!(c.last_range_seq(), 7);
+        assert!(!c.on_odometry(odo(0, 0, f64::INFINITY, 0.1)));
+        assert!(!c.on_odometry(odo(1, 0, 0.0, -0.1)));
+        assert_eq!(c.last_odometry_seq(), 1);
+        // with unknown_anchors = "device", any anchor id is taken
+        let mut c = EpochCollector::new(&lf("[uwb]\nunknown_anchors = \"device\"\n"));
+        assert!(c.on_range(range(0, 9, 1, 0, 3, 0)).0);
+    }
+
+    #[test]
+    fn a_deadline_closes_with_what_there_is() {
+        let mut c = EpochCollector::new(&lf(""));
+        c.on_odometry(odo(0, 300, 0.5, 0.1));
+        let e = c.close(Trigger::UwbDeadline);
+        assert_eq!((e.epoch, e.fresh(), e.stamp_ns), (None, 0, 300));
+        assert!((e.odometry.twist.v - 0.5).abs() < 1e-12);
+        c.on_range(range(0, 1, 4, 0, 3, 350));
+        c.on_odometry(odo(1, 500, 0.5, 0.1));
+        let e = c.close(Trigger::UwbDeadline);
+        assert_eq!((e.epoch, e.fresh(), e.stamp_ns), (Some(4), 1, 500));
+        assert_eq!(e.ranges.as_slice()[0].age, 150.0 * 1e-9);
+    }
+}
