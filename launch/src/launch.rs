@@ -12,6 +12,12 @@
 //! 3 s; the recorder last, once it can have read everything), removes what the domain left
 //! in shared memory, and prints a summary (JSON with `--summary-json`) with the recorder's
 //! account of what it recorded and lost.
+//!
+//! A launch file with real sensors (`[uwb] source = "dwm1001"`, `[encoder] source = "serial"`)
+//! runs without robot-sim: the readers stamp with CLOCK_MONOTONIC and start publishing at the
+//! start signal, `--duration` counts real seconds, there is no truth (no RMSE) and no "stuck"
+//! end (a silent device shows as deadline misses). Before anything starts, every serial
+//! device the file names must exist: a missing one is named with its key.
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::IsTerminal;
@@ -38,6 +44,14 @@ use crate::scenario;
 /// The processes of a simulated run, in start order.
 pub const ROLES: [&str; 5] = [
     "robot-sim",
+    "uwb-reader",
+    "encoder-reader",
+    "obf-estimator",
+    "apf-planner",
+];
+
+/// The processes of a run on real sensors (no simulated robot), in start order.
+pub const REAL_ROLES: [&str; 4] = [
     "uwb-reader",
     "encoder-reader",
     "obf-estimator",
@@ -149,8 +163,10 @@ pub struct Summary {
     pub holding_commands: u64,
     /// When the estimator reported missing ranges.
     pub detections: Vec<Detection>,
-    /// Simulated time at the end, s.
+    /// Simulated time at the end, s (on real sensors: the real time of the run).
     pub sim_time_s: f64,
+    /// The run was on real sensors (no simulated robot, no truth).
+    pub real_sensors: bool,
     /// Real time from the start signal to the end, s.
     pub real_time_s: f64,
     /// Missed deadlines, per "process:stream", from the processes' health.
@@ -209,6 +225,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
         .unwrap_or(lf.planner.max_steps as f64 * lf.rates.ts + 5.0);
     if !(duration.is_finite() && duration > 0.0) {
         bail!("bad --duration {duration}: expected a number of seconds > 0");
+    }
+    if !lf.is_simulated() {
+        check_real_sources(&lf, &source, args.time_scale)?;
     }
     let scratch = std::env::temp_dir().join(format!("uwbnav-{domain}"));
     std::fs::create_dir_all(&scratch)
@@ -330,7 +349,9 @@ fn run(
             ]),
         });
     }
-    for role in ROLES {
+    let real = !lf.is_simulated();
+    let roles: &[&'static str] = if real { &REAL_ROLES } else { &ROLES };
+    for &role in roles {
         specs.push(Spec {
             role,
             args: common(&[]),
@@ -356,6 +377,7 @@ fn run(
         t0.elapsed().as_secs_f64() * 1e3
     );
     let started = Instant::now();
+    let started_mono = mono_ns();
     let tty = std::io::stderr().is_terminal();
     let duration_ns = uwbnav_node::s_to_ns(duration);
 
@@ -430,12 +452,18 @@ fn run(
                         ));
                     }
                 }
-                if last_truth_at.elapsed() > STUCK_TIMEOUT && ended.is_none() {
+                // on real sensors there is no truth; a silent device is reported, not fatal
+                if !real && last_truth_at.elapsed() > STUCK_TIMEOUT && ended.is_none() {
                     ended = Some("stuck".into());
                     failure = Some(anyhow!("no ground truth for {STUCK_TIMEOUT:?}: stuck"));
                 }
             }
-            let t_ns = obs.truth.last().map_or(0, |t| t.0);
+            // pipeline time: simulated, or CLOCK_MONOTONIC since the start on real sensors
+            let t_ns = if real {
+                mono_ns().saturating_sub(started_mono) as i64
+            } else {
+                obs.truth.last().map_or(0, |t| t.0)
+            };
             if ended.is_none() {
                 if obs.reached_at.is_some() {
                     ended = Some("goal".into());
@@ -515,6 +543,27 @@ fn run(
         &procs_left,
         stats,
     )
+}
+
+/// A launch file with real sensors: real time only, and every serial device it names must
+/// be there (a missing one is named with its key before anything starts).
+fn check_real_sources(lf: &LaunchFile, source: &str, time_scale: f64) -> Result<()> {
+    if time_scale != 1.0 {
+        bail!(
+            "{source}: real sensors run in real time: --time-scale {time_scale} is only for \
+             simulated sources"
+        );
+    }
+    for (key, path) in lf.serial_devices() {
+        if !Path::new(path).exists() {
+            bail!(
+                "{source}: key `{key}`: the serial device {path} does not exist (is the device \
+                 plugged in and named by this path? `ls /dev/serial/by-id/` lists the serial \
+                 devices by their stable names)"
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The recorder's account of the run, written when it exits.
@@ -665,7 +714,11 @@ fn summarise(
             rejected.insert(key, s.rejected);
         }
     }
-    let sim_time_s = truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9);
+    let sim_time_s = if lf.is_simulated() {
+        truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9)
+    } else {
+        real_time_s
+    };
     let processes = procs.iter().map(|p| p.report(sim_time_s)).collect();
     Ok(Summary {
         scenario: lf.name.clone(),
@@ -684,6 +737,7 @@ fn summarise(
         holding_commands: obs.holding,
         detections,
         sim_time_s,
+        real_sensors: !lf.is_simulated(),
         real_time_s,
         deadline_misses,
         lost_samples: lost,
@@ -709,11 +763,16 @@ fn print_summary(s: &Summary, source: &str) {
         s.time_scale
     );
     println!(
-        "ended           {}   goal reached {}   after {} commands ({:.1} s simulated, {:.1} s real)",
+        "ended           {}   goal reached {}   after {} commands ({:.1} s {}, {:.1} s real)",
         s.ended,
         if s.goal_reached { "yes" } else { "NO" },
         s.cycles,
         s.sim_time_s,
+        if s.real_sensors {
+            "of pipeline time"
+        } else {
+            "simulated"
+        },
         s.real_time_s
     );
     println!("final error     {:.3} m from the goal", s.final_error_m);

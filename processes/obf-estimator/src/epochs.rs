@@ -275,7 +275,9 @@ impl EpochCollector {
             range.age = ((stamp - r.header.stamp_ns) as f64 * 1e-9).max(0.0);
             ranges.push(range);
             let o = r.header.origin_mono_ns;
-            if newest.is_none_or(|(n, _)| o > n) {
+            // ties (a DWM1001 line's ranges share their arrival): the last slot, as when
+            // the same ranges are replayed one after another
+            if newest.is_none_or(|(n, _)| o >= n) {
                 newest = Some((o, r.header.seq));
             }
             oldest = Some(oldest.map_or(o, |x| x.min(o)));

@@ -215,11 +215,19 @@ fn run(cli: Cli) -> Result<()> {
             let (odo_n, uwb_n) = (odo.health.received, uwb.health.received);
             obuf.clear();
             rbuf.clear();
+            // both queues at every wake-up: a sample already sent on the other stream, whose
+            // notification is still on its way, is older than the one that woke us and must be
+            // taken first, as the recording's (publication) order has it and lockstep replay
+            // feeds it. Its notification is left to the WaitSet (it resets that deadline).
             if id.has_event_from(&g_odo) {
                 odo.drain(&odo_listener, |o| obuf.push(o))?;
+            } else {
+                odo.poll(|o| obuf.push(o))?;
             }
             if id.has_event_from(&g_uwb) {
                 uwb.drain(&uwb_listener, |r| rbuf.push(r))?;
+            } else {
+                uwb.poll(|r| rbuf.push(r))?;
             }
             // one sample at a time, in publication order, each followed by the completion
             // check: a wake-up that brings several samples (a reader catching up after a
