@@ -6,6 +6,8 @@
 //! panic.
 
 mod diff;
+mod evaluate;
+mod import;
 mod info;
 mod latency;
 mod launch;
@@ -49,6 +51,10 @@ enum Command {
     // the long help of these two is their Args' documentation
     Diff(diff::Args),
     Latency(latency::Args),
+    /// Import real data (CSV files, the TU Chemnitz dataset) into a recording.
+    Import(import::Args),
+    /// Score ObF, EKF and least squares on a recording with ground truth.
+    Evaluate(evaluate::Args),
     /// Run a Monte Carlo campaign (launch/campaigns/*.toml) over every core, or merge shards.
     Montecarlo(montecarlo::Args),
     /// Draw the potential field of a launch file or a simulated run.
@@ -65,6 +71,8 @@ fn main() -> ExitCode {
         Command::Replay(args) => replay::main(args),
         Command::Diff(args) => diff::main(args),
         Command::Latency(args) => latency::main(args),
+        Command::Import(args) => import::main(args),
+        Command::Evaluate(args) => evaluate::main(args),
         Command::Montecarlo(args) => montecarlo::main(args),
         Command::Plot(args) => plot::main(args),
     };

@@ -10,11 +10,16 @@
 //! - [`csv`]: uwbnav's generic CSV format (documented in README).
 //! - [`sweep`]: assembling one-anchor-per-slot ranges into sweeps, as the estimator does.
 //! - [`evaluate`]: ObF, EKF and plain least squares over a dataset, RMSE against truth
-//!   interpolated to the estimate stamps, and coverage.
+//!   interpolated to the estimate stamps, and coverage; bias calibration from a static start.
+//! - [`import`]: a dataset as the samples and launch file of a recording (`uwbnav import`).
+//! - [`recorded`]: a recording's inputs through the three estimators in lockstep, epoch for
+//!   epoch as the estimator process cuts them (`uwbnav evaluate`).
 #![forbid(unsafe_code)]
 
 pub mod csv;
 pub mod evaluate;
+pub mod import;
+pub mod recorded;
 pub mod sweep;
 pub mod tuc;
 

@@ -1,0 +1,185 @@
+//! `uwbnav evaluate FILE.mcap`: how well ObF, EKF and plain least squares localise on a
+//! recording with ground truth (an `uwbnav import` of real data, or a simulated launch).
+//!
+//! The shell reads the recording and its launch file; `uwbnav_dataset::recorded` replays
+//! the inputs in lockstep through the estimators, cut into epochs as the estimator process
+//! cuts them, and scores them against the truth: position RMSE (truth interpolated to the
+//! estimate stamps) and coverage (share of epochs with a fix). Besides the recording's own
+//! configuration it runs TDMA alignment on and off, the per-anchor bias calibration from the
+//! static start, and an innovation gate.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+use uwbnav_dataset::recorded::{Calibration, Input, Recorded, VariantResult};
+use uwbnav_recording::channels::{AnySample, samples};
+use uwbnav_types::LaunchFile;
+
+/// Evaluate ObF, EKF and least squares on a recording with ground truth.
+///
+/// Reports each estimator's position RMSE against the truth (`sim/truth`, interpolated to
+/// the estimate stamps) and its coverage (share of epochs with a fix), for the recording's
+/// configuration and with TDMA alignment on and off, the per-anchor bias calibration from the
+/// static start, and an innovation gate. JSON (`--json`): `rmse_xy_m` and `coverage` (objects
+/// with `obf`, `ekf`, `ls`), `epochs`, `calibration`, `variants`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The recording (MCAP).
+    pub file: PathBuf,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// The gate of the gated variants, σ.
+    #[arg(long, value_name = "SIGMA", default_value_t = 4.0)]
+    pub gate_sigma: f64,
+}
+
+#[derive(Serialize)]
+struct Report {
+    file: String,
+    scenario: String,
+    anchors: usize,
+    ranges: usize,
+    odometry: usize,
+    truth: usize,
+    epochs: usize,
+    rmse_xy_m: uwbnav_dataset::recorded::PerEstimator,
+    coverage: uwbnav_dataset::recorded::PerEstimator,
+    calibration: Option<Calibration>,
+    variants: Vec<VariantResult>,
+}
+
+/// Run the command.
+pub fn main(args: Args) -> Result<ExitCode> {
+    if !(args.gate_sigma.is_finite() && args.gate_sigma > 0.0) {
+        bail!(
+            "bad --gate-sigma {}: expected a number > 0",
+            args.gate_sigma
+        );
+    }
+    let rec = uwbnav_recording::read_file(&args.file)?;
+    if let Some(t) = &rec.truncation {
+        eprintln!(
+            "uwbnav evaluate: {} is truncated at byte {} ({}): evaluating its {} complete chunks",
+            args.file.display(),
+            t.offset,
+            t.reason,
+            rec.chunks
+        );
+    }
+    let text = rec
+        .metadata("uwbnav")
+        .and_then(|m| m.get("launch_file"))
+        .with_context(|| {
+            format!(
+                "{} holds no launch file (metadata `uwbnav`, key `launch_file`)",
+                args.file.display()
+            )
+        })?;
+    let lf = LaunchFile::from_toml_str(
+        text,
+        &format!("the launch file recorded in {}", args.file.display()),
+    )?;
+    let all = samples(&rec).with_context(|| format!("cannot decode {}", args.file.display()))?;
+    let inputs: Vec<Input> = all
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Range(r) => Some(Input::Range(*r)),
+            AnySample::Odometry(o) => Some(Input::Odometry(*o)),
+            _ => None,
+        })
+        .collect();
+    let truth: Vec<_> = all
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Truth(t) => Some(*t),
+            _ => None,
+        })
+        .collect();
+    let n_ranges = inputs
+        .iter()
+        .filter(|i| matches!(i, Input::Range(_)))
+        .count();
+    if n_ranges == 0 {
+        bail!(
+            "{} has no uwb/range messages: nothing to evaluate",
+            args.file.display()
+        );
+    }
+    if truth.is_empty() {
+        bail!(
+            "{} has no ground truth (sim/truth): nothing to score the estimates against",
+            args.file.display()
+        );
+    }
+    let r = Recorded {
+        launch: &lf,
+        inputs: &inputs,
+        truth: &truth,
+    };
+    let calibration = r.calibration();
+    let bias = calibration
+        .as_ref()
+        .map(|c| c.bias_m.clone())
+        .unwrap_or_default();
+    let variants: Vec<VariantResult> = r
+        .variants(args.gate_sigma)
+        .iter()
+        .filter(|v| !v.bias_calibrated || calibration.is_some())
+        .map(|v| r.run(v, &bias))
+        .collect();
+    let base = &variants[0];
+    let report = Report {
+        file: args.file.display().to_string(),
+        scenario: lf.name.clone(),
+        anchors: lf.anchors.len(),
+        ranges: n_ranges,
+        odometry: inputs.len() - n_ranges,
+        truth: truth.len(),
+        epochs: base.epochs,
+        rmse_xy_m: base.rmse_xy_m,
+        coverage: base.coverage,
+        calibration,
+        variants: variants.clone(),
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "recording       {} ({}: {} anchors, {} ranges, {} odometry, {} truth poses)",
+        report.file, report.scenario, report.anchors, report.ranges, report.odometry, report.truth
+    );
+    println!("epochs          {}", report.epochs);
+    match &report.calibration {
+        Some(c) => println!(
+            "calibration     static until {:.2} s at ({:.3}, {:.3}): bias {}",
+            c.static_until_s,
+            c.position[0],
+            c.position[1],
+            c.bias_m
+                .iter()
+                .map(|(id, b)| format!("{id} {b:+.3} m"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        None => println!("calibration     none (no static start in the truth)"),
+    }
+    println!(
+        "{:<44} {:>17} {:>17} {:>17}",
+        "position RMSE, m (coverage)", "ObF", "EKF", "LS"
+    );
+    for v in &variants {
+        let cell = |rmse: f64, cov: f64| format!("{rmse:.4} ({:.0} %)", 100.0 * cov);
+        println!(
+            "{:<44} {:>17} {:>17} {:>17}",
+            v.variant.name,
+            cell(v.rmse_xy_m.obf, v.coverage.obf),
+            cell(v.rmse_xy_m.ekf, v.coverage.ekf),
+            cell(v.rmse_xy_m.ls, v.coverage.ls)
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

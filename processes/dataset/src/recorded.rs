@@ -1,0 +1,292 @@
+//! `uwbnav evaluate`: a recording's inputs through ObF, EKF and plain least squares, in
+//! lockstep, in process.
+//!
+//! The inputs (`uwb/range`, `odom/wheel`, in publication order) are cut into epochs by the
+//! estimator process's own [`EpochCollector`] and the launch file the recording carries, as
+//! `uwbnav replay --lockstep` feeds them to the estimator one at a time: so the ObF here is
+//! the ObF of a replay, estimate for estimate (a test checks it). The EKF runs on the same
+//! epochs; least squares is the unweighted fix from each epoch's ranges alone. Each estimate
+//! with a position fix is compared with the ground truth (`sim/truth`) linearly interpolated
+//! to its stamp: position RMSE, and coverage, the share of epochs with a fix.
+//!
+//! Variants: TDMA alignment on and off, per-anchor bias calibration (the mean range error
+//! over the static start, from the truth: [`crate::evaluate::calibrate_bias`]) and an
+//! innovation gate.
+
+use std::collections::BTreeMap;
+
+use obf_estimator::epochs::{EpochCollector, EpochInputs};
+use obf_estimator::ranges::planar;
+use obf_estimator::wls::ls_fix;
+use obf_estimator::{Ekf, EstimateFlags, Estimator, EstimatorParams, Obf};
+use serde::Serialize;
+use uwbnav_types::LaunchFile;
+use uwbnav_types::samples::{GroundTruth, UwbRange, WheelOdometry};
+
+use crate::evaluate::{calibrate_bias, static_start};
+use crate::{Anchor, Dataset, TimedPose, TimedRange};
+
+/// One input of the estimator, in publication order.
+#[derive(Debug, Clone, Copy)]
+pub enum Input {
+    /// A range.
+    Range(UwbRange),
+    /// Odometry.
+    Odometry(WheelOdometry),
+}
+
+/// How to run the estimators.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Variant {
+    /// Short description.
+    pub name: String,
+    /// TDMA alignment.
+    pub align_tdma: bool,
+    /// Ranges corrected by the static-start bias calibration.
+    pub bias_calibrated: bool,
+    /// Innovation gate, σ.
+    pub gate_sigma: Option<f64>,
+}
+
+/// The three estimators' figure.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PerEstimator {
+    /// ObF.
+    pub obf: f64,
+    /// EKF.
+    pub ekf: f64,
+    /// Plain least squares.
+    pub ls: f64,
+}
+
+/// The result of one variant.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariantResult {
+    /// The variant.
+    #[serde(flatten)]
+    pub variant: Variant,
+    /// Epochs (updates run).
+    pub epochs: usize,
+    /// Position RMSE against the truth, m (NaN, i.e. null in JSON, without truth).
+    pub rmse_xy_m: PerEstimator,
+    /// Share of epochs with a position fix.
+    pub coverage: PerEstimator,
+    /// Fixes compared with the truth.
+    pub scored: PerEstimator,
+}
+
+/// The bias calibration from the static start.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Calibration {
+    /// The robot stood still until this time, s.
+    pub static_until_s: f64,
+    /// Where, m.
+    pub position: [f64; 2],
+    /// Per anchor id: the mean range minus the true distance, m.
+    pub bias_m: BTreeMap<u32, f64>,
+}
+
+/// A recording's streams.
+#[derive(Debug, Clone)]
+pub struct Recorded<'a> {
+    /// The launch file it carries.
+    pub launch: &'a LaunchFile,
+    /// Ranges and odometry in publication order.
+    pub inputs: &'a [Input],
+    /// Ground truth.
+    pub truth: &'a [GroundTruth],
+}
+
+#[derive(Default)]
+struct Acc {
+    se: f64,
+    scored: usize,
+    fixes: usize,
+}
+
+impl Acc {
+    fn add(&mut self, truth: &Dataset, t: f64, p: Option<(f64, f64)>) {
+        let Some((x, y)) = p else { return };
+        self.fixes += 1;
+        if let Some((tx, ty)) = truth.truth_at(t) {
+            self.se += (x - tx).powi(2) + (y - ty).powi(2);
+            self.scored += 1;
+        }
+    }
+    fn rmse(&self) -> f64 {
+        if self.scored == 0 {
+            f64::NAN
+        } else {
+            (self.se / self.scored as f64).sqrt()
+        }
+    }
+}
+
+impl Recorded<'_> {
+    /// The recording as a [`Dataset`] (anchors of the launch file, ranges, truth).
+    pub fn dataset(&self) -> Dataset {
+        let mut ds = Dataset {
+            anchors: self
+                .launch
+                .anchors
+                .iter()
+                .map(|a| Anchor {
+                    id: a.id,
+                    position: [a.x, a.y, a.z],
+                })
+                .collect(),
+            ..Dataset::default()
+        };
+        for i in self.inputs {
+            if let Input::Range(r) = i {
+                ds.ranges.push(TimedRange {
+                    t: r.header.stamp_ns as f64 * 1e-9,
+                    anchor: r.anchor_id,
+                    range: r.range,
+                    variance: Some(r.variance),
+                });
+            }
+        }
+        ds.truth = self
+            .truth
+            .iter()
+            .map(|t| TimedPose {
+                t: t.header.stamp_ns as f64 * 1e-9,
+                x: t.x,
+                y: t.y,
+                theta: Some(t.theta),
+            })
+            .collect();
+        ds.sort();
+        ds
+    }
+
+    /// The per-anchor bias from the static start (none without truth or a static start).
+    pub fn calibration(&self) -> Option<Calibration> {
+        let ds = self.dataset();
+        let (until, pos) = static_start(&ds, 0.01)?;
+        let bias = calibrate_bias(
+            &ds,
+            [pos[0], pos[1], self.launch.robot.tag_height],
+            f64::NEG_INFINITY,
+            until,
+        );
+        (!bias.is_empty()).then_some(Calibration {
+            static_until_s: until,
+            position: [pos[0], pos[1]],
+            bias_m: bias,
+        })
+    }
+
+    /// Run the three estimators with `variant` (`bias` subtracted from the ranges when the
+    /// variant is calibrated).
+    pub fn run(&self, variant: &Variant, bias: &BTreeMap<u32, f64>) -> VariantResult {
+        let lf = self.launch;
+        let truth = self.dataset();
+        let params = EstimatorParams {
+            align_tdma: variant.align_tdma,
+            gate_sigma: variant.gate_sigma,
+            ..EstimatorParams::from_config(lf)
+        };
+        let mut obf = Obf::new(params);
+        let mut ekf = Ekf::new(params);
+        let mut epochs = EpochCollector::new(lf);
+        let (mut a_obf, mut a_ekf, mut a_ls) = (Acc::default(), Acc::default(), Acc::default());
+        let mut n = 0usize;
+        let mut update = |e: EpochInputs| {
+            n += 1;
+            let t = e.stamp_ns as f64 * 1e-9;
+            let fix = |est: obf_estimator::Estimate| {
+                est.flags
+                    .contains(EstimateFlags::POSITION_FIX)
+                    .then_some((est.pose.x, est.pose.y))
+            };
+            a_obf.add(&truth, t, fix(obf.update(&e.ranges, e.odometry)));
+            a_ekf.add(&truth, t, fix(ekf.update(&e.ranges, e.odometry)));
+            let plain = planar(&e.ranges, lf.robot.tag_height, lf.estimator.max_range);
+            a_ls.add(
+                &truth,
+                t,
+                ls_fix(plain.as_slice()).ok().map(|f| (f.p.x, f.p.y)),
+            );
+        };
+        for input in self.inputs {
+            match *input {
+                Input::Range(mut r) => {
+                    if variant.bias_calibrated {
+                        r.range -= bias.get(&r.anchor_id).copied().unwrap_or(0.0);
+                    }
+                    if let (_, Some(closed)) = epochs.on_range(r) {
+                        update(closed);
+                    }
+                }
+                Input::Odometry(o) => {
+                    epochs.on_odometry(o);
+                }
+            }
+            if let Some(e) = epochs.try_complete() {
+                update(e);
+            }
+        }
+        let cov = |a: &Acc| {
+            if n == 0 {
+                0.0
+            } else {
+                a.fixes as f64 / n as f64
+            }
+        };
+        VariantResult {
+            variant: variant.clone(),
+            epochs: n,
+            rmse_xy_m: PerEstimator {
+                obf: a_obf.rmse(),
+                ekf: a_ekf.rmse(),
+                ls: a_ls.rmse(),
+            },
+            coverage: PerEstimator {
+                obf: cov(&a_obf),
+                ekf: cov(&a_ekf),
+                ls: cov(&a_ls),
+            },
+            scored: PerEstimator {
+                obf: a_obf.scored as f64,
+                ekf: a_ekf.scored as f64,
+                ls: a_ls.scored as f64,
+            },
+        }
+    }
+
+    /// The variants `uwbnav evaluate` reports: first the recording's own configuration
+    /// (its launch file's alignment and gate, no calibration), then alignment on and off ×
+    /// calibration off and on × no gate and a `gate_sigma` gate.
+    pub fn variants(&self, gate_sigma: f64) -> Vec<Variant> {
+        let e = &self.launch.estimator;
+        let name = |align: bool, cal: bool, gate: Option<f64>| {
+            format!(
+                "{}, {}, {}",
+                if align { "aligned" } else { "stacked" },
+                if cal { "calibrated" } else { "raw ranges" },
+                gate.map_or("no gate".to_string(), |g| format!("gate {g}σ"))
+            )
+        };
+        let mut v = vec![Variant {
+            name: format!("as recorded ({})", name(e.align_tdma, false, e.gate_sigma)),
+            align_tdma: e.align_tdma,
+            bias_calibrated: false,
+            gate_sigma: e.gate_sigma,
+        }];
+        for gate in [None, Some(gate_sigma)] {
+            for cal in [false, true] {
+                for align in [true, false] {
+                    v.push(Variant {
+                        name: name(align, cal, gate),
+                        align_tdma: align,
+                        bias_calibrated: cal,
+                        gate_sigma: gate,
+                    });
+                }
+            }
+        }
+        v
+    }
+}
