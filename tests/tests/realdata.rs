@@ -1,0 +1,243 @@
+//! Real data as a user brings it in: `uwbnav import` of the TU Chemnitz indoor UWB dataset
+//! (CC BY-SA 4.0, © 2017-2023 Tim Pfeifer, read in place from `../shared/datasets/`) and of
+//! generic CSV files, `uwbnav replay --lockstep` of the imported recording, `uwbnav evaluate`.
+
+#![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use serde_json::Value;
+use uwbnav_recording::channels::{AnySample, samples};
+use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+
+fn show(o: &Output) -> String {
+    format!("{}{}", stdout(o), stderr(o))
+}
+
+fn dataset() -> PathBuf {
+    project_root().join("../shared/datasets/tuc-indoor-uwb")
+}
+
+fn import_tuc(out: &Path) -> Output {
+    let d = dataset();
+    run(uwbnav()
+        .args(["import", "--format", "tuc", "--input"])
+        .arg(d.join("Indoor_UWB_Input.txt"))
+        .arg("--truth")
+        .arg(d.join("Indoor_UWB_GT.txt"))
+        .arg("-o")
+        .arg(out))
+}
+
+fn evaluate(file: &Path) -> Value {
+    let o = run(uwbnav().arg("evaluate").arg(file).arg("--json"));
+    assert!(o.status.success(), "{}", show(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// Position RMSE of a recording's estimates against its truth, interpolated to their stamps.
+fn rmse_of_estimates(file: &Path) -> (usize, f64) {
+    let rec = uwbnav_recording::read_file(file).unwrap();
+    let all = samples(&rec).unwrap();
+    let truth: Vec<(i64, f64, f64)> = all
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Truth(t) => Some((t.header.stamp_ns, t.x, t.y)),
+            _ => None,
+        })
+        .collect();
+    let (mut se, mut n) = (0.0, 0usize);
+    for s in &all {
+        let AnySample::Estimate(e) = s else { continue };
+        if e.flags & 1 == 0 {
+            continue;
+        }
+        let t = e.header.stamp_ns;
+        let i = truth.partition_point(|p| p.0 < t);
+        let (x, y) = if i < truth.len() && truth[i].0 == t {
+            (truth[i].1, truth[i].2)
+        } else if i == 0 || i >= truth.len() {
+            continue;
+        } else {
+            let (a, b) = (truth[i - 1], truth[i]);
+            let w = (t - a.0) as f64 / (b.0 - a.0) as f64;
+            (a.1 + w * (b.1 - a.1), a.2 + w * (b.2 - a.2))
+        };
+        se += (e.x - x).powi(2) + (e.y - y).powi(2);
+        n += 1;
+    }
+    (n, (se / n as f64).sqrt())
+}
+
+#[test]
+fn the_real_dataset_imports_replays_and_evaluates_and_the_obf_beats_least_squares() {
+    let dir = scratch("tuc");
+    let rec = dir.join("tuc.mcap");
+    let o = import_tuc(&rec);
+    assert!(o.status.success(), "{}", show(&o));
+    assert!(stdout(&o).contains("Tim Pfeifer") && stdout(&o).contains("CC BY-SA 4.0"));
+    // the recording carries the data's attribution and a launch file
+    let info = run(uwbnav().arg("info").arg(&rec));
+    assert!(info.status.success(), "{}", show(&info));
+    let r = uwbnav_recording::read_file(&rec).unwrap();
+    let meta = r.metadata("uwbnav").unwrap();
+    assert!(meta["attribution"].contains("CC BY-SA 4.0"), "{meta:?}");
+    assert!(
+        meta["launch_file"].contains("Tim Pfeifer"),
+        "{}",
+        meta["launch_file"]
+    );
+    let e = evaluate(&rec);
+    let (obf, ls, ekf) = (
+        e["rmse_xy_m"]["obf"].as_f64().unwrap(),
+        e["rmse_xy_m"]["ls"].as_f64().unwrap(),
+        e["rmse_xy_m"]["ekf"].as_f64().unwrap(),
+    );
+    assert!(obf <= ls, "ObF {obf} m vs LS {ls} m");
+    assert!(obf < 0.3 && ekf < 0.5, "{e}");
+    for k in ["obf", "ekf", "ls"] {
+        assert!(e["coverage"][k].as_f64().unwrap() > 0.9, "{e}");
+    }
+    assert!(e["epochs"].as_u64().unwrap() >= 55, "{e}");
+    // the static start calibrates the biases: the dataset's ranges are long
+    let cal = &e["calibration"]["bias_m"];
+    assert_eq!(cal.as_object().unwrap().len(), 4, "{e}");
+    let calibrated = e["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["name"] == "aligned, calibrated, no gate")
+        .unwrap();
+    assert!(
+        calibrated["rmse_xy_m"]["obf"].as_f64().unwrap() < obf,
+        "{e}"
+    );
+    assert!(calibrated["rmse_xy_m"]["ls"].as_f64().unwrap() < ls, "{e}");
+
+    // it replays like any other recording, and the pipeline's ObF is evaluate's
+    let again = dir.join("replay.mcap");
+    let json = dir.join("replay.json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&rec)
+        .args([
+            "--lockstep",
+            "--domain",
+            &format!("tuc{}", std::process::id()),
+        ])
+        .arg("--record")
+        .arg(&again)
+        .arg("--summary-json")
+        .arg(&json));
+    assert!(o.status.success(), "{}", show(&o));
+    let s = read_json(&json);
+    assert_eq!(s["estimates"], e["epochs"], "{s}");
+    let (n, rmse) = rmse_of_estimates(&again);
+    assert_eq!(
+        n as f64,
+        e["variants"][0]["scored"]["obf"].as_f64().unwrap()
+    );
+    assert!(
+        (rmse - obf).abs() < 1e-9,
+        "the replayed pipeline's RMSE {rmse} vs evaluate's {obf}"
+    );
+    // a second replay is bit-identical to the first
+    let third = dir.join("replay2.mcap");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&again)
+        .args([
+            "--lockstep",
+            "--domain",
+            &format!("tuc2{}", std::process::id()),
+        ])
+        .arg("--record")
+        .arg(&third));
+    assert!(o.status.success(), "{}", show(&o));
+    let d = run(uwbnav().arg("diff").arg(&again).arg(&third));
+    assert!(d.status.success(), "{}", show(&d));
+}
+
+#[test]
+fn csv_files_import_with_wheel_speeds_and_bad_files_are_named() {
+    let dir = scratch("csv");
+    // a robot driving a straight line at 0.3 m/s among four anchors, ranged round robin
+    let anchors = [(1, 0.0, 0.0), (2, 6.0, 0.0), (3, 6.0, 6.0), (4, 0.0, 6.0)];
+    let mut a = String::from("anchor_id,x_m,y_m,z_m\n");
+    for (id, x, y) in anchors {
+        a.push_str(&format!("{id},{x},{y},0\n"));
+    }
+    let (mut r, mut o, mut t) = (
+        String::from("t_s,anchor_id,range_m\n"),
+        String::from("t_s,v_left_mps,v_right_mps\n"),
+        String::from("t_s,x_m,y_m,theta_rad\n"),
+    );
+    for k in 0..200 {
+        let ts = k as f64 * 0.05;
+        let (x, y) = (1.0 + 0.3 * ts, 2.0);
+        let (id, ax, ay) = anchors[k % 4];
+        r.push_str(&format!("{ts},{id},{}\n", (x - ax).hypot(y - ay)));
+        o.push_str(&format!("{ts},0.3,0.3\n"));
+        t.push_str(&format!("{ts},{x},{y},0\n"));
+    }
+    for (name, text) in [("a.csv", &a), ("r.csv", &r), ("o.csv", &o), ("t.csv", &t)] {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    let rec = dir.join("csv.mcap");
+    let o = run(uwbnav()
+        .args(["import", "--format", "csv", "--ranges"])
+        .arg(dir.join("r.csv"))
+        .arg("--anchors")
+        .arg(dir.join("a.csv"))
+        .arg("--odometry")
+        .arg(dir.join("o.csv"))
+        .args(["--wheel-base", "0.3", "--truth"])
+        .arg(dir.join("t.csv"))
+        .arg("-o")
+        .arg(&rec));
+    assert!(o.status.success(), "{}", show(&o));
+    let e = evaluate(&rec);
+    // exact ranges: every estimator is right to a few mm once aligned
+    assert!(e["rmse_xy_m"]["obf"].as_f64().unwrap() < 0.02, "{e}");
+    let rec_r = uwbnav_recording::read_file(&rec).unwrap();
+    let odo: Vec<f64> = samples(&rec_r)
+        .unwrap()
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Odometry(o) if o.dt > 0.0 => Some(o.v),
+            _ => None,
+        })
+        .collect();
+    assert!(odo.iter().all(|v| (v - 0.3).abs() < 1e-9), "{odo:?}");
+    // a bad file is named with its line
+    std::fs::write(dir.join("bad.csv"), "t_s,anchor_id,range_m\n0.0,9,1.0\n").unwrap();
+    let o = run(uwbnav()
+        .args(["import", "--format", "csv", "--ranges"])
+        .arg(dir.join("bad.csv"))
+        .arg("--anchors")
+        .arg(dir.join("a.csv"))
+        .arg("-o")
+        .arg(dir.join("bad.mcap")));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(stderr(&o).contains("bad.csv:2: anchor 9"), "{}", show(&o));
+    let o = run(uwbnav()
+        .args(["import", "--format", "csv", "--anchors"])
+        .arg(dir.join("a.csv"))
+        .arg("-o")
+        .arg(dir.join("x.mcap")));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(stderr(&o).contains("--ranges"), "{}", show(&o));
+    // evaluate needs truth
+    let o = run(uwbnav()
+        .arg("evaluate")
+        .arg(project_root().join("recordings/fig4-tm.mcap")));
+    assert!(
+        o.status.success(),
+        "a launch recording has truth: {}",
+        show(&o)
+    );
+    let o = run(uwbnav().arg("evaluate").arg(dir.join("a.csv")));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", show(&o));
+}
