@@ -23,7 +23,12 @@ fn mean_ci(v: &[f64]) -> (f64, f64) {
 fn alignment_lowers_the_rmse_at_speed_as_the_readme_table_says() {
     let dir = scratch("tdma");
     let o = run(uwbnav()
-        .args(["montecarlo", "launch/campaigns/tdma-alignment.toml", "--no-plots", "--out"])
+        .args([
+            "montecarlo",
+            "launch/campaigns/tdma-alignment.toml",
+            "--no-plots",
+            "--out",
+        ])
         .arg(&dir));
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
@@ -54,7 +59,10 @@ fn alignment_lowers_the_rmse_at_speed_as_the_readme_table_says() {
             "README's TDMA alignment table lacks the row the campaign gives:\n{row}"
         );
         if speed == "0.8" {
-            assert!(md - cd > 0.0, "alignment does not help significantly: {row}");
+            assert!(
+                md - cd > 0.0,
+                "alignment does not help significantly: {row}"
+            );
         }
     }
 }
