@@ -13,4 +13,6 @@ trap 'rm -rf "$t"' EXIT
 ./target/release/uwbnav launch --time-scale 10 --domain "checkfresh$$" --record "$t/fresh.mcap" >"$t/launch.out" 2>&1 \
   || { cat "$t/launch.out"; exit 1; }
 cargo run --release -q -p uwbnav-system-tests --example synthetic_recording -- "$t/synthetic.mcap"
-bash tests/check_recordings.sh recordings/*.mcap "$t/fresh.mcap" "$t/synthetic.mcap"
+tuc=../shared/datasets/tuc-indoor-uwb
+./target/release/uwbnav import --format tuc --input "$tuc/Indoor_UWB_Input.txt" --truth "$tuc/Indoor_UWB_GT.txt" -o "$t/tuc.mcap" >/dev/null
+bash tests/check_recordings.sh recordings/*.mcap "$t/fresh.mcap" "$t/synthetic.mcap" "$t/tuc.mcap"
