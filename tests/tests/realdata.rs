@@ -115,6 +115,29 @@ fn the_real_dataset_imports_replays_and_evaluates_and_the_obf_beats_least_square
     );
     assert!(calibrated["rmse_xy_m"]["ls"].as_f64().unwrap() < ls, "{e}");
 
+    // the README's table is what evaluate says
+    let readme = std::fs::read_to_string(project_root().join("README.md")).unwrap();
+    for v in e["variants"].as_array().unwrap().iter().skip(1) {
+        let on = |b: bool| if b { "on" } else { "off" };
+        let gate = v["gate_sigma"]
+            .as_f64()
+            .map_or("none".to_string(), |g| format!("{g}σ"));
+        let r = &v["rmse_xy_m"];
+        let row = format!(
+            "| {} | {} | {gate} | {:.3} | {:.3} | {:.3} |",
+            on(v["align_tdma"].as_bool().unwrap()),
+            on(v["bias_calibrated"].as_bool().unwrap()),
+            r["obf"].as_f64().unwrap(),
+            r["ekf"].as_f64().unwrap(),
+            r["ls"].as_f64().unwrap()
+        );
+        let shown = !(v["align_tdma"] == false && v["gate_sigma"].is_number());
+        assert!(
+            !shown || readme.contains(&row),
+            "README's real-data table lacks the row evaluate gives:\n{row}"
+        );
+    }
+
     // it replays like any other recording, and the pipeline's ObF is evaluate's
     let again = dir.join("replay.mcap");
     let json = dir.join("replay.json");

@@ -215,18 +215,22 @@ fn run(cli: Cli) -> Result<()> {
             let (odo_n, uwb_n) = (odo.health.received, uwb.health.received);
             obuf.clear();
             rbuf.clear();
-            // both queues at every wake-up: a sample already sent on the other stream, whose
-            // notification is still on its way, is older than the one that woke us and must be
-            // taken first, as the recording's (publication) order has it and lockstep replay
-            // feeds it. Its notification is left to the WaitSet (it resets that deadline).
+            // both queues when a sample woke us: a sample already sent on the other stream,
+            // whose notification is still on its way, may be older than the one that woke us
+            // and must be taken first, as the recording's (publication) order has it and
+            // lockstep replay feeds it (two real readers publish independently). Its
+            // notification is left to the WaitSet (it resets that deadline). A deadline (or a
+            // control sample) takes nothing from the stream that missed it: the recorded
+            // deadline event is repeated at the inputs the estimator had then.
+            let data = id.has_event_from(&g_odo) || id.has_event_from(&g_uwb);
             if id.has_event_from(&g_odo) {
                 odo.drain(&odo_listener, |o| obuf.push(o))?;
-            } else {
+            } else if data && !odo_missed {
                 odo.poll(|o| obuf.push(o))?;
             }
             if id.has_event_from(&g_uwb) {
                 uwb.drain(&uwb_listener, |r| rbuf.push(r))?;
-            } else {
+            } else if data && !uwb_missed {
                 uwb.poll(|r| rbuf.push(r))?;
             }
             // one sample at a time, in publication order, each followed by the completion
