@@ -124,8 +124,14 @@ impl FakePort {
         }
     }
 
-    /// The device disappears: both ends of the pty close.
+    /// The device disappears: its link goes (as udev removes a `/dev/serial/by-id/` link),
+    /// then both ends of the pty close. (The link must not keep pointing at the freed
+    /// `/dev/pts/N`: the next pty the system makes may get that number.)
     pub fn unplug(&mut self) {
+        let tmp = self.link.with_extension("tmp-link");
+        let _ = std::fs::remove_file(&tmp);
+        std::os::unix::fs::symlink("/nonexistent/unplugged", &tmp).expect("symlink");
+        std::fs::rename(&tmp, &self.link).expect("rename the symlink");
         self.pair = None;
         self.received.clear();
     }
