@@ -760,6 +760,25 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                 )
             })?;
         }
+        Analysis::TdmaAlignment => {
+            let pairs = montecarlo::analysis::tdma_pairs(c, rows);
+            let groups: Vec<String> = pairs.iter().map(|(s, _, _)| format!("{s} m/s")).collect();
+            let on: Vec<f64> = pairs.iter().map(|p| p.1).collect();
+            let off: Vec<f64> = pairs.iter().map(|p| p.2).collect();
+            let stem = out("tdma-alignment");
+            render!(&stem, (800, 480), |root| {
+                bars(
+                    &root,
+                    "TDMA sweep: position RMSE",
+                    "RMSE xy [m]",
+                    &groups,
+                    &[
+                        ("aligned to the epoch".into(), on.clone(), TM_COLOUR),
+                        ("stacked (paper's baseline)".into(), off.clone(), GM_COLOUR),
+                    ],
+                )
+            })?;
+        }
         Analysis::None => {
             let items: Vec<(String, [f64; 7], f64)> = rows
                 .iter()
@@ -797,7 +816,7 @@ pub struct Args {
 enum What {
     /// Fig. 3: the uncertainty potential Ṽ over the area, with the anchors, start and goal.
     Field {
-        /// Launch file (default: launch/paper-fig4.toml).
+        /// Launch file (default: launch/hall-40m.toml).
         file: Option<PathBuf>,
         /// tm, gm or trace (default: the launch file's).
         #[arg(long, value_parser = parse_potential)]
@@ -811,7 +830,7 @@ enum What {
     Trajectory {
         /// The trajectory CSV.
         run: PathBuf,
-        /// The launch file the run came from (default: launch/paper-fig4.toml).
+        /// The launch file the run came from (default: launch/hall-40m.toml).
         #[arg(long)]
         scenario: Option<PathBuf>,
         /// Output path without extension (default: the CSV's path).

@@ -76,6 +76,7 @@ pub fn summarize(c: &Campaign, rows: &[Row], runs: u32, seed: u64) -> Summary {
         Analysis::AlphaInfo => alpha_info(c, rows),
         Analysis::Optimality => optimality(c, rows),
         Analysis::Experiment => experiment(c, rows),
+        Analysis::TdmaAlignment => tdma_alignment(c, rows),
         Analysis::None => Vec::new(),
     };
     Summary {
@@ -417,6 +418,57 @@ fn experiment(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
     out
 }
 
+/// Position RMSE with the sweep aligned (`align` = `true`) and stacked (`false`) at each
+/// speed, in the order of the `speed` axis.
+pub fn tdma_pairs(c: &Campaign, rows: &[Row]) -> Vec<(String, f64, f64)> {
+    labels(c, "speed")
+        .into_iter()
+        .map(|speed| {
+            let get = |a: &str| {
+                select(c, rows, &[("speed", &speed), ("align", a)])
+                    .first()
+                    .map_or(f64::NAN, |r| r.stats.rmse_xy)
+            };
+            let (on, off) = (get("true"), get("false"));
+            (speed, on, off)
+        })
+        .collect()
+}
+
+fn tdma_alignment(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
+    let pairs = tdma_pairs(c, rows);
+    let mut out = Vec::new();
+    let (Some(lo), Some(hi)) = (pairs.first(), pairs.last()) else {
+        return out;
+    };
+    let figures = pairs
+        .iter()
+        .map(|(s, on, off)| format!("{s} m/s: aligned {on:.4} m, stacked {off:.4} m"))
+        .collect::<Vec<_>>()
+        .join("; ");
+    out.push(Claim {
+        source: "Section V, Table II (the TDMA latency); issue: time alignment".into(),
+        paper: "ranges of successive slots stacked as if simultaneous degrade the position \
+                estimate; aligning them to the sweep's epoch removes that"
+            .into(),
+        ours: figures,
+        holds: pairs.iter().all(|(_, on, off)| on < off),
+    });
+    out.push(Claim {
+        source: "Section V, Table II".into(),
+        paper: "the degradation grows with the speed".into(),
+        ours: format!(
+            "stacked - aligned: {:+.4} m at {} m/s, {:+.4} m at {} m/s",
+            lo.2 - lo.1,
+            lo.0,
+            hi.2 - hi.1,
+            hi.0
+        ),
+        holds: hi.2 - hi.1 > lo.2 - lo.1,
+    });
+    out
+}
+
 /// The paper-style table of an analysis (`table.csv`), as a header and lines.
 pub fn table(c: &Campaign, rows: &[Row]) -> Option<(String, Vec<String>)> {
     match c.spec.analysis {
@@ -489,6 +541,13 @@ pub fn table(c: &Campaign, rows: &[Row]) -> Option<(String, Vec<String>)> {
             }
             Some(("path,v_mps,target,rmse_xy_m,reached".into(), lines))
         }
+        Analysis::TdmaAlignment => Some((
+            "v_mps,aligned_rmse_xy_m,stacked_rmse_xy_m".into(),
+            tdma_pairs(c, rows)
+                .into_iter()
+                .map(|(s, on, off)| format!("{s},{on},{off}"))
+                .collect(),
+        )),
         _ => None,
     }
 }

@@ -72,6 +72,9 @@ pub enum Analysis {
     /// Table II in simulation: TM path against straight to goal. Axes `speed`, `path`
     /// (levels `optimal`, `non-optimal`), `target`.
     Experiment,
+    /// TDMA alignment (`estimator.align_tdma`) on and off. Axes `speed`, `align` (levels
+    /// `true`, `false`).
+    TdmaAlignment,
     /// Statistics only, no claim.
     None,
 }
@@ -85,6 +88,7 @@ impl Analysis {
             Analysis::AlphaInfo => &["layout", "target", "noise", "zeta"],
             Analysis::Optimality => &["layout", "target"],
             Analysis::Experiment => &["speed", "path", "target"],
+            Analysis::TdmaAlignment => &["speed", "align"],
             Analysis::None => &[],
         }
     }
@@ -96,6 +100,7 @@ impl Analysis {
             Analysis::AlphaInfo => "alpha-info",
             Analysis::Optimality => "optimality",
             Analysis::Experiment => "experiment",
+            Analysis::TdmaAlignment => "tdma-alignment",
             Analysis::None => "none",
         }
     }
