@@ -390,6 +390,12 @@ pub struct EstimatorConfig {
     /// Ranges above this are rejected as absurd, m.
     #[serde(default = "default_max_range")]
     pub max_range: f64,
+    /// Odometry faster than this is rejected as a spike (an encoder glitch), m/s.
+    #[serde(default = "default_max_odometry_speed")]
+    pub max_odometry_speed: f64,
+    /// Odometry turning faster than this is rejected as a spike, rad/s.
+    #[serde(default = "default_max_odometry_rate")]
+    pub max_odometry_rate: f64,
     /// Align every range of a TDMA sweep to the sweep's epoch with the odometry between the
     /// two instants (on by default; off reproduces the paper's stacking of the ranges as if
     /// simultaneous, its Table II baseline). No effect on simultaneous ranging.
@@ -411,12 +417,22 @@ fn default_max_range() -> f64 {
     200.0
 }
 
+fn default_max_odometry_speed() -> f64 {
+    5.0
+}
+
+fn default_max_odometry_rate() -> f64 {
+    10.0
+}
+
 impl Default for EstimatorConfig {
     fn default() -> Self {
         Self {
             kind: EstimatorKind::default(),
             heading: HeadingMode::default(),
             max_range: default_max_range(),
+            max_odometry_speed: default_max_odometry_speed(),
+            max_odometry_rate: default_max_odometry_rate(),
             align_tdma: true,
             gate_sigma: None,
         }
@@ -939,6 +955,16 @@ impl LaunchFile {
             }
         }
         positive("estimator.max_range", self.estimator.max_range).map_err(|(k, m)| bad(k, m))?;
+        positive(
+            "estimator.max_odometry_speed",
+            self.estimator.max_odometry_speed,
+        )
+        .map_err(|(k, m)| bad(k, m))?;
+        positive(
+            "estimator.max_odometry_rate",
+            self.estimator.max_odometry_rate,
+        )
+        .map_err(|(k, m)| bad(k, m))?;
         if let Some(g) = self.estimator.gate_sigma {
             positive("estimator.gate_sigma", g).map_err(|(k, m)| bad(k, m))?;
         }

@@ -16,9 +16,16 @@
 //! numbers the ranges of each assembled sweep in order.
 //!
 //! A range is rejected (counted by the caller) when its anchor is not in the launch file
-//! (unless `uwb.unknown_anchors = "device"`), its slot is outside its sweep, its sweep length
-//! disagrees with its sweep's, it belongs to an epoch already done, or its value is not a
-//! finite number.
+//! (unless `uwb.unknown_anchors = "device"`), its slot is outside its sweep or already
+//! filled (a duplicate), its sweep length disagrees with its sweep's, it belongs to an epoch
+//! already done (out of order), its sweep's time is before the previous sweep's (a clock that
+//! went back), or its value is not a range: not finite, negative, above `estimator.max_range`,
+//! a variance that is not positive, an anchor position that is not finite.
+//!
+//! An odometry sample is rejected when a value is not finite, its interval is negative, its
+//! stamp is not after the previous sample's (a duplicate, or a clock that went back), or it is
+//! a spike: faster than `estimator.max_odometry_speed` or turning faster than
+//! `estimator.max_odometry_rate`.
 //!
 //! The odometry samples are the mean twist over their interval `dt`, ending at their stamp;
 //! an epoch takes every sample up to its stamp and uses their `dt`-weighted mean twist over
@@ -122,6 +129,11 @@ pub struct EpochCollector {
     known: [u32; MAX_ANCHORS],
     n_known: usize,
     adopt_unknown: bool,
+    max_range: f64,
+    max_speed: f64,
+    max_rate: f64,
+    /// The epoch time of the last sweep closed.
+    last_sweep_ns: i64,
     /// The sweep being collected: its epoch, its epoch time and its length.
     sweep: Option<(u64, i64, u32)>,
     slots: [Option<UwbRange>; MAX_ANCHORS],
@@ -145,6 +157,10 @@ impl EpochCollector {
             known,
             n_known,
             adopt_unknown: lf.uwb.unknown_anchors == UnknownAnchors::Device,
+            max_range: lf.estimator.max_range,
+            max_speed: lf.estimator.max_odometry_speed,
+            max_rate: lf.estimator.max_odometry_rate,
+            last_sweep_ns: i64::MIN,
             sweep: None,
             slots: [None; MAX_ANCHORS],
             last_epoch_done: None,
@@ -170,13 +186,19 @@ impl EpochCollector {
             || len > MAX_ANCHORS
             || r.slot >= r.sweep_len
             || self.last_epoch_done.is_some_and(|e| r.epoch <= e)
-            || !(r.range.is_finite() && r.variance.is_finite())
+            || !(r.range >= 0.0 && r.range <= self.max_range)
+            || !(r.variance > 0.0 && r.variance.is_finite())
+            || !r.anchor.iter().all(|c| c.is_finite())
+            || r.epoch_ns < self.last_sweep_ns
         {
             return (false, None);
         }
         let mut closed = None;
-        if let Some((e, _, n)) = self.sweep {
-            if r.epoch < e || (r.epoch == e && r.sweep_len != n) {
+        if let Some((e, e_ns, n)) = self.sweep {
+            if r.epoch < e
+                || (r.epoch == e && (r.sweep_len != n || self.slots[r.slot as usize].is_some()))
+                || (r.epoch > e && r.epoch_ns < e_ns)
+            {
                 return (false, None);
             }
             if r.epoch != e {
@@ -190,10 +212,15 @@ impl EpochCollector {
         (true, closed)
     }
 
-    /// Queue an odometry sample; false when it is rejected (not finite, negative interval).
+    /// Queue an odometry sample; false when it is rejected (see the module documentation).
     pub fn on_odometry(&mut self, o: WheelOdometry) -> bool {
         self.last_odo_seq = max_seq(self.last_odo_seq, o.header.seq);
-        if !(o.v.is_finite() && o.omega.is_finite() && o.dt.is_finite() && o.dt >= 0.0) {
+        if !(o.v.abs() <= self.max_speed
+            && o.omega.abs() <= self.max_rate
+            && o.dt.is_finite()
+            && o.dt >= 0.0
+            && o.header.stamp_ns > self.odo_stamp)
+        {
             return false;
         }
         if self.odometry.len() == ODOMETRY_QUEUE {
@@ -283,8 +310,9 @@ impl EpochCollector {
             oldest = Some(oldest.map_or(o, |x| x.min(o)));
         }
         let epoch = self.sweep.map(|(e, _, _)| e);
-        if let Some(e) = epoch {
+        if let Some((e, e_ns, _)) = self.sweep {
             self.last_epoch_done = Some(e);
+            self.last_sweep_ns = e_ns;
         }
         self.sweep = None;
         self.slots = [None; MAX_ANCHORS];
@@ -439,6 +467,66 @@ mod tests {
         // with unknown_anchors = "device", any anchor id is taken
         let mut c = EpochCollector::new(&lf("[uwb]\nunknown_anchors = \"device\"\n"));
         assert!(c.on_range(range(0, 9, 1, 0, 3, 0)).0);
+    }
+
+    #[test]
+    fn values_that_are_not_ranges_are_rejected() {
+        let mut c = EpochCollector::new(&lf("[estimator]\nmax_range = 50.0\n"));
+        let with = |f: &dyn Fn(&mut UwbRange)| {
+            let mut r = range(0, 1, 1, 0, 3, 0);
+            f(&mut r);
+            r
+        };
+        assert!(!c.on_range(with(&|r| r.range = -0.5)).0, "negative");
+        assert!(!c.on_range(with(&|r| r.range = 50.5)).0, "above max_range");
+        assert!(!c.on_range(with(&|r| r.range = f64::INFINITY)).0);
+        assert!(!c.on_range(with(&|r| r.variance = 0.0)).0, "zero variance");
+        assert!(!c.on_range(with(&|r| r.variance = f64::NAN)).0);
+        assert!(!c.on_range(with(&|r| r.anchor[2] = f64::NAN)).0, "anchor");
+        assert!(c.on_range(with(&|r| r.range = 49.0)).0);
+        assert_eq!(c.fresh(), 1);
+    }
+
+    #[test]
+    fn duplicates_and_clocks_that_go_back_are_rejected() {
+        let mut c = EpochCollector::new(&lf(""));
+        // ranges of sweep `epoch` stamped with the sweep's time `t`
+        let at = |seq, id, epoch, slot, t| {
+            let mut r = range(seq, id, epoch, slot, 3, t);
+            r.epoch_ns = t;
+            r
+        };
+        assert!(c.on_range(at(0, 1, 5, 0, 1000)).0);
+        assert!(!c.on_range(at(1, 1, 5, 0, 1000)).0, "slot 0 again");
+        assert!(c.on_range(at(2, 2, 5, 1, 1000)).0);
+        // a later sweep that claims an earlier time neither closes this one nor starts
+        assert!(!c.on_range(at(3, 1, 6, 0, 900)).0);
+        assert_eq!(c.fresh(), 2);
+        assert!(c.on_range(at(4, 3, 5, 2, 1000)).0);
+        assert!(c.on_odometry(odo(0, 1000, 0.5, 0.1)));
+        assert!(c.try_complete().is_some());
+        // the next sweep may not be older than the one closed either
+        assert!(!c.on_range(at(5, 1, 7, 0, 999)).0);
+        assert!(c.on_range(at(6, 1, 7, 0, 1100)).0);
+        // odometry: a repeated sample, one stamped before its predecessor
+        assert!(!c.on_odometry(odo(0, 1000, 0.5, 0.1)), "duplicate");
+        assert!(!c.on_odometry(odo(1, 950, 0.5, 0.1)), "backwards");
+        assert!(c.on_odometry(odo(2, 1100, 0.5, 0.1)));
+    }
+
+    #[test]
+    fn odometry_spikes_are_rejected() {
+        let mut c = EpochCollector::new(&lf(
+            "[estimator]\nmax_odometry_speed = 2.0\nmax_odometry_rate = 4.0\n",
+        ));
+        assert!(!c.on_odometry(odo(0, 100, 2.5, 0.1)), "too fast");
+        assert!(!c.on_odometry(odo(1, 100, -2.5, 0.1)), "too fast backwards");
+        let mut turn = odo(2, 100, 0.5, 0.1);
+        turn.omega = -4.5;
+        assert!(!c.on_odometry(turn), "turning too fast");
+        assert!(!c.on_odometry(odo(3, 100, f64::NAN, 0.1)));
+        assert!(c.on_odometry(odo(4, 100, 2.0, 0.1)));
+        assert_eq!(c.odometry_stamp(), 100);
     }
 
     #[test]
