@@ -1,0 +1,517 @@
+//! The bad-input matrix of the fault-tolerance issue: one test per row, each at the level a
+//! user meets it. The answer to bad input is always a clear error or a counted rejection,
+//! never a panic and never a NaN in a published sample.
+//!
+//! Rows about what reaches the estimator (ranges, timestamps, odometry, anchors in view) are
+//! tested on a *doctored recording*: the inputs of `recordings/fig4-tm.mcap` with the fault
+//! written into them, replayed in lockstep (`uwbnav replay --lockstep --record`) into the real
+//! estimator and planner processes. Each test then reads what the processes published: every
+//! estimate and command finite, the estimator's health (`sys/health`, stream `uwb/range` or
+//! `odom/wheel`) counting the rejected samples, the pipeline going on to the end. Lockstep makes
+//! this exact: no timing is involved.
+//!
+//! Rows tested where their input enters, in other files:
+//! - corrupt or foreign MCAP files: `record_replay.rs` (`a_truncated_recording_...`,
+//!   `bad_files_get_a_clear_error_and_no_panic`);
+//! - serial garbage, partial lines, silent and vanishing devices: `real_sensors.rs`;
+//! - bad CSV and TU Chemnitz files for `uwbnav import`: `realdata.rs`;
+//! - random input to every parser (launch file, DWM1001 lines, encoder lines, CSV and TUC
+//!   import, MCAP): the proptests of `shared-types`, `sensor-protocols`, `dataset` and
+//!   `recording`.
+
+#![allow(clippy::unwrap_used)] // a test: a missing value is a failure with its message
+
+use std::path::PathBuf;
+
+use serde_json::Value;
+use uwbnav_recording::channels::{AnySample, samples};
+use uwbnav_system_tests::recordings::write_recording;
+use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_types::samples::{Health, PlannerCommand, PoseEstimate, pose_flags};
+
+fn domain(tag: &str) -> String {
+    format!("b{}{tag}", std::process::id())
+}
+
+/// The base recording's launch file text and its inputs (ranges, odometry, truth), in
+/// publication order.
+fn base() -> (String, Vec<AnySample>) {
+    let path = project_root().join("recordings/fig4-tm.mcap");
+    let rec = uwbnav_recording::read_file(&path).unwrap();
+    let launch = rec.metadata("uwbnav").unwrap()["launch_file"].clone();
+    let inputs = samples(&rec)
+        .unwrap()
+        .into_iter()
+        .filter(|s| {
+            matches!(
+                s,
+                AnySample::Range(_) | AnySample::Odometry(_) | AnySample::Truth(_)
+            )
+        })
+        .collect();
+    (launch, inputs)
+}
+
+/// Number the samples of each topic 0, 1, ... in order (after samples were inserted or
+/// removed), as a reader would have published them.
+fn renumber(samples: &mut [AnySample]) {
+    let mut next = std::collections::HashMap::<&str, u64>::new();
+    for s in samples.iter_mut() {
+        let n = next.entry(s.topic()).or_default();
+        let h = match s {
+            AnySample::Range(r) => &mut r.header,
+            AnySample::Odometry(o) => &mut o.header,
+            AnySample::Truth(t) => &mut t.header,
+            _ => continue,
+        };
+        h.seq = *n;
+        *n += 1;
+    }
+}
+
+/// Index of the range of `epoch` in `slot`.
+fn range_at(samples: &[AnySample], epoch: u64, slot: u32) -> usize {
+    samples
+        .iter()
+        .position(|s| matches!(s, AnySample::Range(r) if r.epoch == epoch && r.slot == slot))
+        .unwrap_or_else(|| panic!("no range of epoch {epoch} slot {slot}"))
+}
+
+/// Index of the `k`-th odometry sample.
+fn odometry_at(samples: &[AnySample], k: usize) -> usize {
+    samples
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| matches!(s, AnySample::Odometry(_)))
+        .nth(k)
+        .map(|(i, _)| i)
+        .unwrap()
+}
+
+/// What the pipeline published when the doctored inputs were replayed into it.
+struct Outcome {
+    summary: Value,
+    estimates: Vec<PoseEstimate>,
+    commands: Vec<PlannerCommand>,
+    /// The estimator's last health report.
+    health: Health,
+    sweeps: usize,
+}
+
+impl Outcome {
+    /// Samples the estimator rejected on `stream`.
+    fn rejected(&self, stream: &str) -> u64 {
+        self.health.streams[..self.health.n_streams as usize]
+            .iter()
+            .find(|s| name(&s.name) == stream)
+            .unwrap_or_else(|| panic!("no stream {stream} in the estimator's health"))
+            .rejected
+    }
+}
+
+fn name(bytes: &[u8]) -> String {
+    let end = bytes.iter().position(|b| *b == 0).unwrap_or(bytes.len());
+    String::from_utf8_lossy(&bytes[..end]).into_owned()
+}
+
+/// Write the base inputs with `doctor` applied, replay them in lockstep, and return what the
+/// pipeline published, after checking what holds for every row: the replay succeeds, and
+/// every published estimate and command is finite.
+fn replay_doctored(tag: &str, doctor: impl FnOnce(&mut Vec<AnySample>)) -> Outcome {
+    let dir = scratch(&format!("bad-{tag}"));
+    let (launch, mut inputs) = base();
+    doctor(&mut inputs);
+    let sweeps = inputs
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Range(r) => Some(r.epoch),
+            _ => None,
+        })
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
+    let file = dir.join("doctored.mcap");
+    write_recording(&file, &launch, 7, &inputs).unwrap();
+    let out = dir.join("out.mcap");
+    let json = dir.join("s.json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&file)
+        .args(["--lockstep", "--domain", &domain(tag), "--record"])
+        .arg(&out)
+        .arg("--summary-json")
+        .arg(&json));
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    assert!(
+        !stderr(&o).contains("panicked"),
+        "a process panicked: {}",
+        stderr(&o)
+    );
+    let summary = read_json(&json);
+    let rec = uwbnav_recording::read_file(&out).unwrap();
+    let (mut estimates, mut commands, mut health) = (Vec::new(), Vec::new(), None);
+    for s in samples(&rec).unwrap() {
+        match s {
+            AnySample::Estimate(e) => estimates.push(e),
+            AnySample::Command(c) => commands.push(c),
+            AnySample::Health(h) if name(&h.process) == "obf-estimator" => health = Some(h),
+            _ => {}
+        }
+    }
+    for e in &estimates {
+        assert!(
+            [e.x, e.y, e.theta]
+                .iter()
+                .chain(&e.cov)
+                .all(|v| v.is_finite()),
+            "non-finite estimate published: {e:?}"
+        );
+    }
+    for c in &commands {
+        assert!(
+            c.v.is_finite() && c.omega.is_finite(),
+            "non-finite command published: {c:?}"
+        );
+    }
+    Outcome {
+        summary,
+        estimates,
+        commands,
+        health: health.expect("the estimator's health in the recording"),
+        sweeps,
+    }
+}
+
+/// The pipeline went on to the end: an estimate for every sweep, a command for every
+/// estimate.
+fn went_on(o: &Outcome) {
+    assert!(
+        o.estimates.len() + 1 >= o.sweeps,
+        "{} estimates for {} sweeps: {}",
+        o.estimates.len(),
+        o.sweeps,
+        o.summary
+    );
+    assert_eq!(o.commands.len(), o.estimates.len(), "{}", o.summary);
+}
+
+/// Set the range of sweeps `epochs`, slot 0, to `value`.
+fn bad_range_values(tag: &str, value: f64) -> Outcome {
+    let o = replay_doctored(tag, |s| {
+        for epoch in 30..36 {
+            let i = range_at(s, epoch, 0);
+            if let AnySample::Range(r) = &mut s[i] {
+                r.range = value;
+            }
+        }
+    });
+    went_on(&o);
+    assert_eq!(o.rejected("uwb/range"), 6, "{}", o.summary);
+    o
+}
+
+#[test]
+fn nan_ranges_are_rejected_and_counted() {
+    bad_range_values("nan", f64::NAN);
+}
+
+#[test]
+fn infinite_ranges_are_rejected_and_counted() {
+    bad_range_values("inf", f64::INFINITY);
+}
+
+#[test]
+fn negative_ranges_are_rejected_and_counted() {
+    bad_range_values("neg", -3.0);
+}
+
+#[test]
+fn absurdly_large_ranges_are_rejected_and_counted() {
+    bad_range_values("huge", 1.0e9);
+}
+
+#[test]
+fn ranges_with_a_nan_variance_or_anchor_are_rejected_and_counted() {
+    let o = replay_doctored("nanvar", |s| {
+        for (k, epoch) in (30..34).enumerate() {
+            let i = range_at(s, epoch, 1);
+            if let AnySample::Range(r) = &mut s[i] {
+                match k {
+                    0 => r.variance = f64::NAN,
+                    1 => r.variance = -1.0,
+                    2 => r.anchor[0] = f64::NAN,
+                    _ => r.anchor[1] = f64::INFINITY,
+                }
+            }
+        }
+    });
+    went_on(&o);
+    assert_eq!(o.rejected("uwb/range"), 4, "{}", o.summary);
+}
+
+#[test]
+fn ranges_from_unknown_anchors_are_rejected_and_counted() {
+    let o = replay_doctored("unknown", |s| {
+        for epoch in [20, 40, 60] {
+            let i = range_at(s, epoch, 1);
+            let AnySample::Range(mut r) = s[i] else {
+                unreachable!()
+            };
+            r.anchor_id = 999;
+            r.anchor = [50.0, 50.0, 0.0];
+            s.insert(i + 1, AnySample::Range(r));
+        }
+        renumber(s);
+    });
+    went_on(&o);
+    assert_eq!(o.rejected("uwb/range"), 3, "{}", o.summary);
+    // the intruder changed nothing: every estimate used its sweep's three ranges
+    assert!(
+        o.estimates.iter().skip(1).all(|e| e.ranges_used == 3),
+        "{:?}",
+        o.estimates
+            .iter()
+            .map(|e| e.ranges_used)
+            .collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn duplicated_ranges_are_rejected_and_counted() {
+    let o = replay_doctored("dup", |s| {
+        for epoch in [25, 50, 75] {
+            let i = range_at(s, epoch, 0);
+            let copy = s[i];
+            s.insert(i + 1, copy);
+        }
+        renumber(s);
+    });
+    went_on(&o);
+    assert_eq!(o.rejected("uwb/range"), 3, "{}", o.summary);
+    assert!(o.estimates.iter().skip(1).all(|e| e.ranges_used == 3));
+}
+
+#[test]
+fn out_of_order_ranges_are_rejected_and_counted() {
+    // the last range of sweep 50 arrives (is published) after the first of sweep 51: sweep 50
+    // was closed without it (as for a lost range), the late one is of a sweep already done
+    let o = replay_doctored("ooo", |s| {
+        let i = range_at(s, 50, 2);
+        let mut late = s.remove(i);
+        let j = range_at(s, 51, 0);
+        let after = s[j].header().publish_mono_ns + 1_000;
+        if let AnySample::Range(r) = &mut late {
+            r.header.publish_mono_ns = after;
+        }
+        s.insert(j + 1, late);
+        renumber(s);
+    });
+    went_on(&o);
+    assert_eq!(o.rejected("uwb/range"), 1, "{}", o.summary);
+    let e50 = o.estimates.iter().find(|e| e.epoch == 50).unwrap();
+    assert!(e50.ranges_used < 3, "{e50:?}");
+    assert_ne!(e50.flags & pose_flags::DEGRADED, 0, "{e50:?}");
+}
+
+#[test]
+fn ranges_with_backwards_timestamps_are_rejected_and_counted() {
+    // sweep 60 claims to be older than sweep 59: a clock that jumped back
+    let o = replay_doctored("back", |s| {
+        let t59 = match s[range_at(s, 59, 0)] {
+            AnySample::Range(r) => r.epoch_ns,
+            _ => unreachable!(),
+        };
+        for slot in 0..3 {
+            let i = range_at(s, 60, slot);
+            if let AnySample::Range(r) = &mut s[i] {
+                r.epoch_ns = t59 - 50_000_000;
+                r.header.stamp_ns = t59 - 50_000_000;
+            }
+        }
+    });
+    assert_eq!(o.rejected("uwb/range"), 3, "{}", o.summary);
+    assert!(o.estimates.iter().all(|e| e.epoch != 60), "sweep 60 used");
+    // the stamps of the estimates never go backwards
+    for w in o.estimates.windows(2) {
+        assert!(
+            w[1].header.stamp_ns >= w[0].header.stamp_ns,
+            "estimate stamps go back: {:?} then {:?}",
+            w[0].header,
+            w[1].header
+        );
+    }
+}
+
+#[test]
+fn odometry_with_duplicated_or_backwards_timestamps_is_rejected_and_counted() {
+    let o = replay_doctored("odoback", |s| {
+        // a sample delivered twice
+        let i = odometry_at(s, 30);
+        let copy = s[i];
+        s.insert(i + 1, copy);
+        // a sample stamped before its predecessor
+        let j = odometry_at(s, 61);
+        let before = match s[odometry_at(s, 59)] {
+            AnySample::Odometry(o) => o.header.stamp_ns,
+            _ => unreachable!(),
+        };
+        if let AnySample::Odometry(o) = &mut s[j] {
+            o.header.stamp_ns = before;
+        }
+        renumber(s);
+    });
+    went_on(&o);
+    assert_eq!(o.rejected("odom/wheel"), 2, "{}", o.summary);
+}
+
+#[test]
+fn odometry_spikes_and_nans_are_rejected_and_counted() {
+    let (_, clean) = base();
+    let o = replay_doctored("spike", |s| {
+        for (k, n) in [20usize, 40, 60, 80].into_iter().enumerate() {
+            let i = odometry_at(s, n);
+            if let AnySample::Odometry(o) = &mut s[i] {
+                match k {
+                    0 => o.v = 250.0,     // an encoder glitch
+                    1 => o.omega = -90.0, // rad/s
+                    2 => o.v = f64::NAN,
+                    _ => o.dt = -0.1,
+                }
+            }
+        }
+    });
+    went_on(&o);
+    assert_eq!(o.rejected("odom/wheel"), 4, "{}", o.summary);
+    // the spikes did not throw the estimate off: every position within 0.5 m of the clean
+    // replay's truth path (the truth is in the base recording)
+    let truth: Vec<(i64, f64, f64)> = clean
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Truth(t) => Some((t.header.stamp_ns, t.x, t.y)),
+            _ => None,
+        })
+        .collect();
+    for e in o.estimates.iter().filter(|e| e.flags & 1 != 0) {
+        let i = truth
+            .partition_point(|t| t.0 < e.header.stamp_ns)
+            .min(truth.len() - 1);
+        let d = ((e.x - truth[i].1).powi(2) + (e.y - truth[i].2).powi(2)).sqrt();
+        assert!(d < 0.5, "estimate {d:.2} m off the truth: {e:?}");
+    }
+}
+
+#[test]
+fn fewer_than_three_anchors_in_view_degrades_the_estimate_and_the_planner_holds() {
+    // anchor 3 (slot 2) is out of view for sweeps 40..60
+    let o = replay_doctored("two", |s| {
+        for epoch in 40..60 {
+            let i = range_at(s, epoch, 2);
+            s.remove(i);
+        }
+        renumber(s);
+    });
+    went_on(&o);
+    let degraded: Vec<&PoseEstimate> = o
+        .estimates
+        .iter()
+        .filter(|e| (40..60).contains(&e.epoch))
+        .collect();
+    assert_eq!(degraded.len(), 20);
+    for e in &degraded {
+        assert_ne!(e.flags & pose_flags::DEGRADED, 0, "{e:?}");
+        assert!(e.ranges_used < 3, "{e:?}");
+    }
+    // after a few degraded estimates in a row the planner holds: zero velocity, until the
+    // anchors are back in view
+    let cmd_for = |e: &PoseEstimate| {
+        o.commands
+            .iter()
+            .find(|c| c.header.cause_seq == e.header.seq)
+            .unwrap_or_else(|| panic!("no command for estimate {}", e.header.seq))
+    };
+    let held: Vec<bool> = degraded
+        .iter()
+        .map(|e| {
+            let c = cmd_for(e);
+            c.v == 0.0 && c.omega == 0.0
+        })
+        .collect();
+    assert!(held[10..].iter().all(|h| *h), "held: {held:?}");
+    let back = o.estimates.iter().find(|e| e.epoch == 62).unwrap();
+    assert!(cmd_for(back).v > 0.0, "{:?}", cmd_for(back));
+}
+
+/// A launch file with `edit` applied to `launch/paper-fig4.toml`, given to `uwbnav launch`
+/// and `uwbnav simulate`: both exit 2, naming the file and each of `expect`.
+fn refused(tag: &str, edit: impl Fn(&str) -> String, expect: &[&str]) {
+    let good = std::fs::read_to_string(project_root().join("launch/paper-fig4.toml")).unwrap();
+    let dir = scratch(&format!("badlf-{tag}"));
+    let file: PathBuf = dir.join(format!("{tag}.toml"));
+    std::fs::write(&file, edit(&good)).unwrap();
+    for cmd in [
+        vec![
+            "launch".to_string(),
+            "--no-record".into(),
+            "--domain".into(),
+            domain(tag),
+        ],
+        vec!["simulate".to_string()],
+    ] {
+        let o = run(uwbnav().arg(&cmd[0]).arg(&file).args(&cmd[1..]));
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{cmd:?}: {}{err}", stdout(&o));
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            err.contains(&file.display().to_string()),
+            "file not named: {err}"
+        );
+        for e in expect {
+            assert!(err.contains(e), "{cmd:?}: {e:?} not in: {err}");
+        }
+    }
+}
+
+#[test]
+fn collinear_anchors_are_rejected_at_launch() {
+    refused(
+        "collinear",
+        |t| {
+            t.replace("x = 16.0, y = 12.0", "x = 16.0, y = 6.0")
+                .replace("x = 8.0, y = 15.0", "x = 4.0, y = 6.0")
+        },
+        &["collinear"],
+    );
+}
+
+#[test]
+fn malformed_launch_files_name_the_key_and_what_is_expected() {
+    // a value of the wrong type
+    refused(
+        "type",
+        |t| t.replace("ts = 0.1 ", "ts = \"fast\" "),
+        &["rates.ts", "line 29", "expected f64"],
+    );
+    // out of range
+    refused(
+        "range",
+        |t| t.replace("range_std = 0.05", "range_std = -0.05"),
+        &["noise.range_std", "must be a finite number ≥ 0", "-0.05"],
+    );
+    // a misspelt key
+    refused(
+        "unknown",
+        |t| t.replace("v_max = 1.0", "vmax = 1.0"),
+        &["planner.vmax", "unknown field", "expected one of"],
+    );
+    // a missing table
+    refused(
+        "missing",
+        |t| t.replace("goal = { x = 12.0, y = 10.0, tolerance = 0.3 }", ""),
+        &["missing field `goal`"],
+    );
+    // not TOML at all: the line is named
+    refused(
+        "syntax",
+        |t| t.replace("[planner]", "[planner"),
+        &["line 33", "unclosed table"],
+    );
+}
