@@ -69,7 +69,7 @@ const STUCK_TIMEOUT: Duration = Duration::from_secs(10);
 /// (exit code 1), on Ctrl-C (exit code 130), or when a process fails (exit code 2).
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Launch file (TOML). Default: launch/paper-fig4.toml, or the built-in copy of it.
+    /// Launch file (TOML). Default: launch/hall-40m.toml, or the built-in copy of it.
     pub file: Option<PathBuf>,
     /// Simulated time runs this many times faster than real time.
     #[arg(long, value_name = "K", default_value_t = 1.0)]

@@ -1,7 +1,9 @@
 //! Finding and loading launch files.
 //!
-//! Without a FILE argument every command uses the paper's Fig. 4 scenario: the file
-//! `launch/paper-fig4.toml` of the working directory when there is one (so an edited copy in
+//! Without a FILE argument every command uses the default mission, a 40 m hall crossed at
+//! 1 m/s (about 30 s of robot time: long enough to watch, and to kill a process in the middle
+//! of and see the pipeline recover; the paper's Fig. 4 run is over in 10 s): the file
+//! `launch/hall-40m.toml` of the working directory when there is one (so an edited copy in
 //! a checkout wins), otherwise the copy built into the binary.
 
 use std::path::{Path, PathBuf};
@@ -10,10 +12,10 @@ use anyhow::{Context, Result};
 use uwbnav_types::LaunchFile;
 
 /// The default scenario's path relative to the project root.
-pub const DEFAULT_SCENARIO: &str = "launch/paper-fig4.toml";
+pub const DEFAULT_SCENARIO: &str = "launch/hall-40m.toml";
 
 /// The built-in copy of the default scenario.
-const BUILTIN_FIG4: &str = include_str!("../paper-fig4.toml");
+const BUILTIN: &str = include_str!("../hall-40m.toml");
 
 /// The path of the launch file the pipeline's processes read: `file`, or the default
 /// scenario's file; when neither exists on disk (the built-in copy), it is written to
@@ -24,8 +26,7 @@ pub fn file_for_children(file: Option<&Path>, scratch: &Path) -> Result<PathBuf>
         None if Path::new(DEFAULT_SCENARIO).is_file() => PathBuf::from(DEFAULT_SCENARIO),
         None => {
             let p = scratch.join("launch.toml");
-            std::fs::write(&p, BUILTIN_FIG4)
-                .with_context(|| format!("cannot write {}", p.display()))?;
+            std::fs::write(&p, BUILTIN).with_context(|| format!("cannot write {}", p.display()))?;
             p
         }
     };
@@ -43,9 +44,9 @@ pub fn load(file: Option<&Path>) -> Result<(LaunchFile, String)> {
                 Ok((LaunchFile::from_path(&local)?, DEFAULT_SCENARIO.to_string()))
             } else {
                 let name = format!("<built-in {DEFAULT_SCENARIO}>");
-                let mut lf = LaunchFile::from_toml_str(BUILTIN_FIG4, &name)?;
+                let mut lf = LaunchFile::from_toml_str(BUILTIN, &name)?;
                 if lf.name.is_empty() {
-                    lf.name = "paper-fig4".into();
+                    lf.name = "hall-40m".into();
                 }
                 Ok((lf, name))
             }

@@ -23,7 +23,7 @@ use crate::scenario;
 /// 2 on an error (a bad launch file, an unwritable output).
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Launch file (TOML). Default: launch/paper-fig4.toml, or the built-in copy of it.
+    /// Launch file (TOML). Default: launch/hall-40m.toml, or the built-in copy of it.
     pub file: Option<PathBuf>,
     /// Seed of the run's random streams (default: the launch file's `seed`).
     #[arg(long)]

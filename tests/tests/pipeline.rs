@@ -196,7 +196,9 @@ fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
     let d = domain("c");
     let k = 2.0;
     let mut child = uwbnav()
-        .args(["launch", "--time-scale", "2", "--seed", "3", "--domain", &d])
+        .arg("launch")
+        .arg(project_root().join("launch/paper-fig4.toml"))
+        .args(["--time-scale", "2", "--seed", "3", "--domain", &d])
         .arg("--record")
         .arg(&rec)
         .arg("--summary-json")

@@ -85,11 +85,11 @@ fn same_seed_gives_identical_summaries_and_another_seed_does_not() {
 }
 
 #[test]
-fn default_scenario_is_paper_fig4_and_potential_can_be_overridden() {
+fn default_scenario_is_the_hall_mission_and_potential_can_be_overridden() {
     let o = run(uwbnav().args(["simulate", "--potential", "gm", "--json"]));
     assert!(o.status.success(), "{}", stderr(&o));
     let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    assert_eq!(s["scenario"], "paper-fig4");
+    assert_eq!(s["scenario"], "hall-40m");
     assert_eq!(s["potential"], "gm");
     assert_eq!(s["goal_reached"], true);
 }
