@@ -2,9 +2,11 @@
 # The project's test command (README "Running the tests"): builds every binary in release
 # mode, runs every test of the workspace against them, then decodes every recording (the
 # committed ones, a fresh launch's, a synthetic one with every channel) with the real Python
-# MCAP readers. Needs the Rust toolchain and Python 3 with venv/pip (PyPI the first time).
+# MCAP readers. Needs the Rust toolchain and Python 3 with venv/pip (PyPI the first time);
+# tests/setup.sh installs the Debian packages the tests need (a font, stress-ng).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+bash tests/setup.sh
 cargo build --release --workspace --bins
 cargo test --release --workspace
 echo "== the Python mcap readers decode every recording (tests/check_recordings.sh)"
