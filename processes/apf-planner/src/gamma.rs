@@ -9,7 +9,7 @@
 //! golden-section search (errata.md). It usually decreases with γ, so the upper bound is often
 //! the answer; both bounds are always evaluated.
 
-use nalgebra::{Matrix2, RowVector2, Vector2};
+use nalgebra::{Matrix2, Vector2};
 
 /// `1/φ`, the golden ratio's inverse: the interior points of a golden-section step.
 pub const INV_PHI: f64 = 0.618_033_988_749_894_8;
@@ -57,13 +57,19 @@ pub fn heading_variance_term(
     xi_next: &Matrix2<f64>,
     gamma: f64,
 ) -> f64 {
-    let ut = RowVector2::new(u.y, -u.x);
-    (ut * (xi_k + xi_next) * ut.transpose())[0] / (gamma * gamma)
+    // ũ Θ ũᵀ with Θ = Ξ_k + Ξ_{k+1}, written out in the order of the matrix products
+    // `(ũ Θ) ũᵀ` (a test checks the bits against them)
+    let (t0, t1) = (u.y, -u.x);
+    let th = xi_k + xi_next;
+    let r0 = t0 * th[(0, 0)] + t1 * th[(1, 0)];
+    let r1 = t0 * th[(0, 1)] + t1 * th[(1, 1)];
+    (r0 * t0 + r1 * t1) / (gamma * gamma)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::RowVector2;
 
     #[test]
     fn finds_interior_and_boundary_minima() {
@@ -73,6 +79,29 @@ mod tests {
         assert_eq!(x, 0.1);
         let (x, _) = golden_section(|x| x, 0.01, 0.1, 1e-6);
         assert_eq!(x, 0.01);
+    }
+
+    #[test]
+    fn heading_term_equals_the_matrix_products_bit_for_bit() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..100_000 {
+            let a: f64 = rng.random_range(-4.0..4.0);
+            let u = Vector2::new(a.cos(), a.sin());
+            let mut m = [0.0; 8];
+            for x in &mut m {
+                *x = rng.random_range(-1.0..1.0) * 10f64.powi(rng.random_range(-6..2));
+            }
+            let xi_k = Matrix2::new(m[0], m[1], m[2], m[3]);
+            let xi_next = Matrix2::new(m[4], m[5], m[6], m[7]);
+            let g = rng.random_range(1e-3..0.5);
+            let ut = RowVector2::new(u.y, -u.x);
+            let want = (ut * (xi_k + xi_next) * ut.transpose())[0] / (g * g);
+            assert_eq!(
+                heading_variance_term(u, &xi_k, &xi_next, g).to_bits(),
+                want.to_bits()
+            );
+        }
     }
 
     #[test]

@@ -18,7 +18,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 use obf_estimator::ranges::PlanarRange;
-use obf_estimator::wls::covariance_at;
+use obf_estimator::wls::FixGeometry;
 use obf_estimator::{Estimate, EstimateFlags};
 use unicycle::{Limits, Twist};
 use uwbnav_types::{AlphaSchedule, LaunchFile, MAX_ANCHORS, Potential};
@@ -125,6 +125,8 @@ pub struct PlannerParams {
     positions: [Vector2<f64>; MAX_ANCHORS],
     /// Number of anchors.
     m: usize,
+    /// `anchors` prepared for the Ξ queries of the γ search.
+    geometry: FixGeometry,
 }
 
 /// Default [`PlannerParams::hold_std`]: beyond 2 m of position uncertainty no step is safe.
@@ -159,6 +161,7 @@ impl PlannerParams {
             anchors,
             positions,
             m,
+            geometry: FixGeometry::new(&anchors[..m]),
         }
     }
 
@@ -194,7 +197,7 @@ impl PlannerParams {
                     .try_inverse()
                     .map(|m| m * var)
             }
-            _ => covariance_at(p, &self.anchors[..self.m]).ok(),
+            _ => self.geometry.covariance_at(p).ok(),
         }
     }
 }

@@ -22,6 +22,7 @@
 
 use nalgebra::{Matrix2, Vector2};
 
+use crate::MAX_ANCHORS;
 use crate::ranges::{PlanarRange, PlanarSet};
 
 /// A position fix and its covariance.
@@ -222,6 +223,103 @@ pub fn information_at(p: Vector2<f64>, ranges: &[PlanarRange]) -> Result<Matrix2
     Ok(m)
 }
 
+/// Fixed anchors with their range variances, prepared once for repeated Ξ queries at
+/// hypothetical positions (the planner's γ search asks for Ξ at four or more positions per
+/// step, the optimal reference's cost at every point of a path).
+///
+/// [`FixGeometry::covariance_at`] is [`covariance_at`] with the anchor geometry relative to
+/// the reference anchor taken once instead of per call and the arithmetic written out on
+/// scalars: the same operations in the same order, so the same bits (a test checks it on
+/// random layouts, positions and variances, degenerate ones included).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixGeometry {
+    m: usize,
+    a1: Vector2<f64>,
+    var1: f64,
+    /// Anchors 2..m: position, position relative to the reference anchor, range variance.
+    others: [(Vector2<f64>, Vector2<f64>, f64); MAX_ANCHORS - 1],
+}
+
+impl FixGeometry {
+    /// The geometry of `ranges` (their `range` fields are ignored; at most [`MAX_ANCHORS`]).
+    pub fn new(ranges: &[PlanarRange]) -> Self {
+        let m = ranges.len().min(MAX_ANCHORS);
+        let a1 = ranges.first().map_or(Vector2::zeros(), |r| r.anchor);
+        let var1 = ranges.first().map_or(0.0, |r| r.variance);
+        let mut others = [(Vector2::zeros(), Vector2::zeros(), 0.0); MAX_ANCHORS - 1];
+        for (o, r) in others.iter_mut().zip(ranges.iter().take(m).skip(1)) {
+            *o = (r.anchor, r.anchor - a1, r.variance);
+        }
+        Self {
+            m,
+            a1,
+            var1,
+            others,
+        }
+    }
+
+    /// Number of anchors.
+    pub fn len(&self) -> usize {
+        self.m
+    }
+
+    /// No anchor.
+    pub fn is_empty(&self) -> bool {
+        self.m == 0
+    }
+
+    /// Ξ of eq. (9) of a fix taken at `p`: equal bit for bit to [`covariance_at`] on the
+    /// ranges this geometry was made from.
+    #[inline]
+    pub fn covariance_at(&self, p: Vector2<f64>) -> Result<Matrix2<f64>, FixError> {
+        if self.m < 3 {
+            return Err(FixError::TooFew(self.m));
+        }
+        let (px, py) = (p.x, p.y);
+        let (dx, dy) = (px - self.a1.x, py - self.a1.y);
+        let z1sq = dx * dx + dy * dy;
+        let s = self.var1 * z1sq.max(self.var1);
+        let (mut sw, mut swr_x, mut swr_y) = (0.0, 0.0, 0.0);
+        let (mut m00, mut m01, mut m10, mut m11) = (0.0, 0.0, 0.0, 0.0);
+        for &(a, rel, var) in &self.others[..self.m - 1] {
+            let (ex, ey) = (px - a.x, py - a.y);
+            let zi = ex * ex + ey * ey;
+            let w = 1.0 / (var * zi.max(var));
+            sw += w;
+            let (wx, wy) = (w * rel.x, w * rel.y);
+            swr_x += wx;
+            swr_y += wy;
+            m00 += wx * rel.x;
+            m10 += wy * rel.x;
+            m01 += wx * rel.y;
+            m11 += wy * rel.y;
+        }
+        let c = s / (1.0 + s * sw);
+        let (cx, cy) = (c * swr_x, c * swr_y);
+        let m00 = m00 - cx * swr_x;
+        let m10 = m10 - cy * swr_x;
+        let m01 = m01 - cx * swr_y;
+        let m11 = m11 - cy * swr_y;
+        // solve(): the same checks, then Ξ = ½ (M⁻¹ + M⁻ᵀ)
+        let tr = m00 + m11;
+        let det = m00 * m11 - m01 * m10;
+        if !(tr.is_finite() && det.is_finite())
+            || tr <= 0.0
+            || det <= MIN_INFORMATION_RATIO * tr * tr
+        {
+            return Err(FixError::Degenerate);
+        }
+        let (i00, i01, i10, i11) = (m11 / det, -m01 / det, -m10 / det, m00 / det);
+        // solve() rejects a fix whose position (here 0 · M⁻¹) is not finite: exactly when
+        // an entry of M⁻¹ is not
+        if !(i00.is_finite() && i01.is_finite() && i10.is_finite() && i11.is_finite()) {
+            return Err(FixError::Degenerate);
+        }
+        let off = 0.5 * (i01 + i10);
+        Ok(Matrix2::new(0.5 * (i00 + i00), off, off, 0.5 * (i11 + i11)))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -401,6 +499,55 @@ mod tests {
         let fix = wls_fix(&rs).unwrap();
         assert!(fix.p.iter().all(|c| c.is_finite()) && fix.xi.iter().all(|c| c.is_finite()));
         assert!((fix.p - Vector2::new(10.0, 0.0)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn prepared_geometry_gives_covariance_at_bit_for_bit() {
+        use rand::RngExt;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let bits = |r: &Result<Matrix2<f64>, FixError>| r.map(|m| m.map(f64::to_bits));
+        let mut degenerate = 0;
+        for k in 0..20_000 {
+            let m = rng.random_range(0..=MAX_ANCHORS);
+            let collinear = k % 10 == 0;
+            let rs: Vec<PlanarRange> = (0..m)
+                .map(|i| {
+                    let x = rng.random_range(-20.0..20.0);
+                    let y = if collinear {
+                        0.5 * x
+                    } else {
+                        rng.random_range(-20.0..20.0)
+                    };
+                    let var = if k % 7 == 0 {
+                        0.09
+                    } else {
+                        rng.random_range(1e-4..2.0)
+                    };
+                    PlanarRange::new(Vector2::new(x, y), i as f64, var)
+                })
+                .collect();
+            let g = FixGeometry::new(&rs);
+            assert_eq!(g.len(), m);
+            for _ in 0..10 {
+                let p = match rng.random_range(0..4) {
+                    // on an anchor, near one, on the anchors' line, anywhere
+                    0 if m > 0 => rs[rng.random_range(0..m)].anchor,
+                    1 if m > 0 => {
+                        rs[0].anchor + Vector2::new(1e-9, -1e-9) * rng.random_range(-1.0..1.0)
+                    }
+                    2 => {
+                        let x = rng.random_range(-30.0..30.0);
+                        Vector2::new(x, 0.5 * x)
+                    }
+                    _ => Vector2::new(rng.random_range(-30.0..30.0), rng.random_range(-30.0..30.0)),
+                };
+                let want = covariance_at(p, &rs);
+                let got = g.covariance_at(p);
+                degenerate += usize::from(want == Err(FixError::Degenerate));
+                assert_eq!(bits(&got), bits(&want), "k {k} p {p:?}");
+            }
+        }
+        assert!(degenerate > 1000, "degenerate cases covered: {degenerate}");
     }
 
     #[test]

@@ -90,9 +90,17 @@ pub fn sinc(x: f64) -> f64 {
 }
 
 /// Wrap an angle to `(-π, π]`.
+///
+/// This is `a.rem_euclid(2π)` shifted down by 2π above π, computed without the remainder
+/// (a software `fmod`) when `|a| < 2π`, the usual case: there the remainder is `a` itself
+/// (IEEE `fmod` is exact and returns its argument when it is smaller than the divisor), so
+/// the result is bit for bit the same.
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
-    let mut w = a.rem_euclid(2.0 * PI);
+    const TAU: f64 = 2.0 * PI;
+    let r = if a.abs() < TAU { a } else { a % TAU };
+    // rem_euclid: a negative remainder is shifted up by the divisor
+    let mut w = if r < 0.0 { r + TAU } else { r };
     if w > PI {
         w -= 2.0 * PI;
     }
@@ -277,6 +285,56 @@ mod tests {
     #[test]
     fn zero_displacement_is_zero_twist() {
         assert_eq!(invert(1.0, 0.0, 0.0, TS, WIDE).0, Twist::ZERO);
+    }
+
+    /// The definition `wrap_angle` must equal bit for bit.
+    fn wrap_by_rem_euclid(a: f64) -> f64 {
+        let mut w = a.rem_euclid(2.0 * PI);
+        if w > PI {
+            w -= 2.0 * PI;
+        }
+        w
+    }
+
+    #[test]
+    fn wrap_angle_equals_rem_euclid_bit_for_bit_at_the_edges() {
+        let tau = 2.0 * PI;
+        for a in [
+            0.0,
+            -0.0,
+            PI,
+            -PI,
+            tau,
+            -tau,
+            tau.next_down(),
+            (-tau).next_up(),
+            PI.next_up(),
+            (-PI).next_down(),
+            3.0 * PI,
+            -3.0 * PI,
+            1e-300,
+            -1e-300,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ] {
+            assert_eq!(
+                wrap_angle(a).to_bits(),
+                wrap_by_rem_euclid(a).to_bits(),
+                "{a}"
+            );
+        }
+        assert!(wrap_angle(f64::NAN).is_nan());
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+        #[test]
+        fn wrap_angle_equals_rem_euclid_bit_for_bit(a in -40.0f64..40.0, big in -1e9f64..1e9) {
+            prop_assert_eq!(wrap_angle(a).to_bits(), wrap_by_rem_euclid(a).to_bits());
+            prop_assert_eq!(wrap_angle(big).to_bits(), wrap_by_rem_euclid(big).to_bits());
+        }
     }
 
     proptest! {
