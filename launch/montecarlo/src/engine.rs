@@ -15,7 +15,9 @@ use std::num::NonZeroUsize;
 use apf_planner::PlanStatus;
 use crossbeam::channel;
 use obf_estimator::EstimateFlags;
-use robot_sim::closed_loop::SummaryAccumulator;
+use robot_sim::rng::run_rng;
+use robot_sim::{ClosedLoop, Noise, NoiseTape};
+use unicycle::wrap_angle;
 use uwbnav_types::LaunchFile;
 
 use crate::campaign::{Campaign, Condition, ReferenceConfig};
@@ -61,15 +63,28 @@ pub fn simulate(
     seed: u64,
     r: u64,
     cost: Option<&CostModel>,
+    path: Option<&mut Vec<nalgebra::Vector2<f64>>>,
+) -> RunResult {
+    simulate_with(&ClosedLoop::new(lf), &mut run_rng(seed, r), cost, path)
+}
+
+/// [`simulate`] on a prepared closed loop with the random numbers of `noise` (the stream
+/// `run_rng(seed, r)`, or a [`NoiseTape`] of it: the same result bit for bit).
+pub fn simulate_with<N: Noise>(
+    cl: &ClosedLoop,
+    noise: &mut N,
+    cost: Option<&CostModel>,
     mut path: Option<&mut Vec<nalgebra::Vector2<f64>>>,
 ) -> RunResult {
-    let mut acc = SummaryAccumulator::default();
     let mut out = RunResult::default();
     let mut cost_sum = 0.0;
     let mut prev: Option<nalgebra::Vector2<f64>> = None;
     let mut path_len = 0.0;
-    let last = robot_sim::run(lf, seed, r, |rec| {
-        acc.add(rec);
+    // what SummaryAccumulator adds up, in the same order (its path length, which a run
+    // result does not use, is left out)
+    let (mut n_xy, mut se_xy, mut n_theta, mut se_theta, mut max_std) =
+        (0u32, 0.0, 0u32, 0.0, 0.0f64);
+    let last = cl.run(noise, |rec| {
         let p = nalgebra::Vector2::new(rec.truth.x, rec.truth.y);
         if let Some(q) = prev {
             path_len += (p - q).norm();
@@ -83,21 +98,37 @@ pub fn simulate(
         }
         let e = &rec.estimate;
         if e.is_valid() {
+            n_xy += 1;
+            se_xy += (e.pose.x - rec.truth.x).powi(2) + (e.pose.y - rec.truth.y).powi(2);
+            max_std = max_std.max(e.xi().trace().max(0.0).sqrt());
+            let heading_known = !e.flags.contains(EstimateFlags::HEADING_UNKNOWN);
+            if heading_known {
+                n_theta += 1;
+                se_theta += wrap_angle(e.pose.theta - rec.truth.theta).powi(2);
+            }
             out.max_std_x = out.max_std_x.max(e.cov[(0, 0)].max(0.0).sqrt());
             out.max_std_y = out.max_std_y.max(e.cov[(1, 1)].max(0.0).sqrt());
-            if !e.flags.contains(EstimateFlags::HEADING_UNKNOWN) {
+            if heading_known {
                 out.max_std_theta = out.max_std_theta.max(e.cov[(2, 2)].max(0.0).sqrt());
             }
         }
     });
-    let goal = nalgebra::Vector2::new(lf.goal.x, lf.goal.y);
+    let goal = cl.planner_params().goal;
     let end = nalgebra::Vector2::new(last.truth.x, last.truth.y);
     out.reached = last.command.status == PlanStatus::Reached;
     out.steps = last.k;
     out.final_error = (end - goal).norm();
-    out.rmse_xy = acc.rmse_xy();
-    out.rmse_theta = acc.rmse_theta();
-    out.max_std_xy = acc.max_std();
+    out.rmse_xy = if n_xy == 0 {
+        f64::NAN
+    } else {
+        (se_xy / n_xy as f64).sqrt()
+    };
+    out.rmse_theta = if n_theta == 0 {
+        f64::NAN
+    } else {
+        (se_theta / n_theta as f64).sqrt()
+    };
+    out.max_std_xy = max_std;
     let e = &last.estimate;
     out.final_std_xy = if e.is_valid() {
         e.xi().trace().max(0.0).sqrt()
@@ -187,9 +218,20 @@ pub struct RunOptions {
 /// that the channel is not the cost.
 const CHUNK: u32 = 64;
 
+/// Conditions per work item: the runs `lo..hi` of up to this many conditions share their
+/// random streams (common random numbers), so a worker draws each stream's normals once
+/// onto a tape and replays it for every condition of the item.
+const COND_BLOCK: usize = 16;
+
 enum Job {
-    Runs { cond: usize, lo: u32, hi: u32 },
-    Reference { cond: usize },
+    Runs {
+        conds: (usize, usize),
+        lo: u32,
+        hi: u32,
+    },
+    Reference {
+        cond: usize,
+    },
 }
 
 enum Done {
@@ -228,20 +270,26 @@ pub fn run_campaign(
     let total = conds.len() as u64 * runs as u64;
     let (job_tx, job_rx) = channel::unbounded::<Job>();
     let (done_tx, done_rx) = channel::unbounded::<Done>();
-    for (i, _) in conds.iter().enumerate() {
+    let loops: Vec<ClosedLoop> = conds.iter().map(|c| ClosedLoop::new(&c.launch)).collect();
+    let mut c0 = 0;
+    while c0 < conds.len() {
+        let c1 = (c0 + COND_BLOCK).min(conds.len());
         if reference.is_some() {
-            let _ = job_tx.send(Job::Reference { cond: i });
+            for i in c0..c1 {
+                let _ = job_tx.send(Job::Reference { cond: i });
+            }
         }
         let mut r = 0;
         while r < runs {
             let e = (r + CHUNK).min(runs);
             let _ = job_tx.send(Job::Runs {
-                cond: i,
+                conds: (c0, c1),
                 lo: r,
                 hi: e,
             });
             r = e;
         }
+        c0 = c1;
     }
     drop(job_tx);
     let mut pending: Vec<Option<Pending>> = (0..conds.len())
@@ -260,16 +308,54 @@ pub fn run_campaign(
             let job_rx = job_rx.clone();
             let done_tx = done_tx.clone();
             let costs = &costs;
+            let loops = &loops;
             s.spawn(move |_| {
+                // the tapes of the runs lo..hi of the current item, reused from item to item
+                let mut tape = Vec::new();
+                let mut rests = Vec::new();
                 for job in job_rx.iter() {
-                    let done = match job {
-                        Job::Runs { cond, lo, hi } => {
-                            let lf = &conds[cond].launch;
-                            let cost = costs[cond].as_ref();
-                            let results = (lo..hi)
-                                .map(|r| simulate(lf, seed, r as u64, cost, None))
-                                .collect();
-                            Done::Runs { cond, lo, results }
+                    match job {
+                        Job::Runs {
+                            conds: (c0, c1),
+                            lo,
+                            hi,
+                        } => {
+                            let taped = loops[c0..c1].iter().filter(|l| l.draws_only_normals());
+                            let len = taped.map(ClosedLoop::max_normals).max().unwrap_or(0);
+                            rests.clear();
+                            tape.resize(len * (hi - lo) as usize, 0.0);
+                            if len > 0 {
+                                for (r, normals) in (lo..hi).zip(tape.chunks_mut(len)) {
+                                    rests.push(NoiseTape::record(run_rng(seed, r as u64), normals));
+                                }
+                            }
+                            for cond in c0..c1 {
+                                let cl = &loops[cond];
+                                let cost = costs[cond].as_ref();
+                                let results = if len > 0 && cl.draws_only_normals() {
+                                    (lo..hi)
+                                        .zip(tape.chunks(len).zip(&rests))
+                                        .map(|(_, (normals, rest))| {
+                                            let mut noise = NoiseTape::new(normals, rest.clone());
+                                            simulate_with(cl, &mut noise, cost, None)
+                                        })
+                                        .collect()
+                                } else {
+                                    (lo..hi)
+                                        .map(|r| {
+                                            simulate_with(
+                                                cl,
+                                                &mut run_rng(seed, r as u64),
+                                                cost,
+                                                None,
+                                            )
+                                        })
+                                        .collect()
+                                };
+                                if done_tx.send(Done::Runs { cond, lo, results }).is_err() {
+                                    return;
+                                }
+                            }
                         }
                         Job::Reference { cond } => {
                             let cfg = reference.unwrap_or(ReferenceConfig {
@@ -278,11 +364,10 @@ pub fn run_campaign(
                                 apf_paths: 0,
                             });
                             let result = reference_for(&conds[cond], &cfg, seed, runs);
-                            Done::Reference { cond, result }
+                            if done_tx.send(Done::Reference { cond, result }).is_err() {
+                                return;
+                            }
                         }
-                    };
-                    if done_tx.send(done).is_err() {
-                        break;
                     }
                 }
             });

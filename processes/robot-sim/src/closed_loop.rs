@@ -14,11 +14,15 @@
 //! [`run_summary`] folds them into a [`RunSummary`].
 
 use apf_planner::{Command, PlanStatus, Planner, PlannerParams};
-use nalgebra::Vector3;
-use obf_estimator::{Estimate, EstimateFlags, Odometry, Range, RangeSet};
+use obf_estimator::{
+    Ekf, Estimate, EstimateFlags, Estimator, EstimatorParams, Obf, Odometry, Range, RangeSet,
+};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use serde::Serialize;
 use unicycle::{Pose, Twist, wrap_angle};
-use uwbnav_types::{LaunchFile, RangingMode};
+use uwbnav_types::{EstimatorKind, LaunchFile, RangingMode};
 
 use crate::rng::run_rng;
 use crate::sensors::Sensors;
@@ -77,76 +81,221 @@ pub struct RunSummary {
     pub final_pose: [f64; 3],
 }
 
+/// Where a run's random numbers come from, in the order the loop draws them: per step one
+/// normal per anchor (plus, with NLOS outliers on, the uniforms of [`Sensors::range`]), then
+/// two normals for the odometry.
+pub trait Noise {
+    /// A standard normal sample.
+    fn normal(&mut self) -> f64;
+    /// A uniform sample in `[0, 1)`.
+    fn uniform(&mut self) -> f64;
+}
+
+impl Noise for ChaCha8Rng {
+    #[inline]
+    fn normal(&mut self) -> f64 {
+        self.sample(StandardNormal)
+    }
+    #[inline]
+    fn uniform(&mut self) -> f64 {
+        self.random::<f64>()
+    }
+}
+
+/// The first normals of a run's stream, drawn beforehand, then the stream itself: the same
+/// numbers in the same order as drawing from the stream, so a run fed from a tape is the
+/// run fed from its stream, bit for bit. A campaign's conditions share their streams
+/// (common random numbers), so their runs can share the tapes: the normals of a stream are
+/// then drawn once for many conditions instead of once per run. Only for runs that draw
+/// nothing but normals (no NLOS outliers): a uniform comes from the stream after the tape.
+#[derive(Debug)]
+pub struct NoiseTape<'a> {
+    normals: &'a [f64],
+    next: usize,
+    rest: ChaCha8Rng,
+}
+
+impl<'a> NoiseTape<'a> {
+    /// Draw the first `normals.len()` normals of `rng` into `normals`; returns `rng` after
+    /// them, for [`NoiseTape::new`].
+    pub fn record(mut rng: ChaCha8Rng, normals: &mut [f64]) -> ChaCha8Rng {
+        for n in normals.iter_mut() {
+            *n = rng.sample(StandardNormal);
+        }
+        rng
+    }
+
+    /// A tape of `normals` recorded from a stream, `rest` that stream after them.
+    pub fn new(normals: &'a [f64], rest: ChaCha8Rng) -> Self {
+        Self {
+            normals,
+            next: 0,
+            rest,
+        }
+    }
+}
+
+impl Noise for NoiseTape<'_> {
+    #[inline]
+    fn normal(&mut self) -> f64 {
+        match self.normals.get(self.next) {
+            Some(&n) => {
+                self.next += 1;
+                n
+            }
+            None => self.rest.sample(StandardNormal),
+        }
+    }
+    #[inline]
+    fn uniform(&mut self) -> f64 {
+        self.rest.random::<f64>()
+    }
+}
+
+/// The estimator of a run, without a box: both kinds, dispatched by a match.
+#[derive(Debug, Clone)]
+enum RunEstimator {
+    Obf(Obf),
+    Ekf(Ekf),
+}
+
+impl RunEstimator {
+    #[inline]
+    fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
+        match self {
+            Self::Obf(e) => e.update(ranges, odometry),
+            Self::Ekf(e) => e.update(ranges, odometry),
+        }
+    }
+}
+
+/// The closed loop of a launch file, prepared once and run many times (a campaign runs each
+/// condition hundreds of times): sensors, estimator and planner parameters taken from the
+/// launch file once. [`run`] is `ClosedLoop::new(lf).run(&mut run_rng(seed, stream), ..)`.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop {
+    sensors: Sensors,
+    estimator: EstimatorKind,
+    estimator_params: EstimatorParams,
+    planner: PlannerParams,
+    ts: f64,
+    slot: f64,
+    ranging: RangingMode,
+    var: f64,
+    start: Pose,
+    max_steps: u32,
+}
+
+impl ClosedLoop {
+    /// The closed loop `lf` describes.
+    pub fn new(lf: &LaunchFile) -> Self {
+        Self {
+            sensors: Sensors::from_config(lf),
+            estimator: lf.estimator.kind,
+            estimator_params: EstimatorParams::from_config(lf),
+            planner: PlannerParams::from_config(lf),
+            ts: lf.rates.ts,
+            slot: lf.rates.uwb_slot,
+            ranging: lf.rates.ranging,
+            var: lf.noise.range_std * lf.noise.range_std,
+            start: Pose::new(lf.start.x, lf.start.y, lf.start.theta),
+            max_steps: lf.planner.max_steps,
+        }
+    }
+
+    /// The planner's parameters (goal, limits, ...).
+    pub fn planner_params(&self) -> &PlannerParams {
+        &self.planner
+    }
+
+    /// The most normals one run can draw when it draws nothing else (no NLOS outliers): one
+    /// per anchor at each of at most `max_steps + 1` epochs, two per period between them.
+    pub fn max_normals(&self) -> usize {
+        let epochs = self.max_steps as usize + 1;
+        (self.sensors.anchors().len() + 2) * epochs
+    }
+
+    /// The run draws nothing but normals: it can be fed from a [`NoiseTape`].
+    pub fn draws_only_normals(&self) -> bool {
+        self.sensors.nlos_probability <= 0.0
+    }
+
+    /// One run with the random numbers of `noise`, calling `observe` once per step. Returns
+    /// the last record. The record is updated in place: nothing is copied or allocated per
+    /// step.
+    pub fn run<N: Noise>(&self, noise: &mut N, mut observe: impl FnMut(&StepRecord)) -> StepRecord {
+        let sensors = &self.sensors;
+        let mut estimator = match self.estimator {
+            EstimatorKind::Obf => RunEstimator::Obf(Obf::new(self.estimator_params)),
+            EstimatorKind::Ekf => RunEstimator::Ekf(Ekf::new(self.estimator_params)),
+        };
+        let mut planner = Planner::new(self.planner);
+        let (ts, slot, var) = (self.ts, self.slot, self.var);
+        let m = sensors.anchors().len();
+        // the command applied during the last period, and the pose at its start
+        let mut applied = Twist::ZERO;
+        let mut prev_truth = self.start;
+        let mut rec = StepRecord {
+            k: 0,
+            t: 0.0,
+            truth: self.start,
+            ranges: RangeSet::new(),
+            odometry: Odometry::new(Twist::ZERO, 0.0),
+            estimate: Estimate::none(),
+            command: Command::stop(PlanStatus::Holding, 0),
+        };
+        let mut k = 0u32;
+        loop {
+            let truth = rec.truth;
+            rec.ranges.clear();
+            for (j, a) in sensors.anchors().iter().enumerate() {
+                let age = match self.ranging {
+                    RangingMode::Simultaneous => 0.0,
+                    RangingMode::Tdma => (m - 1 - j) as f64 * slot,
+                };
+                let at = if age == 0.0 || k == 0 {
+                    truth
+                } else {
+                    unicycle::step(prev_truth, applied, ts - age)
+                };
+                let z = sensors.range_with(j, &at, noise);
+                let mut r = Range::new(a.position, z, var);
+                r.age = age;
+                rec.ranges.push(r);
+            }
+            rec.estimate = estimator.update(&rec.ranges, rec.odometry);
+            rec.command = planner.step(&rec.estimate);
+            rec.k = k;
+            rec.t = k as f64 * ts;
+            observe(&rec);
+            // The planner counts only the steps it moves; a run in which it holds (the
+            // position is too uncertain) must still end, so the loop also stops after
+            // `max_steps` periods. Without holding both counts agree and this changes nothing.
+            if matches!(
+                rec.command.status,
+                PlanStatus::Reached | PlanStatus::StepLimit
+            ) || k >= self.max_steps
+            {
+                return rec;
+            }
+            prev_truth = truth;
+            applied = rec.command.twist;
+            rec.truth = unicycle::step(truth, applied, ts);
+            rec.odometry = Odometry::new(sensors.odometry_with(applied, noise), ts);
+            k += 1;
+        }
+    }
+}
+
 /// Run one closed loop of the launch file `lf` with random stream `(seed, stream)`,
 /// calling `observe` once per step. Returns the last record.
 pub fn run(
     lf: &LaunchFile,
     seed: u64,
     stream: u64,
-    mut observe: impl FnMut(&StepRecord),
+    observe: impl FnMut(&StepRecord),
 ) -> StepRecord {
-    let mut rng = run_rng(seed, stream);
-    let sensors = Sensors::from_config(lf);
-    let mut estimator = obf_estimator::from_config(lf);
-    let mut planner = Planner::new(PlannerParams::from_config(lf));
-    let ts = lf.rates.ts;
-    let slot = lf.rates.uwb_slot;
-    let var = lf.noise.range_std * lf.noise.range_std;
-    let m = sensors.anchors().len();
-    let mut truth = Pose::new(lf.start.x, lf.start.y, lf.start.theta);
-    // the command applied during the last period, and the pose at its start
-    let mut applied = Twist::ZERO;
-    let mut prev_truth = truth;
-    let mut odometry = Odometry::new(Twist::ZERO, 0.0);
-    let mut ranges = RangeSet::new();
-    let mut k = 0u32;
-    loop {
-        ranges.clear();
-        for (j, a) in sensors.anchors().iter().enumerate() {
-            let age = match lf.rates.ranging {
-                RangingMode::Simultaneous => 0.0,
-                RangingMode::Tdma => (m - 1 - j) as f64 * slot,
-            };
-            let at = if age == 0.0 || k == 0 {
-                truth
-            } else {
-                unicycle::step(prev_truth, applied, ts - age)
-            };
-            let z = sensors.range(j, &at, &mut rng);
-            let mut r = Range::new(
-                Vector3::new(a.position.x, a.position.y, a.position.z),
-                z,
-                var,
-            );
-            r.age = age;
-            ranges.push(r);
-        }
-        let estimate = estimator.update(&ranges, odometry);
-        let command = planner.step(&estimate);
-        let rec = StepRecord {
-            k,
-            t: k as f64 * ts,
-            truth,
-            ranges,
-            odometry,
-            estimate,
-            command,
-        };
-        observe(&rec);
-        // The planner counts only the steps it moves; a run in which it holds (the position
-        // is too uncertain) must still end, so the loop also stops after `max_steps` periods.
-        // Without holding both counts agree and this changes nothing.
-        if matches!(command.status, PlanStatus::Reached | PlanStatus::StepLimit)
-            || k >= lf.planner.max_steps
-        {
-            return rec;
-        }
-        prev_truth = truth;
-        applied = command.twist;
-        truth = unicycle::step(truth, applied, ts);
-        odometry = Odometry::new(sensors.odometry(applied, &mut rng), ts);
-        k += 1;
-    }
+    ClosedLoop::new(lf).run(&mut run_rng(seed, stream), observe)
 }
 
 /// Accumulates the statistics of a run, step by step, without allocating.
@@ -326,6 +475,37 @@ mod tests {
                 gated < 0.85 * plain,
                 "{est}: gated {gated} vs plain {plain}"
             );
+        }
+    }
+
+    #[test]
+    fn a_run_fed_from_a_tape_is_the_run_fed_from_its_stream() {
+        for extra in [
+            "",
+            "[estimator]\nkind = \"ekf\"\n",
+            "[planner]\npotential = \"gm\"\n[rates]\nranging = \"tdma\"\n",
+            "[noise]\nrange_std = 5.0\n[planner]\nmax_steps = 40\n",
+        ] {
+            let l = lf(extra);
+            let cl = ClosedLoop::new(&l);
+            assert!(cl.draws_only_normals());
+            for stream in 0..4 {
+                let mut steps = Vec::new();
+                let want = cl.run(&mut run_rng(9, stream), |r| steps.push(format!("{r:?}")));
+                // a full tape, and one too short, whose run goes on from the stream
+                for len in [cl.max_normals(), 7] {
+                    let mut normals = vec![0.0; len];
+                    let rest = NoiseTape::record(run_rng(9, stream), &mut normals);
+                    let mut tape = NoiseTape::new(&normals, rest);
+                    let mut i = 0;
+                    let got = cl.run(&mut tape, |r| {
+                        assert_eq!(format!("{r:?}"), steps[i], "{extra} step {i}");
+                        i += 1;
+                    });
+                    assert_eq!(i, steps.len());
+                    assert_eq!(format!("{got:?}"), format!("{want:?}"), "{extra}");
+                }
+            }
         }
     }
 

@@ -11,6 +11,8 @@ use rand_distr::StandardNormal;
 use unicycle::{Pose, Twist};
 use uwbnav_types::{LaunchFile, MAX_ANCHORS};
 
+use crate::closed_loop::Noise;
+
 /// One anchor as the simulator sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimAnchor {
@@ -93,11 +95,31 @@ impl Sensors {
         z.max(0.0)
     }
 
+    /// [`Sensors::range`] with the random numbers of `noise` (the same draws in the same
+    /// order).
+    #[inline]
+    pub fn range_with<N: Noise + ?Sized>(&self, i: usize, pose: &Pose, noise: &mut N) -> f64 {
+        let n = noise.normal();
+        let mut z = self.true_range(i, pose) + self.anchors[i].bias + self.range_std * n;
+        if self.nlos_probability > 0.0 && noise.uniform() < self.nlos_probability {
+            z += self.nlos_max * noise.uniform();
+        }
+        z.max(0.0)
+    }
+
     /// Noisy odometry of the true twist.
     #[inline]
     pub fn odometry<R: Rng + ?Sized>(&self, twist: Twist, rng: &mut R) -> Twist {
         let nv: f64 = rng.sample(StandardNormal);
         let nw: f64 = rng.sample(StandardNormal);
+        Twist::new(twist.v + self.v_std * nv, twist.omega + self.omega_std * nw)
+    }
+
+    /// [`Sensors::odometry`] with the random numbers of `noise`.
+    #[inline]
+    pub fn odometry_with<N: Noise + ?Sized>(&self, twist: Twist, noise: &mut N) -> Twist {
+        let nv = noise.normal();
+        let nw = noise.normal();
         Twist::new(twist.v + self.v_std * nv, twist.omega + self.omega_std * nw)
     }
 }

@@ -95,7 +95,12 @@ fn the_per_step_path_does_not_allocate() {
     });
     assert_eq!(n, 0, "{n} heap allocations in 16 estimator + planner steps");
 
-    // a whole run allocates a constant amount (the boxed estimator), not per step
+    // a whole run allocates nothing at all (the estimator is not boxed, the step record is
+    // updated in place), however long it lasts; the counter itself sees an allocation
+    let seen = count(|| {
+        std::hint::black_box(Vec::<u64>::with_capacity(4));
+    });
+    assert_eq!(seen, 1, "the counter must see an allocation");
     let short = launch(10);
     let long = launch(300);
     let a = count(|| {
@@ -104,9 +109,9 @@ fn the_per_step_path_does_not_allocate() {
     let b = count(|| {
         std::hint::black_box(robot_sim::run(&long, 1, 0, |_| {}));
     });
-    assert!(a > 0, "the counter must see the run's boxed estimator");
     assert_eq!(
-        a, b,
-        "allocations grow with the steps: {a} for 10 steps, {b} for 300"
+        (a, b),
+        (0, 0),
+        "heap allocations in a run of 10 steps and one of 300"
     );
 }
