@@ -248,11 +248,15 @@ impl PlanarSet {
 
 /// Check one range and project it onto the plane of a tag at `tag_height`.
 pub fn validate(r: &Range, tag_height: f64, max_range: f64) -> Result<PlanarRange, Rejection> {
-    if !(r.range.is_finite()
-        && r.variance.is_finite()
-        && r.anchor.iter().all(|c| c.is_finite())
-        && tag_height.is_finite())
-    {
+    // every value finite (one test on the sum: it is finite exactly when all of them are
+    // finite and it does not overflow; the rare overflow falls back to the full test)
+    let sum = r.range + r.variance + r.anchor.x + r.anchor.y + r.anchor.z + tag_height;
+    let all_finite = sum.is_finite()
+        || (r.range.is_finite()
+            && r.variance.is_finite()
+            && r.anchor.iter().all(|c| c.is_finite())
+            && tag_height.is_finite());
+    if !all_finite {
         return Err(Rejection::NotFinite);
     }
     if r.range < 0.0 {
