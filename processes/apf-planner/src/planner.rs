@@ -202,6 +202,24 @@ impl PlannerParams {
     }
 }
 
+/// A lower bound of the computed `ũ (Ξ_k + Ξ_{k+1}) ũᵀ` of [`heading_variance_term`] that
+/// holds for every `Ξ_{k+1}` a [`FixGeometry`] returns, or `None` when it says nothing
+/// (not positive).
+///
+/// Why it holds: such a Ξ passed the degeneracy test `det M > 10⁻¹² (tr M)²` of its
+/// information matrix M, so it is positive definite with `λmin ≥ 10⁻¹² λmax` (to within the
+/// relative error of the inverse, ~10⁻⁴ at that condition); `ũ Ξ ũᵀ ≥ λmin |ũ|²` exceeds the
+/// rounding error its terms bring into the computed value (a few ε `λmax`, ε = 2⁻⁵³) a
+/// hundredfold. What remains is the computed `ũ Ξ_k ũᵀ`, whose rounding error is below
+/// `8 ε (|ũ₀| + |ũ₁|)² max|Ξ_k|`; the floor subtracts 10⁻⁹ times that scale.
+#[inline]
+fn heading_floor(u: Vector2<f64>, xi_k: &Matrix2<f64>) -> Option<f64> {
+    let qk = heading_variance_term(u, xi_k, &Matrix2::zeros(), 1.0);
+    let scale = (u.x.abs() + u.y.abs()).powi(2) * xi_k.abs().max();
+    let floor = qk - 1e-9 * scale;
+    (floor > 0.0).then_some(floor)
+}
+
 /// The planner: parameters and the step counter.
 #[derive(Debug, Clone)]
 pub struct Planner {
@@ -245,12 +263,23 @@ impl Planner {
         // evaluations instead of about 20; it can differ only when the minimum lies within
         // `gamma_tol` of the bound (by less than the search's tolerance) or when σθ² has
         // several local minima.
+        //
+        // The two interior points are often decided without computing Ξ there:
+        // `σθ²(γ) ≥ floor / γ²` wherever Ξ_{k+1}(γ) exists ([`heading_floor`]), so
+        // `f_hi < floor / γ²` proves `f_hi < f(γ)`, and the comparison's outcome, hence γ,
+        // is the one of evaluating f there (a test checks both agree).
         if hi > lo + prm.gamma_tol {
             let f_hi = f(hi);
             if f_hi.is_finite() && f_hi < f(hi - prm.gamma_tol) {
                 let c = hi - INV_PHI * (hi - lo);
                 let d = lo + INV_PHI * (hi - lo);
-                if f_hi < f(d) && f_hi < f(c) {
+                let floor = match prm.potential {
+                    // GM's Ξ is an unchecked inverse: no floor
+                    Potential::Gm => None,
+                    _ => heading_floor(u, xi_k),
+                };
+                let beats = |x: f64| floor.is_some_and(|q| f_hi < q / (x * x)) || f_hi < f(x);
+                if beats(d) && beats(c) {
                     return hi;
                 }
             }
@@ -455,6 +484,94 @@ mod tests {
             let moved = Vector2::new(next.x - e.pose.x, next.y - e.pose.y);
             assert!(moved.dot(&c.grad) < 0.0, "{pot}: the step must go downhill");
         }
+    }
+
+    /// `choose_gamma` as it was before the interior points could be decided by
+    /// [`heading_floor`]: the floor must never change its answer.
+    fn choose_gamma_evaluating_everything(
+        planner: &Planner,
+        p: Vector2<f64>,
+        xi_k: &Matrix2<f64>,
+        u: Vector2<f64>,
+    ) -> f64 {
+        let prm = &planner.params;
+        let (lo, hi) = (prm.gamma_min, prm.gamma_max());
+        let f = |g: f64| match prm.xi_at(p + g * u) {
+            Some(xi_next) => heading_variance_term(u, xi_k, &xi_next, g),
+            None => f64::INFINITY,
+        };
+        if hi > lo + prm.gamma_tol {
+            let f_hi = f(hi);
+            if f_hi.is_finite() && f_hi < f(hi - prm.gamma_tol) {
+                let c = hi - INV_PHI * (hi - lo);
+                let d = lo + INV_PHI * (hi - lo);
+                if f_hi < f(d) && f_hi < f(c) {
+                    return hi;
+                }
+            }
+        }
+        let (g, v) = golden_section(f, lo, hi, prm.gamma_tol);
+        if v.is_finite() { g } else { hi }
+    }
+
+    #[test]
+    fn the_heading_floor_is_below_every_computed_heading_term_and_changes_no_gamma() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut decided = 0;
+        for case in 0..4000 {
+            let lf = launch(
+                if case % 2 == 0 { "tm" } else { "trace" },
+                "{ schedule = \"constant\", value = 30.0 }",
+            );
+            let mut prm = PlannerParams::from_config(&lf);
+            // random layouts, nearly collinear ones included, and range variances
+            let m = rng.random_range(3..=6);
+            let var = 10f64.powi(rng.random_range(-4..1));
+            let anchors: Vec<PlanarRange> = (0..m)
+                .map(|_| {
+                    let x = rng.random_range(-2.0..12.0);
+                    let y = if case % 5 == 0 {
+                        0.3 * x + rng.random_range(-1e-6..1e-6)
+                    } else {
+                        rng.random_range(-2.0..12.0)
+                    };
+                    PlanarRange::new(Vector2::new(x, y), 0.0, var)
+                })
+                .collect();
+            prm.geometry = FixGeometry::new(&anchors);
+            prm.gamma_min = rng.random_range(0.001..0.05);
+            prm.limits.v_max = rng.random_range(0.5..3.0);
+            let planner = Planner::new(prm);
+            let p = Vector2::new(rng.random_range(-2.0..12.0), rng.random_range(-2.0..12.0));
+            let a: f64 = rng.random_range(-4.0..4.0);
+            let u = Vector2::new(a.cos(), a.sin());
+            let s = 10f64.powi(rng.random_range(-6..1));
+            let (x0, x1, x2): (f64, f64, f64) = (
+                rng.random_range(0.1..1.0),
+                rng.random_range(-0.9..0.9),
+                rng.random_range(0.1..1.0),
+            );
+            let off = x1 * (x0 * x2).sqrt();
+            let xi_k = Matrix2::new(x0, off, off, x2) * s;
+            if let Some(floor) = heading_floor(u, &xi_k) {
+                for _ in 0..20 {
+                    let g = rng.random_range(prm.gamma_min..prm.gamma_max());
+                    if let Some(xi) = prm.xi_at(p + g * u) {
+                        let f = heading_variance_term(u, &xi_k, &xi, g);
+                        assert!(floor / (g * g) <= f, "case {case}: {floor} / {g}² > {f}");
+                        decided += 1;
+                    }
+                }
+            }
+            let want = choose_gamma_evaluating_everything(&planner, p, &xi_k, u);
+            assert_eq!(
+                planner.choose_gamma(p, &xi_k, u).to_bits(),
+                want.to_bits(),
+                "case {case}"
+            );
+        }
+        assert!(decided > 10_000, "{decided}");
     }
 
     #[test]
