@@ -426,6 +426,76 @@ pub struct RobotConfig {
     pub tag_height: f64,
 }
 
+/// How a pipeline process waits for its next input (`[pipeline.<process>] wake`).
+///
+/// Why a choice: on a virtual machine a blocking wake-up costs tens of microseconds per hop
+/// (the sleeping vCPU is slow to come back), which is most of the pipeline's latency; busy
+/// polling removes it at the price of a core; predicting when the next sample is due (the
+/// rates are in the launch file) removes most of it for a few percent of a core. The process
+/// shell (`uwbnav-node`) implements all three once, with the same deadline monitoring.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WakeStrategy {
+    /// Block on the iceoryx2 WaitSet until a publisher's notification wakes the process.
+    #[default]
+    Event,
+    /// Busy-poll the subscribers' queues in shared memory (yielding the CPU to any other
+    /// runnable task between polls); no system call on the data path.
+    Spin,
+    /// Sleep until shortly before the next sample is due (from the stream's period divided
+    /// by the time scale and the last sample's publication), then poll briefly; fall back to
+    /// the event when the sample is late.
+    Predictive,
+}
+
+impl WakeStrategy {
+    /// Every strategy, in the order the benchmark runs them.
+    pub const ALL: [WakeStrategy; 3] = [Self::Event, Self::Spin, Self::Predictive];
+
+    /// Parse the names used on command lines and in files.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "event" => Some(Self::Event),
+            "spin" => Some(Self::Spin),
+            "predictive" => Some(Self::Predictive),
+            _ => None,
+        }
+    }
+    /// The name used on command lines and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Event => "event",
+            Self::Spin => "spin",
+            Self::Predictive => "predictive",
+        }
+    }
+}
+
+/// Parsed by hand so that every wrong value (an unknown name, a number, a table) gets the same
+/// message listing what is expected.
+impl<'de> Deserialize<'de> for WakeStrategy {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = WakeStrategy;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("one of `event`, `spin`, `predictive`")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<WakeStrategy, E> {
+                WakeStrategy::parse(v)
+                    .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Str(v), &self))
+            }
+        }
+        d.deserialize_str(V)
+    }
+}
+
+impl fmt::Display for WakeStrategy {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Real-time settings of one pipeline process; every field is optional.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -439,6 +509,9 @@ pub struct ProcessRtConfig {
     /// Lock all the process's memory (mlockall) so it never pages.
     #[serde(default)]
     pub mlockall: bool,
+    /// How the process waits for its inputs (default `event`).
+    #[serde(default)]
+    pub wake: WakeStrategy,
 }
 
 /// The real-time process pipeline (`uwbnav launch`).
@@ -990,9 +1063,44 @@ mod tests {
         assert_eq!(e.key(), Some("pipeline.deadline_tolerance"));
         let e = err(&format!("{GOOD}\n[pipeline]\nsim_step = 0.007\n"));
         assert_eq!(e.key(), Some("pipeline.sim_step"));
+        assert_eq!(
+            lf.pipeline.rt("obf-estimator").unwrap().wake,
+            WakeStrategy::Event,
+            "event by default"
+        );
         let e = err(&format!("{GOOD}\n[pipeline.uwb_reader]\nprio = 3\n"));
         assert!(e.to_string().contains("prio"), "{e}");
         assert!(e.key().unwrap().starts_with("pipeline"), "{e}");
+    }
+
+    #[test]
+    fn wake_strategy_parses_per_process_and_rejects_bad_values() {
+        let lf = LaunchFile::from_toml_str(
+            &format!(
+                "{GOOD}\n[pipeline.obf_estimator]\nwake = \"predictive\"\n\
+                 [pipeline.apf_planner]\nwake = \"spin\"\n[pipeline.robot_sim]\nwake = \"event\"\n"
+            ),
+            "x.toml",
+        )
+        .unwrap();
+        let wake = |role| lf.pipeline.rt(role).unwrap().wake;
+        assert_eq!(wake("obf-estimator"), WakeStrategy::Predictive);
+        assert_eq!(wake("apf-planner"), WakeStrategy::Spin);
+        assert_eq!(wake("robot-sim"), WakeStrategy::Event);
+        assert_eq!(wake("uwb-reader"), WakeStrategy::Event);
+        for bad in ["\"poll\"", "\"Event\"", "1", "true", "[\"spin\"]"] {
+            let e = err(&format!("{GOOD}\n[pipeline.uwb_reader]\nwake = {bad}\n"));
+            let s = e.to_string();
+            assert_eq!(e.key(), Some("pipeline.uwb_reader.wake"), "{bad}: {s}");
+            assert!(s.starts_with("x.toml: "), "names the file: {s}");
+            for name in ["event", "spin", "predictive"] {
+                assert!(s.contains(name), "{bad}: lists what is expected: {s}");
+            }
+        }
+        for w in WakeStrategy::ALL {
+            assert_eq!(WakeStrategy::parse(w.name()), Some(w));
+        }
+        assert_eq!(WakeStrategy::parse("busy"), None);
     }
 
     #[test]

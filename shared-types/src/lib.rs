@@ -23,5 +23,5 @@ pub const MAX_ANCHORS: usize = 16;
 pub use config::{
     AlphaSchedule, AnchorConfig, ConfigError, EstimatorConfig, EstimatorKind, GoalConfig,
     HeadingMode, LaunchFile, NoiseConfig, PipelineConfig, PlannerConfig, Potential,
-    ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig,
+    ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig, WakeStrategy,
 };
