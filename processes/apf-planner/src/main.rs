@@ -24,8 +24,8 @@ use obf_estimator::{Estimate, EstimateFlags};
 use unicycle::Pose;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, Output, Watermarks, deadline, exit_code, mono_ns,
-    run_result_text,
+    FirstError, HealthReporter, NodeArgs, Output, Waker, Watch, Watermarks, deadline, exit_code,
+    mono_ns, run_result_text,
 };
 use uwbnav_types::samples::*;
 
@@ -95,32 +95,29 @@ fn run(cli: Cli) -> Result<()> {
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-    let g_est = waitset
-        .attach_deadline(
-            &est_listener,
-            deadline(
-                lf.rates.ts,
-                lf.pipeline.deadline_tolerance,
-                cli.node.time_scale,
-            ),
-        )
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-    let g_ctl = waitset
-        .attach_notification(&ctl_listener)
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-    let g_tick = waitset
-        .attach_interval(std::time::Duration::from_secs(1))
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    // the wake strategy predicts an estimate every Ts (real time)
+    let mut waker = Waker::new(&waitset, uwbnav_node::wake_strategy(&lf, ROLE));
+    let k = cli.node.time_scale;
+    let g_est = waker.attach(
+        &est_listener,
+        &estimates,
+        Watch::periodic(
+            std::time::Duration::from_secs_f64(lf.rates.ts / k),
+            deadline(lf.rates.ts, lf.pipeline.deadline_tolerance, k),
+        ),
+    )?;
+    let g_ctl = waker.attach(&ctl_listener, &control, Watch::plain())?;
+    let g_tick = waker.interval(std::time::Duration::from_secs(1))?;
     let mut buf: Vec<PoseEstimate> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut degraded_in_row = 0u32;
     let mut reached: Option<Command> = None;
     let (mut stamp, mut last_seq) = (0i64, 0u64);
     let mut err = FirstError::default();
-    let result = uwbnav_node::wait_loop(&waitset, |id| {
+    let result = waker.run(|id| {
         let r = (|| -> Result<()> {
-            let mut missed = !cli.lockstep && id.has_missed_deadline(&g_est);
+            let mut missed = !cli.lockstep && id.has_missed_deadline(g_est);
             let mut last_control = None;
-            if id.has_event_from(&g_ctl) {
+            if id.has_event_from(g_ctl) {
                 control.drain(&ctl_listener, |c| {
                     last_control = Some(c.header.seq);
                     if cli.lockstep
@@ -131,7 +128,7 @@ fn run(cli: Cli) -> Result<()> {
                     }
                 })?;
             }
-            if id.has_event_from(&g_est) {
+            if id.has_event_from(g_est) {
                 buf.clear();
                 estimates.drain(&est_listener, |e| buf.push(e))?;
                 for s in buf.iter() {
@@ -191,7 +188,7 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(seq) = last_control {
                 progress.publish(TOPIC_CONTROL, seq, out.next_seq(), stamp)?;
             }
-            if id.has_event_from(&g_tick) {
+            if id.has_fired(g_tick) {
                 health.publish(health_state::RUNNING, stamp, &[estimates.health])?;
             }
             Ok(())

@@ -16,7 +16,8 @@ use robot_sim::sensors::Sensors;
 use unicycle::Twist;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, deadline, exit_code, mono_ns, run_result_text, s_to_ns,
+    FirstError, HealthReporter, NodeArgs, Waker, Watch, deadline, exit_code, mono_ns,
+    run_result_text, s_to_ns,
 };
 use uwbnav_types::samples::*;
 
@@ -80,19 +81,23 @@ fn run(cli: Cli) -> Result<()> {
         lf.pipeline.deadline_tolerance,
         cli.node.time_scale,
     );
-    let g_truth = waitset
-        .attach_deadline(&truth_listener, truth_deadline)
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-    let g_tick = waitset
-        .attach_interval(std::time::Duration::from_secs(1))
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    // the truth is sent every step but notified once per slot, when the reader needs it: only
+    // the notified samples count as arrivals, and the wake strategy predicts one every slot
+    let mut waker = Waker::new(&waitset, uwbnav_node::wake_strategy(&lf, ROLE));
+    let slot_real = std::time::Duration::from_secs_f64(lf.rates.uwb_slot / cli.node.time_scale);
+    let g_truth = waker.attach(
+        &truth_listener,
+        &truth,
+        Watch::periodic(slot_real, truth_deadline).notified_only(),
+    )?;
+    let g_tick = waker.interval(std::time::Duration::from_secs(1))?;
     let mut next_epoch_ns = 0i64;
     let mut acc = Integrator::default();
     let mut stamp = 0i64;
     let mut err = FirstError::default();
-    let result = uwbnav_node::wait_loop(&waitset, |id| {
+    let result = waker.run(|id| {
         let r = (|| -> Result<()> {
-            if id.has_event_from(&g_truth) {
+            if id.has_event_from(g_truth) {
                 let mut batch = Vec::new();
                 truth.drain(&truth_listener, |s| batch.push(s))?;
                 for s in batch {
@@ -121,10 +126,10 @@ fn run(cli: Cli) -> Result<()> {
                         next_epoch_ns += ts_ns;
                     }
                 }
-            } else if id.has_missed_deadline(&g_truth) {
+            } else if id.has_missed_deadline(g_truth) {
                 truth.missed_deadline();
             }
-            if id.has_event_from(&g_tick) {
+            if id.has_fired(g_tick) {
                 health.publish(health_state::RUNNING, stamp, &[truth.health])?;
             }
             Ok(())

@@ -16,9 +16,11 @@
 #![deny(unsafe_code)]
 
 pub mod rt;
+pub mod wake;
 
 use std::fmt::Debug;
 use std::path::PathBuf;
+use std::rc::Rc;
 use std::time::Duration;
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -31,10 +33,11 @@ use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use iceoryx2::waitset::WaitSetRunResult;
-use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::*;
+use uwbnav_types::{LaunchFile, WakeStrategy};
 
 pub use iceoryx2;
+pub use wake::{InputId, TimerId, Waker, Watch, Woken};
 
 /// Queue depth of every subscriber, and the most samples a service keeps per subscriber.
 ///
@@ -86,6 +89,12 @@ impl NodeArgs {
     }
 }
 
+/// The wake strategy of `role` in the launch file (`[pipeline.<role>] wake`; event for a role
+/// the file has no section for).
+pub fn wake_strategy(lf: &LaunchFile, role: &str) -> WakeStrategy {
+    lf.pipeline.rt(role).unwrap_or_default().wake
+}
+
 /// Set up a pipeline process: logging, the launch file, the real-time settings of `role`
 /// from it, and the iceoryx2 node in the domain.
 pub fn start(role: &str, args: &NodeArgs) -> Result<(LaunchFile, Ipc)> {
@@ -96,10 +105,11 @@ pub fn start(role: &str, args: &NodeArgs) -> Result<(LaunchFile, Ipc)> {
     rt::apply(role, &lf.pipeline.rt(role).unwrap_or_default());
     let ipc = Ipc::new(&args.domain, role)?;
     tracing::info!(
-        "{role} pid {} in domain {} (time scale {})",
+        "{role} pid {} in domain {} (time scale {}, wake {})",
         std::process::id(),
         args.domain,
-        args.time_scale
+        args.time_scale,
+        wake_strategy(&lf, role)
     );
     Ok((lf, ipc))
 }
@@ -331,7 +341,8 @@ impl Ipc {
             .create()
             .map_err(|e| anyhow!("cannot create a subscriber of {topic}: {e:?}"))?;
         Ok(Input {
-            subscriber,
+            subscriber: Rc::new(subscriber),
+            shared: Rc::default(),
             health: StreamHealth {
                 name: fixed_name(topic),
                 ..StreamHealth::default()
@@ -433,7 +444,9 @@ impl<T: Sample> Output<T> {
 
 /// An input stream: its subscriber and its counters.
 pub struct Input<T: Sample> {
-    subscriber: IoxSubscriber<ipc::Service, T, ()>,
+    /// Shared with the [`wake::Probe`] a [`Waker`] polls (a process is one thread).
+    subscriber: Rc<IoxSubscriber<ipc::Service, T, ()>>,
+    shared: Rc<wake::Shared>,
     /// Counters published on the health topic.
     pub health: StreamHealth,
     next_seq: Option<u64>,
@@ -444,10 +457,16 @@ pub struct Input<T: Sample> {
 impl<T: Sample> Input<T> {
     /// Consume the listener's notifications, then hand every queued sample (copied out of
     /// shared memory) to `f`. Counts received samples and seq gaps.
+    ///
+    /// When a polling [`Waker`] watches the input, the notifications are left to it: it
+    /// consumes them after the process has handled the samples, so that the system call
+    /// (about 1.5 µs here) is not on the way from a sample to the process's output.
     pub fn drain(&mut self, listener: &Listener<ipc::Service>, mut f: impl FnMut(T)) -> Result<()> {
-        listener
-            .try_wait(|_| {})
-            .map_err(|e| anyhow!("listener: {e:?}"))?;
+        if !self.shared.lazy_notifications.get() {
+            listener
+                .try_wait(|_| {})
+                .map_err(|e| anyhow!("listener: {e:?}"))?;
+        }
         self.poll(&mut f)
     }
 
@@ -468,6 +487,8 @@ impl<T: Sample> Input<T> {
             }
             self.next_seq = Some(seq + 1);
             self.health.received += 1;
+            self.shared.received.set(self.health.received);
+            self.shared.last_publish_ns.set(v.header().publish_mono_ns);
             f(v);
         }
         Ok(())
@@ -492,6 +513,25 @@ impl<T: Sample> Input<T> {
     /// At least one sample arrived.
     pub fn started(&self) -> bool {
         self.health.received > 0
+    }
+
+    /// Samples are waiting in the queue (a look into shared memory, no system call).
+    pub fn has_samples(&self) -> bool {
+        self.subscriber.has_samples().unwrap_or(false)
+    }
+
+    /// What a [`Waker`] polls and reads of this input.
+    pub fn probe(&self) -> wake::Probe {
+        wake::Probe {
+            queue: self.subscriber.clone(),
+            shared: self.shared.clone(),
+        }
+    }
+}
+
+impl<T: Sample> wake::Pending for IoxSubscriber<ipc::Service, T, ()> {
+    fn pending(&self) -> bool {
+        self.has_samples().unwrap_or(false)
     }
 }
 

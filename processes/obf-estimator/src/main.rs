@@ -36,8 +36,8 @@ use obf_estimator::{Estimate, Odometry, Range, RangeSet};
 use unicycle::Twist;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, Output, Watermarks, deadline, exit_code, mono_ns,
-    run_result_text,
+    FirstError, HealthReporter, NodeArgs, Output, Waker, Watch, Watermarks, deadline, exit_code,
+    mono_ns, run_result_text,
 };
 use uwbnav_types::samples::*;
 use uwbnav_types::{LaunchFile, MAX_ANCHORS};
@@ -297,32 +297,36 @@ fn run(cli: Cli) -> Result<()> {
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-    let g_uwb = waitset
-        .attach_deadline(&uwb_listener, deadline(uwb_gap, tol, k))
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-    let g_odo = waitset
-        .attach_deadline(&odo_listener, deadline(st.lf.rates.ts, tol, k))
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    // the wake strategy predicts the ranges of a sweep (one per slot, the pattern repeating
+    // every Ts) and odometry every Ts (real time)
+    let mut waker = Waker::new(&waitset, uwbnav_node::wake_strategy(&st.lf, ROLE));
+    let real = |s: f64| std::time::Duration::from_secs_f64(s / k);
+    let g_uwb = waker.attach(
+        &uwb_listener,
+        &uwb,
+        Watch::periodic(real(st.lf.rates.ts), deadline(uwb_gap, tol, k)),
+    )?;
+    let g_odo = waker.attach(
+        &odo_listener,
+        &odo,
+        Watch::periodic(real(st.lf.rates.ts), deadline(st.lf.rates.ts, tol, k)),
+    )?;
     // the control topic matters only in lockstep replay; live, its notifications (the
     // launcher's start signal) are drained and ignored
-    let g_ctl = waitset
-        .attach_notification(&ctl_listener)
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-    let g_tick = waitset
-        .attach_interval(std::time::Duration::from_secs(1))
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let g_ctl = waker.attach(&ctl_listener, &control, Watch::plain())?;
+    let g_tick = waker.interval(std::time::Duration::from_secs(1))?;
     let lockstep = cli.lockstep;
     // reused every wake-up: no allocation once they have grown to the queue depth
     let mut rbuf: Vec<UwbRange> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut obuf: Vec<WheelOdometry> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut cbuf: Vec<Control> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut err = FirstError::default();
-    let result = uwbnav_node::wait_loop(&waitset, |id| {
+    let result = waker.run(|id| {
         let r = (|| -> Result<()> {
             // a deadline: live, from the WaitSet; in lockstep, from the replayer
             let (mut odo_missed, mut uwb_missed) = (false, false);
             let mut last_control = None;
-            if id.has_event_from(&g_ctl) {
+            if id.has_event_from(g_ctl) {
                 cbuf.clear();
                 control.drain(&ctl_listener, |c| cbuf.push(c))?;
                 for c in cbuf.iter() {
@@ -339,16 +343,16 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
             if !lockstep {
-                odo_missed = id.has_missed_deadline(&g_odo);
-                uwb_missed = id.has_missed_deadline(&g_uwb);
+                odo_missed = id.has_missed_deadline(g_odo);
+                uwb_missed = id.has_missed_deadline(g_uwb);
             }
             let (odo_n, uwb_n) = (odo.health.received, uwb.health.received);
             obuf.clear();
             rbuf.clear();
-            if id.has_event_from(&g_odo) {
+            if id.has_event_from(g_odo) {
                 odo.drain(&odo_listener, |o| obuf.push(o))?;
             }
-            if id.has_event_from(&g_uwb) {
+            if id.has_event_from(g_uwb) {
                 uwb.drain(&uwb_listener, |r| rbuf.push(r))?;
             }
             // one sample at a time, in publication order, each followed by the completion
@@ -373,7 +377,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 st.try_complete()?;
             }
-            if !id.has_event_from(&g_odo)
+            if !id.has_event_from(g_odo)
                 && odo_missed
                 && odo.missed_deadline()
                 && st.sweep.is_some()
@@ -381,7 +385,7 @@ fn run(cli: Cli) -> Result<()> {
             {
                 st.update(Trigger::OdometryDeadline)?;
             }
-            if !id.has_event_from(&g_uwb) && uwb_missed && uwb.missed_deadline() {
+            if !id.has_event_from(g_uwb) && uwb_missed && uwb.missed_deadline() {
                 st.update(Trigger::UwbDeadline)?;
             }
             st.try_complete()?;
@@ -398,7 +402,7 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(seq) = last_control {
                 progress.publish(TOPIC_CONTROL, seq, outputs, stamp)?;
             }
-            if id.has_event_from(&g_tick) {
+            if id.has_fired(g_tick) {
                 health.publish(
                     health_state::RUNNING,
                     st.odo_stamp.max(0),

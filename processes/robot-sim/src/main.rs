@@ -2,8 +2,9 @@
 //!
 //! It waits for the launcher's start signal (every process connected), then integrates the
 //! exact unicycle ([`unicycle::step`]) under the latest [`PlannerCommand`] at a fine step
-//! (`pipeline.sim_step`, 5 ms), sleeping so that simulated time runs at `--time-scale` times
-//! real time, and publishes [`GroundTruth`] after every step (and at time 0). The simulated
+//! (`pipeline.sim_step`, 5 ms), sleeping (as its `wake` strategy says: `spin` and
+//! `predictive` poll the clock for the last part, for a publication on time to the µs) so
+//! that simulated time runs at `--time-scale` times real time, and publishes [`GroundTruth`] after every step (and at time 0). The simulated
 //! readers turn that truth into measurements. The truth is *sent* every step but its
 //! listeners are *woken* only at the uwb slot boundaries (every 25 ms of simulated time): the
 //! readers need it no more often, and waking three processes at 2 kHz (at `--time-scale 10`)
@@ -97,11 +98,12 @@ fn run(cli: Cli) -> Result<()> {
     let command_deadline_ns = (lf.rates.ts * lf.pipeline.deadline_tolerance * 1e9 / k) as u64;
     let mut last_cmd_mono: Option<u64> = None;
     let mut misses_in_row = 0u64;
+    let wake = uwbnav_node::wake_strategy(&lf, ROLE);
     loop {
         let target = origin + (n + 1) * step_real_ns;
         let now = mono_ns();
         if now < target {
-            if !uwbnav_node::sleep(&ipc, Duration::from_nanos(target - now)) {
+            if !uwbnav_node::wake::sleep_until(&ipc, wake, target) {
                 break;
             }
         } else if now - target > MAX_LAG.as_nanos() as u64 {
