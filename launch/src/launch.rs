@@ -175,6 +175,10 @@ pub struct Summary {
     pub recorded: BTreeMap<String, TopicRecord>,
     /// Times the recorder's hand-over channel was full.
     pub recorder_channel_full: u64,
+    /// The latency records behind `latency_us` (for `uwbnav bench`, which pools runs; not in
+    /// the JSON).
+    #[serde(skip)]
+    pub latency_records: Vec<uwbnav_recording::LatencyRecord>,
 }
 
 /// What the launcher observes on the topics.
@@ -196,6 +200,32 @@ struct Observed {
 
 /// Run the command.
 pub fn main(args: Args) -> Result<ExitCode> {
+    let (summary, source) = execute(&args)?;
+    print_summary(&summary, &source);
+    if let Some(p) = &args.summary_json {
+        let json = serde_json::to_string_pretty(&summary)?;
+        std::fs::write(p, format!("{json}\n"))
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    let clean = summary
+        .processes
+        .iter()
+        .all(|p| p.exit_code == 0 && !p.killed);
+    Ok(match summary.ended.as_str() {
+        "goal" if clean => ExitCode::SUCCESS,
+        "goal" => {
+            eprintln!("uwbnav launch: the goal was reached but a process did not exit cleanly");
+            ExitCode::from(2)
+        }
+        "interrupted" => ExitCode::from(130),
+        "step-limit" | "duration" => ExitCode::from(1),
+        _ => ExitCode::from(2),
+    })
+}
+
+/// Run a launch and return its summary (not printed) and where its launch file came from;
+/// `uwbnav bench latency` measures the pipeline through this too.
+pub fn execute(args: &Args) -> Result<(Summary, String)> {
     check_time_scale(args.time_scale)?;
     let (lf, source) = scenario::load(args.file.as_deref())?;
     let seed = args.seed.unwrap_or(lf.seed);
@@ -233,7 +263,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
 
     let result = run(
-        &args,
+        args,
         &lf,
         &source,
         seed,
@@ -248,26 +278,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let _ = std::fs::remove_dir_all(&scratch);
     let mut summary = result?;
     summary.leftover_files = leftover;
-    print_summary(&summary, &source);
-    if let Some(p) = &args.summary_json {
-        let json = serde_json::to_string_pretty(&summary)?;
-        std::fs::write(p, format!("{json}\n"))
-            .with_context(|| format!("cannot write {}", p.display()))?;
-    }
-    let clean = summary
-        .processes
-        .iter()
-        .all(|p| p.exit_code == 0 && !p.killed);
-    Ok(match summary.ended.as_str() {
-        "goal" if clean => ExitCode::SUCCESS,
-        "goal" => {
-            eprintln!("uwbnav launch: the goal was reached but a process did not exit cleanly");
-            ExitCode::from(2)
-        }
-        "interrupted" => ExitCode::from(130),
-        "step-limit" | "duration" => ExitCode::from(1),
-        _ => ExitCode::from(2),
-    })
+    Ok((summary, source))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -319,6 +330,7 @@ fn run(
     if let Some(path) = record {
         // first, so that it is subscribed before anything is published
         specs.push(Spec {
+            program: None,
             role: "recorder",
             args: common(&[
                 "--output".into(),
@@ -332,6 +344,7 @@ fn run(
     }
     for role in ROLES {
         specs.push(Spec {
+            program: None,
             role,
             args: common(&[]),
         });
@@ -350,6 +363,9 @@ fn run(
         reserved: 0,
         input: [0; NAME_LEN],
     })?;
+    for p in procs.iter_mut() {
+        p.mark_start();
+    }
     eprintln!(
         "uwbnav launch: all {} processes connected after {:.0} ms: time started",
         n_procs,
@@ -480,6 +496,9 @@ fn run(
         eprintln!();
     }
     let real_time_s = started.elapsed().as_secs_f64();
+    for p in procs.iter_mut() {
+        p.mark_end();
+    }
     match run_result {
         Ok(WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest) => {
             ended = Some("interrupted".into());
@@ -696,6 +715,7 @@ fn summarise(
         recording: stats.as_ref().map(|s| s.path.clone()),
         recorded: stats.as_ref().map(|s| s.topics.clone()).unwrap_or_default(),
         recorder_channel_full: stats.map_or(0, |s| s.channel_full),
+        latency_records: records,
     })
 }
 

@@ -5,6 +5,7 @@
 //! the key and what was expected for a bad launch file) and a non-zero exit code, never a
 //! panic.
 
+mod bench;
 mod diff;
 mod info;
 mod latency;
@@ -53,6 +54,8 @@ enum Command {
     Montecarlo(montecarlo::Args),
     /// Draw the potential field of a launch file or a simulated run.
     Plot(plot::Args),
+    /// Benchmarks: `uwbnav bench latency` measures the pipeline against its floors.
+    Bench(bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +70,7 @@ fn main() -> ExitCode {
         Command::Latency(args) => latency::main(args),
         Command::Montecarlo(args) => montecarlo::main(args),
         Command::Plot(args) => plot::main(args),
+        Command::Bench(args) => bench::main(args),
     };
     match result {
         Ok(code) => code,

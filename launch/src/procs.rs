@@ -26,8 +26,28 @@ pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(20);
 /// How long a process may take to exit after SIGTERM before SIGKILL.
 pub const STOP_TIMEOUT: Duration = Duration::from_secs(3);
 
-/// CPU time (user + system) of a live or zombie process, s.
+/// CPU time (user + system) of a live or zombie process, s: the scheduler's account to the
+/// nanosecond (`/proc/PID/task/*/schedstat`, every thread), or where that is missing the
+/// clock ticks of `/proc/PID/stat` (10 ms each: too coarse for a short benchmark).
 pub fn cpu_seconds(pid: u32) -> Option<f64> {
+    schedstat_seconds(pid).or_else(|| stat_seconds(pid))
+}
+
+fn schedstat_seconds(pid: u32) -> Option<f64> {
+    let mut ns = 0u64;
+    let mut any = false;
+    for e in std::fs::read_dir(format!("/proc/{pid}/task"))
+        .ok()?
+        .flatten()
+    {
+        let text = std::fs::read_to_string(e.path().join("schedstat")).ok()?;
+        ns += text.split_whitespace().next()?.parse::<u64>().ok()?;
+        any = true;
+    }
+    any.then_some(ns as f64 * 1e-9)
+}
+
+fn stat_seconds(pid: u32) -> Option<f64> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
     let rest = &stat[stat.rfind(')')? + 1..];
     let f: Vec<&str> = rest.split_whitespace().collect();
@@ -51,6 +71,9 @@ pub struct ProcessReport {
     pub cpu_s: f64,
     /// CPU time per simulated second, s/s (a fraction of one core at 1x).
     pub cpu_per_sim_s: f64,
+    /// CPU time from the start signal to the end of the run (not the start-up and the
+    /// shutdown; where that was not marked, all of it), s.
+    pub cpu_run_s: f64,
     /// Exit code (-1 when killed by a signal).
     pub exit_code: i32,
     /// SIGKILL was needed.
@@ -69,8 +92,26 @@ impl Proc {
             } else {
                 0.0
             },
+            cpu_run_s: match self.cpu_marks {
+                Some((start, end)) => (end - start).max(0.0),
+                None => self.cpu_s,
+            },
             exit_code: self.exit.unwrap_or(-1),
             killed: self.killed,
+        }
+    }
+
+    /// Note its CPU time at the start of the measured run.
+    pub fn mark_start(&mut self) {
+        let c = cpu_seconds(self.pid).unwrap_or(self.cpu_s);
+        self.cpu_marks = Some((c, c));
+    }
+
+    /// Note its CPU time at the end of the measured run.
+    pub fn mark_end(&mut self) {
+        let c = cpu_seconds(self.pid).unwrap_or(self.cpu_s);
+        if let Some((_, end)) = self.cpu_marks.as_mut() {
+            *end = c;
         }
     }
 }
@@ -88,6 +129,8 @@ pub struct Proc {
     pub exit: Option<i32>,
     /// SIGKILL was needed.
     pub killed: bool,
+    /// CPU time at the start and the end of the measured run ([`Self::mark_start`]).
+    cpu_marks: Option<(f64, f64)>,
 }
 
 impl Proc {
@@ -122,6 +165,9 @@ pub struct Spec {
     pub role: &'static str,
     /// Command line.
     pub args: Vec<String>,
+    /// The program, when it is not the binary named `role` (the benchmark's chain runs
+    /// `uwbnav` itself).
+    pub program: Option<PathBuf>,
 }
 
 /// Start every process of `specs` from `dir`, in order (stopping those started if one
@@ -129,7 +175,7 @@ pub struct Spec {
 pub fn start(dir: &Path, specs: &[Spec], who: &str) -> Result<Vec<Proc>> {
     let mut procs = Vec::new();
     for spec in specs {
-        let exe = dir.join(spec.role);
+        let exe = spec.program.clone().unwrap_or_else(|| dir.join(spec.role));
         let child = std::process::Command::new(&exe)
             .args(&spec.args)
             .stdin(Stdio::null())
@@ -156,6 +202,7 @@ pub fn start(dir: &Path, specs: &[Spec], who: &str) -> Result<Vec<Proc>> {
             cpu_s: 0.0,
             exit: None,
             killed: false,
+            cpu_marks: None,
         });
     }
     Ok(procs)

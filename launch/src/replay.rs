@@ -259,6 +259,7 @@ fn run(
     let mut specs = Vec::new();
     if let Some(out) = &args.record {
         specs.push(Spec {
+            program: None,
             role: "recorder",
             args: node_args(&[
                 "--output",
@@ -271,10 +272,12 @@ fn run(
         });
     }
     specs.push(Spec {
+        program: None,
         role: "obf-estimator",
         args: node_args(lockstep),
     });
     specs.push(Spec {
+        program: None,
         role: "apf-planner",
         args: node_args(lockstep),
     });
@@ -304,6 +307,7 @@ fn run(
         rargs.extend(["--topics".into(), t.join(",")]);
     }
     specs.push(Spec {
+        program: None,
         role: "replayer",
         args: rargs,
     });
