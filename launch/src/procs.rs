@@ -78,6 +78,8 @@ pub struct ProcessReport {
     pub exit_code: i32,
     /// SIGKILL was needed.
     pub killed: bool,
+    /// Times it was restarted by the launcher's supervision.
+    pub restarts: u32,
 }
 
 impl Proc {
@@ -86,9 +88,9 @@ impl Proc {
         ProcessReport {
             name: self.role.to_string(),
             pid: self.pid,
-            cpu_s: self.cpu_s,
+            cpu_s: self.cpu_s + self.cpu_earlier_s,
             cpu_per_sim_s: if sim_time_s > 0.0 {
-                self.cpu_s / sim_time_s
+                (self.cpu_s + self.cpu_earlier_s) / sim_time_s
             } else {
                 0.0
             },
@@ -98,6 +100,7 @@ impl Proc {
             },
             exit_code: self.exit.unwrap_or(-1),
             killed: self.killed,
+            restarts: self.restarts,
         }
     }
 
@@ -113,6 +116,25 @@ impl Proc {
         if let Some((_, end)) = self.cpu_marks.as_mut() {
             *end = c;
         }
+    }
+
+    /// Start it again with `spec` (its previous incarnation has exited and been reaped).
+    pub fn respawn(&mut self, dir: &Path, spec: &Spec, who: &str) -> Result<()> {
+        let mut new = start(dir, std::slice::from_ref(spec), who)?;
+        let Some(n) = new.pop() else {
+            bail!("{} was not restarted", spec.role);
+        };
+        self.cpu_earlier_s += self.cpu_s;
+        // the marks were of the previous incarnation: the run's CPU is then all of it
+        self.cpu_marks = None;
+        self.child = n.child;
+        self.pid = n.pid;
+        self.cpu_s = 0.0;
+        self.exit = None;
+        self.killed = false;
+        self.restarts += 1;
+        self.restart_at = None;
+        Ok(())
     }
 }
 
@@ -131,6 +153,12 @@ pub struct Proc {
     pub killed: bool,
     /// CPU time at the start and the end of the measured run ([`Self::mark_start`]).
     cpu_marks: Option<(f64, f64)>,
+    /// Times it was restarted by the launcher's supervision.
+    pub restarts: u32,
+    /// CPU time of its earlier incarnations, s.
+    pub cpu_earlier_s: f64,
+    /// When it is to be restarted.
+    pub restart_at: Option<Instant>,
 }
 
 impl Proc {
@@ -160,6 +188,7 @@ impl Proc {
 }
 
 /// A process to start: its role (binary name) and its arguments.
+#[derive(Debug, Clone)]
 pub struct Spec {
     /// Role: the binary next to `uwbnav`.
     pub role: &'static str,
@@ -203,6 +232,9 @@ pub fn start(dir: &Path, specs: &[Spec], who: &str) -> Result<Vec<Proc>> {
             exit: None,
             killed: false,
             cpu_marks: None,
+            restarts: 0,
+            cpu_earlier_s: 0.0,
+            restart_at: None,
         });
     }
     Ok(procs)
