@@ -6,7 +6,9 @@
 //! created with, so one function ([`Ipc::services`]) builds them all. Around that it gives each
 //! process the same command line ([`NodeArgs`]), logging ([`init_logging`]), real-time setup
 //! ([`rt::apply`]), monotonic clock ([`mono_ns`]), per-stream deadline and health counters
-//! ([`Input`], [`HealthReporter`]) and clean shutdown on SIGINT/SIGTERM (iceoryx2 catches both;
+//! ([`Input`], [`HealthReporter`]), one wake-up loop with the launch file's wake strategy
+//! (event, spin or predictive) and the deadlines it monitors ([`wake`], [`Waker`]), serial devices that are reopened by path when lost
+//! ([`serial`]) and clean shutdown on SIGINT/SIGTERM (iceoryx2 catches both;
 //! the WaitSet returns and dropping the ports and the node removes the process's shared memory).
 //!
 //! Domains: a domain name isolates one pipeline from every other on the machine. Its services
@@ -16,6 +18,7 @@
 #![deny(unsafe_code)]
 
 pub mod rt;
+pub mod serial;
 pub mod wake;
 
 use std::fmt::Debug;
