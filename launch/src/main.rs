@@ -5,6 +5,7 @@
 //! the key and what was expected for a bad launch file) and a non-zero exit code, never a
 //! panic.
 
+mod bench;
 mod diff;
 mod evaluate;
 mod import;
@@ -59,6 +60,8 @@ enum Command {
     Montecarlo(montecarlo::Args),
     /// Draw the potential field of a launch file or a simulated run.
     Plot(plot::Args),
+    /// Benchmarks: `uwbnav bench latency` measures the pipeline against its floors.
+    Bench(bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
         Command::Evaluate(args) => evaluate::main(args),
         Command::Montecarlo(args) => montecarlo::main(args),
         Command::Plot(args) => plot::main(args),
+        Command::Bench(args) => bench::main(args),
     };
     match result {
         Ok(code) => code,

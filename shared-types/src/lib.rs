@@ -24,5 +24,5 @@ pub use config::{
     AlphaSchedule, AnchorConfig, ConfigError, EncoderConfig, EncoderSource, EstimatorConfig,
     EstimatorKind, GoalConfig, HeadingMode, LaunchFile, NoiseConfig, PipelineConfig, PlannerConfig,
     Potential, ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig, UnknownAnchors,
-    UwbConfig, UwbSource,
+    UwbConfig, UwbSource, WakeStrategy,
 };

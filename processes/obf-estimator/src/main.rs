@@ -35,8 +35,8 @@ use obf_estimator::Estimate;
 use obf_estimator::epochs::{EpochCollector, EpochInputs, Trigger};
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, Output, Watermarks, deadline, exit_code, mono_ns,
-    run_result_text,
+    FirstError, HealthReporter, NodeArgs, Output, Waker, Watch, Watermarks, deadline, exit_code,
+    mono_ns, run_result_text,
 };
 use uwbnav_types::samples::*;
 
@@ -167,32 +167,41 @@ fn run(cli: Cli) -> Result<()> {
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-    let g_uwb = waitset
-        .attach_deadline(&uwb_listener, deadline(uwb_gap, tol, k))
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-    let g_odo = waitset
-        .attach_deadline(&odo_listener, deadline(ts, tol, k))
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    // the wake strategy predicts the ranges of a sweep (simulated: one per slot, the pattern
+    // repeating every Ts; a DWM1001: a line's ranges at once, every update period) and
+    // odometry every Ts (real time)
+    let mut waker = Waker::new(&waitset, uwbnav_node::wake_strategy(&lf, ROLE));
+    let real = |s: f64| std::time::Duration::from_secs_f64(s / k);
+    let uwb_period = match lf.uwb.source {
+        uwbnav_types::UwbSource::Sim => ts,
+        uwbnav_types::UwbSource::Dwm1001 => lf.uwb_update_period(),
+    };
+    let g_uwb = waker.attach(
+        &uwb_listener,
+        &uwb,
+        Watch::periodic(real(uwb_period), deadline(uwb_gap, tol, k)),
+    )?;
+    let g_odo = waker.attach(
+        &odo_listener,
+        &odo,
+        Watch::periodic(real(ts), deadline(ts, tol, k)),
+    )?;
     // the control topic matters only in lockstep replay; live, its notifications (the
     // launcher's start signal) are drained and ignored
-    let g_ctl = waitset
-        .attach_notification(&ctl_listener)
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
-    let g_tick = waitset
-        .attach_interval(std::time::Duration::from_secs(1))
-        .map_err(|e| anyhow::anyhow!("attach: {e:?}"))?;
+    let g_ctl = waker.attach(&ctl_listener, &control, Watch::plain())?;
+    let g_tick = waker.interval(std::time::Duration::from_secs(1))?;
     let lockstep = cli.lockstep;
     // reused every wake-up: no allocation once they have grown to the queue depth
     let mut rbuf: Vec<UwbRange> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut obuf: Vec<WheelOdometry> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut cbuf: Vec<Control> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut err = FirstError::default();
-    let result = uwbnav_node::wait_loop(&waitset, |id| {
+    let result = waker.run(|id| {
         let r = (|| -> Result<()> {
             // a deadline: live, from the WaitSet; in lockstep, from the replayer
             let (mut odo_missed, mut uwb_missed) = (false, false);
             let mut last_control = None;
-            if id.has_event_from(&g_ctl) {
+            if id.has_event_from(g_ctl) {
                 cbuf.clear();
                 control.drain(&ctl_listener, |c| cbuf.push(c))?;
                 for c in cbuf.iter() {
@@ -209,8 +218,8 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
             if !lockstep {
-                odo_missed = id.has_missed_deadline(&g_odo);
-                uwb_missed = id.has_missed_deadline(&g_uwb);
+                odo_missed = id.has_missed_deadline(g_odo);
+                uwb_missed = id.has_missed_deadline(g_uwb);
             }
             let (odo_n, uwb_n) = (odo.health.received, uwb.health.received);
             let misses = odo.health.missed_deadlines + uwb.health.missed_deadlines;
@@ -223,13 +232,13 @@ fn run(cli: Cli) -> Result<()> {
             // notification is left to the WaitSet (it resets that deadline). A deadline (or a
             // control sample) takes nothing from the stream that missed it: the recorded
             // deadline event is repeated at the inputs the estimator had then.
-            let data = id.has_event_from(&g_odo) || id.has_event_from(&g_uwb);
-            if id.has_event_from(&g_odo) {
+            let data = id.has_event_from(g_odo) || id.has_event_from(g_uwb);
+            if id.has_event_from(g_odo) {
                 odo.drain(&odo_listener, |o| obuf.push(o))?;
             } else if data && !odo_missed {
                 odo.poll(|o| obuf.push(o))?;
             }
-            if id.has_event_from(&g_uwb) {
+            if id.has_event_from(g_uwb) {
                 uwb.drain(&uwb_listener, |r| rbuf.push(r))?;
             } else if data && !uwb_missed {
                 uwb.poll(|r| rbuf.push(r))?;
@@ -256,14 +265,14 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 st.try_complete()?;
             }
-            if !id.has_event_from(&g_odo)
+            if !id.has_event_from(g_odo)
                 && odo_missed
                 && odo.missed_deadline()
                 && st.epochs.sweep_complete()
             {
                 st.update(Trigger::OdometryDeadline)?;
             }
-            if !id.has_event_from(&g_uwb) && uwb_missed && uwb.missed_deadline() {
+            if !id.has_event_from(g_uwb) && uwb_missed && uwb.missed_deadline() {
                 st.update(Trigger::UwbDeadline)?;
             }
             st.try_complete()?;
@@ -284,7 +293,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             // once a second, and at once on a missed deadline (so a supervisor sees the miss
             // even if this process dies before its next tick)
-            if id.has_event_from(&g_tick)
+            if id.has_fired(g_tick)
                 || odo.health.missed_deadlines + uwb.health.missed_deadlines != misses
             {
                 health.publish(
