@@ -21,7 +21,7 @@ use robot_sim::sensors::Sensors;
 use unicycle::Pose;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, Ipc, NodeArgs, Watch, Waker, deadline, exit_code, mono_ns,
+    FirstError, HealthReporter, Ipc, NodeArgs, Waker, Watch, deadline, exit_code, mono_ns,
     run_result_text, s_to_ns,
 };
 use uwbnav_types::samples::*;
