@@ -116,7 +116,7 @@ fn run_sim(cli: &Cli, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
     );
     // the truth is sent every step but notified once per slot, when the reader needs it: only
     // the notified samples count as arrivals, and the wake strategy predicts one every slot
-    let mut waker = Waker::new(&waitset, uwbnav_node::wake_strategy(&lf, ROLE));
+    let mut waker = Waker::new(&waitset, uwbnav_node::wake_strategy(lf, ROLE));
     let slot_real = std::time::Duration::from_secs_f64(lf.rates.uwb_slot / cli.node.time_scale);
     let g_truth = waker.attach(
         &truth_listener,
