@@ -4,12 +4,13 @@
 //! For each wake strategy asked for it measures, one after the other on the same machine:
 //!
 //! 1. **the pipeline**: `uwbnav launch` (the same launch machinery, [`crate::launch::execute`])
-//!    on the Fig. 4 scenario slowed down so that it runs the whole measurement without
-//!    reaching its goal, at the time scale that gives `--rate` estimates per second, with the
-//!    strategy set for the uwb-reader, the encoder-reader, the estimator and the planner. Its
-//!    figure is the summary's `latency_us`: from the acquisition of the newest range an
-//!    estimate used (stamped by the uwb-reader just before it publishes the range) to the
-//!    publication of the planner's command;
+//!    on the default mission (`launch/hall-40m.toml`: four anchors ranged one per 25 ms
+//!    slot, as the bare chains' source ranges) slowed down so that it runs the whole
+//!    measurement without reaching its goal, at the time scale that gives `--rate`
+//!    estimates per second, with the strategy set for the uwb-reader, the encoder-reader,
+//!    the estimator and the planner. Its figure is the summary's `latency_us`: from the
+//!    acquisition of the newest range an estimate used (stamped by the uwb-reader just
+//!    before it publishes the range) to the publication of the planner's command;
 //! 2. **the bare iceoryx2 chain** ([`chain`]): three processes with the same hops, payloads,
 //!    rates, wake-up loop and strategy, doing no work; the same span (the source's
 //!    acquisition stamp to the sink's publication), computed by the same tracker;
@@ -256,7 +257,7 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The benchmark's launch file: Fig. 4 driven so slowly that the goal is never reached
+/// The benchmark's launch file: the default mission driven so slowly that the goal is never reached
 /// during the measurement (the work per cycle is the same), with `wake` for the chain's three
 /// processes (uwb-reader, estimator, planner, whose places the bare chains take) and
 /// `priority` (SCHED_FIFO; 0: none) for every process of the data path.

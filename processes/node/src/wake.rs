@@ -759,7 +759,12 @@ mod tests {
         );
         assert_eq!(next_due(last, p, 1_210, w), 1_200);
         assert_eq!(next_due(last, p, 1_211, w), 1_300);
-        assert_eq!(next_due(last, p, 10_000, w), 10_100, "many periods later");
+        assert_eq!(next_due(last, p, 10_050, w), 10_100, "many periods later");
+        assert_eq!(
+            next_due(last, p, 10_000, w),
+            10_000,
+            "many periods later, on a due instant: still inside its window"
+        );
         assert_eq!(
             next_due(last, 0, 5_000, w),
             1_000,
@@ -808,7 +813,8 @@ mod tests {
             "an older or repeated arrival is not added"
         );
         // a stall: the phases carry on
-        assert_eq!(p.next_due(1_000, 5), Some(1_051));
+        assert_eq!(p.next_due(1_020, 5), Some(1_051));
+        assert_eq!(p.next_due(1_000, 5), Some(1_000), "the phase of 200, due now");
         let mut q = Pattern::new(10);
         for t in 0..100 {
             q.arrived(1_000 + t);
