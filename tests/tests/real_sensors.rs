@@ -455,8 +455,13 @@ fn silent_devices_are_deadline_misses_and_the_pipeline_goes_on() {
             Step::Silent(gap),
             Step::Stream(b, false),
         ],
+        // the tag streams from about 1 s after the start (the reader wakes its shell, then
+        // starts `lec` a second later); the encoder board from the start. It goes silent
+        // 0.6 s before the tag does, so that complete sweeps wait for odometry that does not
+        // come (ODOMETRY_STALE) whichever deadline the WaitSet reports first, then the tag's
+        // silence outlasts the board's (UWB deadlines, degraded estimates, holds)
         vec![
-            Step::Stream(a + secs(1.0), false),
+            Step::Stream(a + secs(0.4), false),
             Step::Silent(gap),
             Step::Stream(b, false),
         ],
@@ -494,7 +499,18 @@ fn silent_devices_are_deadline_misses_and_the_pipeline_goes_on() {
         .samples
         .iter()
         .any(|s| matches!(s, AnySample::Estimate(e) if e.flags & pose_flags::ODOMETRY_STALE != 0));
-    assert!(stale, "no estimate flagged ODOMETRY_STALE");
+    let triggers: Vec<(i64, u32, u32)> = r
+        .samples
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Estimate(e) => Some((e.header.stamp_ns / 1_000_000, e.trigger, e.flags)),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        stale,
+        "no estimate flagged ODOMETRY_STALE; (stamp ms, trigger, flags): {triggers:?}"
+    );
     assert!(
         r.summary["holding_commands"].as_u64().unwrap() >= 1,
         "{}",

@@ -195,7 +195,7 @@ fn help_explains_the_command() {
         "--summary-json",
         "--potential",
         "--estimator",
-        "paper-fig4",
+        "hall-40m",
     ] {
         assert!(h.contains(n), "--help lacks {n}: {h}");
     }

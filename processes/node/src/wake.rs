@@ -814,7 +814,11 @@ mod tests {
         );
         // a stall: the phases carry on
         assert_eq!(p.next_due(1_020, 5), Some(1_051));
-        assert_eq!(p.next_due(1_000, 5), Some(1_000), "the phase of 200, due now");
+        assert_eq!(
+            p.next_due(1_000, 5),
+            Some(1_000),
+            "the phase of 200, due now"
+        );
         let mut q = Pattern::new(10);
         for t in 0..100 {
             q.arrived(1_000 + t);
