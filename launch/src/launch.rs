@@ -382,12 +382,7 @@ fn run(
         procs::start_connected(&ipc, &l_health, &mut health, dir, &specs, "launch", |h| {
             obs.health_pids.insert(h.pid);
         })?;
-    control.publish(0, mono_ns(), 0, |header| Control {
-        header,
-        command: control_command::START,
-        reserved: 0,
-        input: [0; NAME_LEN],
-    })?;
+    procs::send_start(&mut control)?;
     for p in procs.iter_mut() {
         p.mark_start();
     }
@@ -464,12 +459,7 @@ fn run(
             if sim_ready && restarted_sim {
                 // a restarted robot-sim waits for the start signal, like the first
                 restarted_sim = false;
-                control.publish(0, mono_ns(), 0, |header| Control {
-                    header,
-                    command: control_command::START,
-                    reserved: 0,
-                    input: [0; NAME_LEN],
-                })?;
+                procs::send_start(&mut control)?;
             }
             prog.poll(|_| {})?;
             if id.has_event_from(&g_tick) {

@@ -18,8 +18,8 @@ use serde::Serialize;
 use uwbnav_node::domain_prefix;
 use uwbnav_node::iceoryx2::port::listener::Listener;
 use uwbnav_node::iceoryx2::prelude::ipc;
-use uwbnav_node::{Input, Ipc};
-use uwbnav_types::samples::{Health, name_str};
+use uwbnav_node::{Input, Ipc, Output};
+use uwbnav_types::samples::{Control, Health, NAME_LEN, control_command, name_str};
 
 /// How long the processes may take to start and connect.
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(20);
@@ -392,6 +392,19 @@ pub fn connect(
         stop_all(procs);
     }
     r
+}
+
+/// Send the start signal on the control topic: robot-sim starts simulated time (or the
+/// replayer its recording, a benchmark chain its source) on it. Every process subscribed to
+/// control before it said it was ready, so the signal cannot pass it.
+pub fn send_start(control: &mut Output<Control>) -> Result<()> {
+    control.publish(0, uwbnav_node::mono_ns(), 0, |header| Control {
+        header,
+        command: control_command::START,
+        reserved: 0,
+        input: [0; NAME_LEN],
+    })?;
+    Ok(())
 }
 
 /// Start a run's processes and wait until each has connected: the recorder first (when

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
-use uwbnav_node::{Ipc, check_domain, mono_ns};
+use uwbnav_node::{Ipc, check_domain};
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_recording::latency::{LatencyReport, LatencyTracker};
 use uwbnav_types::LaunchFile;
@@ -318,12 +318,7 @@ fn run(
     );
     let mut procs =
         procs::start_connected(&ipc, &l_health, &mut health, dir, &specs, "replay", |_| {})?;
-    control.publish(0, mono_ns(), 0, |header| Control {
-        header,
-        command: control_command::START,
-        reserved: 0,
-        input: [0; NAME_LEN],
-    })?;
+    procs::send_start(&mut control)?;
     let started = Instant::now();
 
     let mut seen: Vec<AnySample> = Vec::new();

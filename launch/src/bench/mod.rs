@@ -30,8 +30,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
+use uwbnav_node::Ipc;
 use uwbnav_node::iceoryx2::prelude::*;
-use uwbnav_node::{Ipc, mono_ns};
 use uwbnav_recording::channels::AnySample;
 use uwbnav_recording::latency::{
     HOP_ESTIMATE_TO_COMMAND, HOP_RANGE_TO_ESTIMATE, LatencyRecord, LatencyReport, LatencyTracker,
@@ -560,12 +560,7 @@ fn observe(
     (ranges, ests, l_cmd, cmds): Observers<'_>,
     collector: Option<&UnixDatagram>,
 ) -> Result<(Vec<LatencyRecord>, f64)> {
-    control.publish(0, mono_ns(), 0, |header| Control {
-        header,
-        command: control_command::START,
-        reserved: 0,
-        input: [0; NAME_LEN],
-    })?;
+    procs::send_start(control)?;
     for p in procs.iter_mut() {
         p.mark_start();
     }
