@@ -8,7 +8,7 @@ pub mod fake_serial;
 pub mod recordings;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output, Stdio};
 
 /// The project root (the workspace directory).
 pub fn project_root() -> PathBuf {
@@ -71,4 +71,34 @@ pub fn scratch(name: &str) -> PathBuf {
 pub fn read_json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Two busy loops that keep both cores of this machine busy while the value lives (a lockstep
+/// replay must give the same result however slow its processes are).
+pub struct BusyCores(Vec<Child>);
+
+impl BusyCores {
+    /// Start the loops.
+    pub fn start() -> Self {
+        BusyCores(
+            (0..2)
+                .map(|_| {
+                    Command::new("sh")
+                        .args(["-c", "while :; do :; done"])
+                        .stdout(Stdio::null())
+                        .spawn()
+                        .expect("sh")
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Drop for BusyCores {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
 }

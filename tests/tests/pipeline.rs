@@ -13,7 +13,9 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::{
+    BusyCores, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+};
 
 fn domain(tag: &str) -> String {
     format!("t{}{tag}", std::process::id())
@@ -289,6 +291,26 @@ fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
     );
     let o = run(uwbnav().arg("diff").arg(&rec).arg(&re));
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    // and so they do when every core is busy: the replayer waits for the estimator to act on
+    // each deadline before it sends the next input (the start signal on the same topic has a
+    // seq of its own publisher, which once let the replayer go on too early)
+    let loaded = dir.join("replayed-loaded.mcap");
+    {
+        let _busy = BusyCores::start();
+        let o = run(uwbnav()
+            .arg("replay")
+            .arg(&rec)
+            .args(["--lockstep", "--domain", &domain("cb"), "--record"])
+            .arg(&loaded));
+        assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    }
+    let o = run(uwbnav().arg("diff").arg(&rec).arg(&loaded));
+    assert!(
+        o.status.success(),
+        "under load: {}{}",
+        stdout(&o),
+        stderr(&o)
+    );
 }
 
 /// Two pipelines at once, in two domains, on two scenarios: neither sees the other's

@@ -8,11 +8,13 @@
 
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::{
+    BusyCores, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+};
 
 fn domain(tag: &str) -> String {
     format!("r{}{tag}", std::process::id())
@@ -62,34 +64,6 @@ fn diff(a: &Path, b: &Path) -> Output {
     run(uwbnav().arg("diff").arg(a).arg(b))
 }
 
-/// Two processes that keep both cores busy while they live.
-struct Load(Vec<Child>);
-
-impl Load {
-    fn both_cores() -> Self {
-        Load(
-            (0..2)
-                .map(|_| {
-                    Command::new("sh")
-                        .args(["-c", "while :; do :; done"])
-                        .stdout(Stdio::null())
-                        .spawn()
-                        .expect("sh")
-                })
-                .collect(),
-        )
-    }
-}
-
-impl Drop for Load {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
 #[test]
 fn a_launch_recording_replays_in_lockstep_bit_identically_even_under_load() {
     let dir = scratch("lockstep");
@@ -122,7 +96,7 @@ fn a_launch_recording_replays_in_lockstep_bit_identically_even_under_load() {
 
     let loaded = dir.join("loaded.mcap");
     {
-        let _load = Load::both_cores();
+        let _load = BusyCores::start();
         replay_lockstep(&rec, &loaded, "b");
     }
     let d = diff(&rec, &loaded);
@@ -311,7 +285,7 @@ fn the_latency_report_of_a_recording_agrees_with_the_live_summary() {
     let dir = scratch("latency");
     let rec = dir.join("run.mcap");
     let (o, s) = launch_recorded(
-        &["--time-scale", "10", "--domain", &domain("t")],
+        &["--time-scale", "10", "--domain", &domain("lat")],
         &rec,
         &dir.join("s.json"),
     );

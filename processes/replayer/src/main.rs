@@ -151,14 +151,19 @@ impl Pipeline {
         self.marks.get(&(process.to_string(), input.to_string()))
     }
 
+    /// Take every progress sample already sent.
+    fn refresh(&mut self) -> Result<()> {
+        let marks = &mut self.marks;
+        self.progress.drain(&self.listener, |p| {
+            marks.insert((name_str(&p.process), name_str(&p.input)), p);
+        })
+    }
+
     /// Wait until `done` holds on the watermarks (checked at every progress sample).
     fn wait(&mut self, ipc: &Ipc, what: &str, done: impl Fn(&Self) -> bool) -> Result<()> {
         let t0 = Instant::now();
         loop {
-            let marks = &mut self.marks;
-            self.progress.drain(&self.listener, |p| {
-                marks.insert((name_str(&p.process), name_str(&p.input)), p);
-            })?;
+            self.refresh()?;
             if done(self) {
                 return Ok(());
             }
@@ -466,6 +471,12 @@ fn run(cli: Cli) -> Result<()> {
                     _ => break,
                 };
                 pending.pop_front();
+                // the control topic has other publishers (the start signal is seq 0 of the
+                // command's own publisher), so a watermark >= our seq may be an older
+                // control's: wait for a control watermark the process published after this
+                // one was sent (its progress samples have their own seq)
+                pipe.refresh()?;
+                let before = pipe.mark(process, TOPIC_CONTROL).map(|m| m.header.seq);
                 let cseq = out.control.publish(stamp, mono_ns(), 0, |header| Control {
                     header,
                     command: control_command::DEADLINE,
@@ -477,7 +488,7 @@ fn run(cli: Cli) -> Result<()> {
                     &format!("{process} acting on a {input} deadline"),
                     |p| {
                         p.mark(process, TOPIC_CONTROL)
-                            .is_some_and(|m| m.watermark >= cseq)
+                            .is_some_and(|m| Some(m.header.seq) != before && m.watermark >= cseq)
                     },
                 )?;
                 pipe.wait_planner(&ipc, &mut estimates_seen)?;
