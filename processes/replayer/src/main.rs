@@ -15,7 +15,10 @@
 //!   replayer repeats each deadline event of the recorded run (an estimate or a command
 //!   whose `trigger` says a deadline fired) with a [`control_command::DEADLINE`] at the same
 //!   point of the input streams (the `last_*_seq` fields of the estimate, the `cause_seq` of
-//!   the command). The outputs are then bit-identical to the recorded ones when the code is
+//!   the command), and waits until the process has acted on it: a control watermark
+//!   published after the DEADLINE was sent (the start signal shares the control topic with
+//!   a seq of its own publisher, so a watermark's value alone does not say which control it
+//!   was). The outputs are then bit-identical to the recorded ones when the code is
 //!   unchanged, however loaded the machine is.
 //!
 //! With `--recorder` (a recorder records the replay) it never publishes a topic more than
