@@ -144,6 +144,17 @@ pub fn chain_args(
     ]
 }
 
+/// A socket `recv` that found nothing yet (non-blocking, timed out or interrupted), as opposed
+/// to a failure.
+pub fn no_datagram_yet(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::Interrupted
+    )
+}
+
 /// Run one process of the chain.
 pub fn main(args: ChainArgs) -> Result<std::process::ExitCode> {
     let role = args.role;
@@ -538,16 +549,7 @@ impl<'s> SocketWaiter<'s> {
     fn recv(&mut self, buf: &mut [u8]) -> Result<Option<usize>> {
         match self.sock.recv(buf) {
             Ok(n) => Ok(Some(n)),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock
-                        | std::io::ErrorKind::TimedOut
-                        | std::io::ErrorKind::Interrupted
-                ) =>
-            {
-                Ok(None)
-            }
+            Err(e) if no_datagram_yet(&e) => Ok(None),
             Err(e) => Err(e).context("recv"),
         }
     }

@@ -620,13 +620,7 @@ fn observe(
                         });
                         commands += 1;
                     }
-                    Err(e)
-                        if matches!(
-                            e.kind(),
-                            std::io::ErrorKind::WouldBlock
-                                | std::io::ErrorKind::TimedOut
-                                | std::io::ErrorKind::Interrupted
-                        ) => {}
+                    Err(e) if chain::no_datagram_yet(&e) => {}
                     Err(e) => return Err(e).context("the collector socket"),
                 }
                 if !uwbnav_node::sleep(ipc, Duration::ZERO) {
