@@ -291,7 +291,7 @@ impl Planner {
     /// One planner step for the estimate `est`.
     pub fn step(&mut self, est: &Estimate) -> Command {
         let k = self.k;
-        let prm = self.params;
+        let prm = &self.params;
         if !est.is_valid() {
             return Command::stop(PlanStatus::Holding, k);
         }

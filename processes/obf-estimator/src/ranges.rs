@@ -247,6 +247,7 @@ impl PlanarSet {
 }
 
 /// Check one range and project it onto the plane of a tag at `tag_height`.
+#[inline]
 pub fn validate(r: &Range, tag_height: f64, max_range: f64) -> Result<PlanarRange, Rejection> {
     // every value finite (one test on the sum: it is finite exactly when all of them are
     // finite and it does not overflow; the rare overflow falls back to the full test)
