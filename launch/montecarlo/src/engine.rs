@@ -82,8 +82,9 @@ pub fn simulate_with<N: Noise>(
     let mut path_len = 0.0;
     // what SummaryAccumulator adds up, in the same order (its path length, which a run
     // result does not use, is left out)
-    let (mut n_xy, mut se_xy, mut n_theta, mut se_theta, mut max_std) =
-        (0u32, 0.0, 0u32, 0.0, 0.0f64);
+    let (mut n_xy, mut se_xy, mut n_theta, mut se_theta) = (0u32, 0.0, 0u32, 0.0);
+    // Tr Ξ, Γxx, Γyy, Γθθ
+    let mut max_var = [0.0f64; 4];
     let last = cl.run(noise, |rec| {
         let p = nalgebra::Vector2::new(rec.truth.x, rec.truth.y);
         if let Some(q) = prev {
@@ -100,19 +101,24 @@ pub fn simulate_with<N: Noise>(
         if e.is_valid() {
             n_xy += 1;
             se_xy += (e.pose.x - rec.truth.x).powi(2) + (e.pose.y - rec.truth.y).powi(2);
-            max_std = max_std.max(e.xi().trace().max(0.0).sqrt());
+            // largest variances; their square roots are taken once at the end (the square
+            // root is monotonic and correctly rounded: the root of the largest is the
+            // largest root, bit for bit)
+            max_var[0] = max_var[0].max(e.xi().trace().max(0.0));
             let heading_known = !e.flags.contains(EstimateFlags::HEADING_UNKNOWN);
             if heading_known {
                 n_theta += 1;
                 se_theta += wrap_angle(e.pose.theta - rec.truth.theta).powi(2);
             }
-            out.max_std_x = out.max_std_x.max(e.cov[(0, 0)].max(0.0).sqrt());
-            out.max_std_y = out.max_std_y.max(e.cov[(1, 1)].max(0.0).sqrt());
+            max_var[1] = max_var[1].max(e.cov[(0, 0)].max(0.0));
+            max_var[2] = max_var[2].max(e.cov[(1, 1)].max(0.0));
             if heading_known {
-                out.max_std_theta = out.max_std_theta.max(e.cov[(2, 2)].max(0.0).sqrt());
+                max_var[3] = max_var[3].max(e.cov[(2, 2)].max(0.0));
             }
         }
     });
+    let [max_std, max_x, max_y, max_theta] = max_var.map(f64::sqrt);
+    (out.max_std_x, out.max_std_y, out.max_std_theta) = (max_x, max_y, max_theta);
     let goal = cl.planner_params().goal;
     let end = nalgebra::Vector2::new(last.truth.x, last.truth.y);
     out.reached = last.command.status == PlanStatus::Reached;
@@ -221,7 +227,7 @@ const CHUNK: u32 = 64;
 /// Conditions per work item: the runs `lo..hi` of up to this many conditions share their
 /// random streams (common random numbers), so a worker draws each stream's normals once
 /// onto a tape and replays it for every condition of the item.
-const COND_BLOCK: usize = 16;
+const COND_BLOCK: usize = 64;
 
 enum Job {
     Runs {

@@ -33,17 +33,19 @@ use crate::estimate::{
     sweep_for_update,
 };
 use crate::motion::propagate;
-use crate::ranges::{RangeSet, planar};
-use crate::wls::{FixError, gated_wls_fix, wls_fix};
+use crate::ranges::{PlanarSet, RangeSet, planar_into};
+use crate::wls::{FixError, PositionFix, gated_wls_fix, wls_fix};
 
 /// Smallest chord length squared that still says something about the heading, m².
 const MIN_CHORD_SQ: f64 = 1e-12;
 
-/// The ObF. Holds only the previous estimate: O(1) state, no allocation.
+/// The ObF. Holds only the previous estimate (and a scratch set for the epoch's valid
+/// ranges, reused so that an epoch writes only the ranges it has): O(1) state, no allocation.
 #[derive(Debug, Clone)]
 pub struct Obf {
     params: EstimatorParams,
     last: Estimate,
+    valid: PlanarSet,
 }
 
 impl Obf {
@@ -52,6 +54,7 @@ impl Obf {
         Self {
             params,
             last: Estimate::none(),
+            valid: PlanarSet::new(),
         }
     }
 
@@ -89,23 +92,50 @@ impl Estimator for Obf {
     fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
         let aligned = sweep_for_update(&self.params, &self.last, ranges, odometry);
         let sweep = aligned.as_ref().unwrap_or(ranges);
-        let valid = planar(sweep, self.params.tag_height, self.params.max_range);
+        let valid = &mut self.valid;
+        planar_into(sweep, self.params.tag_height, self.params.max_range, valid);
         let mut flags = EstimateFlags::default();
         if valid.rejected > 0 {
             flags.insert(EstimateFlags::RANGES_REJECTED);
         }
-        let (fix, valid) = match self.params.gate_sigma {
-            Some(gate) => {
-                let (fix, kept, dropped) = gated_wls_fix(&valid, gate);
-                if dropped > 0 {
-                    flags.insert(EstimateFlags::RANGES_GATED);
-                }
-                let mut kept = kept;
-                kept.rejected += dropped;
-                (fix, kept)
+        if let Some(gate) = self.params.gate_sigma {
+            let (fix, kept, dropped) = gated_wls_fix(valid, gate);
+            if dropped > 0 {
+                flags.insert(EstimateFlags::RANGES_GATED);
             }
-            None => (wls_fix(valid.as_slice()), valid),
-        };
+            *valid = kept;
+            valid.rejected += dropped;
+            self.finish(fix, flags, odometry)
+        } else {
+            let fix = wls_fix(valid.as_slice());
+            self.finish(fix, flags, odometry)
+        }
+    }
+
+    fn reset(&mut self) {
+        self.last = Estimate::none();
+    }
+
+    fn name(&self) -> &'static str {
+        "obf"
+    }
+
+    fn last(&self) -> Estimate {
+        self.last
+    }
+}
+
+impl Obf {
+    /// The estimate of an epoch from its fix (or its failure); `self.valid` holds the ranges
+    /// the fix used.
+    #[inline]
+    fn finish(
+        &mut self,
+        fix: Result<PositionFix, FixError>,
+        mut flags: EstimateFlags,
+        odometry: Odometry,
+    ) -> Estimate {
+        let valid = &self.valid;
         let est = match fix {
             Ok(fix) => {
                 flags.insert(EstimateFlags::POSITION_FIX);
@@ -190,18 +220,6 @@ impl Estimator for Obf {
         };
         self.last = est;
         est
-    }
-
-    fn reset(&mut self) {
-        self.last = Estimate::none();
-    }
-
-    fn name(&self) -> &'static str {
-        "obf"
-    }
-
-    fn last(&self) -> Estimate {
-        self.last
     }
 }
 

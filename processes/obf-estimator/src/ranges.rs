@@ -292,6 +292,15 @@ pub fn validate(r: &Range, tag_height: f64, max_range: f64) -> Result<PlanarRang
 /// Validate and project every range of a set.
 pub fn planar(set: &RangeSet, tag_height: f64, max_range: f64) -> PlanarSet {
     let mut out = PlanarSet::new();
+    planar_into(set, tag_height, max_range, &mut out);
+    out
+}
+
+/// [`planar`] into a set the caller keeps (an estimator's, reused every epoch): only the
+/// slots written are touched, where a fresh set would first zero all [`MAX_ANCHORS`].
+#[inline]
+pub fn planar_into(set: &RangeSet, tag_height: f64, max_range: f64, out: &mut PlanarSet) {
+    out.len = 0;
     out.rejected = set.overflow();
     for r in set.as_slice() {
         match validate(r, tag_height, max_range) {
@@ -299,7 +308,6 @@ pub fn planar(set: &RangeSet, tag_height: f64, max_range: f64) -> PlanarSet {
             Err(_) => out.rejected += 1,
         }
     }
-    out
 }
 
 #[cfg(test)]
