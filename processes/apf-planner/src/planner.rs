@@ -200,6 +200,44 @@ impl PlannerParams {
             _ => self.geometry.covariance_at(p).ok(),
         }
     }
+
+    /// σθ²'s γ-dependent part at `γ` along `u` from `p` (as [`Planner::choose_gamma`]'s
+    /// search evaluates it), and whether it decreases there. `σθ² = N / γ²` with
+    /// `N = ũ (Ξ_k + Ξ(γ)) ũᵀ` decreases where `dN/dγ < 2 γ σθ²`; `dN/dγ = ũ Ξ̇ ũᵀ` comes
+    /// from [`FixGeometry::covariance_and_slope_at`] with `t = ũ = [u_y, -u_x]`. GM's Ξ
+    /// (from the GDOP matrix) has no closed-form slope here: it compares with σθ² at
+    /// `γ - gamma_tol`.
+    #[inline]
+    fn decreasing_at(
+        &self,
+        p: Vector2<f64>,
+        xi_k: &Matrix2<f64>,
+        u: Vector2<f64>,
+        gamma: f64,
+    ) -> (f64, bool) {
+        let term = |xi: Option<Matrix2<f64>>, g: f64| match xi {
+            Some(xi_next) => heading_variance_term(u, xi_k, &xi_next, g),
+            None => f64::INFINITY,
+        };
+        match self.potential {
+            Potential::Gm => {
+                let f = term(self.xi_at(p + gamma * u), gamma);
+                let below = gamma - self.gamma_tol;
+                (f, f < term(self.xi_at(p + below * u), below))
+            }
+            _ => match self.geometry.covariance_and_slope_at(
+                p + gamma * u,
+                u,
+                Vector2::new(u.y, -u.x),
+            ) {
+                Ok((xi, dn)) => {
+                    let f = heading_variance_term(u, xi_k, &xi, gamma);
+                    (f, dn < 2.0 * gamma * f)
+                }
+                Err(_) => (f64::INFINITY, false),
+            },
+        }
+    }
 }
 
 /// A lower bound of the computed `ũ (Ξ_k + Ξ_{k+1}) ũᵀ` of [`heading_variance_term`] that
@@ -257,20 +295,23 @@ impl Planner {
             None => f64::INFINITY,
         };
         // Shortcut for the usual case (errata.md: σθ² usually decreases with γ): if σθ² still
-        // decreases just below the upper bound and the upper bound beats the golden-section's
-        // two first interior points, the upper bound is the answer. For a σθ² with one minimum
-        // on the interval (the usual shape) this is what the full search returns, at 4
-        // evaluations instead of about 20; it can differ only when the minimum lies within
-        // `gamma_tol` of the bound (by less than the search's tolerance) or when σθ² has
-        // several local minima.
+        // decreases at the upper bound and the upper bound beats the golden-section's two
+        // first interior points, the upper bound is the answer. For a σθ² with one minimum
+        // on the interval (the usual shape) this is what the full search returns, at one
+        // evaluation instead of about 20; it can differ only when σθ² has several local
+        // minima, or its minimum lies so close to the bound that the search's tolerance
+        // cannot tell them apart.
+        //
+        // Whether σθ² decreases at the bound comes from its derivative in closed form
+        // ([`PlannerParams::decreasing_at`]), computed with Ξ there.
         //
         // The two interior points are often decided without computing Ξ there:
         // `σθ²(γ) ≥ floor / γ²` wherever Ξ_{k+1}(γ) exists ([`heading_floor`]), so
         // `f_hi < floor / γ²` proves `f_hi < f(γ)`, and the comparison's outcome, hence γ,
         // is the one of evaluating f there (a test checks both agree).
         if hi > lo + prm.gamma_tol {
-            let f_hi = f(hi);
-            if f_hi.is_finite() && f_hi < f(hi - prm.gamma_tol) {
+            let (f_hi, decreasing) = prm.decreasing_at(p, xi_k, u, hi);
+            if f_hi.is_finite() && decreasing {
                 let c = hi - INV_PHI * (hi - lo);
                 let d = lo + INV_PHI * (hi - lo);
                 let floor = match prm.potential {
@@ -339,8 +380,11 @@ impl Planner {
         }
         let u = -grad / n;
         let gamma = self.choose_gamma(p, &xi, u);
-        let d = gamma * u;
-        let (twist, sat) = unicycle::invert(est.pose.theta, d.x, d.y, prm.ts, prm.limits);
+        // the world direction of the step, -∇V_tot: from the gradient, not from u, so that
+        // it does not wait for the division
+        let heading = (-grad.y).atan2(-grad.x);
+        let (twist, sat) =
+            unicycle::invert_polar(est.pose.theta, gamma, heading, prm.ts, prm.limits);
         Command {
             twist,
             gamma,
@@ -501,8 +545,8 @@ mod tests {
             None => f64::INFINITY,
         };
         if hi > lo + prm.gamma_tol {
-            let f_hi = f(hi);
-            if f_hi.is_finite() && f_hi < f(hi - prm.gamma_tol) {
+            let (f_hi, decreasing) = prm.decreasing_at(p, xi_k, u, hi);
+            if f_hi.is_finite() && decreasing {
                 let c = hi - INV_PHI * (hi - lo);
                 let d = lo + INV_PHI * (hi - lo);
                 if f_hi < f(d) && f_hi < f(c) {

@@ -22,7 +22,7 @@ use crate::estimate::{
     sweep_for_update,
 };
 use crate::motion::propagate;
-use crate::ranges::{RangeSet, planar};
+use crate::ranges::{PlanarSet, RangeSet, planar_into};
 use crate::wls::{FixError, wls_fix};
 
 /// The EKF baseline.
@@ -30,6 +30,8 @@ use crate::wls::{FixError, wls_fix};
 pub struct Ekf {
     params: EstimatorParams,
     last: Estimate,
+    /// The epoch's valid ranges, in a set kept from epoch to epoch (see [`crate::Obf`]).
+    valid: PlanarSet,
 }
 
 impl Ekf {
@@ -38,6 +40,7 @@ impl Ekf {
         Self {
             params,
             last: Estimate::none(),
+            valid: PlanarSet::new(),
         }
     }
 }
@@ -46,7 +49,13 @@ impl Estimator for Ekf {
     fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
         let aligned = sweep_for_update(&self.params, &self.last, ranges, odometry);
         let sweep = aligned.as_ref().unwrap_or(ranges);
-        let valid = planar(sweep, self.params.tag_height, self.params.max_range);
+        planar_into(
+            sweep,
+            self.params.tag_height,
+            self.params.max_range,
+            &mut self.valid,
+        );
+        let valid = &self.valid;
         let mut flags = EstimateFlags::default();
         if valid.rejected > 0 {
             flags.insert(EstimateFlags::RANGES_REJECTED);

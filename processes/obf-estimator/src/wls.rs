@@ -272,6 +272,38 @@ impl FixGeometry {
     /// ranges this geometry was made from.
     #[inline]
     pub fn covariance_at(&self, p: Vector2<f64>) -> Result<Matrix2<f64>, FixError> {
+        self.eval::<false>(p, Vector2::zeros(), Vector2::zeros())
+            .map(|(xi, _)| xi)
+    }
+
+    /// Ξ at `p` (the same bits as [`FixGeometry::covariance_at`]) and the derivative of the
+    /// variance in the direction `t`, `d/dγ tᵀ Ξ(p + γ u) t` at `γ = 0`, in closed form: the
+    /// planner needs to know whether σθ² still decreases at the longest step, and the
+    /// derivative costs a fraction of a second evaluation of Ξ.
+    ///
+    /// With `M = A - c v vᵀ` (`A = Σ wᵢ rᵢ rᵢᵀ`, `v = Σ wᵢ rᵢ`, `c = s / (1 + s Σ wᵢ)`) and
+    /// `wᵢ = 1 / (σᵢ² zᵢ)`, `zᵢ = |p - aᵢ|²`: `ż = 2 ⟨p - aᵢ, u⟩`, `ẇᵢ = -σᵢ² wᵢ² żᵢ`,
+    /// `ṡ = σ₁² ż₁`, `ċ = (ṡ - s² Σ ẇᵢ) / (1 + s Σ wᵢ)²`, `Ṁ = Ȧ - ċ v vᵀ - c (v̇ vᵀ + v v̇ᵀ)`,
+    /// and `tᵀ Ξ̇ t = -(Ξ t)ᵀ Ṁ (Ξ t)`. Where the variance floor `zᵢ ≤ σᵢ²` holds, that term
+    /// is constant.
+    #[inline]
+    pub fn covariance_and_slope_at(
+        &self,
+        p: Vector2<f64>,
+        u: Vector2<f64>,
+        t: Vector2<f64>,
+    ) -> Result<(Matrix2<f64>, f64), FixError> {
+        self.eval::<true>(p, u, t)
+    }
+
+    /// Ξ at `p` and, with `SLOPE`, the slope of `tᵀ Ξ t` along `u` (zero without).
+    #[inline]
+    fn eval<const SLOPE: bool>(
+        &self,
+        p: Vector2<f64>,
+        u: Vector2<f64>,
+        t: Vector2<f64>,
+    ) -> Result<(Matrix2<f64>, f64), FixError> {
         if self.m < 3 {
             return Err(FixError::TooFew(self.m));
         }
@@ -281,6 +313,9 @@ impl FixGeometry {
         let s = self.var1 * z1sq.max(self.var1);
         let (mut sw, mut swr_x, mut swr_y) = (0.0, 0.0, 0.0);
         let (mut m00, mut m01, mut m10, mut m11) = (0.0, 0.0, 0.0, 0.0);
+        // the derivatives of Σ w, Σ w r and Σ w r rᵀ
+        let (mut dsw, mut dv_x, mut dv_y) = (0.0, 0.0, 0.0);
+        let (mut da00, mut da01, mut da11) = (0.0, 0.0, 0.0);
         for &(a, rel, var) in &self.others[..self.m - 1] {
             let (ex, ey) = (px - a.x, py - a.y);
             let zi = ex * ex + ey * ey;
@@ -293,6 +328,16 @@ impl FixGeometry {
             m10 += wy * rel.x;
             m01 += wx * rel.y;
             m11 += wy * rel.y;
+            if SLOPE && zi > var {
+                let dw = -var * w * w * (2.0 * (ex * u.x + ey * u.y));
+                dsw += dw;
+                let (dwx, dwy) = (dw * rel.x, dw * rel.y);
+                dv_x += dwx;
+                dv_y += dwy;
+                da00 += dwx * rel.x;
+                da01 += dwx * rel.y;
+                da11 += dwy * rel.y;
+            }
         }
         let c = s / (1.0 + s * sw);
         let (cx, cy) = (c * swr_x, c * swr_y);
@@ -316,7 +361,25 @@ impl FixGeometry {
             return Err(FixError::Degenerate);
         }
         let off = 0.5 * (i01 + i10);
-        Ok(Matrix2::new(0.5 * (i00 + i00), off, off, 0.5 * (i11 + i11)))
+        let xi = Matrix2::new(0.5 * (i00 + i00), off, off, 0.5 * (i11 + i11));
+        if !SLOPE {
+            return Ok((xi, 0.0));
+        }
+        let ds = if z1sq > self.var1 {
+            self.var1 * (2.0 * (dx * u.x + dy * u.y))
+        } else {
+            0.0
+        };
+        let k = c / s;
+        let dc = (ds - s * s * dsw) * k * k;
+        let dm00 = da00 - dc * swr_x * swr_x - 2.0 * c * dv_x * swr_x;
+        let dm01 = da01 - dc * swr_x * swr_y - c * (dv_x * swr_y + swr_x * dv_y);
+        let dm11 = da11 - dc * swr_y * swr_y - 2.0 * c * dv_y * swr_y;
+        let w = xi * t;
+        Ok((
+            xi,
+            -(w.x * (dm00 * w.x + dm01 * w.y) + w.y * (dm01 * w.x + dm11 * w.y)),
+        ))
     }
 }
 
@@ -548,6 +611,64 @@ mod tests {
             }
         }
         assert!(degenerate > 1000, "degenerate cases covered: {degenerate}");
+    }
+
+    #[test]
+    fn the_slope_of_xi_is_its_finite_difference() {
+        use rand::RngExt;
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let (mut checked, mut steep) = (0, 0);
+        for _ in 0..2000 {
+            let m = rng.random_range(3..=6);
+            let rs: Vec<PlanarRange> = (0..m)
+                .map(|i| {
+                    let a =
+                        Vector2::new(rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0));
+                    PlanarRange::new(a, i as f64, rng.random_range(1e-3..0.5))
+                })
+                .collect();
+            let g = FixGeometry::new(&rs);
+            let p = Vector2::new(rng.random_range(-12.0..12.0), rng.random_range(-12.0..12.0));
+            let a: f64 = rng.random_range(-4.0..4.0);
+            let u = Vector2::new(a.cos(), a.sin());
+            let b: f64 = rng.random_range(-4.0..4.0);
+            let t = Vector2::new(b.cos(), b.sin()) * rng.random_range(0.1..3.0);
+            // the five-point stencil with h = 1e-4: truncation error ~h⁴, rounding ~ε/h
+            let h = 1e-4;
+            let (Ok((xi, slope)), Ok(p2), Ok(p1), Ok(m1), Ok(m2)) = (
+                g.covariance_and_slope_at(p, u, t),
+                g.covariance_at(p + 2.0 * h * u),
+                g.covariance_at(p + h * u),
+                g.covariance_at(p - h * u),
+                g.covariance_at(p - 2.0 * h * u),
+            ) else {
+                continue;
+            };
+            // the variance floor makes Ξ kink where an anchor is within σ of p
+            if rs
+                .iter()
+                .any(|r| ((p - r.anchor).norm_squared() - r.variance).abs() < 1e-2)
+            {
+                continue;
+            }
+            assert_eq!(xi, g.covariance_at(p).unwrap(), "the same Ξ, bit for bit");
+            let var = |xi: Matrix2<f64>| (t.transpose() * xi * t)[0];
+            let fd = (var(m2) - 8.0 * var(m1) + 8.0 * var(p1) - var(p2)) / (12.0 * h);
+            // the finite difference's own rounding error is about cond(Ξ) ε var / h
+            let tolerance = 1e-5 * fd.abs() + 1e-8 * var(xi);
+            // (a near-collinear view has an ill-conditioned Ξ, computed with cancellation,
+            // where the finite difference itself is off)
+            if xi.trace().powi(2) / xi.determinant() > 100.0 {
+                continue;
+            }
+            assert!(
+                (slope - fd).abs() < tolerance,
+                "slope {slope} vs finite difference {fd}"
+            );
+            steep += usize::from(fd.abs() > 1e-3 * var(xi));
+            checked += 1;
+        }
+        assert!(checked > 1000 && steep > checked / 2, "{checked}, {steep}");
     }
 
     #[test]

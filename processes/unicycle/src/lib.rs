@@ -28,6 +28,12 @@
 //! It is exact for forward motion `|φ| < π/2`; [`invert`] saturates `ω` to `ω_max`, `φ` to
 //! the forward half plane and `v` to `[0, v_max]`, and says which limit was active.
 //!
+//! `φ` is computed as the world direction of `δ` less the heading, wrapped:
+//! `φ = wrap(atan2(δy, δx) - θ)`, the same angle as `atan2(b, a)` without the rotation.
+//! The planner knows that direction before it knows the step length ([`invert_polar`]), and
+//! the rotation's `sin θ`, `cos θ` were on the closed loop's critical path (estimate →
+//! command → plant → ranges → estimate), one library call per step.
+//!
 //! Pure: no allocation, no clock, no I/O.
 #![forbid(unsafe_code)]
 
@@ -78,12 +84,32 @@ pub struct Limits {
     pub omega_max: f64,
 }
 
-/// `sin(x) / x`, accurate near zero (series to the x⁶ term below 1e-3).
+/// `sin(x) / x`, 1 at 0.
+///
+/// Below `|x| = 1/2` (the unicycle's half-turn `ω Ts / 2` always is) its Taylor series to
+/// `x¹⁴`, whose first omitted term is under 2·10⁻¹⁹: within an ulp of the correctly rounded
+/// value, and on the closed loop's critical path it is half the latency of `sin(x) / x` (a
+/// library call and a division), because the polynomial is evaluated by Estrin's scheme
+/// (independent pairs of terms) rather than Horner's (one long dependent chain).
 #[inline]
 pub fn sinc(x: f64) -> f64 {
-    if x.abs() < 1e-3 {
-        let x2 = x * x;
-        1.0 - x2 / 6.0 + x2 * x2 / 120.0 - x2 * x2 * x2 / 5040.0
+    // (-1)ⁿ / (2n+1)!, n = 1..7
+    const S: [f64; 7] = [
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5_040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 1_307_674_368_000.0,
+    ];
+    if x.abs() < 0.5 {
+        let z = x * x;
+        let z2 = z * z;
+        let z4 = z2 * z2;
+        let lo = (S[0] + S[1] * z) + z2 * (S[2] + S[3] * z);
+        let hi = (S[4] + S[5] * z) + z2 * S[6];
+        1.0 + z * (lo + z4 * hi)
     } else {
         x.sin() / x
     }
@@ -159,15 +185,23 @@ pub const PHI_FORWARD_MAX: f64 = FRAC_PI_2 - 1e-6;
 /// (to rounding). With saturation the chord keeps its length where `v_max` allows, and its
 /// direction is the feasible one closest to the wanted one.
 pub fn invert(theta: f64, dx: f64, dy: f64, ts: f64, limits: Limits) -> (Twist, Saturation) {
+    invert_polar(theta, dx.hypot(dy), dy.atan2(dx), ts, limits)
+}
+
+/// [`invert`] for the displacement of length `gamma` in the world direction `heading` (rad):
+/// `invert(θ, γ cos h, γ sin h)` up to the rounding of the polar form.
+pub fn invert_polar(
+    theta: f64,
+    gamma: f64,
+    heading: f64,
+    ts: f64,
+    limits: Limits,
+) -> (Twist, Saturation) {
     let mut sat = Saturation::default();
-    let gamma = dx.hypot(dy);
     if gamma == 0.0 {
         return (Twist::ZERO, sat);
     }
-    let (s, c) = theta.sin_cos();
-    let a = c * dx + s * dy;
-    let b = -s * dx + c * dy;
-    let mut phi = b.atan2(a);
+    let mut phi = wrap_angle(heading - theta);
     if phi.abs() > PHI_FORWARD_MAX {
         phi = PHI_FORWARD_MAX.copysign(phi);
         sat.backward = true;
@@ -232,11 +266,21 @@ mod tests {
     }
 
     #[test]
-    fn sinc_is_continuous_at_the_switch() {
-        let below = sinc(0.999_999e-3);
-        let above = sinc(1.000_001e-3);
-        assert!((below - above).abs() < 1e-12);
+    fn sinc_is_within_an_ulp_of_sin_over_x_and_continuous_at_the_switch() {
+        // sin(x)/x is itself within about an ulp (two roundings of a correctly rounded sin)
+        let mut worst = 0.0f64;
+        for i in 1..200_000 {
+            let x = 0.5 * i as f64 / 200_000.0;
+            for x in [x, -x] {
+                let ulp = 2f64.powi(-53);
+                worst = worst.max((sinc(x) - x.sin() / x).abs() / ulp);
+            }
+        }
+        assert!(worst <= 2.0, "{worst} ulp");
+        let (below, above) = (sinc(0.5f64.next_down()), sinc(0.5));
+        assert!((below - above).abs() < 1e-15);
         assert_eq!(sinc(0.0), 1.0);
+        assert_eq!(sinc(1e-200), 1.0);
     }
 
     #[test]
