@@ -201,6 +201,22 @@ impl PlannerParams {
         }
     }
 
+    /// σθ²'s γ-dependent part at `γ` along `u` from `p`, as [`Planner::choose_gamma`]'s
+    /// search evaluates it: infinite where Ξ does not exist there.
+    #[inline]
+    fn heading_term_at(
+        &self,
+        p: Vector2<f64>,
+        xi_k: &Matrix2<f64>,
+        u: Vector2<f64>,
+        g: f64,
+    ) -> f64 {
+        match self.xi_at(p + g * u) {
+            Some(xi_next) => heading_variance_term(u, xi_k, &xi_next, g),
+            None => f64::INFINITY,
+        }
+    }
+
     /// σθ²'s γ-dependent part at `γ` along `u` from `p` (as [`Planner::choose_gamma`]'s
     /// search evaluates it), and whether it decreases there. `σθ² = N / γ²` with
     /// `N = ũ (Ξ_k + Ξ(γ)) ũᵀ` decreases where `dN/dγ < 2 γ σθ²`; `dN/dγ = ũ Ξ̇ ũᵀ` comes
@@ -215,15 +231,13 @@ impl PlannerParams {
         u: Vector2<f64>,
         gamma: f64,
     ) -> (f64, bool) {
-        let term = |xi: Option<Matrix2<f64>>, g: f64| match xi {
-            Some(xi_next) => heading_variance_term(u, xi_k, &xi_next, g),
-            None => f64::INFINITY,
-        };
         match self.potential {
             Potential::Gm => {
-                let f = term(self.xi_at(p + gamma * u), gamma);
-                let below = gamma - self.gamma_tol;
-                (f, f < term(self.xi_at(p + below * u), below))
+                let f = self.heading_term_at(p, xi_k, u, gamma);
+                (
+                    f,
+                    f < self.heading_term_at(p, xi_k, u, gamma - self.gamma_tol),
+                )
             }
             _ => match self.geometry.covariance_and_slope_at(
                 p + gamma * u,
@@ -290,10 +304,7 @@ impl Planner {
     pub fn choose_gamma(&self, p: Vector2<f64>, xi_k: &Matrix2<f64>, u: Vector2<f64>) -> f64 {
         let prm = &self.params;
         let (lo, hi) = (prm.gamma_min, prm.gamma_max());
-        let f = |g: f64| match prm.xi_at(p + g * u) {
-            Some(xi_next) => heading_variance_term(u, xi_k, &xi_next, g),
-            None => f64::INFINITY,
-        };
+        let f = |g: f64| prm.heading_term_at(p, xi_k, u, g);
         // Shortcut for the usual case (errata.md: σθ² usually decreases with γ): if σθ² still
         // decreases at the upper bound and the upper bound beats the golden-section's two
         // first interior points, the upper bound is the answer. For a σθ² with one minimum
@@ -540,10 +551,7 @@ mod tests {
     ) -> f64 {
         let prm = &planner.params;
         let (lo, hi) = (prm.gamma_min, prm.gamma_max());
-        let f = |g: f64| match prm.xi_at(p + g * u) {
-            Some(xi_next) => heading_variance_term(u, xi_k, &xi_next, g),
-            None => f64::INFINITY,
-        };
+        let f = |g: f64| prm.heading_term_at(p, xi_k, u, g);
         if hi > lo + prm.gamma_tol {
             let (f_hi, decreasing) = prm.decreasing_at(p, xi_k, u, hi);
             if f_hi.is_finite() && decreasing {

@@ -34,7 +34,7 @@ use crate::estimate::{
 };
 use crate::motion::propagate;
 use crate::ranges::{PlanarSet, RangeSet, planar_into};
-use crate::wls::{FixError, PositionFix, gated_wls_fix, wls_fix};
+use crate::wls::{FixError, gated_wls_fix, wls_fix};
 
 /// Smallest chord length squared that still says something about the heading, m².
 const MIN_CHORD_SQ: f64 = 1e-12;
@@ -98,43 +98,19 @@ impl Estimator for Obf {
         if valid.rejected > 0 {
             flags.insert(EstimateFlags::RANGES_REJECTED);
         }
-        if let Some(gate) = self.params.gate_sigma {
-            let (fix, kept, dropped) = gated_wls_fix(valid, gate);
-            if dropped > 0 {
-                flags.insert(EstimateFlags::RANGES_GATED);
+        let fix = match self.params.gate_sigma {
+            Some(gate) => {
+                let (fix, kept, dropped) = gated_wls_fix(valid, gate);
+                if dropped > 0 {
+                    flags.insert(EstimateFlags::RANGES_GATED);
+                }
+                *valid = kept;
+                valid.rejected += dropped;
+                fix
             }
-            *valid = kept;
-            valid.rejected += dropped;
-            self.finish(fix, flags, odometry)
-        } else {
-            let fix = wls_fix(valid.as_slice());
-            self.finish(fix, flags, odometry)
-        }
-    }
-
-    fn reset(&mut self) {
-        self.last = Estimate::none();
-    }
-
-    fn name(&self) -> &'static str {
-        "obf"
-    }
-
-    fn last(&self) -> Estimate {
-        self.last
-    }
-}
-
-impl Obf {
-    /// The estimate of an epoch from its fix (or its failure); `self.valid` holds the ranges
-    /// the fix used.
-    #[inline]
-    fn finish(
-        &mut self,
-        fix: Result<PositionFix, FixError>,
-        mut flags: EstimateFlags,
-        odometry: Odometry,
-    ) -> Estimate {
+            None => wls_fix(valid.as_slice()),
+        };
+        // the ranges the fix used
         let valid = &self.valid;
         let est = match fix {
             Ok(fix) => {
@@ -220,6 +196,18 @@ impl Obf {
         };
         self.last = est;
         est
+    }
+
+    fn reset(&mut self) {
+        self.last = Estimate::none();
+    }
+
+    fn name(&self) -> &'static str {
+        "obf"
+    }
+
+    fn last(&self) -> Estimate {
+        self.last
     }
 }
 
