@@ -95,10 +95,13 @@ pub struct Summary {
     pub inputs: u64,
     /// Recorded deadline events it repeated (lockstep).
     pub deadline_events_repeated: u64,
-    /// Estimates and commands the pipeline published.
+    /// Estimates the estimator published (its own count, from its progress samples).
     pub estimates: u64,
-    /// Commands.
+    /// Commands the planner published (likewise).
     pub commands: u64,
+    /// Estimates and commands this command did not see itself (it was stalled longer than
+    /// its queue covers): the latency figures leave them out, the counts above do not.
+    pub unobserved_outputs: u64,
     /// Real time from the start signal to the last input, s.
     pub real_time_s: f64,
     /// Inputs per second of real time.
@@ -235,9 +238,11 @@ fn run(
     time_scale: f64,
 ) -> Result<Summary> {
     let ipc = Ipc::new(domain, "replay-launcher")?;
-    let mut ranges = ipc.poller::<UwbRange>(TOPIC_UWB_RANGE)?;
-    let mut ests = ipc.poller::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
-    let mut cmds = ipc.poller::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
+    // the deep queue: a lockstep replay runs as fast as the pipeline can, and this process
+    // only looks every 2 ms (or later, when the host stalls it)
+    let mut ranges = ipc.deep_poller::<UwbRange>(TOPIC_UWB_RANGE)?;
+    let mut ests = ipc.deep_poller::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
+    let mut cmds = ipc.deep_poller::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
     let (l_health, mut health) = ipc.subscriber::<Health>(TOPIC_HEALTH)?;
     let (l_prog, mut prog) = ipc.subscriber::<Progress>(TOPIC_PROGRESS)?;
     let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
@@ -324,12 +329,16 @@ fn run(
     let mut seen: Vec<AnySample> = Vec::new();
     let mut done: Option<Progress> = None;
     let mut recorder_marks: BTreeMap<String, u64> = BTreeMap::new();
+    // what the estimator and the planner say they published: the counts of the summary,
+    // which do not depend on this process keeping up with the outputs
+    let mut published = Published::default();
     let mut last_progress = Instant::now();
     let mut failure = None;
     let mut finished_at = None;
     let mut observe = |seen: &mut Vec<AnySample>,
                        done: &mut Option<Progress>,
-                       marks: &mut BTreeMap<String, u64>|
+                       marks: &mut BTreeMap<String, u64>,
+                       published: &mut Published|
      -> Result<bool> {
         let n = seen.len();
         ranges.poll(|r| seen.push(AnySample::Range(r)))?;
@@ -344,6 +353,8 @@ fn run(
                 *done = Some(p);
             } else if who == "recorder" {
                 marks.insert(input, p.watermark);
+            } else {
+                published.observe(&who, p.outputs);
             }
         })?;
         Ok(any)
@@ -353,7 +364,7 @@ fn run(
             failure = Some(anyhow!("interrupted"));
             break;
         }
-        if observe(&mut seen, &mut done, &mut recorder_marks)? {
+        if observe(&mut seen, &mut done, &mut recorder_marks, &mut published)? {
             last_progress = Instant::now();
         }
         if done.is_some() && finished_at.is_none() {
@@ -401,7 +412,7 @@ fn run(
     }
     let real_time_s = finished_at.unwrap_or_else(|| started.elapsed().as_secs_f64());
     procs::stop_in_order(&mut procs, || {
-        observe(&mut seen, &mut done, &mut recorder_marks).map(|_| ())
+        observe(&mut seen, &mut done, &mut recorder_marks, &mut published).map(|_| ())
     })?;
     let interrupted = failure
         .as_ref()
@@ -420,14 +431,26 @@ fn run(
     let records: Vec<_> = seen.iter().filter_map(|s| tracker.observe(s)).collect();
     let count = |f: fn(&AnySample) -> bool| seen.iter().filter(|s| f(s)).count() as u64;
     let inputs = done.map_or(0, |d| d.watermark);
+    let seen_estimates = count(|s| matches!(s, AnySample::Estimate(_)));
+    let seen_commands = count(|s| matches!(s, AnySample::Command(_)));
+    let estimates = published.estimates.max(seen_estimates);
+    let commands = published.commands.max(seen_commands);
+    let unobserved_outputs = (estimates - seen_estimates) + (commands - seen_commands);
+    if unobserved_outputs > 0 {
+        eprintln!(
+            "uwbnav replay: {unobserved_outputs} estimates and commands were published while \
+             this process was stalled and are left out of the latency figures"
+        );
+    }
     Ok(Summary {
         file: args.file.display().to_string(),
         mode: mode(args),
         domain: domain.to_string(),
         inputs,
         deadline_events_repeated: done.map_or(0, |d| d.outputs),
-        estimates: count(|s| matches!(s, AnySample::Estimate(_))),
-        commands: count(|s| matches!(s, AnySample::Command(_))),
+        estimates,
+        commands,
+        unobserved_outputs,
         real_time_s,
         inputs_per_s: inputs as f64 / real_time_s.max(1e-9),
         latency: LatencyReport::from_records(&records),
@@ -436,6 +459,24 @@ fn run(
         recorded: stats.map(|s| s.topics).unwrap_or_default(),
         processes: procs.iter().map(|p| p.report(0.0)).collect(),
     })
+}
+
+/// The output counts the estimator and the planner publish with their progress samples
+/// (`outputs`: the next sequence number of their output, so the number published).
+#[derive(Debug, Default)]
+struct Published {
+    estimates: u64,
+    commands: u64,
+}
+
+impl Published {
+    fn observe(&mut self, process: &str, outputs: u64) {
+        match process {
+            "obf-estimator" => self.estimates = self.estimates.max(outputs),
+            "apf-planner" => self.commands = self.commands.max(outputs),
+            _ => {}
+        }
+    }
 }
 
 fn mode(args: &Args) -> String {

@@ -462,3 +462,64 @@ fn rate_mode_keeps_the_recorded_spacing_and_windows_and_loops_select_what_is_rep
         "looped replay published no more than one pass: {l}"
     );
 }
+
+#[test]
+fn a_replay_command_the_host_stalls_still_counts_every_estimate_and_command() {
+    // A lockstep replay runs as fast as the pipeline can; `uwbnav replay` itself only
+    // watches the outputs. Stop it for half a second in the middle of a looped lockstep
+    // replay (the host does that, for up to ~150 ms): the estimator and the planner go on,
+    // its own queues overflow, and its counts must still be the pipeline's, which the
+    // recorder (a separate process with its own queues) holds.
+    let dir = scratch("stalled-replay");
+    let file = project_root().join("recordings/fig4-tm.mcap");
+    let rec = dir.join("replayed.mcap");
+    let json = dir.join("summary.json");
+    let _ = std::fs::remove_file(&rec);
+    let child = uwbnav()
+        .arg("replay")
+        .arg(&file)
+        .args(["--lockstep", "--loop", "--domain", &domain("st")])
+        .arg("--record")
+        .arg(&rec)
+        .arg("--summary-json")
+        .arg(&json)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let signal = |sig: &str| {
+        let st = Command::new("kill")
+            .args([sig, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(st.success(), "kill {sig}");
+    };
+    std::thread::sleep(Duration::from_millis(1500));
+    signal("-STOP");
+    std::thread::sleep(Duration::from_millis(500));
+    signal("-CONT");
+    std::thread::sleep(Duration::from_millis(700));
+    signal("-INT");
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = read_json(&json);
+    let recorded = uwbnav_recording::read_file(&rec).unwrap();
+    let samples = uwbnav_recording::channels::samples(&recorded).unwrap();
+    let count = |f: fn(&uwbnav_recording::channels::AnySample) -> bool| {
+        samples.iter().filter(|x| f(x)).count() as u64
+    };
+    use uwbnav_recording::channels::AnySample;
+    let (estimates, commands) = (
+        count(|x| matches!(x, AnySample::Estimate(_))),
+        count(|x| matches!(x, AnySample::Command(_))),
+    );
+    // several passes, and the stall did overflow this process's queues
+    assert!(estimates > 3 * 103, "{s}");
+    assert!(s["unobserved_outputs"].as_u64().unwrap() > 0, "{s}");
+    assert_eq!(s["estimates"].as_u64().unwrap(), estimates, "{s}");
+    assert_eq!(s["commands"].as_u64().unwrap(), commands, "{s}");
+    // and the recorder lost nothing of them
+    for topic in ["estimate/pose", "planner/command"] {
+        assert_eq!(s["recorded"][topic]["lost"].as_u64(), Some(0), "{s}");
+    }
+}

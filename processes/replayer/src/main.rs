@@ -36,7 +36,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use uwbnav_node::iceoryx2::port::listener::Listener;
+use uwbnav_node::iceoryx2::port::listener::{Listener, ListenerWaitError};
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{HealthReporter, Input, Ipc, Output, Watermarks, exit_code, mono_ns};
 use uwbnav_recording::channels::{AnySample, samples};
@@ -141,6 +141,28 @@ struct Outputs {
     control: Output<Control>,
 }
 
+/// The replayer was told to stop (SIGINT, SIGTERM) while it waited for the pipeline in
+/// lockstep: it ends the replay as it does between inputs, not as a failure.
+#[derive(Debug)]
+struct Stopped;
+
+impl std::fmt::Display for Stopped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("told to stop while waiting for the pipeline")
+    }
+}
+
+impl std::error::Error for Stopped {}
+
+/// `Ok(true)` when `r` is a [`Stopped`], its other errors as they are.
+fn stopped(r: Result<()>) -> Result<bool> {
+    match r {
+        Ok(()) => Ok(false),
+        Err(e) if e.is::<Stopped>() => Ok(true),
+        Err(e) => Err(e),
+    }
+}
+
 /// What the replayer knows of the pipeline's progress.
 struct Pipeline {
     listener: Listener<ipc::Service>,
@@ -174,11 +196,13 @@ impl Pipeline {
                 bail!("lockstep: {what} did not happen within {STEP_TIMEOUT:?}");
             }
             match self.listener.timed_wait(|_| {}, Duration::from_millis(50)) {
-                Ok(_) => {}
+                // a signal (Ctrl-C, or a SIGCONT after the host or a debugger stopped us):
+                // whether it asks us to stop is decided below
+                Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
                 Err(e) => bail!("waiting for the pipeline's progress: {e:?}"),
             }
-            if ipc.node().wait(Duration::ZERO).is_err() {
-                bail!("stopped while waiting for {what}");
+            if !uwbnav_node::sleep(ipc, Duration::ZERO) {
+                return Err(Stopped.into());
             }
         }
     }
@@ -411,8 +435,8 @@ fn run(cli: Cli) -> Result<()> {
             }
             let seq = s.header().seq;
             stamp = stamp.max(s.header().stamp_ns);
-            if cli.recorder {
-                pipe.wait_recorder(&ipc, s.topic(), seq)?;
+            if cli.recorder && stopped(pipe.wait_recorder(&ipc, s.topic(), seq))? {
+                break 'passes;
             }
             match s {
                 AnySample::Range(r) => {
@@ -442,15 +466,17 @@ fn run(cli: Cli) -> Result<()> {
             }
             let topic = s.topic();
             if topic != TOPIC_GROUND_TRUTH {
-                pipe.wait(
+                let estimator = pipe.wait(
                     &ipc,
                     &format!("obf-estimator processing {topic} {seq}"),
                     |p| {
                         p.mark("obf-estimator", topic)
                             .is_some_and(|m| m.watermark >= seq)
                     },
-                )?;
-                pipe.wait_planner(&ipc, &mut estimates_seen)?;
+                );
+                if stopped(estimator)? || stopped(pipe.wait_planner(&ipc, &mut estimates_seen))? {
+                    break 'passes;
+                }
             }
             // repeat the recorded deadline events that happened at this point
             while pass == 0
@@ -486,15 +512,17 @@ fn run(cli: Cli) -> Result<()> {
                     reserved: 0,
                     input: fixed_name(input),
                 })?;
-                pipe.wait(
+                let acted = pipe.wait(
                     &ipc,
                     &format!("{process} acting on a {input} deadline"),
                     |p| {
                         p.mark(process, TOPIC_CONTROL)
                             .is_some_and(|m| Some(m.header.seq) != before && m.watermark >= cseq)
                     },
-                )?;
-                pipe.wait_planner(&ipc, &mut estimates_seen)?;
+                );
+                if stopped(acted)? || stopped(pipe.wait_planner(&ipc, &mut estimates_seen))? {
+                    break 'passes;
+                }
                 repeated += 1;
             }
         }
