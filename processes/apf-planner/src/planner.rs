@@ -393,7 +393,7 @@ impl Planner {
         let gamma = self.choose_gamma(p, &xi, u);
         // the world direction of the step, -∇V_tot: from the gradient, not from u, so that
         // it does not wait for the division
-        let heading = (-grad.y).atan2(-grad.x);
+        let heading = unicycle::atan2(-grad.y, -grad.x);
         let (twist, sat) =
             unicycle::invert_polar(est.pose.theta, gamma, heading, prm.ts, prm.limits);
         Command {

@@ -23,7 +23,7 @@ pub fn jacobians(pose: Pose, twist: Twist, dt: f64) -> (Matrix3<f64>, Matrix3x2<
     let sc = sinc(phi);
     let chord = twist.v * dt * sc;
     let dir = pose.theta + phi;
-    let (s, c) = dir.sin_cos();
+    let (s, c) = unicycle::sin_cos(dir);
     let (dx, dy) = (chord * c, chord * s);
     let f = Matrix3::new(1.0, 0.0, -dy, 0.0, 1.0, dx, 0.0, 0.0, 1.0);
     // ∂chord/∂v = dt sinc φ; ∂chord/∂ω = v dt sinc'(φ) dt/2; ∂dir/∂ω = dt/2

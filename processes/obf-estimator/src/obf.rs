@@ -80,7 +80,7 @@ pub fn chord_heading(
         return None;
     }
     let phi_bar = 0.5 * odometry.twist.omega * odometry.dt;
-    let theta = wrap_angle(d.y.atan2(d.x) + phi_bar);
+    let theta = wrap_angle(unicycle::atan2(d.y, d.x) + phi_bar);
     let b = RowVector2::new(d.y, -d.x);
     let geo = (b * (xi_prev + xi) * b.transpose())[0] / (a2 * a2);
     let var = 1.25 * omega_std * omega_std * odometry.dt * odometry.dt + geo;

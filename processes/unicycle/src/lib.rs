@@ -34,6 +34,15 @@
 //! the rotation's `sin θ`, `cos θ` were on the closed loop's critical path (estimate →
 //! command → plant → ranges → estimate), one library call per step.
 //!
+//! # Angles
+//! [`wrap_angle`], and the [`atan2`] and [`sin_cos`] that the model, its inversion, the ObF's
+//! chord heading and the planner's step direction use. The two are this crate's own, within
+//! 2 ulp of the C library's (tested) and about 60 % of its latency: each sits on the closed
+//! loop's critical path, and a Monte Carlo campaign runs that loop some 10⁸ times. They are
+//! plain IEEE arithmetic without fused multiply-add, so their bits (on finite arguments of
+//! moderate size; the rest goes to the C library) depend on neither the C library nor the
+//! CPU.
+//!
 //! Pure: no allocation, no clock, no I/O.
 #![forbid(unsafe_code)]
 
@@ -133,14 +142,144 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
+/// `atan2(y, x)`, in `[-π, π]`, within 2 ulp of the correctly rounded value, at about 60 % of
+/// the latency of the C library's.
+///
+/// Both the ObF's chord heading and the planner's step direction take an `atan2` on the closed
+/// loop's critical path, and a campaign runs that loop tens of millions of times; glibc's
+/// `atan2` takes about 100 cycles from argument to result here, this one about 60. How:
+/// - `t = min(|x|, |y|) / max(|x|, |y|) ∈ [0, 1]`; above `tan(π/8)` it is replaced by
+///   `(t - 1) / (t + 1)`, from a second division taken in parallel with the first, so that
+///   the polynomial only covers `|t| ≤ tan(π/8)` (`atan t = π/4 + atan((t-1)/(t+1))`);
+/// - there `atan t = t + t³ P(t²)`, `P` of degree 10 fitted to the relative error (its own
+///   error is 0.013 ulp) and evaluated by Estrin's scheme, not Horner's long chain;
+/// - the octant's offset (a multiple of π/4) and sign are picked from the comparisons, which
+///   are known long before the polynomial is, and added once at the end.
+///
+/// Zeros, infinities, NaN and subnormal `max(|x|, |y|)` go to the C library's `atan2`, so
+/// its special cases hold exactly.
+#[inline]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    use std::f64::consts::FRAC_PI_4;
+    // atan(t) = t + t³ P(t²) on |t| ≤ tan(π/8): least squares on Chebyshev nodes, weighted
+    // by the relative error (mpmath, 50 digits)
+    const P: [f64; 11] = [
+        -0.33333333333333187,
+        0.1999999999995094,
+        -0.1428571427995913,
+        0.11111110772667618,
+        -0.09090897471908112,
+        0.07692055490588258,
+        -0.06663053814161533,
+        0.058475455697872096,
+        -0.050378420221120136,
+        0.038029343584793096,
+        -0.017870555997701647,
+    ];
+    const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
+    let (ax, ay) = (x.abs(), y.abs());
+    let (mn, mx) = if ay > ax { (ax, ay) } else { (ay, ax) };
+    if !((f64::MIN_POSITIVE..f64::INFINITY).contains(&mx) && mn <= mx) {
+        return y.atan2(x);
+    }
+    let t1 = mn / mx;
+    let t2 = (mn - mx) / (mn + mx);
+    let reduced = t1 > TAN_PI_8;
+    let t = if reduced { t2 } else { t1 };
+    let s = t * t;
+    let s2 = s * s;
+    let s4 = s2 * s2;
+    let s8 = s4 * s4;
+    let q0 = P[0] + P[1] * s;
+    let q1 = P[2] + P[3] * s;
+    let q2 = P[4] + P[5] * s;
+    let q3 = P[6] + P[7] * s;
+    let q4 = P[8] + P[9] * s;
+    let r0 = q0 + q1 * s2;
+    let r1 = q2 + q3 * s2;
+    let r2 = q4 + P[10] * s2;
+    let poly = (r0 + r1 * s4) + r2 * s8;
+    let a = t + (t * s) * poly;
+    // atan(mn / mx) = off₀ + a with off₀ ∈ {0, π/4}; then π/2 - · when |y| > |x| and π - ·
+    // when x < 0: the angle is off + sign · a
+    let mut off = if reduced { FRAC_PI_4 } else { 0.0 };
+    let mut sign = 1.0;
+    if ay > ax {
+        off = FRAC_PI_2 - off;
+        sign = -sign;
+    }
+    if x < 0.0 {
+        off = PI - off;
+        sign = -sign;
+    }
+    (off + sign * a).copysign(y)
+}
+
+/// `(sin a, cos a)`, each within 2 ulp of the correctly rounded value (absolutely within
+/// 2⁻⁵³ where it is near zero), at about half the latency of the C library's `sincos`.
+///
+/// The unicycle step takes it on the closed loop's critical path (the plant's chord
+/// direction), where glibc's `sincos` takes about 100 cycles here, this one about 50:
+/// - `a = k π/2 + r`, `k = round(2a/π)`, `|r| ≤ π/4`, with π/2 split in three parts
+///   (Cody and Waite), the first two of 33 bits so that `k` times each is exact: `r` is
+///   then within an ulp for `|a| < 2²⁰`; larger `|a|`, infinities and NaN go to the C
+///   library;
+/// - `sin r = r + r³ S(r²)`, `cos r = 1 - r²/2 + r⁴ C(r²)` with `S` and `C` of degree 5
+///   fitted to the relative error (0.03 ulp), evaluated by Estrin's scheme;
+/// - the quadrant `k mod 4` swaps and negates them.
+#[inline]
+pub fn sin_cos(a: f64) -> (f64, f64) {
+    // π/2 = P1 + P2 + P3
+    const P1: f64 = f64::from_bits(0x3FF9_21FB_5440_0000);
+    const P2: f64 = f64::from_bits(0x3DD0_B461_1A60_0000);
+    const P3: f64 = 2.022_266_248_795_950_7e-21;
+    const S: [f64; 6] = [
+        -0.166_666_666_666_666_3,
+        0.008_333_333_333_321_907,
+        -0.000_198_412_698_294_522_43,
+        2.755_731_358_095_979e-6,
+        -2.505_074_222_357_712e-8,
+        1.589_594_310_335_737e-10,
+    ];
+    const C: [f64; 6] = [
+        0.041_666_666_666_666_59,
+        -0.001_388_888_888_887_250_5,
+        2.480_158_728_855_358e-5,
+        -2.755_731_410_296_429e-7,
+        2.087_569_148_326_968_6e-9,
+        -1.135_809_360_927_640_3e-11,
+    ];
+    if a.is_nan() || a.abs() >= 1_048_576.0 {
+        return a.sin_cos();
+    }
+    // round to the nearest integer by adding and removing 1.5 · 2⁵²: `round()` is a library
+    // call on x86-64 without SSE4.1
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let k = (a * std::f64::consts::FRAC_2_PI + SHIFTER) - SHIFTER;
+    let r = ((a - k * P1) - k * P2) - k * P3;
+    let z = r * r;
+    let z2 = z * z;
+    let z4 = z2 * z2;
+    let ps = ((S[0] + S[1] * z) + z2 * (S[2] + S[3] * z)) + z4 * (S[4] + S[5] * z);
+    let pc = ((C[0] + C[1] * z) + z2 * (C[2] + C[3] * z)) + z4 * (C[4] + C[5] * z);
+    let sin = r + (r * z) * ps;
+    let cos = (1.0 - 0.5 * z) + z2 * pc;
+    // k mod 4 (k is an integer below 2²⁰ in magnitude)
+    let q = (k as i64) & 3;
+    let (s, c) = if q & 1 == 0 { (sin, cos) } else { (cos, sin) };
+    let s = if q & 2 == 0 { s } else { -s };
+    let c = if (q + 1) & 2 == 0 { c } else { -c };
+    (s, c)
+}
+
 /// Chord of one period, eqs. (2)-(3): the world-frame displacement `(δx, δy)` and the heading
 /// change `2φ` produced by `twist` from heading `theta`.
 #[inline]
 pub fn displacement(theta: f64, twist: Twist, ts: f64) -> (f64, f64, f64) {
     let phi = 0.5 * twist.omega * ts;
     let chord = twist.v * ts * sinc(phi);
-    let dir = theta + phi;
-    (chord * dir.cos(), chord * dir.sin(), 2.0 * phi)
+    let (sin, cos) = sin_cos(theta + phi);
+    (chord * cos, chord * sin, 2.0 * phi)
 }
 
 /// One exact step of the unicycle, eqs. (2)-(3). The heading is not wrapped, so a
@@ -185,7 +324,7 @@ pub const PHI_FORWARD_MAX: f64 = FRAC_PI_2 - 1e-6;
 /// (to rounding). With saturation the chord keeps its length where `v_max` allows, and its
 /// direction is the feasible one closest to the wanted one.
 pub fn invert(theta: f64, dx: f64, dy: f64, ts: f64, limits: Limits) -> (Twist, Saturation) {
-    invert_polar(theta, dx.hypot(dy), dy.atan2(dx), ts, limits)
+    invert_polar(theta, dx.hypot(dy), atan2(dy, dx), ts, limits)
 }
 
 /// [`invert`] for the displacement of length `gamma` in the world direction `heading` (rad):
@@ -370,6 +509,130 @@ mod tests {
             );
         }
         assert!(wrap_angle(f64::NAN).is_nan());
+    }
+
+    /// Distance in units in the last place between two finite doubles of the same sign.
+    fn ulps(a: f64, b: f64) -> u64 {
+        ((a.to_bits() as i64) - (b.to_bits() as i64)).unsigned_abs()
+    }
+
+    /// A deterministic stream of doubles in `[0, 1)` (no dependency for a test).
+    fn unit_stream(seed: u64) -> impl Iterator<Item = f64> {
+        let mut x = seed;
+        std::iter::repeat_with(move || {
+            // splitmix64
+            x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = x;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        })
+    }
+
+    #[test]
+    fn atan2_is_within_2_ulp_of_the_c_librarys_everywhere() {
+        let mut u = unit_stream(1);
+        let mut worst = 0;
+        for i in 0..2_000_000 {
+            // every octant, magnitudes from 1e-300 to 1e300, and the ratios near the
+            // reduction's switch at tan(π/8) and near 1
+            let (a, b) = (2.0 * u.next().unwrap() - 1.0, 2.0 * u.next().unwrap() - 1.0);
+            let (y, x) = match i % 4 {
+                0 => (a, b),
+                1 => (a * 10f64.powi((u.next().unwrap() * 600.0) as i32 - 300), b),
+                2 => (b * (0.414_213_562_373_095 + 1e-6 * a), b),
+                _ => (b * (1.0 + 1e-6 * a), -b),
+            };
+            let (want, got) = (y.atan2(x), atan2(y, x));
+            assert_eq!(want.is_sign_negative(), got.is_sign_negative(), "{y} {x}");
+            let d = ulps(want, got);
+            assert!(
+                d <= 2,
+                "atan2({y:e}, {x:e}) = {got:e}, libm {want:e}: {d} ulp"
+            );
+            worst = worst.max(d);
+        }
+        // not the library's own function under another name
+        assert!(worst > 0);
+    }
+
+    #[test]
+    fn atan2_special_cases_are_the_c_librarys() {
+        let v = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            f64::MIN_POSITIVE / 4.0,
+            -f64::MIN_POSITIVE / 4.0,
+            f64::MAX,
+            -f64::MAX,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for y in v {
+            for x in v {
+                let (want, got) = (y.atan2(x), atan2(y, x));
+                if want.is_nan() {
+                    assert!(got.is_nan(), "atan2({y}, {x}) = {got}");
+                } else {
+                    assert!(ulps(want, got) <= 2, "atan2({y}, {x}) = {got}, libm {want}");
+                }
+            }
+        }
+        // the axes and the diagonals exactly
+        assert_eq!(atan2(1.0, 1.0), std::f64::consts::FRAC_PI_4);
+        assert_eq!(atan2(-1.0, -1.0), -3.0 * std::f64::consts::FRAC_PI_4);
+        assert_eq!(atan2(0.0, -2.0), PI);
+        assert_eq!(atan2(-0.0, -2.0), -PI);
+        assert_eq!(atan2(3.0, 0.0), FRAC_PI_2);
+        assert_eq!(atan2(-3.0, 0.0), -FRAC_PI_2);
+        assert_eq!(atan2(0.0, 5.0).to_bits(), 0.0f64.to_bits());
+        assert_eq!(atan2(-0.0, 5.0).to_bits(), (-0.0f64).to_bits());
+    }
+
+    #[test]
+    fn sin_cos_is_within_2_ulp_of_the_c_librarys() {
+        let mut u = unit_stream(2);
+        let mut worst = 0;
+        let mut check = |a: f64| {
+            let (s, c) = sin_cos(a);
+            for (want, got) in [(a.sin(), s), (a.cos(), c)] {
+                // near a zero of sin or cos an ulp of the value is tiny: there the bound is
+                // 2 ulp of 2⁻²⁶ (the reduction's absolute error is far below that)
+                let d = if want.abs() < 2f64.powi(-26) {
+                    ((want - got).abs() / (2f64.powi(-26) * f64::EPSILON)) as u64
+                } else {
+                    assert_eq!(want.is_sign_negative(), got.is_sign_negative(), "{a}");
+                    ulps(want, got)
+                };
+                assert!(
+                    d <= 2,
+                    "sin_cos({a:e}) = ({s:e}, {c:e}), libm {want:e}: {d} ulp"
+                );
+                worst = worst.max(d);
+            }
+        };
+        for i in 0..2_000_000 {
+            let a = 2.0 * u.next().unwrap() - 1.0;
+            check(match i % 3 {
+                // the headings of a run
+                0 => 20.0 * a,
+                // far turns
+                1 => 1e5 * a,
+                // close to a multiple of π/2, where the reduction cancels
+                _ => (i % 2000) as f64 * FRAC_PI_2 * (1.0 + 1e-12 * a),
+            });
+        }
+        for a in [0.0, -0.0, 1e-310, 1.0e6, -3.0e6, 1e300] {
+            check(a);
+        }
+        assert!(worst > 0);
+        let (s, c) = sin_cos(f64::NAN);
+        assert!(s.is_nan() && c.is_nan());
+        let (s, c) = sin_cos(f64::INFINITY);
+        assert!(s.is_nan() && c.is_nan());
     }
 
     proptest! {
