@@ -37,8 +37,8 @@
 //! # Angles
 //! [`wrap_angle`], and the [`atan2`] and [`sin_cos`] that the model, its inversion, the ObF's
 //! chord heading and the planner's step direction use. The two are this crate's own, within
-//! 2 ulp of the C library's (tested) and about 60 % of its latency: each sits on the closed
-//! loop's critical path, and a Monte Carlo campaign runs that loop some 10⁸ times. They are
+//! 2 ulp of the C library's (tested) and shorter in latency (`cargo bench -p unicycle`): each
+//! sits on the closed loop's critical path, and a Monte Carlo campaign runs that loop some 10⁸ times. They are
 //! plain IEEE arithmetic without fused multiply-add, so their bits (on finite arguments of
 //! moderate size; the rest goes to the C library) depend on neither the C library nor the
 //! CPU.
@@ -142,12 +142,13 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
-/// `atan2(y, x)`, in `[-π, π]`, within 2 ulp of the correctly rounded value, at about 60 % of
-/// the latency of the C library's.
+/// `atan2(y, x)`, in `[-π, π]`, within 2 ulp of the C library's (tested on 2 M arguments), at
+/// three quarters of its latency.
 ///
 /// Both the ObF's chord heading and the planner's step direction take an `atan2` on the closed
-/// loop's critical path, and a campaign runs that loop tens of millions of times; glibc's
-/// `atan2` takes about 100 cycles from argument to result here, this one about 60. How:
+/// loop's critical path, and a campaign runs that loop tens of millions of times. In a
+/// dependent chain (`cargo bench -p unicycle --bench angles`) glibc's takes 27 ns per call
+/// here, this one 20 ns; on independent arguments 11 and 6.9 ns. How:
 /// - `t = min(|x|, |y|) / max(|x|, |y|) ∈ [0, 1]`; above `tan(π/8)` it is replaced by
 ///   `(t - 1) / (t + 1)`, from a second division taken in parallel with the first, so that
 ///   the polynomial only covers `|t| ≤ tan(π/8)` (`atan t = π/4 + atan((t-1)/(t+1))`);
@@ -215,11 +216,12 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     (off + sign * a).copysign(y)
 }
 
-/// `(sin a, cos a)`, each within 2 ulp of the correctly rounded value (absolutely within
-/// 2⁻⁵³ where it is near zero), at about half the latency of the C library's `sincos`.
+/// `(sin a, cos a)`, each within 2 ulp of the C library's (absolutely within 2⁻⁷⁷ where it is
+/// below 2⁻²⁶; tested on 2 M arguments), in less time than its `sin` and `cos`.
 ///
 /// The unicycle step takes it on the closed loop's critical path (the plant's chord
-/// direction), where glibc's `sincos` takes about 100 cycles here, this one about 50:
+/// direction): in a dependent chain (`cargo bench -p unicycle --bench angles`) 19.6 ns per
+/// call here against glibc's 23.1 ns. How:
 /// - `a = k π/2 + r`, `k = round(2a/π)`, `|r| ≤ π/4`, with π/2 split in three parts
 ///   (Cody and Waite), the first two of 33 bits so that `k` times each is exact: `r` is
 ///   then within an ulp for `|a| < 2²⁰`; larger `|a|`, infinities and NaN go to the C
