@@ -105,8 +105,8 @@ pub struct PlannerParams {
     pub alpha: AlphaSchedule,
     /// Goal, m.
     pub goal: Vector2<f64>,
-    /// Goal tolerance, m.
-    pub goal_tolerance: f64,
+    /// Goal tolerance, m (set with [`PlannerParams::set_goal_tolerance`]).
+    goal_tolerance: f64,
     /// Smallest γ, m.
     pub gamma_min: f64,
     /// Velocity limits.
@@ -115,8 +115,8 @@ pub struct PlannerParams {
     pub ts: f64,
     /// Step limit.
     pub max_steps: u32,
-    /// Hold when `sqrt(Tr Ξ)` exceeds this, m.
-    pub hold_std: f64,
+    /// Hold when `sqrt(Tr Ξ)` exceeds this, m (set with [`PlannerParams::set_hold_std`]).
+    hold_std: f64,
     /// Absolute tolerance of the γ search, m.
     pub gamma_tol: f64,
     /// Anchors in the plane with their range variances (for Ξ in the γ choice).
@@ -127,6 +127,28 @@ pub struct PlannerParams {
     m: usize,
     /// `anchors` prepared for the Ξ queries of the γ search.
     geometry: FixGeometry,
+    /// [`sqrt_at_most`] of `goal_tolerance` and `hold_std`: the step decides "at the goal"
+    /// and "hold" on the squares, without waiting for two square roots, with the outcomes
+    /// of comparing the roots.
+    goal_sq_bound: f64,
+    hold_var_bound: f64,
+}
+
+/// The largest `x` whose computed square root is at most `h` (`h ≥ 0`; infinite for an
+/// infinite `h`): `x.sqrt() <= h` exactly when `x <= sqrt_at_most(h)`, for every `x ≥ 0`,
+/// because the square root is correctly rounded and so monotonic.
+fn sqrt_at_most(h: f64) -> f64 {
+    if !h.is_finite() {
+        return h;
+    }
+    let mut x = h * h;
+    while x > 0.0 && x.sqrt() > h {
+        x = x.next_down();
+    }
+    while x.next_up().sqrt() <= h {
+        x = x.next_up();
+    }
+    x
 }
 
 /// Default [`PlannerParams::hold_std`]: beyond 2 m of position uncertainty no step is safe.
@@ -162,7 +184,31 @@ impl PlannerParams {
             positions,
             m,
             geometry: FixGeometry::new(&anchors[..m]),
+            goal_sq_bound: sqrt_at_most(lf.goal.tolerance),
+            hold_var_bound: sqrt_at_most(DEFAULT_HOLD_STD),
         }
+    }
+
+    /// Goal tolerance, m.
+    pub fn goal_tolerance(&self) -> f64 {
+        self.goal_tolerance
+    }
+
+    /// Set the goal tolerance, m (≥ 0).
+    pub fn set_goal_tolerance(&mut self, tolerance: f64) {
+        self.goal_tolerance = tolerance;
+        self.goal_sq_bound = sqrt_at_most(tolerance);
+    }
+
+    /// The `sqrt(Tr Ξ)` above which the planner holds, m.
+    pub fn hold_std(&self) -> f64 {
+        self.hold_std
+    }
+
+    /// Set the `sqrt(Tr Ξ)` above which the planner holds, m (> 0).
+    pub fn set_hold_std(&mut self, std: f64) {
+        self.hold_std = std;
+        self.hold_var_bound = sqrt_at_most(std);
     }
 
     /// Anchor positions in the plane.
@@ -348,15 +394,18 @@ impl Planner {
             return Command::stop(PlanStatus::Holding, k);
         }
         let p = est.position();
-        if (p - prm.goal).norm() <= prm.goal_tolerance {
+        // `|p - goal| <= goal_tolerance`, decided on the square (nalgebra's norm is the
+        // square root of norm_squared)
+        if (p - prm.goal).norm_squared() <= prm.goal_sq_bound {
             return Command::stop(PlanStatus::Reached, k);
         }
         if k >= prm.max_steps {
             return Command::stop(PlanStatus::StepLimit, k);
         }
         let xi = est.xi();
-        let std_xy = xi.trace().max(0.0).sqrt();
-        if !std_xy.is_finite() || std_xy > prm.hold_std {
+        // `sqrt(Tr Ξ)` not finite or above `hold_std`, decided on the variance
+        let var_xy = xi.trace().max(0.0);
+        if var_xy == f64::INFINITY || var_xy > prm.hold_var_bound {
             return Command::stop(PlanStatus::Holding, k);
         }
         self.k += 1;
@@ -447,7 +496,7 @@ mod tests {
     fn tm_equilibrium_with_constant_alpha_matches_the_closed_form() {
         let lf = launch("tm", "{ schedule = \"constant\", value = 3.0 }");
         let mut prm = PlannerParams::from_config(&lf);
-        prm.goal_tolerance = 1e-9;
+        prm.set_goal_tolerance(1e-9);
         prm.max_steps = 100_000;
         prm.gamma_min = 1e-4;
         prm.limits.omega_max = 1e3;
@@ -539,6 +588,64 @@ mod tests {
             let moved = Vector2::new(next.x - e.pose.x, next.y - e.pose.y);
             assert!(moved.dot(&c.grad) < 0.0, "{pot}: the step must go downhill");
         }
+    }
+
+    #[test]
+    fn the_square_bounds_decide_as_the_square_roots_do() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut hs: Vec<f64> = vec![0.0, 1e-300, 1e-9, 0.2, 2.0, 1.0, 3.0, 1e150, f64::MAX];
+        hs.extend(
+            (0..2000).map(|_| rng.random_range(0.0..4.0) * 10f64.powi(rng.random_range(-12..6))),
+        );
+        for h in hs {
+            let b = sqrt_at_most(h);
+            assert!(b.sqrt() <= h && b.next_up().sqrt() > h, "{h}: {b}");
+            // around the bound, and anywhere
+            let mut x = b;
+            for _ in 0..8 {
+                x = x.next_down();
+            }
+            for _ in 0..16 {
+                // the planner compares `max(Tr Ξ, 0)`: no negative x
+                if x >= 0.0 {
+                    assert_eq!(x.sqrt() <= h, x <= b, "{h}: {x}");
+                }
+                x = x.next_up();
+            }
+            for _ in 0..50 {
+                let x = rng.random_range(0.0..2.0) * h * h;
+                assert_eq!(x.sqrt() <= h, x <= b, "{h}: {x}");
+            }
+        }
+        assert_eq!(sqrt_at_most(f64::INFINITY), f64::INFINITY);
+        // the planner's own decisions: holding, and at the goal
+        let lf = launch("tm", "{ schedule = \"constant\", value = 30.0 }");
+        let mut prm = PlannerParams::from_config(&lf);
+        prm.set_hold_std(0.3);
+        prm.set_goal_tolerance(0.25);
+        assert_eq!((prm.hold_std(), prm.goal_tolerance()), (0.3, 0.25));
+        let mut planner = Planner::new(prm);
+        // Tr Ξ = var (halving and adding back are exact)
+        let at = |x: f64, y: f64, var: f64| est(x, y, 0.3, var / 2.0);
+        let hold = sqrt_at_most(0.3);
+        assert_eq!(
+            planner.step(&at(2.0, 2.0, hold.next_up())).status,
+            PlanStatus::Holding
+        );
+        assert_eq!(
+            planner.step(&at(2.0, 2.0, f64::INFINITY)).status,
+            PlanStatus::Holding
+        );
+        assert_eq!(planner.step(&at(2.0, 2.0, 0.01)).status, PlanStatus::Moving);
+        assert_eq!(
+            planner.step(&at(10.0, 9.8, 0.01)).status,
+            PlanStatus::Reached
+        );
+        assert_eq!(
+            planner.step(&at(10.0, 9.7, 0.01)).status,
+            PlanStatus::Moving
+        );
     }
 
     /// `choose_gamma` as it was before the interior points could be decided by
