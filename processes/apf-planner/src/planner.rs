@@ -134,12 +134,15 @@ pub struct PlannerParams {
     hold_var_bound: f64,
 }
 
-/// The largest `x` whose computed square root is at most `h` (`h ≥ 0`; infinite for an
-/// infinite `h`): `x.sqrt() <= h` exactly when `x <= sqrt_at_most(h)`, for every `x ≥ 0`,
-/// because the square root is correctly rounded and so monotonic.
+/// The largest `x` whose computed square root is at most `h` (infinite for an infinite `h`,
+/// -∞ for a negative one, NaN for NaN): `x.sqrt() <= h` exactly when `x <= sqrt_at_most(h)`,
+/// for every `x ≥ 0`, because the square root is correctly rounded and so monotonic.
 fn sqrt_at_most(h: f64) -> f64 {
     if !h.is_finite() {
         return h;
+    }
+    if h < 0.0 {
+        return f64::NEG_INFINITY;
     }
     let mut x = h * h;
     while x > 0.0 && x.sqrt() > h {
@@ -619,6 +622,10 @@ mod tests {
             }
         }
         assert_eq!(sqrt_at_most(f64::INFINITY), f64::INFINITY);
+        // no x ≥ 0 has a root at most a negative h
+        for x in [0.0f64, 1e-300, 4.0] {
+            assert_eq!(x.sqrt() <= -0.5, x <= sqrt_at_most(-0.5), "{x}");
+        }
         // the planner's own decisions: holding, and at the goal
         let lf = launch("tm", "{ schedule = \"constant\", value = 30.0 }");
         let mut prm = PlannerParams::from_config(&lf);

@@ -37,11 +37,11 @@
 //! # Angles
 //! [`wrap_angle`], and the [`atan2`] and [`sin_cos`] that the model, its inversion, the ObF's
 //! chord heading and the planner's step direction use. The two are this crate's own, within
-//! 2 ulp of the C library's (tested) and shorter in latency (`cargo bench -p unicycle`): each
-//! sits on the closed loop's critical path, and a Monte Carlo campaign runs that loop some 10⁸ times. They are
-//! plain IEEE arithmetic without fused multiply-add, so their bits (on finite arguments of
-//! moderate size; the rest goes to the C library) depend on neither the C library nor the
-//! CPU.
+//! 2 ulp of the C library's (tested) and shorter in latency (`cargo bench -p unicycle`):
+//! each sits on the closed loop's critical path, and a Monte Carlo campaign runs that loop
+//! some 10⁸ times. They are plain IEEE arithmetic without fused multiply-add, so their bits
+//! (on finite arguments of moderate size; the rest goes to the C library) depend on neither
+//! the C library nor the CPU.
 //!
 //! Pure: no allocation, no clock, no I/O.
 #![forbid(unsafe_code)]
