@@ -178,6 +178,17 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
         .iter()
         .min_by_key(|t| (t.header.stamp_ns - second.header.stamp_ns).abs())
         .unwrap();
-    let err = (second.x - t.x).hypot(second.y - t.y);
-    assert!(err < 0.3, "{err} m from the truth: {second:?} vs {t:?}");
+    // near the truth as its own covariance says: a single fix's error is random (σ up to
+    // 0.2 m across the hall here), so a fixed bound in metres fails now and then on a good
+    // fix; a fix that did not re-acquire is metres off, thousands of standard deviations
+    let (ex, ey) = (second.x - t.x, second.y - t.y);
+    let (cxx, cxy, cyy) = (second.cov[0], second.cov[1], second.cov[4]);
+    let det = cxx * cyy - cxy * cxy;
+    let d2 = (cyy * ex * ex - 2.0 * cxy * ex * ey + cxx * ey * ey) / det;
+    // χ²(2) at 1 - 10⁻⁴
+    assert!(
+        det > 0.0 && d2 < 18.42,
+        "{} m, Mahalanobis² {d2} from the truth: {second:?} vs {t:?}",
+        ex.hypot(ey)
+    );
 }
