@@ -6,6 +6,7 @@
 //! same way, reap them without losing their CPU time, and stop them in an order that lets the
 //! recorder read every sample before its publisher goes away.
 
+use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
@@ -15,7 +16,6 @@ use nix::sys::signal::{Signal, kill};
 use nix::sys::wait::{Id, WaitPidFlag, waitid};
 use nix::unistd::Pid;
 use serde::Serialize;
-use uwbnav_node::domain_prefix;
 use uwbnav_node::iceoryx2::port::listener::Listener;
 use uwbnav_node::iceoryx2::prelude::ipc;
 use uwbnav_node::{Input, Ipc, Output};
@@ -60,6 +60,22 @@ fn stat_seconds(pid: u32) -> Option<f64> {
     Some(ticks / hz)
 }
 
+/// A signal's name (`SIGKILL`), or its number where it has none.
+pub fn signal_name(sig: i32) -> String {
+    nix::sys::signal::Signal::try_from(sig)
+        .map(|s| s.as_str().to_string())
+        .unwrap_or_else(|_| format!("signal {sig}"))
+}
+
+/// How a process ended: `exited with code 2`, `killed by SIGKILL`, or `running`.
+pub fn describe_end(exit: Option<i32>, signal: Option<i32>) -> String {
+    match (signal, exit) {
+        (Some(s), _) => format!("killed by {}", signal_name(s)),
+        (None, Some(c)) => format!("exited with code {c}"),
+        (None, None) => "running".into(),
+    }
+}
+
 /// One process of the run.
 #[derive(Debug, Clone, Serialize)]
 pub struct ProcessReport {
@@ -76,6 +92,8 @@ pub struct ProcessReport {
     pub cpu_run_s: f64,
     /// Exit code (-1 when killed by a signal).
     pub exit_code: i32,
+    /// The signal that ended it (`SIGKILL`, `SIGSEGV`, ...), when one did.
+    pub signal: Option<String>,
     /// SIGKILL was needed.
     pub killed: bool,
     /// Times it was restarted by the launcher's supervision.
@@ -99,6 +117,7 @@ impl Proc {
                 None => self.cpu_s,
             },
             exit_code: self.exit.unwrap_or(-1),
+            signal: self.signal.map(signal_name),
             killed: self.killed,
             restarts: self.restarts,
         }
@@ -131,6 +150,7 @@ impl Proc {
         self.pid = n.pid;
         self.cpu_s = 0.0;
         self.exit = None;
+        self.signal = None;
         self.killed = false;
         self.restarts += 1;
         self.restart_at = None;
@@ -149,6 +169,8 @@ pub struct Proc {
     pub cpu_s: f64,
     /// Exit code once reaped (-1 when killed by a signal).
     pub exit: Option<i32>,
+    /// The signal that killed it, once reaped (None when it exited).
+    pub signal: Option<i32>,
     /// SIGKILL was needed.
     pub killed: bool,
     /// CPU time at the start and the end of the measured run ([`Self::mark_start`]).
@@ -159,9 +181,23 @@ pub struct Proc {
     pub cpu_earlier_s: f64,
     /// When it is to be restarted.
     pub restart_at: Option<Instant>,
+    /// Supervision has given up on it and the run goes on without it (a recorder whose file
+    /// failed).
+    pub retired: bool,
 }
 
 impl Proc {
+    /// Note how a reaped process ended.
+    fn reaped(&mut self, status: std::process::ExitStatus) {
+        self.exit = Some(status.code().unwrap_or(-1));
+        self.signal = status.signal();
+    }
+
+    /// How it ended, for messages: `exited with code 2`, `killed by SIGKILL` (or `running`).
+    pub fn how_it_ended(&self) -> String {
+        describe_end(self.exit, self.signal)
+    }
+
     /// Reap the process if it has exited, reading its CPU time first (while a zombie).
     pub fn poll_exit(&mut self) -> Result<bool> {
         if self.exit.is_some() {
@@ -180,7 +216,7 @@ impl Proc {
                     self.cpu_s = c;
                 }
                 let status = self.child.wait().context("wait for a process")?;
-                self.exit = Some(status.code().unwrap_or(-1));
+                self.reaped(status);
                 Ok(true)
             }
         }
@@ -203,10 +239,14 @@ pub struct Spec {
 /// cannot be). Standard output goes nowhere; standard error is the user's.
 pub fn start(dir: &Path, specs: &[Spec], who: &str) -> Result<Vec<Proc>> {
     let mut procs = Vec::new();
+    let runtime = uwbnav_node::domain::runtime_dir()?;
     for spec in specs {
         let exe = spec.program.clone().unwrap_or_else(|| dir.join(spec.role));
         let child = std::process::Command::new(&exe)
             .args(&spec.args)
+            // it dies with this launcher, and finds the same private runtime directory
+            .env(uwbnav_node::PARENT_PID_ENV, std::process::id().to_string())
+            .env(uwbnav_node::domain::RUNTIME_DIR_ENV, &runtime)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())
@@ -230,11 +270,13 @@ pub fn start(dir: &Path, specs: &[Spec], who: &str) -> Result<Vec<Proc>> {
             pid,
             cpu_s: 0.0,
             exit: None,
+            signal: None,
             killed: false,
             cpu_marks: None,
             restarts: 0,
             cpu_earlier_s: 0.0,
             restart_at: None,
+            retired: false,
         });
     }
     Ok(procs)
@@ -273,7 +315,7 @@ pub fn stop_all(procs: &mut [Proc]) {
                     if p.exit.is_none()
                         && let Ok(s) = p.child.wait()
                     {
-                        p.exit = Some(s.code().unwrap_or(-1));
+                        p.reaped(s);
                     }
                 }
             }
@@ -283,34 +325,12 @@ pub fn stop_all(procs: &mut [Proc]) {
     }
 }
 
-/// Remove whatever files the domain left in /dev/shm and under /tmp/iceoryx2 (only once
-/// every process of the domain is gone: they carry the domain's prefix in their names).
-/// Returns the files removed other than iceoryx2's persistent node counter (`global_mgmt`):
-/// after a clean run there are none, the processes removed their own.
+/// Remove whatever files the domain left in shared memory and under iceoryx2's root (only
+/// once every process of the domain is gone). Returns the files removed other than
+/// iceoryx2's persistent node counter (`global_mgmt`): after a clean run there are none, the
+/// processes removed their own.
 pub fn remove_domain_files(domain: &str) -> Vec<String> {
-    let mut removed = Vec::new();
-    let prefix = domain_prefix(domain);
-    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
-    while let Some(d) = dirs.pop() {
-        let Ok(entries) = std::fs::read_dir(&d) else {
-            continue;
-        };
-        for e in entries.flatten() {
-            let p = e.path();
-            let name = e.file_name().to_string_lossy().into_owned();
-            if e.file_type().is_ok_and(|t| t.is_dir()) {
-                if p.starts_with("/tmp/iceoryx2") {
-                    dirs.push(p);
-                }
-            } else if name.starts_with(&prefix) {
-                if !name.ends_with("global_mgmt") {
-                    removed.push(p.display().to_string());
-                }
-                let _ = std::fs::remove_file(&p);
-            }
-        }
-    }
-    removed
+    uwbnav_node::domain::remove_domain_files(domain)
 }
 
 /// Stop a run's processes in the order that loses nothing: every process but the recorder
@@ -373,11 +393,7 @@ pub fn connect(
             })?;
             for p in procs.iter_mut() {
                 if p.poll_exit()? {
-                    bail!(
-                        "{} exited with code {:?} while starting",
-                        p.role,
-                        p.exit.unwrap_or(-1)
-                    );
+                    bail!("{} {} while starting", p.role, p.how_it_ended());
                 }
             }
             if t0.elapsed() > CONNECT_TIMEOUT {

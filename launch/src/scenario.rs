@@ -26,7 +26,7 @@ pub fn file_for_children(file: Option<&Path>, scratch: &Path) -> Result<PathBuf>
         None if Path::new(DEFAULT_SCENARIO).is_file() => PathBuf::from(DEFAULT_SCENARIO),
         None => {
             let p = scratch.join("launch.toml");
-            std::fs::write(&p, BUILTIN).with_context(|| format!("cannot write {}", p.display()))?;
+            uwbnav_node::domain::write_private(&p, BUILTIN.as_bytes())?;
             p
         }
     };

@@ -184,6 +184,7 @@ fn run(args: &ChainArgs) -> Result<()> {
         &lf.pipeline.rt(role.counterpart()).unwrap_or_default(),
     );
     let wake = uwbnav_node::wake_strategy(&lf, role.counterpart());
+    uwbnav_node::bind_to_parent(role.name())?;
     let ipc = Ipc::new(&args.node.domain, role.name())?;
     let health = HealthReporter::new(&ipc, role.name())?;
     let s = Setup {

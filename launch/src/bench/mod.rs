@@ -230,9 +230,8 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
         )
     })?;
     uwbnav_node::init_logging();
-    let scratch = std::env::temp_dir().join(format!("uwbnav-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&scratch)
-        .with_context(|| format!("cannot create {}", scratch.display()))?;
+    let scratch = uwbnav_node::domain::runtime_dir()?.join(format!("bench-{}", std::process::id()));
+    uwbnav_node::domain::private_dir(&scratch)?;
     let r = (|| -> Result<Vec<StrategyFigures>> {
         let mut runs = Vec::new();
         for &wake in &wakes {
@@ -475,8 +474,10 @@ fn bare_chain(
     let socket_dir = scratch.join(format!("sockets-{domain}"));
     std::fs::create_dir_all(&socket_dir)
         .with_context(|| format!("cannot create {}", socket_dir.display()))?;
-    let r = run_chain(transport, file, lf, k, cycles, &domain, &socket_dir);
+    let lock = uwbnav_node::domain::DomainLock::acquire(&domain, &crate::launch::command_line())?;
+    let r = run_chain(transport, file, lf, k, cycles, &domain, &socket_dir, &lock);
     procs::remove_domain_files(&domain);
+    drop(lock);
     let _ = std::fs::remove_dir_all(&socket_dir);
     r
 }
@@ -490,8 +491,10 @@ fn run_chain(
     cycles: u32,
     domain: &str,
     socket_dir: &Path,
+    lock: &uwbnav_node::domain::DomainLock,
 ) -> Result<Run> {
     let ipc = Ipc::new(domain, "bench")?;
+    lock.tighten()?;
     // every service exists before a process opens it (as the launcher does); the data topics
     // are observed by polling, so that observing wakes no process (the pipeline's launcher
     // is woken by the commands only, as here)

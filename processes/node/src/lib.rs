@@ -13,10 +13,18 @@
 //!
 //! Domains: a domain name isolates one pipeline from every other on the machine. Its services
 //! are named `uwbnav/<domain>/<topic>` *and* live under the iceoryx2 prefix `uwbnav_<domain>_`,
-//! so their files in `/dev/shm` and `/tmp/iceoryx2` carry the domain in their names and two
-//! pipelines never share a service, a node list or a dead-node cleanup.
+//! so their files in `/dev/shm` and under iceoryx2's root carry the domain in their names and
+//! two pipelines never share a service, a node list or a dead-node cleanup. iceoryx2's root is
+//! the user's private runtime directory, and a launcher owns its domain exclusively: see
+//! [`domain`].
+//!
+//! Supervision: a process started by a launcher dies with it ([`bind_to_parent`]: the kernel
+//! sends SIGTERM when the launcher exits, however it exits), and a restarted process continues
+//! the seqs of its predecessor (`--seq-start TOPIC=N`, given by the launcher that observed
+//! them), so that a restart never looks like a publisher starting again from 0.
 #![deny(unsafe_code)]
 
+pub mod domain;
 pub mod rt;
 pub mod serial;
 pub mod wake;
@@ -81,6 +89,50 @@ pub struct NodeArgs {
     /// Seed of the process's random stream (default: the launch file's).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// The first seq of this process's publisher on TOPIC (repeatable): a restarted process
+    /// continues where its predecessor stopped (the launcher gives these).
+    #[arg(long = "seq-start", value_name = "TOPIC=N", value_parser = parse_seq_start)]
+    pub seq_start: Vec<(String, u64)>,
+}
+
+/// `TOPIC=N` of `--seq-start`.
+fn parse_seq_start(s: &str) -> std::result::Result<(String, u64), String> {
+    let (topic, n) = s
+        .split_once('=')
+        .ok_or_else(|| format!("expected TOPIC=N, got `{s}`"))?;
+    let n = n
+        .parse::<u64>()
+        .map_err(|e| format!("bad seq `{n}` in `{s}`: {e}"))?;
+    Ok((topic.to_string(), n))
+}
+
+/// Exit code of a recorder whose recording failed (disk full, an I/O error): it ran to the
+/// end without its file, and said why in its account. A launcher does not restart it.
+pub const EXIT_RECORDING_FAILED: u8 = 3;
+
+/// The environment variable by which a launcher tells its processes its pid, so that they die
+/// with it ([`bind_to_parent`]).
+pub const PARENT_PID_ENV: &str = "UWBNAV_LAUNCHER_PID";
+
+/// Die with the launcher: when the process was started by one (it names itself in
+/// [`PARENT_PID_ENV`]), ask the kernel for SIGTERM when the launcher exits (PR_SET_PDEATHSIG;
+/// iceoryx2's handler turns it into a clean shutdown: the planner's last command, the
+/// recorder's closed file), and exit at once if the launcher is already gone. Without a
+/// launcher (a process started by hand) it does nothing.
+pub fn bind_to_parent(role: &str) -> Result<()> {
+    let Some(parent) = std::env::var(PARENT_PID_ENV)
+        .ok()
+        .and_then(|p| p.parse::<i32>().ok())
+    else {
+        return Ok(());
+    };
+    nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
+        .map_err(|e| anyhow!("{role}: cannot ask to die with the launcher: {e}"))?;
+    // the launcher may have died before the request: then we were re-parented already
+    if nix::unistd::getppid().as_raw() != parent {
+        bail!("{role}: the launcher (pid {parent}) has exited");
+    }
+    Ok(())
 }
 
 impl NodeArgs {
@@ -102,11 +154,13 @@ pub fn wake_strategy(lf: &LaunchFile, role: &str) -> WakeStrategy {
 /// from it, and the iceoryx2 node in the domain.
 pub fn start(role: &str, args: &NodeArgs) -> Result<(LaunchFile, Ipc)> {
     init_logging();
+    bind_to_parent(role)?;
     let lf = args
         .load()
         .with_context(|| format!("{role}: cannot start"))?;
     rt::apply(role, &lf.pipeline.rt(role).unwrap_or_default());
-    let ipc = Ipc::new(&args.domain, role)?;
+    let mut ipc = Ipc::new(&args.domain, role)?;
+    ipc.seq_start = args.seq_start.iter().cloned().collect();
     tracing::info!(
         "{role} pid {} in domain {} (time scale {}, wake {})",
         std::process::id(),
@@ -217,6 +271,8 @@ sample!(
 pub struct Ipc {
     node: Node<ipc::Service>,
     domain: String,
+    /// The first seq of the publisher of each topic named (a restarted process's).
+    seq_start: std::collections::HashMap<String, u64>,
 }
 
 impl Ipc {
@@ -226,6 +282,12 @@ impl Ipc {
         let mut config = Config::default();
         config.global.prefix = FileName::new(domain_prefix(domain).as_bytes())
             .map_err(|e| anyhow!("domain prefix for `{domain}`: {e:?}"))?;
+        // the user's private directory, not the world-shared /tmp/iceoryx2/
+        let root = domain::iceoryx2_root()?;
+        let root_text = format!("{}/", root.display());
+        let root_path = iceoryx2::prelude::Path::new(root_text.as_bytes())
+            .map_err(|e| anyhow!("iceoryx2 root {root_text}: {e:?}"))?;
+        config.global.set_root_path(&root_path);
         let node = NodeBuilder::new()
             .name(&NodeName::new(role).map_err(|e| anyhow!("node name `{role}`: {e:?}"))?)
             .config(&config)
@@ -235,6 +297,7 @@ impl Ipc {
         Ok(Self {
             node,
             domain: domain.to_string(),
+            seq_start: Default::default(),
         })
     }
 
@@ -325,7 +388,7 @@ impl Ipc {
         Ok(Output {
             publisher,
             notifier,
-            seq: 0,
+            seq: self.seq_start.get(topic).copied().unwrap_or(0),
             _ps: ps,
             _ev: ev,
         })

@@ -365,6 +365,7 @@ fn run(cli: Cli) -> Result<()> {
         .unwrap_or(0);
     let (time_span, epoch_span) = (last_stamp - first_stamp + 1_000_000_000, max_epoch + 1);
 
+    uwbnav_node::bind_to_parent(ROLE)?;
     let ipc = Ipc::new(&cli.domain, ROLE)?;
     let mut out = Outputs {
         range: ipc.publisher(TOPIC_UWB_RANGE)?,

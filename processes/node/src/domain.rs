@@ -1,0 +1,394 @@
+//! Owning a domain on a shared computer: one private directory per user, an exclusive lock
+//! per domain, and no file any other local user may write.
+//!
+//! Why: a robot computer is shared (a second engineer's shell, a replay started by mistake, a
+//! service account). A pipeline that another process can join, a scratch file another user
+//! can swap for a symlink, or a shared-memory segment anyone may write would let them drive
+//! the robot or stop it. So:
+//!
+//! - **The runtime directory** ([`runtime_dir`]) holds everything of the user's pipelines
+//!   that is not shared memory: `$UWBNAV_RUNTIME_DIR` when set (the launchers set it for
+//!   their children, so that every process of a pipeline agrees), else
+//!   `$XDG_RUNTIME_DIR/uwbnav`, else `/run/uwbnav` for root, else `<tmp>/uwbnav-<uid>`. It is
+//!   created mode 0700 and checked after creation ([`private_dir`]): a real directory, not a
+//!   symlink, owned by the user, no access for group or others. One that fails the check is
+//!   refused, naming its owner and mode.
+//! - **iceoryx2's root** (its node registry, service descriptions, event sockets) is
+//!   `<runtime>/iceoryx2/`, not the world-shared `/tmp/iceoryx2/` ([`Ipc`](crate::Ipc) sets it).
+//!   Its shared-memory segments are in `/dev/shm` (POSIX shared memory has no other place)
+//!   under the domain's prefix, and iceoryx2 creates them owner-only, except its global
+//!   management segment (the node counter), which it creates writable by everyone: the domain
+//!   owner makes it owner-only at once ([`DomainLock::tighten`]).
+//! - **A domain is owned** ([`DomainLock::acquire`]): a launcher takes an exclusive `flock`
+//!   on `<runtime>/<domain>.lock` before any iceoryx2 port of the domain exists and writes
+//!   its pid and command line into it. The lock's file descriptor is inherited by every
+//!   process it starts, so the lock is released only when the last process of the pipeline
+//!   has exited, however the launcher ended. A second launcher is refused at once, naming the
+//!   owner. A lock whose holders are all gone is simply free (the kernel releases it); the
+//!   new owner then removes whatever the dead pipeline left of the domain in shared memory.
+//!   The lock file itself is never removed: removing a lock file while another process waits
+//!   on it would let two owners lock two different files.
+//! - Before it starts, the owner refuses a domain of which a file in `/dev/shm` belongs to
+//!   another user, naming the file and its owner.
+//! - Scratch files are written through [`write_private`]: created mode 0600 and never
+//!   through a symlink.
+
+use std::fs::File;
+use std::io::Write;
+use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt, PermissionsExt};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use nix::fcntl::{FcntlArg, FdFlag, Flock, FlockArg, OFlag};
+
+use crate::{check_domain, domain_prefix};
+
+/// The environment variable that names the runtime directory (set by the launchers for
+/// every process they start).
+pub const RUNTIME_DIR_ENV: &str = "UWBNAV_RUNTIME_DIR";
+
+/// Where POSIX shared memory lives on Linux.
+pub const SHM_DIR: &str = "/dev/shm";
+
+/// How long [`DomainLock::acquire`] waits for the processes of a pipeline whose launcher has
+/// died (they are told to stop when it dies, and take a moment to exit).
+const ORPHAN_GRACE: Duration = Duration::from_secs(3);
+
+/// The effective user id.
+fn euid() -> u32 {
+    nix::unistd::geteuid().as_raw()
+}
+
+/// A user's name for messages (`uid 1234` when it has none).
+pub fn user_name(uid: u32) -> String {
+    match nix::unistd::User::from_uid(nix::unistd::Uid::from_raw(uid)) {
+        Ok(Some(u)) => format!("{} (uid {uid})", u.name),
+        _ => format!("uid {uid}"),
+    }
+}
+
+/// The user's runtime directory for uwbnav (see the module docs), created and checked.
+pub fn runtime_dir() -> Result<PathBuf> {
+    let dir = if let Some(d) = std::env::var_os(RUNTIME_DIR_ENV).filter(|d| !d.is_empty()) {
+        PathBuf::from(d)
+    } else if let Some(x) = std::env::var_os("XDG_RUNTIME_DIR")
+        .map(PathBuf::from)
+        .filter(|x| x.is_absolute() && is_private_dir_of_ours(x))
+    {
+        x.join("uwbnav")
+    } else if euid() == 0 {
+        PathBuf::from("/run/uwbnav")
+    } else {
+        std::env::temp_dir().join(format!("uwbnav-{}", euid()))
+    };
+    private_dir(&dir)?;
+    Ok(dir)
+}
+
+/// `dir` is a real directory of ours that no one else may write into.
+fn is_private_dir_of_ours(dir: &Path) -> bool {
+    std::fs::symlink_metadata(dir)
+        .is_ok_and(|m| m.file_type().is_dir() && m.uid() == euid() && m.mode() & 0o022 == 0)
+}
+
+/// Create `dir` (mode 0700) if it is missing, and check it: a directory, not a symlink, owned
+/// by the user, no permissions for group or others (a directory of ours with looser ones is
+/// tightened). Anything else is refused with its owner and mode.
+pub fn private_dir(dir: &Path) -> Result<()> {
+    match std::fs::DirBuilder::new().mode(0o700).create(dir) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => {
+            return Err(e).with_context(|| format!("cannot create {}", dir.display()));
+        }
+    }
+    let m = std::fs::symlink_metadata(dir)
+        .with_context(|| format!("cannot inspect {}", dir.display()))?;
+    if m.file_type().is_symlink() {
+        bail!(
+            "{} is a symbolic link (owned by {}): refusing to use it as uwbnav's private \
+             directory; remove it, or set {RUNTIME_DIR_ENV} to a directory of your own",
+            dir.display(),
+            user_name(m.uid())
+        );
+    }
+    if !m.file_type().is_dir() {
+        bail!("{} exists and is not a directory", dir.display());
+    }
+    if m.uid() != euid() {
+        bail!(
+            "{} belongs to {}, not to you ({}): refusing to use another user's directory \
+             (mode {:o}); remove it, or set {RUNTIME_DIR_ENV} to a directory of your own",
+            dir.display(),
+            user_name(m.uid()),
+            user_name(euid()),
+            m.mode() & 0o7777
+        );
+    }
+    if m.mode() & 0o077 != 0 {
+        std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))
+            .with_context(|| format!("cannot make {} private (chmod 700)", dir.display()))?;
+    }
+    Ok(())
+}
+
+/// Write `bytes` to `path`, a file of a private directory: created mode 0600 (truncated if it
+/// exists), never through a symbolic link.
+pub fn write_private(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .custom_flags(OFlag::O_NOFOLLOW.bits())
+        .open(path)
+        .with_context(|| {
+            format!(
+                "cannot write {} (it may be a symbolic link)",
+                path.display()
+            )
+        })?;
+    f.write_all(bytes)
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The private scratch directory of `domain` (`<runtime>/<domain>`), created and checked.
+pub fn scratch_dir(domain: &str) -> Result<PathBuf> {
+    check_domain(domain)?;
+    let d = runtime_dir()?.join(domain);
+    private_dir(&d)?;
+    Ok(d)
+}
+
+/// iceoryx2's root directory (`<runtime>/iceoryx2/`), created and checked.
+pub fn iceoryx2_root() -> Result<PathBuf> {
+    let d = runtime_dir()?.join("iceoryx2");
+    private_dir(&d)?;
+    Ok(d)
+}
+
+/// The files a domain has in shared memory and under iceoryx2's root (they carry the
+/// domain's prefix in their names).
+pub fn domain_files(domain: &str) -> Vec<PathBuf> {
+    let prefix = domain_prefix(domain);
+    let mut out = Vec::new();
+    // /dev/shm: the segments themselves, no subdirectories; iceoryx2's root: all of it
+    let mut dirs = vec![(PathBuf::from(SHM_DIR), false)];
+    if let Ok(root) = iceoryx2_root() {
+        dirs.push((root, true));
+    }
+    while let Some((d, recurse)) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                if recurse {
+                    dirs.push((p, true));
+                }
+            } else if e.file_name().to_string_lossy().starts_with(&prefix) {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+/// The shared-memory files of `domain` that belong to another user: (file, owner).
+pub fn foreign_files(domain: &str) -> Vec<(PathBuf, u32)> {
+    domain_files(domain)
+        .into_iter()
+        .filter_map(|p| {
+            let m = std::fs::symlink_metadata(&p).ok()?;
+            (m.uid() != euid()).then_some((p, m.uid()))
+        })
+        .collect()
+}
+
+/// Remove every file of `domain` in shared memory and under iceoryx2's root: only when no
+/// process of the domain is alive (the lock holder's job). Returns the files removed, other
+/// than iceoryx2's persistent node counter (`global_mgmt`, which outlives a clean run).
+pub fn remove_domain_files(domain: &str) -> Vec<String> {
+    let mut removed = Vec::new();
+    for p in domain_files(domain) {
+        let name = p.display().to_string();
+        if std::fs::remove_file(&p).is_ok() && !name.ends_with("global_mgmt") {
+            removed.push(name);
+        }
+    }
+    removed
+}
+
+/// The exclusive ownership of a domain (see the module docs). Dropping it releases the
+/// launcher's hold; the processes it started hold the lock until they exit.
+#[derive(Debug)]
+pub struct DomainLock {
+    domain: String,
+    path: PathBuf,
+    _lock: Flock<File>,
+}
+
+impl DomainLock {
+    /// Take `domain` for the command `what` (e.g. `uwbnav launch ...`): at once, or refuse
+    /// naming the owner. A pipeline whose launcher has died but whose processes are still
+    /// exiting is waited for (up to 3 s). Once taken, whatever a dead pipeline of the domain
+    /// left is removed; a domain with shared-memory files of another user is refused.
+    pub fn acquire(domain: &str, what: &str) -> Result<Self> {
+        check_domain(domain)?;
+        let runtime = runtime_dir()?;
+        let path = runtime.join(format!("{domain}.lock"));
+        let t0 = Instant::now();
+        let lock = loop {
+            let file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .mode(0o600)
+                .custom_flags(OFlag::O_NOFOLLOW.bits())
+                .open(&path)
+                .with_context(|| {
+                    format!(
+                        "cannot open the lock of domain {domain}, {} (it may be a symbolic link)",
+                        path.display()
+                    )
+                })?;
+            let m = file.metadata()?;
+            if m.uid() != euid() || !m.file_type().is_file() {
+                bail!(
+                    "the lock of domain {domain}, {}, belongs to {}: refusing it",
+                    path.display(),
+                    user_name(m.uid())
+                );
+            }
+            match Flock::lock(file, FlockArg::LockExclusiveNonblock) {
+                Ok(l) => break l,
+                Err((_, nix::errno::Errno::EWOULDBLOCK)) => {
+                    let owner = std::fs::read_to_string(&path).unwrap_or_default();
+                    let owner_pid = owner
+                        .lines()
+                        .find_map(|l| l.strip_prefix("pid "))
+                        .and_then(|p| p.trim().parse::<i32>().ok());
+                    let owner_alive = owner_pid.is_some_and(pid_alive);
+                    if !owner_alive && t0.elapsed() < ORPHAN_GRACE {
+                        // its processes are exiting: they were told when their launcher died
+                        std::thread::sleep(Duration::from_millis(20));
+                        continue;
+                    }
+                    let command = owner
+                        .lines()
+                        .find_map(|l| l.strip_prefix("command "))
+                        .unwrap_or("?")
+                        .trim()
+                        .to_string();
+                    let who = match owner_pid {
+                        Some(pid) if owner_alive => format!("pid {pid} ({command})"),
+                        Some(pid) => format!(
+                            "the processes of pid {pid} ({command}), which has exited: {}",
+                            holders(&path).join(", ")
+                        ),
+                        None => "another process".to_string(),
+                    };
+                    bail!(
+                        "domain {domain} is in use by {who}: refusing to join a live pipeline; \
+                         choose another --domain, or stop that run first"
+                    );
+                }
+                Err((_, e)) => {
+                    return Err(e).with_context(|| format!("cannot lock {}", path.display()));
+                }
+            }
+        };
+        // every process started from here on holds the lock too (the launcher may die first)
+        nix::fcntl::fcntl(&*lock, FcntlArg::F_SETFD(FdFlag::empty()))
+            .context("cannot let the pipeline's processes inherit the domain lock")?;
+        let mut text = format!("pid {}\ncommand {what}\n", std::process::id());
+        text.truncate(4096);
+        {
+            let mut f: &File = &lock;
+            f.set_len(0)?;
+            f.write_all(text.as_bytes())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+        let foreign = foreign_files(domain);
+        if let Some((file, uid)) = foreign.first() {
+            bail!(
+                "domain {domain}: {} belongs to {}, not to you: refusing a domain whose shared \
+                 memory another user can control ({} such file(s)); choose another --domain",
+                file.display(),
+                user_name(*uid),
+                foreign.len()
+            );
+        }
+        // no process of the domain is alive (each would hold the lock): what is there is stale
+        let stale = remove_domain_files(domain);
+        if !stale.is_empty() {
+            eprintln!(
+                "uwbnav: domain {domain}: removed {} file(s) a dead pipeline left",
+                stale.len()
+            );
+        }
+        Ok(Self {
+            domain: domain.to_string(),
+            path,
+            _lock: lock,
+        })
+    }
+
+    /// The domain.
+    pub fn domain(&self) -> &str {
+        &self.domain
+    }
+
+    /// The lock file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Make the domain's shared memory owner-only: iceoryx2 creates its global management
+    /// segment writable by every user. Called by the owner right after it created its own
+    /// node (before any other process of the domain starts).
+    pub fn tighten(&self) -> Result<()> {
+        for p in domain_files(&self.domain) {
+            let Ok(m) = std::fs::symlink_metadata(&p) else {
+                continue;
+            };
+            if m.file_type().is_file() && m.mode() & 0o077 != 0 {
+                std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600))
+                    .with_context(|| format!("cannot make {} owner-only", p.display()))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A process with this pid exists.
+fn pid_alive(pid: i32) -> bool {
+    pid > 0 && nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), None).is_ok()
+}
+
+/// The processes that have `path` open (from /proc), as `pid (name)`.
+fn holders(path: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let Ok(procs) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for p in procs.flatten() {
+        let Ok(pid) = p.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(fds) = std::fs::read_dir(p.path().join("fd")) else {
+            continue;
+        };
+        if fds
+            .flatten()
+            .any(|fd| std::fs::read_link(fd.path()).is_ok_and(|l| l == path))
+        {
+            let name = std::fs::read_to_string(p.path().join("comm")).unwrap_or_default();
+            out.push(format!("pid {pid} ({})", name.trim()));
+        }
+    }
+    out
+}
