@@ -65,8 +65,11 @@ const STUCK_TIMEOUT: Duration = Duration::from_secs(10);
 /// Run the pipeline of a launch file as separate processes over iceoryx2.
 ///
 /// Simulated time runs `--time-scale` times faster than real time. The run ends when the
-/// planner reports the goal reached (exit code 0), at its step limit or at `--duration`
-/// (exit code 1), on Ctrl-C (exit code 130), or when a process fails (exit code 2).
+/// planner reports the goal reached (exit code 0; 3 when the goal was reached but the
+/// recording is incomplete: disk full, an I/O error, a recorder that kept failing), at its
+/// step limit or at `--duration` (exit code 1), on Ctrl-C (exit code 130), or when a process
+/// fails (exit code 2). The domain is owned by the run: a second launch or a replay into it is
+/// refused (exit code 2) while any process of this one is alive.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Launch file (TOML). Default: launch/hall-40m.toml, or the built-in copy of it.
@@ -116,6 +119,12 @@ pub struct RecorderStats {
     pub channel_full: u64,
     /// Messages written, derived ones (sys/latency, the ROS mirrors) included.
     pub messages: u64,
+    /// Why the recording stopped early (the writer's own error), when it did.
+    #[serde(default)]
+    pub error: Option<String>,
+    /// Pipeline time of the last sample handed to the writer before it failed, s.
+    #[serde(default)]
+    pub stopped_at_s: Option<f64>,
 }
 
 /// A run of estimates flagged by the uwb deadline: when the estimator reported it.
@@ -194,10 +203,25 @@ pub struct Summary {
     pub recorded: BTreeMap<String, TopicRecord>,
     /// Times the recorder's hand-over channel was full.
     pub recorder_channel_full: u64,
+    /// Why the recording is incomplete (the writer's own error, or a recorder that kept
+    /// failing), when it is: the mission went on without it.
+    pub recording_error: Option<String>,
     /// The latency records behind `latency_us` (for `uwbnav bench`, which pools runs; not in
     /// the JSON).
     #[serde(skip)]
     pub latency_records: Vec<uwbnav_recording::LatencyRecord>,
+}
+
+impl Observed {
+    /// Note the seq of a sample of `role` on `topic`.
+    fn saw(&mut self, topic: &'static str, role: &str, seq: u64) {
+        match self.last_seq.get_mut(&(topic, role.to_string())) {
+            Some(s) => *s = (*s).max(seq),
+            None => {
+                self.last_seq.insert((topic, role.to_string()), seq);
+            }
+        }
+    }
 }
 
 /// What the launcher observes on the topics.
@@ -214,6 +238,9 @@ struct Observed {
     step_limit: bool,
     /// The last health sample of each process incarnation, by (role, pid).
     health: BTreeMap<(String, u32), Health>,
+    /// The last seq seen of each publisher, by (topic, role): a restarted process continues
+    /// from there.
+    last_seq: HashMap<(&'static str, String), u64>,
     health_pids: std::collections::BTreeSet<u32>,
     last_step: u32,
 }
@@ -227,11 +254,18 @@ pub fn main(args: Args) -> Result<ExitCode> {
         std::fs::write(p, format!("{json}\n"))
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
+    let recording_failed = summary.recording_error.is_some();
+    // a failed recording is reported as such (exit 3), not as a failed process
     let clean = summary
         .processes
         .iter()
+        .filter(|p| !(recording_failed && p.name == "recorder"))
         .all(|p| p.exit_code == 0 && !p.killed);
     Ok(match summary.ended.as_str() {
+        "goal" if clean && recording_failed => {
+            eprintln!("uwbnav launch: the goal was reached; the recording is incomplete");
+            ExitCode::from(EXIT_RECORDING_INCOMPLETE)
+        }
         "goal" if clean => ExitCode::SUCCESS,
         "goal" => {
             eprintln!("uwbnav launch: the goal was reached but a process did not exit cleanly");
@@ -242,6 +276,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
         _ => ExitCode::from(2),
     })
 }
+
+/// Exit code of a launch or a replay that did its job but whose recording is incomplete.
+pub const EXIT_RECORDING_INCOMPLETE: u8 = 3;
 
 /// Run a launch and return its summary (not printed) and where its launch file came from;
 /// `uwbnav bench latency` measures the pipeline through this too.
@@ -263,9 +300,9 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
     if !lf.is_simulated() {
         check_real_sources(&lf, &source, args.time_scale)?;
     }
-    let scratch = std::env::temp_dir().join(format!("uwbnav-{domain}"));
-    std::fs::create_dir_all(&scratch)
-        .with_context(|| format!("cannot create {}", scratch.display()))?;
+    // the domain is ours before any port of it exists, until our last process has exited
+    let lock = uwbnav_node::domain::DomainLock::acquire(&domain, &command_line())?;
+    let scratch = uwbnav_node::domain::scratch_dir(&domain)?;
     let launch_file = scenario::file_for_children(args.file.as_deref(), &scratch)?;
     let exe = std::env::current_exe().context("cannot find the uwbnav executable")?;
     let dir = exe
@@ -296,9 +333,11 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
         &dir,
         record.as_deref(),
         &scratch,
+        &lock,
     );
     let leftover = procs::remove_domain_files(&domain);
     let _ = std::fs::remove_dir_all(&scratch);
+    drop(lock);
     let mut summary = result?;
     summary.leftover_files = leftover;
     Ok((summary, source))
@@ -316,8 +355,11 @@ fn run(
     dir: &Path,
     record: Option<&Path>,
     scratch: &Path,
+    lock: &uwbnav_node::domain::DomainLock,
 ) -> Result<Summary> {
     let ipc = Ipc::new(domain, "launcher")?;
+    // iceoryx2 made its node counter writable by everyone: ours alone, before anyone joins
+    lock.tighten()?;
     // create every service of the domain before any process opens it, and subscribe
     // only the commands and the health wake the launcher: the pipeline's own hops notify no
     // listener of the launcher (each listener costs the publisher a datagram per sample)
@@ -416,6 +458,7 @@ fn run(
     let mut parts: Vec<PathBuf> = record.map(Path::to_path_buf).into_iter().collect();
     let mut ended: Option<String> = None;
     let mut failure: Option<anyhow::Error> = None;
+    let mut recording_error: Option<String> = None;
     let mut last_truth_at = Instant::now();
     let mut last_status = Instant::now();
     let run_result = uwbnav_node::wait_loop(&waitset, |id| {
@@ -423,19 +466,23 @@ fn run(
             let n_truth = obs.truth.len();
             truth.poll(|t| {
                 obs.truth.push((t.header.stamp_ns, t.x, t.y, t.theta));
+                obs.saw(TOPIC_GROUND_TRUTH, "robot-sim", t.header.seq);
             })?;
             if obs.truth.len() > n_truth {
                 last_truth_at = Instant::now();
             }
             ranges.poll(|r| {
                 obs.ranges.insert(r.header.seq, r);
+                obs.saw(TOPIC_UWB_RANGE, "uwb-reader", r.header.seq);
             })?;
-            odo.poll(|_| {})?;
+            odo.poll(|o| obs.saw(TOPIC_WHEEL_ODOMETRY, "encoder-reader", o.header.seq))?;
             ests.poll(|e| {
                 obs.est_by_seq.insert(e.header.seq, e);
                 obs.estimates.push(e);
+                obs.saw(TOPIC_POSE_ESTIMATE, "obf-estimator", e.header.seq);
             })?;
             cmds.drain(&l_cmd, |c| {
+                obs.saw(TOPIC_PLANNER_COMMAND, "apf-planner", c.header.seq);
                 obs.commands += 1;
                 obs.command_list.push(c);
                 if c.hold_reason != hold_reason::NONE {
@@ -451,17 +498,27 @@ fn run(
                 }
             })?;
             let mut sim_ready = false;
+            let mut recorder_degraded = false;
             health.drain(&l_health, |h| {
                 obs.health_pids.insert(h.pid);
-                sim_ready |= h.state == health_state::READY && name_str(&h.process) == "robot-sim";
-                obs.health.insert((name_str(&h.process), h.pid), h);
+                let name = name_str(&h.process);
+                sim_ready |= h.state == health_state::READY && name == "robot-sim";
+                recorder_degraded |= h.state == health_state::DEGRADED && name == "recorder";
+                obs.saw(TOPIC_HEALTH, &name, h.header.seq);
+                obs.health.insert((name, h.pid), h);
             })?;
+            if recorder_degraded && recording_error.is_none() {
+                // the file failed: the writer's own error, once; the mission goes on
+                let e = recording_failure(&stats_path);
+                eprintln!("uwbnav launch: {e}; the mission goes on without recording");
+                recording_error = Some(e);
+            }
             if sim_ready && restarted_sim {
                 // a restarted robot-sim waits for the start signal, like the first
                 restarted_sim = false;
                 procs::send_start(&mut control)?;
             }
-            prog.poll(|_| {})?;
+            prog.poll(|p| obs.saw(TOPIC_PROGRESS, &name_str(&p.process), p.header.seq))?;
             if id.has_event_from(&g_tick) {
                 ticks += 1;
             }
@@ -472,30 +529,57 @@ fn run(
                     if ended.is_some() {
                         break;
                     }
-                    if p.restart_at.is_none() && p.poll_exit()? {
+                    if p.restart_at.is_none() && !p.retired && p.poll_exit()? {
                         let rt = lf.pipeline.rt(p.role).unwrap_or_default();
                         let code = p.exit.unwrap_or(-1);
+                        let how = p.how_it_ended();
                         let allowed = match rt.restart {
                             RestartPolicy::Never => false,
                             RestartPolicy::OnFailure => code != 0,
                             RestartPolicy::Always => true,
                         };
-                        if allowed && p.restarts < rt.max_restarts {
+                        if p.role == "recorder"
+                            && code == i32::from(uwbnav_node::EXIT_RECORDING_FAILED)
+                        {
+                            // its file failed and it said why: another one would fail too
+                            p.retired = true;
+                            if recording_error.is_none() {
+                                let e = recording_failure(&stats_path);
+                                eprintln!(
+                                    "uwbnav launch: {e}; the mission goes on without recording"
+                                );
+                                recording_error = Some(e);
+                            }
+                        } else if allowed && p.restarts < rt.max_restarts {
                             let backoff =
                                 (u64::from(rt.restart_backoff_ms) << p.restarts.min(5)).min(2000);
                             p.restart_at = Some(Instant::now() + Duration::from_millis(backoff));
                             eprintln!(
-                                "uwbnav launch: {} (pid {}) exited with code {code}: restart {} \
-                                 of at most {} in {backoff} ms",
+                                "uwbnav launch: {} (pid {}) {how}: restart {} of at most {} in \
+                                 {backoff} ms",
                                 p.role,
                                 p.pid,
                                 p.restarts + 1,
                                 rt.max_restarts
                             );
+                        } else if p.role == "recorder" {
+                            // a recorder that keeps dying never stops the robot
+                            p.retired = true;
+                            let e = format!(
+                                "recording stopped at {:.1} s: the recorder {how}{}",
+                                obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
+                                if allowed {
+                                    format!(" (after {} restarts)", p.restarts)
+                                } else {
+                                    String::new()
+                                }
+                            );
+                            eprintln!("uwbnav launch: {e}; the mission goes on without recording");
+                            recording_error.get_or_insert(e);
                         } else {
                             ended = Some("process-exited".into());
                             failure = Some(anyhow!(
-                                "{} exited with code {code} during the run{}",
+                                "{} {how} during the run{}",
                                 p.role,
                                 if allowed {
                                     format!(" (after {} restarts)", p.restarts)
@@ -514,6 +598,13 @@ fn run(
                             Err(e) => eprintln!("uwbnav launch: {e:#}"),
                         }
                         let mut spec = specs[i].clone();
+                        // its publishers continue their seqs: a restart is no new publisher
+                        for ((topic, role), seq) in &obs.last_seq {
+                            if role == p.role {
+                                spec.args.push("--seq-start".into());
+                                spec.args.push(format!("{topic}={}", seq + 1));
+                            }
+                        }
                         match p.role {
                             "robot-sim" => {
                                 if let Some(&(t, x, y, th)) = obs.truth.last() {
@@ -612,10 +703,38 @@ fn run(
             obs.health.insert((name_str(&h.process), h.pid), h);
         })
     })?;
-    let last_part = parts.last().cloned();
-    let stats = match (record, &last_part) {
-        (Some(_), Some(part)) => Some(read_recorder_stats(&stats_path, part)?),
-        _ => None,
+    // no empty part is left behind: a part without a complete chunk holds nothing
+    parts.retain(|p| {
+        if p.exists() && uwbnav_recording::holds_nothing(p) {
+            let _ = std::fs::remove_file(p);
+        }
+        p.exists()
+    });
+    let stats = match record {
+        Some(path) => match read_recorder_stats(&stats_path, path) {
+            Ok(s) => {
+                if let Some(e) = &s.error
+                    && recording_error.is_none()
+                {
+                    let e = format!(
+                        "recording stopped at {:.1} s: {e}",
+                        s.stopped_at_s.unwrap_or(0.0)
+                    );
+                    eprintln!("uwbnav launch: {e}");
+                    recording_error = Some(e);
+                }
+                Some(s)
+            }
+            Err(e) => {
+                let e = format!("{e:#}");
+                if recording_error.is_none() {
+                    eprintln!("uwbnav launch: {e}");
+                }
+                recording_error.get_or_insert(e);
+                None
+            }
+        },
+        None => None,
     };
     if let Some(e) = failure {
         return Err(e);
@@ -635,9 +754,10 @@ fn run(
         // a restarted recorder: account for the parts together, the gap between them
         // counted as lost
         summary.recorded = parts_account(&parts)?;
-        summary.recording = parts.first().map(|p| p.display().to_string());
     }
+    summary.recording = parts.first().map(|p| p.display().to_string());
     summary.recording_parts = parts.iter().map(|p| p.display().to_string()).collect();
+    summary.recording_error = recording_error;
     Ok(summary)
 }
 
@@ -701,6 +821,25 @@ fn check_real_sources(lf: &LaunchFile, source: &str, time_scale: f64) -> Result<
         }
     }
     Ok(())
+}
+
+/// `recording stopped at 3.1 s: <the writer's own error>`, from the recorder's account (which
+/// it writes at once when its file fails).
+pub(crate) fn recording_failure(stats: &Path) -> String {
+    let account = std::fs::read_to_string(stats)
+        .ok()
+        .and_then(|t| serde_json::from_str::<RecorderStats>(&t).ok());
+    match account.and_then(|a| Some((a.error?, a.stopped_at_s))) {
+        Some((e, at)) => format!("recording stopped at {:.1} s: {e}", at.unwrap_or(0.0)),
+        None => "recording stopped: the recorder failed without an account (see its messages \
+                 above)"
+            .into(),
+    }
+}
+
+/// This command's line, for the domain lock (who owns a domain).
+pub(crate) fn command_line() -> String {
+    std::env::args().collect::<Vec<_>>().join(" ")
 }
 
 /// The recorder's account of the run, written when it exits.
@@ -889,6 +1028,7 @@ fn summarise(
         recording_parts: Vec::new(),
         recorded: stats.as_ref().map(|s| s.topics.clone()).unwrap_or_default(),
         recorder_channel_full: stats.map_or(0, |s| s.channel_full),
+        recording_error: None,
         latency_records: records,
     })
 }
@@ -950,17 +1090,28 @@ fn print_summary(s: &Summary, source: &str) {
                 );
             }
         }
+        None if s.recording_error.is_some() => println!("recording       none"),
         None => println!("recording       none (--no-record)"),
+    }
+    if let Some(e) = &s.recording_error {
+        println!("  INCOMPLETE: {e}");
     }
     for p in &s.processes {
         println!(
-            "  {:<15} pid {:<8} cpu {:.3} s ({:.2} % of a core per simulated s)  exit {}{}{}",
+            "  {:<15} pid {:<8} cpu {:.3} s ({:.2} % of a core per simulated s)  {}{}{}",
             p.name,
             p.pid,
             p.cpu_s,
             100.0 * p.cpu_per_sim_s,
-            p.exit_code,
-            if p.killed { " (killed)" } else { "" },
+            match &p.signal {
+                Some(sig) => format!("killed by {sig}"),
+                None => format!("exit {}", p.exit_code),
+            },
+            if p.killed {
+                " (SIGKILL after SIGTERM)"
+            } else {
+                ""
+            },
             match p.restarts {
                 0 => String::new(),
                 n => format!("  restarts {n}"),

@@ -114,6 +114,9 @@ pub struct Summary {
     pub recording: Option<String>,
     /// What the recorder recorded and lost, per topic.
     pub recorded: BTreeMap<String, TopicRecord>,
+    /// Why the recording is incomplete (the writer's own error, or a recorder that failed),
+    /// when it is: the replay went on without it.
+    pub recording_error: Option<String>,
     /// The processes.
     pub processes: Vec<ProcessReport>,
 }
@@ -158,13 +161,12 @@ pub fn main(args: Args) -> Result<ExitCode> {
         .clone()
         .unwrap_or_else(|| format!("replay{}", std::process::id()));
     check_domain(&domain)?;
-    let scratch = std::env::temp_dir().join(format!("uwbnav-{domain}"));
-    std::fs::create_dir_all(&scratch)
-        .with_context(|| format!("cannot create {}", scratch.display()))?;
     let (text, origin) = launch_text(&args, &rec)?;
+    // the domain is ours before any port of it exists: a replay never joins a live pipeline
+    let lock = uwbnav_node::domain::DomainLock::acquire(&domain, &crate::launch::command_line())?;
+    let scratch = uwbnav_node::domain::scratch_dir(&domain)?;
     let launch_file = scratch.join("launch.toml");
-    std::fs::write(&launch_file, &text)
-        .with_context(|| format!("cannot write {}", launch_file.display()))?;
+    uwbnav_node::domain::write_private(&launch_file, text.as_bytes())?;
     LaunchFile::from_path(&launch_file).with_context(|| format!("bad launch file: {origin}"))?;
     let recorded_scale: f64 = rec
         .metadata("uwbnav")
@@ -192,9 +194,11 @@ pub fn main(args: Args) -> Result<ExitCode> {
         &dir,
         &scratch,
         (recorded_scale * rate).min(1000.0),
+        &lock,
     );
     procs::remove_domain_files(&domain);
     let _ = std::fs::remove_dir_all(&scratch);
+    drop(lock);
     let mut summary = result?;
     summary.truncated_at = rec.truncation.as_ref().map(|t| t.offset);
     print_summary(&summary);
@@ -217,15 +221,20 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
         eprintln!("uwbnav replay: {msg}");
     }
+    let recording_failed = summary.recording_error.is_some();
     let clean = summary
         .processes
         .iter()
+        .filter(|p| !(recording_failed && p.name == "recorder"))
         .all(|p| p.exit_code == 0 && !p.killed);
-    Ok(if clean {
-        ExitCode::SUCCESS
-    } else {
+    Ok(if !clean {
         eprintln!("uwbnav replay: a process did not exit cleanly");
         ExitCode::from(2)
+    } else if recording_failed {
+        eprintln!("uwbnav replay: the replay ran to its end; the recording is incomplete");
+        ExitCode::from(crate::launch::EXIT_RECORDING_INCOMPLETE)
+    } else {
+        ExitCode::SUCCESS
     })
 }
 
@@ -236,8 +245,10 @@ fn run(
     dir: &Path,
     scratch: &Path,
     time_scale: f64,
+    lock: &uwbnav_node::domain::DomainLock,
 ) -> Result<Summary> {
     let ipc = Ipc::new(domain, "replay-launcher")?;
+    lock.tighten()?;
     // the deep queue: a lockstep replay runs as fast as the pipeline can, and this process
     // only looks every 2 ms (or later, when the host stalls it)
     let mut ranges = ipc.deep_poller::<UwbRange>(TOPIC_UWB_RANGE)?;
@@ -335,16 +346,22 @@ fn run(
     let mut last_progress = Instant::now();
     let mut failure = None;
     let mut finished_at = None;
+    let mut recording_error: Option<String> = None;
+    let mut degraded = false;
     let mut observe = |seen: &mut Vec<AnySample>,
                        done: &mut Option<Progress>,
                        marks: &mut BTreeMap<String, u64>,
-                       published: &mut Published|
+                       published: &mut Published,
+                       recorder_degraded: &mut bool|
      -> Result<bool> {
         let n = seen.len();
         ranges.poll(|r| seen.push(AnySample::Range(r)))?;
         ests.poll(|e| seen.push(AnySample::Estimate(e)))?;
         cmds.poll(|c| seen.push(AnySample::Command(c)))?;
-        health.drain(&l_health, |_| {})?;
+        health.drain(&l_health, |h| {
+            *recorder_degraded |=
+                h.state == health_state::DEGRADED && name_str(&h.process) == "recorder";
+        })?;
         let mut any = seen.len() > n;
         prog.drain(&l_prog, |p| {
             any = true;
@@ -364,8 +381,19 @@ fn run(
             failure = Some(anyhow!("interrupted"));
             break;
         }
-        if observe(&mut seen, &mut done, &mut recorder_marks, &mut published)? {
+        if observe(
+            &mut seen,
+            &mut done,
+            &mut recorder_marks,
+            &mut published,
+            &mut degraded,
+        )? {
             last_progress = Instant::now();
+        }
+        if degraded && recording_error.is_none() {
+            let e = crate::launch::recording_failure(&stats_path);
+            eprintln!("uwbnav replay: {e}; the replay goes on without recording");
+            recording_error = Some(e);
         }
         if done.is_some() && finished_at.is_none() {
             finished_at = Some(started.elapsed().as_secs_f64());
@@ -379,6 +407,7 @@ fn run(
                     .max()
             };
             let caught_up = args.record.is_none()
+                || recording_error.is_some() && procs.iter().any(|p| p.retired)
                 || [TOPIC_UWB_RANGE, TOPIC_POSE_ESTIMATE, TOPIC_PLANNER_COMMAND]
                     .iter()
                     .all(|t| {
@@ -392,12 +421,23 @@ fn run(
             }
         }
         for p in procs.iter_mut() {
-            if p.poll_exit()? && failure.is_none() {
-                failure = Some(anyhow!(
-                    "{} exited with code {} during the replay",
-                    p.role,
-                    p.exit.unwrap_or(-1)
-                ));
+            if p.retired || !p.poll_exit()? || failure.is_some() {
+                continue;
+            }
+            if p.role == "recorder" {
+                // a recording never stops the replay: it goes on without it
+                p.retired = true;
+                let e = if p.exit == Some(i32::from(uwbnav_node::EXIT_RECORDING_FAILED)) {
+                    crate::launch::recording_failure(&stats_path)
+                } else {
+                    format!("recording stopped: the recorder {}", p.how_it_ended())
+                };
+                if recording_error.is_none() {
+                    eprintln!("uwbnav replay: {e}; the replay goes on without recording");
+                }
+                recording_error.get_or_insert(e);
+            } else {
+                failure = Some(anyhow!("{} {} during the replay", p.role, p.how_it_ended()));
             }
         }
         if failure.is_some() {
@@ -412,7 +452,14 @@ fn run(
     }
     let real_time_s = finished_at.unwrap_or_else(|| started.elapsed().as_secs_f64());
     procs::stop_in_order(&mut procs, || {
-        observe(&mut seen, &mut done, &mut recorder_marks, &mut published).map(|_| ())
+        observe(
+            &mut seen,
+            &mut done,
+            &mut recorder_marks,
+            &mut published,
+            &mut degraded,
+        )
+        .map(|_| ())
     })?;
     let interrupted = failure
         .as_ref()
@@ -423,9 +470,37 @@ fn run(
         return Err(e);
     }
     let stats: Option<RecorderStats> = match &args.record {
-        Some(p) => Some(read_recorder_stats(&stats_path, p)?),
+        Some(p) => match read_recorder_stats(&stats_path, p) {
+            Ok(s) => {
+                if let Some(e) = &s.error
+                    && recording_error.is_none()
+                {
+                    let e = format!(
+                        "recording stopped at {:.1} s: {e}",
+                        s.stopped_at_s.unwrap_or(0.0)
+                    );
+                    eprintln!("uwbnav replay: {e}");
+                    recording_error = Some(e);
+                }
+                Some(s)
+            }
+            Err(e) => {
+                let e = format!("{e:#}");
+                if recording_error.is_none() {
+                    eprintln!("uwbnav replay: {e}");
+                }
+                recording_error.get_or_insert(e);
+                None
+            }
+        },
         None => None,
     };
+    if let Some(p) = &args.record
+        && p.exists()
+        && uwbnav_recording::holds_nothing(p)
+    {
+        let _ = std::fs::remove_file(p);
+    }
     seen.sort_by_key(|s| s.header().publish_mono_ns);
     let mut tracker = LatencyTracker::default();
     let records: Vec<_> = seen.iter().filter_map(|s| tracker.observe(s)).collect();
@@ -455,8 +530,12 @@ fn run(
         inputs_per_s: inputs as f64 / real_time_s.max(1e-9),
         latency: LatencyReport::from_records(&records),
         truncated_at: None,
-        recording: stats.as_ref().map(|s| s.path.clone()),
+        recording: stats
+            .as_ref()
+            .map(|s| s.path.clone())
+            .filter(|p| Path::new(p).exists()),
         recorded: stats.map(|s| s.topics).unwrap_or_default(),
+        recording_error,
         processes: procs.iter().map(|p| p.report(0.0)).collect(),
     })
 }
@@ -512,7 +591,11 @@ fn print_summary(s: &Summary) {
                 println!("  {topic:<38} recorded {:<7} lost {}", t.recorded, t.lost);
             }
         }
+        None if s.recording_error.is_some() => println!("recording       none"),
         None => println!("recording       none (no --record)"),
+    }
+    if let Some(e) = &s.recording_error {
+        println!("  INCOMPLETE: {e}");
     }
     for p in &s.processes {
         println!(

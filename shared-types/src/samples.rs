@@ -251,6 +251,9 @@ pub mod command_trigger {
     /// The estimate stream missed its deadline (a wall-clock event; `cause_seq` is the seq of
     /// the last estimate received).
     pub const ESTIMATE_DEADLINE: u8 = 1;
+    /// The planner is stopping (told to, or its launcher died) while the robot was moving: its
+    /// last command is a zero command (`cause_seq` is the seq of the last estimate received).
+    pub const SHUTDOWN: u8 = 2;
 }
 
 /// Values of [`PlannerCommand::hold_reason`].
@@ -261,6 +264,8 @@ pub mod hold_reason {
     pub const ESTIMATE_DEADLINE: u8 = 1;
     /// Too many consecutive degraded (dead-reckoned) estimates.
     pub const DEGRADED: u8 = 2;
+    /// The planner is stopping: the last command of a run is a zero command.
+    pub const SHUTDOWN: u8 = 3;
 }
 
 /// The true state of the simulated robot (simulation only).
@@ -323,7 +328,8 @@ pub struct Health {
     pub cycle_overruns: u64,
     /// Cycles run.
     pub cycles: u64,
-    /// 0 starting up, 1 ready (every port created), 2 running, 3 exiting.
+    /// 0 starting up, 1 ready (every port created), 2 running, 3 exiting, 4 running degraded
+    /// ([`health_state`]).
     pub state: u32,
     /// Padding, zero.
     pub reserved: u32,
@@ -337,6 +343,9 @@ pub mod health_state {
     pub const RUNNING: u32 = 2;
     /// Shutting down (the last health sample).
     pub const EXITING: u32 = 3;
+    /// Running without its output: the recorder's file failed (disk full, an I/O error); the
+    /// pipeline goes on, the recorder's account says why.
+    pub const DEGRADED: u32 = 4;
 }
 
 /// A progress watermark: the highest input `seq` a process has fully processed.

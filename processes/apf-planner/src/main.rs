@@ -8,7 +8,9 @@
 //! - **degraded estimates** (dead-reckoned for lack of ranges): it keeps planning on up to
 //!   `pipeline.max_degraded_estimates` in a row, then holds (reason `DEGRADED`) until a
 //!   normal estimate arrives;
-//! - **goal reached**: it stops, and keeps commanding zero (status reached) from then on.
+//! - **goal reached**: it stops, and keeps commanding zero (status reached) from then on;
+//! - **it stops** (SIGTERM, its launcher died, an error) while the robot moves: its last act
+//!   is a zero command (status holding, reason and trigger `SHUTDOWN`).
 //!
 //! In lockstep replay (`--lockstep`) the wall-clock deadline is not acted on: the replayer
 //! sends a [`control_command::DEADLINE`] where the recorded run's deadline fired.
@@ -113,6 +115,8 @@ fn run(cli: Cli) -> Result<()> {
     let mut reached: Option<Command> = None;
     let (mut stamp, mut last_seq) = (0i64, 0u64);
     let mut err = FirstError::default();
+    // the last command published set the wheels moving
+    let mut moving = false;
     let result = waker.run(|id| {
         let r = (|| -> Result<()> {
             let mut missed = !cli.lockstep && id.has_missed_deadline(g_est);
@@ -156,6 +160,7 @@ fn run(cli: Cli) -> Result<()> {
                         }
                         (c, hold_reason::NONE)
                     };
+                    moving = cmd.twist.v != 0.0 || cmd.twist.omega != 0.0;
                     publish(
                         &mut out,
                         &cmd,
@@ -176,6 +181,7 @@ fn run(cli: Cli) -> Result<()> {
                         hold_reason::ESTIMATE_DEADLINE,
                     ),
                 };
+                moving = cmd.twist.v != 0.0 || cmd.twist.omega != 0.0;
                 publish(
                     &mut out,
                     &cmd,
@@ -198,6 +204,22 @@ fn run(cli: Cli) -> Result<()> {
         err.check(r)
     })?;
     tracing::info!("{ROLE}: {}", run_result_text(&result));
+    if moving {
+        // the last act of a planner that stops (told to, its launcher dead, an error): wheels
+        // to zero, whoever drives them
+        let stop = Command::stop(PlanStatus::Holding, planner.steps());
+        if let Err(e) = publish(
+            &mut out,
+            &stop,
+            hold_reason::SHUTDOWN,
+            command_trigger::SHUTDOWN,
+            stamp,
+            mono_ns(),
+            last_seq,
+        ) {
+            tracing::warn!("{ROLE}: cannot publish the final zero command: {e:#}");
+        }
+    }
     health.finish(stamp, &[estimates.health]);
     err.into_result()
 }

@@ -27,12 +27,22 @@
 //! stops it only once it has everything. At exit it writes its account (per
 //! topic: recorded, lost) to `--stats` and into the file as the metadata record
 //! `uwbnav.recorder`.
+//!
+//! A recording never stops the robot: when the file cannot be created or written (disk full,
+//! an I/O error), the recorder keeps running without it. It stops writing, writes its account
+//! with the writer's own error (`error`, and `stopped_at_s`, the pipeline time of the last
+//! sample handed to the writer) to `--stats` at once, reports the fault in its health
+//! (`health_state::DEGRADED`), and goes on receiving, counting and publishing watermarks, so
+//! that neither a launcher nor a replayer waiting on it is held up. A file that holds no
+//! complete chunk is removed (an empty part helps no one); one that does is left as the
+//! truncated recording it is (`uwbnav recover` rebuilds it). It then exits with code 3
+//! ([`uwbnav_node::EXIT_RECORDING_FAILED`]) when told to stop.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, anyhow};
 use clap::Parser;
 use crossbeam::channel::{Receiver, Sender, TrySendError, bounded};
 use serde::Serialize;
@@ -103,6 +113,15 @@ struct Stats {
     topics: BTreeMap<String, TopicStats>,
     channel_full: u64,
     messages: u64,
+    /// Why the recording stopped early (the writer's own error), when it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+    /// Pipeline time of the last sample handed to the writer before it failed, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    stopped_at_s: Option<f64>,
+    /// The file was removed: it held no complete chunk.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    removed: bool,
 }
 
 #[derive(Debug, Default, Clone, Copy, Serialize)]
@@ -173,7 +192,10 @@ struct ReceiveSide {
     held: BTreeMap<&'static str, u64>,
     /// Latest pipeline time seen (the truth's).
     stamp: i64,
-    tx: Sender<Msg>,
+    /// Latest pipeline time of any sample handed to the writer.
+    handed: i64,
+    /// The hand-over channel; None once the writer has failed (nothing more is written).
+    tx: Option<Sender<Msg>>,
     watermarks: Watermarks,
     /// The watermark last published per data topic.
     announced: BTreeMap<&'static str, u64>,
@@ -191,11 +213,22 @@ impl ReceiveSide {
             if DATA_TOPICS.contains(&s.topic()) {
                 self.held.insert(s.topic(), s.header().seq);
             }
-            if let Some(l) = self.tracker.observe(&s) {
-                let t = s.header().publish_mono_ns;
-                hand_over(&self.tx, Msg::Latency(l, t), &mut self.channel_full)?;
+            let latency = self.tracker.observe(&s);
+            if let Some(tx) = &self.tx {
+                let mut ok = true;
+                if let Some(l) = latency {
+                    let t = s.header().publish_mono_ns;
+                    ok = hand_over(tx, Msg::Latency(l, t), &mut self.channel_full);
+                }
+                let stamp = s.header().stamp_ns;
+                ok = ok && hand_over(tx, Msg::Sample(s), &mut self.channel_full);
+                if ok {
+                    self.handed = self.handed.max(stamp);
+                } else {
+                    // the writer has stopped: its error comes with its join
+                    self.tx = None;
+                }
             }
-            hand_over(&self.tx, Msg::Sample(s), &mut self.channel_full)?;
         }
         self.announce(false)
     }
@@ -219,41 +252,60 @@ impl ReceiveSide {
     }
 }
 
-/// Hand a message to the writer; a full channel is counted, then waited on.
-fn hand_over(tx: &Sender<Msg>, m: Msg, full: &mut u64) -> Result<()> {
+/// Hand a message to the writer; a full channel is counted, then waited on. False when the
+/// writer has stopped (it failed).
+fn hand_over(tx: &Sender<Msg>, m: Msg, full: &mut u64) -> bool {
     match tx.try_send(m) {
-        Ok(()) => Ok(()),
+        Ok(()) => true,
         Err(TrySendError::Full(m)) => {
             *full += 1;
-            tx.send(m)
-                .map_err(|_| anyhow!("the writer thread stopped (see its error)"))
+            tx.send(m).is_ok()
         }
-        Err(TrySendError::Disconnected(_)) => {
-            bail!("the writer thread stopped (see its error)")
-        }
+        Err(TrySendError::Disconnected(_)) => false,
     }
 }
 
-/// The writer thread: write, flush every second, finish. Returns the messages written and
-/// the samples written per topic.
-fn write_loop(
-    mut w: RecordingWriter,
-    rx: Receiver<Msg>,
-) -> Result<(RecordingWriter, HashMap<&'static str, u64>), WriteError> {
+/// What the writer thread hands back: the writer (to finish) or its error, and the samples
+/// it wrote per topic (as far as it got).
+type Written = (
+    Result<RecordingWriter, WriteError>,
+    HashMap<&'static str, u64>,
+);
+
+/// The writer thread: write, flush every second, until the channel closes or a write fails.
+fn write_loop(mut w: RecordingWriter, rx: Receiver<Msg>) -> Written {
     let mut per_topic: HashMap<&'static str, u64> = HashMap::new();
-    loop {
-        match rx.recv_timeout(Duration::from_millis(100)) {
-            Ok(Msg::Sample(s)) => {
-                write_sample(&mut w, &s)?;
-                *per_topic.entry(s.topic()).or_default() += 1;
+    let r = (|| -> Result<(), WriteError> {
+        loop {
+            match rx.recv_timeout(Duration::from_millis(100)) {
+                Ok(Msg::Sample(s)) => {
+                    write_sample(&mut w, &s)?;
+                    *per_topic.entry(s.topic()).or_default() += 1;
+                }
+                Ok(Msg::Latency(l, t)) => write_latency(&mut w, &l, t)?,
+                Err(crossbeam::channel::RecvTimeoutError::Timeout) => {}
+                Err(crossbeam::channel::RecvTimeoutError::Disconnected) => return Ok(()),
             }
-            Ok(Msg::Latency(l, t)) => write_latency(&mut w, &l, t)?,
-            Err(crossbeam::channel::RecvTimeoutError::Timeout) => {}
-            Err(crossbeam::channel::RecvTimeoutError::Disconnected) => break,
+            w.flush_if_due(mono_ns())?;
         }
-        w.flush_if_due(mono_ns())?;
-    }
-    Ok((w, per_topic))
+    })();
+    (r.map(|()| w), per_topic)
+}
+
+/// Start the file: create it, its channels and its metadata.
+fn open_writer(cli: &Cli, lf: &uwbnav_types::LaunchFile) -> Result<RecordingWriter> {
+    let library = format!("uwbnav-recorder {}", env!("CARGO_PKG_VERSION"));
+    let mut writer = RecordingWriter::create(&cli.output, &library)?;
+    add_channels(&mut writer)?;
+    writer.write_metadata("uwbnav", metadata(cli, lf)?)?;
+    writer.flush()?;
+    Ok(writer)
+}
+
+/// After a failure: remove the file when it holds no complete chunk (an empty part helps no
+/// one); returns whether it was removed.
+fn remove_if_empty(path: &std::path::Path) -> bool {
+    uwbnav_recording::holds_nothing(path) && std::fs::remove_file(path).is_ok()
 }
 
 fn metadata(cli: &Cli, lf: &uwbnav_types::LaunchFile) -> Result<BTreeMap<String, String>> {
@@ -277,23 +329,44 @@ fn metadata(cli: &Cli, lf: &uwbnav_types::LaunchFile) -> Result<BTreeMap<String,
     Ok(m)
 }
 
-fn run(cli: Cli) -> Result<()> {
+fn run(cli: Cli) -> Result<bool> {
     let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
     let inputs = Inputs::new(&ipc)?;
     let watermarks = Watermarks::new(&ipc, ROLE)?;
     let mut health = HealthReporter::new(&ipc, ROLE)?;
 
-    let library = format!("uwbnav-recorder {}", env!("CARGO_PKG_VERSION"));
-    let mut writer = RecordingWriter::create(&cli.output, &library)?;
-    add_channels(&mut writer)?;
-    writer.write_metadata("uwbnav", metadata(&cli, &lf)?)?;
-    let (tx, rx) = bounded::<Msg>(CHANNEL);
-    let handle = std::thread::Builder::new()
-        .name("recorder-writer".into())
-        .spawn(move || write_loop(writer, rx))
-        .context("cannot start the writer thread")?;
-    health.publish(health_state::READY, 0, &[])?;
-    tracing::info!("{ROLE}: recording to {}", cli.output.display());
+    let mut stats = Stats {
+        path: cli.output.display().to_string(),
+        ..Stats::default()
+    };
+    // a file that cannot even be created is a recording that failed at 0 s, not a pipeline
+    // that cannot start
+    let (tx, handle) = match open_writer(&cli, &lf) {
+        Ok(writer) => {
+            let (tx, rx) = bounded::<Msg>(CHANNEL);
+            let handle = std::thread::Builder::new()
+                .name("recorder-writer".into())
+                .spawn(move || write_loop(writer, rx))
+                .context("cannot start the writer thread")?;
+            (Some(tx), Some(handle))
+        }
+        Err(e) => {
+            stats.error = Some(format!("{e:#}"));
+            stats.stopped_at_s = Some(0.0);
+            (None, None)
+        }
+    };
+    let mut handle = handle;
+    let mut per_topic: HashMap<&'static str, u64> = HashMap::new();
+    let mut writer: Option<RecordingWriter> = None;
+    if stats.error.is_some() {
+        stats.removed = remove_if_empty(&cli.output);
+        report_failure(&cli, &stats)?;
+        health.publish(health_state::DEGRADED, 0, &[])?;
+    } else {
+        health.publish(health_state::READY, 0, &[])?;
+        tracing::info!("{ROLE}: recording to {}", cli.output.display());
+    }
 
     let mut rx_side = ReceiveSide {
         inputs,
@@ -303,15 +376,38 @@ fn run(cli: Cli) -> Result<()> {
         channel_full: 0,
         held: BTreeMap::new(),
         stamp: 0,
+        handed: 0,
         tx,
         watermarks,
         announced: BTreeMap::new(),
     };
     let (mut last_watermarks, mut last_health) = (Instant::now(), Instant::now());
     let poll = POLL_1X.div_f64(cli.node.time_scale).max(MIN_POLL);
+    let mut state = if stats.error.is_some() {
+        health_state::DEGRADED
+    } else {
+        health_state::RUNNING
+    };
     let result = (|| -> Result<()> {
         loop {
             rx_side.receive()?;
+            if rx_side.tx.is_none()
+                && let Some(h) = handle.take()
+            {
+                // the writer failed: its error, once, and the mission goes on without it
+                let (w, counts) = h
+                    .join()
+                    .map_err(|_| anyhow!("the writer thread panicked"))?;
+                per_topic = counts;
+                if let Err(e) = w {
+                    stats.error = Some(e.to_string());
+                    stats.stopped_at_s = Some(rx_side.handed as f64 * 1e-9);
+                    stats.removed = remove_if_empty(&cli.output);
+                    report_failure(&cli, &stats)?;
+                }
+                state = health_state::DEGRADED;
+                health.publish(state, rx_side.stamp, &[])?;
+            }
             if last_watermarks.elapsed() >= WATERMARK_PERIOD {
                 last_watermarks = Instant::now();
                 rx_side.announce(true)?;
@@ -319,7 +415,7 @@ fn run(cli: Cli) -> Result<()> {
             if last_health.elapsed() >= Duration::from_secs(1) {
                 last_health = Instant::now();
                 health.cycles += 1;
-                health.publish(health_state::RUNNING, rx_side.stamp, &[])?;
+                health.publish(state, rx_side.stamp, &[])?;
             }
             if !uwbnav_node::sleep(&ipc, poll) {
                 // what arrived while the stop request did
@@ -332,58 +428,106 @@ fn run(cli: Cli) -> Result<()> {
         channel_full,
         stamp,
         tx,
+        handed,
         ..
     } = rx_side;
     drop(tx);
-    let written = handle
-        .join()
-        .map_err(|_| anyhow!("the writer thread panicked"))?;
-    let (mut writer, per_topic) = match (result, written) {
-        (Ok(()), Ok(w)) => w,
-        (Err(e), _) => return Err(e),
-        (Ok(()), Err(e)) => return Err(e.into()),
-    };
-    let mut stats = Stats {
-        path: cli.output.display().to_string(),
-        channel_full,
-        ..Stats::default()
-    };
+    if let Some(h) = handle {
+        let (w, counts) = h
+            .join()
+            .map_err(|_| anyhow!("the writer thread panicked"))?;
+        per_topic = counts;
+        match w {
+            Ok(w) => writer = Some(w),
+            Err(e) => {
+                stats.error = Some(e.to_string());
+                stats.stopped_at_s = Some(handed as f64 * 1e-9);
+                stats.removed = remove_if_empty(&cli.output);
+            }
+        }
+    }
+    result?;
+    stats.channel_full = channel_full;
     for topic in ALL_TOPICS {
         stats.topics.insert(
             topic.to_string(),
             TopicStats {
-                recorded: per_topic.get(topic).copied().unwrap_or(0),
+                recorded: if stats.removed {
+                    0
+                } else {
+                    per_topic.get(topic).copied().unwrap_or(0)
+                },
                 lost: gaps.lost(topic),
             },
         );
     }
-    let mut account: BTreeMap<String, String> = stats
-        .topics
-        .iter()
-        .map(|(t, s)| {
-            (
-                t.clone(),
-                format!("recorded {} lost {}", s.recorded, s.lost),
-            )
-        })
-        .collect();
-    account.insert("channel_full".into(), channel_full.to_string());
-    writer.write_metadata("uwbnav.recorder", account)?;
-    stats.messages = writer.finish()?;
-    tracing::info!(
-        "{ROLE}: {} messages in {}",
-        stats.messages,
-        cli.output.display()
-    );
+    if let Some(mut writer) = writer {
+        let mut account: BTreeMap<String, String> = stats
+            .topics
+            .iter()
+            .map(|(t, s)| {
+                (
+                    t.clone(),
+                    format!("recorded {} lost {}", s.recorded, s.lost),
+                )
+            })
+            .collect();
+        account.insert("channel_full".into(), channel_full.to_string());
+        let finished = writer
+            .write_metadata("uwbnav.recorder", account)
+            .and_then(|()| writer.finish());
+        match finished {
+            Ok(n) => stats.messages = n,
+            Err(e) => {
+                stats.error = Some(e.to_string());
+                stats.stopped_at_s = Some(handed as f64 * 1e-9);
+                stats.removed = remove_if_empty(&cli.output);
+            }
+        }
+    }
+    if stats.error.is_none() {
+        tracing::info!(
+            "{ROLE}: {} messages in {}",
+            stats.messages,
+            cli.output.display()
+        );
+    }
     if let Some(p) = &cli.stats {
-        std::fs::write(p, serde_json::to_string_pretty(&stats)? + "\n")
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        uwbnav_node::domain::write_private(
+            p,
+            (serde_json::to_string_pretty(&stats)? + "\n").as_bytes(),
+        )?;
     }
     health.finish(stamp, &[]);
+    Ok(stats.error.is_none())
+}
+
+/// The recording stopped: say so once, on standard error and in the `--stats` file at once
+/// (the launcher reads it when the recorder's health turns degraded).
+fn report_failure(cli: &Cli, stats: &Stats) -> Result<()> {
+    tracing::error!(
+        "{ROLE}: recording stopped at {:.1} s: {}; going on without recording{}",
+        stats.stopped_at_s.unwrap_or(0.0),
+        stats.error.as_deref().unwrap_or("?"),
+        if stats.removed {
+            " (the file held no complete chunk: removed)"
+        } else {
+            ""
+        }
+    );
+    if let Some(p) = &cli.stats {
+        uwbnav_node::domain::write_private(
+            p,
+            (serde_json::to_string_pretty(stats)? + "\n").as_bytes(),
+        )?;
+    }
     Ok(())
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    exit_code(ROLE, run(cli))
+    match run(cli) {
+        Ok(false) => std::process::ExitCode::from(uwbnav_node::EXIT_RECORDING_FAILED),
+        r => exit_code(ROLE, r.map(|_| ())),
+    }
 }

@@ -42,3 +42,14 @@ pub const PROFILE: &str = "ros2";
 pub const SCHEMA_ENCODING: &str = "ros2msg";
 /// Message encoding of every channel.
 pub const MESSAGE_ENCODING: &str = "cdr";
+
+/// A recording file that holds nothing worth keeping: not even the MCAP magic, or cut short
+/// before its first complete chunk (what a recorder leaves when its disk fills at once). A
+/// complete file is never "nothing", even without messages: its metadata says what ran.
+pub fn holds_nothing(path: &std::path::Path) -> bool {
+    match read_file(path) {
+        Ok(rec) => rec.chunks == 0 && rec.truncation.is_some(),
+        Err(ReadError::NotMcap { .. }) => true,
+        Err(ReadError::Io { .. }) => false,
+    }
+}

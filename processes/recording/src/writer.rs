@@ -29,8 +29,9 @@ pub enum WriteError {
         /// Why.
         source: std::io::Error,
     },
-    /// MCAP or I/O error while writing.
-    #[error("cannot write {path}: {source}")]
+    /// MCAP or I/O error while writing (the message names the operating system's own error,
+    /// e.g. `No space left on device (os error 28)`, which the MCAP error alone does not).
+    #[error("cannot write {path}: {}", mcap_cause(source))]
     Mcap {
         /// The file.
         path: PathBuf,
@@ -48,6 +49,14 @@ pub enum WriteError {
     /// A message for a topic that was never added.
     #[error("topic {0} was not added to the recording")]
     UnknownTopic(String),
+}
+
+/// An MCAP error with the I/O error inside it, if there is one.
+fn mcap_cause(e: &mcap::McapError) -> String {
+    match e {
+        mcap::McapError::Io(io) => io.to_string(),
+        other => other.to_string(),
+    }
 }
 
 /// Default flush period, ns: a crash loses at most one second.
