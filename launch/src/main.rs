@@ -3,7 +3,44 @@
 //! Each subcommand lives in its own module and reads the same launch files
 //! ([`uwbnav_types::LaunchFile`]). Errors reach the user as one clear message (with the file,
 //! the key and what was expected for a bad launch file) and a non-zero exit code, never a
-//! panic.
+//! panic. A closed standard output or error is no panic either: see [`out`] (every print
+//! macro of this crate is the never-panicking one defined here).
+
+mod out;
+
+/// `print!` that never panics: what cannot be written is dropped ([`out::stdout`]).
+macro_rules! print {
+    ($($arg:tt)*) => {
+        $crate::out::stdout(format_args!($($arg)*))
+    };
+}
+
+/// `println!` that never panics: what cannot be written is dropped ([`out::stdout`]).
+macro_rules! println {
+    () => {
+        $crate::out::stdout(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::out::stdout(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
+/// `eprint!` that never panics: what cannot be written is dropped ([`out::stderr`]).
+macro_rules! eprint {
+    ($($arg:tt)*) => {
+        $crate::out::stderr(format_args!($($arg)*))
+    };
+}
+
+/// `eprintln!` that never panics: what cannot be written is dropped ([`out::stderr`]).
+macro_rules! eprintln {
+    () => {
+        $crate::out::stderr(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::out::stderr(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
 
 mod bench;
 mod diff;
@@ -64,8 +101,24 @@ enum Command {
     Bench(bench::Args),
 }
 
+impl Command {
+    /// The command starts and supervises pipeline processes: it must outlive a reader that
+    /// goes away (see [`out`]).
+    fn supervises_processes(&self) -> bool {
+        matches!(
+            self,
+            Command::Launch(_) | Command::Replay(_) | Command::Bench(_)
+        )
+    }
+}
+
 fn main() -> ExitCode {
+    // `--help`, `--version` and usage errors: clap prints them and drops a write into a
+    // closed pipe (exit 0, or 2 for a usage error)
     let cli = Cli::parse();
+    if !cli.command.supervises_processes() {
+        out::end_on_closed_pipe();
+    }
     let result = match cli.command {
         Command::Launch(args) => launch::main(args),
         Command::Simulate(args) => simulate::main(args),

@@ -21,7 +21,9 @@
 
 #![allow(clippy::unwrap_used)] // a test: a missing value is a failure with its message
 
-use std::path::PathBuf;
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
 
 use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
@@ -513,5 +515,201 @@ fn malformed_launch_files_name_the_key_and_what_is_expected() {
         "syntax",
         |t| t.replace("[planner]", "[planner"),
         &["line 33", "unclosed table"],
+    );
+}
+
+/// A pipe whose reader is already gone: every write into it fails (EPIPE) or raises SIGPIPE,
+/// as for `uwbnav ... | head -1` once `head` has exited.
+fn closed_pipe() -> Stdio {
+    let (read, write) = nix::unistd::pipe().unwrap();
+    drop(read);
+    Stdio::from(write)
+}
+
+/// Run `cmd` with its standard output (and with `stderr_too` its standard error) into a closed
+/// pipe, and check that it ended quietly: exit 0 or killed by SIGPIPE (status 141 in a shell),
+/// no panic. Returns the output (standard error captured unless closed too).
+fn into_closed_pipe(what: &str, cmd: &mut Command, stderr_too: bool) -> Output {
+    cmd.stdout(closed_pipe());
+    if stderr_too {
+        cmd.stderr(closed_pipe());
+    }
+    let o = run(cmd);
+    let err = stderr(&o);
+    assert!(
+        !err.contains("panicked") && !err.contains("Broken pipe"),
+        "{what}: {err}"
+    );
+    assert!(
+        o.status.success() || o.status.signal() == Some(nix::libc::SIGPIPE),
+        "{what}: {:?} (101 is a panic): {err}",
+        o.status
+    );
+    o
+}
+
+/// A small campaign of 2 conditions of 2 runs, on launch/paper-fig4.toml.
+fn tiny_campaign(dir: &Path) -> PathBuf {
+    let base = project_root().join("launch/paper-fig4.toml");
+    let text = format!(
+        "analysis = \"none\"\nbase = \"{}\"\nruns = 2\nset = {{ planner = {{ max_steps = 50 }} }}\n\
+         [[axes]]\nname = \"potential\"\nkey = \"planner.potential\"\nvalues = [\"tm\", \"gm\"]\n",
+        base.display()
+    );
+    let p = dir.join("tiny.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Ground-truth CSV inputs of `uwbnav import --format csv`: 4 anchors, 40 ranges.
+fn tiny_csv(dir: &Path) -> (PathBuf, PathBuf) {
+    let anchors = [(1, 0.0, 0.0), (2, 6.0, 0.0), (3, 6.0, 6.0), (4, 0.0, 6.0)];
+    let mut a = String::from("anchor_id,x_m,y_m\n");
+    for (id, x, y) in anchors {
+        a.push_str(&format!("{id},{x},{y}\n"));
+    }
+    let mut r = String::from("t_s,anchor_id,range_m\n");
+    for k in 0..40 {
+        let ts = k as f64 * 0.05;
+        let (id, ax, ay) = anchors[k % 4];
+        r.push_str(&format!(
+            "{ts},{id},{}\n",
+            (1.0 + 0.3 * ts - ax).hypot(2.0 - ay)
+        ));
+    }
+    let (pa, pr) = (dir.join("a.csv"), dir.join("r.csv"));
+    std::fs::write(&pa, a).unwrap();
+    std::fs::write(&pr, r).unwrap();
+    (pa, pr)
+}
+
+#[test]
+fn every_command_into_a_closed_pipe_ends_quietly() {
+    let d = scratch("closed-pipe");
+    let rec = "recordings/fig4-tm.mcap";
+    let other = "recordings/fig4-gm.mcap";
+    let bytes = std::fs::read(project_root().join(rec)).unwrap();
+    let cut = d.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let campaign = tiny_campaign(&d);
+    let (anchors, ranges) = tiny_csv(&d);
+    let p = |p: &Path| p.display().to_string();
+    let (cut, fixed, csv) = (p(&cut), p(&d.join("fixed.mcap")), p(&d.join("csv.mcap")));
+    let (anchors, ranges, campaign) = (p(&anchors), p(&ranges), p(&campaign));
+    let (mc, field) = (p(&d.join("mc")), p(&d.join("field")));
+    let commands: Vec<Vec<&str>> = vec![
+        vec!["--help"],
+        vec!["--version"],
+        vec!["launch", "--help"],
+        vec!["info", rec],
+        vec!["info", rec, "--json"],
+        vec!["diff", rec, other],
+        vec!["diff", rec, rec, "--json"],
+        vec!["latency", rec],
+        vec!["latency", rec, "--json"],
+        vec!["evaluate", rec],
+        vec!["evaluate", rec, "--json"],
+        vec!["recover", &cut, "-o", &fixed],
+        vec![
+            "import",
+            "--format",
+            "csv",
+            "--ranges",
+            &ranges,
+            "--anchors",
+            &anchors,
+            "-o",
+            &csv,
+        ],
+        vec!["simulate", "launch/paper-fig4.toml"],
+        vec!["simulate", "launch/paper-fig4.toml", "--json"],
+        vec!["montecarlo", &campaign, "--threads", "1", "--out", &mc],
+        vec!["plot", "field", "launch/paper-fig4.toml", "--out", &field],
+    ];
+    for c in &commands {
+        into_closed_pipe(&c.join(" "), uwbnav().args(c), false);
+    }
+}
+
+#[test]
+fn the_pipeline_commands_into_a_closed_pipe_finish_their_run() {
+    // launch, replay and bench supervise processes: a reader that goes away drops their
+    // output, never the run; the summary JSON is still written and the exit code is the run's
+    let d = scratch("closed-pipe-run");
+    let json = d.join("launch.json");
+    into_closed_pipe(
+        "launch",
+        uwbnav()
+            .args([
+                "launch",
+                "launch/paper-fig4.toml",
+                "--no-record",
+                "--time-scale",
+                "10",
+            ])
+            .args(["--domain", &domain("cpl"), "--summary-json"])
+            .arg(&json),
+        false,
+    );
+    assert_eq!(read_json(&json)["ended"], "goal");
+    let json = d.join("replay.json");
+    into_closed_pipe(
+        "replay",
+        uwbnav()
+            .args(["replay", "recordings/fig4-tm.mcap", "--lockstep"])
+            .args(["--domain", &domain("cpr"), "--summary-json"])
+            .arg(&json),
+        false,
+    );
+    assert!(json.is_file(), "no replay summary");
+    into_closed_pipe(
+        "bench latency",
+        uwbnav().args([
+            "bench",
+            "latency",
+            "--cycles",
+            "20",
+            "--rounds",
+            "1",
+            "--priority",
+            "0",
+        ]),
+        false,
+    );
+}
+
+#[test]
+fn a_launch_with_its_standard_error_closed_too_runs_to_the_goal() {
+    // every process logs (RUST_LOG=info) into the launcher's closed standard error: none may
+    // panic, the launcher's status lines are dropped, the run reaches its goal
+    let d = scratch("closed-stderr");
+    let json = d.join("s.json");
+    let o = into_closed_pipe(
+        "launch",
+        uwbnav()
+            .env("RUST_LOG", "info")
+            .args([
+                "launch",
+                "launch/paper-fig4.toml",
+                "--no-record",
+                "--time-scale",
+                "10",
+            ])
+            .args(["--domain", &domain("cse"), "--summary-json"])
+            .arg(&json),
+        true,
+    );
+    assert!(o.status.success(), "{:?}", o.status);
+    let s = read_json(&json);
+    assert_eq!(s["ended"], "goal", "{s}");
+    for p in s["processes"].as_array().unwrap() {
+        assert_eq!(p["exit_code"], 0, "{p}");
+        assert_eq!(p["restarts"], 0, "{p}");
+    }
+    // a command that only reports an error into a closed standard error ends quietly too
+    into_closed_pipe(
+        "info of a missing file",
+        uwbnav().arg("info").arg(d.join("missing.mcap")),
+        true,
     );
 }

@@ -118,12 +118,14 @@ pub fn start(role: &str, args: &NodeArgs) -> Result<(LaunchFile, Ipc)> {
 }
 
 /// Run a process's main function and turn its result into an exit code: 0 on a clean
-/// shutdown, 2 with the error's chain on standard error.
+/// shutdown, 2 with the error's chain on standard error (dropped, not a panic, when standard
+/// error is closed: the exit code still says it).
 pub fn exit_code(role: &str, r: Result<()>) -> std::process::ExitCode {
     match r {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("{role}: error: {e:#}");
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "{role}: error: {e:#}");
             std::process::ExitCode::from(2)
         }
     }
@@ -160,6 +162,10 @@ pub fn domain_prefix(domain: &str) -> String {
 
 /// Logs through `tracing`, to standard error, level from `RUST_LOG` (default `info` for our
 /// crates, `warn` otherwise); iceoryx2's own log from `IOX2_LOG_LEVEL` (default warn).
+///
+/// A line that cannot be written (standard error is a pipe whose reader went away) is
+/// dropped: the subscriber's own report of the failure would be an `eprintln!`, which
+/// panics on the same closed pipe and would take a pipeline process down with it.
 pub fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
@@ -167,6 +173,7 @@ pub fn init_logging() {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .with_target(false)
+        .log_internal_errors(false)
         .try_init();
     set_log_level_from_env_or(LogLevel::Warn);
 }
