@@ -15,6 +15,68 @@
 //!
 //! Units: metres, seconds, radians, everywhere. The anchor coordinates of the paper's figures
 //! are not in the paper; each shipped file states the ones it chose.
+//!
+//! Bounds: every numeric key has physical bounds ([`BOUNDS`], one table): what an indoor robot
+//! could ever plausibly use, generous but finite, so that an absurd value, NaN or an infinity
+//! is refused before anything runs, naming the key and the bound: "x.toml: key
+//! `planner.v_max`: 1e308 is out of bounds: expected 0 < v_max ≤ 10 m/s". Identifiers
+//! (`seed`, `anchors[i].id`) have none. `anchors[i]` stands for every anchor,
+//! `pipeline.<process>` for every process section (`robot_sim`, `uwb_reader`,
+//! `encoder_reader`, `obf_estimator`, `apf_planner`, `recorder`). Then the values are checked
+//! against one another: anchors distinct and not collinear ([`AnchorSpread`]), a sweep of
+//! ranges within `rates.ts`, `gamma_min ≤ v_max · ts`, `sim_step` dividing the periods, the
+//! devices of real sources. The conditions of a Monte Carlo campaign are launch files too:
+//! its overrides have the same bounds.
+//!
+//! | key | bound | |
+//! | --- | --- | --- |
+//! | `anchors[i].x` | -10000 ≤ x ≤ 10000 m | any building ([`MAX_COORDINATE`]) |
+//! | `anchors[i].y` | -10000 ≤ y ≤ 10000 m |  |
+//! | `anchors[i].z` | -10000 ≤ z ≤ 10000 m |  |
+//! | `anchors[i].bias` | -10 ≤ bias ≤ 10 m | a simulated range bias |
+//! | `start.x` | -10000 ≤ x ≤ 10000 m |  |
+//! | `start.y` | -10000 ≤ y ≤ 10000 m |  |
+//! | `start.theta` | -100 ≤ theta ≤ 100 rad | any heading, written within a few turns |
+//! | `goal.x` | -10000 ≤ x ≤ 10000 m |  |
+//! | `goal.y` | -10000 ≤ y ≤ 10000 m |  |
+//! | `goal.tolerance` | 0 < tolerance ≤ 100 m |  |
+//! | `noise.range_std` | 0 < range_std ≤ 10 m | the estimator weights a range by 1/σρ² |
+//! | `noise.v_std` | 0 ≤ v_std ≤ 10 m/s |  |
+//! | `noise.omega_std` | 0 ≤ omega_std ≤ 10 rad/s |  |
+//! | `noise.nlos_probability` | 0 ≤ nlos_probability ≤ 1 | a probability |
+//! | `noise.nlos_max` | 0 ≤ nlos_max ≤ 100 m |  |
+//! | `rates.ts` | 0.001 ≤ ts ≤ 10 s | 1 kHz to one step in 10 s |
+//! | `rates.uwb_slot` | 0.0001 ≤ uwb_slot ≤ 10 s |  |
+//! | `planner.alpha.value` | 0 < value ≤ 1e6 |  |
+//! | `planner.alpha.phi` | 0 < phi ≤ 1e6 |  |
+//! | `planner.alpha.tau` | 0 ≤ tau ≤ 1 | α grows by the factor 1 + τ every step |
+//! | `planner.alpha.zeta` | 0 < zeta ≤ 1e6 |  |
+//! | `planner.gamma_min` | 0 < gamma_min ≤ 10 m | also at most `v_max · ts` |
+//! | `planner.v_max` | 0 < v_max ≤ 10 m/s | speeds: faster than any indoor robot |
+//! | `planner.omega_max` | 0 < omega_max ≤ 50 rad/s | turn rates: 8 turns a second |
+//! | `planner.max_steps` | 1 ≤ max_steps ≤ 1e8 | 116 days at 10 Hz |
+//! | `estimator.max_range` | 0 < max_range ≤ 10000 m |  |
+//! | `estimator.max_odometry_speed` | 0 < max_odometry_speed ≤ 10 m/s |  |
+//! | `estimator.max_odometry_rate` | 0 < max_odometry_rate ≤ 50 rad/s |  |
+//! | `estimator.gate_sigma` | 0 < gate_sigma ≤ 100 σ |  |
+//! | `robot.tag_height` | -10000 ≤ tag_height ≤ 10000 m |  |
+//! | `robot.wheel_radius` | 0 < wheel_radius ≤ 10 m |  |
+//! | `robot.wheel_base` | 0 < wheel_base ≤ 10 m |  |
+//! | `robot.ticks_per_rev` | 1 ≤ ticks_per_rev ≤ 1e9 |  |
+//! | `robot.max_wheel_speed` | 0 < max_wheel_speed ≤ 10 m/s |  |
+//! | `uwb.baud` | 1 ≤ baud ≤ 1e8 Bd |  |
+//! | `uwb.update_period` | 0.001 ≤ update_period ≤ 10 s |  |
+//! | `uwb.reopen_interval` | 0.001 ≤ reopen_interval ≤ 3600 s |  |
+//! | `encoder.baud` | 1 ≤ baud ≤ 1e8 Bd |  |
+//! | `encoder.counter_bits` | 1 ≤ counter_bits ≤ 64 |  |
+//! | `encoder.reopen_interval` | 0.001 ≤ reopen_interval ≤ 3600 s |  |
+//! | `pipeline.deadline_tolerance` | 1 ≤ deadline_tolerance ≤ 1000 | below 1 all deadlines miss |
+//! | `pipeline.max_degraded_estimates` | 0 ≤ max_degraded_estimates ≤ 10000 |  |
+//! | `pipeline.sim_step` | 1e-5 ≤ sim_step ≤ 1 s | also divides `ts` and `uwb_slot` |
+//! | `pipeline.<process>.priority` | 1 ≤ priority ≤ 99 | a SCHED_FIFO priority |
+//! | `pipeline.<process>.cpu` | 0 ≤ cpu ≤ 1023 | a CPU of the kernel's CPU set |
+//! | `pipeline.<process>.max_restarts` | 0 ≤ max_restarts ≤ 100 |  |
+//! | `pipeline.<process>.restart_backoff_ms` | 0 ≤ restart_backoff_ms ≤ 60000 ms |  |
 
 use std::fmt;
 use std::path::Path;
@@ -802,6 +864,18 @@ impl PipelineConfig {
             _ => None,
         }
     }
+
+    /// Every process section as written in the file (`robot_sim`, ...), in start order.
+    pub fn sections(&self) -> [(&'static str, &ProcessRtConfig); 6] {
+        [
+            ("robot_sim", &self.robot_sim),
+            ("uwb_reader", &self.uwb_reader),
+            ("encoder_reader", &self.encoder_reader),
+            ("obf_estimator", &self.obf_estimator),
+            ("apf_planner", &self.apf_planner),
+            ("recorder", &self.recorder),
+        ]
+    }
 }
 
 /// Whether `step` divides `period` into a whole number of steps (to 1 ns).
@@ -856,9 +930,235 @@ pub struct LaunchFile {
     pub pipeline: PipelineConfig,
 }
 
-/// Smallest ratio of the anchor spread's minor to major axis accepted as "not collinear".
+/// Largest coordinate accepted anywhere (anchors, start, goal, heights, a campaign's
+/// reference area), m: ±10 km holds any building with room to spare, and keeps every
+/// squared distance and range far from overflow and every difference of coordinates exact to
+/// well under a micrometre.
+pub const MAX_COORDINATE: f64 = 10_000.0;
+
+/// How a [`Bound`] reads the values of its key in a launch file.
+#[derive(Debug, Clone, Copy)]
+enum Values {
+    /// One value; `None` for an optional key left out or a key of another α schedule.
+    One(fn(&LaunchFile) -> Option<f64>),
+    /// One value per anchor: `anchors[i]` in the key stands for `anchors[0]`, `anchors[1]`...
+    Anchor(fn(&AnchorConfig) -> f64),
+    /// One value per process section: `pipeline.<process>` stands for `pipeline.robot_sim`...
+    Process(fn(&ProcessRtConfig) -> Option<f64>),
+}
+
+/// The physical bounds of one numeric launch-file key: what an indoor robot could ever
+/// plausibly use, generous but finite. [`BOUNDS`] holds one for every numeric key.
+#[derive(Debug, Clone, Copy)]
+pub struct Bound {
+    /// The key as written in TOML; `anchors[i]` stands for every anchor and
+    /// `pipeline.<process>` for every process section.
+    pub key: &'static str,
+    /// Lower end.
+    pub min: f64,
+    /// The lower end itself is out (`min < v`) or in (`min ≤ v`).
+    pub min_open: bool,
+    /// Upper end, in (`v ≤ max`).
+    pub max: f64,
+    /// Unit printed after the bound ("" for none).
+    pub unit: &'static str,
+    /// Why the bound is what it is, when that is not plain ("" for none).
+    pub why: &'static str,
+    values: Values,
+}
+
+/// Builds [`BOUNDS`] from a table, one line a key:
+/// `key: min < v <= max, unit, kind(values)[, why];`, with `min <= v` for a lower end that is
+/// in; `kind` is `one` (a value of the file), `anchor` (one per anchor) or `process` (one per
+/// process section).
+macro_rules! bounds {
+    ($($key:literal: $min:literal $op:tt v <= $max:literal, $unit:literal,
+       $kind:ident($get:expr) $(, $why:literal)?;)*) => {
+        &[$(Bound {
+            key: $key,
+            min: $min as f64,
+            min_open: bounds!(@open $op),
+            max: $max as f64,
+            unit: $unit,
+            why: bounds!(@why $($why)?),
+            values: bounds!(@values $kind $get),
+        }),*]
+    };
+    (@open <) => { true };
+    (@open <=) => { false };
+    (@why) => { "" };
+    (@why $why:literal) => { $why };
+    (@values one $get:expr) => { Values::One($get) };
+    (@values anchor $get:expr) => { Values::Anchor($get) };
+    (@values process $get:expr) => { Values::Process($get) };
+}
+
+impl Bound {
+    /// The value is within the bound (never for NaN).
+    pub fn contains(&self, v: f64) -> bool {
+        let low = if self.min_open {
+            v > self.min
+        } else {
+            v >= self.min
+        };
+        low && v <= self.max
+    }
+
+    /// The bound as an inequality on the key's last component: `0 < v_max ≤ 10 m/s`.
+    pub fn describe(&self) -> String {
+        let name = self.key.rsplit('.').next().unwrap_or(self.key);
+        let unit = if self.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", self.unit)
+        };
+        format!(
+            "{} {} {name} ≤ {}{unit}",
+            number(self.min),
+            if self.min_open { "<" } else { "≤" },
+            number(self.max)
+        )
+    }
+
+    /// What is wrong with `v` (outside the bound), naming the bound.
+    pub fn message(&self, v: f64) -> String {
+        let why = if self.why.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", self.why)
+        };
+        let what = if v.is_nan() {
+            "not a number (nan)".to_string()
+        } else {
+            format!("{} is out of bounds", number(v))
+        };
+        format!("{what}: expected {}{why}", self.describe())
+    }
+
+    /// Every value of this key in `lf`, with its key as written (`anchors[2].x`).
+    fn values_in(&self, lf: &LaunchFile) -> Vec<(String, f64)> {
+        match self.values {
+            Values::One(get) => get(lf)
+                .map(|v| (self.key.to_string(), v))
+                .into_iter()
+                .collect(),
+            Values::Anchor(get) => lf
+                .anchors
+                .iter()
+                .enumerate()
+                .map(|(i, a)| {
+                    (
+                        self.key.replace("anchors[i]", &format!("anchors[{i}]")),
+                        get(a),
+                    )
+                })
+                .collect(),
+            Values::Process(get) => lf
+                .pipeline
+                .sections()
+                .into_iter()
+                .filter_map(|(name, rt)| get(rt).map(|v| (self.key.replace("<process>", name), v)))
+                .collect(),
+        }
+    }
+}
+
+/// A number as a user would write it: `5000`, `0.05`, `1e8`, `1e308`, `-inf`.
+fn number(v: f64) -> String {
+    if !v.is_finite() {
+        format!("{v:?}")
+    } else if v.abs() >= 1e6 || (v != 0.0 && v.abs() < 1e-4) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// The physical bounds of every numeric key of a launch file, in the order of the file
+/// (the launch-file reference in the module documentation lists them). Only identifiers
+/// (`seed`, `anchors[i].id`) have none.
+pub const BOUNDS: &[Bound] = bounds![
+    "anchors[i].x":      -10_000 <= v <= 10_000, "m", anchor(|a| a.x);
+    "anchors[i].y":      -10_000 <= v <= 10_000, "m", anchor(|a| a.y);
+    "anchors[i].z":      -10_000 <= v <= 10_000, "m", anchor(|a| a.z);
+    "anchors[i].bias":   -10 <= v <= 10, "m", anchor(|a| a.bias);
+    "start.x":           -10_000 <= v <= 10_000, "m", one(|l| Some(l.start.x));
+    "start.y":           -10_000 <= v <= 10_000, "m", one(|l| Some(l.start.y));
+    "start.theta":       -100 <= v <= 100, "rad", one(|l| Some(l.start.theta));
+    "goal.x":            -10_000 <= v <= 10_000, "m", one(|l| Some(l.goal.x));
+    "goal.y":            -10_000 <= v <= 10_000, "m", one(|l| Some(l.goal.y));
+    "goal.tolerance":    0 < v <= 100, "m", one(|l| Some(l.goal.tolerance));
+    "noise.range_std":   0 < v <= 10, "m", one(|l| Some(l.noise.range_std)),
+        "the estimator weights a range by 1/σρ²";
+    "noise.v_std":       0 <= v <= 10, "m/s", one(|l| Some(l.noise.v_std));
+    "noise.omega_std":   0 <= v <= 10, "rad/s", one(|l| Some(l.noise.omega_std));
+    "noise.nlos_probability": 0 <= v <= 1, "", one(|l| Some(l.noise.nlos_probability));
+    "noise.nlos_max":    0 <= v <= 100, "m", one(|l| Some(l.noise.nlos_max));
+    "rates.ts":          0.001 <= v <= 10, "s", one(|l| Some(l.rates.ts));
+    "rates.uwb_slot":    0.0001 <= v <= 10, "s", one(|l| Some(l.rates.uwb_slot));
+    "planner.alpha.value": 0 < v <= 1e6, "", one(|l| match l.planner.alpha {
+        AlphaSchedule::Constant { value } => Some(value),
+        _ => None,
+    });
+    "planner.alpha.phi": 0 < v <= 1e6, "", one(|l| match l.planner.alpha {
+        AlphaSchedule::Exponential { phi, .. } => Some(phi),
+        _ => None,
+    });
+    "planner.alpha.tau": 0 <= v <= 1, "", one(|l| match l.planner.alpha {
+        AlphaSchedule::Exponential { tau, .. } => Some(tau),
+        _ => None,
+    }), "α grows by the factor 1 + τ every step";
+    "planner.alpha.zeta": 0 < v <= 1e6, "", one(|l| match l.planner.alpha {
+        AlphaSchedule::Information { zeta } => Some(zeta),
+        _ => None,
+    });
+    "planner.gamma_min": 0 < v <= 10, "m", one(|l| Some(l.planner.gamma_min));
+    "planner.v_max":     0 < v <= 10, "m/s", one(|l| Some(l.planner.v_max));
+    "planner.omega_max": 0 < v <= 50, "rad/s", one(|l| Some(l.planner.omega_max));
+    "planner.max_steps": 1 <= v <= 1e8, "", one(|l| Some(l.planner.max_steps.into()));
+    "estimator.max_range": 0 < v <= 10_000, "m", one(|l| Some(l.estimator.max_range));
+    "estimator.max_odometry_speed": 0 < v <= 10, "m/s",
+        one(|l| Some(l.estimator.max_odometry_speed));
+    "estimator.max_odometry_rate": 0 < v <= 50, "rad/s",
+        one(|l| Some(l.estimator.max_odometry_rate));
+    "estimator.gate_sigma": 0 < v <= 100, "σ", one(|l| l.estimator.gate_sigma);
+    "robot.tag_height":  -10_000 <= v <= 10_000, "m", one(|l| Some(l.robot.tag_height));
+    "robot.wheel_radius": 0 < v <= 10, "m", one(|l| l.robot.wheel_radius);
+    "robot.wheel_base":  0 < v <= 10, "m", one(|l| l.robot.wheel_base);
+    "robot.ticks_per_rev": 1 <= v <= 1e9, "", one(|l| l.robot.ticks_per_rev);
+    "robot.max_wheel_speed": 0 < v <= 10, "m/s", one(|l| Some(l.robot.max_wheel_speed));
+    "uwb.baud":          1 <= v <= 1e8, "Bd", one(|l| Some(l.uwb.baud.into()));
+    "uwb.update_period": 0.001 <= v <= 10, "s", one(|l| l.uwb.update_period);
+    "uwb.reopen_interval": 0.001 <= v <= 3600, "s", one(|l| Some(l.uwb.reopen_interval));
+    "encoder.baud":      1 <= v <= 1e8, "Bd", one(|l| Some(l.encoder.baud.into()));
+    "encoder.counter_bits": 1 <= v <= 64, "", one(|l| Some(l.encoder.counter_bits.into()));
+    "encoder.reopen_interval": 0.001 <= v <= 3600, "s",
+        one(|l| Some(l.encoder.reopen_interval));
+    "pipeline.deadline_tolerance": 1 <= v <= 1000, "",
+        one(|l| Some(l.pipeline.deadline_tolerance)),
+        "a deadline shorter than the period always misses";
+    "pipeline.max_degraded_estimates": 0 <= v <= 10_000, "",
+        one(|l| Some(l.pipeline.max_degraded_estimates.into()));
+    "pipeline.sim_step": 0.00001 <= v <= 1, "s", one(|l| Some(l.pipeline.sim_step));
+    "pipeline.<process>.priority": 1 <= v <= 99, "", process(|r| r.priority.map(f64::from)),
+        "a SCHED_FIFO priority";
+    "pipeline.<process>.cpu": 0 <= v <= 1023, "", process(|r| r.cpu.map(|c| c as f64)),
+        "a CPU of the kernel's CPU set";
+    "pipeline.<process>.max_restarts": 0 <= v <= 100, "",
+        process(|r| Some(r.max_restarts.into()));
+    "pipeline.<process>.restart_backoff_ms": 0 <= v <= 60_000, "ms",
+        process(|r| Some(r.restart_backoff_ms.into()));
+];
+
+/// The bound of a key as written in [`BOUNDS`] (`anchors[i].x`, `pipeline.<process>.cpu`).
+pub fn bound(key: &str) -> Option<&'static Bound> {
+    BOUNDS.iter().find(|b| b.key == key)
+}
+
+/// Smallest [`AnchorSpread::ratio`] accepted as "not collinear".
 ///
-/// The anchors' scatter matrix must have eigenvalues λmin/λmax above this: below it the WLS
+/// The anchors' scatter matrix must have eigenvalues λmin/λmax above this (their spread
+/// across their best-fitting line at least 1/1000 of their spread along it): below it the WLS
 /// information matrix ΣᵀN⁻¹Σ is (nearly) singular everywhere and the position cannot be
 /// estimated.
 pub const MIN_ANCHOR_SPREAD_RATIO: f64 = 1e-6;
@@ -900,7 +1200,9 @@ impl LaunchFile {
         Ok(lf)
     }
 
-    /// Check every value; the first problem found is returned.
+    /// Check every value; the first problem found is returned: first every numeric key
+    /// against its physical bound ([`BOUNDS`]), then what values say of one another (anchors
+    /// distinct and not collinear, a sweep within `rates.ts`, ...).
     pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
         let bad = |key: String, message: String| ConfigError::Invalid {
             file: file.to_string(),
@@ -920,10 +1222,14 @@ impl LaunchFile {
                 format!("at most {MAX_ANCHORS} anchors are supported, found {m}"),
             ));
         }
-        for (i, a) in self.anchors.iter().enumerate() {
-            for (name, v) in [("x", a.x), ("y", a.y), ("z", a.z), ("bias", a.bias)] {
-                finite(v).map_err(|msg| bad(format!("anchors[{i}].{name}"), msg))?;
+        for b in BOUNDS {
+            for (key, v) in b.values_in(self) {
+                if !b.contains(v) {
+                    return Err(bad(key, b.message(v)));
+                }
             }
+        }
+        for (i, a) in self.anchors.iter().enumerate() {
             if let Some(j) = self.anchors[..i].iter().position(|b| b.id == a.id) {
                 return Err(bad(
                     format!("anchors[{i}].id"),
@@ -943,50 +1249,23 @@ impl LaunchFile {
                 ));
             }
         }
-        if let Some(ratio) = anchor_spread_ratio(&self.anchors)
-            && ratio < MIN_ANCHOR_SPREAD_RATIO
+        if let Some(spread) = AnchorSpread::of(&self.anchors)
+            && spread.ratio() < MIN_ANCHOR_SPREAD_RATIO
         {
             return Err(bad(
                 "anchors".into(),
                 format!(
-                    "the anchors are collinear (spread ratio {ratio:.1e}): no position can be \
-                     estimated; place at least one anchor off the line of the others"
+                    "the anchors are {}collinear: they spread {} m across their line for {} m \
+                     along it (variance ratio {:.1e}, below {MIN_ANCHOR_SPREAD_RATIO:.0e}): no \
+                     position can be estimated; place at least one anchor off the line of the \
+                     others",
+                    if spread.across > 0.0 { "nearly " } else { "" },
+                    short(spread.across),
+                    short(spread.along),
+                    spread.ratio()
                 ),
             ));
         }
-        for (key, v) in [
-            ("start.x", self.start.x),
-            ("start.y", self.start.y),
-            ("start.theta", self.start.theta),
-            ("goal.x", self.goal.x),
-            ("goal.y", self.goal.y),
-            ("robot.tag_height", self.robot.tag_height),
-        ] {
-            finite(v).map_err(|msg| bad(key.into(), msg))?;
-        }
-        positive("goal.tolerance", self.goal.tolerance).map_err(|(k, m)| bad(k, m))?;
-        for (key, v) in [
-            ("noise.range_std", self.noise.range_std),
-            ("noise.v_std", self.noise.v_std),
-            ("noise.omega_std", self.noise.omega_std),
-            ("noise.nlos_max", self.noise.nlos_max),
-        ] {
-            non_negative(key, v).map_err(|(k, m)| bad(k, m))?;
-        }
-        if self.noise.range_std == 0.0 {
-            return Err(bad(
-                "noise.range_std".into(),
-                "must be > 0: the estimator weights ranges by 1/σρ²".into(),
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.noise.nlos_probability) {
-            return Err(bad(
-                "noise.nlos_probability".into(),
-                format!("must be in [0, 1], got {}", self.noise.nlos_probability),
-            ));
-        }
-        positive("rates.ts", self.rates.ts).map_err(|(k, m)| bad(k, m))?;
-        positive("rates.uwb_slot", self.rates.uwb_slot).map_err(|(k, m)| bad(k, m))?;
         if self.rates.ranging == RangingMode::Tdma {
             let sweep = self.rates.uwb_slot * m as f64;
             if sweep > self.rates.ts * (1.0 + 1e-9) {
@@ -1000,9 +1279,6 @@ impl LaunchFile {
             }
         }
         let p = &self.planner;
-        positive("planner.gamma_min", p.gamma_min).map_err(|(k, m)| bad(k, m))?;
-        positive("planner.v_max", p.v_max).map_err(|(k, m)| bad(k, m))?;
-        positive("planner.omega_max", p.omega_max).map_err(|(k, m)| bad(k, m))?;
         if p.gamma_min > p.v_max * self.rates.ts {
             return Err(bad(
                 "planner.gamma_min".into(),
@@ -1013,47 +1289,7 @@ impl LaunchFile {
                 ),
             ));
         }
-        if p.max_steps == 0 {
-            return Err(bad("planner.max_steps".into(), "must be at least 1".into()));
-        }
-        match p.alpha {
-            AlphaSchedule::Constant { value } => {
-                positive("planner.alpha.value", value).map_err(|(k, m)| bad(k, m))?
-            }
-            AlphaSchedule::Exponential { phi, tau } => {
-                positive("planner.alpha.phi", phi).map_err(|(k, m)| bad(k, m))?;
-                non_negative("planner.alpha.tau", tau).map_err(|(k, m)| bad(k, m))?;
-            }
-            AlphaSchedule::Information { zeta } => {
-                positive("planner.alpha.zeta", zeta).map_err(|(k, m)| bad(k, m))?
-            }
-        }
-        positive("estimator.max_range", self.estimator.max_range).map_err(|(k, m)| bad(k, m))?;
-        positive(
-            "estimator.max_odometry_speed",
-            self.estimator.max_odometry_speed,
-        )
-        .map_err(|(k, m)| bad(k, m))?;
-        positive(
-            "estimator.max_odometry_rate",
-            self.estimator.max_odometry_rate,
-        )
-        .map_err(|(k, m)| bad(k, m))?;
-        if let Some(g) = self.estimator.gate_sigma {
-            positive("estimator.gate_sigma", g).map_err(|(k, m)| bad(k, m))?;
-        }
         let pl = &self.pipeline;
-        if !(pl.deadline_tolerance.is_finite() && pl.deadline_tolerance >= 1.0) {
-            return Err(bad(
-                "pipeline.deadline_tolerance".into(),
-                format!(
-                    "must be a finite number ≥ 1 (a deadline shorter than the period always \
-                     misses), got {}",
-                    pl.deadline_tolerance
-                ),
-            ));
-        }
-        positive("pipeline.sim_step", pl.sim_step).map_err(|(k, m)| bad(k, m))?;
         if !divides(pl.sim_step, self.rates.uwb_slot) || !divides(pl.sim_step, self.rates.ts) {
             return Err(bad(
                 "pipeline.sim_step".into(),
@@ -1076,44 +1312,10 @@ impl LaunchFile {
                 ),
             ));
         }
-        for role in [
-            "robot-sim",
-            "uwb-reader",
-            "encoder-reader",
-            "obf-estimator",
-            "apf-planner",
-            "recorder",
-        ] {
-            let rt = pl.rt(role).unwrap_or_default();
-            let key = |k: &str| format!("pipeline.{}.{k}", role.replace('-', "_"));
-            if let Some(p) = rt.priority
-                && !(1..=99).contains(&p)
-            {
-                return Err(bad(
-                    key("priority"),
-                    format!("a SCHED_FIFO priority is 1 ..= 99, got {p}"),
-                ));
-            }
-            if rt.max_restarts > 100 {
-                return Err(bad(
-                    key("max_restarts"),
-                    format!("at most 100 restarts, got {}", rt.max_restarts),
-                ));
-            }
-            if rt.restart_backoff_ms > 60_000 {
-                return Err(bad(
-                    key("restart_backoff_ms"),
-                    format!(
-                        "a backoff of at most 60000 ms, got {}",
-                        rt.restart_backoff_ms
-                    ),
-                ));
-            }
-        }
         self.validate_sources(file)
     }
 
-    /// The `[uwb]`, `[encoder]` and wheel-geometry checks.
+    /// The `[uwb]` and `[encoder]` sources: their devices and the wheel geometry they need.
     fn validate_sources(&self, file: &str) -> Result<(), ConfigError> {
         let bad = |key: &str, message: String| ConfigError::Invalid {
             file: file.to_string(),
@@ -1135,13 +1337,6 @@ impl LaunchFile {
                 "DWM1001 tag, e.g. \"/dev/ttyACM0\"",
             )?;
         }
-        if u.baud == 0 {
-            return Err(bad("uwb.baud", "must be at least 1".into()));
-        }
-        if let Some(p) = u.update_period {
-            positive("uwb.update_period", p).map_err(|(k, m)| bad(&k, m))?;
-        }
-        positive("uwb.reopen_interval", u.reopen_interval).map_err(|(k, m)| bad(&k, m))?;
         let e = &self.encoder;
         if e.source == EncoderSource::Serial {
             device(
@@ -1154,40 +1349,16 @@ impl LaunchFile {
                 ("robot.wheel_base", self.robot.wheel_base),
                 ("robot.ticks_per_rev", self.robot.ticks_per_rev),
             ] {
-                match v {
-                    None => {
-                        return Err(bad(
-                            key,
-                            "required with encoder.source = \"serial\": odometry is computed \
-                             from tick differences and the wheel geometry"
-                                .into(),
-                        ));
-                    }
-                    Some(v) => positive(key, v).map_err(|(k, m)| bad(&k, m))?,
+                if v.is_none() {
+                    return Err(bad(
+                        key,
+                        "required with encoder.source = \"serial\": odometry is computed \
+                         from tick differences and the wheel geometry"
+                            .into(),
+                    ));
                 }
             }
         }
-        for (key, v) in [
-            ("robot.wheel_radius", self.robot.wheel_radius),
-            ("robot.wheel_base", self.robot.wheel_base),
-            ("robot.ticks_per_rev", self.robot.ticks_per_rev),
-        ] {
-            if let Some(v) = v {
-                positive(key, v).map_err(|(k, m)| bad(&k, m))?;
-            }
-        }
-        positive("robot.max_wheel_speed", self.robot.max_wheel_speed)
-            .map_err(|(k, m)| bad(&k, m))?;
-        if e.baud == 0 {
-            return Err(bad("encoder.baud", "must be at least 1".into()));
-        }
-        if !(1..=64).contains(&e.counter_bits) {
-            return Err(bad(
-                "encoder.counter_bits",
-                format!("must be 1 ..= 64, got {}", e.counter_bits),
-            ));
-        }
-        positive("encoder.reopen_interval", e.reopen_interval).map_err(|(k, m)| bad(&k, m))?;
         let uwb_sim = u.source == UwbSource::Sim;
         let enc_sim = e.source == EncoderSource::Sim;
         if uwb_sim != enc_sim {
@@ -1254,54 +1425,90 @@ impl LaunchFile {
     }
 }
 
-/// Ratio of the smaller to the larger eigenvalue of the anchors' planar scatter matrix:
-/// 0 when they are collinear, 1 when they spread evenly. `None` with fewer than two anchors.
+/// How the anchors spread in the plane: the root-mean-square distances of their positions
+/// from their centroid along the line that fits them best and across it (the singular values
+/// of the centred anchor matrix over √n). Computed on coordinates centred and divided by
+/// their largest deviation, so that it is exact to rounding at any scale: anchors 1 mm apart
+/// and anchors 10 km apart in the same shape have the same [`ratio`](Self::ratio).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AnchorSpread {
+    /// Along the best-fitting line, m.
+    pub along: f64,
+    /// Across it, m: 0 exactly when the anchors are collinear.
+    pub across: f64,
+}
+
+impl AnchorSpread {
+    /// The spread of `anchors`; `None` with fewer than two anchors or a coordinate that is
+    /// not finite.
+    pub fn of(anchors: &[AnchorConfig]) -> Option<Self> {
+        if anchors.len() < 2
+            || anchors
+                .iter()
+                .any(|a| !(a.x.is_finite() && a.y.is_finite()))
+        {
+            return None;
+        }
+        let n = anchors.len() as f64;
+        let (mx, my) = anchors
+            .iter()
+            .fold((0.0, 0.0), |(sx, sy), a| (sx + a.x / n, sy + a.y / n));
+        let scale = anchors
+            .iter()
+            .map(|a| (a.x - mx).abs().max((a.y - my).abs()))
+            .fold(0.0, f64::max);
+        if !(scale > 0.0 && scale.is_finite()) {
+            return Some(Self {
+                along: 0.0,
+                across: 0.0,
+            });
+        }
+        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+        for a in anchors {
+            let (dx, dy) = ((a.x - mx) / scale, (a.y - my) / scale);
+            sxx += dx * dx;
+            sxy += dx * dy;
+            syy += dy * dy;
+        }
+        // eigenvalues of the 2x2 scatter matrix; the smaller from the determinant, which
+        // does not cancel as the difference of the larger and the discriminant would
+        let l1 = 0.5 * (sxx + syy) + (0.5 * (sxx - syy)).hypot(sxy);
+        let l2 = if l1 > 0.0 {
+            ((sxx * syy - sxy * sxy) / l1).max(0.0)
+        } else {
+            0.0
+        };
+        Some(Self {
+            along: scale * (l1 / n).sqrt(),
+            across: scale * (l2 / n).sqrt(),
+        })
+    }
+
+    /// `(across / along)²`, the ratio of the smaller to the larger eigenvalue of the scatter
+    /// matrix: 0 when the anchors are collinear, 1 when they spread evenly.
+    pub fn ratio(&self) -> f64 {
+        if self.along > 0.0 {
+            (self.across / self.along).powi(2)
+        } else {
+            0.0
+        }
+    }
+}
+
+/// [`AnchorSpread::ratio`] of the anchors; `None` with fewer than two anchors or a
+/// coordinate that is not finite.
 pub fn anchor_spread_ratio(anchors: &[AnchorConfig]) -> Option<f64> {
-    if anchors.len() < 2 {
-        return None;
-    }
-    let n = anchors.len() as f64;
-    let (mx, my) = anchors
-        .iter()
-        .fold((0.0, 0.0), |(sx, sy), a| (sx + a.x / n, sy + a.y / n));
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for a in anchors {
-        let (dx, dy) = (a.x - mx, a.y - my);
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
-    }
-    let tr = sxx + syy;
-    let det = sxx * syy - sxy * sxy;
-    let disc = (0.25 * tr * tr - det).max(0.0).sqrt();
-    let (l1, l2) = (0.5 * tr + disc, 0.5 * tr - disc);
-    if l1 <= 0.0 {
-        return Some(0.0);
-    }
-    Some((l2 / l1).max(0.0))
+    AnchorSpread::of(anchors).map(|s| s.ratio())
 }
 
-fn finite(v: f64) -> Result<(), String> {
-    if v.is_finite() {
-        Ok(())
+/// A length for a message: `7.500`, `0`, `2.0e-6`.
+fn short(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if x < 1e-3 {
+        format!("{x:.1e}")
     } else {
-        Err(format!("must be a finite number, got {v}"))
-    }
-}
-
-fn positive(key: &str, v: f64) -> Result<(), (String, String)> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err((key.into(), format!("must be a finite number > 0, got {v}")))
-    }
-}
-
-fn non_negative(key: &str, v: f64) -> Result<(), (String, String)> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err((key.into(), format!("must be a finite number ≥ 0, got {v}")))
+        format!("{x:.3}")
     }
 }
 
@@ -1406,7 +1613,7 @@ mod tests {
     fn negative_noise() {
         let e = err(&format!("{GOOD}\n[noise]\nv_std = -0.1\n"));
         assert_eq!(e.key(), Some("noise.v_std"));
-        assert!(e.to_string().contains("≥ 0"), "{e}");
+        assert!(e.to_string().contains("expected 0 ≤ v_std ≤ 10 m/s"), "{e}");
     }
 
     #[test]
@@ -1629,6 +1836,360 @@ mod tests {
         assert!((r - 1.0).abs() < 1e-12);
         let r = anchor_spread_ratio(&[a(0.0, 0.0), a(1.0, 1.0), a(2.0, 2.0)]).unwrap();
         assert!(r < 1e-12);
+    }
+
+    /// Every numeric leaf of a TOML value, with its dotted path (`anchors[2].x`).
+    fn leaves(path: &str, v: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    leaves(&p, v, out);
+                }
+            }
+            toml::Value::Array(a) => {
+                for (i, v) in a.iter().enumerate() {
+                    leaves(&format!("{path}[{i}]"), v, out);
+                }
+            }
+            toml::Value::Integer(_) | toml::Value::Float(_) => out.push((path.into(), v.clone())),
+            _ => {}
+        }
+    }
+
+    /// The key of [`BOUNDS`] a path falls under: `anchors[2].x` -> `anchors[i].x`,
+    /// `pipeline.robot_sim.cpu` -> `pipeline.<process>.cpu`.
+    fn template(path: &str) -> String {
+        let mut t = path.to_string();
+        if let Some(rest) = t.strip_prefix("anchors[")
+            && let Some(end) = rest.find(']')
+        {
+            t = format!("anchors[i]{}", &rest[end + 1..]);
+        }
+        for (name, _) in PipelineConfig::default().sections() {
+            t = t.replace(&format!("pipeline.{name}."), "pipeline.<process>.");
+        }
+        t
+    }
+
+    /// Keys with no physical meaning, hence no bound.
+    const IDENTIFIERS: [&str; 2] = ["seed", "anchors[i].id"];
+
+    /// A launch file that sets every optional numeric key, once per α schedule.
+    fn full_files() -> Vec<toml::Value> {
+        let mut pipeline = String::from("[pipeline]\nmax_degraded_estimates = 2\n");
+        for (name, _) in PipelineConfig::default().sections() {
+            pipeline.push_str(&format!("[pipeline.{name}]\npriority = 10\ncpu = 0\n"));
+        }
+        let robot = ROBOT.replace("baud = 115200", "");
+        let base = format!(
+            "{GOOD}\n[estimator]\ngate_sigma = 4.0\n{}{pipeline}",
+            robot.replace(
+                "device = \"/dev/ttyACM0\"",
+                "device = \"a\"\nupdate_period = 0.1"
+            )
+        );
+        [
+            "{ schedule = \"constant\", value = 30.0 }",
+            "{ schedule = \"exponential\", phi = 0.1, tau = 0.15 }",
+            "{ schedule = \"information\", zeta = 0.05 }",
+        ]
+        .iter()
+        .map(|alpha| {
+            let text = base.replace(
+                "alpha = { schedule = \"exponential\", phi = 0.1, tau = 0.15 }",
+                &format!("alpha = {alpha}"),
+            );
+            let lf = LaunchFile::from_toml_str(&text, "full.toml").unwrap();
+            toml::Value::try_from(&lf).unwrap()
+        })
+        .collect()
+    }
+
+    #[test]
+    fn every_numeric_key_has_a_bound_and_every_bound_a_key() {
+        let mut seen = std::collections::BTreeSet::new();
+        for doc in full_files() {
+            let mut out = Vec::new();
+            leaves("", &doc, &mut out);
+            for (path, _) in out {
+                let t = template(&path);
+                if IDENTIFIERS.contains(&t.as_str()) {
+                    continue;
+                }
+                assert!(bound(&t).is_some(), "`{path}` has no bound in BOUNDS");
+                seen.insert(t);
+            }
+        }
+        for b in BOUNDS {
+            assert!(
+                seen.contains(b.key),
+                "BOUNDS has `{}`, no launch-file key",
+                b.key
+            );
+            assert!(
+                b.min < b.max && b.min.is_finite() && b.max.is_finite(),
+                "{b:?}"
+            );
+        }
+        assert_eq!(BOUNDS.len(), seen.len());
+        for k in ["anchors[i].x", "start.y", "goal.x", "robot.tag_height"] {
+            let b = bound(k).unwrap();
+            assert_eq!((b.min, b.max), (-MAX_COORDINATE, MAX_COORDINATE), "{k}");
+        }
+    }
+
+    /// Set the value at a dotted path (`anchors[1].x`, `pipeline.recorder.cpu`).
+    fn set(doc: &mut toml::Value, path: &str, v: toml::Value) {
+        let mut at = doc;
+        for part in path.split('.') {
+            let (name, index) = match part.split_once('[') {
+                Some((n, i)) => (n, Some(i.trim_end_matches(']').parse::<usize>().unwrap())),
+                None => (part, None),
+            };
+            at = &mut at[name];
+            if let Some(i) = index {
+                at = &mut at[i];
+            }
+        }
+        *at = v;
+    }
+
+    #[test]
+    fn every_bound_refuses_what_lies_just_outside_it_naming_the_key_and_the_bound() {
+        let docs = full_files();
+        for b in BOUNDS {
+            // the key in one of the files: its second anchor, its second process section
+            let (doc, path, integer) = docs
+                .iter()
+                .find_map(|d| {
+                    let mut out = Vec::new();
+                    leaves("", d, &mut out);
+                    out.into_iter()
+                        .filter(|(p, _)| template(p) == b.key)
+                        .nth(1)
+                        .or_else(|| {
+                            let mut out = Vec::new();
+                            leaves("", d, &mut out);
+                            out.into_iter().find(|(p, _)| template(p) == b.key)
+                        })
+                        .map(|(p, v)| (d, p, v.is_integer()))
+                })
+                .unwrap();
+            let outside: Vec<toml::Value> = if integer {
+                let below = if b.min_open { b.min } else { b.min - 1.0 };
+                // an unsigned key cannot be negative: its type says so before its bound
+                [below, b.max + 1.0]
+                    .into_iter()
+                    .filter(|v| *v >= 0.0)
+                    .map(|v| toml::Value::Integer(v as i64))
+                    .collect()
+            } else {
+                let below = if b.min_open { b.min } else { b.min.next_down() };
+                let above = b.max.next_up();
+                [below, above, f64::NAN, f64::INFINITY, f64::NEG_INFINITY]
+                    .map(toml::Value::Float)
+                    .to_vec()
+            };
+            assert!(!outside.is_empty(), "{}", b.key);
+            for v in outside {
+                let mut d = doc.clone();
+                set(&mut d, &path, v.clone());
+                let text = toml::to_string(&d).unwrap();
+                let e = LaunchFile::from_toml_str(&text, "x.toml")
+                    .expect_err(&format!("{path} = {v} accepted"));
+                assert_eq!(e.key(), Some(path.as_str()), "{path} = {v}: {e}");
+                let s = e.to_string();
+                assert!(s.contains(&b.describe()), "{path} = {v}: {s}");
+                assert!(
+                    matches!(e, ConfigError::Invalid { .. }),
+                    "{path} = {v}: {s}"
+                );
+            }
+            // and the ends themselves (the lower one if it is in) are within it
+            let ends = [(!b.min_open).then_some(b.min), Some(b.max)];
+            for v in ends.into_iter().flatten() {
+                let mut d = doc.clone();
+                let v = if integer {
+                    toml::Value::Integer(v as i64)
+                } else {
+                    toml::Value::Float(v)
+                };
+                set(&mut d, &path, v.clone());
+                let text = toml::to_string(&d).unwrap();
+                if let Err(e) = LaunchFile::from_toml_str(&text, "x.toml") {
+                    // another check (a sweep longer than ts, ...) may refuse it, not the bound
+                    assert!(
+                        !e.to_string().contains("out of bounds"),
+                        "{path} = {v}: {e}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_absurd_speed_names_the_key_and_the_bound() {
+        let e = err(&GOOD.replace("[planner]", "[planner]\nv_max = 1e308"));
+        assert_eq!(
+            e.to_string(),
+            "x.toml: key `planner.v_max`: 1e308 is out of bounds: expected 0 < v_max ≤ 10 m/s"
+        );
+        let e = err(&GOOD.replace("x = 10.0", "x = nan"));
+        assert_eq!(
+            e.to_string(),
+            "x.toml: key `anchors[1].x`: not a number (nan): expected -10000 ≤ x ≤ 10000 m"
+        );
+        let e = err(&format!("{GOOD}\n[noise]\nrange_std = 0\n"));
+        assert!(e.to_string().contains("1/σρ²"), "{e}");
+    }
+
+    /// The launch files of the project: `launch/*.toml` but the crate's Cargo.toml.
+    fn shipped(dir: &str) -> Vec<std::path::PathBuf> {
+        let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(dir);
+        let mut v: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml") && !p.ends_with("Cargo.toml"))
+            .collect();
+        v.sort();
+        assert!(v.len() >= 5, "{v:?}");
+        v
+    }
+
+    #[test]
+    fn every_shipped_launch_file_loads_within_its_bounds() {
+        for f in shipped("launch") {
+            LaunchFile::from_path(&f).unwrap_or_else(|e| panic!("{e}"));
+        }
+    }
+
+    #[test]
+    fn every_value_a_shipped_campaign_sets_is_within_its_bounds() {
+        for f in shipped("launch/campaigns") {
+            let c: toml::Table = std::fs::read_to_string(&f).unwrap().parse().unwrap();
+            let mut set = Vec::new();
+            if let Some(s) = c.get("set") {
+                leaves("", s, &mut set);
+            }
+            for axis in c.get("axes").and_then(|a| a.as_array()).unwrap() {
+                for level in axis
+                    .get("levels")
+                    .and_then(|l| l.as_array())
+                    .into_iter()
+                    .flatten()
+                {
+                    if let Some(s) = level.get("set") {
+                        leaves("", s, &mut set);
+                    }
+                }
+                let key = axis.get("key").and_then(|k| k.as_str()).unwrap_or("");
+                for v in axis
+                    .get("values")
+                    .and_then(|v| v.as_array())
+                    .into_iter()
+                    .flatten()
+                {
+                    leaves(key, v, &mut set);
+                }
+                if let Some(l) = axis.get("linspace").and_then(|l| l.as_array()) {
+                    leaves(key, &l[0], &mut set);
+                    leaves(key, &l[1], &mut set);
+                }
+            }
+            assert!(!set.is_empty(), "{}", f.display());
+            for (path, v) in set {
+                let t = template(&path);
+                if IDENTIFIERS.contains(&t.as_str()) {
+                    continue;
+                }
+                let b = bound(&t).unwrap_or_else(|| panic!("{}: `{path}`: no bound", f.display()));
+                let v = v.as_float().or(v.as_integer().map(|i| i as f64)).unwrap();
+                assert!(
+                    b.contains(v),
+                    "{}: {path} = {v}: {}",
+                    f.display(),
+                    b.message(v)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_module_documentation_lists_every_bound() {
+        let doc: String = include_str!("config.rs")
+            .lines()
+            .take_while(|l| l.starts_with("//!"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        for b in BOUNDS {
+            let row = format!("//! | `{}` | {} |", b.key, b.describe());
+            assert!(
+                doc.contains(&row),
+                "the module documentation lacks the row\n{row}"
+            );
+        }
+    }
+
+    #[test]
+    fn anchors_far_out_are_out_of_bounds_not_collinear() {
+        let far = GOOD
+            .replace("x = 0.0, y = 0.0 }", "x = 1e300, y = 0.0 }")
+            .replace("x = 10.0, y = 0.0", "x = 1e300, y = 1e300");
+        let e = err(&far);
+        assert_eq!(e.key(), Some("anchors[0].x"), "{e}");
+        assert!(!e.to_string().contains("collinear"), "{e}");
+        assert!(
+            e.to_string().contains("expected -10000 ≤ x ≤ 10000 m"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn collinear_only_for_collinear_anchors_at_any_scale() {
+        let a = |x, y| AnchorConfig {
+            id: 0,
+            x,
+            y,
+            z: 0.0,
+            bias: 0.0,
+        };
+        // the same right triangle at every scale: the same spread ratio
+        let triangle = |k: f64| AnchorSpread::of(&[a(0.0, 0.0), a(k, 0.0), a(0.0, 2.0 * k)]);
+        let unit = triangle(1.0).unwrap().ratio();
+        assert!(unit > 0.1, "{unit}");
+        for scale in [1e-3, 1e4, 1e300, 1e307] {
+            let s = triangle(scale).unwrap();
+            assert!((s.ratio() - unit).abs() < 1e-12, "scale {scale}: {s:?}");
+            assert!(
+                s.across.is_finite() && s.across > 0.0,
+                "scale {scale}: {s:?}"
+            );
+        }
+        // collinear anchors far from the origin: exactly collinear
+        let s =
+            AnchorSpread::of(&[a(9000.0, 9000.0), a(9000.5, 9000.5), a(9001.0, 9001.0)]).unwrap();
+        assert!(s.ratio() < 1e-20, "{s:?}");
+        assert!(AnchorSpread::of(&[a(f64::NAN, 0.0), a(1.0, 0.0)]).is_none());
+        // and so in a launch file: collinear is said of collinear anchors only
+        let e = err(&GOOD
+            .replace("x = 0.0, y = 0.0 }", "x = 9000.0, y = 9000.0 }")
+            .replace("x = 10.0, y = 0.0 }", "x = 9000.5, y = 9000.5 }")
+            .replace("x = 0.0, y = 10.0 }", "x = 9001.0, y = 9001.0 }"));
+        assert_eq!(e.key(), Some("anchors"));
+        assert!(e.to_string().contains("the anchors are collinear"), "{e}");
+        // a tiny triangle is small, not collinear
+        LaunchFile::from_toml_str(
+            &GOOD
+                .replace("x = 10.0, y = 0.0 }", "x = 0.001, y = 0.0 }")
+                .replace("x = 0.0, y = 10.0 }", "x = 0.0, y = 0.001 }"),
+            "x.toml",
+        )
+        .unwrap();
     }
 
     proptest::proptest! {

@@ -443,12 +443,14 @@ fn fewer_than_three_anchors_in_view_degrades_the_estimate_and_the_planner_holds(
 }
 
 /// A launch file with `edit` applied to `launch/paper-fig4.toml`, given to `uwbnav launch`
-/// and `uwbnav simulate`: both exit 2, naming the file and each of `expect`.
-fn refused(tag: &str, edit: impl Fn(&str) -> String, expect: &[&str]) {
+/// and `uwbnav simulate`: both exit 2, naming the file and each of `expect`. Returns what
+/// `simulate` said.
+fn refused(tag: &str, edit: impl Fn(&str) -> String, expect: &[&str]) -> String {
     let good = std::fs::read_to_string(project_root().join("launch/paper-fig4.toml")).unwrap();
     let dir = scratch(&format!("badlf-{tag}"));
     let file: PathBuf = dir.join(format!("{tag}.toml"));
     std::fs::write(&file, edit(&good)).unwrap();
+    let mut said = String::new();
     for cmd in [
         vec![
             "launch".to_string(),
@@ -469,7 +471,9 @@ fn refused(tag: &str, edit: impl Fn(&str) -> String, expect: &[&str]) {
         for e in expect {
             assert!(err.contains(e), "{cmd:?}: {e:?} not in: {err}");
         }
+        said = err;
     }
+    said
 }
 
 #[test]
@@ -485,6 +489,155 @@ fn collinear_anchors_are_rejected_at_launch() {
 }
 
 #[test]
+fn launch_file_values_out_of_their_physical_bounds_name_the_key_and_the_bound() {
+    // one key of each class: speeds, turn rates, rates and periods, coordinates, noise,
+    // tolerances, gains, counts, ranges, process settings; NaN and infinities too
+    let cases: [(&str, &str, &str, &[&str]); 13] = [
+        (
+            "speed",
+            "v_max = 1.0 ",
+            "v_max = 1e308 ",
+            &["key `planner.v_max`: 1e308 is out of bounds: expected 0 < v_max ≤ 10 m/s"],
+        ),
+        (
+            "turn",
+            "omega_max = 3.0",
+            "omega_max = 500.0",
+            &["key `planner.omega_max`: 500 is out of bounds: expected 0 < omega_max ≤ 50 rad/s"],
+        ),
+        (
+            "period",
+            "ts = 0.1 ",
+            "ts = 1e-9 ",
+            &["key `rates.ts`: 1e-9 is out of bounds: expected 0.001 ≤ ts ≤ 10 s"],
+        ),
+        (
+            "slot",
+            "uwb_slot = 0.025",
+            "uwb_slot = inf",
+            &["key `rates.uwb_slot`: inf is out of bounds: expected 0.0001 ≤ uwb_slot ≤ 10 s"],
+        ),
+        (
+            "coordinate",
+            "start = { x = 2.0",
+            "start = { x = -2e4",
+            &["key `start.x`: -20000 is out of bounds: expected -10000 ≤ x ≤ 10000 m"],
+        ),
+        (
+            "goal",
+            "goal = { x = 12.0",
+            "goal = { x = 1e300",
+            &["key `goal.x`: 1e300 is out of bounds"],
+        ),
+        (
+            "noise",
+            "range_std = 0.05",
+            "range_std = 1e3",
+            &["key `noise.range_std`: 1000 is out of bounds: expected 0 < range_std ≤ 10 m"],
+        ),
+        (
+            "nan",
+            "v_std = 0.01",
+            "v_std = nan",
+            &["key `noise.v_std`: not a number (nan): expected 0 ≤ v_std ≤ 10 m/s"],
+        ),
+        (
+            "tolerance",
+            "tolerance = 0.3",
+            "tolerance = 1e6",
+            &["key `goal.tolerance`: 1e6 is out of bounds: expected 0 < tolerance ≤ 100 m"],
+        ),
+        (
+            "gain",
+            "value = 30.0",
+            "value = 1e12",
+            &["key `planner.alpha.value`: 1e12 is out of bounds: expected 0 < value ≤ 1e6"],
+        ),
+        (
+            "count",
+            "max_steps = 600",
+            "max_steps = 4000000000",
+            &["key `planner.max_steps`: 4e9 is out of bounds: expected 1 ≤ max_steps ≤ 1e8"],
+        ),
+        (
+            "range",
+            "kind = \"obf\"",
+            "kind = \"obf\"\nmax_range = -inf",
+            &["key `estimator.max_range`: -inf is out of bounds: expected 0 < max_range ≤ 10000 m"],
+        ),
+        (
+            "cpu",
+            "heading = \"fused\"",
+            "heading = \"fused\"\n[pipeline.obf_estimator]\ncpu = 5000",
+            &["key `pipeline.obf_estimator.cpu`: 5000 is out of bounds: expected 0 ≤ cpu ≤ 1023"],
+        ),
+    ];
+    for (tag, from, to, expect) in cases {
+        refused(tag, |t| t.replacen(from, to, 1), expect);
+    }
+}
+
+#[test]
+fn anchors_at_1e300_are_out_of_bounds_not_collinear() {
+    let err = refused(
+        "far",
+        |t| {
+            t.replace("x = 10.0, y = 6.0", "x = 1e300, y = 6.0")
+                .replace("x = 16.0, y = 12.0", "x = 1e300, y = 1e300")
+        },
+        &["key `anchors[0].x`: 1e300 is out of bounds: expected -10000 ≤ x ≤ 10000 m"],
+    );
+    assert!(!err.contains("collinear"), "{err}");
+}
+
+#[test]
+fn collinear_anchors_far_from_the_origin_are_still_collinear() {
+    refused(
+        "farline",
+        |t| {
+            t.replace("x = 10.0, y = 6.0", "x = 9000.0, y = 9000.0")
+                .replace("x = 16.0, y = 12.0", "x = 9000.5, y = 9000.5")
+                .replace("x = 8.0, y = 15.0", "x = 9001.0, y = 9001.0")
+                .replace(
+                    "start = { x = 2.0, y = 8.0",
+                    "start = { x = 9000.0, y = 8990.0",
+                )
+                .replace(
+                    "goal = { x = 12.0, y = 10.0",
+                    "goal = { x = 9005.0, y = 8990.0",
+                )
+        },
+        &["key `anchors`: the anchors are collinear"],
+    );
+}
+
+#[test]
+fn a_campaign_override_out_of_its_bound_names_the_key_the_bound_and_the_condition() {
+    let d = scratch("mc-bound");
+    let c = d.join("c.toml");
+    let text = format!(
+        "analysis = \"none\"\nbase = \"{}\"\nruns = 1\n[[axes]]\nname = \"speed\"\n\
+         key = \"planner.v_max\"\nvalues = [1.0, 1e308]\n",
+        project_root().join("launch/paper-fig4.toml").display()
+    );
+    std::fs::write(&c, text).unwrap();
+    let o = run(uwbnav()
+        .arg("montecarlo")
+        .arg(&c)
+        .arg("--out")
+        .arg(d.join("out")));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for e in [
+        "(condition speed=",
+        "key `planner.v_max`: 1e308 is out of bounds: expected 0 < v_max ≤ 10 m/s",
+    ] {
+        assert!(err.contains(e), "{e:?} not in: {err}");
+    }
+}
+
+#[test]
 fn malformed_launch_files_name_the_key_and_what_is_expected() {
     // a value of the wrong type
     refused(
@@ -496,7 +649,11 @@ fn malformed_launch_files_name_the_key_and_what_is_expected() {
     refused(
         "range",
         |t| t.replace("range_std = 0.05", "range_std = -0.05"),
-        &["noise.range_std", "must be a finite number ≥ 0", "-0.05"],
+        &[
+            "noise.range_std",
+            "-0.05 is out of bounds",
+            "expected 0 < range_std ≤ 10 m",
+        ],
     );
     // a misspelt key
     refused(

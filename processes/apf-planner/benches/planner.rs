@@ -20,7 +20,7 @@ fn bench(c: &mut Criterion) {
             goal = {{ x = 10.0, y = 10.0 }}
             [planner]
             potential = "{pot}"
-            max_steps = 4000000000
+            max_steps = 100000000
             "#
             ),
             "bench.toml",
