@@ -28,13 +28,17 @@
 //! ```
 //!
 //! Parsing is strict (unknown keys are errors) and every error names the campaign file and
-//! the key.
+//! the key. Every condition is a launch file, validated as one: what the overrides set has
+//! the physical bounds of its launch-file key ([`uwbnav_types::config::BOUNDS`]), and the
+//! error names the condition. The reference area's corners are coordinates: within
+//! ±[`MAX_COORDINATE`] m, as in a launch file.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
 use uwbnav_types::LaunchFile;
+use uwbnav_types::config::MAX_COORDINATE;
 
 /// A campaign problem: which file, which key, what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -340,10 +344,15 @@ impl Campaign {
                     format!("must be a finite number > 0, got {}", r.resolution),
                 ));
             }
-            if !(x0.is_finite() && y0.is_finite() && x1 > x0 && y1 > y0 && x1.is_finite()) {
+            let coordinate = |v: f64| (-MAX_COORDINATE..=MAX_COORDINATE).contains(&v);
+            if !(r.area.iter().all(|v| coordinate(*v)) && x1 > x0 && y1 > y0) {
                 return Err(err(
                     Some("reference.area".into()),
-                    "must be [xmin, ymin, xmax, ymax] with xmax > xmin and ymax > ymin".into(),
+                    format!(
+                        "must be [xmin, ymin, xmax, ymax] with xmax > xmin, ymax > ymin and \
+                         every corner coordinate within ±{MAX_COORDINATE} m, got {:?}",
+                        r.area
+                    ),
                 ));
             }
             let cells = ((x1 - x0) / r.resolution + 1.0) * ((y1 - y0) / r.resolution + 1.0);
@@ -696,6 +705,37 @@ mod tests {
     fn unknown_launch_key_in_override_is_an_error() {
         let e = parse(&GOOD.replace("v_std = 0.02", "v_sdt = 0.02")).unwrap_err();
         assert!(e.to_string().contains("v_sdt"), "{e}");
+    }
+
+    #[test]
+    fn every_shipped_campaign_loads_within_the_launch_file_bounds() {
+        let mut n = 0;
+        for e in std::fs::read_dir(root()).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                Campaign::from_path(&p).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert!(n >= 6, "{n} campaigns");
+    }
+
+    #[test]
+    fn an_override_out_of_its_bound_names_the_key_the_bound_and_the_condition() {
+        let e = parse(&GOOD.replace("v_std = 0.02", "v_std = 1e300")).unwrap_err();
+        let s = e.to_string();
+        assert!(s.contains("c.toml (condition potential=tm, sr=0.01"), "{s}");
+        assert!(
+            s.contains("key `noise.v_std`: 1e300 is out of bounds: expected 0 ≤ v_std ≤ 10 m/s"),
+            "{s}"
+        );
+        let e = parse(&GOOD.replace("[0.01, 0.1, 3]", "[0.01, 1e9, 3]")).unwrap_err();
+        assert!(e.to_string().contains("noise.range_std"), "{e}");
+        let text =
+            format!("{GOOD}\n[reference]\narea = [0.0, 0.0, 1e300, 10.0]\nresolution = 1.0\n");
+        let e = parse(&text).unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("reference.area"), "{e}");
+        assert!(e.to_string().contains("10000 m"), "{e}");
     }
 
     proptest::proptest! {
