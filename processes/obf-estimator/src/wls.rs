@@ -13,9 +13,9 @@
 //! cancellation. The result does not depend on which anchor is the reference (a test checks
 //! it): differencing against another anchor is an invertible transform of the same data.
 //!
-//! Degenerate geometry (collinear anchors, a robot on their line with three anchors) makes
-//! `ΣᵀN⁻¹Σ` singular: it is detected from its condition and reported as
-//! [`FixError::Degenerate`], never returned as NaN.
+//! Degenerate geometry (the anchors of the ranges collinear: Σ of rank 1) makes `ΣᵀN⁻¹Σ`
+//! singular: it is detected from its condition and reported as [`FixError::Degenerate`], as
+//! is a sum or a solution that is not finite; never returned as NaN.
 //!
 //! `zᵢ²` in N is floored at `σᵢ²` so that a robot standing on an anchor does not make N
 //! singular (the exact variance of `z²` is `4ρ²σ² + 2σ⁴`, never zero).
@@ -40,8 +40,12 @@ pub enum FixError {
     /// Fewer than three ranges.
     #[error("{0} ranges: a position fix needs at least 3")]
     TooFew(usize),
-    /// The anchors (as seen from here) are collinear: ΣᵀN⁻¹Σ is singular.
-    #[error("degenerate anchor geometry: the anchors are (nearly) collinear")]
+    /// ΣᵀN⁻¹Σ is singular to working precision (the anchors of the ranges are collinear: Σ
+    /// has rank 1) or a sum or the solution is not finite (a value overflowed).
+    #[error(
+        "degenerate geometry: the information matrix of the ranges is singular (their anchors \
+         are collinear) or not finite"
+    )]
     Degenerate,
 }
 
