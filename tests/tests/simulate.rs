@@ -146,7 +146,11 @@ fn bad_launch_files_get_clear_errors() {
         (
             "negative-noise",
             good.replace("range_std = 0.05", "range_std = -0.05"),
-            &["negative-noise.toml", "`noise.range_std`", "≥ 0", "-0.05"],
+            &[
+                "negative-noise.toml",
+                "`noise.range_std`",
+                "-0.05 is out of bounds: expected 0 < range_std ≤ 10 m",
+            ],
         ),
         (
             "unknown-potential",
