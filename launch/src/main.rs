@@ -116,7 +116,8 @@ fn main() -> ExitCode {
     // `--help`, `--version` and usage errors: clap prints them and drops a write into a
     // closed pipe (exit 0, or 2 for a usage error)
     let cli = Cli::parse();
-    if !cli.command.supervises_processes() {
+    let supervises = cli.command.supervises_processes();
+    if !supervises {
         out::end_on_closed_pipe();
     }
     let result = match cli.command {
@@ -133,11 +134,18 @@ fn main() -> ExitCode {
         Command::Plot(args) => plot::main(args),
         Command::Bench(args) => bench::main(args),
     };
-    match result {
+    let code = match result {
         Ok(code) => code,
         Err(e) => {
             eprintln!("uwbnav: error: {e:#}");
             ExitCode::from(2)
         }
+    };
+    match out::stdout_error() {
+        Some(e) => {
+            eprintln!("uwbnav: error: cannot write to standard output: {e}");
+            if supervises { code } else { ExitCode::from(2) }
+        }
+        None => code,
     }
 }

@@ -5,6 +5,11 @@
 //! them): it writes through [`stdout`] or [`stderr`], which drop what cannot be written
 //! (a reader that went away, a full disk) instead of panicking as the standard macros do.
 //!
+//! A write that fails for another reason (a full disk: `uwbnav info FILE > /dev/full`) is
+//! an error all the same: the first one is kept ([`stdout_error`]) and `main` reports it
+//! once the command is done ("cannot write to standard output: No space left on device"),
+//! with exit code 2 (the run's own exit code for `launch`, `replay` and `bench`).
+//!
 //! What happens next depends on the command ([`end_on_closed_pipe`]):
 //! - the commands that only read and print (`info`, `diff`, `simulate`, `montecarlo`, ...)
 //!   end at their next write into a closed pipe, killed by SIGPIPE as coreutils are
@@ -16,11 +21,30 @@
 //!   summary JSON is written and the exit code is the run's.
 
 use std::fmt;
-use std::io::Write;
+use std::io::{ErrorKind, Write};
+use std::sync::OnceLock;
 
-/// Write to standard output; what cannot be written is dropped.
+/// The first failure to write to standard output other than a closed pipe.
+static STDOUT_ERROR: OnceLock<String> = OnceLock::new();
+
+fn keep(r: std::io::Result<()>) {
+    if let Err(e) = r
+        && e.kind() != ErrorKind::BrokenPipe
+    {
+        let _ = STDOUT_ERROR.set(e.to_string());
+    }
+}
+
+/// Write to standard output; what cannot be written is dropped (see [`stdout_error`]).
 pub fn stdout(args: fmt::Arguments<'_>) {
-    let _ = std::io::stdout().lock().write_fmt(args);
+    keep(std::io::stdout().lock().write_fmt(args));
+}
+
+/// Flush standard output, then the first failure to write to it other than a closed pipe,
+/// if there was one.
+pub fn stdout_error() -> Option<&'static str> {
+    keep(std::io::stdout().lock().flush());
+    STDOUT_ERROR.get().map(String::as_str)
 }
 
 /// Write to standard error; what cannot be written is dropped.

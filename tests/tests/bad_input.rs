@@ -870,3 +870,36 @@ fn a_launch_with_its_standard_error_closed_too_runs_to_the_goal() {
         true,
     );
 }
+
+#[test]
+fn a_standard_output_on_a_full_disk_is_an_error_not_a_panic() {
+    // /dev/full: every write fails with ENOSPC. The output is lost, so the command says so
+    // and fails; a launch says so and keeps its run's exit code (the goal is reached)
+    let full = || Stdio::from(std::fs::File::create("/dev/full").unwrap());
+    for args in [
+        vec!["info", "recordings/fig4-tm.mcap"],
+        vec!["simulate", "launch/paper-fig4.toml", "--json"],
+    ] {
+        let o = run(uwbnav().args(&args).stdout(full()));
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            err.contains("uwbnav: error: cannot write to standard output: No space left on device"),
+            "{args:?}: {err}"
+        );
+    }
+    let o = run(uwbnav()
+        .args([
+            "launch",
+            "launch/paper-fig4.toml",
+            "--no-record",
+            "--time-scale",
+            "10",
+        ])
+        .args(["--domain", &domain("full")])
+        .stdout(full()));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("cannot write to standard output"), "{err}");
+}
