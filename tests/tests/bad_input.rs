@@ -21,7 +21,9 @@
 
 #![allow(clippy::unwrap_used)] // a test: a missing value is a failure with its message
 
-use std::path::PathBuf;
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
 
 use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
@@ -441,12 +443,14 @@ fn fewer_than_three_anchors_in_view_degrades_the_estimate_and_the_planner_holds(
 }
 
 /// A launch file with `edit` applied to `launch/paper-fig4.toml`, given to `uwbnav launch`
-/// and `uwbnav simulate`: both exit 2, naming the file and each of `expect`.
-fn refused(tag: &str, edit: impl Fn(&str) -> String, expect: &[&str]) {
+/// and `uwbnav simulate`: both exit 2, naming the file and each of `expect`. Returns what
+/// `simulate` said.
+fn refused(tag: &str, edit: impl Fn(&str) -> String, expect: &[&str]) -> String {
     let good = std::fs::read_to_string(project_root().join("launch/paper-fig4.toml")).unwrap();
     let dir = scratch(&format!("badlf-{tag}"));
     let file: PathBuf = dir.join(format!("{tag}.toml"));
     std::fs::write(&file, edit(&good)).unwrap();
+    let mut said = String::new();
     for cmd in [
         vec![
             "launch".to_string(),
@@ -467,7 +471,9 @@ fn refused(tag: &str, edit: impl Fn(&str) -> String, expect: &[&str]) {
         for e in expect {
             assert!(err.contains(e), "{cmd:?}: {e:?} not in: {err}");
         }
+        said = err;
     }
+    said
 }
 
 #[test]
@@ -483,6 +489,155 @@ fn collinear_anchors_are_rejected_at_launch() {
 }
 
 #[test]
+fn launch_file_values_out_of_their_physical_bounds_name_the_key_and_the_bound() {
+    // one key of each class: speeds, turn rates, rates and periods, coordinates, noise,
+    // tolerances, gains, counts, ranges, process settings; NaN and infinities too
+    let cases: [(&str, &str, &str, &[&str]); 13] = [
+        (
+            "speed",
+            "v_max = 1.0 ",
+            "v_max = 1e308 ",
+            &["key `planner.v_max`: 1e308 is out of bounds: expected 0 < v_max ≤ 10 m/s"],
+        ),
+        (
+            "turn",
+            "omega_max = 3.0",
+            "omega_max = 500.0",
+            &["key `planner.omega_max`: 500 is out of bounds: expected 0 < omega_max ≤ 50 rad/s"],
+        ),
+        (
+            "period",
+            "ts = 0.1 ",
+            "ts = 1e-9 ",
+            &["key `rates.ts`: 1e-9 is out of bounds: expected 0.001 ≤ ts ≤ 10 s"],
+        ),
+        (
+            "slot",
+            "uwb_slot = 0.025",
+            "uwb_slot = inf",
+            &["key `rates.uwb_slot`: inf is out of bounds: expected 0.0001 ≤ uwb_slot ≤ 10 s"],
+        ),
+        (
+            "coordinate",
+            "start = { x = 2.0",
+            "start = { x = -2e4",
+            &["key `start.x`: -20000 is out of bounds: expected -10000 ≤ x ≤ 10000 m"],
+        ),
+        (
+            "goal",
+            "goal = { x = 12.0",
+            "goal = { x = 1e300",
+            &["key `goal.x`: 1e300 is out of bounds"],
+        ),
+        (
+            "noise",
+            "range_std = 0.05",
+            "range_std = 1e3",
+            &["key `noise.range_std`: 1000 is out of bounds: expected 0 < range_std ≤ 10 m"],
+        ),
+        (
+            "nan",
+            "v_std = 0.01",
+            "v_std = nan",
+            &["key `noise.v_std`: not a number (nan): expected 0 ≤ v_std ≤ 10 m/s"],
+        ),
+        (
+            "tolerance",
+            "tolerance = 0.3",
+            "tolerance = 1e6",
+            &["key `goal.tolerance`: 1e6 is out of bounds: expected 0 < tolerance ≤ 100 m"],
+        ),
+        (
+            "gain",
+            "value = 30.0",
+            "value = 1e12",
+            &["key `planner.alpha.value`: 1e12 is out of bounds: expected 0 < value ≤ 1e6"],
+        ),
+        (
+            "count",
+            "max_steps = 600",
+            "max_steps = 4000000000",
+            &["key `planner.max_steps`: 4e9 is out of bounds: expected 1 ≤ max_steps ≤ 1e8"],
+        ),
+        (
+            "range",
+            "kind = \"obf\"",
+            "kind = \"obf\"\nmax_range = -inf",
+            &["key `estimator.max_range`: -inf is out of bounds: expected 0 < max_range ≤ 10000 m"],
+        ),
+        (
+            "cpu",
+            "heading = \"fused\"",
+            "heading = \"fused\"\n[pipeline.obf_estimator]\ncpu = 5000",
+            &["key `pipeline.obf_estimator.cpu`: 5000 is out of bounds: expected 0 ≤ cpu ≤ 1023"],
+        ),
+    ];
+    for (tag, from, to, expect) in cases {
+        refused(tag, |t| t.replacen(from, to, 1), expect);
+    }
+}
+
+#[test]
+fn anchors_at_1e300_are_out_of_bounds_not_collinear() {
+    let err = refused(
+        "far",
+        |t| {
+            t.replace("x = 10.0, y = 6.0", "x = 1e300, y = 6.0")
+                .replace("x = 16.0, y = 12.0", "x = 1e300, y = 1e300")
+        },
+        &["key `anchors[0].x`: 1e300 is out of bounds: expected -10000 ≤ x ≤ 10000 m"],
+    );
+    assert!(!err.contains("collinear"), "{err}");
+}
+
+#[test]
+fn collinear_anchors_far_from_the_origin_are_still_collinear() {
+    refused(
+        "farline",
+        |t| {
+            t.replace("x = 10.0, y = 6.0", "x = 9000.0, y = 9000.0")
+                .replace("x = 16.0, y = 12.0", "x = 9000.5, y = 9000.5")
+                .replace("x = 8.0, y = 15.0", "x = 9001.0, y = 9001.0")
+                .replace(
+                    "start = { x = 2.0, y = 8.0",
+                    "start = { x = 9000.0, y = 8990.0",
+                )
+                .replace(
+                    "goal = { x = 12.0, y = 10.0",
+                    "goal = { x = 9005.0, y = 8990.0",
+                )
+        },
+        &["key `anchors`: the anchors are collinear"],
+    );
+}
+
+#[test]
+fn a_campaign_override_out_of_its_bound_names_the_key_the_bound_and_the_condition() {
+    let d = scratch("mc-bound");
+    let c = d.join("c.toml");
+    let text = format!(
+        "analysis = \"none\"\nbase = \"{}\"\nruns = 1\n[[axes]]\nname = \"speed\"\n\
+         key = \"planner.v_max\"\nvalues = [1.0, 1e308]\n",
+        project_root().join("launch/paper-fig4.toml").display()
+    );
+    std::fs::write(&c, text).unwrap();
+    let o = run(uwbnav()
+        .arg("montecarlo")
+        .arg(&c)
+        .arg("--out")
+        .arg(d.join("out")));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    for e in [
+        "(condition speed=",
+        "key `planner.v_max`: 1e308 is out of bounds: expected 0 < v_max ≤ 10 m/s",
+    ] {
+        assert!(err.contains(e), "{e:?} not in: {err}");
+    }
+}
+
+#[test]
 fn malformed_launch_files_name_the_key_and_what_is_expected() {
     // a value of the wrong type
     refused(
@@ -494,7 +649,11 @@ fn malformed_launch_files_name_the_key_and_what_is_expected() {
     refused(
         "range",
         |t| t.replace("range_std = 0.05", "range_std = -0.05"),
-        &["noise.range_std", "must be a finite number ≥ 0", "-0.05"],
+        &[
+            "noise.range_std",
+            "-0.05 is out of bounds",
+            "expected 0 < range_std ≤ 10 m",
+        ],
     );
     // a misspelt key
     refused(
@@ -514,4 +673,233 @@ fn malformed_launch_files_name_the_key_and_what_is_expected() {
         |t| t.replace("[planner]", "[planner"),
         &["line 33", "unclosed table"],
     );
+}
+
+/// A pipe whose reader is already gone: every write into it fails (EPIPE) or raises SIGPIPE,
+/// as for `uwbnav ... | head -1` once `head` has exited.
+fn closed_pipe() -> Stdio {
+    let (read, write) = nix::unistd::pipe().unwrap();
+    drop(read);
+    Stdio::from(write)
+}
+
+/// Run `cmd` with its standard output (and with `stderr_too` its standard error) into a closed
+/// pipe, and check that it ended quietly: exit 0 or killed by SIGPIPE (status 141 in a shell),
+/// no panic. Returns the output (standard error captured unless closed too).
+fn into_closed_pipe(what: &str, cmd: &mut Command, stderr_too: bool) -> Output {
+    cmd.stdout(closed_pipe());
+    if stderr_too {
+        cmd.stderr(closed_pipe());
+    }
+    let o = run(cmd);
+    let err = stderr(&o);
+    assert!(
+        !err.contains("panicked") && !err.contains("Broken pipe"),
+        "{what}: {err}"
+    );
+    assert!(
+        o.status.success() || o.status.signal() == Some(nix::libc::SIGPIPE),
+        "{what}: {:?} (101 is a panic): {err}",
+        o.status
+    );
+    o
+}
+
+/// A small campaign of 2 conditions of 2 runs, on launch/paper-fig4.toml.
+fn tiny_campaign(dir: &Path) -> PathBuf {
+    let base = project_root().join("launch/paper-fig4.toml");
+    let text = format!(
+        "analysis = \"none\"\nbase = \"{}\"\nruns = 2\nset = {{ planner = {{ max_steps = 50 }} }}\n\
+         [[axes]]\nname = \"potential\"\nkey = \"planner.potential\"\nvalues = [\"tm\", \"gm\"]\n",
+        base.display()
+    );
+    let p = dir.join("tiny.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Ground-truth CSV inputs of `uwbnav import --format csv`: 4 anchors, 40 ranges.
+fn tiny_csv(dir: &Path) -> (PathBuf, PathBuf) {
+    let anchors = [(1, 0.0, 0.0), (2, 6.0, 0.0), (3, 6.0, 6.0), (4, 0.0, 6.0)];
+    let mut a = String::from("anchor_id,x_m,y_m\n");
+    for (id, x, y) in anchors {
+        a.push_str(&format!("{id},{x},{y}\n"));
+    }
+    let mut r = String::from("t_s,anchor_id,range_m\n");
+    for k in 0..40 {
+        let ts = k as f64 * 0.05;
+        let (id, ax, ay) = anchors[k % 4];
+        r.push_str(&format!(
+            "{ts},{id},{}\n",
+            (1.0 + 0.3 * ts - ax).hypot(2.0 - ay)
+        ));
+    }
+    let (pa, pr) = (dir.join("a.csv"), dir.join("r.csv"));
+    std::fs::write(&pa, a).unwrap();
+    std::fs::write(&pr, r).unwrap();
+    (pa, pr)
+}
+
+#[test]
+fn every_command_into_a_closed_pipe_ends_quietly() {
+    let d = scratch("closed-pipe");
+    let rec = "recordings/fig4-tm.mcap";
+    let other = "recordings/fig4-gm.mcap";
+    let bytes = std::fs::read(project_root().join(rec)).unwrap();
+    let cut = d.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let campaign = tiny_campaign(&d);
+    let (anchors, ranges) = tiny_csv(&d);
+    let p = |p: &Path| p.display().to_string();
+    let (cut, fixed, csv) = (p(&cut), p(&d.join("fixed.mcap")), p(&d.join("csv.mcap")));
+    let (anchors, ranges, campaign) = (p(&anchors), p(&ranges), p(&campaign));
+    let (mc, field) = (p(&d.join("mc")), p(&d.join("field")));
+    let commands: Vec<Vec<&str>> = vec![
+        vec!["--help"],
+        vec!["--version"],
+        vec!["launch", "--help"],
+        vec!["info", rec],
+        vec!["info", rec, "--json"],
+        vec!["diff", rec, other],
+        vec!["diff", rec, rec, "--json"],
+        vec!["latency", rec],
+        vec!["latency", rec, "--json"],
+        vec!["evaluate", rec],
+        vec!["evaluate", rec, "--json"],
+        vec!["recover", &cut, "-o", &fixed],
+        vec![
+            "import",
+            "--format",
+            "csv",
+            "--ranges",
+            &ranges,
+            "--anchors",
+            &anchors,
+            "-o",
+            &csv,
+        ],
+        vec!["simulate", "launch/paper-fig4.toml"],
+        vec!["simulate", "launch/paper-fig4.toml", "--json"],
+        vec!["montecarlo", &campaign, "--threads", "1", "--out", &mc],
+        vec!["plot", "field", "launch/paper-fig4.toml", "--out", &field],
+    ];
+    for c in &commands {
+        into_closed_pipe(&c.join(" "), uwbnav().args(c), false);
+    }
+}
+
+#[test]
+fn the_pipeline_commands_into_a_closed_pipe_finish_their_run() {
+    // launch, replay and bench supervise processes: a reader that goes away drops their
+    // output, never the run; the summary JSON is still written and the exit code is the run's
+    let d = scratch("closed-pipe-run");
+    let json = d.join("launch.json");
+    into_closed_pipe(
+        "launch",
+        uwbnav()
+            .args([
+                "launch",
+                "launch/paper-fig4.toml",
+                "--no-record",
+                "--time-scale",
+                "10",
+            ])
+            .args(["--domain", &domain("cpl"), "--summary-json"])
+            .arg(&json),
+        false,
+    );
+    assert_eq!(read_json(&json)["ended"], "goal");
+    let json = d.join("replay.json");
+    into_closed_pipe(
+        "replay",
+        uwbnav()
+            .args(["replay", "recordings/fig4-tm.mcap", "--lockstep"])
+            .args(["--domain", &domain("cpr"), "--summary-json"])
+            .arg(&json),
+        false,
+    );
+    assert!(json.is_file(), "no replay summary");
+    into_closed_pipe(
+        "bench latency",
+        uwbnav().args([
+            "bench",
+            "latency",
+            "--cycles",
+            "20",
+            "--rounds",
+            "1",
+            "--priority",
+            "0",
+        ]),
+        false,
+    );
+}
+
+#[test]
+fn a_launch_with_its_standard_error_closed_too_runs_to_the_goal() {
+    // every process logs (RUST_LOG=info) into the launcher's closed standard error: none may
+    // panic, the launcher's status lines are dropped, the run reaches its goal
+    let d = scratch("closed-stderr");
+    let json = d.join("s.json");
+    let o = into_closed_pipe(
+        "launch",
+        uwbnav()
+            .env("RUST_LOG", "info")
+            .args([
+                "launch",
+                "launch/paper-fig4.toml",
+                "--no-record",
+                "--time-scale",
+                "10",
+            ])
+            .args(["--domain", &domain("cse"), "--summary-json"])
+            .arg(&json),
+        true,
+    );
+    assert!(o.status.success(), "{:?}", o.status);
+    let s = read_json(&json);
+    assert_eq!(s["ended"], "goal", "{s}");
+    for p in s["processes"].as_array().unwrap() {
+        assert_eq!(p["exit_code"], 0, "{p}");
+        assert_eq!(p["restarts"], 0, "{p}");
+    }
+    // a command that only reports an error into a closed standard error ends quietly too
+    into_closed_pipe(
+        "info of a missing file",
+        uwbnav().arg("info").arg(d.join("missing.mcap")),
+        true,
+    );
+}
+
+#[test]
+fn a_standard_output_on_a_full_disk_is_an_error_not_a_panic() {
+    // /dev/full: every write fails with ENOSPC. The output is lost, so the command says so
+    // and fails; a launch says so and keeps its run's exit code (the goal is reached)
+    let full = || Stdio::from(std::fs::File::create("/dev/full").unwrap());
+    for args in [
+        vec!["info", "recordings/fig4-tm.mcap"],
+        vec!["simulate", "launch/paper-fig4.toml", "--json"],
+    ] {
+        let o = run(uwbnav().args(&args).stdout(full()));
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            err.contains("uwbnav: error: cannot write to standard output: No space left on device"),
+            "{args:?}: {err}"
+        );
+    }
+    let o = run(uwbnav()
+        .args([
+            "launch",
+            "launch/paper-fig4.toml",
+            "--no-record",
+            "--time-scale",
+            "10",
+        ])
+        .args(["--domain", &domain("full")])
+        .stdout(full()));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("cannot write to standard output"), "{err}");
 }
