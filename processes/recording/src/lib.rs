@@ -13,9 +13,12 @@
 //! - [`ros2`]: CDR (through serde and the `cdr` crate) and the `ros2msg` definitions of the
 //!   standard messages we record (`geometry_msgs/...`, `std_msgs/Header`).
 //! - [`writer`]: MCAP, profile `ros2`, zstd chunks, a chunk closed and flushed at least once a
-//!   second so that a crash loses at most the open chunk.
-//! - [`reader`]: every message of every complete chunk, and, for a truncated or damaged file,
-//!   the byte offset where it stops; [`reader::recover`] rebuilds an indexed file from it.
+//!   second so that a crash loses at most the open chunk; every chunk, the data section and
+//!   the summary carry their CRC.
+//! - [`reader`]: every message of every chunk whose records check, with every check MCAP
+//!   allows (CRCs, lengths, bounds): a damaged record is named (offset, what failed) and is the
+//!   only thing dropped, a truncated file is read to where it stops; [`reader::recover`]
+//!   rebuilds an intact, indexed file from what is readable.
 #![forbid(unsafe_code)]
 
 pub mod channels;
@@ -23,6 +26,7 @@ pub mod gaps;
 pub mod latency;
 pub mod reader;
 pub mod ros2;
+mod verify;
 pub mod writer;
 
 pub use channels::{
@@ -31,8 +35,8 @@ pub use channels::{
 pub use latency::{LatencyRecord, LatencyReport, LatencyTracker, Percentiles};
 
 pub use reader::{
-    ReadError, RecordedChannel, RecordedMessage, Recording, RecoveryReport, Truncation, read_bytes,
-    read_file, recover,
+    Damage, ReadError, RecordedChannel, RecordedMessage, Recording, RecoveryReport, Truncation,
+    read_bytes, read_file, recover,
 };
 pub use writer::{RecordingWriter, WriteError};
 

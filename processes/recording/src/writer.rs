@@ -8,6 +8,10 @@
 //! records are flushed as soon as they are written. [`RecordingWriter::finish`] writes the
 //! summary and index, which makes the file seekable; a file without it (a killed recorder)
 //! is still readable to its last flush and can be rebuilt with [`crate::reader::recover`].
+//!
+//! Every chunk carries the CRC-32 of its records (`uncompressed_crc`), the data end the CRC
+//! of the data section and the footer the CRC of the summary (the mcap crate's defaults, set
+//! explicitly here): the reader checks them all, and a CRC of 0 would mean "not computed".
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -89,6 +93,9 @@ impl RecordingWriter {
             .library(library)
             .compression(Some(Compression::Zstd))
             .chunk_size(Some(CHUNK_SIZE))
+            .calculate_chunk_crcs(true)
+            .calculate_data_section_crc(true)
+            .calculate_summary_section_crc(true)
             .create(BufWriter::new(file))
             .map_err(|source| WriteError::Mcap {
                 path: path.to_path_buf(),
