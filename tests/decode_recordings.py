@@ -2,8 +2,8 @@
 
 Why: a recording is only useful to Foxglove and the ROS 2 tools if a real client decodes it
 with the schemas it carries. This script is that client (`mcap`, `mcap-ros2-support`): it
-decodes every message of every file and checks known values against the launch file kept in
-the `uwbnav` metadata record:
+decodes every message of every file (every chunk's CRC validated: a damaged file fails) and
+checks known values against the launch file kept in the `uwbnav` metadata record:
 
 - every `uwb/range` carries the anchor of the launch file with its `anchor_id`;
 - `ros/estimate/pose` has the x, y (and the covariance at x, y, yaw) of `estimate/pose`,
@@ -59,14 +59,15 @@ def read(path):
     topics = {}
     metadata = {}
     with open(path, "rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        # every chunk's CRC (and the summary's) is checked: a damaged file fails here
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
         for _schema, channel, message, decoded in reader.iter_decoded_messages():
             topics.setdefault(channel.topic, []).append((message, decoded))
     # the metadata records, in file order, without needing the summary (a killed recorder
     # leaves none); a cut at the end is the decoding pass's to report
     with open(path, "rb") as f:
         try:
-            for r in StreamReader(f).records:
+            for r in StreamReader(f, validate_crcs=True).records:
                 if isinstance(r, Metadata):
                     metadata[r.name] = dict(r.metadata)
         except Exception:

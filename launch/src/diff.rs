@@ -36,7 +36,7 @@ use uwbnav_types::samples::{
 /// difference.
 ///
 /// Exit code: 0 when every compared topic is identical, 1 when they differ, 2 on an error
-/// (a file that is not MCAP, a truncated file, a topic in one file only).
+/// (a file that is not MCAP, a truncated or damaged file, a topic in one file only).
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The first recording.
@@ -54,6 +54,19 @@ pub struct Args {
     /// Compare what is readable of a truncated recording instead of refusing it.
     #[arg(long)]
     pub allow_truncated: bool,
+    /// Compare what is readable of a damaged (or truncated) recording instead of refusing
+    /// it: every record that checks, the damaged ones dropped.
+    #[arg(long)]
+    pub allow_damaged: bool,
+}
+
+/// What [`compare`] accepts besides complete, intact recordings.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Accept {
+    /// A truncated recording: what is readable before it stops.
+    pub truncated: bool,
+    /// A damaged (or truncated) recording: every record that checks.
+    pub damaged: bool,
 }
 
 /// The topics compared by default.
@@ -533,10 +546,19 @@ fn compare_topic(topic: &str, a: &[AnySample], b: &[AnySample]) -> Result<TopicD
     Ok(d)
 }
 
-fn load(path: &Path, allow_truncated: bool) -> Result<(Recording, Vec<AnySample>)> {
+fn load(path: &Path, accept: Accept) -> Result<(Recording, Vec<AnySample>)> {
     let rec = read_file(path)?;
+    if let Some(d) = rec.damage_summary()
+        && !accept.damaged
+    {
+        bail!(
+            "{} is damaged ({d}): compare intact recordings (`uwbnav recover` rebuilds one \
+             from it), or pass --allow-damaged to compare every record that checks",
+            path.display()
+        );
+    }
     if let Some(t) = &rec.truncation
-        && !allow_truncated
+        && !(accept.truncated || accept.damaged)
     {
         bail!(
             "{} is truncated at byte {} of {} ({}): compare complete recordings (`uwbnav \
@@ -557,7 +579,7 @@ pub fn compare(
     a: &Path,
     b: &Path,
     topics: Option<&[String]>,
-    allow_truncated: bool,
+    accept: Accept,
 ) -> Result<DiffReport> {
     let explicit = topics.is_some();
     let topics: Vec<String> = match topics {
@@ -580,8 +602,8 @@ pub fn compare(
             );
         }
     }
-    let (ra, sa) = load(a, allow_truncated)?;
-    let (rb, sb) = load(b, allow_truncated)?;
+    let (ra, sa) = load(a, accept)?;
+    let (rb, sb) = load(b, accept)?;
     let mut out = Vec::new();
     for t in &topics {
         match (ra.channel(t).is_some(), rb.channel(t).is_some()) {
@@ -680,7 +702,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
         &args.a,
         &args.b,
         args.topics.as_deref(),
-        args.allow_truncated,
+        Accept {
+            truncated: args.allow_truncated,
+            damaged: args.allow_damaged,
+        },
     )?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

@@ -23,7 +23,10 @@ use uwbnav_types::LaunchFile;
 /// the estimate stamps) and its coverage (share of epochs with a fix), for the recording's
 /// configuration and with TDMA alignment on and off, the per-anchor bias calibration from the
 /// static start, and an innovation gate. JSON (`--json`): `rmse_xy_m` and `coverage` (objects
-/// with `obf`, `ekf`, `ls`), `epochs`, `calibration`, `variants`.
+/// with `obf`, `ekf`, `ls`), `epochs`, `calibration`, `variants`. A truncated recording is
+/// evaluated up to where it stops (with a note); a damaged one (a chunk whose CRC does not
+/// match, a record past its bounds: a hole in the data) is refused, naming each damaged
+/// record, unless --allow-damaged.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The recording (MCAP).
@@ -34,6 +37,10 @@ pub struct Args {
     /// The gate of the gated variants, σ.
     #[arg(long, value_name = "SIGMA", default_value_t = 4.0)]
     pub gate_sigma: f64,
+    /// Evaluate every record of a damaged recording that checks instead of refusing it (with
+    /// a note naming what was dropped: the estimators run across the hole).
+    #[arg(long)]
+    pub allow_damaged: bool,
 }
 
 #[derive(Serialize)]
@@ -60,6 +67,19 @@ pub fn main(args: Args) -> Result<ExitCode> {
         );
     }
     let rec = uwbnav_recording::read_file(&args.file)?;
+    if let Some(d) = rec.damage_summary() {
+        if !args.allow_damaged {
+            bail!(
+                "{} is damaged ({d}): `uwbnav recover` rebuilds an intact file from it, or \
+                 pass --allow-damaged to evaluate every record that checks",
+                args.file.display()
+            );
+        }
+        eprintln!(
+            "uwbnav evaluate: {} is damaged ({d}): evaluating every record that checks",
+            args.file.display()
+        );
+    }
     if let Some(t) = &rec.truncation {
         eprintln!(
             "uwbnav evaluate: {} is truncated at byte {} ({}): evaluating its {} complete chunks",

@@ -4,7 +4,9 @@
 //! The shell: it reads the files, parses them with `uwbnav_dataset` (`csv`, `tuc`), turns the
 //! dataset into samples with `uwbnav_dataset::import` and writes them with the recording
 //! format's own channels (`add_channels`, `write_sample`) and a `uwbnav` metadata record whose
-//! `launch_file` describes the anchors, rates, noise and estimator, as the recorder does.
+//! `launch_file` describes the anchors, rates, noise and estimator, as the recorder does. The
+//! output is read back with the checking reader (every chunk's CRC, every record's bounds)
+//! before the command says it is done.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -221,6 +223,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
         write_sample(&mut w, s)?;
     }
     let messages = w.finish()?;
+    // the output is read back with the checking reader: what import wrote is whole
+    let back = uwbnav_recording::read_file(&args.output)?;
+    if !back.is_intact() || back.messages.len() as u64 != messages {
+        bail!(
+            "{} does not read back whole ({} of {messages} messages): {}",
+            args.output.display(),
+            back.messages.len(),
+            back.problems().join("; ")
+        );
+    }
     println!(
         "imported        {} anchors, {} ranges in {} sweeps, {} odometry samples{}, {} truth poses",
         im.launch.anchors.len(),

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use serde::Serialize;
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_recording::latency::{HOPS, histogram_ascii};
@@ -26,7 +26,9 @@ use uwbnav_types::samples::{MAX_STREAMS, name_str};
 /// (hdrhistogram, 3 significant digits), then an ASCII histogram of the end-to-end latency
 /// on log-spaced bins. Deadline misses per `process:stream` come from the last health
 /// sample of each process. Computed from the samples themselves, so any uwbnav recording
-/// works; a truncated one is read up to where it stops (with a note).
+/// works; a truncated one is read up to where it stops (with a note). A damaged one (a chunk
+/// whose CRC does not match, a record past its bounds) is refused, naming each damaged
+/// record, unless --allow-damaged.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The recording.
@@ -34,6 +36,10 @@ pub struct Args {
     /// Print JSON (e2e_us, hops_us, deadline_misses, deadline_misses_total) instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Compute the figures from every record of a damaged recording that checks instead of
+    /// refusing it (with a note naming what was dropped).
+    #[arg(long)]
+    pub allow_damaged: bool,
 }
 
 /// The JSON output.
@@ -88,6 +94,19 @@ fn line(p: &Percentiles) -> String {
 /// Run the command.
 pub fn main(args: Args) -> Result<ExitCode> {
     let rec = read_file(&args.file)?;
+    if let Some(d) = rec.damage_summary() {
+        if !args.allow_damaged {
+            bail!(
+                "{} is damaged ({d}): `uwbnav recover` rebuilds an intact file from it, or \
+                 pass --allow-damaged for the figures of every record that checks",
+                args.file.display()
+            );
+        }
+        eprintln!(
+            "uwbnav: note: {} is damaged ({d}): figures from every record that checks",
+            args.file.display()
+        );
+    }
     if let Some(t) = &rec.truncation {
         eprintln!(
             "uwbnav: note: {} is truncated at byte {} of {} ({}): figures from the part before",

@@ -43,13 +43,12 @@ enum Command {
     Launch(launch::Args),
     /// Run one closed-loop simulation in process and print its summary.
     Simulate(simulate::Args),
-    /// Show what a recording holds: topics, counts, duration, metadata, completeness.
+    // the long help of info, recover, diff and latency is their Args' documentation (with
+    // their exit codes)
     Info(info::Args),
     /// Replay a recording into the estimator and planner (rate or lockstep mode).
     Replay(replay::Args),
-    /// Rebuild a readable, indexed recording from a truncated one.
     Recover(recover::Args),
-    // the long help of these two is their Args' documentation
     Diff(diff::Args),
     Latency(latency::Args),
     /// Import real data (CSV files, the TU Chemnitz dataset) into a recording.

@@ -1,5 +1,11 @@
-//! `uwbnav recover FILE.mcap -o OUT.mcap`: rebuild a readable, indexed recording from a
-//! truncated one.
+//! `uwbnav recover FILE.mcap -o OUT.mcap`: rebuild an intact, indexed recording from a
+//! truncated or damaged one.
+//!
+//! The checking reader ([`uwbnav_recording::reader`]) does the work: it keeps every chunk
+//! whose records match its CRC, before and after a damaged one (it finds the next chunk by the
+//! summary's index, or by scanning for a chunk record whose fields agree and whose records
+//! match its CRC), and everything before a truncation; this writes what it kept into a new
+//! file and says what was dropped.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -7,12 +13,15 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use uwbnav_recording::recover;
 
-/// Rebuild a readable, indexed recording from a truncated or damaged one.
+/// Rebuild an intact, indexed recording from a truncated or damaged one.
 ///
 /// When a robot loses power or the recorder is killed, the file ends mid-chunk and has no
-/// summary or index. Every complete chunk (the recorder closes one at least once a second)
-/// is still readable: this writes them, with the metadata, into a new complete file and says
-/// how much it kept. The input is never modified.
+/// summary or index; a disk or a copy can damage bytes anywhere. Every chunk whose records
+/// match its CRC is still readable, before and after a damaged one (the recorder closes a
+/// chunk at least once a second): this writes them, with the metadata, into a new complete
+/// file, names each damaged record it dropped (its byte offset, what failed) and says how
+/// much it kept. The input is never modified. Exit code 0 when the new file is written, 2 on
+/// an error.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The damaged recording.
@@ -34,13 +43,22 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let span = r.span_ns.map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9);
     if r.was_complete {
         println!(
-            "{} was already complete: copied {} messages",
+            "{} was already complete and intact: copied {} messages",
             args.file.display(),
             r.messages
         );
     } else {
+        for d in &r.damage {
+            println!("damaged    {d}");
+        }
+        if let Some(t) = &r.truncation {
+            println!(
+                "truncated  at byte {} of {}: {}",
+                t.offset, t.file_len, t.reason
+            );
+        }
         println!(
-            "kept {} messages in {} complete chunks ({:.3} s of data): {} of {} bytes readable ({:.1} %)",
+            "kept {} messages in {} chunks ({:.3} s of data): {} of {} bytes readable ({:.1} %)",
             r.messages,
             r.chunks,
             span,

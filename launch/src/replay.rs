@@ -12,7 +12,10 @@
 //! recording format does not know, a recording without `uwb/range`, a recording without a
 //! launch file (give `--launch`). A truncated file (a recorder killed mid-chunk) replays
 //! every complete chunk, then the command fails naming the file and the offset, unless
-//! `--allow-truncated`.
+//! `--allow-truncated`. A damaged file (a chunk whose CRC does not match, a record that runs
+//! past its bounds) replays every record that checks, then the command fails naming each
+//! damaged record and what was dropped, unless `--allow-damaged` (which allows a truncation
+//! too).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -80,6 +83,10 @@ pub struct Args {
     /// Exit 0 after replaying what a truncated file holds.
     #[arg(long)]
     pub allow_truncated: bool,
+    /// Exit 0 after replaying what a damaged (or truncated) file holds: every record that
+    /// checks, the damaged ones dropped.
+    #[arg(long)]
+    pub allow_damaged: bool,
 }
 
 /// The summary of a replay.
@@ -110,6 +117,8 @@ pub struct Summary {
     pub latency: LatencyReport,
     /// Where the file stops early, when it does.
     pub truncated_at: Option<u64>,
+    /// The damaged records of the file (dropped, or kept where their contents check).
+    pub damage: Vec<uwbnav_recording::Damage>,
     /// The replay's recording.
     pub recording: Option<String>,
     /// What the recorder recorded and lost, per topic.
@@ -197,10 +206,22 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let _ = std::fs::remove_dir_all(&scratch);
     let mut summary = result?;
     summary.truncated_at = rec.truncation.as_ref().map(|t| t.offset);
+    summary.damage = rec.damage.clone();
     print_summary(&summary);
     if let Some(p) = &args.summary_json {
         std::fs::write(p, serde_json::to_string_pretty(&summary)? + "\n")
             .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if let Some(d) = rec.damage_summary() {
+        let msg = format!(
+            "{} is damaged ({d}): replayed every record that checks (`uwbnav recover` rebuilds \
+             an intact file)",
+            args.file.display()
+        );
+        if !args.allow_damaged {
+            bail!("{msg}; pass --allow-damaged to accept that");
+        }
+        eprintln!("uwbnav replay: {msg}");
     }
     if let Some(t) = &rec.truncation {
         let msg = format!(
@@ -212,7 +233,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
             t.reason,
             rec.chunks
         );
-        if !args.allow_truncated {
+        if !(args.allow_truncated || args.allow_damaged) {
             bail!("{msg}");
         }
         eprintln!("uwbnav replay: {msg}");
@@ -455,6 +476,7 @@ fn run(
         inputs_per_s: inputs as f64 / real_time_s.max(1e-9),
         latency: LatencyReport::from_records(&records),
         truncated_at: None,
+        damage: Vec::new(),
         recording: stats.as_ref().map(|s| s.path.clone()),
         recorded: stats.map(|s| s.topics).unwrap_or_default(),
         processes: procs.iter().map(|p| p.report(0.0)).collect(),

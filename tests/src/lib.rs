@@ -4,6 +4,7 @@
 //! The binary is the one Cargo built next to the test executable (`target/<profile>/uwbnav`);
 //! the README's test command builds it first (`cargo build --workspace` before `cargo test`).
 
+pub mod damage;
 pub mod fake_serial;
 pub mod recordings;
 

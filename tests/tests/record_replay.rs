@@ -12,6 +12,7 @@ use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
+use uwbnav_system_tests::damage::flip_in_chunk;
 use uwbnav_system_tests::{
     BusyCores, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
 };
@@ -215,10 +216,12 @@ fn a_launch_killed_with_sigkill_leaves_a_recording_that_recovers_and_replays_to_
     // iceoryx2 leaves the killed processes' shared memory: remove the domain's
     remove_domain_files(&d);
 
+    // the integrity check fails (exit 1): the file is cut short
     let info = run(uwbnav().arg("info").arg(&rec).arg("--json"));
-    assert!(info.status.success(), "{}", show(&info));
+    assert_eq!(info.status.code(), Some(1), "{}", show(&info));
     let info: Value = serde_json::from_slice(&info.stdout).unwrap();
     assert_eq!(info["complete"], false, "{info}");
+    assert!(info["truncated_at"].as_u64().is_some(), "{info}");
 
     // replay what it holds
     let out = dir.join("re.mcap");
@@ -351,6 +354,42 @@ fn a_truncated_recording_replays_its_complete_chunks_then_fails_naming_the_offse
         "--allow-truncated",
         "--domain",
         &domain("y"),
+    ]));
+    assert!(o.status.success(), "{}", show(&o));
+}
+
+#[test]
+fn a_damaged_recording_replays_what_checks_then_fails_naming_the_chunk() {
+    let dir = scratch("damaged");
+    let bad = dir.join("bad.mcap");
+    // a bit flipped in the middle of the first chunk's records, as ../shared/checks/hardening
+    // flips it (on main the replay took the file for intact and exited 0)
+    let c = flip_in_chunk(&project_root().join("recordings/fig4-tm.mcap"), &bad, 0);
+    let json = dir.join("s.json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&bad)
+        .args(["--lockstep", "--domain", &domain("dm")])
+        .arg("--summary-json")
+        .arg(&json));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("bad.mcap is damaged")
+            && err.contains(&format!("chunk at byte {}", c.start))
+            && err.contains("--allow-damaged"),
+        "{err}"
+    );
+    // it did replay every record that checks, and its summary names the damage
+    let s = read_json(&json);
+    assert!(s["inputs"].as_u64().unwrap() > 0, "{s}");
+    assert_eq!(s["damage"][0]["offset"], c.start as u64, "{s}");
+    let o = run(uwbnav().arg("replay").arg(&bad).args([
+        "--lockstep",
+        "--allow-damaged",
+        "--domain",
+        &domain("dn"),
     ]));
     assert!(o.status.success(), "{}", show(&o));
 }

@@ -184,6 +184,19 @@ impl Recording {
     pub fn is_intact(&self) -> bool {
         self.truncation.is_none() && self.damage.is_empty()
     }
+    /// The damage in one line, `None` when there is none: "1 damaged record: chunk at byte
+    /// 4541: CRC mismatch (...): dropped (...)".
+    pub fn damage_summary(&self) -> Option<String> {
+        let n = self.damage.len();
+        (n > 0).then(|| {
+            let list: Vec<String> = self.damage.iter().map(ToString::to_string).collect();
+            format!(
+                "{n} damaged record{}: {}",
+                if n == 1 { "" } else { "s" },
+                list.join("; ")
+            )
+        })
+    }
     /// What is wrong with the file, one line each: the damage in file order, then where
     /// the readable part ends.
     pub fn problems(&self) -> Vec<String> {

@@ -296,6 +296,9 @@ fn run(cli: Cli) -> Result<()> {
         );
     }
     let rec = uwbnav_recording::read_file(&cli.input)?;
+    for d in &rec.damage {
+        tracing::warn!("{ROLE}: {} is damaged: {d}", cli.input.display());
+    }
     if let Some(t) = &rec.truncation {
         tracing::warn!(
             "{ROLE}: {} is truncated at byte {} of {} ({}): replaying the {} complete chunks",
