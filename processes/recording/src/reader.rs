@@ -4,7 +4,7 @@
 //! bytes that are there and each record's layout against its length, each chunk's records
 //! against the chunk's CRC and each record inside a chunk against the chunk's bounds, the
 //! data section against the data end's CRC and the summary against the footer's CRC (the
-//! checks are in [`crate::verify`]). What it finds is one of three things:
+//! checks are in `verify.rs`). What it finds is one of three things:
 //!
 //! - **intact**: every check holds ([`Recording::is_intact`]);
 //! - **damaged** ([`Recording::damage`]): a record fails its check and readable records
