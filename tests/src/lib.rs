@@ -68,6 +68,20 @@ pub fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// The files of a domain in shared memory and under iceoryx2's root (the user's private
+/// runtime directory), as the launchers see them: their names carry the domain's prefix.
+pub fn domain_files(domain: &str) -> Vec<String> {
+    uwbnav_node::domain::domain_files(domain)
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect()
+}
+
+/// Remove what a domain left (after its processes were killed, which cannot clean up).
+pub fn remove_domain_files(domain: &str) {
+    uwbnav_node::domain::remove_domain_files(domain);
+}
+
 /// Parse a JSON file.
 pub fn read_json(path: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -8,33 +8,16 @@
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use uwbnav_recording::channels::{AnySample, samples};
-use uwbnav_system_tests::{read_json, scratch, uwbnav};
+use uwbnav_system_tests::{domain_files, read_json, scratch, uwbnav};
 use uwbnav_types::samples::pose_flags;
 
 fn domain(tag: &str) -> String {
     format!("f{}{tag}", std::process::id())
-}
-
-/// Files of a domain in /dev/shm and /tmp/iceoryx2 (names carry the domain's prefix).
-fn domain_files(domain: &str) -> Vec<String> {
-    let prefix = format!("uwbnav_{domain}_");
-    let mut out = Vec::new();
-    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
-            if e.file_type().is_ok_and(|t| t.is_dir()) {
-                dirs.push(e.path());
-            } else if e.file_name().to_string_lossy().starts_with(&prefix) {
-                out.push(e.path().display().to_string());
-            }
-        }
-    }
-    out
 }
 
 /// The pid of `role` in `domain` now (the newest, after a restart).

@@ -14,31 +14,11 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use uwbnav_system_tests::{
-    BusyCores, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+    BusyCores, domain_files, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
 };
 
 fn domain(tag: &str) -> String {
     format!("t{}{tag}", std::process::id())
-}
-
-/// Files of a domain in /dev/shm and /tmp/iceoryx2 (names carry the domain's prefix).
-fn domain_files(domain: &str) -> Vec<String> {
-    let prefix = format!("uwbnav_{domain}_");
-    let mut out = Vec::new();
-    let mut dirs = vec![
-        std::path::PathBuf::from("/dev/shm"),
-        std::path::PathBuf::from("/tmp/iceoryx2"),
-    ];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
-            if e.file_type().is_ok_and(|t| t.is_dir()) {
-                dirs.push(e.path());
-            } else if e.file_name().to_string_lossy().starts_with(&prefix) {
-                out.push(e.path().display().to_string());
-            }
-        }
-    }
-    out
 }
 
 fn pids(s: &Value) -> Vec<u64> {

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use uwbnav_system_tests::damage::flip_in_chunk;
 use uwbnav_system_tests::{
-    BusyCores, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+    BusyCores, project_root, read_json, remove_domain_files, run, scratch, stderr, stdout, uwbnav,
 };
 
 fn domain(tag: &str) -> String {
@@ -267,20 +267,6 @@ fn a_launch_killed_with_sigkill_leaves_a_recording_that_recovers_and_replays_to_
     let out_info: Value = serde_json::from_slice(&out_info.stdout).unwrap();
     assert!(out_info["messages"].as_u64().unwrap() > 0, "{out_info}");
     assert!(r["estimates"].as_u64().unwrap() > 0, "{r}");
-}
-
-fn remove_domain_files(domain: &str) {
-    let prefix = format!("uwbnav_{domain}_");
-    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
-            if e.file_type().is_ok_and(|t| t.is_dir()) {
-                dirs.push(e.path());
-            } else if e.file_name().to_string_lossy().starts_with(&prefix) {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
 }
 
 #[test]

@@ -236,8 +236,12 @@ impl DomainLock {
     /// exiting is waited for (up to 3 s). Once taken, whatever a dead pipeline of the domain
     /// left is removed; a domain with shared-memory files of another user is refused.
     pub fn acquire(domain: &str, what: &str) -> Result<Self> {
+        Self::acquire_in(&runtime_dir()?, domain, what)
+    }
+
+    /// [`Self::acquire`] with the lock in `runtime` (a private directory).
+    pub fn acquire_in(runtime: &Path, domain: &str, what: &str) -> Result<Self> {
         check_domain(domain)?;
-        let runtime = runtime_dir()?;
         let path = runtime.join(format!("{domain}.lock"));
         let t0 = Instant::now();
         let lock = loop {
@@ -391,4 +395,81 @@ fn holders(path: &Path) -> Vec<String> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("uwbnav-domain-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    #[test]
+    fn a_private_dir_is_made_owner_only_and_a_loose_one_of_ours_is_tightened() {
+        let d = temp("private");
+        private_dir(&d).expect("create");
+        let mode = |d: &Path| std::fs::symlink_metadata(d).map(|m| m.mode() & 0o777).ok();
+        assert_eq!(mode(&d), Some(0o700));
+        std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o777)).expect("chmod");
+        private_dir(&d).expect("tighten");
+        assert_eq!(mode(&d), Some(0o700));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_symlink_is_never_taken_for_a_private_dir() {
+        let d = temp("link");
+        let target = temp("link-target");
+        std::fs::create_dir_all(&target).expect("target");
+        std::os::unix::fs::symlink(&target, &d).expect("symlink");
+        let e = private_dir(&d).expect_err("a symlink must be refused");
+        assert!(format!("{e:#}").contains("symbolic link"), "{e:#}");
+        let _ = std::fs::remove_file(&d);
+        let _ = std::fs::remove_dir_all(&target);
+    }
+
+    #[test]
+    fn a_private_file_is_never_written_through_a_symlink() {
+        let d = temp("nofollow");
+        private_dir(&d).expect("dir");
+        let victim = d.join("victim");
+        std::fs::write(&victim, "ORIGINAL").expect("victim");
+        let link = d.join("stats.json");
+        std::os::unix::fs::symlink(&victim, &link).expect("symlink");
+        assert!(write_private(&link, b"stats").is_err());
+        assert_eq!(
+            std::fs::read_to_string(&victim).ok().as_deref(),
+            Some("ORIGINAL")
+        );
+        let f = d.join("fresh");
+        write_private(&f, b"x").expect("write");
+        let m = std::fs::metadata(&f).expect("meta");
+        assert_eq!(m.mode() & 0o777, 0o600);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_held_domain_is_refused_naming_its_owner_and_free_once_released() {
+        let d = temp("lock");
+        private_dir(&d).expect("dir");
+        let domain = format!("locktest{}", std::process::id());
+        let first = DomainLock::acquire_in(&d, &domain, "uwbnav launch first").expect("first");
+        let e = DomainLock::acquire_in(&d, &domain, "uwbnav launch second")
+            .expect_err("a held domain must be refused");
+        let text = format!("{e:#}");
+        assert!(
+            text.contains(&format!("pid {}", std::process::id()))
+                && text.contains("uwbnav launch first"),
+            "{text}"
+        );
+        drop(first);
+        let again = DomainLock::acquire_in(&d, &domain, "uwbnav launch again").expect("again");
+        let owner = std::fs::read_to_string(again.path()).expect("lock file");
+        assert!(owner.contains("uwbnav launch again"), "{owner}");
+        drop(again);
+        let _ = std::fs::remove_dir_all(&d);
+    }
 }

@@ -116,6 +116,20 @@ impl AnySample {
         }
     }
 
+    /// The sample's header, to change.
+    pub fn header_mut(&mut self) -> &mut Header {
+        match self {
+            AnySample::Range(s) => &mut s.header,
+            AnySample::Odometry(s) => &mut s.header,
+            AnySample::Estimate(s) => &mut s.header,
+            AnySample::Command(s) => &mut s.header,
+            AnySample::Truth(s) => &mut s.header,
+            AnySample::Health(s) => &mut s.header,
+            AnySample::Progress(s) => &mut s.header,
+            AnySample::Control(s) => &mut s.header,
+        }
+    }
+
     /// The sample encoded as CDR for its exact channel.
     pub fn encode(&self) -> Result<Vec<u8>, CdrError> {
         match self {

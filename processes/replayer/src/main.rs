@@ -283,6 +283,31 @@ fn shifted(s: AnySample, k: u64, seq_span: u64, time_span: i64, epoch_span: u64)
     s
 }
 
+/// Make each topic's seqs increase: a recording made before restarted processes continued
+/// their seqs has a publisher start again from 0 where it was restarted. Every consumer here
+/// (the recorder's gap count and watermarks, this process's window and lockstep waits) takes
+/// a seq that does not increase for an old sample, so such a stretch is shifted to follow the
+/// one before it. Returns the (topic, index within the topic) of each restart found.
+fn continue_restarted_seqs(inputs: &mut [AnySample]) -> Vec<(&'static str, usize)> {
+    // per topic: the last seq published, the shift in force, samples so far
+    let mut state: std::collections::HashMap<&'static str, (u64, u64, usize)> = Default::default();
+    let mut restarts = Vec::new();
+    for s in inputs.iter_mut() {
+        let topic = s.topic();
+        let seq = s.header().seq;
+        let (last, shift, n) = state.entry(topic).or_insert((0, 0, 0));
+        if *n > 0 && seq + *shift <= *last {
+            *shift = *last + 1 - seq;
+            restarts.push((topic, *n));
+        }
+        let shifted = seq + *shift;
+        s.header_mut().seq = shifted;
+        *last = shifted;
+        *n += 1;
+    }
+    restarts
+}
+
 fn run(cli: Cli) -> Result<()> {
     uwbnav_node::init_logging();
     let rate = cli.rate.unwrap_or(1.0);
@@ -331,6 +356,13 @@ fn run(cli: Cli) -> Result<()> {
         .duration
         .map_or(i64::MAX, |d| from.saturating_add(uwbnav_node::s_to_ns(d)));
     inputs.retain(|s| (from..=to).contains(&s.header().stamp_ns));
+    for (topic, at) in continue_restarted_seqs(&mut inputs) {
+        tracing::warn!(
+            "{ROLE}: {topic} starts its seq again at its sample {at} (a publisher restarted \
+             by an older uwbnav): replaying it with continued seqs, so that nothing is taken \
+             for a sample already seen"
+        );
+    }
     if !inputs.iter().any(|s| matches!(s, AnySample::Range(_))) {
         bail!(
             "{} has no uwb/range messages{}: nothing for the estimator to replay",
@@ -558,4 +590,50 @@ fn run(cli: Cli) -> Result<()> {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     exit_code(ROLE, run(cli))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn truth(seq: u64) -> AnySample {
+        AnySample::Truth(GroundTruth {
+            header: Header {
+                seq,
+                stamp_ns: 0,
+                origin_mono_ns: 0,
+                publish_mono_ns: 0,
+                cause_seq: 0,
+            },
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+            v: 0.0,
+            omega: 0.0,
+            dt: 0.0,
+        })
+    }
+
+    #[test]
+    fn a_publisher_that_started_again_from_zero_continues_its_seqs() {
+        // 0..5, killed, restarted from 0 (an older uwbnav), 0..3; then restarted again
+        let seqs: Vec<u64> = (0..5).chain(0..3).chain(0..2).collect();
+        let mut inputs: Vec<AnySample> = seqs.iter().map(|&s| truth(s)).collect();
+        let restarts = continue_restarted_seqs(&mut inputs);
+        let out: Vec<u64> = inputs.iter().map(|s| s.header().seq).collect();
+        assert_eq!(out, (0..10).collect::<Vec<u64>>());
+        assert_eq!(
+            restarts,
+            vec![(TOPIC_GROUND_TRUTH, 5), (TOPIC_GROUND_TRUTH, 8)]
+        );
+    }
+
+    #[test]
+    fn increasing_seqs_with_gaps_are_left_as_recorded() {
+        let seqs = [0u64, 1, 5, 6, 9];
+        let mut inputs: Vec<AnySample> = seqs.iter().map(|&s| truth(s)).collect();
+        assert!(continue_restarted_seqs(&mut inputs).is_empty());
+        let out: Vec<u64> = inputs.iter().map(|s| s.header().seq).collect();
+        assert_eq!(out, seqs);
+    }
 }
