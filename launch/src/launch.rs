@@ -13,6 +13,15 @@
 //! in shared memory, and prints a summary (JSON with `--summary-json`) with the recorder's
 //! account of what it recorded and lost.
 //!
+//! The launch owns its domain from before its first iceoryx2 port until its last process has
+//! exited ([`uwbnav_node::domain::DomainLock`]): a second launch or a replay into it is
+//! refused, naming the owner. Its scratch files live in the user's private runtime directory.
+//! Supervision restarts a process with `--seq-start` for each topic it publishes, one past the
+//! last seq the launcher observed of it, so that a restart is no new publisher in the data.
+//! A recorder whose file fails (disk full) never ends the mission: the launcher prints the
+//! writer's own error once, retires the recorder, and exits 3 at the goal
+//! ([`EXIT_RECORDING_INCOMPLETE`]); so does a recorder that keeps dying.
+//!
 //! A launch file with real sensors (`[uwb] source = "dwm1001"`, `[encoder] source = "serial"`)
 //! runs without robot-sim: the readers stamp with CLOCK_MONOTONIC and start publishing at the
 //! start signal, `--duration` counts real seconds, there is no truth (no RMSE) and no "stuck"

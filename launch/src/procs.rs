@@ -5,6 +5,12 @@
 //! `uwbnav replay` (estimator, planner, recorder and replayer): both must start processes the
 //! same way, reap them without losing their CPU time, and stop them in an order that lets the
 //! recorder read every sample before its publisher goes away.
+//!
+//! Every process is started with the launcher's pid in its environment
+//! ([`uwbnav_node::PARENT_PID_ENV`]), so that it dies with the launcher however the launcher
+//! ends ([`uwbnav_node::bind_to_parent`]), and with the runtime directory the launcher uses,
+//! so that both find the same iceoryx2 root. A process a signal ended is reported by the
+//! signal's name (`killed by SIGKILL`).
 
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};

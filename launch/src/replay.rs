@@ -8,6 +8,10 @@
 //! are stopped (the recorder last) and a summary is printed: inputs, outputs, throughput,
 //! latency, what was recorded.
 //!
+//! The replay owns its domain as a launch does (a replay into a live pipeline's domain is
+//! refused before anything starts), and a recording that fails (`--record` on a full disk)
+//! never stops it: it runs to its end and exits 3.
+//!
 //! Bad input is answered before any process starts: a file that is not MCAP, a schema the
 //! recording format does not know, a recording without `uwb/range`, a recording without a
 //! launch file (give `--launch`). A truncated file (a recorder killed mid-chunk) replays

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_system_tests::{domain_files, read_json, scratch, uwbnav};
-use uwbnav_types::samples::pose_flags;
+use uwbnav_types::samples::{name_str, pose_flags};
 
 fn domain(tag: &str) -> String {
     format!("f{}{tag}", std::process::id())
@@ -132,30 +132,38 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
     );
 
     // the restarted estimator re-acquired the position from scratch, with no initial
-    // guess, within two sweeps: after its seq went back to 0, its second estimate is a fix
-    // near the truth (the heading needs a chord longer than the fixes' noise)
-    let (mut estimates, mut truth) = (Vec::new(), Vec::new());
+    // guess, within two sweeps: its second estimate is a fix near the truth (the heading
+    // needs a chord longer than the fixes' noise). It continued its predecessor's seqs: the
+    // estimate topic is one publisher whose seqs only increase
+    let (mut estimates, mut truth, mut health) = (Vec::new(), Vec::new(), Vec::new());
     for p in parts {
         let r = uwbnav_recording::read_file(Path::new(p.as_str().unwrap())).unwrap();
         for smp in samples(&r).unwrap() {
             match smp {
                 AnySample::Estimate(e) => estimates.push(e),
                 AnySample::Truth(t) => truth.push(t),
+                AnySample::Health(h) if name_str(&h.process) == "obf-estimator" => health.push(h),
                 _ => {}
             }
         }
     }
+    let seqs: Vec<u64> = estimates.iter().map(|e| e.header.seq).collect();
+    assert!(
+        seqs.windows(2).all(|w| w[1] > w[0]),
+        "the estimate seqs go back (a restart started again): {seqs:?}"
+    );
+    // the restarted incarnation: its first health sample has a new pid
+    let first_pid = health.first().map(|h| h.pid);
+    let reborn = health
+        .iter()
+        .find(|h| Some(h.pid) != first_pid)
+        .unwrap_or_else(|| panic!("no health sample of a restarted estimator: {health:?}"));
     let restart = estimates
         .iter()
-        .skip(1)
-        .position(|e| e.header.seq == 0)
-        .unwrap_or_else(|| {
-            let seqs: Vec<u64> = estimates.iter().map(|e| e.header.seq).collect();
-            panic!("the estimator's seq did not restart: {seqs:?}")
-        })
-        + 1;
-    let second = estimates[restart + 1];
-    assert_eq!(second.header.seq, 1);
+        .position(|e| e.header.publish_mono_ns > reborn.header.publish_mono_ns)
+        .unwrap_or_else(|| panic!("no estimate after the estimator's restart: {seqs:?}"));
+    let (first, second) = (estimates[restart], estimates[restart + 1]);
+    assert_eq!(second.header.seq, first.header.seq + 1);
     assert_eq!(second.flags & pose_flags::DEGRADED, 0, "{second:?}");
     let t = truth
         .iter()
