@@ -1,0 +1,1398 @@
+//! Issue 15, "safe on a shared robot computer", as its harshest user tries it: a second
+//! launch or a replay aimed at a live domain, another local user planting files and links,
+//! a full disk under `--record`, a SIGKILLed launcher, a SIGKILLed child, a restart in the
+//! middle of a recording that is then replayed. Every test runs the real `uwbnav` binary.
+//!
+//! Needs root, as CI has: the tests that need a second local user make a throw-away one
+//! (`useradd`, removed by a guard even when the test fails) and the full-disk tests mount a
+//! small tmpfs (unmounted by a guard). Each test has its own domain, user and mount, so they
+//! run in parallel.
+//!
+//! Timing: this machine's host may pause it for up to ~150 ms. Nothing here depends on
+//! timing except the 1 s within which a dead launcher's processes must be gone (the issue's
+//! bound), polled and allowed 1.5 s for a pause.
+
+#![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::{BufRead, BufReader, Read};
+use std::os::unix::fs::MetadataExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::sync::Mutex;
+use std::sync::mpsc::{Receiver, channel};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use uwbnav_recording::channels::{AnySample, samples};
+use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_types::samples::name_str;
+
+/// The exit code of a launch or replay that did its job but whose recording is incomplete.
+const RECORDING_INCOMPLETE: i32 = 3;
+
+fn domain(tag: &str) -> String {
+    format!("hd{}{tag}", std::process::id())
+}
+
+fn show(o: &Output) -> String {
+    format!("{}{}", stdout(o), stderr(o))
+}
+
+fn need_root() {
+    assert!(
+        nix::unistd::geteuid().is_root(),
+        "this test needs root (a throw-away user, a tmpfs): run the tests as root, as CI does"
+    );
+}
+
+/// `uwbnav` with the runtime directory left to its default (root: `/run/uwbnav`), whatever
+/// the environment of the test says.
+fn uwbnav_default_runtime() -> Command {
+    let mut c = uwbnav();
+    c.env_remove("UWBNAV_RUNTIME_DIR")
+        .env_remove("XDG_RUNTIME_DIR");
+    c
+}
+
+/// Root's default runtime directory (see `uwbnav_default_runtime`).
+const ROOT_RUNTIME: &str = "/run/uwbnav";
+
+// ---------------------------------------------------------------------------------------
+// Guards: a throw-away user, a small tmpfs, files another user planted.
+
+/// `useradd`/`userdel` lock /etc/passwd: one at a time across the tests of this file.
+static USERS: Mutex<()> = Mutex::new(());
+
+/// A local user that exists while the value lives (`userdel` on drop, even after a failure).
+struct TempUser {
+    name: String,
+    uid: u32,
+}
+
+impl TempUser {
+    fn new(tag: &str) -> Self {
+        need_root();
+        let name = format!("uwbhd{}{tag}", std::process::id());
+        let _g = USERS.lock().unwrap_or_else(|e| e.into_inner());
+        let mut last = String::new();
+        for _ in 0..20 {
+            let o = Command::new("useradd")
+                .args(["-M", "-s", "/usr/sbin/nologin", &name])
+                .output()
+                .unwrap();
+            if o.status.success() {
+                let uid = nix::unistd::User::from_name(&name)
+                    .unwrap()
+                    .unwrap_or_else(|| panic!("useradd made no {name}"))
+                    .uid
+                    .as_raw();
+                return TempUser { name, uid };
+            }
+            last = show(&o);
+            // another program may hold /etc/passwd's lock for a moment
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        panic!("cannot make the user {name}: {last}");
+    }
+
+    /// Run `script` as this user (`su -s /bin/sh`); asserts it succeeded.
+    fn sh(&self, script: &str) {
+        let o = run(Command::new("su").args(["-s", "/bin/sh", &self.name, "-c", script]));
+        assert!(
+            o.status.success(),
+            "as {}: {script}: {}",
+            self.name,
+            show(&o)
+        );
+    }
+
+    /// How `uwbnav` names this user in its messages.
+    fn described(&self) -> String {
+        format!("belongs to {} (uid {})", self.name, self.uid)
+    }
+}
+
+impl Drop for TempUser {
+    fn drop(&mut self) {
+        let _g = USERS.lock().unwrap_or_else(|e| e.into_inner());
+        for _ in 0..20 {
+            let ok = Command::new("userdel")
+                .arg(&self.name)
+                .status()
+                .is_ok_and(|s| s.success());
+            if ok {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        eprintln!("warning: could not remove the user {}", self.name);
+    }
+}
+
+/// Paths removed on drop (what a test's other user planted outside the test's scratch).
+struct Planted(Vec<PathBuf>);
+
+impl Drop for Planted {
+    fn drop(&mut self) {
+        for p in &self.0 {
+            match std::fs::symlink_metadata(p) {
+                Ok(m) if m.is_dir() => {
+                    let _ = std::fs::remove_dir_all(p);
+                }
+                Ok(_) => {
+                    let _ = std::fs::remove_file(p);
+                }
+                Err(_) => {}
+            }
+        }
+    }
+}
+
+/// A tmpfs of `size` mounted at `dir` while the value lives.
+struct Tmpfs(PathBuf);
+
+impl Tmpfs {
+    fn mount(dir: &Path, size: &str) -> Self {
+        need_root();
+        std::fs::create_dir_all(dir).unwrap();
+        let o = run(Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(dir));
+        assert!(o.status.success(), "mount a tmpfs: {}", show(&o));
+        Tmpfs(dir.to_path_buf())
+    }
+
+    /// Free space, kB.
+    fn free_kb(&self) -> u64 {
+        let st = nix::sys::statvfs::statvfs(&self.0).unwrap();
+        st.blocks_available() as u64 * st.fragment_size() as u64 / 1024
+    }
+
+    /// Fill it so that `leave_kb` kB remain free (0: full, for which dd writes more than
+    /// fits and stops with an error, as it should).
+    fn fill_leaving(&self, leave_kb: u64) {
+        let free = self.free_kb();
+        let count = if leave_kb == 0 {
+            free + 64
+        } else {
+            free.saturating_sub(leave_kb)
+        };
+        let _ = Command::new("dd")
+            .arg("if=/dev/zero")
+            .arg(format!("of={}", self.0.join("fill").display()))
+            .args(["bs=1k", &format!("count={count}")])
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(self.free_kb() <= leave_kb, "{} kB free", self.free_kb());
+    }
+
+    /// The files in it (names), without the filler.
+    fn files(&self) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(&self.0)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n != "fill")
+            .collect();
+        v.sort();
+        v
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let ok = Command::new("umount")
+            .arg(&self.0)
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            let _ = Command::new("umount").arg("-l").arg(&self.0).status();
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// A running launch whose standard error is read line by line.
+
+struct Running {
+    child: Child,
+    lines: Receiver<String>,
+    err: Option<JoinHandle<String>>,
+    out: Option<JoinHandle<String>>,
+}
+
+impl Running {
+    fn spawn(cmd: &mut Command) -> Self {
+        let mut child = cmd
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
+        let err = BufReader::new(child.stderr.take().unwrap());
+        let mut out = child.stdout.take().unwrap();
+        let (tx, lines) = channel::<String>();
+        let err = std::thread::spawn(move || {
+            let mut all = String::new();
+            for line in err.lines().map_while(Result::ok) {
+                all.push_str(&line);
+                all.push('\n');
+                let _ = tx.send(line);
+            }
+            all
+        });
+        let out = std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = out.read_to_string(&mut s);
+            s
+        });
+        Running {
+            child,
+            lines,
+            err: Some(err),
+            out: Some(out),
+        }
+    }
+
+    /// Wait for a line of standard error containing `what`; returns it.
+    fn wait_for(&mut self, what: &str) -> String {
+        let t0 = Instant::now();
+        let mut seen = String::new();
+        while t0.elapsed() < Duration::from_secs(30) {
+            match self.lines.recv_timeout(Duration::from_secs(1)) {
+                Ok(l) if l.contains(what) => return l,
+                Ok(l) => {
+                    seen.push_str(&l);
+                    seen.push('\n');
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                Err(_) => break,
+            }
+        }
+        let _ = self.child.kill();
+        panic!("no `{what}` on the launch's standard error: {seen}");
+    }
+
+    /// The pid the launcher printed for `role` (`uwbnav launch: <role> pid N`), the newest.
+    fn pid_of(&mut self, role: &str) -> u32 {
+        let l = self.wait_for(&format!(": {role} pid "));
+        l.rsplit(' ').next().unwrap().parse().unwrap()
+    }
+
+    /// Wait for the end: (status, standard output, standard error).
+    fn finish(mut self) -> (ExitStatus, String, String) {
+        let t0 = Instant::now();
+        let status = loop {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                break s;
+            }
+            if t0.elapsed() > Duration::from_secs(120) {
+                let _ = self.child.kill();
+                panic!("the launch did not end within 120 s");
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let err = self.err.take().unwrap().join().unwrap();
+        let out = self.out.take().unwrap().join().unwrap();
+        (status, out, err)
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        // a failed test leaves no launch behind (its processes follow their launcher)
+        if self.err.is_some() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+fn kill9(pid: u32) {
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap_or_else(|e| panic!("kill -9 {pid}: {e}"));
+}
+
+/// The processes whose command line has `--domain <d>` (from /proc): pid -> command line.
+fn processes_of_domain(d: &str) -> BTreeMap<u32, String> {
+    let mut out = BTreeMap::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = raw
+            .split(|&b| b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let ours = args.windows(2).any(|w| w[0] == "--domain" && w[1] == d)
+            || args.iter().any(|a| *a == format!("--domain={d}"));
+        if ours {
+            out.insert(pid, args.join(" "));
+        }
+    }
+    out
+}
+
+/// The launch file hall-40m with `extra` appended (supervision sections).
+fn launch_file_with(dir: &Path, extra: &str) -> PathBuf {
+    let text = std::fs::read_to_string(project_root().join("launch/hall-40m.toml")).unwrap();
+    let p = dir.join("hall.toml");
+    std::fs::write(&p, format!("{text}\n{extra}\n")).unwrap();
+    p
+}
+
+/// Every sample of the recording's parts.
+fn recorded_samples(parts: &[Value]) -> Vec<AnySample> {
+    let mut all = Vec::new();
+    for p in parts {
+        let r = uwbnav_recording::read_file(Path::new(p.as_str().unwrap())).unwrap();
+        all.extend(samples(&r).unwrap());
+    }
+    all.sort_by_key(|s| s.header().publish_mono_ns);
+    all
+}
+
+/// The seqs of each publisher of a recording, in publication order: the topic, and for
+/// `sys/health` and `sys/progress` (every process publishes there) the process.
+fn seqs_by_publisher(all: &[AnySample]) -> BTreeMap<String, Vec<u64>> {
+    let mut out: BTreeMap<String, Vec<u64>> = BTreeMap::new();
+    for s in all {
+        let key = match s {
+            AnySample::Health(h) => format!("sys/health:{}", name_str(&h.process)),
+            AnySample::Progress(p) => format!("sys/progress:{}", name_str(&p.process)),
+            _ => s.topic().to_string(),
+        };
+        out.entry(key).or_default().push(s.header().seq);
+    }
+    out
+}
+
+/// A launcher's standard error says it started something (`uwbnav launch: ...`).
+fn started(err: &str) -> bool {
+    err.lines()
+        .any(|l| l.starts_with("uwbnav launch: ") || l.starts_with("uwbnav replay: "))
+}
+
+/// Lines of `text` containing `what`.
+fn count_lines(text: &str, what: &str) -> usize {
+    text.lines().filter(|l| l.contains(what)).count()
+}
+
+// ---------------------------------------------------------------------------------------
+// 1. A domain is owned.
+
+#[test]
+fn a_second_launch_and_a_replay_into_a_live_domain_are_refused_and_the_live_run_is_untouched() {
+    let dir = scratch("hd-live");
+    let d = domain("live");
+    let rec = dir.join("live.mcap");
+    let json = dir.join("live.json");
+    // time scale 3: about 10 s, time enough for the intruders
+    let mut live = Running::spawn(
+        uwbnav()
+            .arg("launch")
+            .args([
+                "--time-scale",
+                "3",
+                "--seed",
+                "5",
+                "--domain",
+                &d,
+                "--record",
+            ])
+            .arg(&rec)
+            .arg("--summary-json")
+            .arg(&json),
+    );
+    live.wait_for("time started");
+    let live_pid = live.child.id();
+    let before = processes_of_domain(&d);
+    assert_eq!(
+        before.len(),
+        7,
+        "the launcher and its 6 processes: {before:?}"
+    );
+
+    let refused = |o: &Output, what: &str| {
+        let err = stderr(o);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{what} into the live {d}: {}",
+            show(o)
+        );
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(
+            err.contains(&format!("domain {d} is in use by pid {live_pid} ("))
+                && err.contains(&rec.display().to_string())
+                && err.contains("refusing to join a live pipeline"),
+            "{what}: the refusal names the owner's pid and command: {err}"
+        );
+        // nothing of the intruder started, nothing of the live run stopped
+        assert!(!started(&err), "{what} started processes: {err}");
+        let now = processes_of_domain(&d);
+        assert_eq!(
+            now.keys().collect::<Vec<_>>(),
+            before.keys().collect::<Vec<_>>(),
+            "{what}: the domain's processes changed"
+        );
+    };
+
+    let second_json = dir.join("second.json");
+    let t0 = Instant::now();
+    let o = run(uwbnav()
+        .arg("launch")
+        .args([
+            "--time-scale",
+            "10",
+            "--domain",
+            &d,
+            "--no-record",
+            "--summary-json",
+        ])
+        .arg(&second_json));
+    refused(&o, "a second launch");
+    // at once: no waiting for the live run (which lasts several seconds more)
+    assert!(
+        t0.elapsed() < Duration::from_secs(2),
+        "the refusal took {:?}",
+        t0.elapsed()
+    );
+    assert!(!second_json.exists(), "the refused launch wrote a summary");
+
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(project_root().join("recordings/fig4-tm.mcap"))
+        .args(["--lockstep", "--domain", &d]));
+    refused(&o, "a replay");
+
+    let (status, out, err) = live.finish();
+    assert!(status.success(), "the live run: {status:?}\n{out}{err}");
+    let s = read_json(&json);
+    assert_eq!(s["goal_reached"], true, "{s}");
+    for p in s["processes"].as_array().unwrap() {
+        assert_eq!(p["restarts"], 0, "{p}");
+        assert_eq!(p["exit_code"], 0, "{p}");
+    }
+    // the health the launcher heard came from the live processes only
+    let pids: BTreeSet<u64> = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["pid"].as_u64().unwrap())
+        .collect();
+    let heard: BTreeSet<u64> = s["health_pids"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_u64().unwrap())
+        .collect();
+    assert!(
+        heard.is_subset(&pids),
+        "foreign health: {heard:?} vs {pids:?}"
+    );
+    // the recording holds no foreign sample: every publisher's seqs are 0..n-1, and the
+    // estimates and commands are those of the live processes (as many as the summary's)
+    let all = recorded_samples(s["recording_parts"].as_array().unwrap());
+    for (publisher, seqs) in seqs_by_publisher(&all) {
+        let expect: Vec<u64> = (0..seqs.len() as u64).collect();
+        assert!(seqs == expect, "{publisher}: seqs {seqs:?}");
+    }
+    let n = |f: fn(&AnySample) -> bool| all.iter().filter(|x| f(x)).count() as u64;
+    assert_eq!(
+        n(|x| matches!(x, AnySample::Estimate(_))),
+        s["estimates"].as_u64().unwrap(),
+        "{s}"
+    );
+    for (topic, t) in s["recorded"].as_object().unwrap() {
+        assert_eq!(t["lost"], 0, "{topic}: {s}");
+    }
+}
+
+#[test]
+fn two_launches_started_together_into_one_domain_one_runs_and_the_other_is_refused() {
+    let dir = scratch("hd-together");
+    let d = domain("two");
+    let start = |i: usize| {
+        uwbnav()
+            .arg("launch")
+            .args([
+                "--time-scale",
+                "10",
+                "--domain",
+                &d,
+                "--no-record",
+                "--summary-json",
+            ])
+            .arg(dir.join(format!("{i}.json")))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (start(0), start(1));
+    let outs = [a.wait_with_output().unwrap(), b.wait_with_output().unwrap()];
+    let codes: Vec<Option<i32>> = outs.iter().map(|o| o.status.code()).collect();
+    let both = format!("{}\n----\n{}", show(&outs[0]), show(&outs[1]));
+    let winner = codes
+        .iter()
+        .position(|c| *c == Some(0))
+        .unwrap_or_else(|| panic!("neither launch ran: {codes:?}\n{both}"));
+    let loser = 1 - winner;
+    assert_eq!(codes[loser], Some(2), "{both}");
+    let err = stderr(&outs[loser]);
+    assert!(
+        err.contains(&format!("domain {d} is in use by pid "))
+            && err.contains("refusing to join a live pipeline"),
+        "{both}"
+    );
+    assert!(!dir.join(format!("{loser}.json")).exists(), "{both}");
+    let s = read_json(&dir.join(format!("{winner}.json")));
+    assert_eq!(s["goal_reached"], true, "{s}");
+}
+
+// ---------------------------------------------------------------------------------------
+// 2. Files no one else can touch.
+
+#[test]
+fn another_users_symlink_in_the_old_scratch_directory_is_never_written_through() {
+    // the acceptance script's attack: another user prepares the scratch directory a launch
+    // of domain D used (/tmp/uwbnav-D) with links to a file of root's
+    let user = TempUser::new("a");
+    let dir = scratch("hd-symlink");
+    let d = domain("sym");
+    let victim = dir.join("victim");
+    std::fs::write(&victim, "ORIGINAL\n").unwrap();
+    let trap = PathBuf::from(format!("/tmp/uwbnav-{d}"));
+    let _planted = Planted(vec![trap.clone()]);
+    let _ = std::fs::remove_dir_all(&trap);
+    user.sh(&format!(
+        "mkdir -m 777 {t} && ln -s {v} {t}/recorder-stats.json && ln -s {v} {t}/launch.toml",
+        t = trap.display(),
+        v = victim.display()
+    ));
+    let json = dir.join("s.json");
+    let o = run(uwbnav_default_runtime()
+        .arg("launch")
+        .args(["--time-scale", "10", "--domain", &d, "--record"])
+        .arg(dir.join("r.mcap"))
+        .arg("--summary-json")
+        .arg(&json));
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "ORIGINAL\n");
+    assert!(!stderr(&o).contains("panicked"), "{}", show(&o));
+    // the other user's directory is not the launch's: it runs, in its own private one
+    assert!(o.status.success(), "{}", show(&o));
+    assert_eq!(read_json(&json)["goal_reached"], true);
+    let names: Vec<String> = std::fs::read_dir(&trap)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        names.len(),
+        2,
+        "root wrote into the other user's directory: {names:?}"
+    );
+}
+
+#[test]
+fn a_domain_with_another_users_file_in_dev_shm_is_refused_naming_the_file_and_its_owner() {
+    let user = TempUser::new("b");
+    let dir = scratch("hd-foreign-shm");
+    let d = domain("shm");
+    let planted = PathBuf::from(format!("/dev/shm/uwbnav_{d}_x"));
+    let _planted = Planted(vec![planted.clone()]);
+    user.sh(&format!("printf 0123456789abcdef > {}", planted.display()));
+    let json = dir.join("s.json");
+    let check = |o: &Output, what: &str| {
+        let err = stderr(o);
+        assert_eq!(o.status.code(), Some(2), "{what}: {}", show(o));
+        assert!(
+            err.contains(&format!("{} {}", planted.display(), user.described())),
+            "{what}: the refusal names the file and its owner: {err}"
+        );
+        assert!(!started(&err), "{what} started processes: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        // the other user's file is left as it was (refused, not deleted)
+        assert_eq!(std::fs::read(&planted).unwrap(), b"0123456789abcdef");
+        assert!(processes_of_domain(&d).is_empty());
+    };
+    let o = run(uwbnav()
+        .arg("launch")
+        .args(["--time-scale", "10", "--domain", &d, "--record"])
+        .arg(dir.join("r.mcap"))
+        .arg("--summary-json")
+        .arg(&json));
+    check(&o, "launch");
+    assert!(!json.exists(), "a summary of a run that did not start");
+    assert!(
+        !dir.join("r.mcap").exists(),
+        "a recording of a run that did not start"
+    );
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(project_root().join("recordings/fig4-tm.mcap"))
+        .args(["--lockstep", "--domain", &d]));
+    check(&o, "replay");
+}
+
+#[test]
+fn a_runtime_directory_of_another_user_or_a_symlink_is_refused_naming_its_owner() {
+    let user = TempUser::new("c");
+    let base = format!("/tmp/uwbhd{}", std::process::id());
+    let (open_dir, private_dir, link) = (
+        PathBuf::from(format!("{base}-rt777")),
+        PathBuf::from(format!("{base}-rt700")),
+        PathBuf::from(format!("{base}-rtlink")),
+    );
+    let _planted = Planted(vec![open_dir.clone(), private_dir.clone(), link.clone()]);
+    // the link points at root's own runtime directory: following it would look fine
+    user.sh(&format!(
+        "mkdir -m 777 {} && mkdir -m 700 {} && ln -s {ROOT_RUNTIME} {}",
+        open_dir.display(),
+        private_dir.display(),
+        link.display()
+    ));
+    let d = domain("rt");
+    for (rt, expect) in [
+        (
+            &open_dir,
+            format!("{} {}", open_dir.display(), user.described()),
+        ),
+        (
+            &private_dir,
+            format!("{} {}", private_dir.display(), user.described()),
+        ),
+        (
+            &link,
+            format!(
+                "{} is a symbolic link (owned by {} (uid {}))",
+                link.display(),
+                user.name,
+                user.uid
+            ),
+        ),
+    ] {
+        let o = run(uwbnav().env("UWBNAV_RUNTIME_DIR", rt).arg("launch").args([
+            "--time-scale",
+            "10",
+            "--domain",
+            &d,
+            "--no-record",
+        ]));
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{}: {}", rt.display(), show(&o));
+        assert!(err.contains(&expect), "expected `{expect}` in: {err}");
+        assert!(!started(&err), "started processes: {err}");
+        let o = run(uwbnav()
+            .env("UWBNAV_RUNTIME_DIR", rt)
+            .arg("replay")
+            .arg(project_root().join("recordings/fig4-tm.mcap"))
+            .args(["--lockstep", "--domain", &d]));
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "replay, {}: {}",
+            rt.display(),
+            show(&o)
+        );
+        assert!(stderr(&o).contains(&expect), "replay: {}", show(&o));
+    }
+    // root wrote nothing into the directory anyone may write into
+    assert_eq!(std::fs::read_dir(&open_dir).unwrap().count(), 0);
+    assert!(processes_of_domain(&d).is_empty());
+}
+
+#[test]
+fn nothing_a_live_launch_creates_is_writable_by_group_or_others() {
+    need_root();
+    let dir = scratch("hd-modes");
+    let d = domain("modes");
+    let mut live = Running::spawn(
+        uwbnav_default_runtime()
+            .arg("launch")
+            .args(["--time-scale", "5", "--domain", &d, "--record"])
+            .arg(dir.join("r.mcap")),
+    );
+    live.wait_for("time started");
+    std::thread::sleep(Duration::from_millis(500));
+
+    // the runtime directory: root's, private
+    let rt = Path::new(ROOT_RUNTIME);
+    let m = std::fs::symlink_metadata(rt).unwrap();
+    assert!(m.is_dir() && m.uid() == 0, "{rt:?}: {m:?}");
+    assert_eq!(m.mode() & 0o077, 0, "{rt:?} mode {:o}", m.mode() & 0o7777);
+    // the domain's scratch directory and lock, and iceoryx2's root, are in it
+    for p in [
+        rt.join(&d),
+        rt.join(format!("{d}.lock")),
+        rt.join("iceoryx2"),
+    ] {
+        let m = std::fs::symlink_metadata(&p).unwrap_or_else(|e| panic!("{p:?}: {e}"));
+        assert_eq!(m.uid(), 0, "{p:?}");
+        assert_eq!(m.mode() & 0o077, 0, "{p:?} mode {:o}", m.mode() & 0o7777);
+    }
+    // nothing under it writable by group or others (links carry no mode of their own)
+    let mut bad = Vec::new();
+    let mut dirs = vec![rt.to_path_buf()];
+    let mut seen = 0;
+    while let Some(dd) = dirs.pop() {
+        for e in std::fs::read_dir(&dd).into_iter().flatten().flatten() {
+            let Ok(m) = std::fs::symlink_metadata(e.path()) else {
+                continue; // gone meanwhile
+            };
+            seen += 1;
+            if m.file_type().is_symlink() {
+                continue;
+            }
+            if m.mode() & 0o022 != 0 || m.uid() != 0 {
+                bad.push(format!(
+                    "{} {:o} uid {}",
+                    e.path().display(),
+                    m.mode() & 0o7777,
+                    m.uid()
+                ));
+            }
+            if m.is_dir() {
+                dirs.push(e.path());
+            }
+        }
+    }
+    assert!(seen > 10, "iceoryx2's files are not under {rt:?}");
+    // the domain's shared memory: root's, writable by no one else; the node counter that
+    // iceoryx2 makes writable by everyone among them
+    let prefix = format!("uwbnav_{d}_");
+    let mut shm = 0;
+    let mut mgmt = 0;
+    for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !name.starts_with(&prefix) {
+            continue;
+        }
+        let Ok(m) = std::fs::symlink_metadata(e.path()) else {
+            continue;
+        };
+        shm += 1;
+        mgmt += usize::from(name.ends_with("global_mgmt"));
+        if m.mode() & 0o022 != 0 || m.uid() != 0 {
+            bad.push(format!(
+                "{} {:o} uid {}",
+                e.path().display(),
+                m.mode() & 0o7777,
+                m.uid()
+            ));
+        }
+    }
+    assert!(
+        shm > 10 && mgmt == 1,
+        "{shm} shared-memory files, {mgmt} global_mgmt"
+    );
+    // and nothing of the domain in the world-shared /tmp/iceoryx2 of old
+    for e in walk(Path::new("/tmp/iceoryx2")) {
+        if e.file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with(&prefix))
+        {
+            bad.push(format!("{} in the world-shared /tmp/iceoryx2", e.display()));
+        }
+    }
+    assert!(bad.is_empty(), "other users may write: {bad:#?}");
+
+    let (status, out, err) = live.finish();
+    assert!(status.success(), "{out}{err}");
+}
+
+fn walk(root: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut dirs = vec![root.to_path_buf()];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                dirs.push(e.path());
+            } else {
+                out.push(e.path());
+            }
+        }
+    }
+    out
+}
+
+// ---------------------------------------------------------------------------------------
+// 3. A recording never stops the robot.
+
+/// The launcher says once why the recording stopped, with the writer's own error.
+fn says_once(err: &str, who: &str, goes_on: &str, expect: &str) {
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with(&format!("uwbnav {who}: recording stopped at ")))
+        .collect();
+    assert_eq!(lines.len(), 1, "said {} times: {err}", lines.len());
+    assert!(
+        lines[0].contains(expect) && lines[0].ends_with(goes_on),
+        "expected `{expect}` ... `{goes_on}`: {}",
+        lines[0]
+    );
+    assert_eq!(count_lines(err, goes_on), 1, "{err}");
+}
+
+#[test]
+fn a_full_disk_stops_the_recording_never_the_mission() {
+    let dir = scratch("hd-full");
+    let fs = Tmpfs::mount(&dir.join("full"), "200k");
+    let rec = fs.0.join("r.mcap");
+    let json = dir.join("s.json");
+    let o = run(uwbnav()
+        .arg("launch")
+        .args([
+            "--time-scale",
+            "5",
+            "--seed",
+            "6",
+            "--domain",
+            &domain("full"),
+            "--record",
+        ])
+        .arg(&rec)
+        .arg("--summary-json")
+        .arg(&json));
+    let (out, err) = (stdout(&o), stderr(&o));
+    assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(&o));
+    assert!(
+        err.contains("the goal was reached; the recording is incomplete"),
+        "{err}"
+    );
+    says_once(
+        &err,
+        "launch",
+        "the mission goes on without recording",
+        &format!(
+            "s: cannot write {}: No space left on device (os error 28)",
+            rec.display()
+        ),
+    );
+    // never restarted: another file on the same disk would fail too
+    assert!(!err.contains("recorder (pid"), "{err}");
+    let s = read_json(&json);
+    assert_eq!(s["goal_reached"], true, "{s}");
+    assert!(
+        s["recording_error"]
+            .as_str()
+            .unwrap()
+            .contains("No space left on device"),
+        "{s}"
+    );
+    for p in s["processes"].as_array().unwrap() {
+        assert_eq!(p["restarts"], 0, "{p}");
+        let code = if p["name"] == "recorder" {
+            RECORDING_INCOMPLETE
+        } else {
+            0
+        };
+        assert_eq!(p["exit_code"], code, "{p}");
+    }
+    // the printed summary says it too
+    assert!(out.contains("INCOMPLETE: recording stopped at"), "{out}");
+    // no empty part: what is left holds complete chunks, which `uwbnav info` reads
+    let files = fs.files();
+    assert!(files.len() <= 1, "{files:?}");
+    for f in &files {
+        let p = fs.0.join(f);
+        assert!(!uwbnav_recording::holds_nothing(&p), "{f} holds nothing");
+        let info = run(uwbnav().arg("info").arg(&p).arg("--json"));
+        let info: Value = serde_json::from_slice(&info.stdout).unwrap();
+        assert!(info["messages"].as_u64().unwrap() > 0, "{info}");
+    }
+    for p in s["recording_parts"].as_array().unwrap() {
+        assert!(Path::new(p.as_str().unwrap()).exists(), "{s}");
+    }
+}
+
+#[test]
+fn a_recording_that_cannot_even_start_leaves_no_file_and_the_mission_reaches_its_goal() {
+    let dir = scratch("hd-nospace");
+    let fs = Tmpfs::mount(&dir.join("full"), "4k");
+    fs.fill_leaving(0);
+    let rec = fs.0.join("r.mcap");
+    let json = dir.join("s.json");
+    let o = run(uwbnav()
+        .arg("launch")
+        .args([
+            "--time-scale",
+            "10",
+            "--domain",
+            &domain("nospace"),
+            "--record",
+        ])
+        .arg(&rec)
+        .arg("--summary-json")
+        .arg(&json));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(&o));
+    says_once(
+        &err,
+        "launch",
+        "the mission goes on without recording",
+        &format!(
+            "cannot write {}: No space left on device (os error 28)",
+            rec.display()
+        ),
+    );
+    let s = read_json(&json);
+    assert_eq!(s["goal_reached"], true, "{s}");
+    assert!(
+        s["recording_error"]
+            .as_str()
+            .unwrap()
+            .contains("No space left on device"),
+        "{s}"
+    );
+    assert!(fs.files().is_empty(), "left: {:?}", fs.files());
+    assert!(s["recording_parts"].as_array().unwrap().is_empty(), "{s}");
+}
+
+#[test]
+fn a_replay_onto_a_full_disk_runs_to_its_end_and_says_the_recording_is_incomplete() {
+    let dir = scratch("hd-replayfull");
+    let file = project_root().join("recordings/fig4-tm.mcap");
+    // the reference: the same replay without a recording
+    let json = dir.join("ref.json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&file)
+        .args(["--lockstep", "--domain", &domain("rref"), "--summary-json"])
+        .arg(&json));
+    assert!(o.status.success(), "{}", show(&o));
+    let reference = read_json(&json);
+
+    let fs = Tmpfs::mount(&dir.join("full"), "200k");
+    fs.fill_leaving(20);
+    let rec = fs.0.join("r.mcap");
+    let json = dir.join("s.json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&file)
+        .args(["--lockstep", "--domain", &domain("rfull"), "--record"])
+        .arg(&rec)
+        .arg("--summary-json")
+        .arg(&json));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(&o));
+    says_once(
+        &err,
+        "replay",
+        "the replay goes on without recording",
+        &format!(
+            "cannot write {}: No space left on device (os error 28)",
+            rec.display()
+        ),
+    );
+    let s = read_json(&json);
+    assert!(
+        s["recording_error"]
+            .as_str()
+            .unwrap()
+            .contains("No space left on device"),
+        "{s}"
+    );
+    // the whole file was replayed, with the same outputs
+    for k in ["inputs", "estimates", "commands"] {
+        assert_eq!(s[k], reference[k], "{k}: {s} vs {reference}");
+    }
+    for f in fs.files() {
+        assert!(
+            !uwbnav_recording::holds_nothing(&fs.0.join(&f)),
+            "{f} holds nothing"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// 4. A dead launcher takes its processes with it; a killed child is named as such.
+
+#[test]
+fn a_sigkilled_launcher_takes_every_process_with_it_within_1_s_and_the_domain_is_free() {
+    let d = domain("orphan");
+    let mut launch = Running::spawn(uwbnav().arg("launch").args([
+        "--time-scale",
+        "1",
+        "--domain",
+        &d,
+        "--no-record",
+    ]));
+    launch.wait_for("time started");
+    std::thread::sleep(Duration::from_millis(300));
+    let procs = processes_of_domain(&d);
+    assert_eq!(
+        procs.len(),
+        6,
+        "the launcher and its 5 processes: {procs:?}"
+    );
+    let t0 = Instant::now();
+    kill9(launch.child.id());
+    let _ = launch.child.wait();
+    let mut left = processes_of_domain(&d);
+    while !left.is_empty() && t0.elapsed() < Duration::from_millis(1500) {
+        std::thread::sleep(Duration::from_millis(10));
+        left = processes_of_domain(&d);
+    }
+    let took = t0.elapsed();
+    for pid in left.keys() {
+        let _ = nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(*pid as i32),
+            nix::sys::signal::Signal::SIGKILL,
+        );
+    }
+    assert!(
+        left.is_empty(),
+        "still running {took:?} after the launcher died: {left:#?}"
+    );
+    eprintln!("the dead launcher's processes were gone after {took:?}");
+    let (_, _, _) = launch.finish();
+
+    // the domain is usable again at once
+    let o = run(uwbnav()
+        .arg("launch")
+        .args(["--time-scale", "10", "--domain", &d, "--no-record"]));
+    assert!(o.status.success(), "relaunch into {d}: {}", show(&o));
+    assert!(stdout(&o).contains("goal reached yes"), "{}", show(&o));
+}
+
+#[test]
+fn a_recorder_killed_with_restarts_disabled_is_reported_killed_by_sigkill_and_the_run_goes_on() {
+    let dir = scratch("hd-killrec");
+    let launch = launch_file_with(&dir, "[pipeline.recorder]\nrestart = \"never\"\n");
+    let json = dir.join("s.json");
+    let mut run_ = Running::spawn(
+        uwbnav()
+            .arg("launch")
+            .arg(&launch)
+            .args(["--time-scale", "5", "--domain", &domain("krec"), "--record"])
+            .arg(dir.join("r.mcap"))
+            .arg("--summary-json")
+            .arg(&json),
+    );
+    let pid = run_.pid_of("recorder");
+    run_.wait_for("time started");
+    std::thread::sleep(Duration::from_millis(1000));
+    kill9(pid);
+    let (status, out, err) = run_.finish();
+    let all = format!("{out}{err}");
+    assert_eq!(status.code(), Some(RECORDING_INCOMPLETE), "{all}");
+    assert!(
+        err.contains("recording stopped at ") && err.contains("the recorder killed by SIGKILL"),
+        "{all}"
+    );
+    assert!(!all.contains("code -1"), "{all}");
+    assert!(
+        out.lines()
+            .any(|l| l.trim_start().starts_with("recorder") && l.ends_with("killed by SIGKILL")),
+        "{out}"
+    );
+    let s = read_json(&json);
+    assert_eq!(s["goal_reached"], true, "{s}");
+    let rec = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "recorder")
+        .unwrap();
+    assert_eq!(rec["signal"], "SIGKILL", "{rec}");
+    assert_eq!(rec["restarts"], 0, "{rec}");
+    assert!(
+        s["recording_error"]
+            .as_str()
+            .unwrap()
+            .contains("killed by SIGKILL"),
+        "{s}"
+    );
+}
+
+#[test]
+fn a_process_killed_with_restarts_disabled_ends_the_run_reported_killed_by_sigkill() {
+    let dir = scratch("hd-killuwb");
+    let launch = launch_file_with(&dir, "[pipeline.uwb_reader]\nrestart = \"never\"\n");
+    let d = domain("kuwb");
+    let mut run_ = Running::spawn(uwbnav().arg("launch").arg(&launch).args([
+        "--time-scale",
+        "5",
+        "--domain",
+        &d,
+        "--no-record",
+    ]));
+    let pid = run_.pid_of("uwb-reader");
+    run_.wait_for("time started");
+    std::thread::sleep(Duration::from_millis(500));
+    kill9(pid);
+    let (status, out, err) = run_.finish();
+    let all = format!("{out}{err}");
+    assert_eq!(status.code(), Some(2), "{all}");
+    assert!(
+        err.contains("uwb-reader killed by SIGKILL during the run"),
+        "{all}"
+    );
+    assert!(!all.contains("code -1"), "{all}");
+    assert!(processes_of_domain(&d).is_empty());
+}
+
+// ---------------------------------------------------------------------------------------
+// 6. Restarts are visible in the data.
+
+/// A recorded launch in which robot-sim is SIGKILLed `kill_after` after the start and
+/// restarted by supervision: (the recording's samples, the summary, the killed pid).
+fn launch_with_a_restarted_sim(
+    dir: &Path,
+    tag: &str,
+    kill_after: Duration,
+) -> (Vec<AnySample>, Value, u32) {
+    let rec = dir.join("run.mcap");
+    let json = dir.join("s.json");
+    let mut live = Running::spawn(
+        uwbnav()
+            .arg("launch")
+            .args([
+                "--time-scale",
+                "5",
+                "--seed",
+                "4",
+                "--domain",
+                &domain(tag),
+                "--record",
+            ])
+            .arg(&rec)
+            .arg("--summary-json")
+            .arg(&json),
+    );
+    let sim = live.pid_of("robot-sim");
+    live.wait_for("time started");
+    std::thread::sleep(kill_after);
+    kill9(sim);
+    let (status, out, err) = live.finish();
+    assert!(status.success(), "{out}{err}");
+    assert!(
+        err.contains(&format!(
+            "robot-sim (pid {sim}) killed by SIGKILL: restart 1"
+        )),
+        "{err}"
+    );
+    let s = read_json(&json);
+    assert_eq!(s["goal_reached"], true, "{s}");
+    let restarts: BTreeMap<String, u64> = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                p["name"].as_str().unwrap().to_string(),
+                p["restarts"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(restarts["robot-sim"], 1, "{s}");
+    let all = recorded_samples(s["recording_parts"].as_array().unwrap());
+    // both robot-sims published into the recording
+    let sims: BTreeSet<u32> = all
+        .iter()
+        .filter_map(|x| match x {
+            AnySample::Health(h) if name_str(&h.process) == "robot-sim" => Some(h.pid),
+            _ => None,
+        })
+        .collect();
+    assert!(
+        sims.len() == 2 && sims.contains(&sim),
+        "robot-sim's health came from {sims:?}"
+    );
+    (all, s, sim)
+}
+
+/// Every publisher's seqs strictly increase through a restart, from 0: no seq twice, a gap
+/// only where the recorder says lost.
+fn assert_seqs_continue(all: &[AnySample], s: &Value) {
+    let lost = |topic: &str| s["recorded"][topic]["lost"].as_u64().unwrap_or(0);
+    for (publisher, seqs) in seqs_by_publisher(all) {
+        let topic = publisher.split(':').next().unwrap();
+        let backwards: Vec<(u64, u64)> = seqs
+            .windows(2)
+            .filter(|w| w[1] <= w[0])
+            .map(|w| (w[0], w[1]))
+            .collect();
+        assert!(
+            backwards.is_empty(),
+            "{publisher}: seq went from a to b (a, b): {backwards:?}"
+        );
+        let gaps = seqs.last().unwrap() + 1 - seqs.len() as u64;
+        assert!(
+            seqs[0] == 0 && gaps <= lost(topic),
+            "{publisher}: {gaps} seqs missing, the recorder says {} lost: first {}",
+            lost(topic),
+            seqs[0]
+        );
+    }
+}
+
+#[test]
+fn a_restarted_process_continues_its_seqs_and_a_replay_of_the_recording_loses_nothing() {
+    let dir = scratch("hd-restart");
+    // 1.5 s after the start: robot-sim has published its first periodic health (at 1 s) and
+    // not yet its second (see the ignored test below for a kill before the first)
+    let (all, s, _) = launch_with_a_restarted_sim(&dir, "rs", Duration::from_millis(1500));
+    assert_seqs_continue(&all, &s);
+    let fed = |t: &str| all.iter().filter(|x| x.topic() == t).count() as u64;
+
+    // the replay's own recorder records every input fed in
+    let out_rec = dir.join("replayed.mcap");
+    let rjson = dir.join("replay.json");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(dir.join("run.mcap"))
+        .args(["--lockstep", "--domain", &domain("rsr"), "--record"])
+        .arg(&out_rec)
+        .arg("--summary-json")
+        .arg(&rjson));
+    assert!(o.status.success(), "{}", show(&o));
+    let r = read_json(&rjson);
+    for topic in ["sim/truth", "uwb/range", "odom/wheel"] {
+        assert_eq!(
+            r["recorded"][topic]["recorded"].as_u64(),
+            Some(fed(topic)),
+            "{topic}: the replay fed {} in: {r}",
+            fed(topic)
+        );
+        assert_eq!(r["recorded"][topic]["lost"], 0, "{topic}: {r}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Known product bugs (found while writing these tests): each test states what a user
+// expects and fails on the current code; run them with `--ignored`.
+
+#[test]
+#[ignore = "product bug: the health seen at start-up is not noted, a restart within the first second starts sys/health at 0 again"]
+fn a_process_killed_before_its_first_periodic_health_continues_its_health_seqs() {
+    // the launcher waits for each process's first health (READY) before it starts time, but
+    // notes the seqs a restart continues only from the run's main loop: robot-sim killed
+    // before its first periodic health (1 s) is restarted without `--seq-start sys/health=1`
+    // and publishes health seq 0 a second time
+    let dir = scratch("hd-restart-early");
+    let (all, s, _) = launch_with_a_restarted_sim(&dir, "re", Duration::from_millis(300));
+    assert_seqs_continue(&all, &s);
+}
+
+#[test]
+#[ignore = "product bug: the domain lock lives in the runtime directory, so a launch with another XDG_RUNTIME_DIR joins a live domain and deletes its shared memory"]
+fn a_launch_with_another_runtime_directory_is_refused_from_a_live_domain() {
+    // root in a login session (XDG_RUNTIME_DIR=/run/user/0) and root in a service (none)
+    // share /dev/shm but not the lock: the second takes its own lock, finds the live
+    // domain's shared memory "left by a dead pipeline", removes it, and runs; the live run's
+    // next restart then fails ("no ground truth for 10s: stuck", exit 2)
+    let dir = scratch("hd-otherrt");
+    let d = domain("ort");
+    let mut live = Running::spawn(uwbnav_default_runtime().arg("launch").args([
+        "--time-scale",
+        "2",
+        "--domain",
+        &d,
+        "--no-record",
+    ]));
+    live.wait_for("time started");
+    let xdg = dir.join("xdg");
+    std::fs::create_dir(&xdg).unwrap();
+    std::fs::set_permissions(&xdg, std::os::unix::fs::PermissionsExt::from_mode(0o700)).unwrap();
+    let shm_before = shm_files(&d);
+    let o = run(uwbnav()
+        .env_remove("UWBNAV_RUNTIME_DIR")
+        .env("XDG_RUNTIME_DIR", &xdg)
+        .arg("launch")
+        .args(["--time-scale", "10", "--domain", &d, "--no-record"]));
+    let shm_after = shm_files(&d);
+    // end the live run (its processes follow their launcher) and remove what it left
+    drop(live);
+    let t0 = Instant::now();
+    while !processes_of_domain(&d).is_empty() && t0.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    uwbnav_system_tests::remove_domain_files(&d);
+    assert_eq!(o.status.code(), Some(2), "not refused: {}", show(&o));
+    assert!(
+        stderr(&o).contains(&format!("domain {d} is in use by pid ")),
+        "{}",
+        show(&o)
+    );
+    let gone: Vec<&String> = shm_before.difference(&shm_after).collect();
+    assert!(
+        gone.is_empty(),
+        "the live domain's shared memory was removed: {gone:?}"
+    );
+}
+
+fn shm_files(d: &str) -> BTreeSet<String> {
+    let prefix = format!("uwbnav_{d}_");
+    std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(&prefix))
+        .collect()
+}
+
+#[test]
+#[ignore = "product bug: the global management segment is created 0666 and tightened after: another user who opens it meanwhile keeps a writable descriptor"]
+fn another_user_cannot_get_a_writable_descriptor_of_the_domains_node_counter() {
+    // the acceptance script's row 3 as a race: another user polls /dev/shm for the domain's
+    // predictable `..._node.0_10_0.global_mgmt` and opens it for writing in the moment
+    // between iceoryx2 creating it (mode 0666) and the launcher's chmod 0600; the chmod does
+    // not take back the descriptor, and 16 bytes written through it make every restart of a
+    // killed process fail (UnableToGenerateUniqueNodeId)
+    let user = TempUser::new("r");
+    let dir = scratch("hd-race");
+    std::fs::set_permissions(&dir, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let d = domain("race");
+    let script = dir.join("race.py");
+    // the attacker tries while this file exists (the launch's life)
+    let flag = dir.join("launch-running");
+    std::fs::write(&flag, "").unwrap();
+    std::fs::write(
+        &script,
+        format!(
+            "import os\n\
+             while os.path.exists('{flag}'):\n\
+             \x20   for n in os.listdir('/dev/shm'):\n\
+             \x20       if n.startswith('uwbnav_{d}_') and n.endswith('global_mgmt'):\n\
+             \x20           try:\n\
+             \x20               os.open('/dev/shm/' + n, os.O_RDWR)\n\
+             \x20               print('opened for writing:', n, flush=True)\n\
+             \x20               raise SystemExit(0)\n\
+             \x20           except OSError:\n\
+             \x20               pass\n\
+             print('never opened', flush=True)\n",
+            flag = flag.display()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&script, std::os::unix::fs::PermissionsExt::from_mode(0o644)).unwrap();
+    let attacker = Command::new("su")
+        .args(["-s", "/bin/sh", &user.name, "-c"])
+        .arg(format!("exec python3 {}", script.display()))
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let o = run(uwbnav()
+        .arg("launch")
+        .args(["--time-scale", "10", "--domain", &d, "--no-record"]));
+    std::fs::remove_file(&flag).unwrap();
+    let said = attacker.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", show(&o));
+    assert_eq!(
+        stdout(&said).trim(),
+        "never opened",
+        "another user could write into the domain's node counter"
+    );
+}
