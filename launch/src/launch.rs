@@ -346,7 +346,7 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
     );
     let leftover = procs::remove_domain_files(&domain);
     let _ = std::fs::remove_dir_all(&scratch);
-    drop(lock);
+    lock.release();
     let mut summary = result?;
     summary.leftover_files = leftover;
     Ok((summary, source))
@@ -432,6 +432,8 @@ fn run(
     let mut procs =
         procs::start_connected(&ipc, &l_health, &mut health, dir, &specs, "launch", |h| {
             obs.health_pids.insert(h.pid);
+            // a process restarted before its next health sample continues from this one
+            obs.saw(TOPIC_HEALTH, &name_str(&h.process), h.header.seq);
         })?;
     procs::send_start(&mut control)?;
     for p in procs.iter_mut() {

@@ -211,7 +211,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     );
     procs::remove_domain_files(&domain);
     let _ = std::fs::remove_dir_all(&scratch);
-    drop(lock);
+    lock.release();
     let mut summary = result?;
     summary.truncated_at = rec.truncation.as_ref().map(|t| t.offset);
     summary.damage = rec.damage.clone();

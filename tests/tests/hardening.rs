@@ -731,10 +731,11 @@ fn nothing_a_live_launch_creates_is_writable_by_group_or_others() {
     let m = std::fs::symlink_metadata(rt).unwrap();
     assert!(m.is_dir() && m.uid() == 0, "{rt:?}: {m:?}");
     assert_eq!(m.mode() & 0o077, 0, "{rt:?} mode {:o}", m.mode() & 0o7777);
-    // the domain's scratch directory and lock, and iceoryx2's root, are in it
+    // the domain's scratch directory and iceoryx2's root are in it; its lock is beside the
+    // domain's segments (their names depend on the domain alone), owner-only
     for p in [
         rt.join(&d),
-        rt.join(format!("{d}.lock")),
+        PathBuf::from(format!("/dev/shm/uwbnav-{d}.lock")),
         rt.join("iceoryx2"),
     ] {
         let m = std::fs::symlink_metadata(&p).unwrap_or_else(|e| panic!("{p:?}: {e}"));
@@ -1270,11 +1271,9 @@ fn a_restarted_process_continues_its_seqs_and_a_replay_of_the_recording_loses_no
 }
 
 // ---------------------------------------------------------------------------------------
-// Known product bugs (found while writing these tests): each test states what a user
-// expects and fails on the current code; run them with `--ignored`.
+// Found while writing these tests, and fixed: each failed on the code before its fix.
 
 #[test]
-#[ignore = "product bug: the health seen at start-up is not noted, a restart within the first second starts sys/health at 0 again"]
 fn a_process_killed_before_its_first_periodic_health_continues_its_health_seqs() {
     // the launcher waits for each process's first health (READY) before it starts time, but
     // notes the seqs a restart continues only from the run's main loop: robot-sim killed
@@ -1286,7 +1285,6 @@ fn a_process_killed_before_its_first_periodic_health_continues_its_health_seqs()
 }
 
 #[test]
-#[ignore = "product bug: the domain lock lives in the runtime directory, so a launch with another XDG_RUNTIME_DIR joins a live domain and deletes its shared memory"]
 fn a_launch_with_another_runtime_directory_is_refused_from_a_live_domain() {
     // root in a login session (XDG_RUNTIME_DIR=/run/user/0) and root in a service (none)
     // share /dev/shm but not the lock: the second takes its own lock, finds the live
@@ -1343,13 +1341,14 @@ fn shm_files(d: &str) -> BTreeSet<String> {
 }
 
 #[test]
-#[ignore = "product bug: the global management segment is created 0666 and tightened after: another user who opens it meanwhile keeps a writable descriptor"]
-fn another_user_cannot_get_a_writable_descriptor_of_the_domains_node_counter() {
+fn a_descriptor_another_user_opened_of_the_node_counter_cannot_harm_the_pipeline() {
     // the acceptance script's row 3 as a race: another user polls /dev/shm for the domain's
     // predictable `..._node.0_10_0.global_mgmt` and opens it for writing in the moment
-    // between iceoryx2 creating it (mode 0666) and the launcher's chmod 0600; the chmod does
-    // not take back the descriptor, and 16 bytes written through it make every restart of a
-    // killed process fail (UnableToGenerateUniqueNodeId)
+    // between iceoryx2 creating it (mode 0666) and the launcher replacing it; then writes 16
+    // bytes through that descriptor. The launcher's owner-only copy was renamed over the
+    // name, so the write lands in a file no process opens again: the counter at the path is
+    // untouched and a killed process is restarted (before, every restart failed with
+    // UnableToGenerateUniqueNodeId)
     let user = TempUser::new("r");
     let dir = scratch("hd-race");
     std::fs::set_permissions(&dir, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
@@ -1361,17 +1360,22 @@ fn another_user_cannot_get_a_writable_descriptor_of_the_domains_node_counter() {
     std::fs::write(
         &script,
         format!(
-            "import os\n\
-             while os.path.exists('{flag}'):\n\
+            "import os, time\n\
+             fd = None\n\
+             while fd is None and os.path.exists('{flag}'):\n\
              \x20   for n in os.listdir('/dev/shm'):\n\
              \x20       if n.startswith('uwbnav_{d}_') and n.endswith('global_mgmt'):\n\
              \x20           try:\n\
-             \x20               os.open('/dev/shm/' + n, os.O_RDWR)\n\
-             \x20               print('opened for writing:', n, flush=True)\n\
-             \x20               raise SystemExit(0)\n\
+             \x20               fd = os.open('/dev/shm/' + n, os.O_RDWR)\n\
+             \x20               break\n\
              \x20           except OSError:\n\
              \x20               pass\n\
-             print('never opened', flush=True)\n",
+             if fd is None:\n\
+             \x20   print('never opened', flush=True)\n\
+             else:\n\
+             \x20   time.sleep(0.5)\n\
+             \x20   os.pwrite(fd, b'\\xff' * 16, 0)\n\
+             \x20   print('wrote through an early descriptor', flush=True)\n",
             flag = flag.display()
         ),
     )
@@ -1384,15 +1388,47 @@ fn another_user_cannot_get_a_writable_descriptor_of_the_domains_node_counter() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(300));
-    let o = run(uwbnav()
-        .arg("launch")
-        .args(["--time-scale", "10", "--domain", &d, "--no-record"]));
+    let mut live = Running::spawn(uwbnav().arg("launch").args([
+        "--time-scale",
+        "2",
+        "--domain",
+        &d,
+        "--no-record",
+    ]));
+    let est = live.pid_of("obf-estimator");
+    live.wait_for("time started");
+    // after the attacker's write (0.5 s after it got a descriptor, if it got one)
+    std::thread::sleep(Duration::from_millis(1500));
+    let counters: Vec<PathBuf> = uwbnav_system_tests::domain_files(&d)
+        .into_iter()
+        .map(PathBuf::from)
+        .filter(|p| p.to_string_lossy().ends_with("global_mgmt"))
+        .collect();
+    assert_eq!(counters.len(), 1, "{counters:?}");
+    let m = std::fs::metadata(&counters[0]).unwrap();
+    assert_eq!(
+        m.mode() & 0o077,
+        0,
+        "{:?} mode {:o}",
+        counters[0],
+        m.mode() & 0o777
+    );
+    let bytes = std::fs::read(&counters[0]).unwrap();
+    assert!(
+        !bytes.starts_with(&[0xff; 16]),
+        "the attacker's bytes are in the domain's node counter: {bytes:?}"
+    );
+    // a killed process is restarted: it creates a node, which takes a unique id from the
+    // counter
+    kill9(est);
+    let (status, out, err) = live.finish();
     std::fs::remove_file(&flag).unwrap();
     let said = attacker.wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", show(&o));
-    assert_eq!(
-        stdout(&said).trim(),
-        "never opened",
-        "another user could write into the domain's node counter"
+    assert!(
+        status.success(),
+        "the run failed after the attack ({}): {err}\n{out}",
+        stdout(&said)
     );
+    assert!(err.contains("obf-estimator (pid"), "no restart: {err}");
+    assert!(!err.contains("UnableToGenerateUniqueNodeId"), "{err}");
 }

@@ -477,7 +477,7 @@ fn bare_chain(
     let lock = uwbnav_node::domain::DomainLock::acquire(&domain, &crate::launch::command_line())?;
     let r = run_chain(transport, file, lf, k, cycles, &domain, &socket_dir, &lock);
     procs::remove_domain_files(&domain);
-    drop(lock);
+    lock.release();
     let _ = std::fs::remove_dir_all(&socket_dir);
     r
 }

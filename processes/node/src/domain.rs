@@ -17,17 +17,24 @@
 //!   `<runtime>/iceoryx2/`, not the world-shared `/tmp/iceoryx2/` ([`Ipc`](crate::Ipc) sets it).
 //!   Its shared-memory segments are in `/dev/shm` (POSIX shared memory has no other place)
 //!   under the domain's prefix, and iceoryx2 creates them owner-only, except its global
-//!   management segment (the node counter), which it creates writable by everyone: the domain
-//!   owner makes it owner-only at once ([`DomainLock::tighten`]).
+//!   management segment (the node counter), which it creates writable by everyone. The domain
+//!   owner replaces it at once ([`DomainLock::tighten`]): a copy created owner-only under a
+//!   fresh name is renamed over it, so a descriptor another user opened in the instant it was
+//!   writable refers to the replaced file, which no process of the pipeline opens again.
 //! - **A domain is owned** ([`DomainLock::acquire`]): a launcher takes an exclusive `flock`
-//!   on `<runtime>/<domain>.lock` before any iceoryx2 port of the domain exists and writes
-//!   its pid and command line into it. The lock's file descriptor is inherited by every
-//!   process it starts, so the lock is released only when the last process of the pipeline
-//!   has exited, however the launcher ended. A second launcher is refused at once, naming the
-//!   owner. A lock whose holders are all gone is simply free (the kernel releases it); the
-//!   new owner then removes whatever the dead pipeline left of the domain in shared memory.
-//!   The lock file itself is never removed: removing a lock file while another process waits
-//!   on it would let two owners lock two different files.
+//!   on `/dev/shm/uwbnav-<domain>.lock` (mode 0600) before any iceoryx2 port of the domain
+//!   exists and writes its pid and command line into it. The lock lives beside the domain's
+//!   segments, not in the runtime directory, because the segments' names depend on the
+//!   domain alone: two launchers with different runtime directories (root in a login shell
+//!   and root in a service) must still exclude each other. Its file descriptor is inherited by
+//!   every process the launcher starts, so the lock is released only when the last process of
+//!   the pipeline has exited, however the launcher ended. A second launcher is refused at
+//!   once, naming the owner (another user's lock is refused naming that user). A lock whose
+//!   holders are all gone is simply free (the kernel releases it); the new owner then removes
+//!   whatever the dead pipeline left of the domain in shared memory. A lock taken is checked to
+//!   still be the file at its path (a lock on a file its owner had just removed would let two
+//!   owners in), so an owner whose processes have all exited may remove it
+//!   ([`DomainLock::release`]).
 //! - Before it starts, the owner refuses a domain of which a file in `/dev/shm` belongs to
 //!   another user, naming the file and its owner.
 //! - Scratch files are written through [`write_private`]: created mode 0600 and never
@@ -40,7 +47,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use nix::fcntl::{FcntlArg, FdFlag, Flock, FlockArg, OFlag};
+use nix::fcntl::{FcntlArg, FdFlag, FlockArg, OFlag};
 
 use crate::{check_domain, domain_prefix};
 
@@ -227,7 +234,9 @@ pub fn remove_domain_files(domain: &str) -> Vec<String> {
 pub struct DomainLock {
     domain: String,
     path: PathBuf,
-    _lock: Flock<File>,
+    /// The locked file. Closing it never unlocks on its own: the lock stays while any process
+    /// of the pipeline holds a descriptor of it (an explicit unlock would end it for all).
+    file: File,
 }
 
 impl DomainLock {
@@ -236,15 +245,26 @@ impl DomainLock {
     /// exiting is waited for (up to 3 s). Once taken, whatever a dead pipeline of the domain
     /// left is removed; a domain with shared-memory files of another user is refused.
     pub fn acquire(domain: &str, what: &str) -> Result<Self> {
-        Self::acquire_in(&runtime_dir()?, domain, what)
+        Self::acquire_in(Path::new(SHM_DIR), domain, what)
     }
 
-    /// [`Self::acquire`] with the lock in `runtime` (a private directory).
-    pub fn acquire_in(runtime: &Path, domain: &str, what: &str) -> Result<Self> {
+    /// [`Self::acquire`] with the lock in `dir`.
+    pub fn acquire_in(dir: &Path, domain: &str, what: &str) -> Result<Self> {
         check_domain(domain)?;
-        let path = runtime.join(format!("{domain}.lock"));
+        // not under the domain's prefix: removing the domain's files never removes the lock
+        let path = dir.join(format!("uwbnav-{domain}.lock"));
         let t0 = Instant::now();
         let lock = loop {
+            if let Ok(m) = std::fs::symlink_metadata(&path)
+                && m.uid() != euid()
+            {
+                bail!(
+                    "domain {domain} is in use by {}: its lock {} belongs to them; choose \
+                     another --domain",
+                    user_name(m.uid()),
+                    path.display()
+                );
+            }
             let file = std::fs::OpenOptions::new()
                 .read(true)
                 .write(true)
@@ -267,9 +287,18 @@ impl DomainLock {
                     user_name(m.uid())
                 );
             }
-            match Flock::lock(file, FlockArg::LockExclusiveNonblock) {
-                Ok(l) => break l,
-                Err((_, nix::errno::Errno::EWOULDBLOCK)) => {
+            match lock_exclusive(&file) {
+                Ok(()) => {
+                    // still the file at the path? (its last owner may have removed it)
+                    let same = std::fs::symlink_metadata(&path).is_ok_and(|p| {
+                        file.metadata()
+                            .is_ok_and(|f| (f.dev(), f.ino()) == (p.dev(), p.ino()))
+                    });
+                    if same {
+                        break file;
+                    }
+                }
+                Err(nix::errno::Errno::EWOULDBLOCK) => {
                     let owner = std::fs::read_to_string(&path).unwrap_or_default();
                     let owner_pid = owner
                         .lines()
@@ -300,13 +329,13 @@ impl DomainLock {
                          choose another --domain, or stop that run first"
                     );
                 }
-                Err((_, e)) => {
+                Err(e) => {
                     return Err(e).with_context(|| format!("cannot lock {}", path.display()));
                 }
             }
         };
         // every process started from here on holds the lock too (the launcher may die first)
-        nix::fcntl::fcntl(&*lock, FcntlArg::F_SETFD(FdFlag::empty()))
+        nix::fcntl::fcntl(&lock, FcntlArg::F_SETFD(FdFlag::empty()))
             .context("cannot let the pipeline's processes inherit the domain lock")?;
         let mut text = format!("pid {}\ncommand {what}\n", std::process::id());
         text.truncate(4096);
@@ -337,7 +366,7 @@ impl DomainLock {
         Ok(Self {
             domain: domain.to_string(),
             path,
-            _lock: lock,
+            file: lock,
         })
     }
 
@@ -352,20 +381,86 @@ impl DomainLock {
     }
 
     /// Make the domain's shared memory owner-only: iceoryx2 creates its global management
-    /// segment writable by every user. Called by the owner right after it created its own
-    /// node (before any other process of the domain starts).
+    /// segment writable by every user. Each such file is replaced by an owner-only copy
+    /// (created under a fresh name, renamed over it), so that a descriptor another user opened
+    /// while it was writable refers to a file no process of the pipeline opens again. Called
+    /// by the owner right after it created its own node (before any other process of the
+    /// domain starts).
     pub fn tighten(&self) -> Result<()> {
         for p in domain_files(&self.domain) {
             let Ok(m) = std::fs::symlink_metadata(&p) else {
                 continue;
             };
             if m.file_type().is_file() && m.mode() & 0o077 != 0 {
-                std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600))
+                replace_owner_only(&p)
                     .with_context(|| format!("cannot make {} owner-only", p.display()))?;
             }
         }
         Ok(())
     }
+
+    /// Release the domain and remove the lock file, if no process of the pipeline holds the
+    /// lock any more (they inherited it): the file is locked once more, alone, and removed
+    /// while locked. Dropping the lock without this leaves the file for the next owner.
+    pub fn release(self) {
+        let Self { path, file, .. } = self;
+        drop(file);
+        let Ok(file) = std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(OFlag::O_NOFOLLOW.bits())
+            .open(&path)
+        else {
+            return;
+        };
+        if lock_exclusive(&file).is_ok() {
+            let _ = std::fs::remove_file(&path);
+        }
+    }
+}
+
+/// Replace `path` by an owner-only copy of it: written to a fresh name beside it (created
+/// exclusively, mode 0600), then renamed over it.
+fn replace_owner_only(path: &Path) -> Result<()> {
+    let bytes = std::fs::read(path)?;
+    let dir = path.parent().unwrap_or(Path::new(SHM_DIR));
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    for attempt in 0..16u32 {
+        let tmp = dir.join(format!(
+            ".{name}.{}.{attempt}.{}",
+            std::process::id(),
+            crate::mono_ns()
+        ));
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .custom_flags(OFlag::O_NOFOLLOW.bits())
+            .open(&tmp);
+        let mut f = match f {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e.into()),
+        };
+        let written = f.write_all(&bytes).and_then(|()| f.sync_all());
+        if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e.into());
+        }
+        return Ok(());
+    }
+    bail!("no fresh name for a copy of {} in {}", name, dir.display())
+}
+
+/// Lock `file` exclusively, without waiting. The lock belongs to the open file: it lasts
+/// while any descriptor of it is open (the pipeline's processes inherit one) and is never
+/// undone by closing just one of them. (`nix`'s `Flock` unlocks when dropped, which would
+/// end the lock for the whole pipeline, hence the plain call.)
+fn lock_exclusive(file: &File) -> nix::Result<()> {
+    use std::os::fd::AsRawFd;
+    #[allow(deprecated)]
+    nix::fcntl::flock(file.as_raw_fd(), FlockArg::LockExclusiveNonblock)
 }
 
 /// A process with this pid exists.
@@ -470,6 +565,60 @@ mod tests {
         let owner = std::fs::read_to_string(again.path()).expect("lock file");
         assert!(owner.contains("uwbnav launch again"), "{owner}");
         drop(again);
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_released_domain_leaves_no_lock_file_unless_a_process_still_holds_it() {
+        let d = temp("release");
+        private_dir(&d).expect("dir");
+        let domain = format!("reltest{}", std::process::id());
+        let lock = DomainLock::acquire_in(&d, &domain, "uwbnav launch").expect("lock");
+        let path = lock.path().to_path_buf();
+        let other = std::fs::File::open(&path).expect("open");
+        assert!(lock_exclusive(&other).is_err(), "the lock is exclusive");
+        drop(other);
+        lock.release();
+        assert!(!path.exists(), "released alone: the lock file is removed");
+
+        // a child of the launcher holds the lock through its inherited descriptor (a dup)
+        let lock = DomainLock::acquire_in(&d, &domain, "uwbnav launch").expect("lock");
+        let path = lock.path().to_path_buf();
+        let child = lock.file.try_clone().expect("dup");
+        lock.release();
+        assert!(
+            path.exists(),
+            "a process still holds the lock: the file stays"
+        );
+        assert!(
+            DomainLock::acquire_in(&d, &domain, "uwbnav launch 2").is_err(),
+            "the domain stays owned while a process of its pipeline lives"
+        );
+        drop(child);
+        let again = DomainLock::acquire_in(&d, &domain, "uwbnav launch 3").expect("free");
+        again.release();
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_world_writable_segment_is_replaced_by_an_owner_only_copy() {
+        let d = temp("tighten");
+        private_dir(&d).expect("dir");
+        let p = d.join("segment");
+        std::fs::write(&p, [1u8, 2, 3, 4]).expect("write");
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o666)).expect("chmod");
+        // another user's descriptor, opened while it was writable
+        let mut early = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&p)
+            .expect("open");
+        replace_owner_only(&p).expect("replace");
+        let m = std::fs::metadata(&p).expect("meta");
+        assert_eq!(m.mode() & 0o777, 0o600);
+        early
+            .write_all(&[9, 9, 9, 9])
+            .expect("write through the early descriptor");
+        assert_eq!(std::fs::read(&p).expect("read"), vec![1, 2, 3, 4]);
         let _ = std::fs::remove_dir_all(&d);
     }
 }

@@ -351,7 +351,8 @@ fn run(cli: Cli) -> Result<bool> {
             (Some(tx), Some(handle))
         }
         Err(e) => {
-            stats.error = Some(format!("{e:#}"));
+            // the writer's error names the file and the OS error (its chain would repeat it)
+            stats.error = Some(format!("{e}"));
             stats.stopped_at_s = Some(0.0);
             (None, None)
         }
