@@ -122,6 +122,14 @@ pub struct WheelGeometry {
     pub max_wheel_speed: f64,
 }
 
+impl WheelGeometry {
+    /// Distance a wheel travels per tick, m: `2πr / ticks_per_rev` (the one place this
+    /// scale is computed: the odometer and the motor board's commands share it).
+    pub fn metres_per_tick(&self) -> f64 {
+        2.0 * std::f64::consts::PI * self.wheel_radius / self.ticks_per_rev
+    }
+}
+
 /// Mean forward and turn rate over the interval between two samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WheelRates {
@@ -131,6 +139,19 @@ pub struct WheelRates {
     pub omega: f64,
     /// Interval, s.
     pub dt: f64,
+}
+
+impl WheelRates {
+    /// Distance the robot's centre travelled over the interval, m (`v·dt`, the mean of the
+    /// wheels' travels).
+    pub fn distance(&self) -> f64 {
+        self.v * self.dt
+    }
+
+    /// Heading change over the interval, rad (`ω·dt`).
+    pub fn turn(&self) -> f64 {
+        self.omega * self.dt
+    }
 }
 
 /// Turns successive samples into rates.
@@ -187,7 +208,7 @@ impl Odometer {
         }
         self.prev = Some(s);
         let dt = dt_us as f64 * 1e-6;
-        let per_tick = 2.0 * std::f64::consts::PI * g.wheel_radius / g.ticks_per_rev;
+        let per_tick = g.metres_per_tick();
         let dl = signed_diff(s.left, prev.left, g.counter_bits) as f64 * per_tick;
         let dr = signed_diff(s.right, prev.right, g.counter_bits) as f64 * per_tick;
         let fastest = dl.abs().max(dr.abs()) / dt;
