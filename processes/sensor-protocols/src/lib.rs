@@ -12,8 +12,12 @@
 //! - [`encoder`]: uwbnav's documented encoder line protocol
 //!   (`ENC,<device_time_us>,<left_ticks>,<right_ticks>[*<checksum>]`) and the conversion of
 //!   tick differences, with counter wrap-around, to forward and turn rates.
+//! - [`rosarduino`]: the command/reply protocol of the ROSArduinoBridge motor-board firmware
+//!   (`m <left> <right>\r` in ticks per PID frame, `e\r` answered `<left> <right>`, ...), read
+//!   from its source, and the conversions between a unicycle's (v, ω) and its ticks.
 #![forbid(unsafe_code)]
 
 pub mod dwm1001;
 pub mod encoder;
 pub mod framer;
+pub mod rosarduino;
