@@ -104,8 +104,8 @@
 //!   (`#undef USE_BASE`): a board that answers `m` so was flashed without its base controller.
 //! - **Partial commands**: bytes left in the firmware's buffer by a host that died mid-write
 //!   are completed by the next ones: `m 12` followed by `e\r` runs `m 12e`, left 12, right 0.
-//!   After opening a port, send [`RESYNC`] (a bare CR, as diffdrive_arduino's
-//!   `send_empty_msg` does) and discard whatever answers it.
+//!   After opening a port, send [`RESYNC`] (a bare CR, as diffdrive_arduino's `sendEmptyMsg`
+//!   does) and discard whatever answers it.
 //! - **Opening the port resets most Arduinos** (DTR auto-reset): the bootloader runs for about
 //!   a second and the counters restart at 0. ros_arduino_python sleeps 1 s after opening and
 //!   then checks the `b` reply.
@@ -123,8 +123,8 @@
 //!   `rad/s / rads_per_count / loop_rate` converted to `int`: truncated toward zero, 1/30 s
 //!   frames. The `e` reply is split at its first space and each half read with `atoi`, into
 //!   an `int`, with no check: garbage reads as 0 and the wheel positions are not unwrapped. It
-//!   sends `u` at activation (20:12:0:50 in `humble`'s example, 30:20:0:100 in `main`) and a
-//!   bare CR at start.
+//!   sends `u` at activation (20:12:0:50 in `humble`'s example, 30:20:0:100 in `main`);
+//!   `main` sends a bare CR at start (`humble` defines `send_empty_msg` but never calls it).
 //! - joshnewans' firmware README documents `p <Kp> <Kd> <Ki> <Ko>` for the PID gains: the
 //!   source says `u Kp:Kd:Ki:Ko` (`p` is the ultrasonic ping).
 //!
@@ -137,10 +137,12 @@
 //!   one tick per frame, no bias toward slow, symmetric in sign (so a pure rotation stays
 //!   one), error at most half a tick per frame.
 //! - Encoder counts are signed 32-bit; their differences are taken modulo 2³² by the encoder
-//!   module's [`Odometer`](crate::encoder::Odometer), which this module reuses.
+//!   module's [`Odometer`], which this module reuses.
 
 use std::fmt;
 use std::ops::Deref;
+
+use crate::encoder::{EncoderSample, Odometer, WheelGeometry};
 
 /// The firmware's baud rate (`BAUDRATE`).
 pub const BAUD: u32 = 57_600;
@@ -551,6 +553,255 @@ fn decimal(s: &str) -> Result<i64, ReplyError> {
     Ok(if neg { -n } else { n })
 }
 
+/// The two wheels' ground speeds, m/s, positive forward.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WheelSpeeds {
+    /// Left wheel, m/s.
+    pub left: f64,
+    /// Right wheel, m/s.
+    pub right: f64,
+}
+
+impl WheelSpeeds {
+    /// Both wheels still.
+    pub const ZERO: Self = Self {
+        left: 0.0,
+        right: 0.0,
+    };
+
+    /// The wheels of a unicycle moving at `v` (m/s) and turning at `omega` (rad/s,
+    /// counter-clockwise positive) on wheels `wheel_base` (m) apart: `v ∓ ω·b/2`.
+    pub fn of_unicycle(v: f64, omega: f64, wheel_base: f64) -> Self {
+        let half = 0.5 * omega * wheel_base;
+        Self {
+            left: v - half,
+            right: v + half,
+        }
+    }
+
+    /// Back to (v, ω): `((l + r) / 2, (r − l) / b)`, the formulas of the encoder module's
+    /// odometer.
+    pub fn unicycle(&self, wheel_base: f64) -> (f64, f64) {
+        (
+            0.5 * (self.left + self.right),
+            (self.right - self.left) / wheel_base,
+        )
+    }
+
+    /// The wheels' angular speeds, rad/s (`speed / r`).
+    pub fn angular(&self, wheel_radius: f64) -> (f64, f64) {
+        (self.left / wheel_radius, self.right / wheel_radius)
+    }
+
+    /// The larger of the two magnitudes, m/s.
+    pub fn fastest(&self) -> f64 {
+        self.left.abs().max(self.right.abs())
+    }
+
+    /// Scaled down, both wheels by one factor, so that neither exceeds `max` (m/s): the
+    /// wheels' ratio, hence the turn radius, is kept and only the speed along the path drops
+    /// (clipping each wheel alone would bend the path). Non-finite speeds, or a `max` that is
+    /// not a positive number, give zero.
+    pub fn saturate(self, max: f64) -> Self {
+        if max.is_nan() || max <= 0.0 || !self.left.is_finite() || !self.right.is_finite() {
+            return Self::ZERO;
+        }
+        let fastest = self.fastest();
+        if fastest <= max {
+            return self;
+        }
+        let k = max / fastest;
+        Self {
+            left: (self.left * k).clamp(-max, max),
+            right: (self.right * k).clamp(-max, max),
+        }
+    }
+}
+
+/// The wheels as the board counts them, and its PID frame: what turns m/s into `m`'s ticks
+/// per frame, and the board's `e` counts back into (v, ω).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Base {
+    /// Ticks per revolution, wheel radius and wheel base; `max_wheel_speed` is the odometer's
+    /// spike threshold (above any commanded speed). `counter_bits` is not used: this
+    /// firmware's counters are [`COUNTER_BITS`] wide.
+    pub geometry: WheelGeometry,
+    /// The PID frame, s: [`PID_FRAME`] for the firmware as published (a board rebuilt with
+    /// another `PID_RATE` has `1000 / PID_RATE` integer ms).
+    pub pid_frame: f64,
+}
+
+impl Base {
+    /// The firmware as published: a frame of [`PID_FRAME`].
+    pub fn new(geometry: WheelGeometry) -> Self {
+        Self {
+            geometry,
+            pid_frame: PID_FRAME,
+        }
+    }
+
+    /// The wheel speed of one tick per frame, m/s: the resolution of `m`.
+    pub fn speed_per_tick(&self) -> f64 {
+        self.geometry.metres_per_tick() / self.pid_frame
+    }
+
+    /// The `m` command for wheel speeds, saturated at `max_wheel_speed` (m/s, see
+    /// [`WheelSpeeds::saturate`]).
+    ///
+    /// Each wheel is rounded to the nearest whole tick per frame (half away from zero, so the
+    /// result is symmetric in sign), then capped at the largest whole number of ticks per
+    /// frame not above `max_wheel_speed` (to 10⁻¹² relative, the rounding of the division) and
+    /// at ±[`MAX_TICKS_PER_FRAME`]: a command never exceeds the limit. Non-finite speeds, a
+    /// `max_wheel_speed` that is not a positive number, or a geometry without a finite
+    /// positive tick speed give [`Command::STOP`].
+    pub fn set_speeds(&self, speeds: WheelSpeeds, max_wheel_speed: f64) -> Command {
+        let q = self.speed_per_tick();
+        if !q.is_finite() || q <= 0.0 || max_wheel_speed.is_nan() || max_wheel_speed <= 0.0 {
+            return Command::STOP;
+        }
+        let w = speeds.saturate(max_wheel_speed);
+        let cap = (max_wheel_speed / q * (1.0 + 1e-12))
+            .floor()
+            .min(f64::from(MAX_TICKS_PER_FRAME));
+        let ticks = |s: f64| (s / q).round().clamp(-cap, cap) as i32;
+        Command::SetSpeeds {
+            left_ticks_per_frame: ticks(w.left),
+            right_ticks_per_frame: ticks(w.right),
+        }
+    }
+
+    /// The `m` command for a unicycle's `v` (m/s) and `omega` (rad/s):
+    /// [`WheelSpeeds::of_unicycle`] then [`Base::set_speeds`].
+    pub fn command(&self, v: f64, omega: f64, max_wheel_speed: f64) -> Command {
+        self.set_speeds(
+            WheelSpeeds::of_unicycle(v, omega, self.geometry.wheel_base),
+            max_wheel_speed,
+        )
+    }
+
+    /// The wheel speeds that ticks per frame ask for, m/s.
+    pub fn speeds_of(&self, left_ticks_per_frame: i32, right_ticks_per_frame: i32) -> WheelSpeeds {
+        let q = self.speed_per_tick();
+        WheelSpeeds {
+            left: f64::from(left_ticks_per_frame) * q,
+            right: f64::from(right_ticks_per_frame) * q,
+        }
+    }
+
+    /// An odometer for this board's `e` replies (fed with [`encoder_sample`]): the encoder
+    /// module's, with 32-bit counters, so differences are taken modulo 2³² and readings that
+    /// imply a wheel faster than `geometry.max_wheel_speed` (a torn read) are rejected.
+    pub fn odometer(&self) -> Odometer {
+        Odometer::new(WheelGeometry {
+            counter_bits: COUNTER_BITS,
+            ..self.geometry
+        })
+    }
+}
+
+/// An `e` reply as the encoder module's sample. The firmware's reply has no time: `time_us` is
+/// the host's clock (µs, wrapping), read consistently, e.g. when the reply's line end
+/// arrived. The signed counts are taken modulo 2³², which the odometer's 32-bit differences
+/// undo, so the wrap from `i32::MAX` to `i32::MIN` is one tick.
+pub fn encoder_sample(left: i32, right: i32, time_us: u32) -> EncoderSample {
+    EncoderSample {
+        time_us,
+        left: u64::from(left as u32),
+        right: u64::from(right as u32),
+    }
+}
+
+/// Why limits were refused.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum LimitError {
+    /// Not a positive finite speed.
+    #[error("max_wheel_speed must be a positive finite number, not {0}")]
+    Speed(f64),
+    /// Not a positive finite acceleration.
+    #[error("max_wheel_accel must be a positive finite number, not {0}")]
+    Accel(f64),
+}
+
+/// Speed and acceleration limits on the wheels: the motor driver's safety layer between what
+/// the planner asks and what the board is sent, independent of the planner.
+///
+/// Each [`step`](Self::step) saturates the target at `max_wheel_speed` (keeping the turn
+/// radius, [`WheelSpeeds::saturate`]) and moves the current speeds toward it by at most
+/// `max_wheel_accel · dt` on either wheel. The change of both wheels is scaled by one factor,
+/// so both arrive together: a change of curvature is spread over the ramp and a pure rotation
+/// ramps as a pure rotation. Within reach, the target is taken exactly.
+///
+/// Stops that must be immediate (the command watchdog, a planner hold, the emergency stop, an
+/// exit) use [`halt`](Self::halt), not a ramp: the firmware's `m 0 0` cuts the PWM at once,
+/// and a ramp would break the stop-time targets (0.5 m/s at 1 m/s² takes 0.5 s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelLimiter {
+    max_speed: f64,
+    max_accel: f64,
+    current: WheelSpeeds,
+}
+
+impl WheelLimiter {
+    /// A limiter at rest.
+    pub fn new(max_wheel_speed: f64, max_wheel_accel: f64) -> Result<Self, LimitError> {
+        if !max_wheel_speed.is_finite() || max_wheel_speed <= 0.0 {
+            return Err(LimitError::Speed(max_wheel_speed));
+        }
+        if !max_wheel_accel.is_finite() || max_wheel_accel <= 0.0 {
+            return Err(LimitError::Accel(max_wheel_accel));
+        }
+        Ok(Self {
+            max_speed: max_wheel_speed,
+            max_accel: max_wheel_accel,
+            current: WheelSpeeds::ZERO,
+        })
+    }
+
+    /// The speed limit, m/s.
+    pub fn max_speed(&self) -> f64 {
+        self.max_speed
+    }
+
+    /// The acceleration limit, m/s².
+    pub fn max_accel(&self) -> f64 {
+        self.max_accel
+    }
+
+    /// The speeds last handed out.
+    pub fn current(&self) -> WheelSpeeds {
+        self.current
+    }
+
+    /// Advance by `dt` seconds toward `target` and return the speeds to send. A non-finite
+    /// target counts as zero (ramp down); a `dt` that is not positive changes nothing.
+    pub fn step(&mut self, target: WheelSpeeds, dt: f64) -> WheelSpeeds {
+        let target = target.saturate(self.max_speed);
+        if dt.is_nan() || dt <= 0.0 {
+            return self.current;
+        }
+        let reach = self.max_accel * dt;
+        let dl = target.left - self.current.left;
+        let dr = target.right - self.current.right;
+        let need = dl.abs().max(dr.abs());
+        self.current = if need <= reach {
+            target
+        } else {
+            let k = reach / need;
+            let m = self.max_speed;
+            WheelSpeeds {
+                left: (self.current.left + dl * k).clamp(-m, m),
+                right: (self.current.right + dr * k).clamp(-m, m),
+            }
+        };
+        self.current
+    }
+
+    /// Stop at once: the current speeds become zero.
+    pub fn halt(&mut self) {
+        self.current = WheelSpeeds::ZERO;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -789,6 +1040,244 @@ mod tests {
         );
     }
 
+    const G: WheelGeometry = WheelGeometry {
+        ticks_per_rev: 1000.0,
+        wheel_radius: 0.05,
+        wheel_base: 0.3,
+        counter_bits: 16,
+        max_wheel_speed: 5.0,
+    };
+
+    fn ticks(c: Command) -> (i32, i32) {
+        match c {
+            Command::SetSpeeds {
+                left_ticks_per_frame: l,
+                right_ticks_per_frame: r,
+            } => (l, r),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn unicycle_and_wheels_are_inverse() {
+        let w = WheelSpeeds::of_unicycle(0.4, 1.0, 0.3);
+        assert_eq!(
+            w,
+            WheelSpeeds {
+                left: 0.25,
+                right: 0.55
+            }
+        );
+        let (v, omega) = w.unicycle(0.3);
+        assert!((v - 0.4).abs() < 1e-15 && (omega - 1.0).abs() < 1e-15);
+        assert_eq!(w.angular(0.05), (0.25 / 0.05, 0.55 / 0.05));
+    }
+
+    #[test]
+    fn straight_lines_and_pure_rotations_are_exact() {
+        let b = Base::new(G);
+        let q = b.speed_per_tick();
+        assert_eq!(q, 2.0 * std::f64::consts::PI * 0.05 / 1000.0 / 0.033);
+        let (l, r) = ticks(b.command(0.5, 0.0, 10.0));
+        assert_eq!((l, r), (53, 53)); // 0.5 / 0.00952 = 52.52
+        let (l, r) = ticks(b.command(-0.5, 0.0, 10.0));
+        assert_eq!((l, r), (-53, -53));
+        let (l, r) = ticks(b.command(0.0, 1.2, 10.0));
+        assert_eq!((l, r), (-19, 19)); // 0.18 / 0.00952 = 18.9
+        let (v, omega) = b.speeds_of(l, r).unicycle(G.wheel_base);
+        assert_eq!(v, 0.0);
+        assert!((omega - 2.0 * 19.0 * q / 0.3).abs() < 1e-12);
+        // speeds of whole ticks per frame come back as those ticks
+        for k in -200..=200 {
+            let w = b.speeds_of(k, -k);
+            assert_eq!(ticks(b.set_speeds(w, 10.0)), (k, -k));
+        }
+        assert_eq!(b.command(0.0, 0.0, 1.0), Command::STOP);
+    }
+
+    #[test]
+    fn saturation_keeps_the_turn_radius_and_never_exceeds_the_limit() {
+        let b = Base::new(G);
+        let q = b.speed_per_tick();
+        let cap = (0.5 / q).floor() as i32; // 52
+        assert_eq!(ticks(b.command(2.0, 0.0, 0.5)), (cap, cap));
+        assert_eq!(ticks(b.command(-2.0, 0.0, 0.5)), (-cap, -cap));
+        // 0.7 and 1.3 m/s scaled to 0.35 and 0.65 at 0.65 m/s
+        let (l, r) = ticks(b.command(1.0, 2.0, 0.65));
+        assert_eq!(
+            (l, r),
+            ((0.35 / q).round() as i32, (0.65 / q).floor() as i32)
+        );
+        // 52.52 rounds up to 53, above 0.5 m/s: capped at 52
+        assert_eq!(ticks(b.command(0.5, 0.0, 0.5)), (cap, cap));
+        // a limit of exactly 7 ticks per frame allows 7
+        assert_eq!(ticks(b.command(1.0, 0.0, 7.0 * q)), (7, 7));
+        // never past the firmware's int
+        let huge = Base {
+            pid_frame: 1e6,
+            ..b
+        };
+        assert_eq!(
+            ticks(huge.command(1e9, 0.0, f64::INFINITY)),
+            (32_767, 32_767)
+        );
+    }
+
+    #[test]
+    fn nonsense_gives_a_stop() {
+        let b = Base::new(G);
+        for (v, omega, max) in [
+            (f64::NAN, 0.0, 1.0),
+            (0.3, f64::INFINITY, 1.0),
+            (0.3, 0.0, f64::NAN),
+            (0.3, 0.0, 0.0),
+            (0.3, 0.0, -1.0),
+        ] {
+            assert_eq!(b.command(v, omega, max), Command::STOP, "{v} {omega} {max}");
+        }
+        let flat = Base::new(WheelGeometry {
+            ticks_per_rev: 0.0,
+            ..G
+        });
+        assert_eq!(flat.command(0.3, 0.0, 1.0), Command::STOP);
+        let frozen = Base {
+            pid_frame: 0.0,
+            ..b
+        };
+        assert_eq!(frozen.command(0.3, 0.0, 1.0), Command::STOP);
+    }
+
+    /// A board that applies `m` exactly: its counters move by the ticks each frame, wrapping.
+    fn drive(counts: (i32, i32), c: Command, frames: i32) -> (i32, i32) {
+        let (l, r) = ticks(c);
+        (
+            counts.0.wrapping_add(l.wrapping_mul(frames)),
+            counts.1.wrapping_add(r.wrapping_mul(frames)),
+        )
+    }
+
+    #[test]
+    fn encoder_counts_wrap_around_at_the_32_bit_limits() {
+        assert_eq!(
+            encoder_sample(-1, i32::MIN, 7),
+            EncoderSample {
+                time_us: 7,
+                left: u64::from(u32::MAX),
+                right: 1 << 31
+            }
+        );
+        let b = Base::new(G);
+        let ahead = b.command(0.3, -0.5, 1.0);
+        let (tl, tr) = ticks(ahead);
+        assert_eq!((tl, tr), (39, 24));
+        let back = Command::SetSpeeds {
+            left_ticks_per_frame: -tl,
+            right_ticks_per_frame: -tr,
+        };
+        // 30 frames: the left counter crosses i32::MAX forward; the right one i32::MIN backward
+        for (start, c) in [((i32::MAX - 40, 0), ahead), ((0, i32::MIN + 40), back)] {
+            let end = drive(start, c, 30);
+            assert!(
+                end.0 < start.0 || end.1 > start.1,
+                "no wrap: {start:?} {end:?}"
+            );
+            let mut o = b.odometer();
+            let t0 = u32::MAX - 500_000; // the host's clock wraps too
+            assert_eq!(o.update(encoder_sample(start.0, start.1, t0)), Ok(None));
+            let dt_us = 30 * PID_INTERVAL_MS * 1000;
+            let rates = o
+                .update(encoder_sample(end.0, end.1, t0.wrapping_add(dt_us)))
+                .unwrap()
+                .unwrap();
+            let (l, r) = ticks(c);
+            let (v, omega) = b.speeds_of(l, r).unicycle(G.wheel_base);
+            assert!((rates.dt - 0.99).abs() < 1e-12);
+            assert!((rates.v - v).abs() < 1e-12, "{rates:?} {v}");
+            assert!((rates.omega - omega).abs() < 1e-12, "{rates:?} {omega}");
+            let travelled = 0.5 * f64::from(l + r) * 30.0 * G.metres_per_tick();
+            assert!((rates.distance() - travelled).abs() < 1e-12);
+            assert!((rates.turn() - omega * 0.99).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_torn_read_is_rejected_as_a_spike() {
+        let b = Base::new(WheelGeometry {
+            max_wheel_speed: 1.0,
+            ..G
+        });
+        let mut o = b.odometer();
+        o.update(encoder_sample(255, 0, 0)).unwrap();
+        // 255 -> 256 read as 0x1FF: 256 ticks too many in 33 ms is 2.4 m/s
+        assert!(o.update(encoder_sample(511, 0, 33_000)).is_err());
+    }
+
+    #[test]
+    fn the_limiter_ramps_and_reaches_its_target() {
+        let mut lim = WheelLimiter::new(0.5, 1.0).unwrap();
+        assert_eq!((lim.max_speed(), lim.max_accel()), (0.5, 1.0));
+        let target = WheelSpeeds {
+            left: 0.4,
+            right: 0.2,
+        };
+        let w = lim.step(target, 0.1);
+        assert!((w.left - 0.1).abs() < 1e-15 && (w.right - 0.05).abs() < 1e-15);
+        for _ in 0..3 {
+            lim.step(target, 0.1);
+        }
+        assert_eq!(lim.current(), target);
+        // above the limit: saturated, turn radius kept
+        let w = lim.step(
+            WheelSpeeds {
+                left: 2.0,
+                right: 1.0,
+            },
+            10.0,
+        );
+        assert_eq!(
+            w,
+            WheelSpeeds {
+                left: 0.5,
+                right: 0.25
+            }
+        );
+        // no time, no change; nonsense ramps down
+        assert_eq!(lim.step(WheelSpeeds::ZERO, 0.0), w);
+        assert_eq!(lim.step(WheelSpeeds::ZERO, f64::NAN), w);
+        let nan = WheelSpeeds {
+            left: f64::NAN,
+            right: 0.0,
+        };
+        assert_eq!(
+            lim.step(nan, 0.1),
+            WheelSpeeds {
+                left: 0.4,
+                right: 0.2
+            }
+        );
+        lim.halt();
+        assert_eq!(lim.current(), WheelSpeeds::ZERO);
+        // a pure rotation ramps as one
+        let spin = WheelSpeeds::of_unicycle(0.0, 2.0, 0.3);
+        for _ in 0..10 {
+            let w = lim.step(spin, 0.033);
+            assert_eq!(w.left, -w.right);
+        }
+        assert_eq!(lim.current(), spin);
+        assert!(matches!(
+            WheelLimiter::new(0.0, 1.0),
+            Err(LimitError::Speed(_))
+        ));
+        assert!(matches!(
+            WheelLimiter::new(1.0, f64::INFINITY),
+            Err(LimitError::Accel(_))
+        ));
+        assert!(matches!(
+            WheelLimiter::new(f64::NAN, 1.0),
+            Err(LimitError::Speed(_))
+        ));
+    }
+
     /// What a parsed encoder reply must have come from: exactly the firmware's printing.
     fn only_exact_pairs(c: Command, line: &str) -> Result<(), TestCaseError> {
         if let Ok(Reply::Encoders { left, right }) = c.parse_reply(line) {
@@ -842,6 +1331,53 @@ mod tests {
                 let text = format!("{kp}:{kd}:{ki}:{ko}");
                 prop_assert_eq!(&got[0].3[..], text.as_bytes());
             }
+        }
+        #[test]
+        fn wheel_commands_round_trip_within_a_tick(v in -1.0f64..1.0, omega in -3.0f64..3.0) {
+            let b = Base::new(G);
+            let q = b.speed_per_tick();
+            let (l, r) = ticks(b.command(v, omega, 10.0));
+            let w = WheelSpeeds::of_unicycle(v, omega, G.wheel_base);
+            let back = b.speeds_of(l, r);
+            prop_assert!((back.left - w.left).abs() <= 0.5 * q * (1.0 + 1e-9));
+            prop_assert!((back.right - w.right).abs() <= 0.5 * q * (1.0 + 1e-9));
+            let (v2, omega2) = back.unicycle(G.wheel_base);
+            prop_assert!((v2 - v).abs() <= 0.5 * q * (1.0 + 1e-9));
+            prop_assert!((omega2 - omega).abs() <= q / G.wheel_base * (1.0 + 1e-9));
+            // symmetric in sign
+            prop_assert_eq!(ticks(b.command(-v, -omega, 10.0)), (-l, -r));
+        }
+
+        #[test]
+        fn wheel_commands_never_exceed_the_limit(v in -5.0f64..5.0, omega in -20.0f64..20.0, max in 0.0f64..2.0) {
+            let b = Base::new(G);
+            let (l, r) = ticks(b.command(v, omega, max));
+            let w = b.speeds_of(l, r);
+            prop_assert!(w.fastest() <= max * (1.0 + 1e-9), "{w:?} {max}");
+        }
+
+        #[test]
+        fn the_limiter_never_exceeds_its_bounds(
+            steps in prop::collection::vec((-3.0f64..3.0, -3.0f64..3.0, 0.0f64..0.2), 1..60),
+            max_speed in 0.05f64..2.0,
+            max_accel in 0.05f64..5.0,
+        ) {
+            let mut lim = WheelLimiter::new(max_speed, max_accel).unwrap();
+            for (l, r, dt) in steps {
+                let before = lim.current();
+                let w = lim.step(WheelSpeeds { left: l, right: r }, dt);
+                let reach = max_accel * dt * (1.0 + 1e-12) + 1e-15;
+                prop_assert!(w.fastest() <= max_speed);
+                prop_assert!((w.left - before.left).abs() <= reach);
+                prop_assert!((w.right - before.right).abs() <= reach);
+            }
+            // held long enough, any target is reached exactly (saturated)
+            let target = WheelSpeeds { left: -3.0, right: 1.0 };
+            let steps = (2.0 * max_speed / (max_accel * 0.01)).ceil() as usize + 1;
+            for _ in 0..steps {
+                lim.step(target, 0.01);
+            }
+            prop_assert_eq!(lim.current(), target.saturate(max_speed));
         }
     }
 }
