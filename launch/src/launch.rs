@@ -224,12 +224,8 @@ pub struct Summary {
 impl Observed {
     /// Note the seq of a sample of `role` on `topic`.
     fn saw(&mut self, topic: &'static str, role: &str, seq: u64) {
-        match self.last_seq.get_mut(&(topic, role.to_string())) {
-            Some(s) => *s = (*s).max(seq),
-            None => {
-                self.last_seq.insert((topic, role.to_string()), seq);
-            }
-        }
+        let last = self.last_seq.entry((topic, role.to_string())).or_default();
+        *last = (*last).max(seq);
     }
 }
 
@@ -721,32 +717,8 @@ fn run(
         }
         p.exists()
     });
-    let stats = match record {
-        Some(path) => match read_recorder_stats(&stats_path, path) {
-            Ok(s) => {
-                if let Some(e) = &s.error
-                    && recording_error.is_none()
-                {
-                    let e = format!(
-                        "recording stopped at {:.1} s: {e}",
-                        s.stopped_at_s.unwrap_or(0.0)
-                    );
-                    eprintln!("uwbnav launch: {e}");
-                    recording_error = Some(e);
-                }
-                Some(s)
-            }
-            Err(e) => {
-                let e = format!("{e:#}");
-                if recording_error.is_none() {
-                    eprintln!("uwbnav launch: {e}");
-                }
-                recording_error.get_or_insert(e);
-                None
-            }
-        },
-        None => None,
-    };
+    let stats =
+        record.and_then(|path| final_account(&stats_path, path, "launch", &mut recording_error));
     if let Some(e) = failure {
         return Err(e);
     }
@@ -841,11 +813,42 @@ pub(crate) fn recording_failure(stats: &Path) -> String {
         .ok()
         .and_then(|t| serde_json::from_str::<RecorderStats>(&t).ok());
     match account.and_then(|a| Some((a.error?, a.stopped_at_s))) {
-        Some((e, at)) => format!("recording stopped at {:.1} s: {e}", at.unwrap_or(0.0)),
+        Some((e, at)) => stopped_at(&e, at),
         None => "recording stopped: the recorder failed without an account (see its messages \
                  above)"
             .into(),
     }
+}
+
+/// `recording stopped at 3.1 s: <error>`.
+fn stopped_at(error: &str, at_s: Option<f64>) -> String {
+    format!("recording stopped at {:.1} s: {error}", at_s.unwrap_or(0.0))
+}
+
+/// The recorder's account at the end of a run (None when it left none), and in
+/// `recording_error` why the recording is incomplete, when it is: the writer's error in the
+/// account, or the missing account. Says so once, as `uwbnav <who>`, unless the run already
+/// knew.
+pub(crate) fn final_account(
+    stats: &Path,
+    recording: &Path,
+    who: &str,
+    recording_error: &mut Option<String>,
+) -> Option<RecorderStats> {
+    let (account, error) = match read_recorder_stats(stats, recording) {
+        Ok(s) => {
+            let e = s.error.as_deref().map(|e| stopped_at(e, s.stopped_at_s));
+            (Some(s), e)
+        }
+        Err(e) => (None, Some(format!("{e:#}"))),
+    };
+    if let Some(e) = error
+        && recording_error.is_none()
+    {
+        eprintln!("uwbnav {who}: {e}");
+        *recording_error = Some(e);
+    }
+    account
 }
 
 /// This command's line, for the domain lock (who owns a domain).
@@ -854,7 +857,7 @@ pub(crate) fn command_line() -> String {
 }
 
 /// The recorder's account of the run, written when it exits.
-pub(crate) fn read_recorder_stats(stats: &Path, recording: &Path) -> Result<RecorderStats> {
+fn read_recorder_stats(stats: &Path, recording: &Path) -> Result<RecorderStats> {
     let text = std::fs::read_to_string(stats).with_context(|| {
         format!(
             "the recorder left no account of {} (did it fail? see its messages above)",

@@ -34,7 +34,7 @@ use uwbnav_recording::latency::{LatencyReport, LatencyTracker};
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::*;
 
-use crate::launch::{ProcessReport, RecorderStats, TopicRecord, read_recorder_stats};
+use crate::launch::{ProcessReport, RecorderStats, TopicRecord};
 use crate::procs::{self, Spec};
 
 /// Without progress from the replay for this long (real time) it is declared stuck.
@@ -494,32 +494,10 @@ fn run(
     {
         return Err(e);
     }
-    let stats: Option<RecorderStats> = match &args.record {
-        Some(p) => match read_recorder_stats(&stats_path, p) {
-            Ok(s) => {
-                if let Some(e) = &s.error
-                    && recording_error.is_none()
-                {
-                    let e = format!(
-                        "recording stopped at {:.1} s: {e}",
-                        s.stopped_at_s.unwrap_or(0.0)
-                    );
-                    eprintln!("uwbnav replay: {e}");
-                    recording_error = Some(e);
-                }
-                Some(s)
-            }
-            Err(e) => {
-                let e = format!("{e:#}");
-                if recording_error.is_none() {
-                    eprintln!("uwbnav replay: {e}");
-                }
-                recording_error.get_or_insert(e);
-                None
-            }
-        },
-        None => None,
-    };
+    let stats: Option<RecorderStats> = args
+        .record
+        .as_deref()
+        .and_then(|p| crate::launch::final_account(&stats_path, p, "replay", &mut recording_error));
     if let Some(p) = &args.record
         && p.exists()
         && uwbnav_recording::holds_nothing(p)

@@ -302,6 +302,16 @@ fn open_writer(cli: &Cli, lf: &uwbnav_types::LaunchFile) -> Result<RecordingWrit
     Ok(writer)
 }
 
+impl Stats {
+    /// The file failed with `error` after the samples up to pipeline time `handed_ns`: note
+    /// why and when, and remove the file if it holds nothing.
+    fn failed(&mut self, error: &dyn std::fmt::Display, handed_ns: i64, path: &std::path::Path) {
+        self.error = Some(error.to_string());
+        self.stopped_at_s = Some(handed_ns as f64 * 1e-9);
+        self.removed = remove_if_empty(path);
+    }
+}
+
 /// After a failure: remove the file when it holds no complete chunk (an empty part helps no
 /// one); returns whether it was removed.
 fn remove_if_empty(path: &std::path::Path) -> bool {
@@ -352,8 +362,7 @@ fn run(cli: Cli) -> Result<bool> {
         }
         Err(e) => {
             // the writer's error names the file and the OS error (its chain would repeat it)
-            stats.error = Some(format!("{e}"));
-            stats.stopped_at_s = Some(0.0);
+            stats.failed(&e, 0, &cli.output);
             (None, None)
         }
     };
@@ -361,7 +370,6 @@ fn run(cli: Cli) -> Result<bool> {
     let mut per_topic: HashMap<&'static str, u64> = HashMap::new();
     let mut writer: Option<RecordingWriter> = None;
     if stats.error.is_some() {
-        stats.removed = remove_if_empty(&cli.output);
         report_failure(&cli, &stats)?;
         health.publish(health_state::DEGRADED, 0, &[])?;
     } else {
@@ -401,9 +409,7 @@ fn run(cli: Cli) -> Result<bool> {
                     .map_err(|_| anyhow!("the writer thread panicked"))?;
                 per_topic = counts;
                 if let Err(e) = w {
-                    stats.error = Some(e.to_string());
-                    stats.stopped_at_s = Some(rx_side.handed as f64 * 1e-9);
-                    stats.removed = remove_if_empty(&cli.output);
+                    stats.failed(&e, rx_side.handed, &cli.output);
                     report_failure(&cli, &stats)?;
                 }
                 state = health_state::DEGRADED;
@@ -441,9 +447,7 @@ fn run(cli: Cli) -> Result<bool> {
         match w {
             Ok(w) => writer = Some(w),
             Err(e) => {
-                stats.error = Some(e.to_string());
-                stats.stopped_at_s = Some(handed as f64 * 1e-9);
-                stats.removed = remove_if_empty(&cli.output);
+                stats.failed(&e, handed, &cli.output);
             }
         }
     }
@@ -480,9 +484,7 @@ fn run(cli: Cli) -> Result<bool> {
         match finished {
             Ok(n) => stats.messages = n,
             Err(e) => {
-                stats.error = Some(e.to_string());
-                stats.stopped_at_s = Some(handed as f64 * 1e-9);
-                stats.removed = remove_if_empty(&cli.output);
+                stats.failed(&e, handed, &cli.output);
             }
         }
     }
