@@ -15,9 +15,14 @@
 //! - [`rosarduino`]: the command/reply protocol of the ROSArduinoBridge motor-board firmware
 //!   (`m <left> <right>\r` in ticks per PID frame, `e\r` answered `<left> <right>`, ...), read
 //!   from its source, and the conversions between a unicycle's (v, ω) and its ticks.
+//! - [`firmware`]: the other end of that link, an emulation of the ROSArduinoBridge firmware
+//!   (its byte parser, replies, PID frames and auto-stop, with an ideal PID) for
+//!   hardware-in-the-loop runs: bytes and the board's `millis()` in, replies and per-frame
+//!   wheel ticks out.
 #![forbid(unsafe_code)]
 
 pub mod dwm1001;
 pub mod encoder;
+pub mod firmware;
 pub mod framer;
 pub mod rosarduino;
