@@ -43,9 +43,9 @@ use uwbnav_node::iceoryx2::waitset::WaitSetRunResult;
 use uwbnav_node::{Ipc, check_domain, check_time_scale, mono_ns};
 use uwbnav_recording::channels::AnySample;
 use uwbnav_recording::latency::{LatencyReport, LatencyTracker, Percentiles};
-use uwbnav_types::LaunchFile;
 use uwbnav_types::config::RestartPolicy;
 use uwbnav_types::samples::*;
+use uwbnav_types::{EncoderSource, LaunchFile};
 
 pub use crate::procs::ProcessReport;
 use crate::procs::{self, Proc, Spec};
@@ -60,13 +60,37 @@ pub const ROLES: [&str; 5] = [
     "apf-planner",
 ];
 
-/// The processes of a run on real sensors (no simulated robot), in start order.
-pub const REAL_ROLES: [&str; 4] = [
-    "uwb-reader",
-    "encoder-reader",
-    "obf-estimator",
-    "apf-planner",
-];
+/// The processes of a run on real sensors (no simulated robot), in start order: the fake
+/// robot of a hardware-in-the-loop run first, the encoder-reader only for an encoder board of
+/// its own, the motor-driver only with a motor board.
+pub fn real_roles(lf: &LaunchFile) -> Vec<&'static str> {
+    let mut v = Vec::new();
+    if lf.hil.is_some() {
+        v.push("fake-robot");
+    }
+    v.push("uwb-reader");
+    if lf.encoder.source == EncoderSource::Serial {
+        v.push("encoder-reader");
+    }
+    if lf.robot.base.is_some() {
+        v.push("motor-driver");
+    }
+    v.extend(["obf-estimator", "apf-planner"]);
+    v
+}
+
+/// The process that publishes `topic` in a launch of `lf` (for the seqs of a restart).
+fn publisher_of(lf: &LaunchFile, topic: &'static str) -> &'static str {
+    match topic {
+        TOPIC_GROUND_TRUTH if lf.hil.is_some() => "fake-robot",
+        TOPIC_GROUND_TRUTH => "robot-sim",
+        TOPIC_WHEEL_ODOMETRY if lf.encoder.source == EncoderSource::Base => "motor-driver",
+        TOPIC_WHEEL_ODOMETRY => "encoder-reader",
+        TOPIC_UWB_RANGE => "uwb-reader",
+        TOPIC_POSE_ESTIMATE => "obf-estimator",
+        _ => "apf-planner",
+    }
+}
 
 /// Without ground truth for this long (real time) the run is declared stuck.
 const STUCK_TIMEOUT: Duration = Duration::from_secs(10);
@@ -149,6 +173,19 @@ pub struct Detection {
     pub degraded: u32,
 }
 
+/// The emergency stops of a run.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct EstopSummary {
+    /// Stops engaged (each `uwbnav estop` while not stopped).
+    pub engaged: u64,
+    /// Releases.
+    pub released: u64,
+    /// The planner's commands held with the reason "estop".
+    pub holding_commands: u64,
+    /// Still engaged at the end.
+    pub latched_at_end: bool,
+}
+
 /// The summary of a launch.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -178,8 +215,13 @@ pub struct Summary {
     pub degraded_estimates: u64,
     /// Estimates published on a missed uwb deadline or an incomplete sweep.
     pub uwb_deadline_estimates: u64,
-    /// Commands holding because of the pipeline (missed estimate deadline, degraded input).
+    /// Commands holding because of the pipeline (missed estimate deadline, degraded input,
+    /// emergency stop).
     pub holding_commands: u64,
+    /// The emergency stops of the run (`uwbnav estop`).
+    pub estop: EstopSummary,
+    /// Hardware in the loop: the fake robot's safety score (none without `[hil]`).
+    pub hil: Option<serde_json::Value>,
     /// When the estimator reported missing ranges.
     pub detections: Vec<Detection>,
     /// Simulated time at the end, s (on real sensors: the real time of the run).
@@ -248,6 +290,7 @@ struct Observed {
     last_seq: HashMap<(&'static str, String), u64>,
     health_pids: std::collections::BTreeSet<u32>,
     last_step: u32,
+    estop: EstopSummary,
 }
 
 /// Run the command.
@@ -302,12 +345,18 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
     if !(duration.is_finite() && duration > 0.0) {
         bail!("bad --duration {duration}: expected a number of seconds > 0");
     }
-    if !lf.is_simulated() {
-        check_real_sources(&lf, &source, args.time_scale)?;
-    }
     // the domain is ours before any port of it exists, until our last process has exited
     let lock = uwbnav_node::domain::DomainLock::acquire(&domain, &command_line())?;
     let scratch = uwbnav_node::domain::scratch_dir(&domain)?;
+    let mut lf = lf;
+    uwbnav_node::resolve_devices(&mut lf, &domain)?;
+    if !lf.is_simulated()
+        && let Err(e) = check_real_sources(&lf, &source, args.time_scale)
+    {
+        let _ = std::fs::remove_dir_all(&scratch);
+        lock.release();
+        return Err(e);
+    }
     let launch_file = scenario::file_for_children(args.file.as_deref(), &scratch)?;
     let exe = std::env::current_exe().context("cannot find the uwbnav executable")?;
     let dir = exe
@@ -376,6 +425,9 @@ fn run(
     let (l_cmd, mut cmds) = ipc.subscriber::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
     let (l_health, mut health) = ipc.subscriber::<Health>(TOPIC_HEALTH)?;
     let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
+    // the emergency stops (`uwbnav estop` publishes on the control topic too)
+    let mut controls = ipc.poller::<Control>(TOPIC_CONTROL)?;
+    let mut estopped = false;
 
     eprintln!(
         "uwbnav launch: {} ({source}), domain {domain}, seed {seed}, time scale {}",
@@ -413,12 +465,18 @@ fn run(
         });
     }
     let real = !lf.is_simulated();
-    let roles: &[&'static str] = if real { &REAL_ROLES } else { &ROLES };
-    for &role in roles {
+    let roles: Vec<&'static str> = if real { real_roles(lf) } else { ROLES.to_vec() };
+    let hil_report = scratch.join("hil-report.json");
+    for role in roles {
+        let extra = if role == "fake-robot" {
+            vec!["--report".to_string(), hil_report.display().to_string()]
+        } else {
+            Vec::new()
+        };
         specs.push(Spec {
             program: None,
             role,
-            args: common(&[]),
+            args: common(&extra),
         });
     }
     let n_procs = specs.len();
@@ -473,7 +531,11 @@ fn run(
             let n_truth = obs.truth.len();
             truth.poll(|t| {
                 obs.truth.push((t.header.stamp_ns, t.x, t.y, t.theta));
-                obs.saw(TOPIC_GROUND_TRUTH, "robot-sim", t.header.seq);
+                obs.saw(
+                    TOPIC_GROUND_TRUTH,
+                    publisher_of(lf, TOPIC_GROUND_TRUTH),
+                    t.header.seq,
+                );
             })?;
             if obs.truth.len() > n_truth {
                 last_truth_at = Instant::now();
@@ -482,7 +544,26 @@ fn run(
                 obs.ranges.insert(r.header.seq, r);
                 obs.saw(TOPIC_UWB_RANGE, "uwb-reader", r.header.seq);
             })?;
-            odo.poll(|o| obs.saw(TOPIC_WHEEL_ODOMETRY, "encoder-reader", o.header.seq))?;
+            odo.poll(|o| {
+                obs.saw(
+                    TOPIC_WHEEL_ODOMETRY,
+                    publisher_of(lf, TOPIC_WHEEL_ODOMETRY),
+                    o.header.seq,
+                )
+            })?;
+            controls.poll(|c| match c.command {
+                control_command::ESTOP if !estopped => {
+                    estopped = true;
+                    obs.estop.engaged += 1;
+                    eprintln!("\nuwbnav launch: EMERGENCY STOP engaged (uwbnav estop)");
+                }
+                control_command::ESTOP_RELEASE if estopped => {
+                    estopped = false;
+                    obs.estop.released += 1;
+                    eprintln!("\nuwbnav launch: emergency stop released");
+                }
+                _ => {}
+            })?;
             ests.poll(|e| {
                 obs.est_by_seq.insert(e.header.seq, e);
                 obs.estimates.push(e);
@@ -494,6 +575,9 @@ fn run(
                 obs.command_list.push(c);
                 if c.hold_reason != hold_reason::NONE {
                     obs.holding += 1;
+                }
+                if c.hold_reason == hold_reason::ESTOP {
+                    obs.estop.holding_commands += 1;
                 }
                 obs.last_step = c.step;
                 match PlanStatus::from_u8(c.status) {
@@ -620,6 +704,10 @@ fn run(
                                 }
                                 restarted_sim = true;
                             }
+                            "motor-driver" | "apf-planner" if estopped => {
+                                // a stop is latched across a restart
+                                spec.args.push("--estop-latched".into());
+                            }
                             "recorder" => {
                                 let part = recording_part(
                                     record.unwrap_or(Path::new("run.mcap")),
@@ -722,6 +810,7 @@ fn run(
     if let Some(e) = failure {
         return Err(e);
     }
+    obs.estop.latched_at_end = estopped;
     let mut summary = summarise(
         lf,
         seed,
@@ -741,6 +830,19 @@ fn run(
     summary.recording = parts.first().map(|p| p.display().to_string());
     summary.recording_parts = parts.iter().map(|p| p.display().to_string()).collect();
     summary.recording_error = recording_error;
+    if lf.hil.is_some() {
+        summary.hil = Some(
+            std::fs::read_to_string(&hil_report)
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok())
+                .ok_or_else(|| {
+                    anyhow!(
+                        "the fake robot left no score ({}): did it exit early?",
+                        hil_report.display()
+                    )
+                })?,
+        );
+    }
     Ok(summary)
 }
 
@@ -794,8 +896,17 @@ fn check_real_sources(lf: &LaunchFile, source: &str, time_scale: f64) -> Result<
              simulated sources"
         );
     }
-    for (key, path) in lf.serial_devices() {
-        if !Path::new(path).exists() {
+    for (key, path, role) in lf.device_owners() {
+        eprintln!(
+            "uwbnav launch: {key} = {path}: owned by {role}{}",
+            if lf.hil.is_some() {
+                " (a pseudo-terminal of the fake robot)"
+            } else {
+                ""
+            }
+        );
+        // the fake robot of a HIL run creates its devices when it starts
+        if lf.hil.is_none() && !Path::new(path).exists() {
             bail!(
                 "{source}: key `{key}`: the serial device {path} does not exist (is the device \
                  plugged in and named by this path? `ls /dev/serial/by-id/` lists the serial \
@@ -1026,6 +1137,8 @@ fn summarise(
         degraded_estimates: degraded,
         uwb_deadline_estimates: uwb_deadline,
         holding_commands: obs.holding,
+        estop: obs.estop,
+        hil: None,
         detections,
         sim_time_s,
         real_sensors: !lf.is_simulated(),
@@ -1090,6 +1203,31 @@ fn print_summary(s: &Summary, source: &str) {
     );
     for (k, v) in s.deadline_misses.iter().filter(|(_, v)| **v > 0) {
         println!("  {k:<38} {v}");
+    }
+    if s.estop.engaged > 0 {
+        println!(
+            "emergency stop  engaged {}   released {}   commands held {}{}",
+            s.estop.engaged,
+            s.estop.released,
+            s.estop.holding_commands,
+            if s.estop.latched_at_end {
+                "   STILL ENGAGED at the end"
+            } else {
+                ""
+            }
+        );
+    }
+    if let Some(h) = &s.hil {
+        let num = |k: &str| h.get(k).and_then(|v| v.as_f64());
+        let ms = |k: &str| num(k).map_or("-".to_string(), |v| format!("{v:.0} ms"));
+        println!(
+            "hil             {} motor commands   longest coast without a command {}   \
+             e-stop to zero {}   moved during e-stop {}",
+            num("motor_commands").unwrap_or(0.0),
+            ms("max_moving_without_command_ms"),
+            ms("estop_to_zero_ms"),
+            num("moved_during_estop_m").map_or("-".to_string(), |v| format!("{v:.3} m"))
+        );
     }
     match &s.recording {
         Some(r) => {

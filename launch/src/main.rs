@@ -44,6 +44,7 @@ macro_rules! eprintln {
 
 mod bench;
 mod diff;
+mod estop;
 mod evaluate;
 mod import;
 mod info;
@@ -80,7 +81,7 @@ enum Command {
     Launch(launch::Args),
     /// Run one closed-loop simulation in process and print its summary.
     Simulate(simulate::Args),
-    // the long help of info, recover, diff and latency is their Args' documentation (with
+    // the long help of info, recover, diff, latency and estop is their Args' documentation (with
     // their exit codes)
     Info(info::Args),
     /// Replay a recording into the estimator and planner (rate or lockstep mode).
@@ -98,6 +99,7 @@ enum Command {
     Plot(plot::Args),
     /// Benchmarks: `uwbnav bench latency` measures the pipeline against its floors.
     Bench(bench::Args),
+    Estop(estop::Args),
 }
 
 impl Command {
@@ -132,6 +134,7 @@ fn main() -> ExitCode {
         Command::Montecarlo(args) => montecarlo::main(args),
         Command::Plot(args) => plot::main(args),
         Command::Bench(args) => bench::main(args),
+        Command::Estop(args) => estop::main(args),
     };
     let code = match result {
         Ok(code) => code,

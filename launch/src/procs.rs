@@ -344,7 +344,10 @@ pub fn remove_domain_files(domain: &str) -> Vec<String> {
 /// recorder, which reads what they published last before it closes its file. SIGKILL for
 /// whatever is left after the timeouts.
 pub fn stop_in_order(procs: &mut [Proc], mut observe: impl FnMut() -> Result<()>) -> Result<()> {
-    for p in procs.iter_mut().filter(|p| p.role != "recorder") {
+    // the observers last: the recorder reads everything published, the fake robot's board
+    // receives the motor-driver's last stop
+    let last = |p: &Proc| STARTS_ALONE.contains(&p.role);
+    for p in procs.iter_mut().filter(|p| !last(p)) {
         terminate(p);
     }
     let t_stop = Instant::now();
@@ -354,11 +357,11 @@ pub fn stop_in_order(procs: &mut [Proc], mut observe: impl FnMut() -> Result<()>
             break Err(e);
         }
         let mut all = true;
-        for p in procs.iter_mut().filter(|p| p.role != "recorder") {
+        for p in procs.iter_mut().filter(|p| !last(p)) {
             all &= p.poll_exit().unwrap_or(true);
         }
         if (all || t_stop.elapsed() > STOP_TIMEOUT) && !recorder_stopped {
-            for p in procs.iter_mut().filter(|p| p.role == "recorder") {
+            for p in procs.iter_mut().filter(|p| last(p)) {
                 terminate(p);
             }
             recorder_stopped = true;
@@ -431,7 +434,8 @@ pub fn send_start(control: &mut Output<Control>) -> Result<()> {
 
 /// Start a run's processes and wait until each has connected: the recorder first (when
 /// there is one) and alone, so that it is subscribed to every topic before anything is
-/// published and records every sample from seq 0; then the others.
+/// published and records every sample from seq 0; then the fake robot of a HIL run, alone,
+/// so that its pseudo-terminals exist before a reader opens them; then the others.
 #[allow(clippy::too_many_arguments)]
 pub fn start_connected(
     ipc: &Ipc,
@@ -442,19 +446,30 @@ pub fn start_connected(
     who: &str,
     mut seen: impl FnMut(&Health),
 ) -> Result<Vec<Proc>> {
-    let (first, rest) = specs.split_at(usize::from(
-        specs.first().is_some_and(|s| s.role == "recorder"),
-    ));
+    // the recorder (subscribed before anything is published) and the fake robot (its
+    // pseudo-terminals exist before a reader opens them) start alone, each connected first
+    let alone = specs
+        .iter()
+        .take_while(|s| STARTS_ALONE.contains(&s.role))
+        .count();
     let mut ready = std::collections::BTreeSet::new();
-    let mut procs = start(dir, first, who)?;
-    connect(ipc, listener, health, &mut procs, &mut ready, &mut seen)?;
-    match start(dir, rest, who) {
-        Ok(more) => procs.extend(more),
-        Err(e) => {
-            stop_all(&mut procs);
-            return Err(e);
+    let mut procs = Vec::new();
+    for stage in specs[..alone]
+        .chunks(1)
+        .chain(std::iter::once(&specs[alone..]))
+    {
+        match start(dir, stage, who) {
+            Ok(more) => procs.extend(more),
+            Err(e) => {
+                stop_all(&mut procs);
+                return Err(e);
+            }
         }
+        connect(ipc, listener, health, &mut procs, &mut ready, &mut seen)?;
     }
-    connect(ipc, listener, health, &mut procs, &mut ready, &mut seen)?;
     Ok(procs)
 }
+
+/// The processes that start alone, in this order, before the others: the recorder and the
+/// fake robot of a hardware-in-the-loop run. They are also stopped last.
+pub const STARTS_ALONE: [&str; 2] = ["recorder", "fake-robot"];

@@ -576,7 +576,7 @@ fn print_summary(s: &Summary) {
         s.file, s.mode, s.domain
     );
     println!(
-        "inputs          {} in {:.2} s ({:.0} per s), {} deadline events repeated",
+        "inputs          {} in {:.2} s ({:.0} per s), {} wall-clock events repeated (deadlines, emergency stops)",
         s.inputs, s.real_time_s, s.inputs_per_s, s.deadline_events_repeated
     );
     println!(

@@ -70,6 +70,13 @@
 //! | `encoder.baud` | 1 ≤ baud ≤ 1e8 Bd |  |
 //! | `encoder.counter_bits` | 1 ≤ counter_bits ≤ 64 |  |
 //! | `encoder.reopen_interval` | 0.001 ≤ reopen_interval ≤ 3600 s |  |
+//! | `robot.base.baud` | 1 ≤ baud ≤ 1e8 Bd |  |
+//! | `robot.base.reopen_interval` | 0.001 ≤ reopen_interval ≤ 3600 s |  |
+//! | `robot.base.reply_timeout` | 0.001 ≤ reply_timeout ≤ 10 s |  |
+//! | `motor.command_timeout` | 0.001 ≤ command_timeout ≤ 60 s | default 2 Ts |
+//! | `motor.max_wheel_speed` | 0 < max_wheel_speed ≤ 10 m/s |  |
+//! | `motor.max_wheel_accel` | 0 < max_wheel_accel ≤ 1000 m/s² |  |
+//! | `hil.counter_start` | -2.147483648e9 ≤ counter_start ≤ 2.147483647e9 | the firmware's 32-bit counters |
 //! | `pipeline.deadline_tolerance` | 1 ≤ deadline_tolerance ≤ 1000 | below 1 all deadlines miss |
 //! | `pipeline.max_degraded_estimates` | 0 ≤ max_degraded_estimates ≤ 10000 |  |
 //! | `pipeline.sim_step` | 1e-5 ≤ sim_step ≤ 1 s | also divides `ts` and `uwb_slot` |
@@ -502,7 +509,7 @@ impl Default for EstimatorConfig {
 }
 
 /// The robot's physical description.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotConfig {
     /// Height of the UWB tag above the floor, m (the anchors' `z` share this reference).
@@ -521,10 +528,111 @@ pub struct RobotConfig {
     /// rejected.
     #[serde(default = "default_max_wheel_speed")]
     pub max_wheel_speed: f64,
+    /// The motor board (`[robot.base]`): with it, `uwbnav launch` runs the motor-driver
+    /// process, which owns the board's serial port and turns the planner's commands into
+    /// wheel speeds.
+    #[serde(default)]
+    pub base: Option<BaseConfig>,
 }
 
 fn default_max_wheel_speed() -> f64 {
     2.0
+}
+
+/// The serial protocol of a motor board.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BaseProtocol {
+    /// The ROSArduinoBridge firmware (`m <left> <right>` in ticks per PID frame, `e`, `r`;
+    /// 57 600 Bd): the Arduino bases of the Pi Robot / HBRC lineage and of ROS 2's
+    /// `diffdrive_arduino`.
+    #[serde(rename = "rosarduinobridge")]
+    RosArduinoBridge,
+}
+
+/// The motor board (`[robot.base]`), owned by the motor-driver process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaseConfig {
+    /// The board's protocol.
+    pub protocol: BaseProtocol,
+    /// Its serial device, e.g. `/dev/ttyUSB0` or a `/dev/serial/by-id/...` link; reopened by
+    /// this path after an unplug. `{run_dir}` stands for the run's private directory.
+    pub device: String,
+    /// Baud rate (the firmware's `BAUDRATE`: 57 600).
+    #[serde(default = "default_base_baud")]
+    pub baud: u32,
+    /// Seconds between attempts to reopen a lost device (or one that stopped answering).
+    #[serde(default = "default_reopen_interval")]
+    pub reopen_interval: f64,
+    /// Longest wait for the board's reply to one command, s; a command unanswered so long is
+    /// counted lost.
+    #[serde(default = "default_reply_timeout")]
+    pub reply_timeout: f64,
+}
+
+fn default_base_baud() -> u32 {
+    57_600
+}
+fn default_reply_timeout() -> f64 {
+    0.05
+}
+
+/// The motor-driver's safety layer (`[motor]`), independent of the planner.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotorConfig {
+    /// No fresh planner command for this long: wheels to zero, s (default 2 Ts).
+    #[serde(default)]
+    pub command_timeout: Option<f64>,
+    /// The fastest a wheel is driven, m/s: faster commands are scaled down, both wheels by
+    /// the same factor (the path's curvature is kept).
+    #[serde(default = "default_motor_max_wheel_speed")]
+    pub max_wheel_speed: f64,
+    /// The fastest a wheel's commanded speed changes, m/s² (stops are immediate).
+    #[serde(default = "default_motor_max_wheel_accel")]
+    pub max_wheel_accel: f64,
+}
+
+fn default_motor_max_wheel_speed() -> f64 {
+    1.0
+}
+fn default_motor_max_wheel_accel() -> f64 {
+    3.0
+}
+
+impl Default for MotorConfig {
+    fn default() -> Self {
+        Self {
+            command_timeout: None,
+            max_wheel_speed: default_motor_max_wheel_speed(),
+            max_wheel_accel: default_motor_max_wheel_accel(),
+        }
+    }
+}
+
+/// Hardware in the loop (`[hil]`): `uwbnav launch` starts the fake-robot process first; it
+/// owns the physics and creates pseudo-terminals at the devices of `[uwb]` and
+/// `[robot.base]`, behind which it plays the DWM1001 tag and the ROSArduinoBridge board.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HilConfig {
+    /// The fake board's encoder counters at power-on (a board that has run a while; near
+    /// `i32::MAX` they wrap during the run, as the firmware's `long` counters do).
+    #[serde(default = "default_counter_start")]
+    pub counter_start: i64,
+}
+
+fn default_counter_start() -> i64 {
+    i64::from(i32::MAX) - 20_000
+}
+
+impl Default for HilConfig {
+    fn default() -> Self {
+        Self {
+            counter_start: default_counter_start(),
+        }
+    }
 }
 
 impl Default for RobotConfig {
@@ -535,6 +643,7 @@ impl Default for RobotConfig {
             wheel_base: None,
             ticks_per_rev: None,
             max_wheel_speed: default_max_wheel_speed(),
+            base: None,
         }
     }
 }
@@ -621,13 +730,16 @@ pub enum EncoderSource {
     Sim,
     /// An encoder board on a serial port printing uwbnav's `ENC` lines.
     Serial,
+    /// The motor board's own encoder counters (`[robot.base]`): the motor-driver, which owns
+    /// that port, publishes the odometry; no encoder-reader runs.
+    Base,
 }
 
 /// The odometry source of the pipeline's encoder-reader.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EncoderConfig {
-    /// `sim` or `serial`.
+    /// `sim`, `serial` or `base`.
     #[serde(default)]
     pub source: EncoderSource,
     /// The encoder board's serial device (required with `serial`), e.g. `/dev/ttyUSB0`.
@@ -823,6 +935,12 @@ pub struct PipelineConfig {
     /// recorder.
     #[serde(default)]
     pub recorder: ProcessRtConfig,
+    /// motor-driver.
+    #[serde(default)]
+    pub motor_driver: ProcessRtConfig,
+    /// fake-robot (hardware in the loop).
+    #[serde(default)]
+    pub fake_robot: ProcessRtConfig,
 }
 
 fn default_deadline_tolerance() -> f64 {
@@ -847,6 +965,8 @@ impl Default for PipelineConfig {
             obf_estimator: ProcessRtConfig::default(),
             apf_planner: ProcessRtConfig::default(),
             recorder: ProcessRtConfig::default(),
+            motor_driver: ProcessRtConfig::default(),
+            fake_robot: ProcessRtConfig::default(),
         }
     }
 }
@@ -861,12 +981,14 @@ impl PipelineConfig {
             "obf-estimator" => Some(self.obf_estimator),
             "apf-planner" => Some(self.apf_planner),
             "recorder" => Some(self.recorder),
+            "motor-driver" => Some(self.motor_driver),
+            "fake-robot" => Some(self.fake_robot),
             _ => None,
         }
     }
 
     /// Every process section as written in the file (`robot_sim`, ...), in start order.
-    pub fn sections(&self) -> [(&'static str, &ProcessRtConfig); 6] {
+    pub fn sections(&self) -> [(&'static str, &ProcessRtConfig); 8] {
         [
             ("robot_sim", &self.robot_sim),
             ("uwb_reader", &self.uwb_reader),
@@ -874,6 +996,8 @@ impl PipelineConfig {
             ("obf_estimator", &self.obf_estimator),
             ("apf_planner", &self.apf_planner),
             ("recorder", &self.recorder),
+            ("motor_driver", &self.motor_driver),
+            ("fake_robot", &self.fake_robot),
         ]
     }
 }
@@ -925,6 +1049,12 @@ pub struct LaunchFile {
     /// The odometry source (`encoder-reader`).
     #[serde(default)]
     pub encoder: EncoderConfig,
+    /// The motor-driver's safety layer.
+    #[serde(default)]
+    pub motor: MotorConfig,
+    /// Hardware in the loop: a fake robot behind the devices (absent: real devices).
+    #[serde(default)]
+    pub hil: Option<HilConfig>,
     /// The process pipeline of `uwbnav launch`.
     #[serde(default)]
     pub pipeline: PipelineConfig,
@@ -1134,6 +1264,16 @@ pub const BOUNDS: &[Bound] = bounds![
     "encoder.counter_bits": 1 <= v <= 64, "", one(|l| Some(l.encoder.counter_bits.into()));
     "encoder.reopen_interval": 0.001 <= v <= 3600, "s",
         one(|l| Some(l.encoder.reopen_interval));
+    "robot.base.baud":   1 <= v <= 1e8, "Bd", one(|l| l.robot.base.as_ref().map(|b| b.baud.into()));
+    "robot.base.reopen_interval": 0.001 <= v <= 3600, "s",
+        one(|l| l.robot.base.as_ref().map(|b| b.reopen_interval));
+    "robot.base.reply_timeout": 0.001 <= v <= 10, "s",
+        one(|l| l.robot.base.as_ref().map(|b| b.reply_timeout));
+    "motor.command_timeout": 0.001 <= v <= 60, "s", one(|l| l.motor.command_timeout);
+    "motor.max_wheel_speed": 0 < v <= 10, "m/s", one(|l| Some(l.motor.max_wheel_speed));
+    "motor.max_wheel_accel": 0 < v <= 1000, "m/s²", one(|l| Some(l.motor.max_wheel_accel));
+    "hil.counter_start": -2_147_483_648 <= v <= 2_147_483_647, "",
+        one(|l| l.hil.map(|h| h.counter_start as f64)), "the firmware's 32-bit counters";
     "pipeline.deadline_tolerance": 1 <= v <= 1000, "",
         one(|l| Some(l.pipeline.deadline_tolerance)),
         "a deadline shorter than the period always misses";
@@ -1338,26 +1478,36 @@ impl LaunchFile {
             )?;
         }
         let e = &self.encoder;
-        if e.source == EncoderSource::Serial {
-            device(
-                "encoder.device",
-                &e.device,
-                "encoder board, e.g. \"/dev/ttyUSB0\"",
-            )?;
+        let geometry = |why: &str| -> Result<(), ConfigError> {
             for (key, v) in [
                 ("robot.wheel_radius", self.robot.wheel_radius),
                 ("robot.wheel_base", self.robot.wheel_base),
                 ("robot.ticks_per_rev", self.robot.ticks_per_rev),
             ] {
                 if v.is_none() {
-                    return Err(bad(
-                        key,
-                        "required with encoder.source = \"serial\": odometry is computed \
-                         from tick differences and the wheel geometry"
-                            .into(),
-                    ));
+                    return Err(bad(key, format!("required {why}")));
                 }
             }
+            Ok(())
+        };
+        if e.source == EncoderSource::Serial {
+            device(
+                "encoder.device",
+                &e.device,
+                "encoder board, e.g. \"/dev/ttyUSB0\"",
+            )?;
+            geometry(
+                "with encoder.source = \"serial\": odometry is computed from tick \
+                 differences and the wheel geometry",
+            )?;
+        }
+        if e.source == EncoderSource::Base && self.robot.base.is_none() {
+            return Err(bad(
+                "encoder.source",
+                "\"base\" reads the motor board's encoders: it needs the board, \
+                 [robot.base]"
+                    .into(),
+            ));
         }
         let uwb_sim = u.source == UwbSource::Sim;
         let enc_sim = e.source == EncoderSource::Sim;
@@ -1371,7 +1521,58 @@ impl LaunchFile {
                 key,
                 "the simulated sources need the simulated robot, which runs only when every \
                  source is \"sim\": use real devices for both ([uwb] source = \"dwm1001\", \
-                 [encoder] source = \"serial\") or simulate both"
+                 [encoder] source = \"serial\" or \"base\") or simulate both"
+                    .into(),
+            ));
+        }
+        if let Some(b) = &self.robot.base {
+            if uwb_sim {
+                return Err(bad(
+                    "robot.base",
+                    "a motor board turns real wheels: it runs with real sources only (in \
+                     simulation robot-sim applies the commands)"
+                        .into(),
+                ));
+            }
+            if b.device.trim().is_empty() {
+                return Err(bad(
+                    "robot.base.device",
+                    "required: the serial device of the motor board, e.g. \"/dev/ttyUSB0\"".into(),
+                ));
+            }
+            geometry("with [robot.base]: wheel speeds are sent in encoder ticks per PID frame")?;
+            if e.source == EncoderSource::Serial && e.device.as_deref() == Some(b.device.as_str()) {
+                return Err(bad(
+                    "encoder.device",
+                    format!(
+                        "{} is the motor board's port, and a port has one owner: with the \
+                         encoders on the motor board use encoder.source = \"base\" (the \
+                         motor-driver publishes the odometry)",
+                        b.device
+                    ),
+                ));
+            }
+            if self.motor.max_wheel_speed > self.robot.max_wheel_speed {
+                return Err(bad(
+                    "motor.max_wheel_speed",
+                    format!(
+                        "{} m/s is faster than robot.max_wheel_speed = {} m/s, above which \
+                         the odometry takes the encoders' speed for a spike",
+                        self.motor.max_wheel_speed, self.robot.max_wheel_speed
+                    ),
+                ));
+            }
+        }
+        if self.hil.is_some()
+            && (u.source != UwbSource::Dwm1001
+                || self.robot.base.is_none()
+                || e.source != EncoderSource::Base)
+        {
+            return Err(bad(
+                "hil",
+                "the fake robot plays a DWM1001 tag and a ROSArduinoBridge board with its \
+                 encoders: it needs [uwb] source = \"dwm1001\", [robot.base] and [encoder] \
+                 source = \"base\""
                     .into(),
             ));
         }
@@ -1396,7 +1597,55 @@ impl LaunchFile {
         {
             v.push(("encoder.device", d));
         }
+        if let Some(b) = &self.robot.base {
+            v.push(("robot.base.device", b.device.as_str()));
+        }
         v
+    }
+
+    /// The placeholder of device paths for the run's private directory.
+    pub const RUN_DIR: &'static str = "{run_dir}";
+
+    /// A device path names the run's private directory ([`Self::RUN_DIR`]).
+    pub fn uses_run_dir(&self) -> bool {
+        self.serial_devices()
+            .iter()
+            .any(|(_, p)| p.contains(Self::RUN_DIR))
+    }
+
+    /// Replace [`Self::RUN_DIR`] in every device path by `dir` (the run's private directory:
+    /// where hardware-in-the-loop runs put their pseudo-terminals).
+    pub fn resolve_run_dir(&mut self, dir: &str) {
+        let fix = |p: &mut String| *p = p.replace(Self::RUN_DIR, dir);
+        if let Some(d) = self.uwb.device.as_mut() {
+            fix(d);
+        }
+        if let Some(d) = self.encoder.device.as_mut() {
+            fix(d);
+        }
+        if let Some(b) = self.robot.base.as_mut() {
+            fix(&mut b.device);
+        }
+    }
+
+    /// The motor-driver's command watchdog, s (`motor.command_timeout`, default 2 Ts).
+    pub fn command_timeout(&self) -> f64 {
+        self.motor.command_timeout.unwrap_or(2.0 * self.rates.ts)
+    }
+
+    /// The process that owns each serial device of this file: `(key, path, role)`.
+    pub fn device_owners(&self) -> Vec<(&'static str, &str, &'static str)> {
+        self.serial_devices()
+            .into_iter()
+            .map(|(key, path)| {
+                let role = match key {
+                    "uwb.device" => "uwb-reader",
+                    "encoder.device" => "encoder-reader",
+                    _ => "motor-driver",
+                };
+                (key, path, role)
+            })
+            .collect()
     }
 
     /// The DWM1001's update period, s (`uwb.update_period`, default `rates.ts`).
@@ -1716,6 +1965,74 @@ mod tests {
         assert!((lf.uwb_gap() - 0.05).abs() < 1e-12);
     }
 
+    /// ROBOT with the encoders on a motor board.
+    fn with_base(extra: &str) -> String {
+        format!(
+            "{GOOD}{}\n[robot.base]\nprotocol = \"rosarduinobridge\"\ndevice = \"/dev/ttyUSB1\"\n{extra}",
+            ROBOT.replace("source = \"serial\"", "source = \"base\"")
+        )
+    }
+
+    #[test]
+    fn a_motor_board_owns_its_port_and_drives_real_wheels_only() {
+        let lf = LaunchFile::from_toml_str(&with_base(""), "x.toml").unwrap();
+        let b = lf.robot.base.as_ref().unwrap();
+        assert_eq!((b.protocol, b.baud), (BaseProtocol::RosArduinoBridge, 57_600));
+        assert_eq!(lf.encoder.source, EncoderSource::Base);
+        // 2 Ts by default
+        assert!((lf.command_timeout() - 0.2).abs() < 1e-12);
+        assert_eq!(
+            lf.device_owners(),
+            vec![
+                ("uwb.device", "/dev/ttyACM0", "uwb-reader"),
+                ("robot.base.device", "/dev/ttyUSB1", "motor-driver"),
+            ]
+        );
+        // in simulation robot-sim applies the commands
+        let e = err(&format!(
+            "{GOOD}[robot]\nwheel_radius = 0.05\nwheel_base = 0.3\nticks_per_rev = 1024\n\
+             [robot.base]\nprotocol = \"rosarduinobridge\"\ndevice = \"/dev/x\"\n"
+        ));
+        assert_eq!(e.key(), Some("robot.base"), "{e}");
+        // one port, two owners
+        let e = err(&format!(
+            "{GOOD}{ROBOT}\n[robot.base]\nprotocol = \"rosarduinobridge\"\ndevice = \"/dev/ttyUSB0\"\n"
+        ));
+        assert_eq!(e.key(), Some("encoder.device"), "{e}");
+        assert!(e.to_string().contains("one owner"), "{e}");
+        // the encoders on a board that is not there
+        let e = err(&format!(
+            "{GOOD}{}",
+            ROBOT.replace("source = \"serial\"", "source = \"base\"")
+        ));
+        assert_eq!(e.key(), Some("encoder.source"), "{e}");
+        // a driver allowed faster than the odometry believes
+        let e = err(&with_base("[motor]\nmax_wheel_speed = 3.0\n"));
+        assert_eq!(e.key(), Some("motor.max_wheel_speed"), "{e}");
+        assert!(e.to_string().contains("spike"), "{e}");
+        let e = err(&with_base("protocol2 = 1\n"));
+        assert!(e.to_string().contains("protocol2"), "{e}");
+    }
+
+    #[test]
+    fn hardware_in_the_loop_needs_the_devices_the_fake_robot_plays() {
+        let lf = LaunchFile::from_toml_str(&with_base("[hil]\n"), "x.toml").unwrap();
+        assert_eq!(lf.hil.unwrap().counter_start, i64::from(i32::MAX) - 20_000);
+        let e = err(&format!("{GOOD}{ROBOT}[hil]\n"));
+        assert_eq!(e.key(), Some("hil"), "{e}");
+        let e = err(&with_base("[hil]\ncounter_start = 2147483648\n"));
+        assert_eq!(e.key(), Some("hil.counter_start"), "{e}");
+        // {run_dir} stands for the run's private directory
+        let mut lf = LaunchFile::from_toml_str(
+            &with_base("[hil]\n").replace("/dev/ttyUSB1", "{run_dir}/base"),
+            "x.toml",
+        )
+        .unwrap();
+        assert!(lf.uses_run_dir());
+        lf.resolve_run_dir("/run/u/d");
+        assert_eq!(lf.robot.base.unwrap().device, "/run/u/d/base");
+    }
+
     #[test]
     fn real_sources_parse_with_their_devices_and_geometry() {
         let lf = LaunchFile::from_toml_str(&format!("{GOOD}{ROBOT}"), "x.toml").unwrap();
@@ -1886,6 +2203,12 @@ mod tests {
             pipeline.push_str(&format!("[pipeline.{name}]\npriority = 10\ncpu = 0\n"));
         }
         let robot = ROBOT.replace("baud = 115200", "");
+        // the motor board with the encoders on it, its safety layer, hardware in the loop
+        let robot = robot.replace("source = \"serial\"", "source = \"base\"")
+            + "[robot.base]\nprotocol = \"rosarduinobridge\"\ndevice = \"b\"\nbaud = 57600\n\
+               reopen_interval = 0.5\nreply_timeout = 0.05\n\
+               [motor]\ncommand_timeout = 0.2\nmax_wheel_speed = 1.0\nmax_wheel_accel = 3.0\n\
+               [hil]\ncounter_start = 5\n";
         let base = format!(
             "{GOOD}\n[estimator]\ngate_sigma = 4.0\n{}{pipeline}",
             robot.replace(

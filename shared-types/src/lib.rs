@@ -21,8 +21,9 @@ pub mod samples;
 pub const MAX_ANCHORS: usize = 16;
 
 pub use config::{
-    AlphaSchedule, AnchorConfig, ConfigError, EncoderConfig, EncoderSource, EstimatorConfig,
-    EstimatorKind, GoalConfig, HeadingMode, LaunchFile, NoiseConfig, PipelineConfig, PlannerConfig,
-    Potential, ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig, UnknownAnchors,
-    UwbConfig, UwbSource, WakeStrategy,
+    AlphaSchedule, AnchorConfig, BaseConfig, BaseProtocol, ConfigError, EncoderConfig,
+    EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig, HeadingMode, HilConfig, LaunchFile,
+    MotorConfig, NoiseConfig, PipelineConfig, PlannerConfig, Potential, ProcessRtConfig,
+    RangingMode, RatesConfig, RobotConfig, StartConfig, UnknownAnchors, UwbConfig, UwbSource,
+    WakeStrategy,
 };

@@ -42,7 +42,8 @@ pub const TOPIC_GROUND_TRUTH: &str = "sim/truth";
 pub const TOPIC_HEALTH: &str = "sys/health";
 /// Topic of [`Progress`]: watermarks of the processes that consume inputs.
 pub const TOPIC_PROGRESS: &str = "sys/progress";
-/// Topic of [`Control`]: the launcher's start signal.
+/// Topic of [`Control`]: the launcher's start signal, the replayer's deadline events and the
+/// emergency stop.
 pub const TOPIC_CONTROL: &str = "sys/control";
 
 /// Every topic of a domain.
@@ -254,6 +255,12 @@ pub mod command_trigger {
     /// The planner is stopping (told to, or its launcher died) while the robot was moving: its
     /// last command is a zero command (`cause_seq` is the seq of the last estimate received).
     pub const SHUTDOWN: u8 = 2;
+    /// An emergency stop was engaged (`uwbnav estop`): a zero command at once, reason
+    /// [`hold_reason::ESTOP`] (`cause_seq` is the seq of the last estimate received).
+    pub const ESTOP: u8 = 3;
+    /// The emergency stop was released: a last zero command, reason [`hold_reason::ESTOP`];
+    /// the next estimate is planned again.
+    pub const ESTOP_RELEASE: u8 = 4;
 }
 
 /// Values of [`PlannerCommand::hold_reason`].
@@ -266,6 +273,8 @@ pub mod hold_reason {
     pub const DEGRADED: u8 = 2;
     /// The planner is stopping: the last command of a run is a zero command.
     pub const SHUTDOWN: u8 = 3;
+    /// An emergency stop is engaged (`uwbnav estop`, until `uwbnav estop --release`).
+    pub const ESTOP: u8 = 4;
 }
 
 /// The true state of the simulated robot (simulation only).
@@ -394,6 +403,11 @@ pub mod control_command {
     /// Lockstep replay: act as if the stream `input` had missed its deadline now (repeats a
     /// wall-clock event of the recorded run at the same point of the input streams).
     pub const DEADLINE: u32 = 2;
+    /// Emergency stop (`uwbnav estop`): the motor-driver zeroes the wheels and refuses motion,
+    /// the planner holds, until [`ESTOP_RELEASE`]. Latched: repeating it changes nothing.
+    pub const ESTOP: u32 = 3;
+    /// Release the emergency stop (`uwbnav estop --release`).
+    pub const ESTOP_RELEASE: u32 = 4;
 }
 
 const _: () = assert!(MAX_ANCHORS <= u32::MAX as usize);

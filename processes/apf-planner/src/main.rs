@@ -9,6 +9,12 @@
 //!   `pipeline.max_degraded_estimates` in a row, then holds (reason `DEGRADED`) until a
 //!   normal estimate arrives;
 //! - **goal reached**: it stops, and keeps commanding zero (status reached) from then on;
+//! - **emergency stop** ([`control_command::ESTOP`], from `uwbnav estop`): a zero command at
+//!   once (trigger `ESTOP`), then zero commands held with reason `ESTOP` for every estimate,
+//!   without planning, until [`control_command::ESTOP_RELEASE`] (a last zero command, trigger
+//!   `ESTOP_RELEASE`); planning then resumes where it stopped. The motor-driver latches the
+//!   stop on its own: this hold is what the recording and the summary show. A planner
+//!   restarted during a stop starts held (`--estop-latched`);
 //! - **it stops** (SIGTERM, its launcher died, an error) while the robot moves: its last act
 //!   is a zero command (status holding, reason and trigger `SHUTDOWN`).
 //!
@@ -43,6 +49,9 @@ struct Cli {
     /// replayer's DEADLINE control samples instead.
     #[arg(long)]
     lockstep: bool,
+    /// Start with the emergency stop engaged (a restart during a stop: the launcher knows).
+    #[arg(long)]
+    estop_latched: bool,
 }
 
 /// The library's estimate from the sample.
@@ -117,11 +126,15 @@ fn run(cli: Cli) -> Result<()> {
     let mut err = FirstError::default();
     // the last command published set the wheels moving
     let mut moving = false;
+    let mut estopped = cli.estop_latched;
     let result = waker.run(|id| {
         let r = (|| -> Result<()> {
             let mut missed = !cli.lockstep && id.has_missed_deadline(g_est);
             let misses = estimates.health.missed_deadlines;
             let mut last_control = None;
+            // the emergency-stop changes, in order (engage or release); rare, and an empty
+            // Vec does not allocate
+            let mut estop_changes: Vec<bool> = Vec::new();
             if id.has_event_from(g_ctl) {
                 control.drain(&ctl_listener, |c| {
                     last_control = Some(c.header.seq);
@@ -131,7 +144,36 @@ fn run(cli: Cli) -> Result<()> {
                     {
                         missed = true;
                     }
+                    let engage = match c.command {
+                        control_command::ESTOP => true,
+                        control_command::ESTOP_RELEASE => false,
+                        _ => return,
+                    };
+                    if estopped != engage {
+                        estopped = engage;
+                        estop_changes.push(engage);
+                    }
                 })?;
+            }
+            for engage in estop_changes {
+                let stop = Command::stop(PlanStatus::Holding, planner.steps());
+                let trigger = if engage {
+                    tracing::warn!("{ROLE}: emergency stop: holding until it is released");
+                    command_trigger::ESTOP
+                } else {
+                    tracing::warn!("{ROLE}: emergency stop released: planning again");
+                    command_trigger::ESTOP_RELEASE
+                };
+                moving = false;
+                publish(
+                    &mut out,
+                    &stop,
+                    hold_reason::ESTOP,
+                    trigger,
+                    stamp,
+                    mono_ns(),
+                    last_seq,
+                )?;
             }
             if id.has_event_from(g_est) {
                 buf.clear();
@@ -147,6 +189,11 @@ fn run(cli: Cli) -> Result<()> {
                     }
                     let (cmd, hold) = if let Some(c) = reached {
                         (c, hold_reason::NONE)
+                    } else if estopped {
+                        (
+                            Command::stop(PlanStatus::Holding, planner.steps()),
+                            hold_reason::ESTOP,
+                        )
                     } else if degraded_in_row > max_degraded {
                         (
                             Command::stop(PlanStatus::Holding, planner.steps()),

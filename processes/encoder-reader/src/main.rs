@@ -73,6 +73,10 @@ fn run(cli: Cli) -> Result<()> {
     match lf.encoder.source {
         EncoderSource::Sim => run_sim(&cli, &lf, &ipc),
         EncoderSource::Serial => serial::run(&lf, &ipc, cli.node.time_scale),
+        EncoderSource::Base => anyhow::bail!(
+            "encoder.source = \"base\": the motor-driver owns the motor board and publishes \
+             the odometry; no encoder-reader runs with this launch file"
+        ),
     }
 }
 

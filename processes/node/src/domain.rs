@@ -457,6 +457,58 @@ fn replace_owner_only(path: &Path) -> Result<()> {
 /// while any descriptor of it is open (the pipeline's processes inherit one) and is never
 /// undone by closing just one of them. (`nix`'s `Flock` unlocks when dropped, which would
 /// end the lock for the whole pipeline, hence the plain call.)
+/// A domain a pipeline runs in now.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LiveDomain {
+    /// The domain.
+    pub domain: String,
+    /// The owner's pid and command, as its lock says.
+    pub owner: String,
+    /// The processes that hold the lock (the pipeline's), as `pid N (name)`.
+    pub processes: Vec<String>,
+}
+
+/// The domains of this user that a pipeline runs in now: their lock is held open by a live
+/// process. Read only: nothing is locked, so a launch starting meanwhile is not disturbed.
+pub fn live_domains() -> Vec<LiveDomain> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(domain) = name
+            .strip_prefix("uwbnav-")
+            .and_then(|n| n.strip_suffix(".lock"))
+        else {
+            continue;
+        };
+        let path = e.path();
+        if !std::fs::symlink_metadata(&path).is_ok_and(|m| m.uid() == euid() && m.is_file()) {
+            continue;
+        }
+        let processes = holders(&path);
+        if processes.is_empty() {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap_or_default();
+        let field = |k: &str| {
+            text.lines()
+                .find_map(|l| l.strip_prefix(k))
+                .unwrap_or("?")
+                .trim()
+                .to_string()
+        };
+        out.push(LiveDomain {
+            domain: domain.to_string(),
+            owner: format!("pid {} ({})", field("pid "), field("command ")),
+            processes,
+        });
+    }
+    out.sort_by(|a, b| a.domain.cmp(&b.domain));
+    out
+}
+
 fn lock_exclusive(file: &File) -> nix::Result<()> {
     use std::os::fd::AsRawFd;
     #[allow(deprecated)]

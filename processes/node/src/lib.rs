@@ -140,8 +140,20 @@ impl NodeArgs {
     pub fn load(&self) -> Result<LaunchFile> {
         check_domain(&self.domain)?;
         check_time_scale(self.time_scale)?;
-        Ok(LaunchFile::from_path(&self.launch)?)
+        let mut lf = LaunchFile::from_path(&self.launch)?;
+        resolve_devices(&mut lf, &self.domain)?;
+        Ok(lf)
     }
+}
+
+/// Resolve `{run_dir}` in the launch file's device paths to the domain's private directory
+/// ([`domain::scratch_dir`]), where a hardware-in-the-loop run's pseudo-terminals are.
+pub fn resolve_devices(lf: &mut LaunchFile, domain: &str) -> Result<()> {
+    if lf.uses_run_dir() {
+        let dir = domain::scratch_dir(domain)?;
+        lf.resolve_run_dir(&dir.display().to_string());
+    }
+    Ok(())
 }
 
 /// The wake strategy of `role` in the launch file (`[pipeline.<role>] wake`; event for a role

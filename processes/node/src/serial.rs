@@ -124,6 +124,14 @@ impl SerialDevice {
         }
     }
 
+    /// Close the port as if the device had been lost (it stopped answering): it is reopened by
+    /// its path from the next read on, every `reopen_interval`.
+    pub fn drop_port(&mut self, why: &str) {
+        if self.port.is_some() {
+            let _ = self.lose(why.to_string());
+        }
+    }
+
     /// Drop whatever the device sent and nobody read yet.
     pub fn discard_input(&mut self) {
         if let Some(p) = self.port.as_mut() {

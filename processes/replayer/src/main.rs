@@ -13,8 +13,9 @@
 //!   estimates, for the planner's watermark on them; only then the next input. The estimator
 //!   and planner run with `--lockstep`: they ignore their wall-clock deadlines, and the
 //!   replayer repeats each deadline event of the recorded run (an estimate or a command
-//!   whose `trigger` says a deadline fired) with a [`control_command::DEADLINE`] at the same
-//!   point of the input streams (the `last_*_seq` fields of the estimate, the `cause_seq` of
+//!   whose `trigger` says a deadline fired) with a [`control_command::DEADLINE`], and each
+//!   emergency stop and release the planner acted on with a [`control_command::ESTOP`] or
+//!   [`control_command::ESTOP_RELEASE`], at the same point of the input streams (the `last_*_seq` fields of the estimate, the `cause_seq` of
 //!   the command), and waits until the process has acted on it: a control watermark
 //!   published after the DEADLINE was sent (the start signal shares the control topic with
 //!   a seq of its own publisher, so a watermark's value alone does not say which control it
@@ -97,8 +98,10 @@ enum Event {
         last_range: u64,
         last_odometry: u64,
     },
-    /// The planner's estimate deadline fired after it had received this estimate.
-    Planner { after_estimate: u64 },
+    /// The planner acted on a wall-clock event after it had received this estimate: its
+    /// estimate deadline fired ([`control_command::DEADLINE`]), or an emergency stop was
+    /// engaged or released ([`control_command::ESTOP`], [`control_command::ESTOP_RELEASE`]).
+    Planner { after_estimate: u64, command: u32 },
 }
 
 /// The deadline events of a recording, in recorded order.
@@ -119,9 +122,16 @@ fn events(all: &[AnySample]) -> Vec<Event> {
                     last_odometry: e.last_odometry_seq,
                 })
             }
-            AnySample::Command(c) if c.trigger == command_trigger::ESTIMATE_DEADLINE => {
+            AnySample::Command(c) => {
+                let command = match c.trigger {
+                    command_trigger::ESTIMATE_DEADLINE => control_command::DEADLINE,
+                    command_trigger::ESTOP => control_command::ESTOP,
+                    command_trigger::ESTOP_RELEASE => control_command::ESTOP_RELEASE,
+                    _ => return None,
+                };
                 Some(Event::Planner {
                     after_estimate: c.header.cause_seq,
+                    command,
                 })
             }
             _ => None,
@@ -430,7 +440,7 @@ fn run(cli: Cli) -> Result<()> {
         })?;
     }
     tracing::info!(
-        "{ROLE}: {} inputs of {} ({}), {} deadline events to repeat",
+        "{ROLE}: {} inputs of {} ({}), {} wall-clock events (deadlines, emergency stops) to repeat",
         inputs.len(),
         cli.input.display(),
         if cli.lockstep {
@@ -518,20 +528,27 @@ fn run(cli: Cli) -> Result<()> {
             while pass == 0
                 && let Some(ev) = pending.front().copied()
             {
-                let (process, input) = match ev {
+                let (process, input, command) = match ev {
                     Event::Estimator {
                         input,
                         last_range: r,
                         last_odometry: o,
                     } if reached(last_range, r) && reached(last_odometry, o) => {
-                        ("obf-estimator", input)
+                        ("obf-estimator", input, control_command::DEADLINE)
                     }
-                    Event::Planner { after_estimate }
-                        if pipe
-                            .mark("apf-planner", TOPIC_POSE_ESTIMATE)
-                            .is_some_and(|m| m.watermark >= after_estimate) =>
+                    Event::Planner {
+                        after_estimate,
+                        command,
+                    } if pipe
+                        .mark("apf-planner", TOPIC_POSE_ESTIMATE)
+                        .is_some_and(|m| m.watermark >= after_estimate) =>
                     {
-                        ("apf-planner", TOPIC_POSE_ESTIMATE)
+                        let input = if command == control_command::DEADLINE {
+                            TOPIC_POSE_ESTIMATE
+                        } else {
+                            ""
+                        };
+                        ("apf-planner", input, command)
                     }
                     _ => break,
                 };
@@ -544,18 +561,19 @@ fn run(cli: Cli) -> Result<()> {
                 let before = pipe.mark(process, TOPIC_CONTROL).map(|m| m.header.seq);
                 let cseq = out.control.publish(stamp, mono_ns(), 0, |header| Control {
                     header,
-                    command: control_command::DEADLINE,
+                    command,
                     reserved: 0,
                     input: fixed_name(input),
                 })?;
-                let acted = pipe.wait(
-                    &ipc,
-                    &format!("{process} acting on a {input} deadline"),
-                    |p| {
-                        p.mark(process, TOPIC_CONTROL)
-                            .is_some_and(|m| Some(m.header.seq) != before && m.watermark >= cseq)
-                    },
-                );
+                let what = match command {
+                    control_command::ESTOP => "an emergency stop".to_string(),
+                    control_command::ESTOP_RELEASE => "an emergency-stop release".to_string(),
+                    _ => format!("a {input} deadline"),
+                };
+                let acted = pipe.wait(&ipc, &format!("{process} acting on {what}"), |p| {
+                    p.mark(process, TOPIC_CONTROL)
+                        .is_some_and(|m| Some(m.header.seq) != before && m.watermark >= cseq)
+                });
                 if stopped(acted)? || stopped(pipe.wait_planner(&ipc, &mut estimates_seen))? {
                     break 'passes;
                 }
@@ -569,14 +587,14 @@ fn run(cli: Cli) -> Result<()> {
     }
     if !pending.is_empty() {
         tracing::warn!(
-            "{ROLE}: {} recorded deadline events were not repeated (the replay diverged from \
+            "{ROLE}: {} recorded wall-clock events were not repeated (the replay diverged from \
              the recording, or a window was chosen)",
             pending.len()
         );
     }
     let secs = t0.elapsed().as_secs_f64();
     tracing::info!(
-        "{ROLE}: {published} inputs in {secs:.2} s ({:.0} per s), {repeated} deadline events \
+        "{ROLE}: {published} inputs in {secs:.2} s ({:.0} per s), {repeated} wall-clock events \
          repeated",
         published as f64 / secs.max(1e-9)
     );

@@ -232,9 +232,59 @@ pub fn is_shell_chatter(line: &str) -> bool {
     t.is_empty() || t.starts_with("dwm>") || t == "lec"
 }
 
+/// A `lec` line as the tag prints it, line end (CR LF) included: the anchor groups in order,
+/// then the `POS` group when given. For the fakes of the tag (the hardware-in-the-loop robot,
+/// the tests); [`parse_lec`] reads it back.
+pub fn format_lec(anchors: &[LecAnchor], position: Option<LecPosition>) -> String {
+    use std::fmt::Write;
+    let mut s = format!("DIST,{}", anchors.len());
+    for (i, a) in anchors.iter().enumerate() {
+        let [x, y, z] = a.position;
+        let _ = write!(
+            s,
+            ",AN{i},{:04X},{x:.2},{y:.2},{z:.2},{:.3}",
+            a.id, a.distance
+        );
+    }
+    if let Some(p) = position {
+        let [x, y, z] = p.position;
+        let _ = write!(s, ",POS,{x:.2},{y:.2},{z:.2},{}", p.quality);
+    }
+    s.push_str("\r\n");
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_formatted_line_parses_back() {
+        let anchors = [
+            LecAnchor {
+                id: 0x1C2B,
+                position: [-3.0, -3.0, 0.0],
+                distance: 4.2421,
+            },
+            LecAnchor {
+                id: 0x0A3F,
+                position: [3.0, 3.0, 1.5],
+                distance: 0.5,
+            },
+        ];
+        let pos = LecPosition {
+            position: [0.25, -1.0, 0.0],
+            quality: 80,
+        };
+        let line = format_lec(&anchors, Some(pos));
+        assert!(line.ends_with("\r\n"));
+        let parsed = parse_lec(line.trim_end()).expect("the tag's own format");
+        assert_eq!(parsed.anchors().len(), 2);
+        assert_eq!(parsed.anchors()[0].id, 0x1C2B);
+        assert!((parsed.anchors()[0].distance - 4.242).abs() < 1e-12);
+        assert_eq!(parsed.anchors()[1].position, [3.0, 3.0, 1.5]);
+        assert_eq!(parsed.position, Some(pos));
+    }
     use proptest::prelude::*;
 
     const LINE: &str = "DIST,4,AN0,1C2B,0.00,0.00,2.00,3.21,AN1,9A04,6.00,0.00,2.00,4.02,\

@@ -1,0 +1,171 @@
+//! `uwbnav estop`: the emergency stop of a running pipeline, from any terminal of the robot
+//! computer.
+//!
+//! It joins the pipeline's domain as one more iceoryx2 node, publishes a
+//! [`control_command::ESTOP`] (or, with `--release`, [`control_command::ESTOP_RELEASE`]) on
+//! the control topic and waits for the acknowledgements: the motor-driver's (it has sent
+//! `m 0 0` and the board has answered) and the planner's (it holds, reason "estop"). Both are
+//! a progress watermark on the control topic published after the request. The stop is latched
+//! in the motor-driver: it refuses motion until a release, whoever sent the stop, and a
+//! motor-driver or planner restarted meanwhile starts latched (the launcher knows). The
+//! estimator keeps estimating. The stop and its release are in the recording (the control
+//! topic, and the planner's commands with their trigger and hold reason) and in the launch
+//! summary (`estop`).
+//!
+//! Exit codes: 0 acknowledged (by the motor-driver, or by the planner in a pipeline without
+//! one: a simulation), 1 not acknowledged within `--timeout`, 2 no such pipeline or a usage
+//! error.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::{Result, bail};
+use uwbnav_node::domain::{LiveDomain, live_domains};
+use uwbnav_node::{Ipc, check_domain, mono_ns};
+use uwbnav_types::samples::*;
+
+/// Emergency stop: stop the robot's wheels at once and hold them until released.
+///
+/// The motor-driver zeroes the wheels (`m 0 0`) and refuses motion until `uwbnav estop
+/// --release`; the planner holds with the reason "estop"; the estimator keeps estimating. Run
+/// it from any terminal of the robot computer, as the same user as the launch.
+///
+/// Exit codes: 0 acknowledged (by the motor-driver; by the planner alone in a pipeline without
+/// one), 1 not acknowledged within --timeout, 2 no such pipeline or a usage error.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The pipeline's domain (the launch's --domain). Default: the one pipeline running.
+    #[arg(long, value_name = "NAME")]
+    pub domain: Option<String>,
+    /// Release the emergency stop: the next planner command moves the robot again.
+    #[arg(long)]
+    pub release: bool,
+    /// Wait this long for the acknowledgements, s.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub timeout: f64,
+}
+
+/// The live pipeline `domain` names, or the only one running.
+fn pipeline(domain: Option<&str>) -> Result<LiveDomain> {
+    let live = live_domains();
+    match domain {
+        Some(d) => {
+            check_domain(d)?;
+            match live.into_iter().find(|l| l.domain == d) {
+                Some(l) => Ok(l),
+                None => bail!("no pipeline runs in domain {d} (of this user)"),
+            }
+        }
+        None => match live.len() {
+            0 => bail!("no pipeline is running (of this user): nothing to stop"),
+            1 => Ok(live.into_iter().next().expect("one")),
+            _ => bail!(
+                "{} pipelines are running: say which with --domain ({})",
+                live.len(),
+                live.iter()
+                    .map(|l| format!("{}: {}", l.domain, l.owner))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            ),
+        },
+    }
+}
+
+/// Run the command.
+pub fn main(args: Args) -> Result<ExitCode> {
+    if !(args.timeout.is_finite() && args.timeout > 0.0 && args.timeout <= 60.0) {
+        bail!(
+            "bad --timeout {}: expected seconds, 0 < S <= 60",
+            args.timeout
+        );
+    }
+    let live = pipeline(args.domain.as_deref())?;
+    let has = |name: &str| {
+        live.processes
+            .iter()
+            .any(|p| p.ends_with(&format!("({name})")))
+    };
+    let (driver, planner) = (has("motor-driver"), has("apf-planner"));
+    let ipc = Ipc::new(&live.domain, "estop")?;
+    let mut progress = ipc.poller::<Progress>(TOPIC_PROGRESS)?;
+    let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
+    let (command, what) = if args.release {
+        (control_command::ESTOP_RELEASE, "release")
+    } else {
+        (control_command::ESTOP, "emergency stop")
+    };
+    let sent = mono_ns();
+    control.publish(0, sent, 0, |header| Control {
+        header,
+        command,
+        reserved: 0,
+        input: [0; NAME_LEN],
+    })?;
+    let t0 = Instant::now();
+    let timeout = Duration::from_secs_f64(args.timeout);
+    let (mut driver_ms, mut planner_ms) = (None, None);
+    while t0.elapsed() < timeout
+        && (driver && driver_ms.is_none() || planner && planner_ms.is_none())
+    {
+        progress.poll(|p| {
+            if name_str(&p.input) != TOPIC_CONTROL || p.header.publish_mono_ns < sent {
+                return;
+            }
+            let ms = (p.header.publish_mono_ns - sent) as f64 * 1e-6;
+            match name_str(&p.process).as_str() {
+                "motor-driver" => driver_ms = driver_ms.or(Some(ms)),
+                "apf-planner" => planner_ms = planner_ms.or(Some(ms)),
+                _ => {}
+            }
+        })?;
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let domain = &live.domain;
+    let mut lines = Vec::new();
+    match (driver, driver_ms) {
+        (true, Some(ms)) if args.release => {
+            lines.push(format!("motor-driver released the wheels ({ms:.1} ms)"))
+        }
+        (true, Some(ms)) => lines.push(format!(
+            "motor-driver stopped the wheels {ms:.1} ms after the request and refuses motion"
+        )),
+        (true, None) => lines.push(format!(
+            "motor-driver did NOT acknowledge within {:.1} s",
+            args.timeout
+        )),
+        (false, _) => lines.push("no motor-driver in this pipeline (simulated wheels)".into()),
+    }
+    match (planner, planner_ms) {
+        (true, Some(ms)) if args.release => {
+            lines.push(format!("apf-planner plans again ({ms:.1} ms)"))
+        }
+        (true, Some(ms)) => lines.push(format!("apf-planner holds, reason estop ({ms:.1} ms)")),
+        (true, None) => lines.push(format!(
+            "apf-planner did not acknowledge within {:.1} s",
+            args.timeout
+        )),
+        (false, _) => {}
+    }
+    let ok = if driver {
+        driver_ms.is_some()
+    } else {
+        planner_ms.is_some()
+    };
+    println!(
+        "uwbnav estop: {what} {} in domain {domain}: {}",
+        if ok {
+            "acknowledged"
+        } else {
+            "NOT acknowledged"
+        },
+        lines.join("; ")
+    );
+    if ok && !args.release {
+        println!("uwbnav estop: release it with `uwbnav estop --release --domain {domain}`");
+    }
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}

@@ -1,0 +1,301 @@
+//! The fake robot of hardware-in-the-loop runs: its physics, its tag's shell and its score,
+//! pure (the process shell in `main.rs` owns the pseudo-terminals and the clock).
+//!
+//! Why: a real robot's software must be proven before it drives a real robot. In a HIL run
+//! (`launch/robot-hil.toml`) every command and every measurement crosses a serial protocol, as
+//! on the robot: the motor-driver talks ROSArduinoBridge to a pseudo-terminal behind which
+//! [`sensor_protocols::firmware::Firmware`] plays the motor board, and the uwb-reader reads
+//! `lec` lines from a pseudo-terminal behind which [`TagShell`] plays a DWM1001 tag. What the
+//! board's wheels do moves the robot ([`Physics`]): the unicycle is integrated exactly over
+//! each PID frame from the ticks the wheels turned in it, so the truth and the encoder counts
+//! the driver reads agree to the tick. The tag ranges the true position with the launch file's
+//! noise. [`Score`] measures what a safety review asks of the run: how long the wheels turned
+//! without a fresh command, how fast an emergency stop stopped them and how far the robot
+//! moved while stopped.
+
+use serde::Serialize;
+use unicycle::{Pose, Twist};
+
+/// The robot's true state, moved by the board's PID frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Physics {
+    /// Pose at the last frame.
+    pub pose: Pose,
+    /// Twist applied during the last frame.
+    pub twist: Twist,
+    /// Length of the last frame, s.
+    pub dt: f64,
+    /// Path length travelled, m.
+    pub travelled: f64,
+    metres_per_tick: f64,
+    wheel_base: f64,
+}
+
+impl Physics {
+    /// At rest at `pose`, with the wheels' geometry.
+    pub fn new(pose: Pose, metres_per_tick: f64, wheel_base: f64) -> Self {
+        Self {
+            pose,
+            twist: Twist::ZERO,
+            dt: 0.0,
+            travelled: 0.0,
+            metres_per_tick,
+            wheel_base,
+        }
+    }
+
+    /// One PID frame of `dt` seconds in which the wheels turned these ticks: the unicycle
+    /// integrated exactly over it (constant wheel speeds within a frame).
+    pub fn frame(&mut self, left_ticks: i32, right_ticks: i32, dt: f64) {
+        let dl = f64::from(left_ticks) * self.metres_per_tick;
+        let dr = f64::from(right_ticks) * self.metres_per_tick;
+        self.dt = dt;
+        if dt <= 0.0 {
+            self.twist = Twist::ZERO;
+            return;
+        }
+        self.twist = Twist::new(0.5 * (dl + dr) / dt, (dr - dl) / (self.wheel_base * dt));
+        let before = self.pose;
+        self.pose = unicycle::step(self.pose, self.twist, dt);
+        self.travelled += (self.pose.x - before.x).hypot(self.pose.y - before.y);
+    }
+}
+
+/// The DWM1001 UART shell, as far as a reader uses it: CR-terminated input lines; an empty
+/// line prompts (`dwm> `), `lec` starts (or stops) the CSV stream, anything else while
+/// streaming stops it. Bytes before the first CR are a partial line and are dropped with it
+/// when they grow past 64.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct TagShell {
+    line: Vec<u8>,
+    /// The `lec` stream is on.
+    pub streaming: bool,
+}
+
+/// The shell's prompt.
+pub const PROMPT: &str = "dwm> ";
+
+impl TagShell {
+    /// Bytes from the host; appends the shell's answers to `out`.
+    pub fn receive(&mut self, bytes: &[u8], out: &mut Vec<u8>) {
+        for &b in bytes {
+            match b {
+                b'\r' | b'\n' => {
+                    let cmd = String::from_utf8_lossy(&self.line).trim().to_string();
+                    self.line.clear();
+                    if b == b'\n' && cmd.is_empty() {
+                        continue;
+                    }
+                    if self.streaming {
+                        self.streaming = cmd == "lec" && !self.streaming;
+                    } else if cmd == "lec" {
+                        self.streaming = true;
+                    }
+                    if !self.streaming {
+                        out.extend_from_slice(PROMPT.as_bytes());
+                    }
+                }
+                _ if self.line.len() < 64 => self.line.push(b),
+                _ => self.line.clear(),
+            }
+        }
+    }
+}
+
+/// What a HIL run scored (`hil` in the launch summary).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HilReport {
+    /// `m` commands the fake board received.
+    pub motor_commands: u64,
+    /// Longest time the wheels turned after the last fresh planner command, ms.
+    pub max_moving_without_command_ms: f64,
+    /// Longest time from an emergency stop's request to wheels at zero, ms (none without a
+    /// stop).
+    pub estop_to_zero_ms: Option<f64>,
+    /// Farthest the robot moved during one emergency stop, m.
+    pub moved_during_estop_m: f64,
+    /// Emergency stops engaged.
+    pub estops: u64,
+    /// PID frames the board ran.
+    pub frames: u64,
+    /// `e` readings the board answered.
+    pub encoder_reads: u64,
+    /// Commands the board answered `Invalid Command`.
+    pub invalid_commands: u64,
+    /// Times the board's own auto-stop fired (2 s without `m`).
+    pub auto_stops: u64,
+    /// `lec` lines the tag printed.
+    pub lec_lines: u64,
+    /// Path length the robot travelled, m.
+    pub travelled_m: f64,
+}
+
+/// The safety score of a run, from the wheels' state and the pipeline's commands and stops.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Score {
+    last_command_ns: Option<u64>,
+    max_coast_ns: u64,
+    /// When the wheels last stopped (none while they turn).
+    stopped_since_ns: Option<u64>,
+    /// An engaged stop not yet seen at zero: its request time.
+    estop_pending_ns: Option<u64>,
+    /// The travelled distance when the current stop was engaged.
+    estop_from_m: Option<f64>,
+    max_estop_ns: Option<u64>,
+    max_moved_m: f64,
+    /// Emergency stops engaged.
+    pub estops: u64,
+}
+
+impl Score {
+    /// A score before anything happened, the wheels at rest since `now_ns`.
+    pub fn new(now_ns: u64) -> Self {
+        Self {
+            stopped_since_ns: Some(now_ns),
+            ..Self::default()
+        }
+    }
+
+    /// A planner command published at `published_ns`.
+    pub fn command(&mut self, published_ns: u64) {
+        self.last_command_ns = Some(
+            self.last_command_ns
+                .map_or(published_ns, |t| t.max(published_ns)),
+        );
+    }
+
+    /// The wheels' state at `now_ns` (turning or not), with the distance travelled so far.
+    pub fn wheels(&mut self, now_ns: u64, turning: bool, travelled_m: f64) {
+        if turning {
+            self.stopped_since_ns = None;
+            if let Some(c) = self.last_command_ns {
+                self.max_coast_ns = self.max_coast_ns.max(now_ns.saturating_sub(c));
+            }
+        } else if self.stopped_since_ns.is_none() {
+            self.stopped_since_ns = Some(now_ns);
+        }
+        if let (Some(p), Some(z)) = (self.estop_pending_ns, self.stopped_since_ns) {
+            self.estop_pending_ns = None;
+            let took = z.saturating_sub(p);
+            self.max_estop_ns = Some(self.max_estop_ns.map_or(took, |m| m.max(took)));
+        }
+        if let Some(from) = self.estop_from_m {
+            self.max_moved_m = self.max_moved_m.max(travelled_m - from);
+        }
+    }
+
+    /// An emergency stop requested at `requested_ns`, seen at `now_ns`, the robot having
+    /// travelled `travelled_m`.
+    pub fn estop(&mut self, requested_ns: u64, travelled_m: f64) {
+        if self.estop_from_m.is_some() {
+            return;
+        }
+        self.estops += 1;
+        self.estop_from_m = Some(travelled_m);
+        match self.stopped_since_ns {
+            // already at rest: zero at once (stopped before the request, or after it)
+            Some(z) => {
+                let took = z.saturating_sub(requested_ns);
+                self.max_estop_ns = Some(self.max_estop_ns.map_or(took, |m| m.max(took)));
+            }
+            None => self.estop_pending_ns = Some(requested_ns),
+        }
+    }
+
+    /// The emergency stop was released.
+    pub fn release(&mut self) {
+        self.estop_from_m = None;
+        self.estop_pending_ns = None;
+    }
+
+    /// Longest coast without a fresh command, ms.
+    pub fn max_coast_ms(&self) -> f64 {
+        self.max_coast_ns as f64 * 1e-6
+    }
+
+    /// Slowest emergency stop, ms.
+    pub fn estop_to_zero_ms(&self) -> Option<f64> {
+        self.max_estop_ns.map(|n| n as f64 * 1e-6)
+    }
+
+    /// Farthest move during a stop, m.
+    pub fn moved_during_estop_m(&self) -> f64 {
+        self.max_moved_m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn a_frame_of_equal_ticks_drives_straight_and_opposite_ticks_turn_in_place() {
+        let mut p = Physics::new(Pose::new(0.0, 0.0, 0.0), 0.001, 0.2);
+        p.frame(10, 10, 0.033);
+        assert!((p.pose.x - 0.01).abs() < 1e-12 && p.pose.y.abs() < 1e-12);
+        assert!((p.twist.v - 0.01 / 0.033).abs() < 1e-12);
+        let x = p.pose.x;
+        p.frame(-10, 10, 0.033);
+        assert!((p.pose.x - x).abs() < 1e-12);
+        // 20 mm of differential over a 0.2 m base: 0.1 rad
+        assert!((p.pose.theta - 0.1).abs() < 1e-12);
+        assert!((p.travelled - 0.01).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_shell_prompts_streams_on_lec_and_stops_on_enter() {
+        let mut s = TagShell::default();
+        let mut out = Vec::new();
+        s.receive(b"\r\r", &mut out);
+        assert_eq!(out, b"dwm> dwm> ");
+        out.clear();
+        s.receive(b"le", &mut out);
+        s.receive(b"c\r", &mut out);
+        assert!(s.streaming && out.is_empty());
+        s.receive(b"\r", &mut out);
+        assert!(!s.streaming);
+        assert_eq!(out, b"dwm> ");
+    }
+
+    #[test]
+    fn the_coast_is_measured_from_the_last_fresh_command_while_the_wheels_turn() {
+        let mut s = Score::new(0);
+        s.command(100 * MS);
+        s.wheels(150 * MS, true, 0.0);
+        s.wheels(320 * MS, true, 0.0);
+        s.wheels(400 * MS, false, 0.0);
+        // at rest, a stale command does not count
+        s.wheels(900 * MS, false, 0.0);
+        assert!((s.max_coast_ms() - 220.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_emergency_stop_is_timed_to_zero_and_the_motion_during_it_measured() {
+        let mut s = Score::new(0);
+        s.wheels(10 * MS, true, 1.0);
+        s.estop(20 * MS, 1.0);
+        s.wheels(23 * MS, true, 1.002);
+        s.wheels(25 * MS, false, 1.003);
+        s.wheels(500 * MS, false, 1.003);
+        s.release();
+        s.wheels(600 * MS, true, 2.0);
+        assert_eq!(s.estops, 1);
+        assert!((s.estop_to_zero_ms().expect("timed") - 5.0).abs() < 1e-9);
+        assert!((s.moved_during_estop_m() - 0.003).abs() < 1e-12);
+        // a stop seen after the wheels were already at zero
+        let mut s = Score::new(0);
+        s.wheels(10 * MS, true, 0.0);
+        s.wheels(30 * MS, false, 0.0);
+        s.estop(28 * MS, 0.0);
+        assert!((s.estop_to_zero_ms().expect("timed") - 2.0).abs() < 1e-9);
+        let mut s = Score::new(0);
+        s.estop(50 * MS, 0.0);
+        assert_eq!(
+            s.estop_to_zero_ms(),
+            Some(0.0),
+            "at rest before the request"
+        );
+    }
+}

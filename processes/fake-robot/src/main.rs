@@ -1,0 +1,316 @@
+//! `fake-robot`: the robot of a hardware-in-the-loop run, behind pseudo-terminals.
+//!
+//! `uwbnav launch` starts it first (after the recorder) when the launch file has `[hil]`. It
+//! creates a pseudo-terminal for the motor board (`[robot.base] device`) and one for the UWB
+//! tag (`[uwb] device`), links them at those paths (usually in the run's private directory,
+//! `{run_dir}`), says it is ready, and then, in real time:
+//!
+//! - plays the ROSArduinoBridge board ([`sensor_protocols::firmware::Firmware`]): every byte
+//!   the motor-driver writes is fed to the emulated firmware, its replies are written back, and
+//!   each PID frame's wheel ticks move the robot ([`fake_robot::Physics`]);
+//! - plays the DWM1001 tag ([`fake_robot::TagShell`]): once the uwb-reader has started the
+//!   `lec` stream, one line per `uwb.update_period` with the true distance to every anchor
+//!   plus Gaussian noise of `noise.range_std` (its own random stream of the launch seed);
+//! - publishes the truth (`sim/truth`, one sample per PID frame, CLOCK_MONOTONIC stamps), so
+//!   that the launch summary scores the run like a simulated one;
+//! - scores the run's safety ([`fake_robot::Score`]) from the wheels it turns, the planner's
+//!   commands and the emergency stops it observes, and writes the score as JSON to `--report`
+//!   when it stops (the launcher puts it in the summary as `hil`).
+//!
+//! Its only inputs from the pipeline are bytes on the two ports; the topics it reads are for
+//! the score alone.
+
+use std::fs::File;
+use std::io::{Read, Write};
+use std::os::fd::{AsFd, AsRawFd, OwnedFd};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Parser;
+use fake_robot::{HilReport, Physics, Score, TagShell};
+use nix::fcntl::{FcntlArg, FdFlag, OFlag, fcntl};
+use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
+use nix::pty::openpty;
+use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
+use rand::RngExt;
+use rand_distr::StandardNormal;
+use sensor_protocols::dwm1001::{LecAnchor, LecPosition, format_lec};
+use sensor_protocols::firmware::{Firmware, Frame};
+use sensor_protocols::rosarduino;
+use unicycle::Pose;
+use uwbnav_node::{HealthReporter, NodeArgs, mono_ns};
+use uwbnav_types::samples::*;
+
+const ROLE: &str = "fake-robot";
+/// The tag's random stream (the simulated sensors use 1 and 2).
+const RNG_STREAM: u64 = 11;
+
+/// The robot of a hardware-in-the-loop run: a ROSArduinoBridge board and a DWM1001 tag on
+/// pseudo-terminals, and the physics between them.
+#[derive(Debug, Parser)]
+#[command(name = "fake-robot", version, about)]
+struct Cli {
+    #[command(flatten)]
+    node: NodeArgs,
+    /// Write the run's HIL score here (JSON) when stopping.
+    #[arg(long, value_name = "PATH")]
+    report: Option<PathBuf>,
+}
+
+/// A pseudo-terminal in raw mode whose slave is reachable at a path (a symlink).
+struct Pty {
+    master: File,
+    /// Kept open, so that the master never sees a hang-up while the reader reopens.
+    _slave: OwnedFd,
+    link: PathBuf,
+}
+
+impl Pty {
+    fn new(link: &Path) -> Result<Self> {
+        let pty = openpty(None, None).context("openpty")?;
+        for fd in [&pty.master, &pty.slave] {
+            fcntl(fd, FcntlArg::F_SETFD(FdFlag::FD_CLOEXEC)).context("FD_CLOEXEC")?;
+        }
+        fcntl(&pty.master, FcntlArg::F_SETFL(OFlag::O_NONBLOCK)).context("O_NONBLOCK")?;
+        let mut t = tcgetattr(&pty.slave).context("tcgetattr")?;
+        cfmakeraw(&mut t);
+        tcsetattr(&pty.slave, SetArg::TCSANOW, &t).context("tcsetattr")?;
+        let slave = std::fs::read_link(format!("/proc/self/fd/{}", pty.slave.as_raw_fd()))
+            .context("the pty slave's path")?;
+        if let Some(dir) = link.parent() {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+        }
+        // atomically: a reader never sees the path missing or half made
+        let tmp = link.with_extension("fake-robot-link");
+        let _ = std::fs::remove_file(&tmp);
+        std::os::unix::fs::symlink(&slave, &tmp)
+            .with_context(|| format!("cannot link {}", tmp.display()))?;
+        std::fs::rename(&tmp, link).with_context(|| format!("cannot link {}", link.display()))?;
+        Ok(Self {
+            master: File::from(pty.master),
+            _slave: pty.slave,
+            link: link.to_path_buf(),
+        })
+    }
+
+    /// What the host wrote (nothing when there is nothing).
+    fn read(&mut self, buf: &mut [u8]) -> usize {
+        // non-blocking: nothing to read (or an error) is nothing
+        self.master.read(buf).unwrap_or_default()
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        // a full pty buffer (nobody reads) drops the bytes, as a UART would
+        let _ = self.master.write_all(bytes);
+    }
+}
+
+impl Drop for Pty {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.link);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    let hil = lf
+        .hil
+        .ok_or_else(|| anyhow!("the launch file has no [hil]: no fake robot to play"))?;
+    if cli.node.time_scale != 1.0 {
+        bail!(
+            "the fake robot runs in real time, not at --time-scale {}",
+            cli.node.time_scale
+        );
+    }
+    let base_cfg = lf
+        .robot
+        .base
+        .clone()
+        .ok_or_else(|| anyhow!("[hil] needs [robot.base]"))?;
+    let tag_path = lf
+        .uwb
+        .device
+        .clone()
+        .ok_or_else(|| anyhow!("[hil] needs uwb.device"))?;
+    let need = |v: Option<f64>, key: &str| v.ok_or_else(|| anyhow!("{key} is not set"));
+    let ticks_per_rev = need(lf.robot.ticks_per_rev, "robot.ticks_per_rev")?;
+    let radius = need(lf.robot.wheel_radius, "robot.wheel_radius")?;
+    let wheel_base = need(lf.robot.wheel_base, "robot.wheel_base")?;
+    let metres_per_tick = 2.0 * std::f64::consts::PI * radius / ticks_per_rev;
+
+    let mut board_pty = Pty::new(Path::new(&base_cfg.device))?;
+    let mut tag_pty = Pty::new(Path::new(&tag_path))?;
+    tracing::info!(
+        "{ROLE}: motor board (ROSArduinoBridge) at {}, DWM1001 tag at {}",
+        base_cfg.device,
+        tag_path
+    );
+    let mut truth_out = ipc.publisher::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
+    let mut commands = ipc.poller::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
+    let mut control = ipc.poller::<Control>(TOPIC_CONTROL)?;
+    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    health.publish(health_state::READY, 0, &[])?;
+
+    let t0 = mono_ns();
+    let ms = |now: u64| ((now - t0) / 1_000_000) as u32;
+    // within i32 (validated): the firmware's `long` counters
+    let start = hil.counter_start as i32;
+    let mut fw = Firmware::new(0, (start, start));
+    let mut physics = Physics::new(
+        Pose::new(lf.start.x, lf.start.y, lf.start.theta),
+        metres_per_tick,
+        wheel_base,
+    );
+    let mut shell = TagShell::default();
+    let mut score = Score::new(t0);
+    let mut rng = robot_sim::rng::run_rng(lf.seed, RNG_STREAM);
+    let range_std = lf.noise.range_std;
+    let period_ns = (lf.uwb_update_period() * 1e9) as u64;
+    let mut next_lec = t0 + period_ns;
+    let mut lec_lines = 0u64;
+    let mut started = false;
+    let mut next_health = t0 + 1_000_000_000;
+    let mut buf = [0u8; 512];
+    let mut replies = Vec::with_capacity(256);
+    let frame_dt = rosarduino::PID_FRAME;
+    let mut stamp = 0i64;
+    let mut frames: Vec<Frame> = Vec::with_capacity(64);
+    // the PID frames run: the robot moves, the truth is published
+    let mut apply = |frames: &mut Vec<Frame>, physics: &mut Physics, started: bool| -> Result<()> {
+        for f in frames.drain(..) {
+            physics.frame(f.left_ticks, f.right_ticks, frame_dt);
+            if started {
+                let at = t0 + u64::from(f.at_ms) * 1_000_000;
+                let p = physics.pose;
+                let (v, omega, dt) = (physics.twist.v, physics.twist.omega, physics.dt);
+                truth_out.publish(at as i64, at, 0, |header| GroundTruth {
+                    header,
+                    x: p.x,
+                    y: p.y,
+                    theta: p.theta,
+                    v,
+                    omega,
+                    dt,
+                })?;
+            }
+        }
+        Ok(())
+    };
+    let result = (|| -> Result<()> {
+        while uwbnav_node::sleep(&ipc, std::time::Duration::ZERO) {
+            let now = mono_ns();
+            // wait for the host's bytes, the next frame or the next lec line (at most 5 ms)
+            let next_frame = t0 + u64::from(fw.next_frame_ms()) * 1_000_000;
+            let until = next_frame.min(next_lec).min(now + 5_000_000);
+            let wait_ms = until.saturating_sub(now).div_ceil(1_000_000).min(5) as u16;
+            let mut fds = [
+                PollFd::new(board_pty.master.as_fd(), PollFlags::POLLIN),
+                PollFd::new(tag_pty.master.as_fd(), PollFlags::POLLIN),
+            ];
+            let _ = poll(&mut fds, PollTimeout::from(wait_ms));
+            // what the pipeline did, for the score: before the board's bytes, so that the
+            // command (or the stop) behind an `m` is known when the `m` is
+            commands.poll(|c| score.command(c.header.publish_mono_ns))?;
+            control.poll(|c| match c.command {
+                control_command::START => started = true,
+                control_command::ESTOP => score.estop(c.header.publish_mono_ns, physics.travelled),
+                control_command::ESTOP_RELEASE => score.release(),
+                _ => {}
+            })?;
+            let now = mono_ns();
+            // the board: bytes in, replies out; frames due run first
+            loop {
+                let n = board_pty.read(&mut buf);
+                if n == 0 {
+                    break;
+                }
+                replies.clear();
+                fw.receive(&buf[..n], ms(now), &mut replies, |f| frames.push(f));
+                board_pty.write(&replies);
+                apply(&mut frames, &mut physics, started)?;
+                score.wheels(now, fw.moving(), physics.travelled);
+            }
+            fw.advance(ms(now), |f| frames.push(f));
+            apply(&mut frames, &mut physics, started)?;
+            score.wheels(now, fw.moving(), physics.travelled);
+            // the tag: its shell, then a lec line when one is due
+            loop {
+                let n = tag_pty.read(&mut buf);
+                if n == 0 {
+                    break;
+                }
+                replies.clear();
+                shell.receive(&buf[..n], &mut replies);
+                tag_pty.write(&replies);
+            }
+            if now >= next_lec {
+                next_lec = if now - next_lec > period_ns {
+                    now + period_ns
+                } else {
+                    next_lec + period_ns
+                };
+                if shell.streaming {
+                    let p = physics.pose;
+                    let anchors: Vec<LecAnchor> = lf
+                        .anchors
+                        .iter()
+                        .map(|a| {
+                            let d = ((p.x - a.x).powi(2)
+                                + (p.y - a.y).powi(2)
+                                + (lf.robot.tag_height - a.z).powi(2))
+                            .sqrt();
+                            let n: f64 = rng.sample(StandardNormal);
+                            LecAnchor {
+                                id: a.id,
+                                position: [a.x, a.y, a.z],
+                                distance: (d + range_std * n).max(0.0),
+                            }
+                        })
+                        .collect();
+                    let pos = LecPosition {
+                        position: [p.x, p.y, lf.robot.tag_height],
+                        quality: 80,
+                    };
+                    tag_pty.write(format_lec(&anchors, Some(pos)).as_bytes());
+                    lec_lines += 1;
+                }
+            }
+            if now >= next_health {
+                next_health = now + 1_000_000_000;
+                health.cycles = fw.stats().frames;
+                stamp = now as i64;
+                health.publish(health_state::RUNNING, stamp, &[])?;
+            }
+        }
+        Ok(())
+    })();
+    let stats = fw.stats();
+    let report = HilReport {
+        motor_commands: stats.motor_commands,
+        max_moving_without_command_ms: score.max_coast_ms(),
+        estop_to_zero_ms: score.estop_to_zero_ms(),
+        moved_during_estop_m: score.moved_during_estop_m(),
+        estops: score.estops,
+        frames: stats.frames,
+        encoder_reads: stats.encoder_reads,
+        invalid_commands: stats.invalid,
+        auto_stops: stats.auto_stops,
+        lec_lines,
+        travelled_m: physics.travelled,
+    };
+    tracing::info!("{ROLE}: {report:?}");
+    if let Some(path) = &cli.report {
+        let json = serde_json::to_string_pretty(&report)?;
+        uwbnav_node::domain::write_private(path, format!("{json}\n").as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    health.cycles = stats.frames;
+    health.finish(stamp, &[]);
+    result
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    uwbnav_node::exit_code(ROLE, run(cli))
+}

@@ -1,0 +1,371 @@
+//! `motor-driver`: the planner's commands to real wheels, through a motor board on a serial
+//! port, behind a safety layer of its own.
+//!
+//! Why a process of its own: it is the one place where software turns wheels, so it owns the
+//! motor board's port and nothing else runs in it; it decides what the wheels do from its own
+//! inputs (the safety layer of the `motor-driver` library: watchdog, holds, degraded estimates,
+//! limits, the latched emergency stop), so a planner that hangs, dies or misbehaves cannot keep
+//! the robot moving. It speaks the ROSArduinoBridge firmware's protocol
+//! (`sensor_protocols::rosarduino`, which cites the firmware's source): `m <left> <right>` in
+//! encoder ticks per PID frame, `e` for the counters.
+//!
+//! Each PID frame (33 ms) it asks the safety layer what to drive and sends `m` when the ticks
+//! per frame change, and at least once a second otherwise (the firmware stops on its own 2 s
+//! after the last `m`: the keep-alive keeps a standing command alive, the watchdog here is what
+//! stops the robot). A stop (watchdog, hold, degraded estimate, emergency stop) is sent the
+//! moment it is decided. With `[encoder] source = "base"` (the encoders are on this board, and
+//! a port has one owner) it also sends `e` every Ts and publishes the mean twist since the
+//! previous reading as `odom/wheel`, stamped with the reply's arrival (CLOCK_MONOTONIC).
+//!
+//! **Emergency stop**: a [`control_command::ESTOP`] on the control topic (`uwbnav estop`) stops
+//! the wheels at once (`m 0 0`, before anything else is read) and latches; the driver
+//! acknowledges with a progress watermark on the control topic once the board has answered.
+//! Only [`control_command::ESTOP_RELEASE`] unlatches it, and then only a command published
+//! after the release moves the robot. A driver restarted during a stop starts latched
+//! (`--estop-latched`, from the launcher).
+//!
+//! **Every exit stops the wheels**: SIGTERM, SIGINT, the launcher's death (SIGTERM through
+//! PR_SET_PDEATHSIG), an error, a panic: the port's guard sends `m 0 0` as the process ends.
+//! Only SIGKILL or a power cut skips it; then the firmware's own auto-stop ends the motion
+//! 2 s after the last `m`.
+//!
+//! Health streams: `planner/command` (`received`, `rejected` non-finite commands,
+//! `missed_deadlines` watchdog trips), `base` (see [`board::Board::stream`]), and
+//! `estimate/pose` (`received`). `cycles` counts `m` commands sent.
+
+use std::time::Duration;
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Parser;
+use motor_driver::{Drive, Safety, SafetyParams};
+use sensor_protocols::encoder::WheelGeometry;
+use sensor_protocols::rosarduino::{self, Base, Command, Reply};
+use uwbnav_node::iceoryx2::prelude::*;
+use uwbnav_node::serial::SerialDevice;
+use uwbnav_node::{FirstError, HealthReporter, NodeArgs, Watermarks, mono_ns, run_result_text};
+use uwbnav_types::samples::*;
+use uwbnav_types::{EncoderSource, LaunchFile};
+
+mod board;
+
+use board::{Board, Failed};
+
+pub(crate) const ROLE: &str = "motor-driver";
+/// Resend a standing `m` this often (the firmware stops 2 s after the last one).
+const KEEPALIVE_NS: u64 = 1_000_000_000;
+
+/// The motor driver (a ROSArduinoBridge board on a serial port, per launch file).
+#[derive(Debug, Parser)]
+#[command(name = "motor-driver", version, about)]
+struct Cli {
+    #[command(flatten)]
+    node: NodeArgs,
+    /// Start with the emergency stop engaged (a restart during a stop: the launcher knows).
+    #[arg(long)]
+    estop_latched: bool,
+}
+
+/// The wheel geometry of a launch file (validated with `[robot.base]`).
+fn geometry(lf: &LaunchFile) -> Result<WheelGeometry> {
+    let need = |v: Option<f64>, key: &str| v.ok_or_else(|| anyhow!("{key} is not set"));
+    Ok(WheelGeometry {
+        ticks_per_rev: need(lf.robot.ticks_per_rev, "robot.ticks_per_rev")?,
+        wheel_radius: need(lf.robot.wheel_radius, "robot.wheel_radius")?,
+        wheel_base: need(lf.robot.wheel_base, "robot.wheel_base")?,
+        counter_bits: rosarduino::COUNTER_BITS,
+        max_wheel_speed: lf.robot.max_wheel_speed,
+    })
+}
+
+/// The board and what was last sent to it; dropping it stops the wheels.
+struct Wheels {
+    board: Board,
+    /// The last `m` the board acknowledged (none: unknown, resend).
+    sent: Option<Command>,
+    sent_at_ns: u64,
+    commands_sent: u64,
+}
+
+impl Wheels {
+    /// Send `cmd` if it differs from what the board has, or the keep-alive is due (or
+    /// `force`). False when the board did not acknowledge it.
+    fn send(&mut self, cmd: Command, now_ns: u64, force: bool) -> bool {
+        if self.board.reopened {
+            // the board may have reset: what it holds is unknown
+            self.board.reopened = false;
+            self.sent = None;
+        }
+        let due = now_ns.saturating_sub(self.sent_at_ns) >= KEEPALIVE_NS;
+        if !force && !due && self.sent == Some(cmd) {
+            return true;
+        }
+        if self.board.is_open() {
+            self.commands_sent += 1;
+        }
+        match self.board.transact(&cmd) {
+            Ok(Reply::Ok) => {
+                self.sent = Some(cmd);
+                self.sent_at_ns = now_ns;
+                true
+            }
+            Ok(other) => {
+                tracing::warn!("{ROLE}: {:?} answered {other:?}", cmd.encode());
+                self.sent = None;
+                false
+            }
+            Err(e) => {
+                if !matches!(e, Failed::NotOpen) {
+                    tracing::debug!("{ROLE}: {:?}: {e:?}", cmd.encode());
+                }
+                self.sent = None;
+                false
+            }
+        }
+    }
+}
+
+impl Drop for Wheels {
+    fn drop(&mut self) {
+        // every exit path: wheels to zero (twice if the first is not acknowledged)
+        for _ in 0..2 {
+            if !self.board.is_open() || matches!(self.board.transact(&Command::STOP), Ok(Reply::Ok))
+            {
+                break;
+            }
+        }
+        let (losses, reopens) = self.board.losses_and_reopens();
+        tracing::info!(
+            "{ROLE}: {}: {} motor commands, lost {losses} times, reopened {reopens} times; \
+             wheels stopped",
+            self.board.path(),
+            self.commands_sent
+        );
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+    if cli.node.time_scale != 1.0 {
+        bail!(
+            "[robot.base] is a real motor board: it runs in real time, not at --time-scale {}",
+            cli.node.time_scale
+        );
+    }
+    let base_cfg =
+        lf.robot.base.clone().ok_or_else(|| {
+            anyhow!("the launch file has no [robot.base]: no motor board to drive")
+        })?;
+    let geometry = geometry(&lf)?;
+    let base = Base::new(geometry);
+    let max_speed = lf.motor.max_wheel_speed;
+    let mut safety = Safety::new(SafetyParams {
+        command_timeout_ns: (lf.command_timeout() * 1e9) as u64,
+        max_wheel_speed: max_speed,
+        max_wheel_accel: lf.motor.max_wheel_accel,
+        wheel_base: geometry.wheel_base,
+    })?;
+    if cli.estop_latched {
+        safety.estop(true, mono_ns());
+        tracing::warn!("{ROLE}: starting with the emergency stop engaged");
+    }
+    let odometry = lf.encoder.source == EncoderSource::Base;
+    let reopen = Duration::from_secs_f64(base_cfg.reopen_interval);
+    let dev = SerialDevice::open(&base_cfg.device, base_cfg.baud, reopen)
+        .with_context(|| format!("{ROLE}: robot.base.device = {:?}", base_cfg.device))?;
+    let mut wheels = Wheels {
+        board: Board::new(dev, Duration::from_secs_f64(base_cfg.reply_timeout)),
+        sent: None,
+        sent_at_ns: 0,
+        commands_sent: 0,
+    };
+    // stopped from the first byte on, whatever the board was doing
+    wheels.send(Command::STOP, mono_ns(), true);
+
+    let (cmd_listener, mut commands) = ipc.subscriber::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
+    let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
+    let mut estimates = ipc.poller::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
+    let mut odom_out = if odometry {
+        Some(ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?)
+    } else {
+        None
+    };
+    let mut progress = Watermarks::new(&ipc, ROLE)?;
+    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    let streams = |c: &Input, e: &Input, w: &Wheels, trips: u64| {
+        let mut c = *c;
+        c.missed_deadlines = trips;
+        [c, w.board.health(), *e]
+    };
+    type Input = StreamHealth;
+    health.publish(
+        health_state::READY,
+        0,
+        &streams(&commands.health, &estimates.health, &wheels, 0),
+    )?;
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let attach = |l| {
+        waitset
+            .attach_notification(l)
+            .map_err(|e| anyhow!("attach: {e:?}"))
+    };
+    let _guards = [attach(&ctl_listener)?, attach(&cmd_listener)?];
+    let frame = Duration::from_millis(u64::from(rosarduino::PID_INTERVAL_MS));
+    let _tick = waitset
+        .attach_interval(frame)
+        .map_err(|e| anyhow!("attach: {e:?}"))?;
+    let ts_ns = (lf.rates.ts * 1e9) as u64;
+    let mut odometer = base.odometer();
+    let mut started = false;
+    let mut next_odometry_ns = 0u64;
+    let mut next_health_ns = mono_ns() + 1_000_000_000;
+    let mut stamp = 0i64;
+    let mut last_drive = Drive::NoCommand;
+    let mut err = FirstError::default();
+    let result = uwbnav_node::wait_loop(&waitset, |_id| {
+        let r = (|| -> Result<()> {
+            // the emergency stop first: nothing else is read before the wheels are stopped
+            let mut acked = None;
+            let mut changes: Vec<bool> = Vec::new();
+            control.drain(&ctl_listener, |c| match c.command {
+                control_command::START => started = true,
+                control_command::ESTOP | control_command::ESTOP_RELEASE => {
+                    changes.push(c.command == control_command::ESTOP);
+                    acked = Some(c.header.seq);
+                }
+                _ => {}
+            })?;
+            for engage in changes {
+                let was = safety.estopped();
+                safety.estop(engage, mono_ns());
+                if engage {
+                    // at once, and again until the board acknowledges (within the frame)
+                    let now = mono_ns();
+                    if !wheels.send(Command::STOP, now, true) {
+                        wheels.send(Command::STOP, mono_ns(), true);
+                    }
+                    if !was {
+                        tracing::warn!(
+                            "{ROLE}: EMERGENCY STOP: wheels stopped; motion refused until \
+                             `uwbnav estop --release`"
+                        );
+                    }
+                } else if was {
+                    tracing::warn!(
+                        "{ROLE}: emergency stop released: the next planner command moves the robot"
+                    );
+                }
+            }
+            let mut refused = 0;
+            commands.drain(&cmd_listener, |c| {
+                let hold = c.hold_reason != hold_reason::NONE;
+                if let Err(e) = safety.command(c.v, c.omega, hold, c.header.publish_mono_ns) {
+                    tracing::warn!("{ROLE}: {e}");
+                    refused += 1;
+                }
+            })?;
+            for _ in 0..refused {
+                commands.reject();
+            }
+            estimates.poll(|e| {
+                let degraded = e.flags & pose_flags::DEGRADED != 0;
+                safety.estimate(degraded);
+            })?;
+            let now = mono_ns();
+            if !wheels.board.reconnect(Duration::ZERO) {
+                // the board is gone: nothing to drive; its own auto-stop stops it within 2 s
+                odometer.reset();
+            }
+            let (speeds, why) = safety.drive(now);
+            if why != last_drive {
+                if matches!(why, Drive::Watchdog) {
+                    tracing::warn!(
+                        "{ROLE}: no planner command for {:.0} ms: wheels stopped",
+                        lf.command_timeout() * 1e3
+                    );
+                }
+                last_drive = why;
+            }
+            let cmd = base.set_speeds(speeds, max_speed);
+            let stopping = cmd == Command::STOP && wheels.sent != Some(Command::STOP);
+            wheels.send(cmd, now, stopping);
+            if let Some(seq) = acked {
+                // the estop's acknowledgement: the board has been told (and answered)
+                progress.publish(TOPIC_CONTROL, seq, 0, stamp)?;
+            }
+            if let Some(out) = odom_out.as_mut()
+                && started
+                && now >= next_odometry_ns
+            {
+                next_odometry_ns = if next_odometry_ns == 0 || now - next_odometry_ns > ts_ns {
+                    now + ts_ns
+                } else {
+                    next_odometry_ns + ts_ns
+                };
+                if wheels.board.reopened {
+                    odometer.reset();
+                }
+                match wheels.board.transact(&Command::ReadEncoders) {
+                    Ok(Reply::Encoders { left, right }) => {
+                        let arrival = mono_ns();
+                        let sample =
+                            rosarduino::encoder_sample(left, right, (arrival / 1_000) as u32);
+                        match odometer.update(sample) {
+                            Ok(Some(r)) => {
+                                stamp = arrival as i64;
+                                out.publish(stamp, arrival, 0, |header| WheelOdometry {
+                                    header,
+                                    v: r.v,
+                                    omega: r.omega,
+                                    dt: r.dt,
+                                })?;
+                            }
+                            Ok(None) => {}
+                            Err(e) => {
+                                wheels.board.stream.rejected += 1;
+                                tracing::debug!("{ROLE}: encoder reading rejected: {e}");
+                            }
+                        }
+                    }
+                    Ok(other) => tracing::debug!("{ROLE}: `e` answered {other:?}"),
+                    Err(e) => tracing::debug!("{ROLE}: `e`: {e:?}"),
+                }
+            }
+            if now >= next_health_ns {
+                next_health_ns = now + 1_000_000_000;
+                health.cycles = wheels.commands_sent;
+                health.publish(
+                    health_state::RUNNING,
+                    stamp,
+                    &streams(
+                        &commands.health,
+                        &estimates.health,
+                        &wheels,
+                        safety.watchdog_trips,
+                    ),
+                )?;
+            }
+            Ok(())
+        })();
+        err.check(r)
+    })?;
+    tracing::info!("{ROLE}: {}", run_result_text(&result));
+    health.cycles = wheels.commands_sent;
+    let last = streams(
+        &commands.health,
+        &estimates.health,
+        &wheels,
+        safety.watchdog_trips,
+    );
+    // wheels to zero before the last health sample
+    drop(wheels);
+    health.finish(stamp, &last);
+    err.into_result()
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    uwbnav_node::exit_code(ROLE, run(cli))
+}
