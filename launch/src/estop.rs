@@ -12,6 +12,9 @@
 //! topic, and the planner's commands with their trigger and hold reason) and in the launch
 //! summary (`estop`).
 //!
+//! A sample lives in its publisher's shared memory, so the command stays [`LINGER`] after
+//! the acknowledgements: every observer that polls (the launcher, the recorder) reads it.
+//!
 //! Exit codes: 0 acknowledged (by the motor-driver, or by the planner in a pipeline without
 //! one: a simulation), 1 not acknowledged within `--timeout`, 2 no such pipeline or a usage
 //! error.
@@ -23,6 +26,9 @@ use anyhow::{Result, bail};
 use uwbnav_node::domain::{LiveDomain, live_domains};
 use uwbnav_node::{Ipc, check_domain, mono_ns};
 use uwbnav_types::samples::*;
+
+/// How long the request stays published after its acknowledgements.
+const LINGER: Duration = Duration::from_millis(250);
 
 /// Emergency stop: stop the robot's wheels at once and hold them until released.
 ///
@@ -120,6 +126,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
         })?;
         std::thread::sleep(Duration::from_millis(1));
     }
+    // a sample lives in its publisher's shared memory: stay, so that every observer that
+    // polls (the launcher, the recorder, a HIL fake robot; every few ms) reads it too
+    std::thread::sleep(LINGER);
+    drop(control);
     let domain = &live.domain;
     let mut lines = Vec::new();
     match (driver, driver_ms) {

@@ -22,11 +22,17 @@
 //! writer's own error once, retires the recorder, and exits 3 at the goal
 //! ([`EXIT_RECORDING_INCOMPLETE`]); so does a recorder that keeps dying.
 //!
-//! A launch file with real sensors (`[uwb] source = "dwm1001"`, `[encoder] source = "serial"`)
-//! runs without robot-sim: the readers stamp with CLOCK_MONOTONIC and start publishing at the
-//! start signal, `--duration` counts real seconds, there is no truth (no RMSE) and no "stuck"
-//! end (a silent device shows as deadline misses). Before anything starts, every serial
-//! device the file names must exist: a missing one is named with its key.
+//! A launch file with real sensors (`[uwb] source = "dwm1001"`, `[encoder] source = "serial"`
+//! or `"base"`) runs without robot-sim: the readers stamp with CLOCK_MONOTONIC and start
+//! publishing at the start signal, `--duration` counts real seconds, there is no truth (no
+//! RMSE) and no "stuck" end (a silent device shows as deadline misses). With `[robot.base]`
+//! the motor-driver runs (and, with `source = "base"`, publishes the odometry instead of an
+//! encoder-reader). Before anything starts, the launcher prints which process owns which
+//! device, and every serial device the file names must exist: a missing one is named with its
+//! key. With `[hil]` the fake-robot starts first (after the recorder) and creates those
+//! devices; its truth scores the run and its safety score is the summary's `hil`. The
+//! launcher follows the emergency stops on the control topic (`estop` in the summary) and
+//! restarts a motor-driver or planner during one with `--estop-latched`.
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::IsTerminal;

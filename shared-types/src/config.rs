@@ -1977,7 +1977,10 @@ mod tests {
     fn a_motor_board_owns_its_port_and_drives_real_wheels_only() {
         let lf = LaunchFile::from_toml_str(&with_base(""), "x.toml").unwrap();
         let b = lf.robot.base.as_ref().unwrap();
-        assert_eq!((b.protocol, b.baud), (BaseProtocol::RosArduinoBridge, 57_600));
+        assert_eq!(
+            (b.protocol, b.baud),
+            (BaseProtocol::RosArduinoBridge, 57_600)
+        );
         assert_eq!(lf.encoder.source, EncoderSource::Base);
         // 2 Ts by default
         assert!((lf.command_timeout() - 0.2).abs() < 1e-12);

@@ -124,6 +124,21 @@ impl FakePort {
         }
     }
 
+    /// The next command the reader sent: its bytes up to and including the CR that ends it;
+    /// none within `timeout` (or while unplugged).
+    pub fn next_command(&mut self, timeout: Duration) -> Option<Vec<u8>> {
+        let t0 = Instant::now();
+        loop {
+            if let Some(i) = self.received.iter().position(|&b| b == b'\r') {
+                return Some(self.received.drain(..=i).collect());
+            }
+            if t0.elapsed() > timeout || self.pair.is_none() {
+                return None;
+            }
+            self.drain(Duration::from_millis(5));
+        }
+    }
+
     /// The device disappears: its link goes (as udev removes a `/dev/serial/by-id/` link),
     /// then both ends of the pty close. (The link must not keep pointing at the freed
     /// `/dev/pts/N`: the next pty the system makes may get that number.)
@@ -139,6 +154,21 @@ impl FakePort {
     /// The device comes back: a new pty behind the same link.
     pub fn plug(&mut self) {
         self.pair = Some(new_pair(&self.link));
+    }
+}
+
+impl Drop for FakePort {
+    /// The link goes with the device: a process still trying to reopen it must not find the
+    /// next pty the system makes under the same `/dev/pts/N`.
+    fn drop(&mut self) {
+        // (the directory may be gone already: nothing to do then)
+        if self.pair.take().is_some() && self.link.exists() {
+            let tmp = self.link.with_extension("tmp-link");
+            let _ = std::fs::remove_file(&tmp);
+            if std::os::unix::fs::symlink("/nonexistent/unplugged", &tmp).is_ok() {
+                let _ = std::fs::rename(&tmp, &self.link);
+            }
+        }
     }
 }
 

@@ -613,7 +613,7 @@ fn the_robot_launch_file_fails_naming_the_missing_serial_device() {
         "{e}"
     );
     assert!(!e.contains("panicked"), "{e}");
-    // and with the tag there but not the encoder board, the board is named
+    // and with the tag there but not the motor board, the board is named
     let dir = scratch("robot-missing");
     let fake = FakePort::new(&dir.join("tag"));
     let text = std::fs::read_to_string(
@@ -621,13 +621,13 @@ fn the_robot_launch_file_fails_naming_the_missing_serial_device() {
     )
     .unwrap()
     .replace("/dev/ttyACM0", &fake.link().display().to_string())
-    .replace("/dev/ttyUSB0", "/dev/serial/by-id/no-such-encoder");
+    .replace("/dev/ttyUSB0", "/dev/serial/by-id/no-such-board");
     let lf = dir.join("robot.toml");
     std::fs::write(&lf, text).unwrap();
     let o = run(uwbnav().arg("launch").arg(&lf).arg("--no-record"));
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     assert!(
-        stderr(&o).contains("key `encoder.device`: the serial device /dev/serial/by-id/no-such-encoder does not exist"),
+        stderr(&o).contains("key `robot.base.device`: the serial device /dev/serial/by-id/no-such-board does not exist"),
         "{}",
         show(&o)
     );

@@ -95,7 +95,10 @@ impl SerialDevice {
                         self.reopens += 1;
                         return ReadEvent::Reopened;
                     }
-                    Err(_) => self.next_attempt = now + self.reopen_interval,
+                    Err(e) => {
+                        tracing::debug!("cannot reopen {}: {e}", self.path);
+                        self.next_attempt = now + self.reopen_interval;
+                    }
                 }
             }
             std::thread::sleep(timeout.min(self.next_attempt.saturating_duration_since(now)));
