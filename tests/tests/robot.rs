@@ -566,3 +566,17 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
     assert!(cmd.received >= 40 && cmd.missed_deadlines >= 1, "{cmd:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_hil_launch_runs_in_real_time_only() {
+    let o = run(uwbnav().args([
+        "launch",
+        "launch/robot-hil.toml",
+        "--no-record",
+        "--time-scale",
+        "10",
+    ]));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(stderr(&o).contains("real time"), "{}", show(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", show(&o));
+}
