@@ -12,10 +12,7 @@ use std::os::fd::{AsFd, OwnedFd};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use nix::fcntl::{FcntlArg, FdFlag, fcntl};
 use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
-use nix::pty::openpty;
-use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
 
 /// CLOCK_MONOTONIC now, ns: the pipeline time of the real-sensor readers.
 pub fn mono_ns() -> i64 {
@@ -38,27 +35,11 @@ pub struct FakePort {
 }
 
 fn new_pair(link: &Path) -> Pair {
-    let pty = openpty(None, None).expect("openpty");
-    // not inherited by the processes the test starts: closing them here must hang up the pty
-    for fd in [&pty.master, &pty.slave] {
-        fcntl(fd, FcntlArg::F_SETFD(FdFlag::FD_CLOEXEC)).expect("FD_CLOEXEC");
-    }
-    let mut t = tcgetattr(&pty.slave).expect("tcgetattr");
-    cfmakeraw(&mut t);
-    tcsetattr(&pty.slave, SetArg::TCSANOW, &t).expect("tcsetattr");
-    let slave_path = std::fs::read_link(format!(
-        "/proc/self/fd/{}",
-        std::os::fd::AsRawFd::as_raw_fd(&pty.slave)
-    ))
-    .expect("the pty slave's path");
-    // repoint the link atomically: a reader never sees it missing
-    let tmp = link.with_extension("tmp-link");
-    let _ = std::fs::remove_file(&tmp);
-    std::os::unix::fs::symlink(&slave_path, &tmp).expect("symlink");
-    std::fs::rename(&tmp, link).expect("rename the symlink");
+    // not inherited by the processes the test starts: closing them here hangs up the pty
+    let (master, slave) = uwbnav_node::serial::pty_at(link).expect("a pty behind the link");
     Pair {
-        master: File::from(pty.master),
-        _slave: pty.slave,
+        master: File::from(master),
+        _slave: slave,
     }
 }
 

@@ -33,18 +33,6 @@ use crate::ROLE;
 /// Longest wait of one read.
 const POLL: Duration = Duration::from_millis(10);
 
-/// The wheel geometry of a launch file (validated: present and positive with this source).
-fn geometry(lf: &LaunchFile) -> Result<WheelGeometry> {
-    let need = |v: Option<f64>, key: &str| v.ok_or_else(|| anyhow!("{key} is not set"));
-    Ok(WheelGeometry {
-        ticks_per_rev: need(lf.robot.ticks_per_rev, "robot.ticks_per_rev")?,
-        wheel_radius: need(lf.robot.wheel_radius, "robot.wheel_radius")?,
-        wheel_base: need(lf.robot.wheel_base, "robot.wheel_base")?,
-        counter_bits: lf.encoder.counter_bits,
-        max_wheel_speed: lf.robot.max_wheel_speed,
-    })
-}
-
 /// Run the `serial` source until a stop request.
 pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
     if time_scale != 1.0 {
@@ -57,7 +45,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
         .device
         .as_deref()
         .ok_or_else(|| anyhow!("encoder.device is not set"))?;
-    let mut odometer = Odometer::new(geometry(lf)?);
+    let mut odometer = Odometer::new(WheelGeometry::of_launch_file(lf, lf.encoder.counter_bits)?);
     let reopen = Duration::from_secs_f64(lf.encoder.reopen_interval);
     let mut dev = SerialDevice::open(path, lf.encoder.baud, reopen)
         .with_context(|| format!("{ROLE}: encoder.device = {path:?}"))?;

@@ -22,19 +22,18 @@
 
 use std::fs::File;
 use std::io::{Read, Write};
-use std::os::fd::{AsFd, AsRawFd, OwnedFd};
+use std::os::fd::{AsFd, OwnedFd};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
 use fake_robot::{HilReport, Physics, Score, TagShell};
-use nix::fcntl::{FcntlArg, FdFlag, OFlag, fcntl};
+use nix::fcntl::{FcntlArg, OFlag, fcntl};
 use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
-use nix::pty::openpty;
-use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
 use rand::RngExt;
 use rand_distr::StandardNormal;
 use sensor_protocols::dwm1001::{LecAnchor, LecPosition, format_lec};
+use sensor_protocols::encoder::WheelGeometry;
 use sensor_protocols::firmware::{Firmware, Frame};
 use sensor_protocols::rosarduino;
 use unicycle::Pose;
@@ -67,29 +66,15 @@ struct Pty {
 
 impl Pty {
     fn new(link: &Path) -> Result<Self> {
-        let pty = openpty(None, None).context("openpty")?;
-        for fd in [&pty.master, &pty.slave] {
-            fcntl(fd, FcntlArg::F_SETFD(FdFlag::FD_CLOEXEC)).context("FD_CLOEXEC")?;
-        }
-        fcntl(&pty.master, FcntlArg::F_SETFL(OFlag::O_NONBLOCK)).context("O_NONBLOCK")?;
-        let mut t = tcgetattr(&pty.slave).context("tcgetattr")?;
-        cfmakeraw(&mut t);
-        tcsetattr(&pty.slave, SetArg::TCSANOW, &t).context("tcsetattr")?;
-        let slave = std::fs::read_link(format!("/proc/self/fd/{}", pty.slave.as_raw_fd()))
-            .context("the pty slave's path")?;
         if let Some(dir) = link.parent() {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
         }
-        // atomically: a reader never sees the path missing or half made
-        let tmp = link.with_extension("fake-robot-link");
-        let _ = std::fs::remove_file(&tmp);
-        std::os::unix::fs::symlink(&slave, &tmp)
-            .with_context(|| format!("cannot link {}", tmp.display()))?;
-        std::fs::rename(&tmp, link).with_context(|| format!("cannot link {}", link.display()))?;
+        let (master, slave) = uwbnav_node::serial::pty_at(link)?;
+        fcntl(&master, FcntlArg::F_SETFL(OFlag::O_NONBLOCK)).context("O_NONBLOCK")?;
         Ok(Self {
-            master: File::from(pty.master),
-            _slave: pty.slave,
+            master: File::from(master),
+            _slave: slave,
             link: link.to_path_buf(),
         })
     }
@@ -133,11 +118,7 @@ fn run(cli: Cli) -> Result<()> {
         .device
         .clone()
         .ok_or_else(|| anyhow!("[hil] needs uwb.device"))?;
-    let need = |v: Option<f64>, key: &str| v.ok_or_else(|| anyhow!("{key} is not set"));
-    let ticks_per_rev = need(lf.robot.ticks_per_rev, "robot.ticks_per_rev")?;
-    let radius = need(lf.robot.wheel_radius, "robot.wheel_radius")?;
-    let wheel_base = need(lf.robot.wheel_base, "robot.wheel_base")?;
-    let metres_per_tick = 2.0 * std::f64::consts::PI * radius / ticks_per_rev;
+    let geometry = WheelGeometry::of_launch_file(&lf, rosarduino::COUNTER_BITS)?;
 
     let mut board_pty = Pty::new(Path::new(&base_cfg.device))?;
     let mut tag_pty = Pty::new(Path::new(&tag_path))?;
@@ -159,8 +140,8 @@ fn run(cli: Cli) -> Result<()> {
     let mut fw = Firmware::new(0, (start, start));
     let mut physics = Physics::new(
         Pose::new(lf.start.x, lf.start.y, lf.start.theta),
-        metres_per_tick,
-        wheel_base,
+        geometry.metres_per_tick(),
+        geometry.wheel_base,
     );
     let mut shell = TagShell::default();
     let mut score = Score::new(t0);

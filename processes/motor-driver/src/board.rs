@@ -199,9 +199,4 @@ impl Board {
             }
         }
     }
-
-    /// The `base` health stream.
-    pub fn health(&self) -> StreamHealth {
-        self.stream
-    }
 }

@@ -43,8 +43,8 @@ use sensor_protocols::rosarduino::{self, Base, Command, Reply};
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::serial::SerialDevice;
 use uwbnav_node::{FirstError, HealthReporter, NodeArgs, Watermarks, mono_ns, run_result_text};
+use uwbnav_types::EncoderSource;
 use uwbnav_types::samples::*;
-use uwbnav_types::{EncoderSource, LaunchFile};
 
 mod board;
 
@@ -63,18 +63,6 @@ struct Cli {
     /// Start with the emergency stop engaged (a restart during a stop: the launcher knows).
     #[arg(long)]
     estop_latched: bool,
-}
-
-/// The wheel geometry of a launch file (validated with `[robot.base]`).
-fn geometry(lf: &LaunchFile) -> Result<WheelGeometry> {
-    let need = |v: Option<f64>, key: &str| v.ok_or_else(|| anyhow!("{key} is not set"));
-    Ok(WheelGeometry {
-        ticks_per_rev: need(lf.robot.ticks_per_rev, "robot.ticks_per_rev")?,
-        wheel_radius: need(lf.robot.wheel_radius, "robot.wheel_radius")?,
-        wheel_base: need(lf.robot.wheel_base, "robot.wheel_base")?,
-        counter_bits: rosarduino::COUNTER_BITS,
-        max_wheel_speed: lf.robot.max_wheel_speed,
-    })
 }
 
 /// The board and what was last sent to it; dropping it stops the wheels.
@@ -155,7 +143,7 @@ fn run(cli: Cli) -> Result<()> {
         lf.robot.base.clone().ok_or_else(|| {
             anyhow!("the launch file has no [robot.base]: no motor board to drive")
         })?;
-    let geometry = geometry(&lf)?;
+    let geometry = WheelGeometry::of_launch_file(&lf, rosarduino::COUNTER_BITS)?;
     let base = Base::new(geometry);
     let max_speed = lf.motor.max_wheel_speed;
     let mut safety = Safety::new(SafetyParams {
@@ -194,7 +182,7 @@ fn run(cli: Cli) -> Result<()> {
     let streams = |c: &Input, e: &Input, w: &Wheels, trips: u64| {
         let mut c = *c;
         c.missed_deadlines = trips;
-        [c, w.board.health(), *e]
+        [c, w.board.stream, *e]
     };
     type Input = StreamHealth;
     health.publish(

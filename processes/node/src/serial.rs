@@ -142,3 +142,29 @@ impl SerialDevice {
         }
     }
 }
+
+/// A pseudo-terminal in raw mode whose slave is reachable at `link` (a symlink, replaced
+/// atomically: a reader never finds the path missing or half made), both ends close-on-exec:
+/// `(master, slave)`. The fake devices of hardware-in-the-loop runs and of the tests stand
+/// behind such links; keeping the slave open spares the master a hang-up while a reader
+/// reopens.
+pub fn pty_at(link: &std::path::Path) -> Result<(std::os::fd::OwnedFd, std::os::fd::OwnedFd)> {
+    use nix::fcntl::{FcntlArg, FdFlag, fcntl};
+    use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
+    use std::os::fd::AsRawFd;
+    let pty = nix::pty::openpty(None, None).context("openpty")?;
+    for fd in [&pty.master, &pty.slave] {
+        fcntl(fd, FcntlArg::F_SETFD(FdFlag::FD_CLOEXEC)).context("FD_CLOEXEC")?;
+    }
+    let mut t = tcgetattr(&pty.slave).context("tcgetattr")?;
+    cfmakeraw(&mut t);
+    tcsetattr(&pty.slave, SetArg::TCSANOW, &t).context("tcsetattr")?;
+    let slave = std::fs::read_link(format!("/proc/self/fd/{}", pty.slave.as_raw_fd()))
+        .context("the pty slave's path")?;
+    let tmp = link.with_extension("tmp-link");
+    let _ = std::fs::remove_file(&tmp);
+    std::os::unix::fs::symlink(&slave, &tmp)
+        .with_context(|| format!("cannot link {}", tmp.display()))?;
+    std::fs::rename(&tmp, link).with_context(|| format!("cannot link {}", link.display()))?;
+    Ok((pty.master, pty.slave))
+}

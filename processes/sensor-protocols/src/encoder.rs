@@ -128,7 +128,28 @@ impl WheelGeometry {
     pub fn metres_per_tick(&self) -> f64 {
         2.0 * std::f64::consts::PI * self.wheel_radius / self.ticks_per_rev
     }
+
+    /// The geometry of a launch file's `[robot]` (validated there: present and positive
+    /// wherever wheels are read or driven), with counters `counter_bits` wide.
+    pub fn of_launch_file(
+        lf: &uwbnav_types::LaunchFile,
+        counter_bits: u32,
+    ) -> Result<Self, MissingKey> {
+        let need = |v: Option<f64>, key: &'static str| v.ok_or(MissingKey(key));
+        Ok(Self {
+            ticks_per_rev: need(lf.robot.ticks_per_rev, "robot.ticks_per_rev")?,
+            wheel_radius: need(lf.robot.wheel_radius, "robot.wheel_radius")?,
+            wheel_base: need(lf.robot.wheel_base, "robot.wheel_base")?,
+            counter_bits,
+            max_wheel_speed: lf.robot.max_wheel_speed,
+        })
+    }
 }
+
+/// A wheel-geometry key the launch file does not set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("{0} is not set")]
+pub struct MissingKey(pub &'static str);
 
 /// Mean forward and turn rate over the interval between two samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
