@@ -501,8 +501,10 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
             (0..=big_l).contains(&l) && (0..=big_r).contains(&r),
             "{t}: m {l} {r}"
         );
+        // the wheels' speeds are 0.16 : 0.24 = 2 : 3 exactly; each is rounded to a whole
+        // tick per frame, so 3l - 2r is off by at most 3/2 + 2/2
         assert!(
-            (l * big_r - r * big_l).abs() <= (big_l + big_r) / 2 + 1,
+            (3 * l - 2 * r).abs() <= 2,
             "{t}: m {l} {r} is not the command's curvature"
         );
     }
