@@ -1,5 +1,5 @@
-//! `uwbnav evaluate FILE.mcap`: how well ObF, EKF and plain least squares localise on a
-//! recording with ground truth (an `uwbnav import` of real data, or a simulated launch).
+//! `uwbnav evaluate FILE.mcap`: how well ObF, EKF and plain least squares (Gauss-Newton, and
+//! the closed form it starts from) localise on a recording with ground truth (an `uwbnav import` of real data, or a simulated launch).
 //!
 //! The shell reads the recording and its launch file; `uwbnav_dataset::recorded` replays
 //! the inputs in lockstep through the estimators, cut into epochs as the estimator process
@@ -19,11 +19,15 @@ use uwbnav_types::LaunchFile;
 
 /// Evaluate ObF, EKF and least squares on a recording with ground truth.
 ///
-/// Reports each estimator's position RMSE against the truth (`sim/truth`, interpolated to
+/// The estimators run as the pipeline's would on the recording: with its odometry, or on
+/// ranges alone when it has none (`estimator.odometry = "none"`, the EKF then with a
+/// constant-velocity model). Least squares is unweighted, per epoch: `ls` by Gauss-Newton,
+/// `ls_closed_form` the closed form with the first anchor as reference. Reports each
+/// estimator's position RMSE against the truth (`sim/truth`, interpolated to
 /// the estimate stamps) and its coverage (share of epochs with a fix), for the recording's
 /// configuration and with TDMA alignment on and off, the per-anchor bias calibration from the
 /// static start, and an innovation gate. JSON (`--json`): `rmse_xy_m` and `coverage` (objects
-/// with `obf`, `ekf`, `ls`), `epochs`, `calibration`, `variants`. A truncated recording is
+/// with `obf`, `ekf`, `ls`, `ls_closed_form`), `epochs`, `calibration`, `variants`. A truncated recording is
 /// evaluated up to where it stops (with a note); a damaged one (a chunk whose CRC does not
 /// match, a record past its bounds: a hole in the data) is refused, naming each damaged
 /// record, unless --allow-damaged.
@@ -188,17 +192,26 @@ pub fn main(args: Args) -> Result<ExitCode> {
         None => println!("calibration     none (no static start in the truth)"),
     }
     println!(
-        "{:<44} {:>17} {:>17} {:>17}",
-        "position RMSE, m (coverage)", "ObF", "EKF", "LS"
+        "odometry        {}",
+        if lf.uses_odometry() {
+            "wheel (EKF: unicycle)"
+        } else {
+            "none: ranges alone (EKF: constant velocity)"
+        }
+    );
+    println!(
+        "{:<44} {:>17} {:>17} {:>17} {:>17}",
+        "position RMSE, m (coverage)", "ObF", "EKF", "LS (G-N)", "LS closed form"
     );
     for v in &variants {
         let cell = |rmse: f64, cov: f64| format!("{rmse:.4} ({:.0} %)", 100.0 * cov);
         println!(
-            "{:<44} {:>17} {:>17} {:>17}",
+            "{:<44} {:>17} {:>17} {:>17} {:>17}",
             v.variant.name,
             cell(v.rmse_xy_m.obf, v.coverage.obf),
             cell(v.rmse_xy_m.ekf, v.coverage.ekf),
-            cell(v.rmse_xy_m.ls, v.coverage.ls)
+            cell(v.rmse_xy_m.ls, v.coverage.ls),
+            cell(v.rmse_xy_m.ls_closed_form, v.coverage.ls_closed_form)
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -239,8 +239,8 @@ pub fn main(args: Args) -> Result<ExitCode> {
         im.ranges.len(),
         im.epochs,
         im.odometry.len(),
-        if im.odometry_synthesised {
-            " (none in the input: zero twists at the epochs)"
+        if im.no_odometry {
+            " (none in the input: the estimators run on ranges alone, odometry = \"none\")"
         } else {
             ""
         },

@@ -57,7 +57,8 @@ pub use crate::procs::ProcessReport;
 use crate::procs::{self, Proc, Spec};
 use crate::scenario;
 
-/// The processes of a simulated run, in start order.
+/// The processes of a simulated run, in start order (without the encoder-reader when the
+/// estimators use no odometry, `estimator.odometry = "none"`).
 pub const ROLES: [&str; 5] = [
     "robot-sim",
     "uwb-reader",
@@ -471,7 +472,14 @@ fn run(
         });
     }
     let real = !lf.is_simulated();
-    let roles: Vec<&'static str> = if real { real_roles(lf) } else { ROLES.to_vec() };
+    let roles: Vec<&'static str> = if real {
+        real_roles(lf)
+    } else {
+        ROLES
+            .into_iter()
+            .filter(|r| *r != "encoder-reader" || lf.uses_odometry())
+            .collect()
+    };
     let hil_report = scratch.join("hil-report.json");
     for role in roles {
         let extra = if role == "fake-robot" {

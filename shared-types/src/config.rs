@@ -59,6 +59,7 @@
 //! | `estimator.max_odometry_speed` | 0 < max_odometry_speed ≤ 10 m/s |  |
 //! | `estimator.max_odometry_rate` | 0 < max_odometry_rate ≤ 50 rad/s |  |
 //! | `estimator.gate_sigma` | 0 < gate_sigma ≤ 100 σ |  |
+//! | `estimator.accel_std` | 0 < accel_std ≤ 100 m/s²/√Hz | the constant-velocity EKF's random acceleration |
 //! | `robot.tag_height` | -10000 ≤ tag_height ≤ 10000 m |  |
 //! | `robot.wheel_radius` | 0 < wheel_radius ≤ 10 m |  |
 //! | `robot.wheel_base` | 0 < wheel_base ≤ 10 m |  |
@@ -476,6 +477,33 @@ pub struct EstimatorConfig {
     /// range whose normalised innovation exceeds it.
     #[serde(default)]
     pub gate_sigma: Option<f64>,
+    /// Whether the estimators use wheel odometry. `none`: no process publishes `odom/wheel`
+    /// (no encoder-reader runs), an epoch does not wait for odometry, and the EKF runs a
+    /// constant-velocity model instead of the unicycle driven by odometry. `uwbnav import`
+    /// writes `none` for data without odometry.
+    #[serde(default)]
+    pub odometry: OdometryUse,
+    /// The constant-velocity EKF's white-noise acceleration (used with `odometry = "none"`):
+    /// its power spectral density is `accel_std²` (m²/s³), so over one second the velocity
+    /// random-walks by `accel_std` m/s. The default, 1, suits a walking person and a small
+    /// robot (manoeuvres of about 1 m/s² at 1 m/s).
+    #[serde(default = "default_accel_std")]
+    pub accel_std: f64,
+}
+
+/// Whether the estimators use wheel odometry (`estimator.odometry`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum OdometryUse {
+    /// Wheel odometry on `odom/wheel` (simulated, an encoder board, the motor board).
+    #[default]
+    Wheel,
+    /// Ranges only: no odometry exists.
+    None,
+}
+
+fn default_accel_std() -> f64 {
+    1.0
 }
 
 fn default_true() -> bool {
@@ -504,6 +532,8 @@ impl Default for EstimatorConfig {
             max_odometry_rate: default_max_odometry_rate(),
             align_tdma: true,
             gate_sigma: None,
+            odometry: OdometryUse::default(),
+            accel_std: default_accel_std(),
         }
     }
 }
@@ -1252,6 +1282,8 @@ pub const BOUNDS: &[Bound] = bounds![
     "estimator.max_odometry_rate": 0 < v <= 50, "rad/s",
         one(|l| Some(l.estimator.max_odometry_rate));
     "estimator.gate_sigma": 0 < v <= 100, "σ", one(|l| l.estimator.gate_sigma);
+    "estimator.accel_std": 0 < v <= 100, "m/s²/√Hz", one(|l| Some(l.estimator.accel_std)),
+        "the constant-velocity EKF's random acceleration";
     "robot.tag_height":  -10_000 <= v <= 10_000, "m", one(|l| Some(l.robot.tag_height));
     "robot.wheel_radius": 0 < v <= 10, "m", one(|l| l.robot.wheel_radius);
     "robot.wheel_base":  0 < v <= 10, "m", one(|l| l.robot.wheel_base);
@@ -1501,6 +1533,14 @@ impl LaunchFile {
                  differences and the wheel geometry",
             )?;
         }
+        if e.source == EncoderSource::Serial && self.estimator.odometry == OdometryUse::None {
+            return Err(bad(
+                "estimator.odometry",
+                "\"none\" runs the estimators on ranges alone, but encoder.source = \"serial\" \
+                 names an encoder board to read: drop one of the two"
+                    .into(),
+            ));
+        }
         if e.source == EncoderSource::Base && self.robot.base.is_none() {
             return Err(bad(
                 "encoder.source",
@@ -1577,6 +1617,11 @@ impl LaunchFile {
             ));
         }
         Ok(())
+    }
+
+    /// The estimators use wheel odometry (`estimator.odometry = "wheel"`).
+    pub fn uses_odometry(&self) -> bool {
+        self.estimator.odometry == OdometryUse::Wheel
     }
 
     /// Every source is simulated: `uwbnav launch` runs robot-sim and simulated time.
@@ -2015,6 +2060,27 @@ mod tests {
         assert!(e.to_string().contains("spike"), "{e}");
         let e = err(&with_base("protocol2 = 1\n"));
         assert!(e.to_string().contains("protocol2"), "{e}");
+    }
+
+    #[test]
+    fn ranges_only_estimation_is_a_key_and_refuses_an_encoder_board() {
+        let lf = LaunchFile::from_toml_str(
+            &format!("{GOOD}[estimator]\nodometry = \"none\"\naccel_std = 0.5\n"),
+            "x.toml",
+        )
+        .unwrap();
+        assert!(!lf.uses_odometry());
+        assert_eq!(lf.estimator.accel_std, 0.5);
+        let lf = LaunchFile::from_toml_str(GOOD, "x.toml").unwrap();
+        assert!(lf.uses_odometry());
+        assert_eq!(lf.estimator.accel_std, 1.0);
+        let e = err(&format!("{GOOD}{ROBOT}")
+            .replace("[encoder]", "[estimator]\nodometry = \"none\"\n[encoder]"));
+        assert_eq!(e.key(), Some("estimator.odometry"), "{e}");
+        let e = err(&format!("{GOOD}[estimator]\naccel_std = 0.0\n"));
+        assert_eq!(e.key(), Some("estimator.accel_std"), "{e}");
+        let e = err(&format!("{GOOD}[estimator]\nodometry = \"wheels\"\n"));
+        assert!(e.to_string().contains("wheels"), "{e}");
     }
 
     #[test]

@@ -23,7 +23,7 @@ pub const MAX_ANCHORS: usize = 16;
 pub use config::{
     AlphaSchedule, AnchorConfig, BaseConfig, BaseProtocol, ConfigError, EncoderConfig,
     EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig, HeadingMode, HilConfig, LaunchFile,
-    MotorConfig, NoiseConfig, PipelineConfig, PlannerConfig, Potential, ProcessRtConfig,
-    RangingMode, RatesConfig, RobotConfig, StartConfig, UnknownAnchors, UwbConfig, UwbSource,
-    WakeStrategy,
+    MotorConfig, NoiseConfig, OdometryUse, PipelineConfig, PlannerConfig, Potential,
+    ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig, UnknownAnchors, UwbConfig,
+    UwbSource, WakeStrategy,
 };

@@ -342,3 +342,55 @@ fn bad_arguments_are_refused_clearly() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("/nonexistent.toml"), "{}", stderr(&o));
 }
+
+/// Ranges alone (`estimator.odometry = "none"`): the launch starts no encoder-reader, nothing
+/// publishes `odom/wheel`, every estimate is cut from a complete sweep without waiting for
+/// odometry (none is flagged stale), and the constant-velocity EKF brings the robot to the
+/// goal.
+#[test]
+fn a_launch_without_odometry_runs_no_encoder_reader_and_reaches_the_goal() {
+    let dir = scratch("no-odometry");
+    let text = std::fs::read_to_string(tdma_fig4(&dir)).unwrap();
+    let file = dir.join("fig4-ranges-only.toml");
+    assert!(text.contains("kind = \"obf\"\n"), "{text}");
+    let text = text.replace("kind = \"obf\"\n", "kind = \"ekf\"\nodometry = \"none\"\n");
+    std::fs::write(&file, text).unwrap();
+    let (json, rec) = (dir.join("s.json"), dir.join("r.mcap"));
+    let d = domain("n");
+    let o = run(uwbnav()
+        .arg("launch")
+        .arg(&file)
+        .args(["--time-scale", "10", "--seed", "3", "--domain", &d])
+        .arg("--record")
+        .arg(&rec)
+        .arg("--summary-json")
+        .arg(&json));
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let s = read_json(&json);
+    assert_eq!(s["goal_reached"], true, "{s}");
+    let roles: Vec<&str> = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap_or(""))
+        .collect();
+    assert!(!roles.contains(&"encoder-reader"), "{roles:?}");
+    assert!(roles.contains(&"obf-estimator"), "{roles:?}");
+    let all =
+        uwbnav_recording::channels::samples(&uwbnav_recording::read_file(&rec).unwrap()).unwrap();
+    use uwbnav_recording::channels::AnySample;
+    assert!(!all.iter().any(|s| matches!(s, AnySample::Odometry(_))));
+    let est: Vec<_> = all
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Estimate(e) => Some(*e),
+            _ => None,
+        })
+        .collect();
+    assert!(est.len() > 20, "{} estimates", est.len());
+    let stale = uwbnav_types::samples::pose_flags::ODOMETRY_STALE;
+    assert!(
+        est.iter().all(|e| e.flags & stale == 0),
+        "an estimate waited for odometry"
+    );
+}

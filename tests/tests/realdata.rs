@@ -1,6 +1,7 @@
 //! Real data as a user brings it in: `uwbnav import` of the TU Chemnitz indoor UWB dataset
 //! (CC BY-SA 4.0, © 2017-2023 Tim Pfeifer, read in place from `../shared/datasets/`) and of
-//! generic CSV files, `uwbnav replay --lockstep` of the imported recording, `uwbnav evaluate`.
+//! generic CSV files (with odometry, and ranges alone), `uwbnav replay --lockstep` of the
+//! imported recording, `uwbnav evaluate`.
 
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
@@ -95,7 +96,8 @@ fn the_real_dataset_imports_replays_and_evaluates_and_the_obf_beats_least_square
         e["rmse_xy_m"]["ekf"].as_f64().unwrap(),
     );
     assert!(obf <= ls, "ObF {obf} m vs LS {ls} m");
-    assert!(obf < 0.3 && ekf < 0.5, "{e}");
+    assert!(ekf <= ls, "EKF {ekf} m vs LS {ls} m");
+    assert!(obf < 0.3 && ekf < 0.3, "{e}");
     for k in ["obf", "ekf", "ls"] {
         assert!(e["coverage"][k].as_f64().unwrap() > 0.9, "{e}");
     }
@@ -124,12 +126,13 @@ fn the_real_dataset_imports_replays_and_evaluates_and_the_obf_beats_least_square
             .map_or("none".to_string(), |g| format!("{g}σ"));
         let r = &v["rmse_xy_m"];
         let row = format!(
-            "| {} | {} | {gate} | {:.3} | {:.3} | {:.3} |",
+            "| {} | {} | {gate} | {:.3} | {:.3} | {:.3} | {:.3} |",
             on(v["align_tdma"].as_bool().unwrap()),
             on(v["bias_calibrated"].as_bool().unwrap()),
             r["obf"].as_f64().unwrap(),
             r["ekf"].as_f64().unwrap(),
-            r["ls"].as_f64().unwrap()
+            r["ls"].as_f64().unwrap(),
+            r["ls_closed_form"].as_f64().unwrap()
         );
         let shown = !(v["align_tdma"] == false && v["gate_sigma"].is_number());
         assert!(
@@ -263,4 +266,143 @@ fn csv_files_import_with_wheel_speeds_and_bad_files_are_named() {
     let o = run(uwbnav().arg("evaluate").arg(dir.join("a.csv")));
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     assert!(!stderr(&o).contains("panicked"), "{}", show(&o));
+}
+
+/// A ranges-only figure eight, as `../shared/checks/ranges_only_data.py` makes them: 4 corner
+/// anchors of a 10 m room ranged together at 10 Hz with σ = 0.1 m, up to about 1 m/s, no
+/// odometry. The EKF (constant velocity) beats per-epoch Gauss-Newton least squares by the
+/// issue's margin, the ObF is level with it, Gauss-Newton beats the closed form; and the
+/// pipeline runs the estimator evaluate runs: a lockstep replay with the EKF publishes
+/// evaluate's estimates bit for bit.
+#[test]
+fn ranges_alone_import_without_odometry_and_the_filters_beat_least_squares() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let dir = scratch("ranges-only");
+    let anchors = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)];
+    let mut a = String::from("anchor_id,x_m,y_m\n");
+    for (id, (x, y)) in anchors.iter().enumerate() {
+        a.push_str(&format!("{id},{x},{y}\n"));
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
+    let noise = Normal::new(0.0, 0.1).unwrap();
+    let (mut r, mut t) = (
+        String::from("t_s,anchor_id,range_m\n"),
+        String::from("t_s,x_m,y_m,theta_rad\n"),
+    );
+    let w = 2.0 * std::f64::consts::PI / 30.0;
+    for k in 0..600 {
+        let ts = k as f64 * 0.1;
+        let (x, y) = (5.0 + 3.5 * (w * ts).sin(), 5.0 + 3.0 * (2.0 * w * ts).sin());
+        let th = (6.0 * w * (2.0 * w * ts).cos()).atan2(3.5 * w * (w * ts).cos());
+        for (id, (ax, ay)) in anchors.iter().enumerate() {
+            let d = (x - ax).hypot(y - ay) + noise.sample(&mut rng);
+            r.push_str(&format!("{ts:.3},{id},{d:.4}\n"));
+        }
+        t.push_str(&format!("{ts:.3},{x:.5},{y:.5},{th:.5}\n"));
+    }
+    for (name, text) in [("a.csv", &a), ("r.csv", &r), ("t.csv", &t)] {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+    let rec = dir.join("ro.mcap");
+    let o = run(uwbnav()
+        .args(["import", "--format", "csv", "--ranges"])
+        .arg(dir.join("r.csv"))
+        .arg("--anchors")
+        .arg(dir.join("a.csv"))
+        .arg("--truth")
+        .arg(dir.join("t.csv"))
+        .arg("-o")
+        .arg(&rec));
+    assert!(o.status.success(), "{}", show(&o));
+    assert!(stdout(&o).contains("ranges alone"), "{}", show(&o));
+    // no odometry at all, and the launch file says so
+    let file = uwbnav_recording::read_file(&rec).unwrap();
+    let all = samples(&file).unwrap();
+    assert!(!all.iter().any(|s| matches!(s, AnySample::Odometry(_))));
+    let text = file.metadata("uwbnav").unwrap()["launch_file"].clone();
+    let lf = uwbnav_types::LaunchFile::from_toml_str(&text, "recorded").unwrap();
+    assert!(!lf.uses_odometry(), "{text}");
+
+    let e = evaluate(&rec);
+    let m = |k: &str| e["rmse_xy_m"][k].as_f64().unwrap();
+    let (ekf, obf, ls, closed) = (m("ekf"), m("obf"), m("ls"), m("ls_closed_form"));
+    assert!(
+        ekf <= 0.85 * ls,
+        "EKF {ekf} m vs Gauss-Newton LS {ls} m: {e}"
+    );
+    assert!(
+        obf <= 1.02 * ls,
+        "ObF {obf} m vs Gauss-Newton LS {ls} m: {e}"
+    );
+    assert!(
+        ls < closed,
+        "Gauss-Newton {ls} m vs the closed form {closed} m"
+    );
+    for k in ["obf", "ekf", "ls", "ls_closed_form"] {
+        assert!(e["coverage"][k].as_f64().unwrap() > 0.99, "{e}");
+    }
+
+    // the pipeline's EKF is evaluate's, estimate for estimate, bit for bit
+    let ekf_launch = dir.join("ekf.toml");
+    std::fs::write(
+        &ekf_launch,
+        text.replace("kind = \"obf\"", "kind = \"ekf\""),
+    )
+    .unwrap();
+    let again = dir.join("replay.mcap");
+    let o = run(uwbnav()
+        .arg("replay")
+        .arg(&rec)
+        .args([
+            "--lockstep",
+            "--domain",
+            &format!("ro{}", std::process::id()),
+        ])
+        .arg("--launch")
+        .arg(&ekf_launch)
+        .arg("--record")
+        .arg(&again));
+    assert!(o.status.success(), "{}", show(&o));
+    let inputs: Vec<uwbnav_dataset::recorded::Input> = all
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Range(r) => Some(uwbnav_dataset::recorded::Input::Range(*r)),
+            _ => None,
+        })
+        .collect();
+    let truth: Vec<_> = all
+        .iter()
+        .filter_map(|s| match s {
+            AnySample::Truth(t) => Some(*t),
+            _ => None,
+        })
+        .collect();
+    let want = uwbnav_dataset::recorded::Recorded {
+        launch: &lf,
+        inputs: &inputs,
+        truth: &truth,
+    }
+    .estimates(uwbnav_types::EstimatorKind::Ekf);
+    let got: Vec<_> = samples(&uwbnav_recording::read_file(&again).unwrap())
+        .unwrap()
+        .into_iter()
+        .filter_map(|s| match s {
+            AnySample::Estimate(p) => Some(p),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(got.len(), want.len(), "estimates replayed vs evaluated");
+    assert!(want.len() >= 590, "{} epochs", want.len());
+    for (k, (p, (stamp, w))) in got.iter().zip(&want).enumerate() {
+        let c = w.cov;
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(p.header.stamp_ns, *stamp, "estimate {k}");
+        assert_eq!(
+            bits(&[p.x, p.y, p.theta]),
+            bits(&[w.pose.x, w.pose.y, w.pose.theta]),
+            "estimate {k}"
+        );
+        assert_eq!(bits(&p.cov), bits(c.transpose().as_slice()), "estimate {k}");
+    }
 }

@@ -2,8 +2,9 @@
 //!
 //! The ranges are assembled into sweeps exactly as the estimator process does
 //! ([`crate::sweep`]); each sweep is one epoch, fed with the mean odometry since the
-//! previous epoch to the ObF and to the EKF, and with its ranges alone to plain
-//! (unweighted) least squares. Each estimate is compared with the ground truth interpolated
+//! previous epoch to the ObF and to the EKF (its constant-velocity model when the dataset
+//! has no odometry), and with its ranges alone to plain (unweighted) Gauss-Newton least
+//! squares. Each estimate is compared with the ground truth interpolated
 //! to its epoch. Reported per estimator: position RMSE, and coverage, the share of epochs in
 //! which it produced a position (an ObF or EKF estimate with a fix, an LS fix).
 //!
@@ -14,7 +15,7 @@ use std::collections::BTreeMap;
 
 use nalgebra::{Vector2, Vector3};
 use obf_estimator::ranges::planar;
-use obf_estimator::wls::ls_fix;
+use obf_estimator::wls::gn_fix;
 use obf_estimator::{Ekf, EstimateFlags, Estimator, EstimatorParams, Obf, Odometry};
 use serde::Serialize;
 
@@ -126,6 +127,7 @@ pub fn evaluate(ds: &Dataset, opt: &EvaluateOptions) -> Evaluation {
     let params = EstimatorParams {
         align_tdma: opt.align_tdma,
         gate_sigma: opt.gate_sigma,
+        odometry: !ds.odometry.is_empty(),
         ..EstimatorParams::new(opt.v_std, opt.omega_std)
     };
     let mut obf = Obf::new(params);
@@ -158,7 +160,7 @@ pub fn evaluate(ds: &Dataset, opt: &EvaluateOptions) -> Evaluation {
         a_obf.add(ds, sweep.t, fixed(obf.update(&sweep.ranges, odometry)));
         a_ekf.add(ds, sweep.t, fixed(ekf.update(&sweep.ranges, odometry)));
         let plain = planar(&sweep.ranges, 0.0, 1e6);
-        a_ls.add(ds, sweep.t, ls_fix(plain.as_slice()).ok().map(|f| f.p));
+        a_ls.add(ds, sweep.t, gn_fix(plain.as_slice()).ok().map(|f| f.p));
     }
     Evaluation {
         epochs,

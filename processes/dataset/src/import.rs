@@ -9,8 +9,11 @@
 //!   counted. A range without a variance gets `range_std²`.
 //! - `odom/wheel`: the odometry (a twist held until the next sample) over the intervals between
 //!   its samples, cut at every epoch so that each epoch's odometry is exact; from the first
-//!   epoch on (the first sample has `dt = 0`, as in a launch). Without odometry, zero twists at
-//!   the epochs (so the estimator still updates once per sweep), and the report says so.
+//!   epoch on (the first sample has `dt = 0`, as in a launch). Without odometry there is no
+//!   `odom/wheel` at all, and the launch file says `odometry = "none"` in `[estimator]`: the
+//!   estimators then run on ranges alone (the EKF with its constant-velocity model), and an
+//!   epoch does not wait for odometry. (Zero twists would tell the filters that the robot
+//!   stands still.)
 //! - `sim/truth`: every ground-truth pose; without a heading, the direction of travel (held
 //!   while the robot stands, 0 before it first moves), `v` and `ω` from the differences.
 //!
@@ -81,8 +84,8 @@ pub struct Imported {
     pub superseded: usize,
     /// Ranges after the last closed sweep (not imported).
     pub trailing: usize,
-    /// The dataset had no odometry: zero twists were written at the epochs.
-    pub odometry_synthesised: bool,
+    /// The dataset had no odometry: none is imported (`estimator.odometry = "none"`).
+    pub no_odometry: bool,
 }
 
 fn ns(t: f64) -> i64 {
@@ -202,6 +205,9 @@ pub fn import(ds: &Dataset, opt: &ImportOptions) -> Result<Imported, ParseError>
     cuts.dedup();
     let mut odometry = Vec::with_capacity(cuts.len());
     let mut prev: Option<i64> = None;
+    if ds.odometry.is_empty() {
+        cuts.clear();
+    }
     for (k, &t) in cuts.iter().enumerate() {
         let (v, omega, dt) = match prev {
             None => (0.0, 0.0, 0.0),
@@ -262,7 +268,7 @@ pub fn import(ds: &Dataset, opt: &ImportOptions) -> Result<Imported, ParseError>
         launch_text,
         launch,
         ranges,
-        odometry_synthesised: ds.odometry.is_empty(),
+        no_odometry: ds.odometry.is_empty(),
         odometry,
         truth,
         epochs: sweeps.len() as u64,
@@ -340,6 +346,12 @@ fn launch_text(
     );
     let _ = writeln!(s, "[planner]\ngamma_min = {gamma_min:?}");
     let _ = writeln!(s, "[estimator]\nkind = \"obf\"\nalign_tdma = true");
+    if ds.odometry.is_empty() {
+        let _ = writeln!(
+            s,
+            "# the data has no odometry: the estimators run on ranges alone\nodometry = \"none\""
+        );
+    }
     let _ = writeln!(s, "[pipeline]\nsim_step = 0.001");
     s
 }
@@ -463,12 +475,16 @@ mod tests {
     }
 
     #[test]
-    fn without_odometry_zero_twists_at_the_epochs() {
+    fn without_odometry_none_is_imported_and_the_launch_file_says_so() {
         let mut d = ds();
         d.odometry.clear();
         let im = import(&d, &ImportOptions::default()).unwrap();
-        assert!(im.odometry_synthesised);
-        assert_eq!(im.odometry.len(), 2);
-        assert!(im.odometry.iter().all(|o| o.v == 0.0 && o.omega == 0.0));
+        assert!(im.no_odometry);
+        assert!(im.odometry.is_empty());
+        assert!(!im.launch.uses_odometry(), "{}", im.launch_text);
+        assert!(im.launch_text.contains("odometry = \"none\""));
+        // with odometry the launch file keeps the default
+        let im = import(&ds(), &ImportOptions::default()).unwrap();
+        assert!(im.launch.uses_odometry() && !im.odometry.is_empty());
     }
 }

@@ -5,7 +5,9 @@
 //! estimator process's own [`EpochCollector`] and the launch file the recording carries, as
 //! `uwbnav replay --lockstep` feeds them to the estimator one at a time: so the ObF here is
 //! the ObF of a replay, estimate for estimate (a test checks it). The EKF runs on the same
-//! epochs; least squares is the unweighted fix from each epoch's ranges alone. Each estimate
+//! epochs (its constant-velocity model when the recording has no odometry); least squares is
+//! the unweighted fix from each epoch's ranges alone, by Gauss-Newton (`ls`) and in the
+//! closed form it starts from (`ls_closed_form`). Each estimate
 //! with a position fix is compared with the ground truth (`sim/truth`) linearly interpolated
 //! to its stamp: position RMSE, and coverage, the share of epochs with a fix.
 //!
@@ -17,11 +19,11 @@ use std::collections::BTreeMap;
 
 use obf_estimator::epochs::{EpochCollector, EpochInputs};
 use obf_estimator::ranges::planar;
-use obf_estimator::wls::ls_fix;
-use obf_estimator::{Ekf, EstimateFlags, Estimator, EstimatorParams, Obf};
+use obf_estimator::wls::{gn_fix, ls_fix};
+use obf_estimator::{Ekf, Estimate, EstimateFlags, Estimator, EstimatorParams, Obf};
 use serde::Serialize;
-use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::{GroundTruth, UwbRange, WheelOdometry};
+use uwbnav_types::{EstimatorKind, LaunchFile};
 
 use crate::evaluate::{calibrate_bias, static_start};
 use crate::{Anchor, Dataset, TimedPose, TimedRange};
@@ -48,15 +50,18 @@ pub struct Variant {
     pub gate_sigma: Option<f64>,
 }
 
-/// The three estimators' figure.
+/// The estimators' figure.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PerEstimator {
     /// ObF.
     pub obf: f64,
     /// EKF.
     pub ekf: f64,
-    /// Plain least squares.
+    /// Unweighted least squares by Gauss-Newton ([`obf_estimator::wls::gn_fix`]).
     pub ls: f64,
+    /// Unweighted least squares in closed form, the first anchor the reference
+    /// ([`obf_estimator::wls::ls_fix`]).
+    pub ls_closed_form: f64,
 }
 
 /// The result of one variant.
@@ -178,42 +183,19 @@ impl Recorded<'_> {
         })
     }
 
-    /// Run the three estimators with `variant` (`bias` subtracted from the ranges when the
-    /// variant is calibrated).
-    pub fn run(&self, variant: &Variant, bias: &BTreeMap<u32, f64>) -> VariantResult {
-        let lf = self.launch;
-        let truth = self.dataset();
-        let params = EstimatorParams {
-            align_tdma: variant.align_tdma,
-            gate_sigma: variant.gate_sigma,
-            ..EstimatorParams::from_config(lf)
-        };
-        let mut obf = Obf::new(params);
-        let mut ekf = Ekf::new(params);
-        let mut epochs = EpochCollector::new(lf);
-        let (mut a_obf, mut a_ekf, mut a_ls) = (Acc::default(), Acc::default(), Acc::default());
-        let mut n = 0usize;
-        let mut update = |e: EpochInputs| {
-            n += 1;
-            let t = e.stamp_ns as f64 * 1e-9;
-            let fix = |est: obf_estimator::Estimate| {
-                est.flags
-                    .contains(EstimateFlags::POSITION_FIX)
-                    .then_some((est.pose.x, est.pose.y))
-            };
-            a_obf.add(&truth, t, fix(obf.update(&e.ranges, e.odometry)));
-            a_ekf.add(&truth, t, fix(ekf.update(&e.ranges, e.odometry)));
-            let plain = planar(&e.ranges, lf.robot.tag_height, lf.estimator.max_range);
-            a_ls.add(
-                &truth,
-                t,
-                ls_fix(plain.as_slice()).ok().map(|f| (f.p.x, f.p.y)),
-            );
-        };
+    /// Feed the recording's inputs, cut into epochs as the estimator process cuts them, to
+    /// `update` (`bias` subtracted from the ranges when `calibrated`).
+    fn for_each_epoch(
+        &self,
+        calibrated: bool,
+        bias: &BTreeMap<u32, f64>,
+        mut update: impl FnMut(EpochInputs),
+    ) {
+        let mut epochs = EpochCollector::new(self.launch);
         for input in self.inputs {
             match *input {
                 Input::Range(mut r) => {
-                    if variant.bias_calibrated {
+                    if calibrated {
                         r.range -= bias.get(&r.anchor_id).copied().unwrap_or(0.0);
                     }
                     if let (_, Some(closed)) = epochs.on_range(r) {
@@ -228,6 +210,52 @@ impl Recorded<'_> {
                 update(e);
             }
         }
+    }
+
+    /// Every estimate the pipeline's estimator makes of the recording, run with the launch
+    /// file's configuration and `kind`: `(stamp_ns, estimate)` per epoch. A lockstep replay
+    /// with that estimator publishes exactly these (a test checks it bit for bit).
+    pub fn estimates(&self, kind: EstimatorKind) -> Vec<(i64, Estimate)> {
+        let mut lf = self.launch.clone();
+        lf.estimator.kind = kind;
+        let mut estimator = obf_estimator::from_config(&lf);
+        let mut out = Vec::new();
+        self.for_each_epoch(false, &BTreeMap::new(), |e| {
+            out.push((e.stamp_ns, estimator.update(&e.ranges, e.odometry)));
+        });
+        out
+    }
+
+    /// Run the estimators with `variant` (`bias` subtracted from the ranges when the
+    /// variant is calibrated).
+    pub fn run(&self, variant: &Variant, bias: &BTreeMap<u32, f64>) -> VariantResult {
+        let lf = self.launch;
+        let truth = self.dataset();
+        let params = EstimatorParams {
+            align_tdma: variant.align_tdma,
+            gate_sigma: variant.gate_sigma,
+            ..EstimatorParams::from_config(lf)
+        };
+        let mut obf = Obf::new(params);
+        let mut ekf = Ekf::new(params);
+        let (mut a_obf, mut a_ekf) = (Acc::default(), Acc::default());
+        let (mut a_ls, mut a_closed) = (Acc::default(), Acc::default());
+        let mut n = 0usize;
+        self.for_each_epoch(variant.bias_calibrated, bias, |e: EpochInputs| {
+            n += 1;
+            let t = e.stamp_ns as f64 * 1e-9;
+            let fix = |est: Estimate| {
+                est.flags
+                    .contains(EstimateFlags::POSITION_FIX)
+                    .then_some((est.pose.x, est.pose.y))
+            };
+            a_obf.add(&truth, t, fix(obf.update(&e.ranges, e.odometry)));
+            a_ekf.add(&truth, t, fix(ekf.update(&e.ranges, e.odometry)));
+            let plain = planar(&e.ranges, lf.robot.tag_height, lf.estimator.max_range);
+            let xy = |f: obf_estimator::PositionFix| (f.p.x, f.p.y);
+            a_ls.add(&truth, t, gn_fix(plain.as_slice()).ok().map(xy));
+            a_closed.add(&truth, t, ls_fix(plain.as_slice()).ok().map(xy));
+        });
         let cov = |a: &Acc| {
             if n == 0 {
                 0.0
@@ -242,16 +270,19 @@ impl Recorded<'_> {
                 obf: a_obf.rmse(),
                 ekf: a_ekf.rmse(),
                 ls: a_ls.rmse(),
+                ls_closed_form: a_closed.rmse(),
             },
             coverage: PerEstimator {
                 obf: cov(&a_obf),
                 ekf: cov(&a_ekf),
                 ls: cov(&a_ls),
+                ls_closed_form: cov(&a_closed),
             },
             scored: PerEstimator {
                 obf: a_obf.scored as f64,
                 ekf: a_ekf.scored as f64,
                 ls: a_ls.scored as f64,
+                ls_closed_form: a_closed.scored as f64,
             },
         }
     }

@@ -1,20 +1,41 @@
-//! The extended Kalman filter baseline: unicycle motion model (eqs. 2-3) driven by odometry,
-//! range-only measurement updates (eq. 1).
+//! The extended Kalman filter baseline, with range-only measurement updates (eq. 1) and one
+//! of two motion models:
 //!
-//! State `s = (x, y, θ)`, covariance `P`. Prediction: `s' = f(s, v̂, ω̂)`,
-//! `P' = F P Fᵀ + G Q Gᵀ` ([`crate::motion`]). Update: one scalar update per valid range,
-//! `h(s) = |p - a|`, `H = [(x - X)/h, (y - Y)/h, 0]`, Joseph form. Sequential scalar updates
-//! equal one batch update for independent ranges, up to the relinearisation between them.
+//! - **with odometry** (`estimator.odometry = "wheel"`): the unicycle (eqs. 2-3) driven by
+//!   the odometry. State `s = (x, y, θ)`, covariance `P`. Prediction: `s' = f(s, v̂, ω̂)`,
+//!   `P' = F P Fᵀ + G Q Gᵀ` ([`crate::motion`]), `Q = diag(σv², σω²)` from the launch file's
+//!   noise.
+//! - **without** (`"none"`): constant velocity, state `s = (x, y, vx, vy)`, driven by white
+//!   acceleration noise of spectral density `q = accel_std²`: `F = [I, Δt I; 0, I]`,
+//!   `Q = q [Δt³/3 I, Δt²/2 I; Δt²/2 I, Δt I]`. A range taken `age` seconds before the epoch
+//!   is predicted at that instant, `h = |p - age·v - a|`, so a TDMA sweep needs no alignment
+//!   (with `align_tdma = false` every age is taken as 0: stacked, as the paper does). The
+//!   reported heading is the direction of the velocity, `θ = atan2(vy, vx)`, with its
+//!   first-order variance `J Pᵥ Jᵀ`, `J = [-vy, vx]/|v|²` (capped at the uniform π²/3, which
+//!   it is when the velocity is not known to be non-zero) and its cross-covariance with the
+//!   position.
+//!
+//! Update: one scalar update per valid range, `h(s) = |p - a|`, Joseph form. Sequential scalar
+//! updates equal one batch update for independent ranges, up to the relinearisation between
+//! them.
 //!
 //! With `gate_sigma` a range whose normalised innovation exceeds the gate is skipped, but
 //! only when at least three ranges (and half of them) pass: otherwise the prediction is the
 //! likelier culprit and every range is taken, so the filter can never lock itself out.
 //!
-//! Unlike the ObF, an EKF needs an initial state. It is initialised from the first WLS fix
-//! ([`crate::wls`]) with heading 0 and the uniform heading variance π²/3, so the comparison
-//! with the ObF is fair: neither is told the start pose.
+//! Unlike the ObF, an EKF needs an initial state, and it is never told the start pose. The
+//! unicycle filter starts from the first WLS fix ([`crate::wls`]) with the heading unknown;
+//! while it is unknown each epoch's estimate is its WLS fix, and the heading is initialised
+//! from the chord of two fixes (eq. 19 of the ObF, [`crate::obf::chord_heading`], with the
+//! odometry between them) as soon as the odometry's distance between them makes the chord's
+//! heading standard deviation smaller than [`INIT_HEADING_STD`]; the position and its cross-covariance with that heading come from
+//! the second fix. (Starting from heading 0 with the uniform variance, as a textbook EKF
+//! does, linearises a wrong heading, and the filter then lags for tens of epochs.) The
+//! constant-velocity filter starts from the first fix at rest, with a speed standard
+//! deviation of [`INITIAL_SPEED_STD`] in each axis.
 
-use nalgebra::{Matrix3, RowVector3, Vector3};
+use nalgebra::{Matrix3, Matrix4, RowVector3, RowVector4, SMatrix, SVector, Vector2};
+use nalgebra::{Vector3, Vector4};
 use unicycle::{Pose, wrap_angle};
 
 use crate::estimate::{
@@ -22,73 +43,262 @@ use crate::estimate::{
     sweep_for_update,
 };
 use crate::motion::propagate;
-use crate::ranges::{PlanarSet, RangeSet, planar_into};
-use crate::wls::{FixError, wls_fix};
+use crate::obf::chord_heading;
+use crate::ranges::{PlanarRange, PlanarSet, RangeSet, planar_into};
+use crate::wls::{FixError, PositionFix, wls_fix};
+
+/// The unicycle filter initialises its heading from a chord once the distance driven between
+/// its two fixes makes the chord's heading standard deviation (`√tr(Ξ₁ + Ξ₂)` over the
+/// distance) smaller than this, rad.
+pub const INIT_HEADING_STD: f64 = 0.3;
+
+/// The constant-velocity filter's initial speed standard deviation per axis, m/s: a walking
+/// person or a small indoor robot, starting at an unknown speed.
+pub const INITIAL_SPEED_STD: f64 = 1.5;
+
+/// Odometry travel below which the robot is taken to stand still while the unicycle filter
+/// waits for a chord (its first fix is then replaced by the newest), m.
+const STANDING_STILL: f64 = 1e-3;
+
+/// The motion model and its state.
+#[derive(Debug, Clone, Copy)]
+enum Model {
+    /// Unicycle driven by odometry; `waiting` until the heading is initialised.
+    Unicycle {
+        /// The fix the chord starts from and the odometry since it (mean twist over the
+        /// whole interval).
+        waiting: Option<(PositionFix, f64, f64, f64)>,
+    },
+    /// Constant velocity: state (x, y, vx, vy) and its covariance.
+    ConstantVelocity { s: Vector4<f64>, p: Matrix4<f64> },
+}
 
 /// The EKF baseline.
 #[derive(Debug, Clone)]
 pub struct Ekf {
     params: EstimatorParams,
     last: Estimate,
+    model: Model,
     /// The epoch's valid ranges, in a set kept from epoch to epoch (see [`crate::Obf`]).
     valid: PlanarSet,
 }
 
 impl Ekf {
-    /// An uninitialised filter.
+    /// An uninitialised filter: unicycle with odometry, constant velocity without
+    /// ([`EstimatorParams::odometry`]).
     pub fn new(params: EstimatorParams) -> Self {
         Self {
             params,
             last: Estimate::none(),
+            model: Self::initial_model(&params),
             valid: PlanarSet::new(),
+        }
+    }
+
+    fn initial_model(params: &EstimatorParams) -> Model {
+        if params.odometry {
+            Model::Unicycle { waiting: None }
+        } else {
+            Model::ConstantVelocity {
+                s: Vector4::zeros(),
+                p: Matrix4::zeros(),
+            }
+        }
+    }
+
+    /// The constant-velocity state `(x, y, vx, vy)` and its covariance (`None` for the
+    /// unicycle filter or before the first fix).
+    pub fn velocity_state(&self) -> Option<(Vector4<f64>, Matrix4<f64>)> {
+        match self.model {
+            Model::ConstantVelocity { s, p } if self.last.is_valid() => Some((s, p)),
+            _ => None,
         }
     }
 }
 
-impl Estimator for Ekf {
-    fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
-        let aligned = sweep_for_update(&self.params, &self.last, ranges, odometry);
-        let sweep = aligned.as_ref().unwrap_or(ranges);
-        planar_into(
-            sweep,
-            self.params.tag_height,
-            self.params.max_range,
-            &mut self.valid,
-        );
-        let valid = &self.valid;
-        let mut flags = EstimateFlags::default();
-        if valid.rejected > 0 {
-            flags.insert(EstimateFlags::RANGES_REJECTED);
+/// Sequential scalar range updates of the state `s` (covariance `p`, Joseph form); `model`
+/// gives a range's prediction and its Jacobian row at a state (`None`: undefined there, the
+/// tag on the anchor). Returns the ranges used and gated.
+fn range_updates<const N: usize>(
+    s: &mut SVector<f64, N>,
+    p: &mut SMatrix<f64, N, N>,
+    valid: &[PlanarRange],
+    gate_sigma: Option<f64>,
+    model: impl Fn(&SVector<f64, N>, &PlanarRange) -> Option<(f64, SMatrix<f64, 1, N>)>,
+) -> (u32, u32) {
+    // Gate only when most ranges agree with the prediction: when fewer than three (or
+    // than half) would pass, the prediction is the likelier culprit, and gating would lock
+    // the filter out of every measurement for good. Then every range is taken.
+    let gate = gate_sigma.filter(|g| {
+        let pass = valid
+            .iter()
+            .filter(|r| {
+                let Some((h, hrow)) = model(s, r) else {
+                    return true;
+                };
+                let iv = (hrow * *p * hrow.transpose())[0] + r.variance;
+                (r.range - h).powi(2) <= g * g * iv
+            })
+            .count();
+        pass >= 3 && 2 * pass >= valid.len()
+    });
+    let (mut used, mut gated) = (0u32, 0u32);
+    for r in valid {
+        let Some((h, hrow)) = model(s, r) else {
+            continue; // on the anchor: the Jacobian is undefined
+        };
+        let ph = *p * hrow.transpose();
+        let innov_var = (hrow * ph)[0] + r.variance;
+        if !(innov_var.is_finite() && innov_var > 0.0) {
+            continue;
         }
-        if !self.last.is_valid() {
-            // initialise from a WLS fix
-            let est = match wls_fix(valid.as_slice()) {
-                Ok(fix) => {
+        let innov = r.range - h;
+        if let Some(gate) = gate
+            && innov * innov > gate * gate * innov_var
+        {
+            gated += 1;
+            continue;
+        }
+        let k = ph / innov_var;
+        *s += k * innov;
+        let ikh = SMatrix::<f64, N, N>::identity() - k * hrow;
+        *p = ikh * *p * ikh.transpose() + k * r.variance * k.transpose();
+        used += 1;
+    }
+    *p = 0.5 * (*p + p.transpose());
+    (used, gated)
+}
+
+/// The estimate of a fix alone: position and Ξ, the heading unknown.
+fn fix_estimate(fix: &PositionFix, flags: EstimateFlags, valid: &PlanarSet) -> Estimate {
+    let mut cov = Matrix3::zeros();
+    cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
+    cov[(2, 2)] = UNKNOWN_HEADING_VAR;
+    Estimate {
+        pose: Pose::new(fix.p.x, fix.p.y, 0.0),
+        cov,
+        flags: flags | EstimateFlags::POSITION_FIX | EstimateFlags::HEADING_UNKNOWN,
+        ranges_used: valid.len() as u32,
+        ranges_rejected: valid.rejected,
+    }
+}
+
+/// "No estimate" with the reasons of a failed fix.
+fn no_estimate(e: FixError, flags: EstimateFlags, valid: &PlanarSet) -> Estimate {
+    let mut none = Estimate::none();
+    if e == FixError::Degenerate {
+        none.flags.insert(EstimateFlags::DEGENERATE_GEOMETRY);
+    }
+    none.flags.insert(flags);
+    none.ranges_rejected = valid.rejected;
+    none
+}
+
+impl Ekf {
+    /// The unicycle filter's epoch.
+    fn update_unicycle(&mut self, odometry: Odometry, mut flags: EstimateFlags) -> Estimate {
+        let valid = &self.valid;
+        let Model::Unicycle { waiting } = &mut self.model else {
+            unreachable!("the unicycle update of a constant-velocity filter")
+        };
+        if !self.last.is_valid() || waiting.is_some() {
+            // initialisation: each epoch's fix, until a chord gives the heading
+            let fix = match wls_fix(valid.as_slice()) {
+                Ok(fix) => fix,
+                Err(e) if self.last.is_valid() => {
+                    // no fix while waiting: stand where the last one was, known no better
+                    let mut est = self.last;
+                    est.flags =
+                        flags | EstimateFlags::DEAD_RECKONING | EstimateFlags::HEADING_UNKNOWN;
+                    if e == FixError::Degenerate {
+                        est.flags.insert(EstimateFlags::DEGENERATE_GEOMETRY);
+                    }
+                    est.ranges_used = 0;
+                    est.ranges_rejected = valid.rejected;
+                    if let Some((_, v_dt, w_dt, dt)) = waiting.as_mut() {
+                        *v_dt += odometry.twist.v * odometry.dt;
+                        *w_dt += odometry.twist.omega * odometry.dt;
+                        *dt += odometry.dt;
+                    }
+                    self.last = est;
+                    return est;
+                }
+                Err(e) => {
+                    let est = no_estimate(e, flags, valid);
+                    self.last = est;
+                    return est;
+                }
+            };
+            let Some((first, mut v_dt, mut w_dt, mut dt)) = *waiting else {
+                *waiting = Some((fix, 0.0, 0.0, 0.0));
+                let est = fix_estimate(&fix, flags, valid);
+                self.last = est;
+                return est;
+            };
+            v_dt += odometry.twist.v * odometry.dt;
+            w_dt += odometry.twist.omega * odometry.dt;
+            dt += odometry.dt;
+            if v_dt.abs() < STANDING_STILL {
+                // standing (or only turning): the chord starts here
+                *waiting = Some((fix, 0.0, 0.0, 0.0));
+                let est = fix_estimate(&fix, flags, valid);
+                self.last = est;
+                return est;
+            }
+            let travelled = Odometry::new(
+                unicycle::Twist::new(
+                    v_dt / dt.max(f64::MIN_POSITIVE),
+                    w_dt / dt.max(f64::MIN_POSITIVE),
+                ),
+                dt,
+            );
+            // Long enough by the odometry's distance, not by the measured chord: noise that
+            // lengthens a chord also turns it, and choosing the chords that look long would
+            // pick the wrong ones.
+            let spread = (first.xi + fix.xi).trace();
+            let long_enough = spread < (INIT_HEADING_STD * v_dt).powi(2);
+            match chord_heading(
+                first.p,
+                &first.xi,
+                fix.p,
+                &fix.xi,
+                travelled,
+                self.params.omega_std,
+            ) {
+                Some((theta, var, cross)) if long_enough => {
+                    // driving backwards, the chord points against the heading
+                    let theta = if v_dt < 0.0 {
+                        wrap_angle(theta + std::f64::consts::PI)
+                    } else {
+                        theta
+                    };
                     let mut cov = Matrix3::zeros();
                     cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
-                    cov[(2, 2)] = UNKNOWN_HEADING_VAR;
+                    cov[(0, 2)] = cross.x;
+                    cov[(1, 2)] = cross.y;
+                    cov[(2, 0)] = cross.x;
+                    cov[(2, 1)] = cross.y;
+                    cov[(2, 2)] = var;
+                    *waiting = None;
                     flags.insert(EstimateFlags::POSITION_FIX);
-                    flags.insert(self.params.heading_flag(cov[(2, 2)]));
-                    Estimate {
-                        pose: Pose::new(fix.p.x, fix.p.y, 0.0),
+                    flags.insert(self.params.heading_flag(var));
+                    let est = Estimate {
+                        pose: Pose::new(fix.p.x, fix.p.y, theta),
                         cov,
                         flags,
                         ranges_used: valid.len() as u32,
                         ranges_rejected: valid.rejected,
-                    }
+                    };
+                    self.last = est;
+                    return est;
                 }
-                Err(e) => {
-                    let mut none = Estimate::none();
-                    if e == FixError::Degenerate {
-                        none.flags.insert(EstimateFlags::DEGENERATE_GEOMETRY);
-                    }
-                    none.flags.insert(flags);
-                    none.ranges_rejected = valid.rejected;
-                    none
+                _ => {
+                    *waiting = Some((first, v_dt, w_dt, dt));
+                    let est = fix_estimate(&fix, flags, valid);
+                    self.last = est;
+                    return est;
                 }
-            };
-            self.last = est;
-            return est;
+            }
         }
         let (pose, mut p) = propagate(
             self.last.pose,
@@ -99,63 +309,18 @@ impl Estimator for Ekf {
             self.params.omega_std,
         );
         let mut s = Vector3::new(pose.x, pose.y, pose.theta);
-        let mut used = 0u32;
-        let mut gated = 0u32;
-        // Gate only when most ranges agree with the prediction: when fewer than three (or
-        // than half) would pass, the prediction is the likelier culprit, and gating would lock
-        // the filter out of every measurement for good. Then every range is taken.
-        let gate = self.params.gate_sigma.filter(|g| {
-            let pass = valid
-                .as_slice()
-                .iter()
-                .filter(|r| {
-                    let (dx, dy) = (s.x - r.anchor.x, s.y - r.anchor.y);
-                    let h = dx.hypot(dy);
-                    if h < 1e-9 {
-                        return true;
-                    }
-                    let hrow = RowVector3::new(dx / h, dy / h, 0.0);
-                    let iv = (hrow * p * hrow.transpose())[0] + r.variance;
-                    (r.range - h).powi(2) <= g * g * iv
-                })
-                .count();
-            pass >= 3 && 2 * pass >= valid.len()
-        });
-        for r in valid.as_slice() {
-            let dx = s.x - r.anchor.x;
-            let dy = s.y - r.anchor.y;
-            let h = dx.hypot(dy);
-            if h < 1e-9 {
-                continue; // on the anchor: the Jacobian is undefined
-            }
-            let hrow = RowVector3::new(dx / h, dy / h, 0.0);
-            let ph = p * hrow.transpose();
-            let innov_var = (hrow * ph)[0] + r.variance;
-            if !(innov_var.is_finite() && innov_var > 0.0) {
-                continue;
-            }
-            let innov = r.range - h;
-            if let Some(gate) = gate
-                && innov * innov > gate * gate * innov_var
-            {
-                gated += 1;
-                continue;
-            }
-            let k = ph / innov_var;
-            s += k * innov;
-            let ikh = Matrix3::identity() - k * hrow;
-            p = ikh * p * ikh.transpose() + k * r.variance * k.transpose();
-            used += 1;
-        }
-        p = 0.5 * (p + p.transpose());
-        if used >= 3 || (used > 0 && valid.len() >= 3) {
-            flags.insert(EstimateFlags::POSITION_FIX);
-        } else {
-            flags.insert(EstimateFlags::DEAD_RECKONING);
-            if valid.len() >= 3 && wls_fix(valid.as_slice()) == Err(FixError::Degenerate) {
-                flags.insert(EstimateFlags::DEGENERATE_GEOMETRY);
-            }
-        }
+        let (used, gated) = range_updates(
+            &mut s,
+            &mut p,
+            valid.as_slice(),
+            self.params.gate_sigma,
+            |s, r| {
+                let (dx, dy) = (s.x - r.anchor.x, s.y - r.anchor.y);
+                let h = dx.hypot(dy);
+                (h >= 1e-9).then(|| (h, RowVector3::new(dx / h, dy / h, 0.0)))
+            },
+        );
+        flags.insert(fix_flags(used, valid));
         flags.insert(self.params.heading_flag(p[(2, 2)]));
         if gated > 0 {
             flags.insert(EstimateFlags::RANGES_GATED);
@@ -171,8 +336,134 @@ impl Estimator for Ekf {
         est
     }
 
+    /// The constant-velocity filter's epoch (`dt` the time since the previous one).
+    fn update_constant_velocity(&mut self, dt: f64, mut flags: EstimateFlags) -> Estimate {
+        let valid = &self.valid;
+        let Model::ConstantVelocity { s, p } = &mut self.model else {
+            unreachable!("the constant-velocity update of a unicycle filter")
+        };
+        if !self.last.is_valid() {
+            let est = match wls_fix(valid.as_slice()) {
+                Ok(fix) => {
+                    *s = Vector4::new(fix.p.x, fix.p.y, 0.0, 0.0);
+                    *p = Matrix4::zeros();
+                    p.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
+                    let v0 = INITIAL_SPEED_STD * INITIAL_SPEED_STD;
+                    p[(2, 2)] = v0;
+                    p[(3, 3)] = v0;
+                    fix_estimate(&fix, flags, valid)
+                }
+                Err(e) => no_estimate(e, flags, valid),
+            };
+            self.last = est;
+            return est;
+        }
+        // prediction
+        let dt = dt.max(0.0);
+        let q = self.params.accel_std * self.params.accel_std;
+        let mut f = Matrix4::identity();
+        f[(0, 2)] = dt;
+        f[(1, 3)] = dt;
+        let (q11, q12, q22) = (q * dt * dt * dt / 3.0, q * dt * dt / 2.0, q * dt);
+        let qm = Matrix4::new(
+            q11, 0.0, q12, 0.0, //
+            0.0, q11, 0.0, q12, //
+            q12, 0.0, q22, 0.0, //
+            0.0, q12, 0.0, q22,
+        );
+        *s = f * *s;
+        *p = f * *p * f.transpose() + qm;
+        let timed = self.params.align_tdma;
+        let (used, gated) =
+            range_updates(s, p, valid.as_slice(), self.params.gate_sigma, |s, r| {
+                // the position when the range was taken
+                let age = if timed { r.age } else { 0.0 };
+                let (dx, dy) = (s.x - age * s.z - r.anchor.x, s.y - age * s.w - r.anchor.y);
+                let h = dx.hypot(dy);
+                (h >= 1e-9).then(|| {
+                    let (ux, uy) = (dx / h, dy / h);
+                    (h, RowVector4::new(ux, uy, -age * ux, -age * uy))
+                })
+            });
+        flags.insert(fix_flags(used, valid));
+        if gated > 0 {
+            flags.insert(EstimateFlags::RANGES_GATED);
+        }
+        // the heading is the direction of the velocity
+        let (vx, vy) = (s.z, s.w);
+        let v2 = vx * vx + vy * vy;
+        let pv = p.fixed_view::<2, 2>(2, 2).into_owned();
+        let j = Vector2::new(-vy, vx) / v2.max(f64::MIN_POSITIVE);
+        let var = (j.transpose() * pv * j)[0];
+        let mut cov = Matrix3::zeros();
+        cov.fixed_view_mut::<2, 2>(0, 0)
+            .copy_from(&p.fixed_view::<2, 2>(0, 0));
+        let (theta, var) = if v2 > 0.0 && var.is_finite() && var < UNKNOWN_HEADING_VAR {
+            let cross: Vector2<f64> = p.fixed_view::<2, 2>(0, 2).into_owned() * j;
+            cov[(0, 2)] = cross.x;
+            cov[(1, 2)] = cross.y;
+            cov[(2, 0)] = cross.x;
+            cov[(2, 1)] = cross.y;
+            (unicycle::atan2(vy, vx), var)
+        } else {
+            (self.last.pose.theta, UNKNOWN_HEADING_VAR)
+        };
+        cov[(2, 2)] = var;
+        flags.insert(self.params.heading_flag(var));
+        let est = Estimate {
+            pose: Pose::new(s.x, s.y, theta),
+            cov,
+            flags,
+            ranges_used: used,
+            ranges_rejected: valid.rejected + gated,
+        };
+        self.last = est;
+        est
+    }
+}
+
+/// A position fix when the ranges made one, else dead reckoning (with the reason).
+fn fix_flags(used: u32, valid: &PlanarSet) -> EstimateFlags {
+    if used >= 3 || (used > 0 && valid.len() >= 3) {
+        EstimateFlags::POSITION_FIX
+    } else {
+        let mut f = EstimateFlags::DEAD_RECKONING;
+        if valid.len() >= 3 && wls_fix(valid.as_slice()) == Err(FixError::Degenerate) {
+            f.insert(EstimateFlags::DEGENERATE_GEOMETRY);
+        }
+        f
+    }
+}
+
+impl Estimator for Ekf {
+    fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
+        // the constant-velocity model times each range itself (see the module documentation)
+        let aligned = if self.params.odometry {
+            sweep_for_update(&self.params, &self.last, ranges, odometry)
+        } else {
+            None
+        };
+        let sweep = aligned.as_ref().unwrap_or(ranges);
+        planar_into(
+            sweep,
+            self.params.tag_height,
+            self.params.max_range,
+            &mut self.valid,
+        );
+        let mut flags = EstimateFlags::default();
+        if self.valid.rejected > 0 {
+            flags.insert(EstimateFlags::RANGES_REJECTED);
+        }
+        if self.params.odometry {
+            self.update_unicycle(odometry, flags)
+        } else {
+            self.update_constant_velocity(odometry.dt, flags)
+        }
+    }
+
     fn reset(&mut self) {
         self.last = Estimate::none();
+        self.model = Self::initial_model(&self.params);
     }
 
     fn name(&self) -> &'static str {
@@ -188,7 +479,6 @@ impl Estimator for Ekf {
 mod tests {
     use super::*;
     use crate::ranges::Range;
-    use nalgebra::Vector2;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
@@ -261,6 +551,203 @@ mod tests {
                 "layout {li}: trace {sample_tr} vs {pred}"
             );
         }
+    }
+
+    /// Constant-velocity truth driven by white acceleration of density `q` over `dt`
+    /// (sampled exactly: the Cholesky factor of the model's Q per axis).
+    fn cv_step(s: &mut Vector4<f64>, q: f64, dt: f64, rng: &mut ChaCha8Rng) {
+        let n = Normal::new(0.0, 1.0).unwrap();
+        let (l11, l21, l22) = (
+            (dt.powi(3) / 3.0).sqrt(),
+            (3.0 * dt).sqrt() / 2.0,
+            (dt / 4.0).sqrt(),
+        );
+        for axis in 0..2 {
+            let (z1, z2) = (n.sample(rng), n.sample(rng));
+            let (dp, dv) = (q.sqrt() * l11 * z1, q.sqrt() * (l21 * z1 + l22 * z2));
+            s[axis] += dt * s[axis + 2] + dp;
+            s[axis + 2] += dv;
+        }
+    }
+
+    /// The constant-velocity filter without odometry, on constant-velocity truth: the mean
+    /// NEES of the full state (x, y, vx, vy) and of the position lie in the two-sided 95 %
+    /// interval of χ²(n·dof)/n over 2000 trials, on 3, 4 and 8 anchors, with simultaneous
+    /// ranges and with TDMA ranges (each timed by its age). Wrongly timed TDMA ranges (the
+    /// ages ignored) are inconsistent: the test can fail.
+    #[test]
+    fn constant_velocity_monte_carlo_consistency() {
+        let n = 2000;
+        let (lo4, hi4) = crate::testutil::chi2_mean_interval(4, n);
+        let (lo2, hi2) = crate::testutil::chi2_mean_interval(2, n);
+        let (sigma, accel) = (0.1, 1.0);
+        let mut params = EstimatorParams::new(0.0, 0.0);
+        params.odometry = false;
+        params.accel_std = accel;
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let nr = Normal::new(0.0, sigma).unwrap();
+        let run = |layout: &[(f64, f64)], tdma: bool, timed: bool, rng: &mut ChaCha8Rng| {
+            let mut params = params;
+            params.align_tdma = timed;
+            let (mut nees4, mut nees2) = (0.0, 0.0);
+            for _ in 0..n {
+                let mut f = Ekf::new(params);
+                let mut truth = Vector4::new(4.0, 4.0, 0.6, -0.3);
+                for k in 0..41 {
+                    // a TDMA sweep: anchor j ranged (m-1-j) slots of 25 ms before the epoch
+                    let m = layout.len();
+                    let mut set = RangeSet::new();
+                    for (j, &(x, y)) in layout.iter().enumerate() {
+                        let age = if tdma {
+                            0.025 * (m - 1 - j) as f64
+                        } else {
+                            0.0
+                        };
+                        let (px, py) = (truth.x - age * truth.z, truth.y - age * truth.w);
+                        let mut r = Range::new(
+                            nalgebra::Vector3::new(x, y, 0.0),
+                            (px - x).hypot(py - y) + nr.sample(rng),
+                            sigma * sigma,
+                        );
+                        r.age = age;
+                        set.push(r);
+                    }
+                    let dt = if k == 0 { 0.0 } else { TS };
+                    f.update(&set, Odometry::new(Twist::ZERO, dt));
+                    if k < 40 {
+                        cv_step(&mut truth, accel * accel, TS, rng);
+                    }
+                }
+                let (s, p) = f.velocity_state().unwrap();
+                let e = s - truth;
+                nees4 += (e.transpose() * p.try_inverse().unwrap() * e)[0];
+                let est = f.last();
+                let ep = est.position() - Vector2::new(truth.x, truth.y);
+                nees2 += (ep.transpose() * est.xi().try_inverse().unwrap() * ep)[0];
+            }
+            (nees4 / n as f64, nees2 / n as f64)
+        };
+        for (li, layout) in crate::testutil::LAYOUTS.iter().enumerate() {
+            for tdma in [false, true] {
+                let (n4, n2) = run(layout, tdma, true, &mut rng);
+                assert!(
+                    n4 > lo4 && n4 < hi4 && n2 > lo2 && n2 < hi2,
+                    "layout {li}, tdma {tdma}: NEES {n4:.3} (state, [{lo4:.3}, {hi4:.3}]), \
+                     {n2:.3} (position, [{lo2:.3}, {hi2:.3}])"
+                );
+            }
+        }
+        let (n4, _) = run(crate::testutil::LAYOUTS[2], true, false, &mut rng);
+        assert!(
+            n4 > hi4,
+            "stacked TDMA ranges should be inconsistent, NEES {n4}"
+        );
+    }
+
+    /// The heading of the constant-velocity filter is the direction of its velocity, with
+    /// the variance that direction has: over trials its error's sample variance is within
+    /// 15 % of the mean reported variance, and a filter at rest reports it unknown.
+    #[test]
+    fn constant_velocity_heading_and_its_variance() {
+        let mut params = EstimatorParams::new(0.0, 0.0);
+        params.odometry = false;
+        params.accel_std = 0.1;
+        let anchors = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)];
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (mut errs, mut var) = (Vec::new(), 0.0);
+        for _ in 0..2000 {
+            let mut f = Ekf::new(params);
+            let mut truth = Vector4::new(2.0, 3.0, 0.8, 0.5);
+            for k in 0..31 {
+                let p = Pose::new(truth.x, truth.y, 0.0);
+                let dt = if k == 0 { 0.0 } else { TS };
+                f.update(
+                    &sweep(p, &anchors, 0.05, &mut rng),
+                    Odometry::new(Twist::ZERO, dt),
+                );
+                if k < 30 {
+                    cv_step(&mut truth, 0.01, TS, &mut rng);
+                }
+            }
+            let e = f.last();
+            assert!(
+                !e.flags.contains(EstimateFlags::HEADING_UNKNOWN),
+                "{e:?} {truth:?} {:?}",
+                f.velocity_state()
+            );
+            errs.push(wrap_angle(e.pose.theta - truth.w.atan2(truth.z)));
+            var += e.var_theta();
+        }
+        let n = errs.len() as f64;
+        let mean = errs.iter().sum::<f64>() / n;
+        let sample = errs.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let var = var / n;
+        assert!(
+            (sample / var - 1.0).abs() < 0.15,
+            "heading variance {sample} vs {var}"
+        );
+        // one fix: at rest, the heading unknown
+        let mut f = Ekf::new(params);
+        let e = f.update(
+            &sweep(Pose::new(5.0, 5.0, 0.0), &anchors, 0.05, &mut rng),
+            Odometry::default(),
+        );
+        assert!(
+            e.flags
+                .contains(EstimateFlags::HEADING_UNKNOWN | EstimateFlags::POSITION_FIX)
+        );
+    }
+
+    /// With odometry the heading is initialised from a chord as soon as the robot has driven
+    /// far enough, whichever way it drives, and its reported variance is right: over 1000
+    /// trials from random true headings the mean of err²/σθ² lies in the 95 % interval of
+    /// χ²(n)/n, and no error exceeds 5σ.
+    #[test]
+    fn the_unicycle_filter_initialises_its_heading_from_a_chord() {
+        let anchors = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)];
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let params = EstimatorParams::new(0.01, 0.01);
+        let heading = rand_distr::Uniform::new(-3.1, 3.1).unwrap();
+        let n = 1000;
+        let (lo, hi) = crate::testutil::chi2_mean_interval(1, n);
+        let mut nees = 0.0;
+        for trial in 0..n {
+            let mut f = Ekf::new(params);
+            let mut truth = Pose::new(5.0, 5.0, heading.sample(&mut rng));
+            let v = if trial % 2 == 0 { 0.4 } else { -0.4 };
+            let tw = Twist::new(v, 0.2);
+            assert!(
+                f.update(&sweep(truth, &anchors, 0.05, &mut rng), Odometry::default())
+                    .flags
+                    .contains(EstimateFlags::HEADING_UNKNOWN)
+            );
+            let mut known = None;
+            for k in 0..30 {
+                truth = unicycle::step(truth, tw, TS);
+                let e = f.update(
+                    &sweep(truth, &anchors, 0.05, &mut rng),
+                    Odometry::new(tw, TS),
+                );
+                if !e.flags.contains(EstimateFlags::HEADING_UNKNOWN) {
+                    known = Some((k, e));
+                    break;
+                }
+            }
+            let (k, e) = known.expect("the heading never became known");
+            assert!(k < 15, "trial {trial}: the heading took {k} epochs");
+            let err = wrap_angle(e.pose.theta - truth.theta);
+            assert!(
+                err.abs() < 5.0 * e.var_theta().sqrt(),
+                "trial {trial}: heading error {err} with σ {}",
+                e.var_theta().sqrt()
+            );
+            nees += err * err / e.var_theta();
+        }
+        let nees = nees / n as f64;
+        assert!(
+            nees > lo && nees < hi,
+            "heading NEES {nees:.3} not in [{lo:.3}, {hi:.3}]"
+        );
     }
 
     #[test]

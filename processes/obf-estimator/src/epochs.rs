@@ -30,6 +30,12 @@
 //! The odometry samples are the mean twist over their interval `dt`, ending at their stamp;
 //! an epoch takes every sample up to its stamp and uses their `dt`-weighted mean twist over
 //! the sum of their intervals.
+//!
+//! Without odometry (`estimator.odometry = "none"`) a sweep is complete when every slot holds
+//! a range, odometry samples are refused, and an epoch's [`Odometry`] is the zero twist over
+//! the time since the previous epoch (the estimators then know how much time passed, and
+//! nothing else). A uwb deadline with no sweep then updates at the previous epoch's time, as
+//! nothing tells how far time has gone.
 
 use std::collections::VecDeque;
 
@@ -142,6 +148,10 @@ pub struct EpochCollector {
     odo_stamp: i64,
     last_range_seq: u64,
     last_odo_seq: u64,
+    /// The estimators use odometry: an epoch waits for it.
+    uses_odometry: bool,
+    /// The stamp of the previous epoch closed (`None` before the first).
+    last_stamp_ns: Option<i64>,
 }
 
 impl EpochCollector {
@@ -168,6 +178,8 @@ impl EpochCollector {
             odo_stamp: i64::MIN,
             last_range_seq: NO_SEQ,
             last_odo_seq: NO_SEQ,
+            uses_odometry: lf.uses_odometry(),
+            last_stamp_ns: None,
         }
     }
 
@@ -215,7 +227,8 @@ impl EpochCollector {
     /// Queue an odometry sample; false when it is rejected (see the module documentation).
     pub fn on_odometry(&mut self, o: WheelOdometry) -> bool {
         self.last_odo_seq = max_seq(self.last_odo_seq, o.header.seq);
-        if !(o.v.abs() <= self.max_speed
+        if !(self.uses_odometry
+            && o.v.abs() <= self.max_speed
             && o.omega.abs() <= self.max_rate
             && o.dt.is_finite()
             && o.dt >= 0.0
@@ -247,6 +260,16 @@ impl EpochCollector {
         self.odo_stamp
     }
 
+    /// How far the inputs have brought pipeline time: the newest odometry stamp, or without
+    /// odometry the previous epoch's stamp (`i64::MIN` before the first).
+    pub fn input_stamp(&self) -> i64 {
+        if self.uses_odometry {
+            self.odo_stamp
+        } else {
+            self.last_stamp_ns.unwrap_or(i64::MIN)
+        }
+    }
+
     /// Highest seq of `uwb/range` received ([`NO_SEQ`] before the first).
     pub fn last_range_seq(&self) -> u64 {
         self.last_range_seq
@@ -260,7 +283,9 @@ impl EpochCollector {
     /// The complete sweep's inputs, once the odometry has caught up with its epoch.
     pub fn try_complete(&mut self) -> Option<EpochInputs> {
         match self.sweep {
-            Some((_, epoch_ns, _)) if self.sweep_complete() && self.odo_stamp >= epoch_ns => {
+            Some((_, epoch_ns, _))
+                if self.sweep_complete() && (!self.uses_odometry || self.odo_stamp >= epoch_ns) =>
+            {
                 Some(self.close(Trigger::Complete))
             }
             _ => None,
@@ -272,8 +297,8 @@ impl EpochCollector {
     pub fn close(&mut self, trigger: Trigger) -> EpochInputs {
         let stamp = match self.sweep {
             Some((_, epoch_ns, _)) if trigger != Trigger::UwbDeadline => epoch_ns,
-            Some((_, epoch_ns, _)) => epoch_ns.max(self.odo_stamp),
-            None => self.odo_stamp,
+            Some((_, epoch_ns, _)) => epoch_ns.max(self.input_stamp()),
+            None => self.input_stamp(),
         };
         // the odometry up to the stamp: mean twist over its intervals
         let (mut v_dt, mut w_dt, mut dt) = (0.0, 0.0, 0.0);
@@ -286,11 +311,18 @@ impl EpochCollector {
             dt += o.dt;
             self.odometry.pop_front();
         }
-        let odometry = if dt > 0.0 {
+        let odometry = if !self.uses_odometry {
+            // only the time that passed
+            let gap = self
+                .last_stamp_ns
+                .map_or(0.0, |p| (stamp - p).max(0) as f64 * 1e-9);
+            Odometry::new(Twist::ZERO, gap)
+        } else if dt > 0.0 {
             Odometry::new(Twist::new(v_dt / dt, w_dt / dt), dt)
         } else {
             Odometry::new(Twist::ZERO, 0.0)
         };
+        self.last_stamp_ns = Some(stamp);
         let mut ranges = RangeSet::new();
         let (mut newest, mut oldest) = (None::<(u64, u64)>, None::<u64>);
         for r in self.slots.iter().flatten() {
@@ -527,6 +559,31 @@ mod tests {
         assert!(!c.on_odometry(odo(3, 100, f64::NAN, 0.1)));
         assert!(c.on_odometry(odo(4, 100, 2.0, 0.1)));
         assert_eq!(c.odometry_stamp(), 100);
+    }
+
+    #[test]
+    fn without_odometry_a_complete_sweep_closes_at_once_with_the_time_passed() {
+        let mut c = EpochCollector::new(&lf("[estimator]\nodometry = \"none\"\n"));
+        for (k, id) in [1, 2, 3].into_iter().enumerate() {
+            assert!(c.on_range(range(k as u64, id, 1, k as u32, 3, 100)).0);
+        }
+        let e = c.try_complete().expect("no odometry to wait for");
+        assert_eq!((e.trigger, e.stamp_ns), (Trigger::Complete, 100));
+        assert_eq!(e.odometry, Odometry::new(Twist::ZERO, 0.0));
+        // odometry is refused: nothing publishes it, and a stray sample must not count
+        assert!(!c.on_odometry(odo(0, 150, 1.0, 0.05)));
+        for (k, id) in [1, 2, 3].into_iter().enumerate() {
+            assert!(c.on_range(range(3 + k as u64, id, 4, k as u32, 3, 400)).0);
+        }
+        let e = c.try_complete().unwrap();
+        assert_eq!(e.stamp_ns, 400);
+        assert_eq!(e.odometry.twist, Twist::ZERO);
+        assert!((e.odometry.dt - 300e-9).abs() < 1e-18);
+        assert_eq!(c.input_stamp(), 400);
+        // a deadline with nothing: at the previous epoch, no time known to have passed
+        let e = c.close(Trigger::UwbDeadline);
+        assert_eq!((e.epoch, e.fresh(), e.stamp_ns), (None, 0, 400));
+        assert_eq!(e.odometry.dt, 0.0);
     }
 
     #[test]

@@ -123,12 +123,20 @@ pub struct EstimatorParams {
     pub align_tdma: bool,
     /// Outlier gate in standard deviations (`None`: off).
     pub gate_sigma: Option<f64>,
+    /// Wheel odometry exists (`estimator.odometry = "wheel"`). Without it the estimators are
+    /// given zero twists over the time that passed: the [`crate::Ekf`] runs its
+    /// constant-velocity model, the [`crate::Obf`] takes its heading from the chord alone
+    /// (and dead-reckons by standing still).
+    pub odometry: bool,
+    /// White-noise acceleration of the constant-velocity model, m/s²/√Hz (its spectral
+    /// density is `accel_std²`).
+    pub accel_std: f64,
 }
 
 impl EstimatorParams {
     /// Parameters for odometry noise `(v_std, omega_std)` with every other field at its
     /// default: tag at height 0, ranges up to 200 m, fused heading, TDMA alignment on, no
-    /// outlier gate.
+    /// outlier gate, wheel odometry (constant-velocity acceleration 1 m/s²/√Hz).
     pub fn new(v_std: f64, omega_std: f64) -> Self {
         Self {
             v_std,
@@ -139,6 +147,8 @@ impl EstimatorParams {
             heading_known_std: DEFAULT_HEADING_KNOWN_STD,
             align_tdma: true,
             gate_sigma: None,
+            odometry: true,
+            accel_std: 1.0,
         }
     }
 
@@ -162,6 +172,8 @@ impl EstimatorParams {
             heading_known_std: DEFAULT_HEADING_KNOWN_STD,
             align_tdma: lf.estimator.align_tdma,
             gate_sigma: lf.estimator.gate_sigma,
+            odometry: lf.uses_odometry(),
+            accel_std: lf.estimator.accel_std,
         }
     }
 }

@@ -12,7 +12,10 @@
 //!   first-order propagation of eqs. 2-3).
 //! - [`obf`]: the ObF: WLS position, heading from the chord of two fixes (eqs. 11-12, 19),
 //!   covariance Γ (eq. 13); dead reckoning when fewer than three ranges are valid.
-//! - [`ekf`]: the EKF baseline with range-only updates.
+//! - [`ekf`]: the EKF baseline with range-only updates: the unicycle driven by odometry, or
+//!   constant velocity without odometry.
+//! - [`wls`] also has unweighted least squares by Gauss-Newton ([`wls::gn_fix`]), the
+//!   baseline a user computes.
 //! - [`ranges`]: the fixed-capacity set of ranges one update consumes, and its validation.
 //! - [`epochs`]: the cutting of the range and odometry sample streams into epochs, shared by
 //!   the estimator process and `uwbnav evaluate`.

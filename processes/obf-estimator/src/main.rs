@@ -17,6 +17,9 @@
 //! - **the odometry stream missed its deadline** with a complete sweep waiting: update with
 //!   the odometry there is, flagged `ODOMETRY_STALE`.
 //!
+//! Without odometry (`estimator.odometry = "none"`: nothing publishes `odom/wheel`) a sweep is
+//! complete with its last range, and the odometry stream has no deadline.
+//!
 //! It publishes the [`PoseEstimate`] (header: the epoch, the acquisition of the newest range
 //! used, that range's seq; body: the trigger and the last seq of each input received, which
 //! locate a deadline-triggered update in the input streams) and, after every wake-up that
@@ -181,10 +184,15 @@ fn run(cli: Cli) -> Result<()> {
         &uwb,
         Watch::periodic(real(uwb_period), deadline(uwb_gap, tol, k)),
     )?;
+    // without odometry (`estimator.odometry = "none"`) nothing publishes it: no deadline
     let g_odo = waker.attach(
         &odo_listener,
         &odo,
-        Watch::periodic(real(ts), deadline(ts, tol, k)),
+        if lf.uses_odometry() {
+            Watch::periodic(real(ts), deadline(ts, tol, k))
+        } else {
+            Watch::plain()
+        },
     )?;
     // the control topic matters only in lockstep replay; live, its notifications (the
     // launcher's start signal) are drained and ignored
@@ -279,7 +287,7 @@ fn run(cli: Cli) -> Result<()> {
             health.cycles = st.updates;
             // the watermarks, after the outputs they may have caused
             let outputs = st.out.next_seq();
-            let stamp = st.epochs.odometry_stamp().max(0);
+            let stamp = st.epochs.input_stamp().max(0);
             if odo.health.received != odo_n {
                 let seq = st.epochs.last_odometry_seq();
                 progress.publish(TOPIC_WHEEL_ODOMETRY, seq, outputs, stamp)?;
@@ -298,7 +306,7 @@ fn run(cli: Cli) -> Result<()> {
             {
                 health.publish(
                     health_state::RUNNING,
-                    st.epochs.odometry_stamp().max(0),
+                    st.epochs.input_stamp().max(0),
                     &[uwb.health, odo.health],
                 )?;
             }
@@ -307,7 +315,7 @@ fn run(cli: Cli) -> Result<()> {
         err.check(r)
     })?;
     tracing::info!("{ROLE}: {}", run_result_text(&result));
-    health.finish(st.epochs.odometry_stamp().max(0), &[uwb.health, odo.health]);
+    health.finish(st.epochs.input_stamp().max(0), &[uwb.health, odo.health]);
     err.into_result()
 }
 

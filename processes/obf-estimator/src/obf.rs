@@ -16,7 +16,9 @@
 //!
 //! With [`HeadingMode::Fused`] (the default) the chord heading is fused, by inverse variance
 //! on the circle, with the previous heading propagated by odometry (`θ̂ + ω̂ Ts`, variance
-//! `+ σω² Ts²`). The paper's memoryless heading is [`HeadingMode::Chord`]. Fusion treats the
+//! `+ σω² Ts²`). The paper's memoryless heading is [`HeadingMode::Chord`], which is also what
+//! the ObF uses without odometry (`estimator.odometry = "none"`: it is given zero twists,
+//! and a prediction that never turns would hold the heading back). Fusion treats the
 //! successive chords as independent although they share a fix; that error is small and
 //! conservative in practice (the chords' errors are negatively correlated).
 //!
@@ -132,7 +134,13 @@ impl Estimator for Obf {
                 let q_theta = (self.params.omega_std * dt).powi(2);
                 let pred_theta = self.last.pose.theta + odometry.twist.omega * dt;
                 let pred_var = self.last.var_theta() + q_theta;
-                let (theta, var, cross) = match (had, chord, self.params.heading) {
+                // without odometry there is no prediction to fuse the chord with
+                let mode = if self.params.odometry {
+                    self.params.heading
+                } else {
+                    HeadingMode::Chord
+                };
+                let (theta, var, cross) = match (had, chord, mode) {
                     (false, _, _) => (0.0, UNKNOWN_HEADING_VAR, Vector2::zeros()),
                     (true, Some(c), HeadingMode::Chord) => c,
                     (true, Some((tc, rc, cc)), HeadingMode::Fused) => {

@@ -74,15 +74,18 @@ pub struct PlanarRange {
     pub range: f64,
     /// Its variance, m².
     pub variance: f64,
+    /// How long before the epoch it was taken, s ([`Range::age`]).
+    pub age: f64,
 }
 
 impl PlanarRange {
-    /// A planar range.
+    /// A planar range taken at the epoch.
     pub fn new(anchor: Vector2<f64>, range: f64, variance: f64) -> Self {
         Self {
             anchor,
             range,
             variance,
+            age: 0.0,
         }
     }
 }
@@ -208,6 +211,7 @@ impl PlanarSet {
             anchor: Vector2::new(0.0, 0.0),
             range: 0.0,
             variance: 0.0,
+            age: 0.0,
         };
         Self {
             len: 0,
@@ -286,6 +290,7 @@ pub fn validate(r: &Range, tag_height: f64, max_range: f64) -> Result<PlanarRang
         anchor: Vector2::new(r.anchor.x, r.anchor.y),
         range,
         variance,
+        age: r.age,
     })
 }
 

@@ -198,6 +198,50 @@ pub fn ls_fix(ranges: &[PlanarRange]) -> Result<PositionFix, FixError> {
     Ok(fix)
 }
 
+/// Gauss-Newton iterations of [`gn_fix`] at most.
+pub const GN_MAX_ITERATIONS: usize = 10;
+
+/// [`gn_fix`] stops when a step is shorter than this, m.
+pub const GN_STEP_TOLERANCE: f64 = 1e-6;
+
+/// Unweighted nonlinear least squares, as a user would compute it: the position minimising
+/// `Σ (zᵢ - |p - aᵢ|)²`, by Gauss-Newton from the closed form [`ls_fix`] (at most
+/// [`GN_MAX_ITERATIONS`] steps, stopping on a step shorter than [`GN_STEP_TOLERANCE`]).
+/// Unlike the closed form it does not lean on one reference anchor: a long first range moves
+/// the closed form's every row, and only its own residual here. `xi` is `σ̄² (JᵀJ)⁻¹` at the
+/// solution, `σ̄²` the mean range variance. A fix that leaves the finite numbers, or a
+/// Jacobian that loses rank, is [`FixError::Degenerate`].
+pub fn gn_fix(ranges: &[PlanarRange]) -> Result<PositionFix, FixError> {
+    let start = ls_fix(ranges)?;
+    let mean_var = ranges.iter().map(|r| r.variance).sum::<f64>() / ranges.len() as f64;
+    let mut p = start.p;
+    let mut jtj = Matrix2::zeros();
+    for _ in 0..GN_MAX_ITERATIONS {
+        jtj = Matrix2::zeros();
+        let mut jtr = Vector2::zeros();
+        for r in ranges {
+            let d = p - r.anchor;
+            let n = d.norm();
+            if n < 1e-9 {
+                continue; // on the anchor: its direction is undefined
+            }
+            let u = d / n;
+            jtj += u * u.transpose();
+            jtr += (r.range - n) * u;
+        }
+        let step = solve(jtj, 2.0 * jtr, Vector2::zeros())?.p;
+        p += step;
+        if !p.iter().all(|c| c.is_finite()) {
+            return Err(FixError::Degenerate);
+        }
+        if step.norm() < GN_STEP_TOLERANCE {
+            break;
+        }
+    }
+    let xi = solve(jtj, Vector2::zeros(), Vector2::zeros())?.xi * mean_var;
+    Ok(PositionFix { p, xi })
+}
+
 /// Ξ of eq. (9) that a fix taken at position `p` would have: the ranges are the noise-free
 /// distances from `p` to each anchor (the `range` field of the input is ignored), the
 /// variances those of the input. Used by the planner's step-length choice (eqs. 20-22) and
@@ -443,6 +487,67 @@ mod tests {
         assert!((fix.p - p).norm() < 1e-12, "{:?}", fix.p);
         let fix = ls_fix(&ranges_at(p, &SQUARE, 0.1)).unwrap();
         assert!((fix.p - p).norm() < 1e-12);
+    }
+
+    /// Gauss-Newton reaches the minimum of the squared residuals: its gradient `Jᵀr`
+    /// vanishes there, no nearby point has a smaller sum, and exact ranges give the exact
+    /// position.
+    #[test]
+    fn gauss_newton_finds_the_least_squares_minimum() {
+        let sum = |p: Vector2<f64>, rs: &[PlanarRange]| {
+            rs.iter()
+                .map(|r| (r.range - (p - r.anchor).norm()).powi(2))
+                .sum::<f64>()
+        };
+        let p = Vector2::new(3.3, 7.1);
+        let exact = gn_fix(&ranges_at(p, &SQUARE, 0.1)).unwrap();
+        assert!((exact.p - p).norm() < 1e-12, "{:?}", exact.p);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let noise = Normal::new(0.0, 0.3).unwrap();
+        for k in 0..200 {
+            let truth = Vector2::new(0.05 * k as f64, 1.0 + 0.04 * k as f64);
+            let mut rs = ranges_at(truth, &SQUARE, 0.3);
+            for r in &mut rs {
+                r.range = (r.range + noise.sample(&mut rng)).max(0.0);
+            }
+            let f = gn_fix(&rs).unwrap();
+            let grad: Vector2<f64> = rs
+                .iter()
+                .map(|r| {
+                    let d = f.p - r.anchor;
+                    (r.range - d.norm()) * d / d.norm()
+                })
+                .sum();
+            assert!(grad.norm() < 1e-5, "gradient {grad:?} at {:?}", f.p);
+            let best = sum(f.p, &rs);
+            for k in 0..8 {
+                let a = k as f64 * std::f64::consts::FRAC_PI_4;
+                let q = f.p + 1e-3 * Vector2::new(a.cos(), a.sin());
+                assert!(sum(q, &rs) >= best, "{q:?} is better than {:?}", f.p);
+            }
+            assert!(sum(f.p, &rs) <= sum(ls_fix(&rs).unwrap().p, &rs) + 1e-12);
+        }
+    }
+
+    /// The closed form takes the first range as its reference, so one long range there moves
+    /// every row, and the fix depends on which anchor comes first; Gauss-Newton minimises a
+    /// sum that has no order (the held-out run of issue 19 whose first anchor read 0.66 m
+    /// long: closed form 0.545 m, Gauss-Newton 0.267 m).
+    #[test]
+    fn gauss_newton_does_not_depend_on_the_reference_anchor() {
+        let p = Vector2::new(2.0, 3.0);
+        let mut rs = ranges_at(p, &SQUARE, 0.1);
+        rs[0].range += 0.66;
+        let mut rotated = rs.clone();
+        rotated.rotate_left(1);
+        let closed = (ls_fix(&rs).unwrap().p - ls_fix(&rotated).unwrap().p).norm();
+        let gn = (gn_fix(&rs).unwrap().p - gn_fix(&rotated).unwrap().p).norm();
+        assert!(closed > 0.01, "the closed form moved {closed} m");
+        assert!(gn < 10.0 * GN_STEP_TOLERANCE, "Gauss-Newton moved {gn} m");
+        // a collinear layout is degenerate for both
+        let line = [(0.0, 0.0), (5.0, 0.0), (10.0, 0.0)];
+        let rs = ranges_at(Vector2::new(3.0, 4.0), &line, 0.1);
+        assert_eq!(gn_fix(&rs), Err(FixError::Degenerate));
     }
 
     #[test]

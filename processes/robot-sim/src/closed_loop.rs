@@ -281,7 +281,14 @@ impl ClosedLoop {
             prev_truth = truth;
             applied = rec.command.twist;
             rec.truth = unicycle::step(truth, applied, ts);
-            rec.odometry = Odometry::new(sensors.odometry_with(applied, noise), ts);
+            // drawn either way, so a run without odometry keeps the random stream of one with
+            let measured = sensors.odometry_with(applied, noise);
+            let twist = if self.estimator_params.odometry {
+                measured
+            } else {
+                Twist::ZERO // `estimator.odometry = "none"`: only the time that passed
+            };
+            rec.odometry = Odometry::new(twist, ts);
             k += 1;
         }
     }
