@@ -376,6 +376,117 @@ pub struct PlannerConfig {
     /// The run stops, unreached, after this many planner steps.
     #[serde(default = "default_max_steps")]
     pub max_steps: u32,
+    /// Whether σρ² stays in the TM potential (eq. 16) or is dropped (eqs. 17-18, the
+    /// default). Only with `potential = "tm"`.
+    #[serde(default)]
+    pub tm_range_variance: TmRangeVariance,
+    /// Stop with zero velocity once the estimate is within `goal.tolerance` of the goal (the
+    /// default). `false`: run `max_steps` steps whatever the distance (a fixed-length run, as
+    /// the final headings of the paper's Fig. 4 need).
+    #[serde(default = "default_true")]
+    pub stop_at_goal: bool,
+    /// Which Γ eq. (28) reads: the estimate's Γ_k (the default) or the Γ_{k+1} the step is
+    /// predicted to reach, as the paper's text writes it. Only with the `information` α
+    /// schedule.
+    #[serde(default)]
+    pub alpha_info_covariance: AlphaInfoCovariance,
+}
+
+/// Whether the TM potential keeps the range variance σρ² of eq. (16).
+///
+/// Eq. (16) writes `Tr(N) = σρ² ((m-1) z₁² + Σᵢ≥₂ zᵢ²)`; eqs. (17)-(18) drop σρ². α
+/// multiplies `V_goal` only, so the reading decides what the paper's α, φ, τ, ζ mean: under
+/// `kept` the same α weighs the goal 1/σρ² times more against Ṽ_TM (which is then in m²).
+/// The paper's values are those of its text under either reading; it does not say which it
+/// ran.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum TmRangeVariance {
+    /// `Ṽ_TM = Tr(N)/σρ²`, eqs. (17)-(18) (the project's reading until issue 18).
+    #[default]
+    Dropped,
+    /// `Ṽ_TM = Tr(N)`, in m², with the scenario's `noise.range_std`², as eq. (16) prints it.
+    Kept,
+}
+
+impl TmRangeVariance {
+    /// The name used in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Dropped => "dropped",
+            Self::Kept => "kept",
+        }
+    }
+}
+
+/// The Γ that eq. (28), `α = ζ Tr(Γ⁻¹)`, reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum AlphaInfoCovariance {
+    /// Γ_k, the covariance of the estimate the step starts from.
+    #[default]
+    Current,
+    /// Γ_{k+1}: the covariance the ObF would give after the step that Γ_k's α chooses
+    /// (Ξ at the predicted position, the heading of the launch file's `estimator.heading`
+    /// over that step, eqs. 13 and 19).
+    Predicted,
+}
+
+impl AlphaInfoCovariance {
+    /// The name used in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Current => "current",
+            Self::Predicted => "predicted",
+        }
+    }
+}
+
+/// A string naming one of `names` (`T::from_name`), with the same message listing them for
+/// every wrong value (an unknown name, a number, a table), as [`WakeStrategy`]'s.
+fn deserialize_named<'de, D: serde::Deserializer<'de>, T>(
+    d: D,
+    expected: &'static str,
+    from_name: fn(&str) -> Option<T>,
+) -> Result<T, D::Error> {
+    struct V<T> {
+        expected: &'static str,
+        from_name: fn(&str) -> Option<T>,
+    }
+    impl<T> serde::de::Visitor<'_> for V<T> {
+        type Value = T;
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            f.write_str(self.expected)
+        }
+        fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<T, E> {
+            (self.from_name)(v)
+                .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Str(v), &self))
+        }
+    }
+    d.deserialize_str(V {
+        expected,
+        from_name,
+    })
+}
+
+impl<'de> Deserialize<'de> for TmRangeVariance {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        deserialize_named(d, "one of `dropped`, `kept`", |s| match s {
+            "dropped" => Some(Self::Dropped),
+            "kept" => Some(Self::Kept),
+            _ => None,
+        })
+    }
+}
+
+impl<'de> Deserialize<'de> for AlphaInfoCovariance {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        deserialize_named(d, "one of `current`, `predicted`", |s| match s {
+            "current" => Some(Self::Current),
+            "predicted" => Some(Self::Predicted),
+            _ => None,
+        })
+    }
 }
 
 fn default_gamma_min() -> f64 {
@@ -400,6 +511,9 @@ impl Default for PlannerConfig {
             v_max: default_v_max(),
             omega_max: default_omega_max(),
             max_steps: default_max_steps(),
+            tm_range_variance: TmRangeVariance::default(),
+            stop_at_goal: true,
+            alpha_info_covariance: AlphaInfoCovariance::default(),
         }
     }
 }
@@ -1429,6 +1543,28 @@ impl LaunchFile {
                 ),
             ));
         }
+        if p.tm_range_variance == TmRangeVariance::Kept && p.potential != Potential::Tm {
+            return Err(bad(
+                "planner.tm_range_variance".into(),
+                format!(
+                    "\"kept\" keeps σρ² in the TM potential (eq. 16) and applies only with \
+                     planner.potential = \"tm\", got \"{}\"; leave it out (or \"dropped\") \
+                     for other potentials",
+                    p.potential
+                ),
+            ));
+        }
+        if p.alpha_info_covariance == AlphaInfoCovariance::Predicted
+            && !matches!(p.alpha, AlphaSchedule::Information { .. })
+        {
+            return Err(bad(
+                "planner.alpha_info_covariance".into(),
+                "\"predicted\" chooses the Γ of eq. (28) and applies only with \
+                 planner.alpha = { schedule = \"information\", ... }; leave it out (or \
+                 \"current\") for other schedules"
+                    .into(),
+            ));
+        }
         let pl = &self.pipeline;
         if !divides(pl.sim_step, self.rates.uwb_slot) || !divides(pl.sim_step, self.rates.ts) {
             return Err(bad(
@@ -1833,6 +1969,82 @@ mod tests {
         let e = err(&GOOD.replace("\"gm\"", "\"gdop\""));
         assert_eq!(e.key(), Some("planner.potential"));
         assert!(e.to_string().contains("tm"), "lists the known ones: {e}");
+    }
+
+    #[test]
+    fn the_paper_readings_default_to_the_projects_and_parse() {
+        let lf = LaunchFile::from_toml_str(GOOD, "x.toml").unwrap();
+        assert_eq!(lf.planner.tm_range_variance, TmRangeVariance::Dropped);
+        assert!(lf.planner.stop_at_goal);
+        assert_eq!(
+            lf.planner.alpha_info_covariance,
+            AlphaInfoCovariance::Current
+        );
+        let text = GOOD.replace("\"gm\"", "\"tm\"").replace(
+            "alpha = { schedule = \"exponential\", phi = 0.1, tau = 0.15 }",
+            "alpha = { schedule = \"information\", zeta = 0.05 }\n\
+             tm_range_variance = \"kept\"\nstop_at_goal = false\n\
+             alpha_info_covariance = \"predicted\"",
+        );
+        let lf = LaunchFile::from_toml_str(&text, "x.toml").unwrap();
+        assert_eq!(lf.planner.tm_range_variance, TmRangeVariance::Kept);
+        assert!(!lf.planner.stop_at_goal);
+        assert_eq!(
+            lf.planner.alpha_info_covariance,
+            AlphaInfoCovariance::Predicted
+        );
+        assert_eq!(
+            (
+                TmRangeVariance::Kept.name(),
+                AlphaInfoCovariance::Predicted.name()
+            ),
+            ("kept", "predicted")
+        );
+    }
+
+    #[test]
+    fn bad_paper_readings_name_the_key_and_what_is_expected() {
+        let tm = GOOD.replace("\"gm\"", "\"tm\"");
+        for (extra, key, want) in [
+            (
+                "tm_range_variance = \"keep\"",
+                "planner.tm_range_variance",
+                "kept",
+            ),
+            (
+                "tm_range_variance = 1",
+                "planner.tm_range_variance",
+                "dropped",
+            ),
+            ("stop_at_goal = \"no\"", "planner.stop_at_goal", "bool"),
+            (
+                "alpha_info_covariance = \"next\"",
+                "planner.alpha_info_covariance",
+                "predicted",
+            ),
+        ] {
+            let e = err(&format!("{tm}{extra}\n"));
+            assert_eq!(e.key(), Some(key), "{extra}: {e}");
+            assert!(e.to_string().contains(want), "{extra}: {e}");
+        }
+        // kept applies to TM only (GOOD's potential is gm)
+        let e = err(&format!("{GOOD}tm_range_variance = \"kept\"\n"));
+        assert_eq!(e.key(), Some("planner.tm_range_variance"), "{e}");
+        assert!(e.to_string().contains("potential = \"tm\""), "{e}");
+        assert!(e.to_string().contains("\"gm\""), "{e}");
+        // predicted applies to eq. (28) only (GOOD's schedule is eq. 27)
+        let e = err(&format!("{tm}alpha_info_covariance = \"predicted\"\n"));
+        assert_eq!(e.key(), Some("planner.alpha_info_covariance"), "{e}");
+        assert!(e.to_string().contains("information"), "{e}");
+        // the defaults written out are accepted with any potential and schedule
+        LaunchFile::from_toml_str(
+            &format!(
+                "{GOOD}tm_range_variance = \"dropped\"\nalpha_info_covariance = \"current\"\n\
+                 stop_at_goal = true\n"
+            ),
+            "x.toml",
+        )
+        .unwrap();
     }
 
     #[test]

@@ -21,9 +21,9 @@ pub mod samples;
 pub const MAX_ANCHORS: usize = 16;
 
 pub use config::{
-    AlphaSchedule, AnchorConfig, BaseConfig, BaseProtocol, ConfigError, EncoderConfig,
-    EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig, HeadingMode, HilConfig, LaunchFile,
-    MotorConfig, NoiseConfig, PipelineConfig, PlannerConfig, Potential, ProcessRtConfig,
-    RangingMode, RatesConfig, RobotConfig, StartConfig, UnknownAnchors, UwbConfig, UwbSource,
-    WakeStrategy,
+    AlphaInfoCovariance, AlphaSchedule, AnchorConfig, BaseConfig, BaseProtocol, ConfigError,
+    EncoderConfig, EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig, HeadingMode,
+    HilConfig, LaunchFile, MotorConfig, NoiseConfig, PipelineConfig, PlannerConfig, Potential,
+    ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig, TmRangeVariance,
+    UnknownAnchors, UwbConfig, UwbSource, WakeStrategy,
 };

@@ -3,7 +3,10 @@
 //! - (27) `α = φ (1 + τ)^k` with `k` the planner's step index, not seconds (errata.md: with
 //!   `t` in seconds no grid point of the paper reaches its target within 70 steps).
 //! - (28) `α = ζ Tr(Γ⁻¹)`: Γ⁻¹ is the information matrix, so α grows as uncertainty falls.
-//!   The trace mixes m⁻² and rad⁻², as the paper defines it.
+//!   The trace mixes m⁻² and rad⁻², as the paper defines it. The text writes Γ_{k+1}; the
+//!   planner reads Γ_k by default (`planner.alpha_info_covariance = "current"`) and, with
+//!   `"predicted"`, the Γ_{k+1} predicted for the step
+//!   ([`PlannerParams::predicted_gamma`](crate::PlannerParams::predicted_gamma)).
 
 use nalgebra::Matrix3;
 use uwbnav_types::AlphaSchedule;

@@ -6,7 +6,9 @@
 //!
 //! Around that core, what a real robot needs:
 //! - **Goal tolerance**: within `goal_tolerance` of the goal the planner commands zero and
-//!   reports [`PlanStatus::Reached`]; after `max_steps` it stops with [`PlanStatus::StepLimit`].
+//!   reports [`PlanStatus::Reached`] (unless [`PlannerParams::stop_at_goal`] is off: then it
+//!   keeps descending, a fixed-length run); after `max_steps` it stops with
+//!   [`PlanStatus::StepLimit`].
 //! - **Holding**: no estimate yet, or an estimate whose position standard deviation
 //!   `sqrt(Tr Ξ)` exceeds `hold_std`: zero velocity, [`PlanStatus::Holding`].
 //! - **Probing**: while the heading is unknown (the robot has not moved, so the heading is
@@ -16,12 +18,17 @@
 //! The step index `k` that drives schedule (27) counts the planner's steps since the start (or
 //! [`Planner::reset`]).
 
+use nalgebra::Matrix3;
 use nalgebra::{Matrix2, Vector2};
+use obf_estimator::estimate::UNKNOWN_HEADING_VAR;
 use obf_estimator::ranges::PlanarRange;
 use obf_estimator::wls::FixGeometry;
 use obf_estimator::{Estimate, EstimateFlags};
 use unicycle::{Limits, Twist};
-use uwbnav_types::{AlphaSchedule, LaunchFile, MAX_ANCHORS, Potential};
+use uwbnav_types::{
+    AlphaInfoCovariance, AlphaSchedule, HeadingMode, LaunchFile, MAX_ANCHORS, Potential,
+    TmRangeVariance,
+};
 
 use crate::gamma::{INV_PHI, golden_section, heading_variance_term};
 use crate::{alpha, potential};
@@ -101,8 +108,14 @@ impl Command {
 pub struct PlannerParams {
     /// Uncertainty potential.
     pub potential: Potential,
+    /// TM with σρ² dropped (eqs. 17-18) or kept (eq. 16).
+    pub tm_range_variance: TmRangeVariance,
     /// α schedule.
     pub alpha: AlphaSchedule,
+    /// The Γ that eq. (28) reads: Γ_k, or the predicted Γ_{k+1}.
+    pub alpha_info_covariance: AlphaInfoCovariance,
+    /// Stop at the goal (within the goal tolerance); off: run `max_steps` steps.
+    pub stop_at_goal: bool,
     /// Goal, m.
     pub goal: Vector2<f64>,
     /// Goal tolerance, m (set with [`PlannerParams::set_goal_tolerance`]).
@@ -119,6 +132,9 @@ pub struct PlannerParams {
     hold_std: f64,
     /// Absolute tolerance of the γ search, m.
     pub gamma_tol: f64,
+    /// The estimator's heading mode and σω, rad/s (for the predicted Γ_{k+1} of eq. 28).
+    heading: HeadingMode,
+    omega_std: f64,
     /// Anchors in the plane with their range variances (for Ξ in the γ choice).
     anchors: [PlanarRange; MAX_ANCHORS],
     /// Anchor positions (for the potentials).
@@ -171,7 +187,10 @@ impl PlannerParams {
         let p = &lf.planner;
         Self {
             potential: p.potential,
+            tm_range_variance: p.tm_range_variance,
             alpha: p.alpha,
+            alpha_info_covariance: p.alpha_info_covariance,
+            stop_at_goal: p.stop_at_goal,
             goal: Vector2::new(lf.goal.x, lf.goal.y),
             goal_tolerance: lf.goal.tolerance,
             gamma_min: p.gamma_min,
@@ -183,6 +202,8 @@ impl PlannerParams {
             max_steps: p.max_steps,
             hold_std: DEFAULT_HOLD_STD,
             gamma_tol: 1e-4,
+            heading: lf.estimator.heading,
+            omega_std: lf.noise.omega_std,
             anchors,
             positions,
             m,
@@ -224,11 +245,15 @@ impl PlannerParams {
         self.limits.v_max * self.ts
     }
 
-    /// Value and gradient of the uncertainty potential Ṽ at `p`.
+    /// Value and gradient of the uncertainty potential Ṽ at `p`. TM is `Tr(N)/σρ²` or, with
+    /// σρ² kept, `Tr(N)` with the scenario's range variance.
     pub fn v_tilde(&self, p: Vector2<f64>) -> (f64, Vector2<f64>) {
         let a = self.anchor_positions();
         match self.potential {
-            Potential::Tm => potential::tm(p, a),
+            Potential::Tm => match self.tm_range_variance {
+                TmRangeVariance::Dropped => potential::tm(p, a),
+                TmRangeVariance::Kept => potential::tm_eq16(p, a, self.anchors[0].variance),
+            },
             Potential::Gm => potential::gm(p, a),
             Potential::Trace => potential::trace(p, a),
             Potential::None => (0.0, Vector2::zeros()),
@@ -248,6 +273,47 @@ impl PlannerParams {
             }
             _ => self.geometry.covariance_at(p).ok(),
         }
+    }
+
+    /// The Γ_{k+1} the ObF would report after the step `γ u` from the estimate `est`, for
+    /// eq. (28) read with Γ_{k+1} (`alpha_info_covariance = "predicted"`): the fix
+    /// covariance `Ξ_{k+1} = Ξ(p + γu)` of eq. (9) (exact ranges there, eqs. 20-21), the chord
+    /// heading of that step with the variance (19) `5 σω² Ts² / 4 + ũ (Ξ_k + Ξ_{k+1}) ũᵀ / γ²`
+    /// and the cross term of (13) `-Ξ_{k+1} ũ / γ` (`B = γ ũ`, `A = γ`, `ũ = [u_y, -u_x]`),
+    /// fused with the heading propagated by odometry as the ObF fuses it when
+    /// `estimator.heading = "fused"`. `None` where Ξ does not exist at `p + γu`.
+    pub fn predicted_gamma(
+        &self,
+        est: &Estimate,
+        u: Vector2<f64>,
+        gamma: f64,
+    ) -> Option<Matrix3<f64>> {
+        let xi_k = est.xi();
+        let xi = self
+            .geometry
+            .covariance_at(est.position() + gamma * u)
+            .ok()?;
+        let ts = self.ts;
+        let chord_var = 1.25 * self.omega_std * self.omega_std * ts * ts
+            + heading_variance_term(u, &xi_k, &xi, gamma);
+        let chord_cross = -(xi * Vector2::new(u.y, -u.x)) / gamma;
+        let (var, cross) = match self.heading {
+            HeadingMode::Chord => (chord_var, chord_cross),
+            HeadingMode::Fused => {
+                let q = (self.omega_std * ts).powi(2);
+                let pv = (est.var_theta() + q).min(UNKNOWN_HEADING_VAR);
+                let k = pv / (pv + chord_var);
+                ((1.0 - k) * pv, k * chord_cross)
+            }
+        };
+        let mut g = Matrix3::zeros();
+        g.fixed_view_mut::<2, 2>(0, 0).copy_from(&xi);
+        g[(0, 2)] = cross.x;
+        g[(1, 2)] = cross.y;
+        g[(2, 0)] = cross.x;
+        g[(2, 1)] = cross.y;
+        g[(2, 2)] = var;
+        Some(g)
     }
 
     /// σθ²'s γ-dependent part at `γ` along `u` from `p`, as [`Planner::choose_gamma`]'s
@@ -399,7 +465,7 @@ impl Planner {
         let p = est.position();
         // `|p - goal| <= goal_tolerance`, decided on the square (nalgebra's norm is the
         // square root of norm_squared)
-        if (p - prm.goal).norm_squared() <= prm.goal_sq_bound {
+        if prm.stop_at_goal && (p - prm.goal).norm_squared() <= prm.goal_sq_bound {
             return Command::stop(PlanStatus::Reached, k);
         }
         if k >= prm.max_steps {
@@ -412,9 +478,24 @@ impl Planner {
             return Command::stop(PlanStatus::Holding, k);
         }
         self.k += 1;
-        let a = alpha::alpha(&prm.alpha, k, &est.cov);
         let (v_goal, g_goal) = potential::goal(p, prm.goal);
         let (v_tilde, g_tilde) = self.params.v_tilde(p);
+        let mut a = alpha::alpha(&prm.alpha, k, &est.cov);
+        // eq. (28) with Γ_{k+1}: the covariance predicted for the step that Γ_k's α takes
+        if let (AlphaSchedule::Information { zeta }, AlphaInfoCovariance::Predicted) =
+            (prm.alpha, prm.alpha_info_covariance)
+            && !est.flags.contains(EstimateFlags::HEADING_UNKNOWN)
+        {
+            let grad_k = a * g_goal + g_tilde;
+            let n = grad_k.norm();
+            if n.is_finite() && n > 0.0 {
+                let u = -grad_k / n;
+                let gamma = self.choose_gamma(p, &xi, u);
+                if let Some(next) = prm.predicted_gamma(est, u, gamma) {
+                    a = zeta * alpha::information_trace(&next);
+                }
+            }
+        }
         let grad = a * g_goal + g_tilde;
         let base = Command {
             twist: Twist::ZERO,
@@ -530,6 +611,217 @@ mod tests {
         // the gradient at p* vanishes
         let (_, gt) = potential::tm(pstar, &a);
         assert!((alpha * 2.0 * (pstar - g) + gt).norm() < 1e-9);
+    }
+
+    /// The structural fact behind Fig. 4 (issue 18): with a constant α the TM descent
+    /// direction always points at p* (`∇V_tot = (2α + 4(m-1))(p - p*)`), so the closed-loop
+    /// TM path with exact estimates is a straight line from the start to p*, for α from 1/30
+    /// to 30, on two layouts, in both readings of σρ².
+    #[test]
+    fn the_tm_path_is_a_straight_line_to_p_star_for_constant_alpha() {
+        let layouts = [
+            // the paper's Fig. 4 scenario (launch/paper-fig4.toml's anchors, start, goal)
+            (
+                r#"anchors = [ { id = 1, x = 10.0, y = 6.0 }, { id = 2, x = 16.0, y = 12.0 },
+                               { id = 3, x = 8.0, y = 15.0 } ]
+                   start = { x = 2.0, y = 8.0 }
+                   goal = { x = 12.0, y = 10.0 }"#,
+                Vector2::new(2.0, 8.0),
+            ),
+            (
+                r#"anchors = [ { id = 1, x = 0.0, y = 0.0 }, { id = 2, x = 10.0, y = 0.0 },
+                               { id = 3, x = 10.0, y = 10.0 }, { id = 4, x = 0.0, y = 10.0 } ]
+                   start = { x = 1.0, y = 1.0 }
+                   goal = { x = 10.0, y = 10.0 }"#,
+                Vector2::new(1.0, 1.0),
+            ),
+        ];
+        let mut checked = 0;
+        for (scene, start) in layouts {
+            for alpha in [1.0 / 30.0, 0.3, 3.0, 30.0] {
+                for reading in ["dropped", "kept"] {
+                    let lf = LaunchFile::from_toml_str(
+                        &format!(
+                            "{scene}\n[noise]\nrange_std = 0.05\n[planner]\npotential = \"tm\"\n\
+                             alpha = {{ schedule = \"constant\", value = {alpha} }}\n\
+                             tm_range_variance = \"{reading}\"\nstop_at_goal = false\n\
+                             max_steps = 3000\n"
+                        ),
+                        "t.toml",
+                    )
+                    .unwrap();
+                    let prm = PlannerParams::from_config(&lf);
+                    let a = prm.anchor_positions().to_vec();
+                    let w = if reading == "kept" {
+                        0.05f64 * 0.05
+                    } else {
+                        1.0
+                    };
+                    let mf = a.len() as f64;
+                    let sum: Vector2<f64> = a[1..].iter().sum();
+                    let pstar = (w * ((mf - 1.0) * a[0] + sum) + alpha * prm.goal)
+                        / (w * 2.0 * (mf - 1.0) + alpha);
+                    let dir = (pstar - start).normalize();
+                    let mut pose = Pose::new(start.x, start.y, dir.y.atan2(dir.x));
+                    let mut planner = Planner::new(prm);
+                    let mut worst = 0.0f64;
+                    let mut arrived = false;
+                    for _ in 0..3000 {
+                        let q = Vector2::new(pose.x, pose.y);
+                        if (q - pstar).norm() < 2.0 * prm.gamma_max() {
+                            arrived = true;
+                            break;
+                        }
+                        let off = (q - start).perp(&dir).abs();
+                        worst = worst.max(off);
+                        let c = planner.step(&est(pose.x, pose.y, pose.theta, 1e-4));
+                        assert_eq!(c.status, PlanStatus::Moving);
+                        pose = unicycle::step(pose, c.twist, prm.ts);
+                    }
+                    assert!(
+                        arrived,
+                        "α = {alpha} {reading}: never reached p* = {pstar:?}"
+                    );
+                    assert!(
+                        worst < 0.01,
+                        "α = {alpha} {reading}: the path strays {worst} m from the line to p*"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 16);
+    }
+
+    #[test]
+    fn kept_multiplies_the_tm_potential_and_its_gradient_by_the_range_variance() {
+        let text = |reading: &str| {
+            format!(
+                r#"
+            anchors = [ {{ id = 1, x = 0.0, y = 0.0 }}, {{ id = 2, x = 10.0, y = 0.0 }},
+                        {{ id = 3, x = 10.0, y = 10.0 }}, {{ id = 4, x = 0.0, y = 10.0 }} ]
+            start = {{ x = 1.0, y = 1.0 }}
+            goal = {{ x = 10.0, y = 10.0 }}
+            noise = {{ range_std = 0.3 }}
+            [planner]
+            alpha = {{ schedule = "constant", value = 2.0 }}
+            tm_range_variance = "{reading}"
+            "#
+            )
+        };
+        let dropped = PlannerParams::from_config(
+            &LaunchFile::from_toml_str(&text("dropped"), "t.toml").unwrap(),
+        );
+        let kept = PlannerParams::from_config(
+            &LaunchFile::from_toml_str(&text("kept"), "t.toml").unwrap(),
+        );
+        let p = Vector2::new(2.0, 3.0);
+        let (v0, g0) = dropped.v_tilde(p);
+        let (v1, g1) = kept.v_tilde(p);
+        assert!((v1 - 0.09 * v0).abs() < 1e-12 * v0 && (g1 - 0.09 * g0).norm() < 1e-12 * g0.norm());
+        // the command descends α ∇V_goal + σρ² ∇Ṽ_TM: the goal weighs 1/σρ² more
+        let e = est(2.0, 3.0, 0.7, 1e-3);
+        let c0 = Planner::new(dropped).step(&e);
+        let c1 = Planner::new(kept).step(&e);
+        let gg = potential::goal(p, kept.goal).1;
+        assert!((c1.grad - (2.0 * gg + g1)).norm() < 1e-12 * c1.grad.norm());
+        assert!((c0.grad - (2.0 * gg + g0)).norm() < 1e-12 * c0.grad.norm());
+        assert_eq!(c1.v_tilde, v1);
+        let to_goal = (kept.goal - p).normalize();
+        assert!((-c1.grad).normalize().dot(&to_goal) > (-c0.grad).normalize().dot(&to_goal));
+    }
+
+    #[test]
+    fn without_stop_at_goal_it_runs_to_the_step_limit() {
+        let mut lf = launch("tm", "{ schedule = \"constant\", value = 30.0 }");
+        lf.planner.stop_at_goal = false;
+        lf.planner.max_steps = 3;
+        let mut planner = Planner::new(PlannerParams::from_config(&lf));
+        // on the goal itself, and near it: it keeps descending
+        for (x, y) in [(10.0, 10.0), (9.9, 9.9), (9.95, 10.0)] {
+            let c = planner.step(&est(x, y, 0.0, 1e-4));
+            assert_eq!(c.status, PlanStatus::Moving, "at ({x}, {y})");
+        }
+        assert_eq!(
+            planner.step(&est(10.0, 10.0, 0.0, 1e-4)).status,
+            PlanStatus::StepLimit
+        );
+    }
+
+    fn exact_sweep(lf: &LaunchFile, p: Vector2<f64>) -> obf_estimator::RangeSet {
+        let mut rs = obf_estimator::RangeSet::new();
+        for a in &lf.anchors {
+            let q = nalgebra::Vector3::new(a.x, a.y, a.z);
+            let z = (nalgebra::Vector3::new(p.x, p.y, 0.0) - q).norm();
+            rs.push(obf_estimator::Range::new(q, z, lf.noise.range_std.powi(2)));
+        }
+        rs
+    }
+
+    /// The predicted Γ_{k+1} is the ObF's own Γ after that step (exact ranges), in both
+    /// heading modes.
+    #[test]
+    fn predicted_gamma_is_what_the_obf_reports_after_the_step() {
+        use obf_estimator::{Estimator, EstimatorParams, Obf, Odometry};
+        for heading in ["chord", "fused"] {
+            let mut lf = launch("tm", "{ schedule = \"information\", zeta = 0.05 }");
+            lf.noise.range_std = 0.3;
+            lf.noise.omega_std = 0.06;
+            lf.estimator.heading = if heading == "chord" {
+                HeadingMode::Chord
+            } else {
+                HeadingMode::Fused
+            };
+            let prm = PlannerParams::from_config(&lf);
+            let mut obf = Obf::new(EstimatorParams::from_config(&lf));
+            let odo = Odometry::new(Twist::new(1.0, 0.2), prm.ts);
+            let mut e = Estimate::none();
+            for p in [
+                Vector2::new(3.0, 3.0),
+                Vector2::new(3.1, 3.05),
+                Vector2::new(3.2, 3.08),
+            ] {
+                e = obf.update(&exact_sweep(&lf, p), odo);
+            }
+            for (angle, gamma) in [(0.3f64, 0.1), (2.0, 0.05), (-1.2, 0.2)] {
+                let u = Vector2::new(angle.cos(), angle.sin());
+                let want = obf
+                    .clone()
+                    .update(&exact_sweep(&lf, e.position() + gamma * u), odo)
+                    .cov;
+                let got = prm.predicted_gamma(&e, u, gamma).unwrap();
+                let err = (got - want).abs().max() / want.abs().max();
+                assert!(err < 1e-9, "{heading}, {angle}: {got} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn predicted_alpha_reads_the_gamma_of_the_next_step() {
+        let mut lf = launch("tm", "{ schedule = \"information\", zeta = 0.05 }");
+        lf.noise.range_std = 0.3;
+        let current = PlannerParams::from_config(&lf);
+        lf.planner.alpha_info_covariance = AlphaInfoCovariance::Predicted;
+        let predicted = PlannerParams::from_config(&lf);
+        let mut e = est(2.0, 3.0, 0.8, 0.02);
+        e.cov[(2, 2)] = 0.05;
+        let c0 = Planner::new(current).step(&e);
+        let c1 = Planner::new(predicted).step(&e);
+        assert!((c0.alpha - 0.05 * alpha::information_trace(&e.cov)).abs() < 1e-12);
+        // the step Γ_k's α takes, and Γ_{k+1} predicted for it
+        let u = -c0.grad / c0.grad.norm();
+        let next = predicted.predicted_gamma(&e, u, c0.gamma).unwrap();
+        let want = 0.05 * alpha::information_trace(&next);
+        assert!(
+            (c1.alpha - want).abs() <= 1e-12 * want,
+            "{} vs {want}",
+            c1.alpha
+        );
+        assert!((c1.alpha - c0.alpha).abs() > 1e-3 * c0.alpha);
+        // and the step follows that α
+        let gg = potential::goal(e.position(), predicted.goal).1;
+        let gt = predicted.v_tilde(e.position()).1;
+        assert!((c1.grad - (c1.alpha * gg + gt)).norm() < 1e-12 * c1.grad.norm());
     }
 
     #[test]

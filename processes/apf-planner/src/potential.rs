@@ -3,7 +3,8 @@
 //! - `V_goal = |p - g|²`, `∇ = 2 (p - g)`.
 //! - TM, eqs. (16)-(18): `Tr(N)/σρ² = (m-1) |p - a₁|² + Σᵢ≥₂ |p - aᵢ|²`, the proxy for
 //!   `Tr(Ξ)` of (15). As in the paper, σρ² is dropped so that its values of α, φ, τ, ζ carry
-//!   over. The reference anchor 1 is weighted by `m-1`: the TM minimum is the weighted centroid
+//!   over; [`tm_eq16`] keeps it (`planner.tm_range_variance = "kept"`, eq. 16 as printed,
+//!   `Tr(N)` in m²). The reference anchor 1 is weighted by `m-1`: the TM minimum is the weighted centroid
 //!   `((m-1) a₁ + Σᵢ≥₂ aᵢ) / (2(m-1))` (errata.md).
 //! - GM, eq. (25): `GDOP = sqrt(m / β)`, `β = Σ_{i<j} sin²(ηᵢ - ηⱼ)`,
 //!   `ηᵢ = atan2(y - Yᵢ, x - Xᵢ)`; the gradient (26) is garbled in the paper, the correct one
@@ -42,6 +43,15 @@ pub fn tm(p: Vector2<f64>, anchors: &[Vector2<f64>]) -> (f64, Vector2<f64>) {
         g += 2.0 * d;
     }
     (v, g)
+}
+
+/// Value and gradient of the TM potential with σρ² kept, `Tr(N)` of eq. (16):
+/// `σρ² ((m-1) |p - a₁|² + Σᵢ≥₂ |p - aᵢ|²)`, m², for the range variance `range_var` (σρ², m²)
+/// of every anchor. [`tm`] times `range_var`; the same minimum.
+#[inline]
+pub fn tm_eq16(p: Vector2<f64>, anchors: &[Vector2<f64>], range_var: f64) -> (f64, Vector2<f64>) {
+    let (v, g) = tm(p, anchors);
+    (range_var * v, range_var * g)
 }
 
 /// The TM minimum: the weighted centroid `((m-1) a₁ + Σᵢ≥₂ aᵢ) / (2(m-1))`.
@@ -208,6 +218,37 @@ mod tests {
         }
 
         #[test]
+        fn tm_eq16_gradient_matches_central_differences(x in -5.0f64..20.0, y in -5.0f64..20.0, m in 3usize..5, sigma in 0.01f64..0.5) {
+            let a = &anchors()[..m];
+            let p = Vector2::new(x, y);
+            let var = sigma * sigma;
+            let (v, g) = tm_eq16(p, a, var);
+            let n = central(|q| tm_eq16(q, a, var).0, p);
+            prop_assert!(rel_err(g, n) < 1e-6 || (g - n).norm() < 1e-10, "{g:?} {n:?}");
+            // σρ² times the dropped reading, value and gradient
+            let (v0, g0) = tm(p, a);
+            prop_assert!((v - var * v0).abs() <= 1e-12 * v.abs().max(1e-300));
+            prop_assert!((g - var * g0).norm() <= 1e-12 * g.norm().max(1e-300));
+        }
+
+        /// With a constant α, `∇(α V_goal + Ṽ_TM) = (2α + 4(m-1))(p - p*)` everywhere
+        /// (`w (2α + 4(m-1) w)` with the TM weight w = σρ² kept, 1 dropped): the descent
+        /// direction always points at p*, so the TM path is a straight line to p* for any α.
+        #[test]
+        fn tm_descent_points_at_the_constant_alpha_equilibrium(x in -5.0f64..20.0, y in -5.0f64..20.0, m in 3usize..5, alpha in 0.01f64..100.0, kept in proptest::bool::ANY) {
+            let a = &anchors()[..m];
+            let g0 = Vector2::new(12.0, 10.0);
+            let p = Vector2::new(x, y);
+            let w = if kept { 0.0025 } else { 1.0 };
+            let mf = m as f64;
+            let sum: Vector2<f64> = a[1..].iter().sum();
+            let pstar = (w * ((mf - 1.0) * a[0] + sum) + alpha * g0) / (w * 2.0 * (mf - 1.0) + alpha);
+            let grad = alpha * goal(p, g0).1 + tm_eq16(p, a, w).1;
+            let want = (2.0 * alpha + 4.0 * (mf - 1.0) * w) * (p - pstar);
+            prop_assert!((grad - want).norm() <= 1e-9 * want.norm().max(1.0), "{grad:?} {want:?}");
+        }
+
+        #[test]
         fn gm_gradient_matches_central_differences(x in -5.0f64..20.0, y in -5.0f64..20.0, m in 3usize..5) {
             let a = &anchors()[..m];
             let p = Vector2::new(x, y);
@@ -259,6 +300,32 @@ mod tests {
             .collect();
         let xi = obf_estimator::wls::covariance_at(p, &rs).unwrap();
         assert!((trace(p, &anchors()).0 - xi.trace()).abs() < 1e-12);
+    }
+
+    /// `tm_eq16` is `Tr(N)` of eq. (10) itself, N built densely: `σρ² (diag(z₂²..z_m²) +
+    /// z₁² 11ᵀ)` with the exact ranges at p.
+    #[test]
+    fn tm_eq16_is_the_trace_of_n() {
+        let a = anchors();
+        let var = 0.3f64 * 0.3;
+        for p in [
+            Vector2::new(4.0, 6.0),
+            Vector2::new(-2.0, 15.0),
+            Vector2::new(1.0, 2.0),
+        ] {
+            let z2: Vec<f64> = a.iter().map(|q| (p - q).norm_squared()).collect();
+            let n = a.len() - 1;
+            let mut big = nalgebra::DMatrix::<f64>::from_element(n, n, z2[0]);
+            for i in 0..n {
+                big[(i, i)] += z2[i + 1];
+            }
+            let trace_n = var * big.trace();
+            let (v, _) = tm_eq16(p, &a, var);
+            assert!(
+                (v - trace_n).abs() <= 1e-12 * trace_n.max(1.0),
+                "{v} {trace_n}"
+            );
+        }
     }
 
     #[test]
