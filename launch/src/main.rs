@@ -46,6 +46,7 @@ mod bench;
 mod diff;
 mod estop;
 mod evaluate;
+mod headings;
 mod import;
 mod info;
 mod latency;
@@ -97,6 +98,10 @@ enum Command {
     Montecarlo(montecarlo::Args),
     /// Draw the potential field of a launch file or a simulated run.
     Plot(plot::Args),
+    /// Fig. 4: the final headings of TM and GM runs of a fixed length, and how far apart
+    /// their paths are.
+    #[command(name = "fig4-headings")]
+    Fig4Headings(headings::Args),
     /// Benchmarks: `uwbnav bench latency` measures the pipeline against its floors.
     Bench(bench::Args),
     Estop(estop::Args),
@@ -133,6 +138,7 @@ fn main() -> ExitCode {
         Command::Evaluate(args) => evaluate::main(args),
         Command::Montecarlo(args) => montecarlo::main(args),
         Command::Plot(args) => plot::main(args),
+        Command::Fig4Headings(args) => headings::main(args),
         Command::Bench(args) => bench::main(args),
         Command::Estop(args) => estop::main(args),
     };

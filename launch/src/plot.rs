@@ -936,9 +936,16 @@ pub fn field(lf: &LaunchFile, pot: Potential, stem: &Path) -> Result<()> {
     marks.push((lf.start.x, lf.start.y, " start".into()));
     marks.push((lf.goal.x, lf.goal.y, " goal".into()));
     let marks: Vec<(f64, f64, &str)> = marks.iter().map(|(x, y, s)| (*x, *y, s.as_str())).collect();
+    let kept =
+        pot == Potential::Tm && lf.planner.tm_range_variance == uwbnav_types::TmRangeVariance::Kept;
     let title = format!(
-        "Fig. 3: Ṽ for {} ({}){}",
+        "Fig. 3: Ṽ for {}{} ({}){}",
         pot.name().to_uppercase(),
+        if kept {
+            ", σρ² kept (eq. 16), m²"
+        } else {
+            ""
+        },
         lf.name,
         if log { ", log10" } else { "" }
     );

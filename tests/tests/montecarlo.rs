@@ -321,3 +321,43 @@ fn tm_vs_gm_result_is_reproduced_or_reported_as_not_reproduced() {
         );
     }
 }
+
+/// Fig. 4's final headings from fixed-length runs (issue 18): both runs go the full
+/// `max_steps` past the goal, their paths agree up to it, and the report says how far apart
+/// the headings end.
+#[test]
+fn fig4_headings_runs_both_potentials_past_the_goal() {
+    let o = run(uwbnav().args(["fig4-headings", "--json"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let h: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("JSON");
+    let runs = h["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for (r, pot) in runs.iter().zip(["tm", "gm"]) {
+        assert_eq!(r["potential"], pot);
+        // paper-fig4.toml's max_steps: no goal stop
+        assert_eq!(r["steps"], 600, "{r}");
+        assert!(r["goal_step"].as_u64().is_some_and(|k| k < 300), "{r}");
+        let theta = r["final_pose"][2].as_f64().unwrap();
+        assert!(theta.abs() <= std::f64::consts::PI, "{r}");
+    }
+    let near = h["path_distance_to_goal_m"].as_f64().unwrap();
+    let all = h["path_distance_m"].as_f64().unwrap();
+    assert!(near < 0.05, "the paths differ by {near} m before the goal");
+    assert!(all >= near);
+    let d = h["final_heading_difference_rad"].as_f64().unwrap();
+    let want =
+        runs[1]["final_pose"][2].as_f64().unwrap() - runs[0]["final_pose"][2].as_f64().unwrap();
+    let wrapped =
+        (want + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+    assert!(
+        (d - wrapped).abs() < 1e-9 || (d.abs() - std::f64::consts::PI).abs() < 1e-9,
+        "{d} vs {wrapped}"
+    );
+    // --steps overrides the length; a bad value is a usage error
+    let o = run(uwbnav().args(["fig4-headings", "--json", "--steps", "150"]));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let h: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(h["runs"][0]["steps"], 150);
+    let o = run(uwbnav().args(["fig4-headings", "--steps", "0"]));
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -209,27 +209,54 @@ fn alpha_info(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
     let mut out = Vec::new();
     let zi = c.axis("zeta").unwrap_or(0);
     let zetas = labels(c, "zeta");
-    let big: Vec<&Row> = rows
-        .iter()
-        .filter(|r| num(&r.labels[zi]) >= 0.05 - 1e-12)
-        .collect();
-    let worst = big
-        .iter()
-        .map(|r| r.stats.final_error_mean)
-        .fold(0.0f64, f64::max);
-    let below = big
-        .iter()
-        .filter(|r| r.stats.final_error_mean < 1.0)
-        .count();
+    // Fig. 10 is read at one noise level, the medium one of Figs. 7-9: the text turns to "the
+    // medium and high sensor uncertainty conditions" only for Fig. 11. So the claim is judged
+    // at medium noise (every condition when the campaign has no noise axis); the high-noise
+    // figures are reported beside it.
+    let ni = c.axis("noise");
+    let at = |noise: Option<&str>| -> (usize, usize, f64) {
+        let big: Vec<&Row> = rows
+            .iter()
+            .filter(|r| num(&r.labels[zi]) >= 0.05 - 1e-12)
+            .filter(|r| match (ni, noise) {
+                (Some(i), Some(n)) => r.labels[i] == n,
+                _ => true,
+            })
+            .collect();
+        let worst = big
+            .iter()
+            .map(|r| r.stats.final_error_mean)
+            .fold(0.0f64, f64::max);
+        let below = big
+            .iter()
+            .filter(|r| r.stats.final_error_mean < 1.0)
+            .count();
+        (below, big.len(), worst)
+    };
+    let judged = ni.map(|_| "medium");
+    let (below, n, worst) = at(judged);
+    let high = match ni {
+        Some(_) if labels(c, "noise").iter().any(|l| l == "high") => {
+            let (b, n, w) = at(Some("high"));
+            format!(" (high noise, not judged: {b} of {n} below 1 m, the worst {w:.2} m)")
+        }
+        _ => String::new(),
+    };
     out.push(Claim {
         source: "Section IV-B, Fig. 10".into(),
-        paper: "with eq. (28), ζ ≥ 0.05 gives an average target error below 1 m".into(),
+        paper: "with eq. (28), ζ ≥ 0.05 gives an average target error below 1 m (read at the \
+                medium noise of Figs. 7-9)"
+            .into(),
         ours: format!(
-            "{below} of {} conditions with ζ ≥ 0.05 (layouts × targets × noise) have a mean \
-             target error below 1 m; the worst is {worst:.2} m",
-            big.len()
+            "{below} of {n} conditions with ζ ≥ 0.05 ({}) have a mean target error below 1 m; \
+             the worst is {worst:.2} m{high}",
+            if judged.is_some() {
+                "layouts × targets, medium noise"
+            } else {
+                "layouts × targets"
+            }
         ),
-        holds: !big.is_empty() && below == big.len(),
+        holds: n > 0 && below == n,
     });
     let (Some(z0), Some(z1)) = (zetas.first(), zetas.last()) else {
         return out;
@@ -469,6 +496,43 @@ fn tdma_alignment(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
     out
 }
 
+/// The smallest and largest `sqrt(Tr Ξ)` (eq. 9, the ObF's memoryless fix from one sweep of
+/// every anchor, with the launch file's `noise.range_std`) over the grid of spacing `step`
+/// that covers `area = [x0, y0, x1, y1]`, m. A position RMSE along any path inside the area
+/// from such fixes cannot fall below the smallest, and two paths' RMSEs can differ at most by
+/// the ratio of the two (Table II's bound, issue 18). `None` where a grid point has no Ξ.
+pub fn fix_std_range(
+    lf: &uwbnav_types::LaunchFile,
+    area: [f64; 4],
+    step: f64,
+) -> Option<(f64, f64)> {
+    use obf_estimator::ranges::PlanarRange;
+    let var = lf.noise.range_std * lf.noise.range_std;
+    let ranges: Vec<PlanarRange> = lf
+        .anchors
+        .iter()
+        .map(|a| PlanarRange::new(nalgebra::Vector2::new(a.x, a.y), 0.0, var))
+        .collect();
+    let n = |lo: f64, hi: f64| ((hi - lo) / step).round() as usize;
+    let (nx, ny) = (n(area[0], area[2]), n(area[1], area[3]));
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for i in 0..=nx {
+        for j in 0..=ny {
+            let p = nalgebra::Vector2::new(
+                area[0] + (area[2] - area[0]) * i as f64 / nx as f64,
+                area[1] + (area[3] - area[1]) * j as f64 / ny as f64,
+            );
+            let s = obf_estimator::wls::covariance_at(p, &ranges)
+                .ok()?
+                .trace()
+                .sqrt();
+            lo = lo.min(s);
+            hi = hi.max(s);
+        }
+    }
+    Some((lo, hi))
+}
+
 /// The paper-style table of an analysis (`table.csv`), as a header and lines.
 pub fn table(c: &Campaign, rows: &[Row]) -> Option<(String, Vec<String>)> {
     match c.spec.analysis {
@@ -549,5 +613,122 @@ pub fn table(c: &Campaign, rows: &[Row]) -> Option<(String, Vec<String>)> {
                 .collect(),
         )),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+    use crate::stats::ConditionStats;
+
+    fn campaign(name: &str) -> Campaign {
+        Campaign::from_path(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../campaigns/{name}.toml")),
+        )
+        .unwrap()
+    }
+
+    /// Rows of every condition with the mean final error `err(noise, zeta)`.
+    fn rows(c: &Campaign, err: impl Fn(&str, f64) -> f64) -> Vec<Row> {
+        let ni = c.axis("noise").unwrap();
+        let zi = c.axis("zeta").unwrap();
+        c.conditions
+            .iter()
+            .map(|cond| Row {
+                index: cond.index,
+                labels: cond.labels.clone(),
+                stats: ConditionStats {
+                    runs: 1,
+                    final_error_mean: err(&cond.labels[ni], num(&cond.labels[zi])),
+                    ..ConditionStats::default()
+                },
+                reference: None,
+            })
+            .collect()
+    }
+
+    /// Fig. 10 is judged at medium noise only, in both alpha-info campaigns; the high-noise
+    /// figures are reported, not judged.
+    #[test]
+    fn fig_10_is_judged_at_medium_noise_and_reports_high() {
+        for name in ["alpha-info", "alpha-info-eq16"] {
+            let c = campaign(name);
+            let fig10 = |rows: &[Row]| {
+                alpha_info(&c, rows)
+                    .into_iter()
+                    .find(|cl| cl.source.contains("Fig. 10"))
+                    .unwrap()
+            };
+            // high noise far off, medium below 1 m from ζ = 0.05: holds
+            let cl = fig10(&rows(&c, |n, z| match (n, z >= 0.05) {
+                ("medium", true) => 0.6,
+                ("medium", false) => 3.0,
+                _ => 2.5,
+            }));
+            assert!(cl.holds, "{name}: {}", cl.ours);
+            assert!(
+                cl.ours.contains("16 of 16") && cl.ours.contains("medium noise"),
+                "{}",
+                cl.ours
+            );
+            assert!(
+                cl.ours.contains("high noise, not judged: 0 of 16"),
+                "{}",
+                cl.ours
+            );
+            assert!(cl.ours.contains("2.50 m"), "{}", cl.ours);
+            // one medium condition with ζ ≥ 0.05 at 1 m or more: it does not
+            let cl = fig10(&rows(&c, |n, z| match n {
+                "medium" if z == 0.05 => 1.2,
+                _ => 0.5,
+            }));
+            assert!(!cl.holds, "{name}: {}", cl.ours);
+            assert!(
+                cl.ours.contains("12 of 16") && cl.ours.contains("1.20 m"),
+                "{}",
+                cl.ours
+            );
+        }
+    }
+
+    /// Table II's bound from Ξ over the Section V arena (issue 18): with σ = 0.067 m and the
+    /// ObF fix, `sqrt(Tr Ξ)` over the 6 m arena stays above the paper's 0.039-0.048 m at
+    /// 0.4 m/s for both layouts of experiment-sim.toml, and is what README states.
+    #[test]
+    fn table_ii_is_bounded_by_xi_over_the_arena() {
+        let c = campaign("experiment-sim");
+        let ti = c.axis("target").unwrap();
+        let readme =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md"))
+                .unwrap();
+        let mut seen = Vec::new();
+        let mut stated = Vec::new();
+        for cond in &c.conditions {
+            let label = &cond.labels[ti];
+            let layout = if label.contains("asymmetric") {
+                "asymmetric"
+            } else {
+                "symmetric"
+            };
+            if seen.contains(&layout) {
+                continue;
+            }
+            seen.push(layout);
+            assert_eq!(cond.launch.noise.range_std, 0.067);
+            let (lo, hi) = fix_std_range(&cond.launch, [-3.0, -3.0, 3.0, 3.0], 0.05).unwrap();
+            assert!(
+                lo > 0.048,
+                "{layout}: the arena's best fix has sqrt(Tr Ξ) = {lo} m"
+            );
+            stated.push(format!("{lo:.3}-{hi:.3} m ({layout})"));
+        }
+        assert_eq!(seen.len(), 2);
+        let missing: Vec<&String> = stated.iter().filter(|s| !readme.contains(*s)).collect();
+        assert!(
+            missing.is_empty(),
+            "README does not state the bounds computed here: {missing:?}"
+        );
     }
 }

@@ -707,6 +707,30 @@ mod tests {
         assert!(e.to_string().contains("v_sdt"), "{e}");
     }
 
+    /// alpha-info-eq16 is alpha-info with σρ² kept in TM, and nothing else.
+    #[test]
+    fn alpha_info_eq16_differs_from_alpha_info_only_in_the_tm_reading() {
+        let a = Campaign::from_path(&root().join("alpha-info.toml")).unwrap();
+        let b = Campaign::from_path(&root().join("alpha-info-eq16.toml")).unwrap();
+        assert_eq!(a.conditions.len(), b.conditions.len());
+        for (x, y) in a.conditions.iter().zip(&b.conditions) {
+            assert_eq!(x.labels, y.labels);
+            assert_eq!(
+                x.launch.planner.tm_range_variance,
+                uwbnav_types::TmRangeVariance::Dropped
+            );
+            assert_eq!(
+                y.launch.planner.tm_range_variance,
+                uwbnav_types::TmRangeVariance::Kept
+            );
+            let mut y = y.launch.clone();
+            y.planner.tm_range_variance = uwbnav_types::TmRangeVariance::Dropped;
+            assert_eq!(x.launch, y, "{:?}", x.labels);
+        }
+        assert_eq!((a.spec.runs, a.spec.seed), (b.spec.runs, b.spec.seed));
+        assert_eq!(a.spec.claim, b.spec.claim);
+    }
+
     #[test]
     fn every_shipped_campaign_loads_within_the_launch_file_bounds() {
         let mut n = 0;
