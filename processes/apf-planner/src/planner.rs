@@ -202,7 +202,12 @@ impl PlannerParams {
             max_steps: p.max_steps,
             hold_std: DEFAULT_HOLD_STD,
             gamma_tol: 1e-4,
-            heading: lf.estimator.heading,
+            // the heading the ObF reports: without odometry its chord alone
+            heading: if lf.uses_odometry() {
+                lf.estimator.heading
+            } else {
+                HeadingMode::Chord
+            },
             omega_std: lf.noise.omega_std,
             anchors,
             positions,
