@@ -8,10 +8,15 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tests/setup.sh
 cargo build --release --workspace --bins
-cargo test --release --workspace
-echo "== the Python mcap readers decode every recording (tests/check_recordings.sh)"
 t=$(mktemp -d)
 trap 'rm -rf "$t"' EXIT
+# every test, then one closing line for the whole run (cargo prints one per test binary)
+status=0
+cargo test --release --workspace 2>&1 | tee "$t/cargo-test.log" || status=$?
+count() { grep -E '^test result:' "$t/cargo-test.log" | grep -oE "[0-9]+ $1" | awk '{s += $1} END {print s + 0}'; }
+echo "== cargo test: $(count passed) passed, $(count failed) failed, $(count ignored) ignored"
+[ "$status" -eq 0 ] || exit "$status"
+echo "== the Python mcap readers decode every recording (tests/check_recordings.sh)"
 ./target/release/uwbnav launch --time-scale 10 --domain "checkfresh$$" --record "$t/fresh.mcap" >"$t/launch.out" 2>&1 \
   || { cat "$t/launch.out"; exit 1; }
 cargo run --release -q -p uwbnav-system-tests --example synthetic_recording -- "$t/synthetic.mcap"
