@@ -109,7 +109,32 @@ fn colour(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// A heat map of `z[j][i]` over `xs[i]`, `ys[j]` (cell centres) with a colour bar.
+/// Width of a heat map's colour bar with its labels, pixels.
+const HEATMAP_BAR: u32 = 110;
+
+/// The image size whose plotting area, after `extra` pixels of labels, caption, margins and
+/// colour bar (width, height), has the aspect `w / h` of the area drawn, so metres are as long
+/// across as up. The plotting area's long side is 900 px, its short side at least 240 px (a
+/// longer side then, up to 1600 px: beyond that the aspect gives way).
+fn fit_size(w: f64, h: f64, extra: (u32, u32)) -> (u32, u32) {
+    let aspect = if w > 0.0 && h > 0.0 && (w / h).is_finite() {
+        w / h
+    } else {
+        1.0
+    };
+    let (long, short_min, long_max) = (900.0, 240.0, 1600.0);
+    let (pw, ph) = if aspect >= 1.0 {
+        let ph = (long / aspect).max(short_min);
+        ((ph * aspect).min(long_max), ph)
+    } else {
+        let pw = (long * aspect).max(short_min);
+        (pw, (pw / aspect).min(long_max))
+    };
+    (pw.round() as u32 + extra.0, ph.round() as u32 + extra.1)
+}
+
+/// A heat map of `z[j][i]` over `xs[i]`, `ys[j]` (cell centres) with a colour bar. Returns
+/// the plotting area's size in pixels.
 #[allow(clippy::too_many_arguments)]
 fn heatmap<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -121,8 +146,8 @@ fn heatmap<DB: DrawingBackend>(
     z: &[Vec<f64>],
     unit: &str,
     marks: &[(f64, f64, &str)],
-) -> DResult<DB> {
-    let (main, bar) = area.split_horizontally(area.dim_in_pixel().0 as i32 - 90);
+) -> Result<(u32, u32), DrawingAreaErrorKind<DB::ErrorType>> {
+    let (main, bar) = area.split_horizontally(area.dim_in_pixel().0 as i32 - HEATMAP_BAR as i32);
     let finite: Vec<f64> = z
         .iter()
         .flatten()
@@ -154,6 +179,7 @@ fn heatmap<DB: DrawingBackend>(
         .x_label_area_size(40)
         .y_label_area_size(55)
         .build_cartesian_2d(x0..x1, y0..y1)?;
+    let plot_px = chart.plotting_area().dim_in_pixel();
     chart
         .configure_mesh()
         .disable_mesh()
@@ -189,7 +215,7 @@ fn heatmap<DB: DrawingBackend>(
         .margin_top(36)
         .margin_bottom(48)
         .margin_right(8)
-        .y_label_area_size(50)
+        .y_label_area_size(70)
         .build_cartesian_2d(0.0..1.0, lo..hi)?;
     cb.configure_mesh()
         .disable_mesh()
@@ -206,7 +232,7 @@ fn heatmap<DB: DrawingBackend>(
             colour((k as f64 + 0.5) / n as f64).filled(),
         )
     }))?;
-    Ok(())
+    Ok(plot_px)
 }
 
 /// A line chart with several named series sharing `x`.
@@ -899,7 +925,41 @@ fn area_of(lf: &LaunchFile) -> (f64, f64, f64, f64) {
     (x0 - m, x1 + m, y0 - m, y1 + m)
 }
 
-/// Fig. 3: Ṽ over the area (log10 for GM and trace, whose range is wide).
+/// Pixels of a field plot around its plotting area: y labels, margins and colour bar across;
+/// caption, margins and x labels up.
+const FIELD_EXTRA: (u32, u32) = (55 + 16 + HEATMAP_BAR, 40 + 16 + 32);
+
+/// The field plot's image size: the area's aspect kept.
+fn field_size(lf: &LaunchFile) -> (u32, u32) {
+    let (x0, x1, y0, y1) = area_of(lf);
+    fit_size(x1 - x0, y1 - y0, FIELD_EXTRA)
+}
+
+/// What a potential is, for titles: the paper's names (Section III) and equations.
+fn potential_title(pot: Potential, kept: bool) -> &'static str {
+    match (pot, kept) {
+        (Potential::Tm, false) => "TM (trace minimisation: Tr N / σρ², eqs. 16-17)",
+        (Potential::Tm, true) => "TM (trace minimisation: Tr N, eq. 16, σρ² kept)",
+        (Potential::Gm, _) => "GM (GDOP minimisation: GDOP, eq. 25)",
+        (Potential::Trace, _) => "exact trace (Tr Ξ / σρ², eq. 9)",
+        (Potential::None, _) => "no potential",
+    }
+}
+
+/// The colour bar's label: the quantity and its unit. Tr N / σρ² is a sum of squared
+/// distances (m²); Tr N is that times σρ² (m⁴); GDOP and Tr Ξ / σρ² are ratios (1).
+fn potential_unit(pot: Potential, kept: bool) -> &'static str {
+    match (pot, kept) {
+        (Potential::Tm, false) => "Ṽ = Tr N / σρ²  [m²]",
+        (Potential::Tm, true) => "Ṽ = Tr N  [m⁴]",
+        (Potential::Gm, _) => "log10 GDOP  (dimensionless)",
+        (Potential::Trace, _) => "log10 Tr Ξ / σρ²  (dimensionless)",
+        (Potential::None, _) => "",
+    }
+}
+
+/// Fig. 3: Ṽ over the area (log10 for GM and trace, whose range is wide), the image sized so
+/// that a metre is as long across as up.
 pub fn field(lf: &LaunchFile, pot: Potential, stem: &Path) -> Result<()> {
     let prm = apf_planner::PlannerParams::from_config(&LaunchFile {
         planner: uwbnav_types::PlannerConfig {
@@ -909,12 +969,17 @@ pub fn field(lf: &LaunchFile, pot: Potential, stem: &Path) -> Result<()> {
         ..lf.clone()
     });
     let (x0, x1, y0, y1) = area_of(lf);
-    let n = 120;
-    let xs: Vec<f64> = (0..n)
-        .map(|i| x0 + (i as f64 + 0.5) * (x1 - x0) / n as f64)
+    let size = field_size(lf);
+    // cells about 5 px square
+    let (nx, ny) = (
+        ((size.0 - FIELD_EXTRA.0) / 5).clamp(20, 300) as usize,
+        ((size.1 - FIELD_EXTRA.1) / 5).clamp(20, 300) as usize,
+    );
+    let xs: Vec<f64> = (0..nx)
+        .map(|i| x0 + (i as f64 + 0.5) * (x1 - x0) / nx as f64)
         .collect();
-    let ys: Vec<f64> = (0..n)
-        .map(|j| y0 + (j as f64 + 0.5) * (y1 - y0) / n as f64)
+    let ys: Vec<f64> = (0..ny)
+        .map(|j| y0 + (j as f64 + 0.5) * (y1 - y0) / ny as f64)
         .collect();
     let log = pot != Potential::Tm;
     let z: Vec<Vec<f64>> = ys
@@ -938,29 +1003,10 @@ pub fn field(lf: &LaunchFile, pot: Potential, stem: &Path) -> Result<()> {
     let marks: Vec<(f64, f64, &str)> = marks.iter().map(|(x, y, s)| (*x, *y, s.as_str())).collect();
     let kept =
         pot == Potential::Tm && lf.planner.tm_range_variance == uwbnav_types::TmRangeVariance::Kept;
-    let title = format!(
-        "Fig. 3: Ṽ for {}{} ({}){}",
-        pot.name().to_uppercase(),
-        if kept {
-            ", σρ² kept (eq. 16), m²"
-        } else {
-            ""
-        },
-        lf.name,
-        if log { ", log10" } else { "" }
-    );
-    render!(stem, (800, 700), |root| {
-        heatmap(
-            &root,
-            &title,
-            "x [m]",
-            "y [m]",
-            &xs,
-            &ys,
-            &z,
-            if log { "log10 Ṽ" } else { "Ṽ" },
-            &marks,
-        )
+    let title = format!("Fig. 3: Ṽ of {}, {}", potential_title(pot, kept), lf.name);
+    let unit = potential_unit(pot, kept);
+    render!(stem, size, |root| {
+        heatmap(&root, &title, "x [m]", "y [m]", &xs, &ys, &z, unit, &marks)
     })
 }
 
