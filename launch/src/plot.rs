@@ -242,6 +242,7 @@ fn lines<DB: DrawingBackend>(
     xlabel: &str,
     ylabel: &str,
     series: &[Series],
+    legend: SeriesLabelPosition,
 ) -> DResult<DB> {
     let pts: Vec<(f64, f64)> = series
         .iter()
@@ -262,29 +263,88 @@ fn lines<DB: DrawingBackend>(
         .y_desc(ylabel)
         .label_style(("sans-serif", 13))
         .draw()?;
-    for (name, data, c, dashed) in series {
+    // Solid series first, dashed ones over them, so that a dashed curve lying on a solid one
+    // stays visible (its gaps show the solid colour); the dashed series' markers are rings
+    // around the solid series' dots, so coinciding points show both.
+    let order = series
+        .iter()
+        .filter(|s| !s.3)
+        .chain(series.iter().filter(|s| s.3));
+    for (name, data, c, dashed) in order {
         let c = *c;
         let data: Vec<(f64, f64)> = data.iter().copied().filter(|p| p.1.is_finite()).collect();
         if *dashed {
             chart
-                .draw_series(DashedLineSeries::new(data.clone(), 8, 5, c.stroke_width(2)))?
+                .draw_series(DashedLineSeries::new(data.clone(), 8, 6, c.stroke_width(2)))?
                 .label(name.clone())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new([(0, 0), (7, 0)], c.stroke_width(2))
+                        + PathElement::new([(13, 0), (20, 0)], c.stroke_width(2))
+                        + Circle::new((10, 0), 5, c.stroke_width(2))
+                });
+            chart.draw_series(data.iter().map(|&p| Circle::new(p, 5, c.stroke_width(2))))?;
         } else {
             chart
                 .draw_series(LineSeries::new(data.clone(), c.stroke_width(2)))?
                 .label(name.clone())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new([(0, 0), (20, 0)], c.stroke_width(2))
+                        + Circle::new((10, 0), 3, c.filled())
+                });
+            chart.draw_series(data.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
         }
-        chart.draw_series(data.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
     }
     chart
         .configure_series_labels()
+        .position(legend)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
         .draw()?;
     Ok(())
+}
+
+/// The largest difference of two curves relative to the largest |y| of either, when they have
+/// the same abscissae (`None` when they cannot be compared: empty, other lengths or x).
+fn relative_gap(a: &[(f64, f64)], b: &[(f64, f64)]) -> Option<f64> {
+    if a.is_empty() || a.len() != b.len() || a.iter().zip(b).any(|(p, q)| p.0 != q.0) {
+        return None;
+    }
+    let scale = a
+        .iter()
+        .chain(b)
+        .map(|p| p.1.abs())
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    let mut gap = 0.0f64;
+    for (p, q) in a.iter().zip(b) {
+        if p.1 == q.1 {
+            continue;
+        }
+        if !(p.1.is_finite() && q.1.is_finite()) {
+            return None;
+        }
+        gap = gap.max((p.1 - q.1).abs() / scale);
+    }
+    Some(gap)
+}
+
+/// Two curves coincide on a chart when they differ by at most 0.1 % of the largest |y| of
+/// either: well under a pixel on a 400 px tall chart.
+fn coincide(a: &[(f64, f64)], b: &[(f64, f64)]) -> bool {
+    relative_gap(a, b).is_some_and(|g| g <= 1e-3)
+}
+
+/// A Fig. 5 panel title, saying when TM and GM coincide (or nearly: within 2 %), so the
+/// reader does not look for a missing curve.
+fn fig5_title(base: &str, tm: &[(f64, f64)], gm: &[(f64, f64)]) -> String {
+    match relative_gap(tm, gm) {
+        _ if coincide(tm, gm) => format!("{base}: TM and GM coincide"),
+        Some(g) if g <= 0.02 => format!("{base}: TM and GM within {:.1} %", 100.0 * g),
+        _ => base.to_string(),
+    }
 }
 
 fn min_max(v: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -481,49 +541,45 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                 "noise condition 1..{} (σρ 0.01→0.1 m, σv = σω 0.001→0.2)",
                 noise.len()
             );
+            let (tm_xy, gm_xy) = (
+                series("tm", |r| r.stats.rmse_xy),
+                series("gm", |r| r.stats.rmse_xy),
+            );
+            let (tm_th, gm_th) = (
+                series("tm", |r| r.stats.rmse_theta),
+                series("gm", |r| r.stats.rmse_theta),
+            );
+            let title_xy = fig5_title("Fig. 5-a: position RMSE", &tm_xy, &gm_xy);
+            let title_th = fig5_title("Fig. 5-b: heading RMSE", &tm_th, &gm_th);
+            // the paper's Fig. 5: TM dashed, GM solid
+            let tm_name = "TM: trace minimisation, Tr N (eq. 16)";
+            let gm_name = "GM: GDOP minimisation (eq. 25)";
             let stem = out("fig5-tm-vs-gm");
             render!(&stem, (1200, 480), |root| {
                 let (a, b) = root.split_horizontally(600);
                 lines(
                     &a,
-                    "Fig. 5-a: position RMSE",
+                    &title_xy,
                     &xlabel,
                     "RMSE xy [m]",
                     &[
-                        (
-                            "TM".into(),
-                            series("tm", |r| r.stats.rmse_xy),
-                            TM_COLOUR,
-                            true,
-                        ),
-                        (
-                            "GM".into(),
-                            series("gm", |r| r.stats.rmse_xy),
-                            GM_COLOUR,
-                            false,
-                        ),
+                        (tm_name.into(), tm_xy.clone(), TM_COLOUR, true),
+                        (gm_name.into(), gm_xy.clone(), GM_COLOUR, false),
                     ],
+                    // the RMSE grows with the noise: the upper left is empty
+                    SeriesLabelPosition::UpperLeft,
                 )
                 .and_then(|_| {
                     lines(
                         &b,
-                        "Fig. 5-b: heading RMSE",
+                        &title_th,
                         &xlabel,
                         "RMSE θ [rad]",
                         &[
-                            (
-                                "TM".into(),
-                                series("tm", |r| r.stats.rmse_theta),
-                                TM_COLOUR,
-                                true,
-                            ),
-                            (
-                                "GM".into(),
-                                series("gm", |r| r.stats.rmse_theta),
-                                GM_COLOUR,
-                                false,
-                            ),
+                            (tm_name.into(), tm_th.clone(), TM_COLOUR, true),
+                            (gm_name.into(), gm_th.clone(), GM_COLOUR, false),
                         ],
+                        SeriesLabelPosition::UpperLeft,
                     )
                 })
             })?;
@@ -685,6 +741,7 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                     "ζ",
                     "worst sqrt(Tr Ξ) along path [m]",
                     &curves("medium", |r| r.stats.max_std_xy),
+                    SeriesLabelPosition::MiddleRight,
                 )
                 .and_then(|_| {
                     lines(
@@ -693,6 +750,7 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                         "ζ",
                         "worst σθ along path [rad]",
                         &curves("medium", |r| r.stats.max_std_theta),
+                        SeriesLabelPosition::MiddleRight,
                     )
                 })
                 .and_then(|_| {
@@ -702,6 +760,7 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                         "ζ",
                         "worst sqrt(Tr Ξ) along path [m]",
                         &curves("high", |r| r.stats.max_std_xy),
+                        SeriesLabelPosition::MiddleRight,
                     )
                 })
                 .and_then(|_| {
@@ -711,6 +770,7 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                         "ζ",
                         "worst σθ along path [rad]",
                         &curves("high", |r| r.stats.max_std_theta),
+                        SeriesLabelPosition::MiddleRight,
                     )
                 })
             })?;
