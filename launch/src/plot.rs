@@ -1162,20 +1162,21 @@ pub fn trajectory(lf: &LaunchFile, csv: &Path, stem: &Path, every: usize) -> Res
             y1 = y1.max(r.ey);
         }
     }
-    let span = (x1 - x0).max(y1 - y0);
-    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-    let (x0, x1, y0, y1) = (
-        cx - span / 2.0,
-        cx + span / 2.0,
-        cy - span / 2.0,
-        cy + span / 2.0,
-    );
-    let title = format!("{}: truth, estimate and 2σ ellipses", lf.name);
+    let title = format!("{}: truth, estimate and its 2σ ellipses", lf.name);
     let bounds = (x0, x1, y0, y1);
-    render!(stem, (800, 800), |root| {
+    let size = fit_size(x1 - x0, y1 - y0, TRAJECTORY_EXTRA);
+    render!(stem, size, |root| {
         draw_trajectory(&root, lf, &rows, every, &title, bounds)
     })
 }
+
+/// Pixels of a trajectory plot around its plotting area (across, up).
+const TRAJECTORY_EXTRA: (u32, u32) = (50 + 20, 40 + 20 + 32);
+
+/// Truth: thin and under everything, a reference the estimate is read against.
+const TRUTH_COLOUR: RGBColor = RGBColor(0, 0, 0);
+/// The 2σ ellipses: orange, apart from the blue estimate they surround.
+const ELLIPSE_COLOUR: RGBColor = RGBColor(255, 127, 14);
 
 fn draw_trajectory<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -1198,12 +1199,26 @@ fn draw_trajectory<DB: DrawingBackend>(
         .label_style(("sans-serif", 13))
         .draw()?;
     let ok = |r: &&TrajRow| r.ex.abs() < 1e6 && r.cxx.is_finite() && r.cxx < 1e6;
+    chart
+        .draw_series(LineSeries::new(
+            rows.iter().map(|r| (r.x, r.y)),
+            TRUTH_COLOUR.stroke_width(1),
+        ))?
+        .label("truth")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], TRUTH_COLOUR.stroke_width(1)));
+    let mut first = true;
     for (k, r) in rows.iter().enumerate().filter(|(_, r)| ok(r)) {
         if k % every == 0 {
-            chart.draw_series(std::iter::once(PathElement::new(
+            let drawn = chart.draw_series(std::iter::once(PathElement::new(
                 ellipse((r.ex, r.ey), r.cxx, r.cxy, r.cyy),
-                GM_COLOUR.mix(0.45),
+                ELLIPSE_COLOUR.stroke_width(1),
             )))?;
+            if first {
+                drawn
+                    .label(format!("2σ ellipse, every {every} steps"))
+                    .legend(|(x, y)| Circle::new((x + 10, y), 5, ELLIPSE_COLOUR.stroke_width(1)));
+                first = false;
+            }
         }
     }
     chart
@@ -1211,15 +1226,8 @@ fn draw_trajectory<DB: DrawingBackend>(
             rows.iter().filter(ok).map(|r| (r.ex, r.ey)),
             GM_COLOUR.stroke_width(1),
         ))?
-        .label("estimate (2σ ellipses)")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GM_COLOUR));
-    chart
-        .draw_series(LineSeries::new(
-            rows.iter().map(|r| (r.x, r.y)),
-            BLACK.stroke_width(2),
-        ))?
-        .label("truth")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        .label("estimate")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GM_COLOUR.stroke_width(2)));
     chart
         .draw_series(
             lf.anchors
@@ -1243,14 +1251,18 @@ fn draw_trajectory<DB: DrawingBackend>(
         )))?
         .label("goal")
         .legend(|(x, y)| Circle::new((x + 10, y), 5, TM_COLOUR.stroke_width(2)));
-    chart.draw_series(std::iter::once(Circle::new(
-        (lf.start.x, lf.start.y),
-        5,
-        BLACK.filled(),
-    )))?;
+    chart
+        .draw_series(std::iter::once(Circle::new(
+            (lf.start.x, lf.start.y),
+            5,
+            BLACK.filled(),
+        )))?
+        .label("start")
+        .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.filled()));
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        // anchors stand at corners: the middle of the bottom edge is the likelier empty spot
+        .position(SeriesLabelPosition::LowerMiddle)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
