@@ -1269,3 +1269,117 @@ fn draw_trajectory<DB: DrawingBackend>(
         .draw()?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hall() -> LaunchFile {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("hall-40m.toml");
+        LaunchFile::from_path(&p).unwrap()
+    }
+
+    #[test]
+    fn curves_coincide_exactly_when_equal_within_the_tolerance() {
+        let a: Vec<(f64, f64)> = (1..=15).map(|i| (i as f64, 0.1 * i as f64)).collect();
+        assert!(coincide(&a, &a));
+        let near: Vec<(f64, f64)> = a.iter().map(|p| (p.0, p.1 * (1.0 + 1e-5))).collect();
+        assert!(relative_gap(&a, &near).unwrap() < 2e-5);
+        assert!(coincide(&a, &near));
+        let mut off = a.clone();
+        off[7].1 += 0.01;
+        assert!(!coincide(&a, &off), "one point 0.01 apart (0.7 % of 1.5)");
+        assert!(!coincide(&a, &a[..14]), "different lengths");
+        assert!(!coincide(&[], &[]), "nothing drawn, nothing to say");
+        let shifted: Vec<(f64, f64)> = a.iter().map(|p| (p.0 + 1.0, p.1)).collect();
+        assert!(!coincide(&a, &shifted), "other abscissae");
+        let zeros = vec![(1.0, 0.0), (2.0, 0.0)];
+        assert!(coincide(&zeros, &zeros));
+    }
+
+    #[test]
+    fn fig5_title_says_coincide_only_when_the_curves_do() {
+        let tm = vec![(1.0, 0.02), (2.0, 0.05)];
+        let gm = vec![(1.0, 0.03), (2.0, 0.05)];
+        assert!(fig5_title("Fig. 5-a", &tm, &tm).contains("coincide"));
+        assert!(!fig5_title("Fig. 5-a", &tm, &gm).contains("coincide"));
+        assert!(
+            !fig5_title("Fig. 5-a", &tm, &gm).contains("within"),
+            "0.01 of 0.05: 20 %"
+        );
+        let close = vec![(1.0, 0.0202), (2.0, 0.05)];
+        assert_eq!(
+            fig5_title("Fig. 5-a", &tm, &close),
+            "Fig. 5-a: TM and GM within 0.4 %"
+        );
+    }
+
+    #[test]
+    fn fit_size_keeps_the_aspect_within_limits() {
+        for (w, h) in [(40.0, 12.0), (12.0, 40.0), (10.0, 10.0), (47.4, 19.4)] {
+            let (pw, ph) = fit_size(w, h, (0, 0));
+            let r = pw as f64 / ph as f64;
+            assert!((r / (w / h) - 1.0).abs() < 0.01, "{w}x{h}: {pw}x{ph}");
+            assert!(pw.max(ph) <= 1600 && pw.min(ph) >= 240, "{pw}x{ph}");
+        }
+        // a corridor too long to keep: the limits win, no 10 000 px image
+        let (pw, ph) = fit_size(100.0, 1.0, (0, 0));
+        assert!(pw <= 1600 && ph >= 240, "{pw}x{ph}");
+        assert_eq!(fit_size(f64::NAN, 0.0, (10, 20)), (910, 920));
+    }
+
+    /// The field plot of the 40 m x 12 m hall: the image is wide, and its plotting area has
+    /// the area's aspect (a metre as long across as up), measured on the chart plotters draws.
+    #[test]
+    fn field_plot_of_the_hall_keeps_its_aspect() {
+        ensure_font().unwrap();
+        let lf = hall();
+        let (x0, x1, y0, y1) = area_of(&lf);
+        let aspect = (x1 - x0) / (y1 - y0);
+        let (w, h) = field_size(&lf);
+        assert!(w as f64 / h as f64 > 1.8, "{w}x{h}");
+        let xs: Vec<f64> = (0..40)
+            .map(|i| x0 + (i as f64 + 0.5) * (x1 - x0) / 40.0)
+            .collect();
+        let ys: Vec<f64> = (0..12)
+            .map(|j| y0 + (j as f64 + 0.5) * (y1 - y0) / 12.0)
+            .collect();
+        let z: Vec<Vec<f64>> = ys
+            .iter()
+            .map(|&y| xs.iter().map(|&x| x + y).collect())
+            .collect();
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let title = format!(
+            "Fig. 3: Ṽ of {}, {}",
+            potential_title(Potential::Tm, false),
+            lf.name
+        );
+        let (pw, ph) = heatmap(
+            &root,
+            &title,
+            "x [m]",
+            "y [m]",
+            &xs,
+            &ys,
+            &z,
+            potential_unit(Potential::Tm, false),
+            &[],
+        )
+        .unwrap();
+        let r = pw as f64 / ph as f64;
+        assert!(
+            (r / aspect - 1.0).abs() < 0.03,
+            "plotting area {pw}x{ph} ({r:.3}) for an area of aspect {aspect:.3}"
+        );
+        // and the image written has that size
+        let dir = std::env::temp_dir().join(format!("uwbnav-plot-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let stem = dir.join("field");
+        field(&lf, Potential::Tm, &stem).unwrap();
+        let png = std::fs::read(stem.with_extension("png")).unwrap();
+        let be = |i: usize| u32::from_be_bytes(png[i..i + 4].try_into().unwrap());
+        assert_eq!((be(16), be(20)), (w, h), "IHDR width, height");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
