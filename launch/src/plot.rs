@@ -109,7 +109,32 @@ fn colour(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// A heat map of `z[j][i]` over `xs[i]`, `ys[j]` (cell centres) with a colour bar.
+/// Width of a heat map's colour bar with its labels, pixels.
+const HEATMAP_BAR: u32 = 110;
+
+/// The image size whose plotting area, after `extra` pixels of labels, caption, margins and
+/// colour bar (width, height), has the aspect `w / h` of the area drawn, so metres are as long
+/// across as up. The plotting area's long side is 900 px, its short side at least 240 px (a
+/// longer side then, up to 1600 px: beyond that the aspect gives way).
+fn fit_size(w: f64, h: f64, extra: (u32, u32)) -> (u32, u32) {
+    let aspect = if w > 0.0 && h > 0.0 && (w / h).is_finite() {
+        w / h
+    } else {
+        1.0
+    };
+    let (long, short_min, long_max) = (900.0, 240.0, 1600.0);
+    let (pw, ph) = if aspect >= 1.0 {
+        let ph = (long / aspect).max(short_min);
+        ((ph * aspect).min(long_max), ph)
+    } else {
+        let pw = (long * aspect).max(short_min);
+        (pw, (pw / aspect).min(long_max))
+    };
+    (pw.round() as u32 + extra.0, ph.round() as u32 + extra.1)
+}
+
+/// A heat map of `z[j][i]` over `xs[i]`, `ys[j]` (cell centres) with a colour bar. Returns
+/// the plotting area's size in pixels.
 #[allow(clippy::too_many_arguments)]
 fn heatmap<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -121,8 +146,8 @@ fn heatmap<DB: DrawingBackend>(
     z: &[Vec<f64>],
     unit: &str,
     marks: &[(f64, f64, &str)],
-) -> DResult<DB> {
-    let (main, bar) = area.split_horizontally(area.dim_in_pixel().0 as i32 - 90);
+) -> Result<(u32, u32), DrawingAreaErrorKind<DB::ErrorType>> {
+    let (main, bar) = area.split_horizontally(area.dim_in_pixel().0 as i32 - HEATMAP_BAR as i32);
     let finite: Vec<f64> = z
         .iter()
         .flatten()
@@ -154,6 +179,7 @@ fn heatmap<DB: DrawingBackend>(
         .x_label_area_size(40)
         .y_label_area_size(55)
         .build_cartesian_2d(x0..x1, y0..y1)?;
+    let plot_px = chart.plotting_area().dim_in_pixel();
     chart
         .configure_mesh()
         .disable_mesh()
@@ -189,7 +215,7 @@ fn heatmap<DB: DrawingBackend>(
         .margin_top(36)
         .margin_bottom(48)
         .margin_right(8)
-        .y_label_area_size(50)
+        .y_label_area_size(70)
         .build_cartesian_2d(0.0..1.0, lo..hi)?;
     cb.configure_mesh()
         .disable_mesh()
@@ -206,7 +232,7 @@ fn heatmap<DB: DrawingBackend>(
             colour((k as f64 + 0.5) / n as f64).filled(),
         )
     }))?;
-    Ok(())
+    Ok(plot_px)
 }
 
 /// A line chart with several named series sharing `x`.
@@ -216,6 +242,7 @@ fn lines<DB: DrawingBackend>(
     xlabel: &str,
     ylabel: &str,
     series: &[Series],
+    legend: SeriesLabelPosition,
 ) -> DResult<DB> {
     let pts: Vec<(f64, f64)> = series
         .iter()
@@ -236,29 +263,88 @@ fn lines<DB: DrawingBackend>(
         .y_desc(ylabel)
         .label_style(("sans-serif", 13))
         .draw()?;
-    for (name, data, c, dashed) in series {
+    // Solid series first, dashed ones over them, so that a dashed curve lying on a solid one
+    // stays visible (its gaps show the solid colour); the dashed series' markers are rings
+    // around the solid series' dots, so coinciding points show both.
+    let order = series
+        .iter()
+        .filter(|s| !s.3)
+        .chain(series.iter().filter(|s| s.3));
+    for (name, data, c, dashed) in order {
         let c = *c;
         let data: Vec<(f64, f64)> = data.iter().copied().filter(|p| p.1.is_finite()).collect();
         if *dashed {
             chart
-                .draw_series(DashedLineSeries::new(data.clone(), 8, 5, c.stroke_width(2)))?
+                .draw_series(DashedLineSeries::new(data.clone(), 8, 6, c.stroke_width(2)))?
                 .label(name.clone())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new([(0, 0), (7, 0)], c.stroke_width(2))
+                        + PathElement::new([(13, 0), (20, 0)], c.stroke_width(2))
+                        + Circle::new((10, 0), 5, c.stroke_width(2))
+                });
+            chart.draw_series(data.iter().map(|&p| Circle::new(p, 5, c.stroke_width(2))))?;
         } else {
             chart
                 .draw_series(LineSeries::new(data.clone(), c.stroke_width(2)))?
                 .label(name.clone())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new([(0, 0), (20, 0)], c.stroke_width(2))
+                        + Circle::new((10, 0), 3, c.filled())
+                });
+            chart.draw_series(data.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
         }
-        chart.draw_series(data.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
     }
     chart
         .configure_series_labels()
+        .position(legend)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
         .draw()?;
     Ok(())
+}
+
+/// The largest difference of two curves relative to the largest |y| of either, when they have
+/// the same abscissae (`None` when they cannot be compared: empty, other lengths or x).
+fn relative_gap(a: &[(f64, f64)], b: &[(f64, f64)]) -> Option<f64> {
+    if a.is_empty() || a.len() != b.len() || a.iter().zip(b).any(|(p, q)| p.0 != q.0) {
+        return None;
+    }
+    let scale = a
+        .iter()
+        .chain(b)
+        .map(|p| p.1.abs())
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max);
+    let mut gap = 0.0f64;
+    for (p, q) in a.iter().zip(b) {
+        if p.1 == q.1 {
+            continue;
+        }
+        if !(p.1.is_finite() && q.1.is_finite()) {
+            return None;
+        }
+        gap = gap.max((p.1 - q.1).abs() / scale);
+    }
+    Some(gap)
+}
+
+/// Two curves coincide on a chart when they differ by at most 0.1 % of the largest |y| of
+/// either: well under a pixel on a 400 px tall chart.
+fn coincide(a: &[(f64, f64)], b: &[(f64, f64)]) -> bool {
+    relative_gap(a, b).is_some_and(|g| g <= 1e-3)
+}
+
+/// A Fig. 5 panel title, saying when TM and GM coincide (or nearly: within 2 %), so the
+/// reader does not look for a missing curve.
+fn fig5_title(base: &str, tm: &[(f64, f64)], gm: &[(f64, f64)]) -> String {
+    match relative_gap(tm, gm) {
+        _ if coincide(tm, gm) => format!("{base}: TM and GM coincide"),
+        Some(g) if g <= 0.02 => format!("{base}: TM and GM within {:.1} %", 100.0 * g),
+        _ => base.to_string(),
+    }
 }
 
 fn min_max(v: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -455,49 +541,45 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                 "noise condition 1..{} (σρ 0.01→0.1 m, σv = σω 0.001→0.2)",
                 noise.len()
             );
+            let (tm_xy, gm_xy) = (
+                series("tm", |r| r.stats.rmse_xy),
+                series("gm", |r| r.stats.rmse_xy),
+            );
+            let (tm_th, gm_th) = (
+                series("tm", |r| r.stats.rmse_theta),
+                series("gm", |r| r.stats.rmse_theta),
+            );
+            let title_xy = fig5_title("Fig. 5-a: position RMSE", &tm_xy, &gm_xy);
+            let title_th = fig5_title("Fig. 5-b: heading RMSE", &tm_th, &gm_th);
+            // the paper's Fig. 5: TM dashed, GM solid
+            let tm_name = "TM: trace minimisation, Tr N (eq. 16)";
+            let gm_name = "GM: GDOP minimisation (eq. 25)";
             let stem = out("fig5-tm-vs-gm");
             render!(&stem, (1200, 480), |root| {
                 let (a, b) = root.split_horizontally(600);
                 lines(
                     &a,
-                    "Fig. 5-a: position RMSE",
+                    &title_xy,
                     &xlabel,
                     "RMSE xy [m]",
                     &[
-                        (
-                            "TM".into(),
-                            series("tm", |r| r.stats.rmse_xy),
-                            TM_COLOUR,
-                            true,
-                        ),
-                        (
-                            "GM".into(),
-                            series("gm", |r| r.stats.rmse_xy),
-                            GM_COLOUR,
-                            false,
-                        ),
+                        (tm_name.into(), tm_xy.clone(), TM_COLOUR, true),
+                        (gm_name.into(), gm_xy.clone(), GM_COLOUR, false),
                     ],
+                    // the RMSE grows with the noise: the upper left is empty
+                    SeriesLabelPosition::UpperLeft,
                 )
                 .and_then(|_| {
                     lines(
                         &b,
-                        "Fig. 5-b: heading RMSE",
+                        &title_th,
                         &xlabel,
                         "RMSE θ [rad]",
                         &[
-                            (
-                                "TM".into(),
-                                series("tm", |r| r.stats.rmse_theta),
-                                TM_COLOUR,
-                                true,
-                            ),
-                            (
-                                "GM".into(),
-                                series("gm", |r| r.stats.rmse_theta),
-                                GM_COLOUR,
-                                false,
-                            ),
+                            (tm_name.into(), tm_th.clone(), TM_COLOUR, true),
+                            (gm_name.into(), gm_th.clone(), GM_COLOUR, false),
                         ],
+                        SeriesLabelPosition::UpperLeft,
                     )
                 })
             })?;
@@ -659,6 +741,7 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                     "ζ",
                     "worst sqrt(Tr Ξ) along path [m]",
                     &curves("medium", |r| r.stats.max_std_xy),
+                    SeriesLabelPosition::MiddleRight,
                 )
                 .and_then(|_| {
                     lines(
@@ -667,6 +750,7 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                         "ζ",
                         "worst σθ along path [rad]",
                         &curves("medium", |r| r.stats.max_std_theta),
+                        SeriesLabelPosition::MiddleRight,
                     )
                 })
                 .and_then(|_| {
@@ -676,6 +760,7 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                         "ζ",
                         "worst sqrt(Tr Ξ) along path [m]",
                         &curves("high", |r| r.stats.max_std_xy),
+                        SeriesLabelPosition::MiddleRight,
                     )
                 })
                 .and_then(|_| {
@@ -685,6 +770,7 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                         "ζ",
                         "worst σθ along path [rad]",
                         &curves("high", |r| r.stats.max_std_theta),
+                        SeriesLabelPosition::MiddleRight,
                     )
                 })
             })?;
@@ -899,7 +985,41 @@ fn area_of(lf: &LaunchFile) -> (f64, f64, f64, f64) {
     (x0 - m, x1 + m, y0 - m, y1 + m)
 }
 
-/// Fig. 3: Ṽ over the area (log10 for GM and trace, whose range is wide).
+/// Pixels of a field plot around its plotting area: y labels, margins and colour bar across;
+/// caption, margins and x labels up.
+const FIELD_EXTRA: (u32, u32) = (55 + 16 + HEATMAP_BAR, 40 + 16 + 32);
+
+/// The field plot's image size: the area's aspect kept.
+fn field_size(lf: &LaunchFile) -> (u32, u32) {
+    let (x0, x1, y0, y1) = area_of(lf);
+    fit_size(x1 - x0, y1 - y0, FIELD_EXTRA)
+}
+
+/// What a potential is, for titles: the paper's names (Section III) and equations.
+fn potential_title(pot: Potential, kept: bool) -> &'static str {
+    match (pot, kept) {
+        (Potential::Tm, false) => "TM (trace minimisation: Tr N / σρ², eqs. 16-17)",
+        (Potential::Tm, true) => "TM (trace minimisation: Tr N, eq. 16, σρ² kept)",
+        (Potential::Gm, _) => "GM (GDOP minimisation: GDOP, eq. 25)",
+        (Potential::Trace, _) => "exact trace (Tr Ξ / σρ², eq. 9)",
+        (Potential::None, _) => "no potential",
+    }
+}
+
+/// The colour bar's label: the quantity and its unit. Tr N / σρ² is a sum of squared
+/// distances (m²); Tr N is that times σρ² (m⁴); GDOP and Tr Ξ / σρ² are ratios (1).
+fn potential_unit(pot: Potential, kept: bool) -> &'static str {
+    match (pot, kept) {
+        (Potential::Tm, false) => "Ṽ = Tr N / σρ²  [m²]",
+        (Potential::Tm, true) => "Ṽ = Tr N  [m⁴]",
+        (Potential::Gm, _) => "log10 GDOP  (dimensionless)",
+        (Potential::Trace, _) => "log10 Tr Ξ / σρ²  (dimensionless)",
+        (Potential::None, _) => "",
+    }
+}
+
+/// Fig. 3: Ṽ over the area (log10 for GM and trace, whose range is wide), the image sized so
+/// that a metre is as long across as up.
 pub fn field(lf: &LaunchFile, pot: Potential, stem: &Path) -> Result<()> {
     let prm = apf_planner::PlannerParams::from_config(&LaunchFile {
         planner: uwbnav_types::PlannerConfig {
@@ -909,12 +1029,17 @@ pub fn field(lf: &LaunchFile, pot: Potential, stem: &Path) -> Result<()> {
         ..lf.clone()
     });
     let (x0, x1, y0, y1) = area_of(lf);
-    let n = 120;
-    let xs: Vec<f64> = (0..n)
-        .map(|i| x0 + (i as f64 + 0.5) * (x1 - x0) / n as f64)
+    let size = field_size(lf);
+    // cells about 5 px square
+    let (nx, ny) = (
+        ((size.0 - FIELD_EXTRA.0) / 5).clamp(20, 300) as usize,
+        ((size.1 - FIELD_EXTRA.1) / 5).clamp(20, 300) as usize,
+    );
+    let xs: Vec<f64> = (0..nx)
+        .map(|i| x0 + (i as f64 + 0.5) * (x1 - x0) / nx as f64)
         .collect();
-    let ys: Vec<f64> = (0..n)
-        .map(|j| y0 + (j as f64 + 0.5) * (y1 - y0) / n as f64)
+    let ys: Vec<f64> = (0..ny)
+        .map(|j| y0 + (j as f64 + 0.5) * (y1 - y0) / ny as f64)
         .collect();
     let log = pot != Potential::Tm;
     let z: Vec<Vec<f64>> = ys
@@ -938,29 +1063,10 @@ pub fn field(lf: &LaunchFile, pot: Potential, stem: &Path) -> Result<()> {
     let marks: Vec<(f64, f64, &str)> = marks.iter().map(|(x, y, s)| (*x, *y, s.as_str())).collect();
     let kept =
         pot == Potential::Tm && lf.planner.tm_range_variance == uwbnav_types::TmRangeVariance::Kept;
-    let title = format!(
-        "Fig. 3: Ṽ for {}{} ({}){}",
-        pot.name().to_uppercase(),
-        if kept {
-            ", σρ² kept (eq. 16), m²"
-        } else {
-            ""
-        },
-        lf.name,
-        if log { ", log10" } else { "" }
-    );
-    render!(stem, (800, 700), |root| {
-        heatmap(
-            &root,
-            &title,
-            "x [m]",
-            "y [m]",
-            &xs,
-            &ys,
-            &z,
-            if log { "log10 Ṽ" } else { "Ṽ" },
-            &marks,
-        )
+    let title = format!("Fig. 3: Ṽ of {}, {}", potential_title(pot, kept), lf.name);
+    let unit = potential_unit(pot, kept);
+    render!(stem, size, |root| {
+        heatmap(&root, &title, "x [m]", "y [m]", &xs, &ys, &z, unit, &marks)
     })
 }
 
@@ -1056,20 +1162,21 @@ pub fn trajectory(lf: &LaunchFile, csv: &Path, stem: &Path, every: usize) -> Res
             y1 = y1.max(r.ey);
         }
     }
-    let span = (x1 - x0).max(y1 - y0);
-    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-    let (x0, x1, y0, y1) = (
-        cx - span / 2.0,
-        cx + span / 2.0,
-        cy - span / 2.0,
-        cy + span / 2.0,
-    );
-    let title = format!("{}: truth, estimate and 2σ ellipses", lf.name);
+    let title = format!("{}: truth, estimate and its 2σ ellipses", lf.name);
     let bounds = (x0, x1, y0, y1);
-    render!(stem, (800, 800), |root| {
+    let size = fit_size(x1 - x0, y1 - y0, TRAJECTORY_EXTRA);
+    render!(stem, size, |root| {
         draw_trajectory(&root, lf, &rows, every, &title, bounds)
     })
 }
+
+/// Pixels of a trajectory plot around its plotting area (across, up).
+const TRAJECTORY_EXTRA: (u32, u32) = (50 + 20, 40 + 20 + 32);
+
+/// Truth: thin and under everything, a reference the estimate is read against.
+const TRUTH_COLOUR: RGBColor = RGBColor(0, 0, 0);
+/// The 2σ ellipses: orange, apart from the blue estimate they surround.
+const ELLIPSE_COLOUR: RGBColor = RGBColor(255, 127, 14);
 
 fn draw_trajectory<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -1092,12 +1199,26 @@ fn draw_trajectory<DB: DrawingBackend>(
         .label_style(("sans-serif", 13))
         .draw()?;
     let ok = |r: &&TrajRow| r.ex.abs() < 1e6 && r.cxx.is_finite() && r.cxx < 1e6;
+    chart
+        .draw_series(LineSeries::new(
+            rows.iter().map(|r| (r.x, r.y)),
+            TRUTH_COLOUR.stroke_width(1),
+        ))?
+        .label("truth")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], TRUTH_COLOUR.stroke_width(1)));
+    let mut first = true;
     for (k, r) in rows.iter().enumerate().filter(|(_, r)| ok(r)) {
         if k % every == 0 {
-            chart.draw_series(std::iter::once(PathElement::new(
+            let drawn = chart.draw_series(std::iter::once(PathElement::new(
                 ellipse((r.ex, r.ey), r.cxx, r.cxy, r.cyy),
-                GM_COLOUR.mix(0.45),
+                ELLIPSE_COLOUR.stroke_width(1),
             )))?;
+            if first {
+                drawn
+                    .label(format!("2σ ellipse, every {every} steps"))
+                    .legend(|(x, y)| Circle::new((x + 10, y), 5, ELLIPSE_COLOUR.stroke_width(1)));
+                first = false;
+            }
         }
     }
     chart
@@ -1105,15 +1226,8 @@ fn draw_trajectory<DB: DrawingBackend>(
             rows.iter().filter(ok).map(|r| (r.ex, r.ey)),
             GM_COLOUR.stroke_width(1),
         ))?
-        .label("estimate (2σ ellipses)")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GM_COLOUR));
-    chart
-        .draw_series(LineSeries::new(
-            rows.iter().map(|r| (r.x, r.y)),
-            BLACK.stroke_width(2),
-        ))?
-        .label("truth")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        .label("estimate")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], GM_COLOUR.stroke_width(2)));
     chart
         .draw_series(
             lf.anchors
@@ -1137,17 +1251,135 @@ fn draw_trajectory<DB: DrawingBackend>(
         )))?
         .label("goal")
         .legend(|(x, y)| Circle::new((x + 10, y), 5, TM_COLOUR.stroke_width(2)));
-    chart.draw_series(std::iter::once(Circle::new(
-        (lf.start.x, lf.start.y),
-        5,
-        BLACK.filled(),
-    )))?;
+    chart
+        .draw_series(std::iter::once(Circle::new(
+            (lf.start.x, lf.start.y),
+            5,
+            BLACK.filled(),
+        )))?
+        .label("start")
+        .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.filled()));
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        // anchors stand at corners: the middle of the bottom edge is the likelier empty spot
+        .position(SeriesLabelPosition::LowerMiddle)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
         .draw()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hall() -> LaunchFile {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("hall-40m.toml");
+        LaunchFile::from_path(&p).unwrap()
+    }
+
+    #[test]
+    fn curves_coincide_exactly_when_equal_within_the_tolerance() {
+        let a: Vec<(f64, f64)> = (1..=15).map(|i| (i as f64, 0.1 * i as f64)).collect();
+        assert!(coincide(&a, &a));
+        let near: Vec<(f64, f64)> = a.iter().map(|p| (p.0, p.1 * (1.0 + 1e-5))).collect();
+        assert!(relative_gap(&a, &near).unwrap() < 2e-5);
+        assert!(coincide(&a, &near));
+        let mut off = a.clone();
+        off[7].1 += 0.01;
+        assert!(!coincide(&a, &off), "one point 0.01 apart (0.7 % of 1.5)");
+        assert!(!coincide(&a, &a[..14]), "different lengths");
+        assert!(!coincide(&[], &[]), "nothing drawn, nothing to say");
+        let shifted: Vec<(f64, f64)> = a.iter().map(|p| (p.0 + 1.0, p.1)).collect();
+        assert!(!coincide(&a, &shifted), "other abscissae");
+        let zeros = vec![(1.0, 0.0), (2.0, 0.0)];
+        assert!(coincide(&zeros, &zeros));
+    }
+
+    #[test]
+    fn fig5_title_says_coincide_only_when_the_curves_do() {
+        let tm = vec![(1.0, 0.02), (2.0, 0.05)];
+        let gm = vec![(1.0, 0.03), (2.0, 0.05)];
+        assert!(fig5_title("Fig. 5-a", &tm, &tm).contains("coincide"));
+        assert!(!fig5_title("Fig. 5-a", &tm, &gm).contains("coincide"));
+        assert!(
+            !fig5_title("Fig. 5-a", &tm, &gm).contains("within"),
+            "0.01 of 0.05: 20 %"
+        );
+        let close = vec![(1.0, 0.0202), (2.0, 0.05)];
+        assert_eq!(
+            fig5_title("Fig. 5-a", &tm, &close),
+            "Fig. 5-a: TM and GM within 0.4 %"
+        );
+    }
+
+    #[test]
+    fn fit_size_keeps_the_aspect_within_limits() {
+        for (w, h) in [(40.0, 12.0), (12.0, 40.0), (10.0, 10.0), (47.4, 19.4)] {
+            let (pw, ph) = fit_size(w, h, (0, 0));
+            let r = pw as f64 / ph as f64;
+            assert!((r / (w / h) - 1.0).abs() < 0.01, "{w}x{h}: {pw}x{ph}");
+            assert!(pw.max(ph) <= 1600 && pw.min(ph) >= 240, "{pw}x{ph}");
+        }
+        // a corridor too long to keep: the limits win, no 10 000 px image
+        let (pw, ph) = fit_size(100.0, 1.0, (0, 0));
+        assert!(pw <= 1600 && ph >= 240, "{pw}x{ph}");
+        assert_eq!(fit_size(f64::NAN, 0.0, (10, 20)), (910, 920));
+    }
+
+    /// The field plot of the 40 m x 12 m hall: the image is wide, and its plotting area has
+    /// the area's aspect (a metre as long across as up), measured on the chart plotters draws.
+    #[test]
+    fn field_plot_of_the_hall_keeps_its_aspect() {
+        ensure_font().unwrap();
+        let lf = hall();
+        let (x0, x1, y0, y1) = area_of(&lf);
+        let aspect = (x1 - x0) / (y1 - y0);
+        let (w, h) = field_size(&lf);
+        assert!(w as f64 / h as f64 > 1.8, "{w}x{h}");
+        let xs: Vec<f64> = (0..40)
+            .map(|i| x0 + (i as f64 + 0.5) * (x1 - x0) / 40.0)
+            .collect();
+        let ys: Vec<f64> = (0..12)
+            .map(|j| y0 + (j as f64 + 0.5) * (y1 - y0) / 12.0)
+            .collect();
+        let z: Vec<Vec<f64>> = ys
+            .iter()
+            .map(|&y| xs.iter().map(|&x| x + y).collect())
+            .collect();
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let title = format!(
+            "Fig. 3: Ṽ of {}, {}",
+            potential_title(Potential::Tm, false),
+            lf.name
+        );
+        let (pw, ph) = heatmap(
+            &root,
+            &title,
+            "x [m]",
+            "y [m]",
+            &xs,
+            &ys,
+            &z,
+            potential_unit(Potential::Tm, false),
+            &[],
+        )
+        .unwrap();
+        let r = pw as f64 / ph as f64;
+        assert!(
+            (r / aspect - 1.0).abs() < 0.03,
+            "plotting area {pw}x{ph} ({r:.3}) for an area of aspect {aspect:.3}"
+        );
+        // and the image written has that size
+        let dir = std::env::temp_dir().join(format!("uwbnav-plot-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let stem = dir.join("field");
+        field(&lf, Potential::Tm, &stem).unwrap();
+        let png = std::fs::read(stem.with_extension("png")).unwrap();
+        let be = |i: usize| u32::from_be_bytes(png[i..i + 4].try_into().unwrap());
+        assert_eq!((be(16), be(20)), (w, h), "IHDR width, height");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
