@@ -406,7 +406,8 @@ pub enum TmRangeVariance {
     /// `Ṽ_TM = Tr(N)/σρ²`, eqs. (17)-(18) (the project's reading until issue 18).
     #[default]
     Dropped,
-    /// `Ṽ_TM = Tr(N)`, in m², with the scenario's `noise.range_std`², as eq. (16) prints it.
+    /// `Ṽ_TM = Tr(N)`, in m⁴ (σρ², m², times squared distances), with the scenario's
+    /// `noise.range_std`², as eq. (16) prints it.
     Kept,
 }
 

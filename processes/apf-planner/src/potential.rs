@@ -4,7 +4,7 @@
 //! - TM, eqs. (16)-(18): `Tr(N)/σρ² = (m-1) |p - a₁|² + Σᵢ≥₂ |p - aᵢ|²`, the proxy for
 //!   `Tr(Ξ)` of (15). As in the paper, σρ² is dropped so that its values of α, φ, τ, ζ carry
 //!   over; [`tm_eq16`] keeps it (`planner.tm_range_variance = "kept"`, eq. 16 as printed,
-//!   `Tr(N)` in m²). The reference anchor 1 is weighted by `m-1`: the TM minimum is the weighted centroid
+//!   `Tr(N)` in m⁴). The reference anchor 1 is weighted by `m-1`: the TM minimum is the weighted centroid
 //!   `((m-1) a₁ + Σᵢ≥₂ aᵢ) / (2(m-1))` (errata.md).
 //! - GM, eq. (25): `GDOP = sqrt(m / β)`, `β = Σ_{i<j} sin²(ηᵢ - ηⱼ)`,
 //!   `ηᵢ = atan2(y - Yᵢ, x - Xᵢ)`; the gradient (26) is garbled in the paper, the correct one
@@ -46,7 +46,7 @@ pub fn tm(p: Vector2<f64>, anchors: &[Vector2<f64>]) -> (f64, Vector2<f64>) {
 }
 
 /// Value and gradient of the TM potential with σρ² kept, `Tr(N)` of eq. (16):
-/// `σρ² ((m-1) |p - a₁|² + Σᵢ≥₂ |p - aᵢ|²)`, m², for the range variance `range_var` (σρ², m²)
+/// `σρ² ((m-1) |p - a₁|² + Σᵢ≥₂ |p - aᵢ|²)`, m⁴, for the range variance `range_var` (σρ², m²)
 /// of every anchor. [`tm`] times `range_var`; the same minimum.
 #[inline]
 pub fn tm_eq16(p: Vector2<f64>, anchors: &[Vector2<f64>], range_var: f64) -> (f64, Vector2<f64>) {
