@@ -20,7 +20,7 @@
 
 use nalgebra::Matrix3;
 use nalgebra::{Matrix2, Vector2};
-use obf_estimator::estimate::UNKNOWN_HEADING_VAR;
+use obf_estimator::estimate::{UNKNOWN_HEADING_VAR, pose_covariance};
 use obf_estimator::ranges::PlanarRange;
 use obf_estimator::wls::FixGeometry;
 use obf_estimator::{Estimate, EstimateFlags};
@@ -311,14 +311,7 @@ impl PlannerParams {
                 ((1.0 - k) * pv, k * chord_cross)
             }
         };
-        let mut g = Matrix3::zeros();
-        g.fixed_view_mut::<2, 2>(0, 0).copy_from(&xi);
-        g[(0, 2)] = cross.x;
-        g[(1, 2)] = cross.y;
-        g[(2, 0)] = cross.x;
-        g[(2, 1)] = cross.y;
-        g[(2, 2)] = var;
-        Some(g)
+        Some(pose_covariance(&xi, cross, var))
     }
 
     /// σθ²'s γ-dependent part at `γ` along `u` from `p`, as [`Planner::choose_gamma`]'s

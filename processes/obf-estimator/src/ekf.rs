@@ -34,13 +34,13 @@
 //! constant-velocity filter starts from the first fix at rest, with a speed standard
 //! deviation of [`INITIAL_SPEED_STD`] in each axis.
 
-use nalgebra::{Matrix3, Matrix4, RowVector3, RowVector4, SMatrix, SVector, Vector2};
+use nalgebra::{Matrix4, RowVector3, RowVector4, SMatrix, SVector, Vector2};
 use nalgebra::{Vector3, Vector4};
 use unicycle::{Pose, wrap_angle};
 
 use crate::estimate::{
     Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry, UNKNOWN_HEADING_VAR,
-    sweep_for_update,
+    pose_covariance, sweep_for_update,
 };
 use crate::motion::propagate;
 use crate::obf::chord_heading;
@@ -65,12 +65,35 @@ const STANDING_STILL: f64 = 1e-3;
 enum Model {
     /// Unicycle driven by odometry; `waiting` until the heading is initialised.
     Unicycle {
-        /// The fix the chord starts from and the odometry since it (mean twist over the
-        /// whole interval).
-        waiting: Option<(PositionFix, f64, f64, f64)>,
+        /// The fix the chord starts from and the odometry driven since it.
+        waiting: Option<(PositionFix, Travel)>,
     },
     /// Constant velocity: state (x, y, vx, vy) and its covariance.
     ConstantVelocity { s: Vector4<f64>, p: Matrix4<f64> },
+}
+
+/// The odometry summed over several epochs: `∫v dt`, `∫ω dt` and the time.
+#[derive(Debug, Clone, Copy, Default)]
+struct Travel {
+    v_dt: f64,
+    w_dt: f64,
+    dt: f64,
+}
+
+impl Travel {
+    fn add(&mut self, o: Odometry) {
+        self.v_dt += o.twist.v * o.dt;
+        self.w_dt += o.twist.omega * o.dt;
+        self.dt += o.dt;
+    }
+    /// The mean twist over the whole interval.
+    fn odometry(&self) -> Odometry {
+        let dt = self.dt.max(f64::MIN_POSITIVE);
+        Odometry::new(
+            unicycle::Twist::new(self.v_dt / dt, self.w_dt / dt),
+            self.dt,
+        )
+    }
 }
 
 /// The EKF baseline.
@@ -171,12 +194,9 @@ fn range_updates<const N: usize>(
 
 /// The estimate of a fix alone: position and Ξ, the heading unknown.
 fn fix_estimate(fix: &PositionFix, flags: EstimateFlags, valid: &PlanarSet) -> Estimate {
-    let mut cov = Matrix3::zeros();
-    cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
-    cov[(2, 2)] = UNKNOWN_HEADING_VAR;
     Estimate {
         pose: Pose::new(fix.p.x, fix.p.y, 0.0),
-        cov,
+        cov: pose_covariance(&fix.xi, Vector2::zeros(), UNKNOWN_HEADING_VAR),
         flags: flags | EstimateFlags::POSITION_FIX | EstimateFlags::HEADING_UNKNOWN,
         ranges_used: valid.len() as u32,
         ranges_rejected: valid.rejected,
@@ -195,7 +215,7 @@ fn no_estimate(e: FixError, flags: EstimateFlags, valid: &PlanarSet) -> Estimate
 }
 
 impl Ekf {
-    /// The unicycle filter's epoch.
+    /// The unicycle filter's epoch (the caller keeps the estimate as `last`).
     fn update_unicycle(&mut self, odometry: Odometry, mut flags: EstimateFlags) -> Estimate {
         let valid = &self.valid;
         let Model::Unicycle { waiting } = &mut self.model else {
@@ -203,9 +223,12 @@ impl Ekf {
         };
         if !self.last.is_valid() || waiting.is_some() {
             // initialisation: each epoch's fix, until a chord gives the heading
-            let fix = match wls_fix(valid.as_slice()) {
-                Ok(fix) => fix,
-                Err(e) if self.last.is_valid() => {
+            if let Some((_, travel)) = waiting.as_mut() {
+                travel.add(odometry);
+            }
+            let fix = match (wls_fix(valid.as_slice()), self.last.is_valid()) {
+                (Ok(fix), _) => fix,
+                (Err(e), true) => {
                     // no fix while waiting: stand where the last one was, known no better
                     let mut est = self.last;
                     est.flags =
@@ -215,90 +238,52 @@ impl Ekf {
                     }
                     est.ranges_used = 0;
                     est.ranges_rejected = valid.rejected;
-                    if let Some((_, v_dt, w_dt, dt)) = waiting.as_mut() {
-                        *v_dt += odometry.twist.v * odometry.dt;
-                        *w_dt += odometry.twist.omega * odometry.dt;
-                        *dt += odometry.dt;
-                    }
-                    self.last = est;
                     return est;
                 }
-                Err(e) => {
-                    let est = no_estimate(e, flags, valid);
-                    self.last = est;
-                    return est;
-                }
+                (Err(e), false) => return no_estimate(e, flags, valid),
             };
-            let Some((first, mut v_dt, mut w_dt, mut dt)) = *waiting else {
-                *waiting = Some((fix, 0.0, 0.0, 0.0));
-                let est = fix_estimate(&fix, flags, valid);
-                self.last = est;
-                return est;
+            let Some((first, travel)) = *waiting else {
+                *waiting = Some((fix, Travel::default()));
+                return fix_estimate(&fix, flags, valid);
             };
-            v_dt += odometry.twist.v * odometry.dt;
-            w_dt += odometry.twist.omega * odometry.dt;
-            dt += odometry.dt;
-            if v_dt.abs() < STANDING_STILL {
+            if travel.v_dt.abs() < STANDING_STILL {
                 // standing (or only turning): the chord starts here
-                *waiting = Some((fix, 0.0, 0.0, 0.0));
-                let est = fix_estimate(&fix, flags, valid);
-                self.last = est;
-                return est;
+                *waiting = Some((fix, Travel::default()));
+                return fix_estimate(&fix, flags, valid);
             }
-            let travelled = Odometry::new(
-                unicycle::Twist::new(
-                    v_dt / dt.max(f64::MIN_POSITIVE),
-                    w_dt / dt.max(f64::MIN_POSITIVE),
-                ),
-                dt,
-            );
             // Long enough by the odometry's distance, not by the measured chord: noise that
             // lengthens a chord also turns it, and choosing the chords that look long would
             // pick the wrong ones.
             let spread = (first.xi + fix.xi).trace();
-            let long_enough = spread < (INIT_HEADING_STD * v_dt).powi(2);
-            match chord_heading(
+            if spread >= (INIT_HEADING_STD * travel.v_dt).powi(2) {
+                return fix_estimate(&fix, flags, valid);
+            }
+            let Some((theta, var, cross)) = chord_heading(
                 first.p,
                 &first.xi,
                 fix.p,
                 &fix.xi,
-                travelled,
+                travel.odometry(),
                 self.params.omega_std,
-            ) {
-                Some((theta, var, cross)) if long_enough => {
-                    // driving backwards, the chord points against the heading
-                    let theta = if v_dt < 0.0 {
-                        wrap_angle(theta + std::f64::consts::PI)
-                    } else {
-                        theta
-                    };
-                    let mut cov = Matrix3::zeros();
-                    cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
-                    cov[(0, 2)] = cross.x;
-                    cov[(1, 2)] = cross.y;
-                    cov[(2, 0)] = cross.x;
-                    cov[(2, 1)] = cross.y;
-                    cov[(2, 2)] = var;
-                    *waiting = None;
-                    flags.insert(EstimateFlags::POSITION_FIX);
-                    flags.insert(self.params.heading_flag(var));
-                    let est = Estimate {
-                        pose: Pose::new(fix.p.x, fix.p.y, theta),
-                        cov,
-                        flags,
-                        ranges_used: valid.len() as u32,
-                        ranges_rejected: valid.rejected,
-                    };
-                    self.last = est;
-                    return est;
-                }
-                _ => {
-                    *waiting = Some((first, v_dt, w_dt, dt));
-                    let est = fix_estimate(&fix, flags, valid);
-                    self.last = est;
-                    return est;
-                }
-            }
+            ) else {
+                return fix_estimate(&fix, flags, valid);
+            };
+            // driving backwards, the chord points against the heading
+            let theta = if travel.v_dt < 0.0 {
+                wrap_angle(theta + std::f64::consts::PI)
+            } else {
+                theta
+            };
+            *waiting = None;
+            flags.insert(EstimateFlags::POSITION_FIX);
+            flags.insert(self.params.heading_flag(var));
+            return Estimate {
+                pose: Pose::new(fix.p.x, fix.p.y, theta),
+                cov: pose_covariance(&fix.xi, cross, var),
+                flags,
+                ranges_used: valid.len() as u32,
+                ranges_rejected: valid.rejected,
+            };
         }
         let (pose, mut p) = propagate(
             self.last.pose,
@@ -325,25 +310,24 @@ impl Ekf {
         if gated > 0 {
             flags.insert(EstimateFlags::RANGES_GATED);
         }
-        let est = Estimate {
+        Estimate {
             pose: Pose::new(s.x, s.y, wrap_angle(s.z)),
             cov: p,
             flags,
             ranges_used: used,
             ranges_rejected: valid.rejected + gated,
-        };
-        self.last = est;
-        est
+        }
     }
 
-    /// The constant-velocity filter's epoch (`dt` the time since the previous one).
+    /// The constant-velocity filter's epoch (`dt` the time since the previous one; the caller
+    /// keeps the estimate as `last`).
     fn update_constant_velocity(&mut self, dt: f64, mut flags: EstimateFlags) -> Estimate {
         let valid = &self.valid;
         let Model::ConstantVelocity { s, p } = &mut self.model else {
             unreachable!("the constant-velocity update of a unicycle filter")
         };
         if !self.last.is_valid() {
-            let est = match wls_fix(valid.as_slice()) {
+            return match wls_fix(valid.as_slice()) {
                 Ok(fix) => {
                     *s = Vector4::new(fix.p.x, fix.p.y, 0.0, 0.0);
                     *p = Matrix4::zeros();
@@ -355,8 +339,6 @@ impl Ekf {
                 }
                 Err(e) => no_estimate(e, flags, valid),
             };
-            self.last = est;
-            return est;
         }
         // prediction
         let dt = dt.max(0.0);
@@ -395,30 +377,20 @@ impl Ekf {
         let pv = p.fixed_view::<2, 2>(2, 2).into_owned();
         let j = Vector2::new(-vy, vx) / v2.max(f64::MIN_POSITIVE);
         let var = (j.transpose() * pv * j)[0];
-        let mut cov = Matrix3::zeros();
-        cov.fixed_view_mut::<2, 2>(0, 0)
-            .copy_from(&p.fixed_view::<2, 2>(0, 0));
-        let (theta, var) = if v2 > 0.0 && var.is_finite() && var < UNKNOWN_HEADING_VAR {
-            let cross: Vector2<f64> = p.fixed_view::<2, 2>(0, 2).into_owned() * j;
-            cov[(0, 2)] = cross.x;
-            cov[(1, 2)] = cross.y;
-            cov[(2, 0)] = cross.x;
-            cov[(2, 1)] = cross.y;
-            (unicycle::atan2(vy, vx), var)
+        let (theta, var, cross) = if v2 > 0.0 && var.is_finite() && var < UNKNOWN_HEADING_VAR {
+            let cross = p.fixed_view::<2, 2>(0, 2).into_owned() * j;
+            (unicycle::atan2(vy, vx), var, cross)
         } else {
-            (self.last.pose.theta, UNKNOWN_HEADING_VAR)
+            (self.last.pose.theta, UNKNOWN_HEADING_VAR, Vector2::zeros())
         };
-        cov[(2, 2)] = var;
         flags.insert(self.params.heading_flag(var));
-        let est = Estimate {
+        Estimate {
             pose: Pose::new(s.x, s.y, theta),
-            cov,
+            cov: pose_covariance(&p.fixed_view::<2, 2>(0, 0).into_owned(), cross, var),
             flags,
             ranges_used: used,
             ranges_rejected: valid.rejected + gated,
-        };
-        self.last = est;
-        est
+        }
     }
 }
 
@@ -454,11 +426,13 @@ impl Estimator for Ekf {
         if self.valid.rejected > 0 {
             flags.insert(EstimateFlags::RANGES_REJECTED);
         }
-        if self.params.odometry {
+        let est = if self.params.odometry {
             self.update_unicycle(odometry, flags)
         } else {
             self.update_constant_velocity(odometry.dt, flags)
-        }
+        };
+        self.last = est;
+        est
     }
 
     fn reset(&mut self) {

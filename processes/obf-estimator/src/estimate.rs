@@ -88,6 +88,19 @@ impl Estimate {
     }
 }
 
+/// Γ of (13) from its blocks: the position covariance Ξ, the heading-position cross term
+/// `cov(ξ, θ̃)` and the heading variance σθ².
+pub fn pose_covariance(xi: &Matrix2<f64>, cross: Vector2<f64>, var_theta: f64) -> Matrix3<f64> {
+    let mut cov = Matrix3::zeros();
+    cov.fixed_view_mut::<2, 2>(0, 0).copy_from(xi);
+    cov[(0, 2)] = cross.x;
+    cov[(1, 2)] = cross.y;
+    cov[(2, 0)] = cross.x;
+    cov[(2, 1)] = cross.y;
+    cov[(2, 2)] = var_theta;
+    cov
+}
+
 /// Odometry over the interval since the previous update: mean twist over `dt` seconds.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Odometry {

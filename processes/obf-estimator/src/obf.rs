@@ -26,13 +26,13 @@
 //! odometry and Γ inflated by the motion noise ([`crate::motion::propagate`]); the estimate is
 //! flagged [`EstimateFlags::DEAD_RECKONING`].
 
-use nalgebra::{Matrix2, Matrix3, RowVector2, Vector2};
+use nalgebra::{Matrix2, RowVector2, Vector2};
 use unicycle::{Pose, wrap_angle};
 use uwbnav_types::HeadingMode;
 
 use crate::estimate::{
     Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry, UNKNOWN_HEADING_VAR,
-    sweep_for_update,
+    pose_covariance, sweep_for_update,
 };
 use crate::motion::propagate;
 use crate::ranges::{PlanarSet, RangeSet, planar_into};
@@ -156,16 +156,9 @@ impl Estimator for Obf {
                     ),
                 };
                 flags.insert(self.params.heading_flag(var));
-                let mut cov = Matrix3::zeros();
-                cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
-                cov[(0, 2)] = cross.x;
-                cov[(1, 2)] = cross.y;
-                cov[(2, 0)] = cross.x;
-                cov[(2, 1)] = cross.y;
-                cov[(2, 2)] = var;
                 Estimate {
                     pose: Pose::new(fix.p.x, fix.p.y, theta),
-                    cov,
+                    cov: pose_covariance(&fix.xi, cross, var),
                     flags,
                     ranges_used: valid.len() as u32,
                     ranges_rejected: valid.rejected,
