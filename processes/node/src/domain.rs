@@ -245,7 +245,11 @@ impl DomainLock {
     /// exiting is waited for (up to 3 s). Once taken, whatever a dead pipeline of the domain
     /// left is removed; a domain with shared-memory files of another user is refused.
     pub fn acquire(domain: &str, what: &str) -> Result<Self> {
-        Self::acquire_in(Path::new(SHM_DIR), domain, what)
+        let lock = Self::acquire_in(Path::new(SHM_DIR), domain, what)?;
+        if let Ok(runtime) = runtime_dir() {
+            remove_dead_scratch_dirs(&runtime, Path::new(SHM_DIR));
+        }
+        Ok(lock)
     }
 
     /// [`Self::acquire`] with the lock in `dir`.
@@ -509,6 +513,46 @@ pub fn live_domains() -> Vec<LiveDomain> {
     out
 }
 
+/// Remove the scratch directories (`<runtime>/<domain>`) of the domains no process holds any
+/// more: a launcher killed with SIGKILL cannot remove its own, and the next launcher of
+/// another domain would otherwise leave them forever. A domain is dead when its lock file in
+/// `lock_dir` is gone or can be locked; the directory is removed while that lock is held, so a
+/// launcher taking the domain at the same time waits for it (it sees a dead owner and retries)
+/// and then creates its scratch directory anew. Returns the directories removed.
+pub fn remove_dead_scratch_dirs(runtime: &Path, lock_dir: &Path) -> Vec<PathBuf> {
+    let mut removed = Vec::new();
+    let Ok(entries) = std::fs::read_dir(runtime) else {
+        return removed;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name == "iceoryx2"
+            || check_domain(&name).is_err()
+            || !e.file_type().is_ok_and(|t| t.is_dir())
+        {
+            continue;
+        }
+        let lock_path = lock_dir.join(format!("uwbnav-{name}.lock"));
+        let lock = std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(OFlag::O_NOFOLLOW.bits())
+            .open(&lock_path);
+        let dead = match &lock {
+            Ok(f) => {
+                f.metadata()
+                    .is_ok_and(|m| m.uid() == euid() && m.file_type().is_file())
+                    && lock_exclusive(f).is_ok()
+            }
+            Err(err) => err.kind() == std::io::ErrorKind::NotFound,
+        };
+        if dead && std::fs::remove_dir_all(e.path()).is_ok() {
+            removed.push(e.path());
+        }
+        // dropping `lock` releases it (this process never passed it on)
+    }
+    removed
+}
+
 fn lock_exclusive(file: &File) -> nix::Result<()> {
     use std::os::fd::AsRawFd;
     #[allow(deprecated)]
@@ -596,6 +640,38 @@ mod tests {
         let m = std::fs::metadata(&f).expect("meta");
         assert_eq!(m.mode() & 0o777, 0o600);
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn only_the_scratch_dirs_of_dead_domains_are_removed() {
+        let runtime = temp("sweep-runtime");
+        let locks = temp("sweep-locks");
+        private_dir(&runtime).expect("runtime");
+        private_dir(&locks).expect("locks");
+        let live = format!("sweeplive{}", std::process::id());
+        let held = DomainLock::acquire_in(&locks, &live, "uwbnav launch live").expect("live");
+        // a dead domain: its lock file is there, no process holds it (a SIGKILLed pipeline)
+        std::fs::write(locks.join("uwbnav-sweepdead.lock"), "pid 1\n").expect("dead lock");
+        for d in [live.as_str(), "sweepdead", "sweepgone", "iceoryx2"] {
+            std::fs::create_dir_all(runtime.join(d).join("sub")).expect("scratch");
+        }
+        let mut removed = remove_dead_scratch_dirs(&runtime, &locks);
+        removed.sort();
+        assert_eq!(
+            removed,
+            vec![runtime.join("sweepdead"), runtime.join("sweepgone")]
+        );
+        assert!(
+            runtime.join(&live).is_dir(),
+            "a live domain's scratch is kept"
+        );
+        assert!(runtime.join("iceoryx2").is_dir(), "iceoryx2's root is kept");
+        // the sweep released the dead domain's lock: it can be taken
+        let again = DomainLock::acquire_in(&locks, "sweepdead", "uwbnav launch").expect("free");
+        again.release();
+        held.release();
+        let _ = std::fs::remove_dir_all(&runtime);
+        let _ = std::fs::remove_dir_all(&locks);
     }
 
     #[test]

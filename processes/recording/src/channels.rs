@@ -1322,11 +1322,9 @@ mod tests {
         assert_eq!(cdr_size(&defs, 0, 0), payload);
     }
 
-    fn tmp(name: &str) -> std::path::PathBuf {
-        let d = std::env::temp_dir().join(format!("uwbnav-channels-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+    /// A scratch directory, removed when the test passes (kept and named when it fails).
+    fn tmp(name: &str) -> uwbnav_scratch::Scratch {
+        uwbnav_scratch::Scratch::new("uwbnav-channels", name)
     }
 
     #[test]

@@ -960,12 +960,9 @@ mod tests {
     use super::*;
     use crate::ros2;
 
-    fn tmp(name: &str) -> PathBuf {
-        let d =
-            std::env::temp_dir().join(format!("uwbnav-recording-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+    /// A scratch directory, removed when the test passes (kept and named when it fails).
+    fn tmp(name: &str) -> uwbnav_scratch::Scratch {
+        uwbnav_scratch::Scratch::new("uwbnav-recording", name)
     }
 
     /// A file of `n` messages on two topics, flushed (a chunk closed) every 10 messages.
