@@ -17,11 +17,8 @@ use clap::Parser;
 use robot_sim::rng::run_rng;
 use robot_sim::sensors::Sensors;
 use unicycle::Twist;
-use uwbnav_node::iceoryx2::prelude::*;
-use uwbnav_node::{
-    FirstError, HealthReporter, Ipc, NodeArgs, Waker, Watch, deadline, exit_code, mono_ns,
-    run_result_text, s_to_ns,
-};
+use uwbnav_node::truth::{Taken, run_on_truth};
+use uwbnav_node::{Ipc, NodeArgs, exit_code, mono_ns, s_to_ns};
 use uwbnav_types::samples::*;
 use uwbnav_types::{EncoderSource, LaunchFile};
 
@@ -85,77 +82,34 @@ fn run_sim(cli: &Cli, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
     let mut rng = run_rng(seed, RNG_STREAM);
     let sensors = Sensors::from_config(lf);
     let ts_ns = s_to_ns(lf.rates.ts);
-    let (truth_listener, mut truth) = ipc.subscriber::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
     let mut out = ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
-    let mut health = HealthReporter::new(ipc, ROLE)?;
-    health.publish(health_state::READY, 0, &[truth.health])?;
-
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-    let truth_deadline = deadline(
-        lf.rates.uwb_slot,
-        lf.pipeline.deadline_tolerance,
-        cli.node.time_scale,
-    );
-    // the truth is sent every step but notified once per slot, when the reader needs it: only
-    // the notified samples count as arrivals, and the wake strategy predicts one every slot
-    let mut waker = Waker::new(&waitset, uwbnav_node::wake_strategy(lf, ROLE));
-    let slot_real = std::time::Duration::from_secs_f64(lf.rates.uwb_slot / cli.node.time_scale);
-    let g_truth = waker.attach(
-        &truth_listener,
-        &truth,
-        Watch::periodic(slot_real, truth_deadline).notified_only(),
-    )?;
-    let g_tick = waker.interval(std::time::Duration::from_secs(1))?;
     let mut next_epoch_ns = 0i64;
     let mut acc = Integrator::default();
-    let mut stamp = 0i64;
-    let mut err = FirstError::default();
-    let result = waker.run(|id| {
-        let r = (|| -> Result<()> {
-            if id.has_event_from(g_truth) {
-                let mut batch = Vec::new();
-                truth.drain(&truth_listener, |s| batch.push(s))?;
-                for s in batch {
-                    if !(s.v.is_finite() && s.omega.is_finite() && s.dt >= 0.0) {
-                        truth.reject();
-                        continue;
-                    }
-                    acc.add(s.v, s.omega, s.dt);
-                    stamp = s.header.stamp_ns;
-                    if s.header.stamp_ns >= next_epoch_ns {
-                        let (twist, dt) = acc.take();
-                        let measured = if dt > 0.0 {
-                            sensors.odometry(twist, &mut rng)
-                        } else {
-                            Twist::ZERO
-                        };
-                        out.publish(s.header.stamp_ns, mono_ns(), s.header.seq, |header| {
-                            WheelOdometry {
-                                header,
-                                v: measured.v,
-                                omega: measured.omega,
-                                dt,
-                            }
-                        })?;
-                        health.cycles += 1;
-                        next_epoch_ns += ts_ns;
-                    }
-                }
-            } else if id.has_missed_deadline(g_truth) {
-                truth.missed_deadline();
+    run_on_truth(ROLE, lf, ipc, cli.node.time_scale, |s| {
+        if !(s.v.is_finite() && s.omega.is_finite() && s.dt >= 0.0) {
+            return Ok(Taken::Rejected);
+        }
+        acc.add(s.v, s.omega, s.dt);
+        if s.header.stamp_ns < next_epoch_ns {
+            return Ok(Taken::Published(0));
+        }
+        let (twist, dt) = acc.take();
+        let measured = if dt > 0.0 {
+            sensors.odometry(twist, &mut rng)
+        } else {
+            Twist::ZERO
+        };
+        out.publish(s.header.stamp_ns, mono_ns(), s.header.seq, |header| {
+            WheelOdometry {
+                header,
+                v: measured.v,
+                omega: measured.omega,
+                dt,
             }
-            if id.has_fired(g_tick) {
-                health.publish(health_state::RUNNING, stamp, &[truth.health])?;
-            }
-            Ok(())
-        })();
-        err.check(r)
-    })?;
-    tracing::info!("{ROLE}: {}", run_result_text(&result));
-    health.finish(stamp, &[truth.health]);
-    err.into_result()
+        })?;
+        next_epoch_ns += ts_ns;
+        Ok(Taken::Published(1))
+    })
 }
 
 fn main() -> std::process::ExitCode {

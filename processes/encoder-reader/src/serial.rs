@@ -20,10 +20,10 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::Result;
 use sensor_protocols::encoder::{Odometer, RateWindow, WheelGeometry, parse_enc};
 use sensor_protocols::framer::LineFramer;
-use uwbnav_node::serial::{ReadEvent, SerialDevice};
+use uwbnav_node::serial::{DeviceKeys, ReadEvent};
 use uwbnav_node::{HealthReporter, Ipc, mono_ns};
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::*;
@@ -35,20 +35,15 @@ const POLL: Duration = Duration::from_millis(10);
 
 /// Run the `serial` source until a stop request.
 pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
-    if time_scale != 1.0 {
-        bail!(
-            "encoder.source = \"serial\" is a real device: it runs in real time, not at --time-scale {time_scale}"
-        );
-    }
-    let path = lf
-        .encoder
-        .device
-        .as_deref()
-        .ok_or_else(|| anyhow!("encoder.device is not set"))?;
     let mut odometer = Odometer::new(WheelGeometry::of_launch_file(lf, lf.encoder.counter_bits)?);
-    let reopen = Duration::from_secs_f64(lf.encoder.reopen_interval);
-    let mut dev = SerialDevice::open(path, lf.encoder.baud, reopen)
-        .with_context(|| format!("{ROLE}: encoder.device = {path:?}"))?;
+    let mut dev = DeviceKeys {
+        section: "encoder",
+        source: "serial",
+        device: lf.encoder.device.as_deref(),
+        baud: lf.encoder.baud,
+        reopen_interval: lf.encoder.reopen_interval,
+    }
+    .open(ROLE, time_scale)?;
     let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
     let mut out = ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
     let mut health = HealthReporter::new(ipc, ROLE)?;
@@ -120,14 +115,11 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
                 }
                 ReadEvent::Data(_) | ReadEvent::Idle => {}
                 ReadEvent::Lost(why) => {
-                    tracing::warn!(
-                        "{ROLE}: {path} lost ({why}); reopening it every {:.1} s",
-                        reopen.as_secs_f64()
-                    );
+                    dev.log_lost(ROLE, &why);
                     odometer.reset();
                 }
                 ReadEvent::Reopened => {
-                    tracing::warn!("{ROLE}: {path} reopened");
+                    dev.log_reopened(ROLE);
                     framer.resync();
                     odometer.reset();
                 }
@@ -165,11 +157,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
         }
         Ok(())
     })();
-    tracing::info!(
-        "{ROLE}: {path}: lost {} times, reopened {} times",
-        dev.losses,
-        dev.reopens
-    );
+    dev.log_account(ROLE);
     health.finish(newest_ns, &streams(&stream, parse_errors, &framer));
     result
 }

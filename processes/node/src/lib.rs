@@ -27,6 +27,7 @@
 pub mod domain;
 pub mod rt;
 pub mod serial;
+pub mod truth;
 pub mod wake;
 
 use std::fmt::Debug;

@@ -49,6 +49,48 @@ fn open_port(path: &str, baud: u32) -> serialport::Result<Box<dyn serialport::Se
         .open()
 }
 
+/// Where a reader's launch-file section says its real device is: the section's name and
+/// source (`uwb`, `dwm1001`) for the errors, and its `device`, `baud`, `reopen_interval` keys.
+#[derive(Debug, Clone, Copy)]
+pub struct DeviceKeys<'a> {
+    /// The launch-file section (`uwb`, `encoder`).
+    pub section: &'a str,
+    /// Its `source` (`dwm1001`, `serial`).
+    pub source: &'a str,
+    /// `<section>.device`.
+    pub device: Option<&'a str>,
+    /// `<section>.baud`.
+    pub baud: u32,
+    /// `<section>.reopen_interval`, s.
+    pub reopen_interval: f64,
+}
+
+impl DeviceKeys<'_> {
+    /// Open the device for `role`: refused at a time scale other than 1 (a real device runs in
+    /// real time) and without `<section>.device`; an error naming the key and the device when
+    /// it cannot be opened.
+    pub fn open(&self, role: &str, time_scale: f64) -> Result<SerialDevice> {
+        let Self {
+            section, source, ..
+        } = *self;
+        if time_scale != 1.0 {
+            anyhow::bail!(
+                "{section}.source = \"{source}\" is a real device: it runs in real time, not at \
+                 --time-scale {time_scale}"
+            );
+        }
+        let path = self
+            .device
+            .ok_or_else(|| anyhow::anyhow!("{section}.device is not set"))?;
+        SerialDevice::open(
+            path,
+            self.baud,
+            Duration::from_secs_f64(self.reopen_interval),
+        )
+        .with_context(|| format!("{role}: {section}.device = {path:?}"))
+    }
+}
+
 impl SerialDevice {
     /// Open the device at `path`; an error naming it when it cannot be opened.
     pub fn open(path: &str, baud: u32, reopen_interval: Duration) -> Result<Self> {
@@ -68,6 +110,31 @@ impl SerialDevice {
     /// The device's path.
     pub fn path(&self) -> &str {
         &self.path
+    }
+
+    /// Log that the device was lost, as every reader says it: `<role>: <path> lost (<why>);
+    /// reopening it every 0.5 s`.
+    pub fn log_lost(&self, role: &str, why: &str) {
+        tracing::warn!(
+            "{role}: {} lost ({why}); reopening it every {:.1} s",
+            self.path,
+            self.reopen_interval.as_secs_f64()
+        );
+    }
+
+    /// Log that the device was reopened.
+    pub fn log_reopened(&self, role: &str) {
+        tracing::warn!("{role}: {} reopened", self.path);
+    }
+
+    /// Log how often the device was lost and reopened (at the end of a run).
+    pub fn log_account(&self, role: &str) {
+        tracing::info!(
+            "{role}: {}: lost {} times, reopened {} times",
+            self.path,
+            self.losses,
+            self.reopens
+        );
     }
 
     /// The device is open now.

@@ -23,10 +23,10 @@
 
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::Result;
 use sensor_protocols::dwm1001::{KnownAnchor, is_shell_chatter, parse_lec, sweep_of};
 use sensor_protocols::framer::LineFramer;
-use uwbnav_node::serial::{ReadEvent, SerialDevice};
+use uwbnav_node::serial::{DeviceKeys, ReadEvent, SerialDevice};
 use uwbnav_node::{HealthReporter, Ipc, mono_ns};
 use uwbnav_types::samples::*;
 use uwbnav_types::{LaunchFile, UnknownAnchors};
@@ -108,19 +108,14 @@ impl Publisher {
 
 /// Run the `dwm1001` source until a stop request.
 pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
-    if time_scale != 1.0 {
-        bail!(
-            "uwb.source = \"dwm1001\" is a real device: it runs in real time, not at --time-scale {time_scale}"
-        );
+    let mut dev = DeviceKeys {
+        section: "uwb",
+        source: "dwm1001",
+        device: lf.uwb.device.as_deref(),
+        baud: lf.uwb.baud,
+        reopen_interval: lf.uwb.reopen_interval,
     }
-    let path = lf
-        .uwb
-        .device
-        .as_deref()
-        .ok_or_else(|| anyhow!("uwb.device is not set"))?;
-    let reopen = Duration::from_secs_f64(lf.uwb.reopen_interval);
-    let mut dev = SerialDevice::open(path, lf.uwb.baud, reopen)
-        .with_context(|| format!("{ROLE}: uwb.device = {path:?}"))?;
+    .open(ROLE, time_scale)?;
     let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
     let mut publisher = Publisher {
         out: ipc.publisher::<UwbRange>(TOPIC_UWB_RANGE)?,
@@ -195,14 +190,11 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
                 }
                 ReadEvent::Data(_) | ReadEvent::Idle => {}
                 ReadEvent::Lost(why) => {
-                    tracing::warn!(
-                        "{ROLE}: {path} lost ({why}); reopening it every {:.1} s",
-                        reopen.as_secs_f64()
-                    );
+                    dev.log_lost(ROLE, &why);
                     lec_due = None;
                 }
                 ReadEvent::Reopened => {
-                    tracing::warn!("{ROLE}: {path} reopened");
+                    dev.log_reopened(ROLE);
                     framer.resync();
                     if shell {
                         lec_due = wake_shell(&mut dev);
@@ -212,7 +204,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
             if lec_due.is_some_and(|t| Instant::now() >= t) {
                 lec_due = None;
                 if let Some(ReadEvent::Lost(why)) = dev.write(b"lec\r") {
-                    tracing::warn!("{ROLE}: {path} lost ({why})");
+                    tracing::warn!("{ROLE}: {} lost ({why})", dev.path());
                 }
             }
             if started && c.lines.received > 0 && silent_since.elapsed() >= deadline {
@@ -227,11 +219,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
         }
         Ok(())
     })();
-    tracing::info!(
-        "{ROLE}: {path}: lost {} times, reopened {} times",
-        dev.losses,
-        dev.reopens
-    );
+    dev.log_account(ROLE);
     health.finish(stamp, &c.streams(&framer));
     result
 }

@@ -19,11 +19,8 @@ use clap::Parser;
 use robot_sim::rng::run_rng;
 use robot_sim::sensors::Sensors;
 use unicycle::Pose;
-use uwbnav_node::iceoryx2::prelude::*;
-use uwbnav_node::{
-    FirstError, HealthReporter, Ipc, NodeArgs, Waker, Watch, deadline, exit_code, mono_ns,
-    run_result_text, s_to_ns,
-};
+use uwbnav_node::truth::{Taken, run_on_truth};
+use uwbnav_node::{Ipc, NodeArgs, exit_code, mono_ns, s_to_ns};
 use uwbnav_types::samples::*;
 use uwbnav_types::{LaunchFile, UwbSource};
 
@@ -100,80 +97,36 @@ fn run_sim(cli: &Cli, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
     let sensors = Sensors::from_config(lf);
     let variance = lf.noise.range_std * lf.noise.range_std;
     let mut schedule = Schedule::new(sensors.anchors().len(), lf.rates.ts, lf.rates.uwb_slot);
-    let (truth_listener, mut truth) = ipc.subscriber::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
     let mut out = ipc.publisher::<UwbRange>(TOPIC_UWB_RANGE)?;
-    let mut health = HealthReporter::new(ipc, ROLE)?;
-    health.publish(health_state::READY, 0, &[truth.health])?;
-
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-    // the reader needs the truth at least once per slot
-    let truth_deadline = deadline(
-        lf.rates.uwb_slot,
-        lf.pipeline.deadline_tolerance,
-        cli.node.time_scale,
-    );
-    // the truth is sent every step but notified once per slot, when the reader needs it: only
-    // the notified samples count as arrivals, and the wake strategy predicts one every slot
-    let mut waker = Waker::new(&waitset, uwbnav_node::wake_strategy(lf, ROLE));
-    let slot_real = std::time::Duration::from_secs_f64(lf.rates.uwb_slot / cli.node.time_scale);
-    let g_truth = waker.attach(
-        &truth_listener,
-        &truth,
-        Watch::periodic(slot_real, truth_deadline).notified_only(),
-    )?;
-    let g_tick = waker.interval(std::time::Duration::from_secs(1))?;
-    let mut stamp = 0i64;
-    let mut err = FirstError::default();
-    let result = waker.run(|id| {
-        let r = (|| -> Result<()> {
-            if id.has_event_from(g_truth) {
-                let mut last = None;
-                truth.drain(&truth_listener, |s| last = Some(s))?;
-                if let Some(s) = last {
-                    if !(s.x.is_finite() && s.y.is_finite()) {
-                        truth.reject();
-                        return Ok(());
-                    }
-                    stamp = s.header.stamp_ns;
-                    let pose = Pose::new(s.x, s.y, s.theta);
-                    schedule.catch_up(s.header.stamp_ns);
-                    while schedule.time_ns() <= s.header.stamp_ns {
-                        let j = schedule.j;
-                        let a = sensors.anchors()[j];
-                        let z = sensors.range(j, &pose, &mut rng);
-                        let (epoch, epoch_ns, t) =
-                            (schedule.epoch, schedule.epoch_ns(), schedule.time_ns());
-                        out.publish(t, mono_ns(), s.header.seq, |header| UwbRange {
-                            header,
-                            anchor_id: a.id,
-                            quality: 0,
-                            anchor: [a.position.x, a.position.y, a.position.z],
-                            range: z,
-                            variance,
-                            epoch_ns,
-                            epoch,
-                            slot: j as u32,
-                            sweep_len: schedule.m as u32,
-                        })?;
-                        health.cycles += 1;
-                        schedule.advance();
-                    }
-                }
-            } else if id.has_missed_deadline(g_truth) {
-                truth.missed_deadline();
-            }
-            if id.has_fired(g_tick) {
-                health.publish(health_state::RUNNING, stamp, &[truth.health])?;
-            }
-            Ok(())
-        })();
-        err.check(r)
-    })?;
-    tracing::info!("{ROLE}: {}", run_result_text(&result));
-    health.finish(stamp, &[truth.health]);
-    err.into_result()
+    run_on_truth(ROLE, lf, ipc, cli.node.time_scale, |s| {
+        if !(s.x.is_finite() && s.y.is_finite()) {
+            return Ok(Taken::Rejected);
+        }
+        let pose = Pose::new(s.x, s.y, s.theta);
+        schedule.catch_up(s.header.stamp_ns);
+        let mut published = 0;
+        while schedule.time_ns() <= s.header.stamp_ns {
+            let j = schedule.j;
+            let a = sensors.anchors()[j];
+            let z = sensors.range(j, &pose, &mut rng);
+            let (epoch, epoch_ns, t) = (schedule.epoch, schedule.epoch_ns(), schedule.time_ns());
+            out.publish(t, mono_ns(), s.header.seq, |header| UwbRange {
+                header,
+                anchor_id: a.id,
+                quality: 0,
+                anchor: [a.position.x, a.position.y, a.position.z],
+                range: z,
+                variance,
+                epoch_ns,
+                epoch,
+                slot: j as u32,
+                sweep_len: schedule.m as u32,
+            })?;
+            published += 1;
+            schedule.advance();
+        }
+        Ok(Taken::Published(published))
+    })
 }
 
 fn main() -> std::process::ExitCode {
