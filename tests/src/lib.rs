@@ -10,6 +10,7 @@ pub mod recordings;
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
+pub use uwbnav_scratch::Scratch;
 
 /// The project root (the workspace directory).
 pub fn project_root() -> PathBuf {
@@ -55,17 +56,79 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// The options the pipeline commands share, as the tests give them.
+pub trait PipelineArgs {
+    /// `--record PATH`.
+    fn record(&mut self, path: impl AsRef<std::ffi::OsStr>) -> &mut Self;
+    /// `--summary-json PATH`.
+    fn summary_json(&mut self, path: impl AsRef<std::ffi::OsStr>) -> &mut Self;
+}
+
+impl PipelineArgs for Command {
+    fn record(&mut self, path: impl AsRef<std::ffi::OsStr>) -> &mut Self {
+        self.arg("--record").arg(path)
+    }
+    fn summary_json(&mut self, path: impl AsRef<std::ffi::OsStr>) -> &mut Self {
+        self.arg("--summary-json").arg(path)
+    }
+}
+
+/// `uwbnav replay FILE --lockstep --domain DOMAIN`.
+pub fn lockstep_replay(file: &Path, domain: &str) -> Command {
+    let mut c = uwbnav();
+    c.arg("replay")
+        .arg(file)
+        .args(["--lockstep", "--domain", domain]);
+    c
+}
+
+/// Both outputs of a finished command, for an assertion's message.
+pub fn show(o: &Output) -> String {
+    format!("{}{}", stdout(o), stderr(o))
+}
+
+/// Follow a child's standard error line by line: each line is sent on the receiver as it
+/// comes (to wait for a launcher's progress), and the thread returns all of it at the end.
+pub fn stderr_lines(
+    child: &mut Child,
+) -> (
+    std::sync::mpsc::Receiver<String>,
+    std::thread::JoinHandle<String>,
+) {
+    use std::io::BufRead;
+    let err = std::io::BufReader::new(child.stderr.take().expect("a piped standard error"));
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let all = std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in err.lines().map_while(Result::ok) {
+            all.push_str(&line);
+            all.push('\n');
+            let _ = tx.send(line);
+        }
+        all
+    });
+    (rx, all)
+}
+
+/// The names of the processes a launch or replay summary lists, in its order.
+pub fn process_names(summary: &serde_json::Value) -> Vec<&str> {
+    summary["processes"]
+        .as_array()
+        .expect("the summary lists its processes")
+        .iter()
+        .map(|p| p["name"].as_str().expect("a process name"))
+        .collect()
+}
+
 /// Standard output as text.
 pub fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
-/// A fresh scratch directory under the target directory, removed and recreated.
-pub fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("uwbnav-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap_or_else(|e| panic!("cannot create {}: {e}", d.display()));
-    d
+/// A fresh scratch directory `<tmp>/uwbnav-test-<pid>-<name>`: removed when the test passes,
+/// kept (its path printed) when it fails.
+pub fn scratch(name: &str) -> Scratch {
+    Scratch::new("uwbnav-test", name)
 }
 
 /// The files of a domain in shared memory and under iceoryx2's root (the user's private

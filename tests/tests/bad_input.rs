@@ -28,7 +28,9 @@ use std::process::{Command, Output, Stdio};
 use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_system_tests::recordings::write_recording;
-use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::{
+    PipelineArgs, lockstep_replay, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+};
 use uwbnav_types::samples::{Health, PlannerCommand, PoseEstimate, pose_flags};
 
 fn domain(tag: &str) -> String {
@@ -135,13 +137,9 @@ fn replay_doctored(tag: &str, doctor: impl FnOnce(&mut Vec<AnySample>)) -> Outco
     write_recording(&file, &launch, 7, &inputs).unwrap();
     let out = dir.join("out.mcap");
     let json = dir.join("s.json");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&file)
-        .args(["--lockstep", "--domain", &domain(tag), "--record"])
-        .arg(&out)
-        .arg("--summary-json")
-        .arg(&json));
+    let o = run(lockstep_replay(&file, &domain(tag))
+        .record(&out)
+        .summary_json(&json));
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     assert!(
         !stderr(&o).contains("panicked"),

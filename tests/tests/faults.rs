@@ -7,13 +7,12 @@
 
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use uwbnav_recording::channels::{AnySample, samples};
-use uwbnav_system_tests::{domain_files, read_json, scratch, uwbnav};
+use uwbnav_system_tests::{PipelineArgs, domain_files, read_json, scratch, stderr_lines, uwbnav};
 use uwbnav_types::samples::{name_str, pose_flags};
 
 fn domain(tag: &str) -> String {
@@ -52,23 +51,12 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
             "--record",
         ])
         .arg(&rec)
-        .arg("--summary-json")
-        .arg(&json)
+        .summary_json(&json)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let err = BufReader::new(child.stderr.take().unwrap());
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    let reader = std::thread::spawn(move || {
-        let mut all = String::new();
-        for line in err.lines().map_while(Result::ok) {
-            all.push_str(&line);
-            all.push('\n');
-            let _ = tx.send(line);
-        }
-        all
-    });
+    let (rx, reader) = stderr_lines(&mut child);
     let t0 = Instant::now();
     loop {
         let line = rx

@@ -15,18 +15,21 @@
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::{BufRead, BufReader, Read};
+use std::io::Read;
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::sync::Mutex;
-use std::sync::mpsc::{Receiver, channel};
+use std::sync::mpsc::Receiver;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
-use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::{
+    PipelineArgs, lockstep_replay, project_root, read_json, run, scratch, show, stderr,
+    stderr_lines, stdout, uwbnav,
+};
 use uwbnav_types::samples::name_str;
 
 /// The exit code of a launch or replay that did its job but whose recording is incomplete.
@@ -34,10 +37,6 @@ const RECORDING_INCOMPLETE: i32 = 3;
 
 fn domain(tag: &str) -> String {
     format!("hd{}{tag}", std::process::id())
-}
-
-fn show(o: &Output) -> String {
-    format!("{}{}", stdout(o), stderr(o))
 }
 
 fn need_root() {
@@ -232,18 +231,8 @@ impl Running {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
-        let err = BufReader::new(child.stderr.take().unwrap());
         let mut out = child.stdout.take().unwrap();
-        let (tx, lines) = channel::<String>();
-        let err = std::thread::spawn(move || {
-            let mut all = String::new();
-            for line in err.lines().map_while(Result::ok) {
-                all.push_str(&line);
-                all.push('\n');
-                let _ = tx.send(line);
-            }
-            all
-        });
+        let (lines, err) = stderr_lines(&mut child);
         let out = std::thread::spawn(move || {
             let mut s = String::new();
             let _ = out.read_to_string(&mut s);
@@ -410,8 +399,7 @@ fn a_second_launch_and_a_replay_into_a_live_domain_are_refused_and_the_live_run_
                 "--record",
             ])
             .arg(&rec)
-            .arg("--summary-json")
-            .arg(&json),
+            .summary_json(&json),
     );
     live.wait_for("time started");
     let live_pid = live.child.id();
@@ -585,8 +573,7 @@ fn another_users_symlink_in_the_old_scratch_directory_is_never_written_through()
         .arg("launch")
         .args(["--time-scale", "10", "--domain", &d, "--record"])
         .arg(dir.join("r.mcap"))
-        .arg("--summary-json")
-        .arg(&json));
+        .summary_json(&json));
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "ORIGINAL\n");
     assert!(!stderr(&o).contains("panicked"), "{}", show(&o));
     // the other user's directory is not the launch's: it runs, in its own private one
@@ -630,8 +617,7 @@ fn a_domain_with_another_users_file_in_dev_shm_is_refused_naming_the_file_and_it
         .arg("launch")
         .args(["--time-scale", "10", "--domain", &d, "--record"])
         .arg(dir.join("r.mcap"))
-        .arg("--summary-json")
-        .arg(&json));
+        .summary_json(&json));
     check(&o, "launch");
     assert!(!json.exists(), "a summary of a run that did not start");
     assert!(
@@ -862,8 +848,7 @@ fn a_full_disk_stops_the_recording_never_the_mission() {
             "--record",
         ])
         .arg(&rec)
-        .arg("--summary-json")
-        .arg(&json));
+        .summary_json(&json));
     let (out, err) = (stdout(&o), stderr(&o));
     assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(&o));
     assert!(
@@ -933,8 +918,7 @@ fn a_recording_that_cannot_even_start_leaves_no_file_and_the_mission_reaches_its
             "--record",
         ])
         .arg(&rec)
-        .arg("--summary-json")
-        .arg(&json));
+        .summary_json(&json));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(&o));
     says_once(
@@ -965,11 +949,7 @@ fn a_replay_onto_a_full_disk_runs_to_its_end_and_says_the_recording_is_incomplet
     let file = project_root().join("recordings/fig4-tm.mcap");
     // the reference: the same replay without a recording
     let json = dir.join("ref.json");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&file)
-        .args(["--lockstep", "--domain", &domain("rref"), "--summary-json"])
-        .arg(&json));
+    let o = run(lockstep_replay(&file, &domain("rref")).summary_json(&json));
     assert!(o.status.success(), "{}", show(&o));
     let reference = read_json(&json);
 
@@ -977,13 +957,9 @@ fn a_replay_onto_a_full_disk_runs_to_its_end_and_says_the_recording_is_incomplet
     fs.fill_leaving(20);
     let rec = fs.0.join("r.mcap");
     let json = dir.join("s.json");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&file)
-        .args(["--lockstep", "--domain", &domain("rfull"), "--record"])
-        .arg(&rec)
-        .arg("--summary-json")
-        .arg(&json));
+    let o = run(lockstep_replay(&file, &domain("rfull"))
+        .record(&rec)
+        .summary_json(&json));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(&o));
     says_once(
@@ -1077,8 +1053,7 @@ fn a_recorder_killed_with_restarts_disabled_is_reported_killed_by_sigkill_and_th
             .arg(&launch)
             .args(["--time-scale", "5", "--domain", &domain("krec"), "--record"])
             .arg(dir.join("r.mcap"))
-            .arg("--summary-json")
-            .arg(&json),
+            .summary_json(&json),
     );
     let pid = run_.pid_of("recorder");
     run_.wait_for("time started");
@@ -1168,8 +1143,7 @@ fn launch_with_a_restarted_sim(
                 "--record",
             ])
             .arg(&rec)
-            .arg("--summary-json")
-            .arg(&json),
+            .summary_json(&json),
     );
     let sim = live.pid_of("robot-sim");
     live.wait_for("time started");
@@ -1255,8 +1229,7 @@ fn a_restarted_process_continues_its_seqs_and_a_replay_of_the_recording_loses_no
         .arg(dir.join("run.mcap"))
         .args(["--lockstep", "--domain", &domain("rsr"), "--record"])
         .arg(&out_rec)
-        .arg("--summary-json")
-        .arg(&rjson));
+        .summary_json(&rjson));
     assert!(o.status.success(), "{}", show(&o));
     let r = read_json(&rjson);
     for topic in ["sim/truth", "uwb/range", "odom/wheel"] {

@@ -8,7 +8,9 @@
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
 use serde_json::Value;
-use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::{
+    PipelineArgs, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+};
 
 /// One at a time: the spinning strategies take both cores, and the figures of one test should
 /// not be those of another's load.
@@ -234,8 +236,7 @@ fn every_wake_strategy_drives_the_pipeline_to_the_goal() {
             .arg(&file)
             .args(["--time-scale", "10", "--no-record", "--domain"])
             .arg(domain(&format!("w{}", &wake[..2])))
-            .arg("--summary-json")
-            .arg(&json));
+            .summary_json(&json));
         assert!(
             o.status.success(),
             "wake {wake}: {}{}",

@@ -14,7 +14,9 @@ use std::os::unix::process::CommandExt;
 use std::process::{Child, Command, Stdio};
 
 use uwbnav_recording::channels::{AnySample, samples};
-use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::{
+    PipelineArgs, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+};
 
 /// stress-ng on every core, in its own process group (killed with it when dropped).
 struct Stress(Child);
@@ -79,10 +81,8 @@ fn a_60_s_launch_at_1x_with_every_core_busy_loses_nothing_and_reports_its_misses
             "--domain",
             &format!("l{}", std::process::id()),
         ])
-        .arg("--record")
-        .arg(&rec)
-        .arg("--summary-json")
-        .arg(&json));
+        .record(&rec)
+        .summary_json(&json));
     drop(stress);
     let s = read_json(&json);
     let show = format!("{}{}", stdout(&o), stderr(&o));

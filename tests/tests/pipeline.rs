@@ -7,14 +7,14 @@
 
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use uwbnav_system_tests::{
-    BusyCores, domain_files, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+    BusyCores, PipelineArgs, domain_files, lockstep_replay, process_names, project_root, read_json,
+    run, scratch, stderr, stderr_lines, stdout, uwbnav,
 };
 
 fn domain(tag: &str) -> String {
@@ -69,10 +69,8 @@ fn launch_reaches_the_goal_with_separate_processes_and_cleans_up() {
             "--domain",
             &d,
         ])
-        .arg("--record")
-        .arg(dir.join("run.mcap"))
-        .arg("--summary-json")
-        .arg(&json));
+        .record(dir.join("run.mcap"))
+        .summary_json(&json));
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     let s = read_json(&json);
     check_clean_run(&s);
@@ -80,12 +78,7 @@ fn launch_reaches_the_goal_with_separate_processes_and_cleans_up() {
         s["final_error_m"].as_f64().unwrap() < 0.5,
         "final error: {s}"
     );
-    let names: Vec<&str> = s["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["name"].as_str().unwrap())
-        .collect();
+    let names = process_names(&s);
     for role in [
         "robot-sim",
         "uwb-reader",
@@ -143,8 +136,7 @@ fn launch_agrees_with_simulate_on_the_same_scenario_and_seed() {
         .args(["launch", "--no-record"])
         .arg(&file)
         .args(["--time-scale", "10", "--seed", "3", "--domain", &d])
-        .arg("--summary-json")
-        .arg(&launch_json));
+        .summary_json(&launch_json));
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     let pipe = read_json(&launch_json);
     check_clean_run(&pipe);
@@ -181,25 +173,13 @@ fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
         .arg("launch")
         .arg(project_root().join("launch/paper-fig4.toml"))
         .args(["--time-scale", "2", "--seed", "3", "--domain", &d])
-        .arg("--record")
-        .arg(&rec)
-        .arg("--summary-json")
-        .arg(&json)
+        .record(&rec)
+        .summary_json(&json)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .expect("uwbnav launch");
-    let err = BufReader::new(child.stderr.take().expect("stderr"));
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    let reader = std::thread::spawn(move || {
-        let mut all = String::new();
-        for line in err.lines().map_while(Result::ok) {
-            all.push_str(&line);
-            all.push('\n');
-            let _ = tx.send(line);
-        }
-        all
-    });
+    let (rx, reader) = stderr_lines(&mut child);
     let mut uwb_pid = None;
     let t0 = Instant::now();
     loop {
@@ -256,13 +236,9 @@ fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
     // the deadline events replay where they happened
     let re = dir.join("replayed.mcap");
     let rjson = dir.join("r.json");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&rec)
-        .args(["--lockstep", "--domain", &domain("cr"), "--record"])
-        .arg(&re)
-        .arg("--summary-json")
-        .arg(&rjson));
+    let o = run(lockstep_replay(&rec, &domain("cr"))
+        .record(&re)
+        .summary_json(&rjson));
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     let r = read_json(&rjson);
     assert!(
@@ -277,11 +253,7 @@ fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
     let loaded = dir.join("replayed-loaded.mcap");
     {
         let _busy = BusyCores::start();
-        let o = run(uwbnav()
-            .arg("replay")
-            .arg(&rec)
-            .args(["--lockstep", "--domain", &domain("cb"), "--record"])
-            .arg(&loaded));
+        let o = run(lockstep_replay(&rec, &domain("cb")).record(&loaded));
         assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     }
     let o = run(uwbnav().arg("diff").arg(&rec).arg(&loaded));
@@ -307,8 +279,7 @@ fn two_domains_at_the_same_time_do_not_see_each_other() {
             .args(["launch", "--no-record"])
             .arg(project_root().join(file))
             .args(["--time-scale", "10", "--seed", "5", "--domain", d])
-            .arg("--summary-json")
-            .arg(j)
+            .summary_json(j)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -361,10 +332,8 @@ fn a_launch_without_odometry_runs_no_encoder_reader_and_reaches_the_goal() {
         .arg("launch")
         .arg(&file)
         .args(["--time-scale", "10", "--seed", "3", "--domain", &d])
-        .arg("--record")
-        .arg(&rec)
-        .arg("--summary-json")
-        .arg(&json));
+        .record(&rec)
+        .summary_json(&json));
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     let s = read_json(&json);
     assert_eq!(s["goal_reached"], true, "{s}");

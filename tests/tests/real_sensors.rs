@@ -17,15 +17,14 @@ use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_system_tests::fake_serial::{
     FakePort, FakeRobot, TICKS_PER_REV, WHEEL_RADIUS, enc_line, lec_line, mono_ns,
 };
-use uwbnav_system_tests::{read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::{
+    PipelineArgs, lockstep_replay, process_names, read_json, run, scratch, show, stderr, stdout,
+    uwbnav,
+};
 use uwbnav_types::samples::{Health, name_str, pose_flags};
 
 fn domain(tag: &str) -> String {
     format!("s{}{tag}", std::process::id())
-}
-
-fn show(o: &Output) -> String {
-    format!("{}{}", stdout(o), stderr(o))
 }
 
 /// The launch file of the fake robot: four of the fake tag's five anchors.
@@ -205,10 +204,8 @@ fn launch(tag: &str, dwm: Vec<Step>, enc: Vec<Step>, seconds: f64) -> Run {
         .arg("launch")
         .arg(&lf)
         .args(["--duration", &seconds.to_string(), "--domain", &domain(tag)])
-        .arg("--record")
-        .arg(&rec)
-        .arg("--summary-json")
-        .arg(&json)
+        .record(&rec)
+        .summary_json(&json)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -249,12 +246,7 @@ impl Run {
         assert_eq!(s["ended"], "duration", "{}", show(&self.out));
         assert_eq!(s["real_sensors"], true, "{s}");
         assert_eq!(self.out.status.code(), Some(1), "{}", show(&self.out));
-        let names: Vec<&str> = s["processes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|p| p["name"].as_str().unwrap())
-            .collect();
+        let names = process_names(s);
         assert!(!names.contains(&"robot-sim"), "{names:?}");
         for p in s["processes"].as_array().unwrap() {
             assert_eq!(p["exit_code"], 0, "{p}: {}", show(&self.out));
@@ -435,11 +427,7 @@ fn streams_with_garbage_and_partial_lines_become_ranges_odometry_and_estimates_a
     assert!(rms < 0.1 && worst < 0.3, "rms {rms} worst {worst} over {n}");
     // the recording replays like any other: lockstep, bit-identical outputs
     let again = r.rec.with_file_name("replay.mcap");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&r.rec)
-        .args(["--lockstep", "--domain", &domain("streamsr"), "--record"])
-        .arg(&again));
+    let o = run(lockstep_replay(&r.rec, &domain("streamsr")).record(&again));
     assert!(o.status.success(), "{}", show(&o));
     // identical, except that the replay may act on one last input more: a device reader
     // publishes until it is stopped, and a sample it published as the launch ended can

@@ -14,15 +14,12 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use uwbnav_system_tests::damage::flip_in_chunk;
 use uwbnav_system_tests::{
-    BusyCores, project_root, read_json, remove_domain_files, run, scratch, stderr, stdout, uwbnav,
+    BusyCores, PipelineArgs, lockstep_replay, project_root, read_json, remove_domain_files, run,
+    scratch, show, stderr, stdout, uwbnav,
 };
 
 fn domain(tag: &str) -> String {
     format!("r{}{tag}", std::process::id())
-}
-
-fn show(o: &Output) -> String {
-    format!("{}{}", stdout(o), stderr(o))
 }
 
 /// `uwbnav launch` with a recording; returns the summary.
@@ -30,10 +27,8 @@ fn launch_recorded(args: &[&str], rec: &Path, json: &Path) -> (Output, Value) {
     let o = run(uwbnav()
         .arg("launch")
         .args(args)
-        .arg("--record")
-        .arg(rec)
-        .arg("--summary-json")
-        .arg(json));
+        .record(rec)
+        .summary_json(json));
     let s = if json.is_file() {
         read_json(json)
     } else {
@@ -45,13 +40,9 @@ fn launch_recorded(args: &[&str], rec: &Path, json: &Path) -> (Output, Value) {
 /// `uwbnav replay FILE --lockstep --record OUT`; asserts success.
 fn replay_lockstep(file: &Path, out: &Path, tag: &str) -> Value {
     let json = out.with_extension("json");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(file)
-        .args(["--lockstep", "--domain", &domain(tag), "--record"])
-        .arg(out)
-        .arg("--summary-json")
-        .arg(&json));
+    let o = run(lockstep_replay(file, &domain(tag))
+        .record(out)
+        .summary_json(&json));
     assert!(
         o.status.success(),
         "replay of {}: {}",
@@ -230,10 +221,8 @@ fn a_launch_killed_with_sigkill_leaves_a_recording_that_recovers_and_replays_to_
         .arg("replay")
         .arg(&rec)
         .args(["--lockstep", "--allow-truncated", "--domain", &domain("kr")])
-        .arg("--record")
-        .arg(&out)
-        .arg("--summary-json")
-        .arg(&json));
+        .record(&out)
+        .summary_json(&json));
     assert!(o.status.success(), "{}", show(&o));
     let r = read_json(&json);
     assert!(r["truncated_at"].as_u64().is_some(), "{r}");
@@ -258,10 +247,7 @@ fn a_launch_killed_with_sigkill_leaves_a_recording_that_recovers_and_replays_to_
         fi["messages"], info["messages"],
         "recover kept every message: {fi}"
     );
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&fixed)
-        .args(["--lockstep", "--domain", &domain("kf")]));
+    let o = run(&mut lockstep_replay(&fixed, &domain("kf")));
     assert!(o.status.success(), "{}", show(&o));
     let out_info = run(uwbnav().arg("info").arg(&out).arg("--json"));
     let out_info: Value = serde_json::from_slice(&out_info.stdout).unwrap();
@@ -319,12 +305,7 @@ fn a_truncated_recording_replays_its_complete_chunks_then_fails_naming_the_offse
     let dir = scratch("truncated");
     let cut = truncated(&dir);
     let json = dir.join("s.json");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&cut)
-        .args(["--lockstep", "--domain", &domain("x")])
-        .arg("--summary-json")
-        .arg(&json));
+    let o = run(lockstep_replay(&cut, &domain("x")).summary_json(&json));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     assert!(!err.contains("panicked"), "{err}");
@@ -352,12 +333,7 @@ fn a_damaged_recording_replays_what_checks_then_fails_naming_the_chunk() {
     // flips it (on main the replay took the file for intact and exited 0)
     let c = flip_in_chunk(&project_root().join("recordings/fig4-tm.mcap"), &bad, 0);
     let json = dir.join("s.json");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&bad)
-        .args(["--lockstep", "--domain", &domain("dm")])
-        .arg("--summary-json")
-        .arg(&json));
+    let o = run(lockstep_replay(&bad, &domain("dm")).summary_json(&json));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     assert!(!err.contains("panicked"), "{err}");
@@ -384,11 +360,7 @@ fn a_damaged_recording_replays_what_checks_then_fails_naming_the_chunk() {
 fn bad_files_get_a_clear_error_and_no_panic() {
     let dir = scratch("badfiles");
     let check = |file: &Path, expect: &str| {
-        let o =
-            run(uwbnav()
-                .arg("replay")
-                .arg(file)
-                .args(["--lockstep", "--domain", &domain("e")]));
+        let o = run(&mut lockstep_replay(file, &domain("e")));
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{}: {}", file.display(), show(&o));
         assert!(!err.contains("panicked"), "{err}");
@@ -432,8 +404,7 @@ fn rate_mode_keeps_the_recorded_spacing_and_windows_and_loops_select_what_is_rep
             .arg(&file)
             .args(args)
             .args(["--domain", &domain(tag)])
-            .arg("--summary-json")
-            .arg(&json));
+            .summary_json(&json));
         assert!(o.status.success(), "{args:?}: {}", show(&o));
         read_json(&json)
     };
@@ -467,8 +438,7 @@ fn rate_mode_keeps_the_recorded_spacing_and_windows_and_loops_select_what_is_rep
         .arg("replay")
         .arg(&file)
         .args(["--rate", "4", "--loop", "--domain", &domain("lp")])
-        .arg("--summary-json")
-        .arg(&json)
+        .summary_json(&json)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -504,10 +474,8 @@ fn a_replay_command_the_host_stalls_still_counts_every_estimate_and_command() {
         .arg("replay")
         .arg(&file)
         .args(["--lockstep", "--loop", "--domain", &domain("st")])
-        .arg("--record")
-        .arg(&rec)
-        .arg("--summary-json")
-        .arg(&json)
+        .record(&rec)
+        .summary_json(&json)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

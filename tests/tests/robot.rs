@@ -11,22 +11,21 @@
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use sensor_protocols::firmware::Firmware;
 use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_system_tests::fake_serial::FakePort;
-use uwbnav_system_tests::{binary, project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::{
+    PipelineArgs, binary, lockstep_replay, process_names, project_root, read_json, run, scratch,
+    show, stderr, stdout, uwbnav,
+};
 use uwbnav_types::samples::*;
 
 /// What a host pause may add to a time bound here.
 const PAUSE_MS: f64 = 150.0;
-
-fn show(o: &Output) -> String {
-    format!("{}{}", stdout(o), stderr(o))
-}
 
 /// The newest process whose command line has all of `words` (from /proc: no procps needed).
 fn pid_of(words: &[&str]) -> Option<i32> {
@@ -94,10 +93,8 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
     let mut launch = Killed(
         uwbnav()
             .args(["launch", "launch/robot-hil.toml", "--domain", &dom])
-            .arg("--record")
-            .arg(&rec)
-            .arg("--summary-json")
-            .arg(&sum)
+            .record(&rec)
+            .summary_json(&sum)
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(&log).unwrap())
             .spawn()
@@ -146,12 +143,7 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
 
     let s = read_json(&sum);
     assert_eq!(s["goal_reached"], Value::Bool(true), "{s:#}");
-    let names: Vec<&str> = s["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["name"].as_str().unwrap())
-        .collect();
+    let names = process_names(&s);
     for n in [
         "fake-robot",
         "uwb-reader",
@@ -266,12 +258,7 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
 
     // and the recording replays in lockstep bit-identically
     let re = dir.join("re.mcap");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&rec)
-        .args(["--lockstep", "--domain", &format!("{dom}p")])
-        .arg("--record")
-        .arg(&re));
+    let o = run(lockstep_replay(&rec, &format!("{dom}p")).record(&re));
     assert!(o.status.success(), "{}", show(&o));
     let o = run(uwbnav().arg("diff").arg(&rec).arg(&re));
     assert!(o.status.success(), "{}", show(&o));

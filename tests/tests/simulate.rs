@@ -1,7 +1,9 @@
 //! `uwbnav simulate` as a user runs it: every shipped scenario reaches its goal, runs are
 //! reproducible from their seed, and bad launch files are refused with a clear message.
 
-use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::{
+    PipelineArgs, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+};
 
 fn shipped_scenarios() -> Vec<std::path::PathBuf> {
     let mut v: Vec<_> = std::fs::read_dir(project_root().join("launch"))
@@ -102,8 +104,7 @@ fn trajectory_csv_has_one_row_per_step() {
     let o = run(uwbnav()
         .args(["simulate", "--trajectory"])
         .arg(&csv)
-        .arg("--summary-json")
-        .arg(&json));
+        .summary_json(&json));
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(&csv).unwrap();
     let steps = read_json(&json)["steps"].as_u64().unwrap() as usize;
