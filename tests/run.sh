@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The project's test command (README "Running the tests"): builds every binary in release
+# The project's test command (README.md, "The two commands"): builds every binary in release
 # mode, runs every test of the workspace against them, then decodes every recording (the
 # committed ones, a fresh launch's, a synthetic one with every channel) with the real Python
 # MCAP readers. Needs the Rust toolchain and Python 3 with venv/pip (PyPI the first time);

@@ -1,4 +1,4 @@
-"""Take the estimator's hop of a recorded launch apart (README "Latency").
+"""Take the estimator's hop of a recorded launch apart (tests/README.md, "Latency").
 
 For every estimate: how long after the sweep's newest range (the estimate's cause_seq) the
 epoch's odometry (stamped at the estimate's stamp) was published, and how long from the later

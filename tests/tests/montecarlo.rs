@@ -1,6 +1,6 @@
 //! `uwbnav montecarlo` and `uwbnav plot` as a user runs them: determinism across thread
 //! counts, shard-merge equality, every shipped campaign runs, the plots are written, the
-//! TM-vs-GM result is either reproduced or reported as not reproduced in the README.
+//! TM-vs-GM result is either reproduced or reported as not reproduced in launch/README.md.
 
 #![allow(clippy::unwrap_used)] // test helpers: a failure is a test failure
 
@@ -295,7 +295,7 @@ fn plot_field_and_trajectory_write_png_and_svg() {
 }
 
 /// Fig. 5's claim at low noise: TM the lower position RMSE, GM the lower heading RMSE. Either
-/// our reproduction shows it, or the README says plainly that it does not.
+/// our reproduction shows it, or launch/README.md says plainly that it does not.
 #[test]
 fn tm_vs_gm_result_is_reproduced_or_reported_as_not_reproduced() {
     let d = scratch("mc-tmgm");
@@ -313,10 +313,10 @@ fn tm_vs_gm_result_is_reproduced_or_reported_as_not_reproduced() {
     let pos = claims[0]["holds"].as_bool().unwrap();
     let head = claims[1]["holds"].as_bool().unwrap();
     if !(pos && head) {
-        let readme = std::fs::read_to_string(project_root().join("README.md")).unwrap();
+        let readme = std::fs::read_to_string(project_root().join("launch/README.md")).unwrap();
         assert!(
             readme.contains("Fig. 5: our reproduction disagrees"),
-            "the TM-vs-GM claim does not hold (position {pos}, heading {head}) and README \
+            "the TM-vs-GM claim does not hold (position {pos}, heading {head}) and launch/README.md \
              does not say so: {claims:?}"
         );
     }

@@ -10,11 +10,10 @@ use std::process::Output;
 
 use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
-use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
-
-fn show(o: &Output) -> String {
-    format!("{}{}", stdout(o), stderr(o))
-}
+use uwbnav_system_tests::{
+    PipelineArgs, lockstep_replay, project_root, read_json, run, scratch, show, stderr, stdout,
+    uwbnav,
+};
 
 fn dataset() -> PathBuf {
     project_root().join("../shared/datasets/tuc-indoor-uwb")
@@ -117,8 +116,8 @@ fn the_real_dataset_imports_replays_and_evaluates_and_the_obf_beats_least_square
     );
     assert!(calibrated["rmse_xy_m"]["ls"].as_f64().unwrap() < ls, "{e}");
 
-    // the README's table is what evaluate says
-    let readme = std::fs::read_to_string(project_root().join("README.md")).unwrap();
+    // launch/README.md's table is what evaluate says
+    let readme = std::fs::read_to_string(project_root().join("launch/README.md")).unwrap();
     for v in e["variants"].as_array().unwrap().iter().skip(1) {
         let on = |b: bool| if b { "on" } else { "off" };
         let gate = v["gate_sigma"]
@@ -137,25 +136,16 @@ fn the_real_dataset_imports_replays_and_evaluates_and_the_obf_beats_least_square
         let shown = !(v["align_tdma"] == false && v["gate_sigma"].is_number());
         assert!(
             !shown || readme.contains(&row),
-            "README's real-data table lacks the row evaluate gives:\n{row}"
+            "launch/README.md's real-data table lacks the row evaluate gives:\n{row}"
         );
     }
 
     // it replays like any other recording, and the pipeline's ObF is evaluate's
     let again = dir.join("replay.mcap");
     let json = dir.join("replay.json");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&rec)
-        .args([
-            "--lockstep",
-            "--domain",
-            &format!("tuc{}", std::process::id()),
-        ])
-        .arg("--record")
-        .arg(&again)
-        .arg("--summary-json")
-        .arg(&json));
+    let o = run(lockstep_replay(&rec, &format!("tuc{}", std::process::id()))
+        .record(&again)
+        .summary_json(&json));
     assert!(o.status.success(), "{}", show(&o));
     let s = read_json(&json);
     assert_eq!(s["estimates"], e["epochs"], "{s}");
@@ -170,16 +160,7 @@ fn the_real_dataset_imports_replays_and_evaluates_and_the_obf_beats_least_square
     );
     // a second replay is bit-identical to the first
     let third = dir.join("replay2.mcap");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&again)
-        .args([
-            "--lockstep",
-            "--domain",
-            &format!("tuc2{}", std::process::id()),
-        ])
-        .arg("--record")
-        .arg(&third));
+    let o = run(lockstep_replay(&again, &format!("tuc2{}", std::process::id())).record(&third));
     assert!(o.status.success(), "{}", show(&o));
     let d = run(uwbnav().arg("diff").arg(&again).arg(&third));
     assert!(d.status.success(), "{}", show(&d));
@@ -351,18 +332,10 @@ fn ranges_alone_import_without_odometry_and_the_filters_beat_least_squares() {
     )
     .unwrap();
     let again = dir.join("replay.mcap");
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(&rec)
-        .args([
-            "--lockstep",
-            "--domain",
-            &format!("ro{}", std::process::id()),
-        ])
+    let o = run(lockstep_replay(&rec, &format!("ro{}", std::process::id()))
         .arg("--launch")
         .arg(&ekf_launch)
-        .arg("--record")
-        .arg(&again));
+        .record(&again));
     assert!(o.status.success(), "{}", show(&o));
     let inputs: Vec<uwbnav_dataset::recorded::Input> = all
         .iter()

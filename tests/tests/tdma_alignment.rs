@@ -1,9 +1,9 @@
-//! TDMA time alignment in simulation, as the README reports it: `uwbnav montecarlo
+//! TDMA time alignment in simulation, as launch/README.md reports it: `uwbnav montecarlo
 //! launch/campaigns/tdma-alignment.toml` (the Section V arena, 200 runs per condition, 0.4
-//! and 0.8 m/s, alignment on and off), and the README's table computed from its `runs.csv`:
+//! and 0.8 m/s, alignment on and off), and launch/README.md's table computed from its `runs.csv`:
 //! per condition the mean of the runs' position RMSE with its 95 % confidence interval
 //! (1.96 s/√n), and the paired difference stacked − aligned (run r of both conditions shares
-//! its random numbers) with its interval. The test fails when the README's rows are not what
+//! its random numbers) with its interval. The test fails when launch/README.md's rows are not what
 //! the campaign gives, or when alignment does not help significantly at 0.8 m/s.
 
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
@@ -43,7 +43,7 @@ fn alignment_lowers_the_rmse_at_speed_as_the_readme_table_says() {
             .push(f[col].parse().unwrap());
     }
     // conditions: speed slowest, then align true/false
-    let readme = std::fs::read_to_string(project_root().join("README.md")).unwrap();
+    let readme = std::fs::read_to_string(project_root().join("launch/README.md")).unwrap();
     for (speed, aligned, stacked) in [("0.4", 0, 1), ("0.8", 2, 3)] {
         let (a, b) = (&by[&aligned], &by[&stacked]);
         assert_eq!((a.len(), b.len()), (200, 200));
@@ -56,7 +56,7 @@ fn alignment_lowers_the_rmse_at_speed_as_the_readme_table_says() {
         );
         assert!(
             readme.contains(&row),
-            "README's TDMA alignment table lacks the row the campaign gives:\n{row}"
+            "launch/README.md's TDMA alignment table lacks the row the campaign gives:\n{row}"
         );
         if speed == "0.8" {
             assert!(

@@ -695,13 +695,13 @@ mod tests {
 
     /// Table II's bound from Ξ over the Section V arena (issue 18): with σ = 0.067 m and the
     /// ObF fix, `sqrt(Tr Ξ)` over the 6 m arena stays above the paper's 0.039-0.048 m at
-    /// 0.4 m/s for both layouts of experiment-sim.toml, and is what README states.
+    /// 0.4 m/s for both layouts of experiment-sim.toml, and is what launch/README.md states.
     #[test]
     fn table_ii_is_bounded_by_xi_over_the_arena() {
         let c = campaign("experiment-sim");
         let ti = c.axis("target").unwrap();
         let readme =
-            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md"))
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../README.md"))
                 .unwrap();
         let mut seen = Vec::new();
         let mut stated = Vec::new();
@@ -728,7 +728,7 @@ mod tests {
         let missing: Vec<&String> = stated.iter().filter(|s| !readme.contains(*s)).collect();
         assert!(
             missing.is_empty(),
-            "README does not state the bounds computed here: {missing:?}"
+            "launch/README.md does not state the bounds computed here: {missing:?}"
         );
     }
 }

@@ -7,7 +7,7 @@
 //! it as a recording; `uwbnav evaluate` runs the estimators over it.
 //!
 //! - [`tuc`]: the TU Chemnitz indoor UWB format (`range2`, `odom2diff`, `point2` lines).
-//! - [`csv`]: uwbnav's generic CSV format (documented in README).
+//! - [`csv`]: uwbnav's generic CSV format (documented in launch/README.md, `uwbnav import`).
 //! - [`sweep`]: assembling one-anchor-per-slot ranges into sweeps, as the estimator does.
 //! - [`evaluate`]: ObF, EKF and plain least squares over a dataset, RMSE against truth
 //!   interpolated to the estimate stamps, and coverage; bias calibration from a static start.

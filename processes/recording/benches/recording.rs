@@ -1,7 +1,7 @@
 //! What bounds the recorder's writer thread and the readers: encoding a sample to CDR and
 //! writing it (exact channel + ROS mirror, zstd chunks) into a file, and decoding it back.
 //! The recorder process's own throughput with zero loss is measured end to end by
-//! `uwbnav replay --rate R --record` (README, "Performance").
+//! `uwbnav replay --rate R --record` (tests/README.md, "Performance").
 #![allow(missing_docs)]
 
 use std::hint::black_box;
