@@ -9,9 +9,12 @@
 //!   file, the key and what was expected.
 //! - [`samples`]: the fixed-layout samples every pipeline process exchanges over iceoryx2
 //!   shared memory, their common header and their topic names.
+//! - [`message`]: the [`message!`] macro that defines a sample together with the description
+//!   of its fields, from which the recording derives its schema.
 #![deny(unsafe_code)]
 
 pub mod config;
+pub mod message;
 pub mod samples;
 
 /// Largest number of anchors a launch file, a sweep of ranges or a sample can hold.

@@ -21,7 +21,10 @@
 //!
 //! The samples also derive serde, field by field in declaration order: the recorder encodes
 //! them as CDR with `uwbnav_msgs` schemas of the same fields, so a recorded sample decodes
-//! back to the IPC sample bit for bit.
+//! back to the IPC sample bit for bit. Each is defined inside [`message!`](crate::message!),
+//! which also describes its fields (name, type and the one-line `#[msg]` text of the
+//! schema's comment): the recording crate derives the schema from that description, so a
+//! field added here is in the schema with nothing else to edit.
 
 use iceoryx2::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -78,21 +81,28 @@ pub fn name_str(n: &[u8; NAME_LEN]) -> String {
     String::from_utf8_lossy(&n[..end]).into_owned()
 }
 
-/// The header every sample starts with (see the module documentation).
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::Header")]
-pub struct Header {
-    /// Per publisher, from 0, without gaps.
-    pub seq: u64,
-    /// Pipeline time at which the content was valid, ns.
-    pub stamp_ns: i64,
-    /// CLOCK_MONOTONIC at the acquisition of the measurement behind this sample, ns.
-    pub origin_mono_ns: u64,
-    /// CLOCK_MONOTONIC just before publication, ns.
-    pub publish_mono_ns: u64,
-    /// `seq` of the input sample that caused this one (0 when none).
-    pub cause_seq: u64,
+crate::message! {
+    /// The header every sample starts with (see the module documentation).
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::Header")]
+    pub struct Header {
+        /// Per publisher, from 0, without gaps.
+        #[msg("per publisher, from 0, without gaps")]
+        pub seq: u64,
+        /// Pipeline time at which the content was valid, ns.
+        #[msg("pipeline time at which the content was valid, ns (simulated time in simulation)")]
+        pub stamp_ns: i64,
+        /// CLOCK_MONOTONIC at the acquisition of the measurement behind this sample, ns.
+        #[msg("CLOCK_MONOTONIC at the acquisition of the measurement behind this sample, ns")]
+        pub origin_mono_ns: u64,
+        /// CLOCK_MONOTONIC just before publication, ns.
+        #[msg("CLOCK_MONOTONIC just before publication, ns")]
+        pub publish_mono_ns: u64,
+        /// `seq` of the input sample that caused this one (0 when none).
+        #[msg("seq of the input sample that caused this one (0 when none)")]
+        pub cause_seq: u64,
+    }
 }
 
 /// Bits of [`UwbRange::quality`].
@@ -102,46 +112,64 @@ pub mod range_quality {
     pub const SIM_NLOS: u32 = 1;
 }
 
-/// One UWB range: one anchor, one slot.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::UwbRange")]
-pub struct UwbRange {
-    /// Common header; `stamp_ns` is when the range was taken.
-    pub header: Header,
-    /// The anchor's device id.
-    pub anchor_id: u32,
-    /// Quality bits ([`range_quality`]).
-    pub quality: u32,
-    /// The anchor's position (x, y, z), m.
-    pub anchor: [f64; 3],
-    /// Measured distance, m.
-    pub range: f64,
-    /// Its variance, m².
-    pub variance: f64,
-    /// Pipeline time of the epoch (end of the sweep) this range belongs to, ns.
-    pub epoch_ns: i64,
-    /// Index of the epoch (sweep) from 0.
-    pub epoch: u64,
-    /// Slot of this anchor within the sweep, 0 ..= `sweep_len - 1` (the last completes it).
-    pub slot: u32,
-    /// Number of anchors in a sweep.
-    pub sweep_len: u32,
+crate::message! {
+    /// One UWB range: one anchor, one slot.
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::UwbRange")]
+    pub struct UwbRange {
+        /// Common header; `stamp_ns` is when the range was taken.
+        #[msg("common header; stamp_ns is when the range was taken")]
+        pub header: Header,
+        /// The anchor's device id.
+        #[msg("the anchor's device id")]
+        pub anchor_id: u32,
+        /// Quality bits ([`range_quality`]).
+        #[msg("quality bits (1: simulated non-line-of-sight outlier)")]
+        pub quality: u32,
+        /// The anchor's position (x, y, z), m.
+        #[msg("the anchor's position x, y, z, m")]
+        pub anchor: [f64; 3],
+        /// Measured distance, m.
+        #[msg("measured distance, m")]
+        pub range: f64,
+        /// Its variance, m².
+        #[msg("variance of the range, m^2")]
+        pub variance: f64,
+        /// Pipeline time of the epoch (end of the sweep) this range belongs to, ns.
+        #[msg("pipeline time of the epoch (end of the sweep) this range belongs to, ns")]
+        pub epoch_ns: i64,
+        /// Index of the epoch (sweep) from 0.
+        #[msg("index of the epoch (sweep) from 0")]
+        pub epoch: u64,
+        /// Slot of this anchor within the sweep, 0 ..= `sweep_len - 1` (the last completes it).
+        #[msg("slot of this anchor within the sweep, 0 .. sweep_len - 1 (the last completes it)")]
+        pub slot: u32,
+        /// Number of anchors in a sweep.
+        #[msg("number of anchors in a sweep")]
+        pub sweep_len: u32,
+    }
 }
 
-/// Wheel odometry over one period: the mean measured twist over `dt`.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::WheelOdometry")]
-pub struct WheelOdometry {
-    /// Common header; `stamp_ns` is the end of the interval.
-    pub header: Header,
-    /// Mean forward speed, m/s.
-    pub v: f64,
-    /// Mean turn rate, rad/s.
-    pub omega: f64,
-    /// Length of the interval, s (0 for the very first sample).
-    pub dt: f64,
+crate::message! {
+    /// Wheel odometry over one period: the mean measured twist over `dt`.
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::WheelOdometry")]
+    pub struct WheelOdometry {
+        /// Common header; `stamp_ns` is the end of the interval.
+        #[msg("common header; stamp_ns is the end of the interval")]
+        pub header: Header,
+        /// Mean forward speed, m/s.
+        #[msg("mean forward speed over the interval, m/s")]
+        pub v: f64,
+        /// Mean turn rate, rad/s.
+        #[msg("mean turn rate over the interval, rad/s")]
+        pub omega: f64,
+        /// Length of the interval, s (0 for the very first sample).
+        #[msg("length of the interval, s (0 for the very first sample)")]
+        pub dt: f64,
+    }
 }
 
 /// Bits of [`PoseEstimate::flags`] set by the pipeline, above the estimator's own bits
@@ -157,42 +185,58 @@ pub mod pose_flags {
     pub const ODOMETRY_STALE: u32 = 1 << 10;
 }
 
-/// The pose estimate of one epoch with its covariance Γ.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::PoseEstimate")]
-pub struct PoseEstimate {
-    /// Common header; `stamp_ns` is the epoch; `origin_mono_ns` the acquisition of the newest
-    /// range used; `cause_seq` the seq of that range.
-    pub header: Header,
-    /// x, m.
-    pub x: f64,
-    /// y, m.
-    pub y: f64,
-    /// Heading, rad, in (-π, π].
-    pub theta: f64,
-    /// Γ of (x, y, θ), row major.
-    pub cov: [f64; 9],
-    /// CLOCK_MONOTONIC at the acquisition of the oldest range used, ns (0 without ranges).
-    pub oldest_origin_mono_ns: u64,
-    /// Estimator bits (0-7) and pipeline bits ([`pose_flags`]).
-    pub flags: u32,
-    /// Ranges used by the update.
-    pub ranges_used: u32,
-    /// Ranges rejected by the update's validation.
-    pub ranges_rejected: u32,
-    /// Index of the sweep (epoch) the ranges belonged to.
-    pub epoch: u32,
-    /// What ran the update ([`estimate_trigger`]).
-    pub trigger: u32,
-    /// Padding, zero.
-    pub reserved: u32,
-    /// Highest `seq` of `uwb/range` the estimator had received when the update ran
-    /// ([`NO_SEQ`] before the first). With `last_odometry_seq` it says exactly where in the
-    /// input streams a deadline-triggered update happened, so lockstep replay can repeat it.
-    pub last_range_seq: u64,
-    /// Highest `seq` of `odom/wheel` received when the update ran ([`NO_SEQ`] before the first).
-    pub last_odometry_seq: u64,
+crate::message! {
+    /// The pose estimate of one epoch with its covariance Γ.
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::PoseEstimate")]
+    pub struct PoseEstimate {
+        /// Common header; `stamp_ns` is the epoch; `origin_mono_ns` the acquisition of the newest
+        /// range used; `cause_seq` the seq of that range.
+        #[msg("common header; stamp_ns is the epoch, origin_mono_ns the acquisition of the newest range used, cause_seq the seq of that range")]
+        pub header: Header,
+        /// x, m.
+        #[msg("x, m")]
+        pub x: f64,
+        /// y, m.
+        #[msg("y, m")]
+        pub y: f64,
+        /// Heading, rad, in (-π, π].
+        #[msg("heading, rad, in (-pi, pi]")]
+        pub theta: f64,
+        /// Γ of (x, y, θ), row major.
+        #[msg("covariance Gamma of (x, y, theta), row major, m^2, m rad, rad^2")]
+        pub cov: [f64; 9],
+        /// CLOCK_MONOTONIC at the acquisition of the oldest range used, ns (0 without ranges).
+        #[msg("CLOCK_MONOTONIC at the acquisition of the oldest range used, ns (0 without ranges)")]
+        pub oldest_origin_mono_ns: u64,
+        /// Estimator bits (0-7) and pipeline bits ([`pose_flags`]).
+        #[msg("estimator bits 0-7; 256 uwb deadline, 512 degraded, 1024 odometry stale")]
+        pub flags: u32,
+        /// Ranges used by the update.
+        #[msg("ranges used by the update")]
+        pub ranges_used: u32,
+        /// Ranges rejected by the update's validation.
+        #[msg("ranges rejected by the update's validation")]
+        pub ranges_rejected: u32,
+        /// Index of the sweep (epoch) the ranges belonged to.
+        #[msg("index of the sweep (epoch) the ranges belonged to")]
+        pub epoch: u32,
+        /// What ran the update ([`estimate_trigger`]).
+        #[msg("what ran the update: 0 complete sweep, 1 next sweep, 2 uwb deadline, 3 odometry deadline")]
+        pub trigger: u32,
+        /// Padding, zero.
+        #[msg("padding, zero")]
+        pub reserved: u32,
+        /// Highest `seq` of `uwb/range` the estimator had received when the update ran
+        /// ([`NO_SEQ`] before the first). With `last_odometry_seq` it says exactly where in the
+        /// input streams a deadline-triggered update happened, so lockstep replay can repeat it.
+        #[msg("highest uwb/range seq received when the update ran (2^64-1 before the first)")]
+        pub last_range_seq: u64,
+        /// Highest `seq` of `odom/wheel` received when the update ran ([`NO_SEQ`] before the first).
+        #[msg("highest odom/wheel seq received when the update ran (2^64-1 before the first)")]
+        pub last_odometry_seq: u64,
+    }
 }
 
 /// "No sample received yet" in the `last_*_seq` fields.
@@ -210,39 +254,54 @@ pub mod estimate_trigger {
     pub const ODOMETRY_DEADLINE: u32 = 3;
 }
 
-/// The planner's command for the next period.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::PlannerCommand")]
-pub struct PlannerCommand {
-    /// Common header; `stamp_ns` and `origin_mono_ns` are the estimate's; `cause_seq` is the
-    /// estimate's seq.
-    pub header: Header,
-    /// Forward speed, m/s.
-    pub v: f64,
-    /// Turn rate, rad/s.
-    pub omega: f64,
-    /// α used.
-    pub alpha: f64,
-    /// Step length γ, m.
-    pub gamma: f64,
-    /// `V_goal` at the estimate.
-    pub v_goal: f64,
-    /// `Ṽ` at the estimate.
-    pub v_tilde: f64,
-    /// `∇V_tot` at the estimate.
-    pub grad: [f64; 2],
-    /// Planner step index.
-    pub step: u32,
-    /// `apf_planner::PlanStatus` as its `u8` value (0 moving, 1 probing, 2 holding,
-    /// 3 reached, 4 step limit).
-    pub status: u8,
-    /// Why the pipeline held, when it did ([`hold_reason`]); 0 otherwise.
-    pub hold_reason: u8,
-    /// What made the planner publish ([`command_trigger`]).
-    pub trigger: u8,
-    /// Padding, zero.
-    pub reserved: u8,
+crate::message! {
+    /// The planner's command for the next period.
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::PlannerCommand")]
+    pub struct PlannerCommand {
+        /// Common header; `stamp_ns` and `origin_mono_ns` are the estimate's; `cause_seq` is the
+        /// estimate's seq.
+        #[msg("common header; stamp_ns and origin_mono_ns are the estimate's, cause_seq its seq")]
+        pub header: Header,
+        /// Forward speed, m/s.
+        #[msg("forward speed, m/s")]
+        pub v: f64,
+        /// Turn rate, rad/s.
+        #[msg("turn rate, rad/s")]
+        pub omega: f64,
+        /// α used.
+        #[msg("alpha used (weight of the goal potential)")]
+        pub alpha: f64,
+        /// Step length γ, m.
+        #[msg("step length gamma, m")]
+        pub gamma: f64,
+        /// `V_goal` at the estimate.
+        #[msg("V_goal at the estimate")]
+        pub v_goal: f64,
+        /// `Ṽ` at the estimate.
+        #[msg("uncertainty potential at the estimate")]
+        pub v_tilde: f64,
+        /// `∇V_tot` at the estimate.
+        #[msg("gradient of V_tot at the estimate (x, y)")]
+        pub grad: [f64; 2],
+        /// Planner step index.
+        #[msg("planner step index")]
+        pub step: u32,
+        /// `apf_planner::PlanStatus` as its `u8` value (0 moving, 1 probing, 2 holding,
+        /// 3 reached, 4 step limit).
+        #[msg("0 moving, 1 probing, 2 holding, 3 reached, 4 step limit")]
+        pub status: u8,
+        /// Why the pipeline held, when it did ([`hold_reason`]); 0 otherwise.
+        #[msg("why the pipeline held: 0 none, 1 estimate deadline, 2 degraded estimates")]
+        pub hold_reason: u8,
+        /// What made the planner publish ([`command_trigger`]).
+        #[msg("what made the planner publish: 0 an estimate, 1 the estimate deadline")]
+        pub trigger: u8,
+        /// Padding, zero.
+        #[msg("padding, zero")]
+        pub reserved: u8,
+    }
 }
 
 /// Values of [`PlannerCommand::trigger`].
@@ -277,71 +336,98 @@ pub mod hold_reason {
     pub const ESTOP: u8 = 4;
 }
 
-/// The true state of the simulated robot (simulation only).
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::GroundTruth")]
-pub struct GroundTruth {
-    /// Common header; `stamp_ns` is simulated time; `cause_seq` the seq of the command in force.
-    pub header: Header,
-    /// x, m.
-    pub x: f64,
-    /// y, m.
-    pub y: f64,
-    /// Heading, rad (unwrapped).
-    pub theta: f64,
-    /// Forward speed applied during the step that ended at `stamp_ns`, m/s.
-    pub v: f64,
-    /// Turn rate applied during that step, rad/s.
-    pub omega: f64,
-    /// Length of that step, s (0 for the first sample).
-    pub dt: f64,
+crate::message! {
+    /// The true state of the simulated robot (simulation only).
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::GroundTruth")]
+    pub struct GroundTruth {
+        /// Common header; `stamp_ns` is simulated time; `cause_seq` the seq of the command in force.
+        #[msg("common header; stamp_ns is simulated time, cause_seq the command in force")]
+        pub header: Header,
+        /// x, m.
+        #[msg("x, m")]
+        pub x: f64,
+        /// y, m.
+        #[msg("y, m")]
+        pub y: f64,
+        /// Heading, rad (unwrapped).
+        #[msg("heading, rad (unwrapped)")]
+        pub theta: f64,
+        /// Forward speed applied during the step that ended at `stamp_ns`, m/s.
+        #[msg("forward speed applied during the step that ended at stamp_ns, m/s")]
+        pub v: f64,
+        /// Turn rate applied during that step, rad/s.
+        #[msg("turn rate applied during that step, rad/s")]
+        pub omega: f64,
+        /// Length of that step, s (0 for the first sample).
+        #[msg("length of that step, s (0 for the first sample)")]
+        pub dt: f64,
+    }
 }
 
 /// Most input streams one process monitors.
 pub const MAX_STREAMS: usize = 4;
 
-/// Counters of one input stream of a process.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::StreamHealth")]
-pub struct StreamHealth {
-    /// The topic, NUL padded.
-    pub name: [u8; NAME_LEN],
-    /// Samples received.
-    pub received: u64,
-    /// Deadlines missed (after the first sample).
-    pub missed_deadlines: u64,
-    /// Samples rejected (invalid content, out of order, unknown anchor).
-    pub rejected: u64,
-    /// Samples lost (gaps in `seq`).
-    pub lost: u64,
+crate::message! {
+    /// Counters of one input stream of a process.
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::StreamHealth")]
+    pub struct StreamHealth {
+        /// The topic, NUL padded.
+        #[msg("the input topic, UTF-8, NUL padded")]
+        pub name: [u8; NAME_LEN],
+        /// Samples received.
+        #[msg("samples received")]
+        pub received: u64,
+        /// Deadlines missed (after the first sample).
+        #[msg("deadlines missed (after the first sample)")]
+        pub missed_deadlines: u64,
+        /// Samples rejected (invalid content, out of order, unknown anchor).
+        #[msg("samples rejected (invalid content, out of order, unknown anchor)")]
+        pub rejected: u64,
+        /// Samples lost (gaps in `seq`).
+        #[msg("samples lost (gaps in seq)")]
+        pub lost: u64,
+    }
 }
 
-/// A process's health: its input streams and its own cycle overruns.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::Health")]
-pub struct Health {
-    /// Common header; `stamp_ns` is the latest pipeline time the process knows.
-    pub header: Header,
-    /// The process's role, NUL padded.
-    pub process: [u8; NAME_LEN],
-    /// The process id.
-    pub pid: u32,
-    /// Valid entries of `streams`.
-    pub n_streams: u32,
-    /// Input streams.
-    pub streams: [StreamHealth; MAX_STREAMS],
-    /// Cycles that ran past their deadline (robot-sim: steps started late).
-    pub cycle_overruns: u64,
-    /// Cycles run.
-    pub cycles: u64,
-    /// 0 starting up, 1 ready (every port created), 2 running, 3 exiting, 4 running degraded
-    /// ([`health_state`]).
-    pub state: u32,
-    /// Padding, zero.
-    pub reserved: u32,
+crate::message! {
+    /// A process's health: its input streams and its own cycle overruns.
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::Health")]
+    pub struct Health {
+        /// Common header; `stamp_ns` is the latest pipeline time the process knows.
+        #[msg("common header; stamp_ns is the latest pipeline time the process knows")]
+        pub header: Header,
+        /// The process's role, NUL padded.
+        #[msg("the process's role, UTF-8, NUL padded")]
+        pub process: [u8; NAME_LEN],
+        /// The process id.
+        #[msg("the process id")]
+        pub pid: u32,
+        /// Valid entries of `streams`.
+        #[msg("valid entries of streams")]
+        pub n_streams: u32,
+        /// Input streams.
+        #[msg("counters of the input streams")]
+        pub streams: [StreamHealth; MAX_STREAMS],
+        /// Cycles that ran past their deadline (robot-sim: steps started late).
+        #[msg("cycles that ran past their deadline")]
+        pub cycle_overruns: u64,
+        /// Cycles run.
+        #[msg("cycles run")]
+        pub cycles: u64,
+        /// 0 starting up, 1 ready (every port created), 2 running, 3 exiting, 4 running degraded
+        /// ([`health_state`]).
+        #[msg("0 starting up, 1 ready, 2 running, 3 exiting")]
+        pub state: u32,
+        /// Padding, zero.
+        #[msg("padding, zero")]
+        pub reserved: u32,
+    }
 }
 
 /// Values of [`Health::state`].
@@ -357,43 +443,56 @@ pub mod health_state {
     pub const DEGRADED: u32 = 4;
 }
 
-/// A progress watermark: the highest input `seq` a process has fully processed.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::Progress")]
-pub struct Progress {
-    /// Common header.
-    pub header: Header,
-    /// The process's role, NUL padded.
-    pub process: [u8; NAME_LEN],
-    /// The input topic, NUL padded.
-    pub input: [u8; NAME_LEN],
-    /// Highest input seq fully processed.
-    pub watermark: u64,
-    /// Samples the process has published on its output topic so far (the next output's seq),
-    /// so that a lockstep replayer knows which outputs the input caused and can wait for the
-    /// processes downstream of them.
-    pub outputs: u64,
+crate::message! {
+    /// A progress watermark: the highest input `seq` a process has fully processed.
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::Progress")]
+    pub struct Progress {
+        /// Common header.
+        #[msg("common header")]
+        pub header: Header,
+        /// The process's role, NUL padded.
+        #[msg("the process's role, UTF-8, NUL padded")]
+        pub process: [u8; NAME_LEN],
+        /// The input topic, NUL padded.
+        #[msg("the input topic, UTF-8, NUL padded")]
+        pub input: [u8; NAME_LEN],
+        /// Highest input seq fully processed.
+        #[msg("highest input seq fully processed")]
+        pub watermark: u64,
+        /// Samples the process has published on its output topic so far (the next output's seq),
+        /// so that a lockstep replayer knows which outputs the input caused and can wait for the
+        /// processes downstream of them.
+        #[msg("samples published on the output topic so far (the next output's seq)")]
+        pub outputs: u64,
+    }
 }
 
 /// The pseudo-input of the replayer's last watermark: `watermark` is the number of inputs it
 /// published, `outputs` the number of recorded deadline events it repeated.
 pub const PROGRESS_REPLAY_DONE: &str = "replay";
 
-/// The launcher's (or the replayer's) control signal.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
-#[type_name("uwbnav::Control")]
-pub struct Control {
-    /// Common header.
-    pub header: Header,
-    /// [`control_command`].
-    pub command: u32,
-    /// Padding, zero.
-    pub reserved: u32,
-    /// For [`control_command::DEADLINE`]: the input topic whose deadline is declared missed,
-    /// NUL padded; zero otherwise.
-    pub input: [u8; NAME_LEN],
+crate::message! {
+    /// The launcher's (or the replayer's) control signal.
+    #[repr(C)]
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+    #[type_name("uwbnav::Control")]
+    pub struct Control {
+        /// Common header.
+        #[msg("common header")]
+        pub header: Header,
+        /// [`control_command`].
+        #[msg("1 start, 2 deadline (lockstep replay)")]
+        pub command: u32,
+        /// Padding, zero.
+        #[msg("padding, zero")]
+        pub reserved: u32,
+        /// For [`control_command::DEADLINE`]: the input topic whose deadline is declared missed,
+        /// NUL padded; zero otherwise.
+        #[msg("for a deadline: the input topic whose deadline is declared missed, NUL padded")]
+        pub input: [u8; NAME_LEN],
+    }
 }
 
 /// Values of [`Control::command`].

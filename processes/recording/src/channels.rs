@@ -11,12 +11,26 @@
 //! ROS times) and are never read back. `sys/latency` is derived by the recorder
 //! ([`crate::latency`]) so that a recording carries its latency figures for any tool.
 //!
-//! Each `ros2msg` text is written here by hand, next to the Rust type it describes, one
-//! comment line (what and in which unit) and one field per field; the tests check that the
-//! field names follow serde's order and that the CDR sizes the text implies are those serde
-//! writes, and `tests/check_recordings.sh` decodes a recording with the Python
-//! `mcap-ros2-support` reader.
+//! Why nothing here is written per field. A sample is defined once, in
+//! `uwbnav_types::samples`, inside `uwbnav_types::message!`: that one field list gives the
+//! struct, its serde derive (the CDR encoding, field by field in declaration order) and a
+//! description of its fields (name, type, a one-line `#[msg]` comment). A [`Recorded`] type
+//! adds its topic and schema name; its `ros2msg` text is
+//! [`ros2::described_schema_text`] of the description, so a field added to a sample is in
+//! its schema and its encoding at once and the two cannot disagree. The list of exact
+//! channels (`exact_channels!` below) names each sample once, with its topic and its
+//! [`AnySample`] variant, and generates the enum, its per-variant methods and the decoder.
+//! The mirrors are the only hand-written mapping, as they are a conversion, not a copy.
+//!
+//! What the tests hold: the generated schema texts equal, byte for byte, the schema records
+//! of the committed recordings in `recordings/`, and every message of those recordings
+//! decodes and encodes back to the same bytes (mirrors included); every byte pattern of every
+//! sample's layout decodes and encodes back unchanged; the CDR size the schema text implies
+//! is the size serde writes. `tests/check_recordings.sh` decodes the recordings with the
+//! Python `mcap-ros2-support` reader.
 
+use serde::{Serialize, de::DeserializeOwned};
+use uwbnav_types::message::Message;
 use uwbnav_types::samples::{
     Control, GroundTruth, Header, Health, PlannerCommand, PoseEstimate, Progress, TOPIC_CONTROL,
     TOPIC_GROUND_TRUTH, TOPIC_HEALTH, TOPIC_PLANNER_COMMAND, TOPIC_POSE_ESTIMATE, TOPIC_PROGRESS,
@@ -35,28 +49,142 @@ pub const TOPIC_ROS_ESTIMATE: &str = "ros/estimate/pose";
 pub const TOPIC_ROS_COMMAND: &str = "ros/planner/command";
 /// Mirror of `sim/truth`: `geometry_msgs/msg/PoseStamped`.
 pub const TOPIC_ROS_TRUTH: &str = "ros/sim/truth";
-/// The recorder's latency records ([`LatencyRecord`], `uwbnav_msgs/msg/Latency`).
-pub const TOPIC_LATENCY: &str = "sys/latency";
+
+/// The schema (name, text) of a standard message.
+type StandardSchema = fn() -> (&'static str, String);
+
+/// The mirror channels: topic and the schema of its standard message.
+const MIRRORS: [(&str, StandardSchema); 3] = [
+    (
+        TOPIC_ROS_ESTIMATE,
+        ros2::pose_with_covariance_stamped_schema,
+    ),
+    (TOPIC_ROS_COMMAND, ros2::twist_stamped_schema),
+    (TOPIC_ROS_TRUTH, ros2::pose_stamped_schema),
+];
+
 /// Frame of the estimate and the truth mirrors.
 pub const FRAME_MAP: &str = "map";
 /// Frame of the command mirror.
 pub const FRAME_BASE_LINK: &str = "base_link";
 
+/// The recorder's latency records ([`LatencyRecord`], `uwbnav_msgs/msg/Latency`).
+pub const TOPIC_LATENCY: &str = "sys/latency";
 /// Schema name of the `sys/latency` channel.
 pub const LATENCY_SCHEMA: &str = "uwbnav_msgs/msg/Latency";
 
-/// The exact channels: IPC topic and schema name, in the order of
-/// [`uwbnav_types::samples::ALL_TOPICS`].
-pub const EXACT_CHANNELS: [(&str, &str); 8] = [
-    (TOPIC_UWB_RANGE, "uwbnav_msgs/msg/UwbRange"),
-    (TOPIC_WHEEL_ODOMETRY, "uwbnav_msgs/msg/WheelOdometry"),
-    (TOPIC_POSE_ESTIMATE, "uwbnav_msgs/msg/PoseEstimate"),
-    (TOPIC_PLANNER_COMMAND, "uwbnav_msgs/msg/PlannerCommand"),
-    (TOPIC_GROUND_TRUTH, "uwbnav_msgs/msg/GroundTruth"),
-    (TOPIC_HEALTH, "uwbnav_msgs/msg/Health"),
-    (TOPIC_PROGRESS, "uwbnav_msgs/msg/Progress"),
-    (TOPIC_CONTROL, "uwbnav_msgs/msg/Control"),
-];
+/// A described type recorded on a channel of its own, as `uwbnav_msgs` CDR.
+pub trait Recorded: Message + Serialize + DeserializeOwned {
+    /// Its topic.
+    const TOPIC: &'static str;
+    /// Its schema name, `uwbnav_msgs/msg/<Name>`.
+    const SCHEMA: &'static str;
+    /// Its full `ros2msg` schema text, derived from its field description.
+    fn schema_text() -> String {
+        ros2::described_schema_text(&Self::MESSAGE)
+    }
+}
+
+impl Recorded for LatencyRecord {
+    const TOPIC: &'static str = TOPIC_LATENCY;
+    const SCHEMA: &'static str = LATENCY_SCHEMA;
+}
+
+/// Generates, from one line per sample (`Variant(Type) on TOPIC`), [`AnySample`], the
+/// [`Recorded`] implementations, [`EXACT_CHANNELS`] and every match over the variants.
+macro_rules! exact_channels {
+    ($($(#[doc = $doc:literal])* $variant:ident($ty:ident) on $topic:ident,)*) => {
+        /// Any IPC sample, as recorded on its exact channel.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum AnySample {
+            $($(#[doc = $doc])* $variant($ty),)*
+        }
+
+        $(impl Recorded for $ty {
+            const TOPIC: &'static str = $topic;
+            const SCHEMA: &'static str = concat!("uwbnav_msgs/msg/", stringify!($ty));
+        })*
+
+        /// The exact channels: IPC topic and schema name, in the order of
+        /// [`uwbnav_types::samples::ALL_TOPICS`].
+        pub const EXACT_CHANNELS: [(&str, &str); [$($topic),*].len()] =
+            [$(($topic, <$ty as Recorded>::SCHEMA)),*];
+
+        impl AnySample {
+            /// The IPC topic (and exact channel) of the sample.
+            pub fn topic(&self) -> &'static str {
+                match self {
+                    $(AnySample::$variant(_) => $topic,)*
+                }
+            }
+
+            /// The sample's header.
+            pub fn header(&self) -> &Header {
+                match self {
+                    $(AnySample::$variant(s) => &s.header,)*
+                }
+            }
+
+            /// The sample's header, to change.
+            pub fn header_mut(&mut self) -> &mut Header {
+                match self {
+                    $(AnySample::$variant(s) => &mut s.header,)*
+                }
+            }
+
+            /// The sample encoded as CDR for its exact channel.
+            pub fn encode(&self) -> Result<Vec<u8>, CdrError> {
+                match self {
+                    $(AnySample::$variant(s) => ros2::encode(s),)*
+                }
+            }
+
+            /// The sample of an exact topic from its CDR (`None` for any other topic).
+            fn from_cdr(topic: &str, data: &[u8]) -> Result<Option<AnySample>, DecodeError> {
+                Ok(Some(match topic {
+                    $($topic => AnySample::$variant(cdr(topic, data)?),)*
+                    _ => return Ok(None),
+                }))
+            }
+        }
+
+        /// The field description of an exact topic's sample.
+        #[cfg(test)]
+        fn exact_message(topic: &str) -> Option<&'static uwbnav_types::message::MessageDesc> {
+            match topic {
+                $($topic => Some(&<$ty as Message>::MESSAGE),)*
+                _ => None,
+            }
+        }
+
+        /// The full `ros2msg` schema text (definition and dependencies) of an exact topic.
+        pub fn exact_schema_text(topic: &str) -> Option<String> {
+            match topic {
+                $($topic => Some(<$ty as Recorded>::schema_text()),)*
+                _ => None,
+            }
+        }
+    };
+}
+
+exact_channels! {
+    /// `uwb/range`.
+    Range(UwbRange) on TOPIC_UWB_RANGE,
+    /// `odom/wheel`.
+    Odometry(WheelOdometry) on TOPIC_WHEEL_ODOMETRY,
+    /// `estimate/pose`.
+    Estimate(PoseEstimate) on TOPIC_POSE_ESTIMATE,
+    /// `planner/command`.
+    Command(PlannerCommand) on TOPIC_PLANNER_COMMAND,
+    /// `sim/truth`.
+    Truth(GroundTruth) on TOPIC_GROUND_TRUTH,
+    /// `sys/health`.
+    Health(Health) on TOPIC_HEALTH,
+    /// `sys/progress`.
+    Progress(Progress) on TOPIC_PROGRESS,
+    /// `sys/control`.
+    Control(Control) on TOPIC_CONTROL,
+}
 
 /// The schema name an exact topic must carry (`None`: not an exact topic).
 pub fn exact_schema_name(topic: &str) -> Option<&'static str> {
@@ -64,85 +192,6 @@ pub fn exact_schema_name(topic: &str) -> Option<&'static str> {
         .iter()
         .find(|(t, _)| *t == topic)
         .map(|(_, s)| *s)
-}
-
-/// Any IPC sample, as recorded on its exact channel.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum AnySample {
-    /// `uwb/range`.
-    Range(UwbRange),
-    /// `odom/wheel`.
-    Odometry(WheelOdometry),
-    /// `estimate/pose`.
-    Estimate(PoseEstimate),
-    /// `planner/command`.
-    Command(PlannerCommand),
-    /// `sim/truth`.
-    Truth(GroundTruth),
-    /// `sys/health`.
-    Health(Health),
-    /// `sys/progress`.
-    Progress(Progress),
-    /// `sys/control`.
-    Control(Control),
-}
-
-impl AnySample {
-    /// The IPC topic (and exact channel) of the sample.
-    pub fn topic(&self) -> &'static str {
-        match self {
-            AnySample::Range(_) => TOPIC_UWB_RANGE,
-            AnySample::Odometry(_) => TOPIC_WHEEL_ODOMETRY,
-            AnySample::Estimate(_) => TOPIC_POSE_ESTIMATE,
-            AnySample::Command(_) => TOPIC_PLANNER_COMMAND,
-            AnySample::Truth(_) => TOPIC_GROUND_TRUTH,
-            AnySample::Health(_) => TOPIC_HEALTH,
-            AnySample::Progress(_) => TOPIC_PROGRESS,
-            AnySample::Control(_) => TOPIC_CONTROL,
-        }
-    }
-
-    /// The sample's header.
-    pub fn header(&self) -> &Header {
-        match self {
-            AnySample::Range(s) => &s.header,
-            AnySample::Odometry(s) => &s.header,
-            AnySample::Estimate(s) => &s.header,
-            AnySample::Command(s) => &s.header,
-            AnySample::Truth(s) => &s.header,
-            AnySample::Health(s) => &s.header,
-            AnySample::Progress(s) => &s.header,
-            AnySample::Control(s) => &s.header,
-        }
-    }
-
-    /// The sample's header, to change.
-    pub fn header_mut(&mut self) -> &mut Header {
-        match self {
-            AnySample::Range(s) => &mut s.header,
-            AnySample::Odometry(s) => &mut s.header,
-            AnySample::Estimate(s) => &mut s.header,
-            AnySample::Command(s) => &mut s.header,
-            AnySample::Truth(s) => &mut s.header,
-            AnySample::Health(s) => &mut s.header,
-            AnySample::Progress(s) => &mut s.header,
-            AnySample::Control(s) => &mut s.header,
-        }
-    }
-
-    /// The sample encoded as CDR for its exact channel.
-    pub fn encode(&self) -> Result<Vec<u8>, CdrError> {
-        match self {
-            AnySample::Range(s) => ros2::encode(s),
-            AnySample::Odometry(s) => ros2::encode(s),
-            AnySample::Estimate(s) => ros2::encode(s),
-            AnySample::Command(s) => ros2::encode(s),
-            AnySample::Truth(s) => ros2::encode(s),
-            AnySample::Health(s) => ros2::encode(s),
-            AnySample::Progress(s) => ros2::encode(s),
-            AnySample::Control(s) => ros2::encode(s),
-        }
-    }
 }
 
 /// Why a recorded message could not be decoded.
@@ -179,354 +228,9 @@ pub enum DecodeError {
     },
 }
 
-/// Schema text of a message: one `# comment` line and one `type name` line per field.
-fn msg(fields: &[(&str, &str, &str)]) -> String {
-    let mut s = String::new();
-    for (ty, name, doc) in fields {
-        s.push_str("# ");
-        s.push_str(doc);
-        s.push('\n');
-        s.push_str(ty);
-        s.push(' ');
-        s.push_str(name);
-        s.push('\n');
-    }
-    s
-}
-
-/// Type of the nested header in the schema texts.
-const HEADER_TYPE: &str = "uwbnav_msgs/Header";
-/// Type of the nested stream counters.
-const STREAM_HEALTH_TYPE: &str = "uwbnav_msgs/StreamHealth";
-
-fn header_msg() -> String {
-    msg(&[
-        ("uint64", "seq", "per publisher, from 0, without gaps"),
-        (
-            "int64",
-            "stamp_ns",
-            "pipeline time at which the content was valid, ns (simulated time in simulation)",
-        ),
-        (
-            "uint64",
-            "origin_mono_ns",
-            "CLOCK_MONOTONIC at the acquisition of the measurement behind this sample, ns",
-        ),
-        (
-            "uint64",
-            "publish_mono_ns",
-            "CLOCK_MONOTONIC just before publication, ns",
-        ),
-        (
-            "uint64",
-            "cause_seq",
-            "seq of the input sample that caused this one (0 when none)",
-        ),
-    ])
-}
-
-fn stream_health_msg() -> String {
-    msg(&[
-        ("uint8[24]", "name", "the input topic, UTF-8, NUL padded"),
-        ("uint64", "received", "samples received"),
-        (
-            "uint64",
-            "missed_deadlines",
-            "deadlines missed (after the first sample)",
-        ),
-        (
-            "uint64",
-            "rejected",
-            "samples rejected (invalid content, out of order, unknown anchor)",
-        ),
-        ("uint64", "lost", "samples lost (gaps in seq)"),
-    ])
-}
-
-const HDR: (&str, &str, &str) = (HEADER_TYPE, "header", "common header");
-
-/// Main definition text of an exact topic's schema (without its dependencies).
-fn main_text(topic: &str) -> Option<String> {
-    let text = match topic {
-        TOPIC_UWB_RANGE => msg(&[
-            (
-                HEADER_TYPE,
-                "header",
-                "common header; stamp_ns is when the range was taken",
-            ),
-            ("uint32", "anchor_id", "the anchor's device id"),
-            (
-                "uint32",
-                "quality",
-                "quality bits (1: simulated non-line-of-sight outlier)",
-            ),
-            ("float64[3]", "anchor", "the anchor's position x, y, z, m"),
-            ("float64", "range", "measured distance, m"),
-            ("float64", "variance", "variance of the range, m^2"),
-            (
-                "int64",
-                "epoch_ns",
-                "pipeline time of the epoch (end of the sweep) this range belongs to, ns",
-            ),
-            ("uint64", "epoch", "index of the epoch (sweep) from 0"),
-            (
-                "uint32",
-                "slot",
-                "slot of this anchor within the sweep, 0 .. sweep_len - 1 (the last completes it)",
-            ),
-            ("uint32", "sweep_len", "number of anchors in a sweep"),
-        ]),
-        TOPIC_WHEEL_ODOMETRY => msg(&[
-            (
-                HEADER_TYPE,
-                "header",
-                "common header; stamp_ns is the end of the interval",
-            ),
-            ("float64", "v", "mean forward speed over the interval, m/s"),
-            (
-                "float64",
-                "omega",
-                "mean turn rate over the interval, rad/s",
-            ),
-            (
-                "float64",
-                "dt",
-                "length of the interval, s (0 for the very first sample)",
-            ),
-        ]),
-        TOPIC_POSE_ESTIMATE => msg(&[
-            (
-                HEADER_TYPE,
-                "header",
-                "common header; stamp_ns is the epoch, origin_mono_ns the acquisition of the \
-                 newest range used, cause_seq the seq of that range",
-            ),
-            ("float64", "x", "x, m"),
-            ("float64", "y", "y, m"),
-            ("float64", "theta", "heading, rad, in (-pi, pi]"),
-            (
-                "float64[9]",
-                "cov",
-                "covariance Gamma of (x, y, theta), row major, m^2, m rad, rad^2",
-            ),
-            (
-                "uint64",
-                "oldest_origin_mono_ns",
-                "CLOCK_MONOTONIC at the acquisition of the oldest range used, ns (0 without ranges)",
-            ),
-            (
-                "uint32",
-                "flags",
-                "estimator bits 0-7; 256 uwb deadline, 512 degraded, 1024 odometry stale",
-            ),
-            ("uint32", "ranges_used", "ranges used by the update"),
-            (
-                "uint32",
-                "ranges_rejected",
-                "ranges rejected by the update's validation",
-            ),
-            (
-                "uint32",
-                "epoch",
-                "index of the sweep (epoch) the ranges belonged to",
-            ),
-            (
-                "uint32",
-                "trigger",
-                "what ran the update: 0 complete sweep, 1 next sweep, 2 uwb deadline, 3 odometry deadline",
-            ),
-            ("uint32", "reserved", "padding, zero"),
-            (
-                "uint64",
-                "last_range_seq",
-                "highest uwb/range seq received when the update ran (2^64-1 before the first)",
-            ),
-            (
-                "uint64",
-                "last_odometry_seq",
-                "highest odom/wheel seq received when the update ran (2^64-1 before the first)",
-            ),
-        ]),
-        TOPIC_PLANNER_COMMAND => msg(&[
-            (
-                HEADER_TYPE,
-                "header",
-                "common header; stamp_ns and origin_mono_ns are the estimate's, cause_seq its seq",
-            ),
-            ("float64", "v", "forward speed, m/s"),
-            ("float64", "omega", "turn rate, rad/s"),
-            (
-                "float64",
-                "alpha",
-                "alpha used (weight of the goal potential)",
-            ),
-            ("float64", "gamma", "step length gamma, m"),
-            ("float64", "v_goal", "V_goal at the estimate"),
-            (
-                "float64",
-                "v_tilde",
-                "uncertainty potential at the estimate",
-            ),
-            (
-                "float64[2]",
-                "grad",
-                "gradient of V_tot at the estimate (x, y)",
-            ),
-            ("uint32", "step", "planner step index"),
-            (
-                "uint8",
-                "status",
-                "0 moving, 1 probing, 2 holding, 3 reached, 4 step limit",
-            ),
-            (
-                "uint8",
-                "hold_reason",
-                "why the pipeline held: 0 none, 1 estimate deadline, 2 degraded estimates",
-            ),
-            (
-                "uint8",
-                "trigger",
-                "what made the planner publish: 0 an estimate, 1 the estimate deadline",
-            ),
-            ("uint8", "reserved", "padding, zero"),
-        ]),
-        TOPIC_GROUND_TRUTH => msg(&[
-            (
-                HEADER_TYPE,
-                "header",
-                "common header; stamp_ns is simulated time, cause_seq the command in force",
-            ),
-            ("float64", "x", "x, m"),
-            ("float64", "y", "y, m"),
-            ("float64", "theta", "heading, rad (unwrapped)"),
-            (
-                "float64",
-                "v",
-                "forward speed applied during the step that ended at stamp_ns, m/s",
-            ),
-            (
-                "float64",
-                "omega",
-                "turn rate applied during that step, rad/s",
-            ),
-            (
-                "float64",
-                "dt",
-                "length of that step, s (0 for the first sample)",
-            ),
-        ]),
-        TOPIC_HEALTH => msg(&[
-            (
-                HEADER_TYPE,
-                "header",
-                "common header; stamp_ns is the latest pipeline time the process knows",
-            ),
-            (
-                "uint8[24]",
-                "process",
-                "the process's role, UTF-8, NUL padded",
-            ),
-            ("uint32", "pid", "the process id"),
-            ("uint32", "n_streams", "valid entries of streams"),
-            (
-                "uwbnav_msgs/StreamHealth[4]",
-                "streams",
-                "counters of the input streams",
-            ),
-            (
-                "uint64",
-                "cycle_overruns",
-                "cycles that ran past their deadline",
-            ),
-            ("uint64", "cycles", "cycles run"),
-            (
-                "uint32",
-                "state",
-                "0 starting up, 1 ready, 2 running, 3 exiting",
-            ),
-            ("uint32", "reserved", "padding, zero"),
-        ]),
-        TOPIC_PROGRESS => msg(&[
-            HDR,
-            (
-                "uint8[24]",
-                "process",
-                "the process's role, UTF-8, NUL padded",
-            ),
-            ("uint8[24]", "input", "the input topic, UTF-8, NUL padded"),
-            ("uint64", "watermark", "highest input seq fully processed"),
-            (
-                "uint64",
-                "outputs",
-                "samples published on the output topic so far (the next output's seq)",
-            ),
-        ]),
-        TOPIC_CONTROL => msg(&[
-            HDR,
-            ("uint32", "command", "1 start, 2 deadline (lockstep replay)"),
-            ("uint32", "reserved", "padding, zero"),
-            (
-                "uint8[24]",
-                "input",
-                "for a deadline: the input topic whose deadline is declared missed, NUL padded",
-            ),
-        ]),
-        _ => return None,
-    };
-    Some(text)
-}
-
-fn latency_msg() -> String {
-    msg(&[
-        ("uint64", "command_seq", "seq of the planner command"),
-        (
-            "uint64",
-            "estimate_seq",
-            "seq of the estimate it was planned from",
-        ),
-        (
-            "uint64",
-            "range_seq",
-            "seq of the newest range of that estimate",
-        ),
-        (
-            "uint64",
-            "e2e_ns",
-            "acquisition of that range -> publication of the command, ns",
-        ),
-        (
-            "uint64",
-            "acquisition_to_range_ns",
-            "acquisition of the range -> its publication on uwb/range, ns (0: unknown)",
-        ),
-        (
-            "uint64",
-            "range_to_estimate_ns",
-            "publication of the range -> publication of the estimate, ns (0: unknown)",
-        ),
-        (
-            "uint64",
-            "estimate_to_command_ns",
-            "publication of the estimate -> publication of the command, ns",
-        ),
-    ])
-}
-
-/// The full `ros2msg` schema text (definition and dependencies) of an exact topic.
-pub fn exact_schema_text(topic: &str) -> Option<String> {
-    let main = main_text(topic)?;
-    let header = header_msg();
-    let streams = stream_health_msg();
-    let mut deps = vec![(HEADER_TYPE, header.as_str())];
-    if topic == TOPIC_HEALTH {
-        deps.push((STREAM_HEALTH_TYPE, streams.as_str()));
-    }
-    Some(ros2::schema_text(&main, &deps))
-}
-
 /// Schema name and text of `sys/latency`.
 pub fn latency_schema() -> (&'static str, String) {
-    (LATENCY_SCHEMA, ros2::schema_text(&latency_msg(), &[]))
+    (LatencyRecord::SCHEMA, LatencyRecord::schema_text())
 }
 
 /// Add every channel of a uwbnav recording: the exact channels, the ROS mirrors and
@@ -537,12 +241,10 @@ pub fn add_channels(w: &mut RecordingWriter) -> Result<(), WriteError> {
             w.add_topic(topic, schema, &text)?;
         }
     }
-    let (name, text) = ros2::pose_with_covariance_stamped_schema();
-    w.add_topic(TOPIC_ROS_ESTIMATE, name, &text)?;
-    let (name, text) = ros2::twist_stamped_schema();
-    w.add_topic(TOPIC_ROS_COMMAND, name, &text)?;
-    let (name, text) = ros2::pose_stamped_schema();
-    w.add_topic(TOPIC_ROS_TRUTH, name, &text)?;
+    for (topic, schema) in MIRRORS {
+        let (name, text) = schema();
+        w.add_topic(topic, name, &text)?;
+    }
     let (name, text) = latency_schema();
     w.add_topic(TOPIC_LATENCY, name, &text)?;
     Ok(())
@@ -622,17 +324,9 @@ pub fn truth_mirror(t: &GroundTruth) -> ros2::PoseStamped {
     }
 }
 
-/// Write a sample on its exact channel and, for the estimate, the command and the truth, on
-/// its ROS mirror. Log time and publish time are the sample's `publish_mono_ns`.
-pub fn write_sample(w: &mut RecordingWriter, s: &AnySample) -> Result<(), WriteError> {
-    let t = s.header().publish_mono_ns;
-    let topic = s.topic();
-    let data = s.encode().map_err(|source| WriteError::Encode {
-        topic: topic.to_string(),
-        source,
-    })?;
-    w.write(topic, t, t, &data)?;
-    let mirror = match s {
+/// The ROS mirror of a sample, encoded: its topic and CDR (`None`: the sample has none).
+fn mirror(s: &AnySample) -> Result<Option<(&'static str, Vec<u8>)>, WriteError> {
+    Ok(match s {
         AnySample::Estimate(e) => Some((
             TOPIC_ROS_ESTIMATE,
             encode_for(TOPIC_ROS_ESTIMATE, &estimate_mirror(e))?,
@@ -646,8 +340,20 @@ pub fn write_sample(w: &mut RecordingWriter, s: &AnySample) -> Result<(), WriteE
             encode_for(TOPIC_ROS_TRUTH, &truth_mirror(g))?,
         )),
         _ => None,
-    };
-    if let Some((topic, data)) = mirror {
+    })
+}
+
+/// Write a sample on its exact channel and, for the estimate, the command and the truth, on
+/// its ROS mirror. Log time and publish time are the sample's `publish_mono_ns`.
+pub fn write_sample(w: &mut RecordingWriter, s: &AnySample) -> Result<(), WriteError> {
+    let t = s.header().publish_mono_ns;
+    let topic = s.topic();
+    let data = s.encode().map_err(|source| WriteError::Encode {
+        topic: topic.to_string(),
+        source,
+    })?;
+    w.write(topic, t, t, &data)?;
+    if let Some((topic, data)) = mirror(s)? {
         w.write(topic, t, t, &data)?;
     }
     Ok(())
@@ -698,18 +404,7 @@ pub fn decode(channel: &RecordedChannel, data: &[u8]) -> Result<Option<AnySample
         return Ok(None);
     };
     check_channel(channel, expected)?;
-    let s = match topic {
-        TOPIC_UWB_RANGE => AnySample::Range(cdr(topic, data)?),
-        TOPIC_WHEEL_ODOMETRY => AnySample::Odometry(cdr(topic, data)?),
-        TOPIC_POSE_ESTIMATE => AnySample::Estimate(cdr(topic, data)?),
-        TOPIC_PLANNER_COMMAND => AnySample::Command(cdr(topic, data)?),
-        TOPIC_GROUND_TRUTH => AnySample::Truth(cdr(topic, data)?),
-        TOPIC_HEALTH => AnySample::Health(cdr(topic, data)?),
-        TOPIC_PROGRESS => AnySample::Progress(cdr(topic, data)?),
-        TOPIC_CONTROL => AnySample::Control(cdr(topic, data)?),
-        _ => return Ok(None),
-    };
-    Ok(Some(s))
+    AnySample::from_cdr(topic, data)
 }
 
 /// Decode a `sys/latency` message (`Ok(None)` for every other channel).
@@ -724,349 +419,78 @@ pub fn decode_latency(
     cdr(TOPIC_LATENCY, data).map(Some)
 }
 
+/// What `decode` makes of every message of a recording whose channel it knows, in file order.
+fn decode_all<T>(
+    rec: &Recording,
+    decode: fn(&RecordedChannel, &[u8]) -> Result<Option<T>, DecodeError>,
+) -> Result<Vec<T>, DecodeError> {
+    let mut out = Vec::new();
+    for m in &rec.messages {
+        if let Some(channel) = rec.channels.get(m.channel) {
+            out.extend(decode(channel, &m.data)?);
+        }
+    }
+    Ok(out)
+}
+
 /// Every sample of the exact channels of a recording, ordered by `publish_mono_ns` (stable:
 /// equal stamps keep their file order).
 pub fn samples(rec: &Recording) -> Result<Vec<AnySample>, DecodeError> {
-    let mut out = Vec::new();
-    for m in &rec.messages {
-        let Some(channel) = rec.channels.get(m.channel) else {
-            continue;
-        };
-        if let Some(s) = decode(channel, &m.data)? {
-            out.push(s);
-        }
-    }
+    let mut out = decode_all(rec, decode)?;
     out.sort_by_key(|s| s.header().publish_mono_ns);
     Ok(out)
 }
 
 /// Every `sys/latency` record of a recording, in file order.
 pub fn latency_records(rec: &Recording) -> Result<Vec<LatencyRecord>, DecodeError> {
-    let mut out = Vec::new();
-    for m in &rec.messages {
-        let Some(channel) = rec.channels.get(m.channel) else {
-            continue;
-        };
-        if let Some(l) = decode_latency(channel, &m.data)? {
-            out.push(l);
-        }
-    }
-    Ok(out)
+    decode_all(rec, decode_latency)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
-    use uwbnav_types::samples::{MAX_STREAMS, NAME_LEN, StreamHealth};
+    use uwbnav_types::message::{FieldType, MessageDesc};
 
-    /// Builds samples from a stream of arbitrary words: every f64 from raw bits (NaNs with
-    /// payloads, infinities, subnormals, -0), every integer from the low bits.
-    struct Words<'a>(std::slice::Iter<'a, u64>);
-
-    impl Words<'_> {
-        fn u64(&mut self) -> u64 {
-            self.0.next().copied().unwrap_or(0x5555_5555_5555_5555)
-        }
-        fn i64(&mut self) -> i64 {
-            self.u64() as i64
-        }
-        fn f64(&mut self) -> f64 {
-            f64::from_bits(self.u64())
-        }
-        fn u32(&mut self) -> u32 {
-            self.u64() as u32
-        }
-        fn u8(&mut self) -> u8 {
-            self.u64() as u8
-        }
-        fn name(&mut self) -> [u8; NAME_LEN] {
-            std::array::from_fn(|_| self.u8())
-        }
-        fn f64s<const N: usize>(&mut self) -> [f64; N] {
-            std::array::from_fn(|_| self.f64())
-        }
-        fn header(&mut self) -> Header {
-            Header {
-                seq: self.u64(),
-                stamp_ns: self.i64(),
-                origin_mono_ns: self.u64(),
-                publish_mono_ns: self.u64(),
-                cause_seq: self.u64(),
-            }
-        }
-        fn stream(&mut self) -> StreamHealth {
-            StreamHealth {
-                name: self.name(),
-                received: self.u64(),
-                missed_deadlines: self.u64(),
-                rejected: self.u64(),
-                lost: self.u64(),
-            }
-        }
-        /// The sample of kind `k` (0..8, the order of [`EXACT_CHANNELS`]).
-        fn sample(&mut self, k: usize) -> AnySample {
-            match k {
-                0 => AnySample::Range(UwbRange {
-                    header: self.header(),
-                    anchor_id: self.u32(),
-                    quality: self.u32(),
-                    anchor: self.f64s(),
-                    range: self.f64(),
-                    variance: self.f64(),
-                    epoch_ns: self.i64(),
-                    epoch: self.u64(),
-                    slot: self.u32(),
-                    sweep_len: self.u32(),
-                }),
-                1 => AnySample::Odometry(WheelOdometry {
-                    header: self.header(),
-                    v: self.f64(),
-                    omega: self.f64(),
-                    dt: self.f64(),
-                }),
-                2 => AnySample::Estimate(PoseEstimate {
-                    header: self.header(),
-                    x: self.f64(),
-                    y: self.f64(),
-                    theta: self.f64(),
-                    cov: self.f64s(),
-                    oldest_origin_mono_ns: self.u64(),
-                    flags: self.u32(),
-                    ranges_used: self.u32(),
-                    ranges_rejected: self.u32(),
-                    epoch: self.u32(),
-                    trigger: self.u32(),
-                    reserved: self.u32(),
-                    last_range_seq: self.u64(),
-                    last_odometry_seq: self.u64(),
-                }),
-                3 => AnySample::Command(PlannerCommand {
-                    header: self.header(),
-                    v: self.f64(),
-                    omega: self.f64(),
-                    alpha: self.f64(),
-                    gamma: self.f64(),
-                    v_goal: self.f64(),
-                    v_tilde: self.f64(),
-                    grad: self.f64s(),
-                    step: self.u32(),
-                    status: self.u8(),
-                    hold_reason: self.u8(),
-                    trigger: self.u8(),
-                    reserved: self.u8(),
-                }),
-                4 => AnySample::Truth(GroundTruth {
-                    header: self.header(),
-                    x: self.f64(),
-                    y: self.f64(),
-                    theta: self.f64(),
-                    v: self.f64(),
-                    omega: self.f64(),
-                    dt: self.f64(),
-                }),
-                5 => AnySample::Health(Health {
-                    header: self.header(),
-                    process: self.name(),
-                    pid: self.u32(),
-                    n_streams: self.u32(),
-                    streams: std::array::from_fn::<_, MAX_STREAMS, _>(|_| self.stream()),
-                    cycle_overruns: self.u64(),
-                    cycles: self.u64(),
-                    state: self.u32(),
-                    reserved: self.u32(),
-                }),
-                6 => AnySample::Progress(Progress {
-                    header: self.header(),
-                    process: self.name(),
-                    input: self.name(),
-                    watermark: self.u64(),
-                    outputs: self.u64(),
-                }),
-                _ => AnySample::Control(Control {
-                    header: self.header(),
-                    command: self.u32(),
-                    reserved: self.u32(),
-                    input: self.name(),
-                }),
-            }
-        }
-    }
-
-    fn bits_header(h: &Header, out: &mut Vec<u64>) {
-        let Header {
-            seq,
-            stamp_ns,
-            origin_mono_ns,
-            publish_mono_ns,
-            cause_seq,
-        } = *h;
-        out.extend([
-            seq,
-            stamp_ns as u64,
-            origin_mono_ns,
-            publish_mono_ns,
-            cause_seq,
-        ]);
-    }
-
-    fn bytes(n: &[u8], out: &mut Vec<u64>) {
-        out.extend(n.iter().map(|&b| b as u64));
-    }
-
-    fn floats(v: &[f64], out: &mut Vec<u64>) {
-        out.extend(v.iter().map(|f| f.to_bits()));
-    }
-
-    /// Every field of a sample as raw bits, by exhaustive destructuring: a field added to a
-    /// sample and forgotten here does not compile.
-    fn bits(s: &AnySample) -> Vec<u64> {
-        let mut o = vec![s.topic().len() as u64];
-        match *s {
-            AnySample::Range(UwbRange {
-                header,
-                anchor_id,
-                quality,
-                anchor,
-                range,
-                variance,
-                epoch_ns,
-                epoch,
-                slot,
-                sweep_len,
-            }) => {
-                bits_header(&header, &mut o);
-                o.extend([anchor_id as u64, quality as u64]);
-                floats(&anchor, &mut o);
-                floats(&[range, variance], &mut o);
-                o.extend([epoch_ns as u64, epoch, slot as u64, sweep_len as u64]);
-            }
-            AnySample::Odometry(WheelOdometry {
-                header,
-                v,
-                omega,
-                dt,
-            }) => {
-                bits_header(&header, &mut o);
-                floats(&[v, omega, dt], &mut o);
-            }
-            AnySample::Estimate(PoseEstimate {
-                header,
-                x,
-                y,
-                theta,
-                cov,
-                oldest_origin_mono_ns,
-                flags,
-                ranges_used,
-                ranges_rejected,
-                epoch,
-                trigger,
-                reserved,
-                last_range_seq,
-                last_odometry_seq,
-            }) => {
-                bits_header(&header, &mut o);
-                floats(&[x, y, theta], &mut o);
-                floats(&cov, &mut o);
-                o.push(oldest_origin_mono_ns);
-                o.extend(
-                    [
-                        flags,
-                        ranges_used,
-                        ranges_rejected,
-                        epoch,
-                        trigger,
-                        reserved,
-                    ]
-                    .map(u64::from),
-                );
-                o.extend([last_range_seq, last_odometry_seq]);
-            }
-            AnySample::Command(PlannerCommand {
-                header,
-                v,
-                omega,
-                alpha,
-                gamma,
-                v_goal,
-                v_tilde,
-                grad,
-                step,
-                status,
-                hold_reason,
-                trigger,
-                reserved,
-            }) => {
-                bits_header(&header, &mut o);
-                floats(&[v, omega, alpha, gamma, v_goal, v_tilde], &mut o);
-                floats(&grad, &mut o);
-                o.push(step as u64);
-                bytes(&[status, hold_reason, trigger, reserved], &mut o);
-            }
-            AnySample::Truth(GroundTruth {
-                header,
-                x,
-                y,
-                theta,
-                v,
-                omega,
-                dt,
-            }) => {
-                bits_header(&header, &mut o);
-                floats(&[x, y, theta, v, omega, dt], &mut o);
-            }
-            AnySample::Health(Health {
-                header,
-                process,
-                pid,
-                n_streams,
-                streams,
-                cycle_overruns,
-                cycles,
-                state,
-                reserved,
-            }) => {
-                bits_header(&header, &mut o);
-                bytes(&process, &mut o);
-                o.extend([pid as u64, n_streams as u64]);
-                for StreamHealth {
-                    name,
-                    received,
-                    missed_deadlines,
-                    rejected,
-                    lost,
-                } in streams
-                {
-                    bytes(&name, &mut o);
-                    o.extend([received, missed_deadlines, rejected, lost]);
+    /// CDR of a message laid out as `m` in which every primitive takes the low bytes of the
+    /// next word (padding zero, as CDR writes it): every bit pattern of every field, NaNs with
+    /// payloads, infinities, subnormals and -0 included.
+    fn cdr_of(m: &MessageDesc, words: &mut dyn Iterator<Item = u64>) -> Vec<u8> {
+        fn put(t: &FieldType, words: &mut dyn Iterator<Item = u64>, out: &mut Vec<u8>) {
+            let n = match t {
+                FieldType::U8 => 1,
+                FieldType::U32 => 4,
+                FieldType::U64 | FieldType::I64 | FieldType::F64 => 8,
+                FieldType::Array(elem, len) => {
+                    (0..*len).for_each(|_| put(elem, words, out));
+                    return;
                 }
-                o.extend([cycle_overruns, cycles, state as u64, reserved as u64]);
-            }
-            AnySample::Progress(Progress {
-                header,
-                process,
-                input,
-                watermark,
-                outputs,
-            }) => {
-                bits_header(&header, &mut o);
-                bytes(&process, &mut o);
-                bytes(&input, &mut o);
-                o.extend([watermark, outputs]);
-            }
-            AnySample::Control(Control {
-                header,
-                command,
-                reserved,
-                input,
-            }) => {
-                bits_header(&header, &mut o);
-                o.extend([command as u64, reserved as u64]);
-                bytes(&input, &mut o);
-            }
+                FieldType::Message(m) => {
+                    m.fields.iter().for_each(|f| put(&f.ty, words, out));
+                    return;
+                }
+            };
+            out.resize(4 + (out.len() - 4).div_ceil(n) * n, 0);
+            let w = words.next().unwrap_or(0x5555_5555_5555_5555);
+            out.extend_from_slice(&w.to_le_bytes()[..n]);
         }
-        o
+        let mut out = vec![0, 1, 0, 0];
+        m.fields.iter().for_each(|f| put(&f.ty, words, &mut out));
+        out
+    }
+
+    /// The sample of kind `k` (0..8, the order of [`EXACT_CHANNELS`]) from `words`, with the
+    /// CDR it was decoded from.
+    fn sample_from(k: usize, words: &[u64]) -> (AnySample, Vec<u8>) {
+        let topic = EXACT_CHANNELS[k].0;
+        let data = cdr_of(exact_message(topic).unwrap(), &mut words.iter().copied());
+        let s = decode(&exact_channel(topic), &data).unwrap().unwrap();
+        (s, data)
+    }
+
+    /// The sample of kind `k` with every primitive `word`.
+    fn sample(k: usize, word: u64) -> AnySample {
+        sample_from(k, &[word; 200]).0
     }
 
     fn channel(topic: &str, schema: &str) -> RecordedChannel {
@@ -1085,18 +509,19 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(2000))]
-        /// IPC sample -> CDR -> IPC sample is the identity, bit for bit, for every sample type.
+        /// CDR -> IPC sample -> CDR is the identity, byte for byte, for every sample type and
+        /// every bit pattern of its fields: the layout the description gives is the one
+        /// serde writes, and no field is lost or changed on the way.
         #[test]
         fn every_sample_round_trips_bit_exactly(
             kind in 0usize..8,
             words in proptest::collection::vec(any::<u64>(), 200),
         ) {
-            let s = Words(words.iter()).sample(kind);
-            let data = s.encode().unwrap();
-            prop_assert_eq!(&data[..4], &[0u8, 1, 0, 0]);
-            let back = decode(&exact_channel(s.topic()), &data).unwrap().unwrap();
-            prop_assert_eq!(back.topic(), s.topic());
-            prop_assert_eq!(bits(&back), bits(&s));
+            let (s, data) = sample_from(kind, &words);
+            prop_assert_eq!(s.topic(), EXACT_CHANNELS[kind].0);
+            prop_assert_eq!(&s.encode().unwrap(), &data);
+            let back = decode(&exact_channel(s.topic()), &s.encode().unwrap()).unwrap().unwrap();
+            prop_assert_eq!(back.encode().unwrap(), data);
         }
 
         /// Any bytes on any exact channel: an error or a sample, never a panic.
@@ -1120,17 +545,14 @@ mod tests {
             })
             .collect();
         for k in 0..8 {
-            let s = Words(words.iter()).sample(k);
-            let back = decode(&exact_channel(s.topic()), &s.encode().unwrap())
-                .unwrap()
-                .unwrap();
-            assert_eq!(bits(&back), bits(&s), "{}", s.topic());
+            let (s, data) = sample_from(k, &words);
+            assert_eq!(s.encode().unwrap(), data, "{}", s.topic());
         }
     }
 
     #[test]
     fn a_wrong_schema_name_is_a_clear_error() {
-        let s = Words([1u64; 200].iter()).sample(2);
+        let s = sample(2, 1);
         let data = s.encode().unwrap();
         let e = decode(
             &channel("estimate/pose", "geometry_msgs/msg/PoseStamped"),
@@ -1154,7 +576,7 @@ mod tests {
 
     #[test]
     fn bad_cdr_is_an_error_naming_the_topic() {
-        let s = Words([3u64; 200].iter()).sample(5);
+        let s = sample(5, 3);
         let data = s.encode().unwrap();
         for bad in [&data[..data.len() / 2], &[0u8, 1, 0, 0, 7][..], &[][..]] {
             let e = decode(&exact_channel("sys/health"), bad).unwrap_err();
@@ -1177,48 +599,6 @@ mod tests {
         ] {
             assert!(decode(&channel(topic, schema), b"junk").unwrap().is_none());
         }
-    }
-
-    /// Field names of a type in serde's order, from the `fields` its Deserialize passes to
-    /// `deserialize_struct`.
-    fn serde_fields<'de, T: serde::Deserialize<'de>>() -> Vec<&'static str> {
-        struct Grab(std::rc::Rc<std::cell::RefCell<Vec<&'static str>>>);
-        #[derive(Debug)]
-        struct Stop;
-        impl std::fmt::Display for Stop {
-            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                f.write_str("stop")
-            }
-        }
-        impl std::error::Error for Stop {}
-        impl serde::de::Error for Stop {
-            fn custom<M: std::fmt::Display>(_: M) -> Self {
-                Stop
-            }
-        }
-        impl<'de> serde::Deserializer<'de> for Grab {
-            type Error = Stop;
-            fn deserialize_any<V: serde::de::Visitor<'de>>(self, _: V) -> Result<V::Value, Stop> {
-                Err(Stop)
-            }
-            fn deserialize_struct<V: serde::de::Visitor<'de>>(
-                self,
-                _: &'static str,
-                fields: &'static [&'static str],
-                _: V,
-            ) -> Result<V::Value, Stop> {
-                self.0.borrow_mut().extend_from_slice(fields);
-                Err(Stop)
-            }
-            serde::forward_to_deserialize_any! {
-                bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes
-                byte_buf option unit unit_struct newtype_struct seq tuple tuple_struct map
-                enum identifier ignored_any
-            }
-        }
-        let out = std::rc::Rc::new(std::cell::RefCell::new(Vec::new()));
-        let _ = T::deserialize(Grab(out.clone()));
-        out.take()
     }
 
     /// The definitions of a `ros2msg` schema text: name -> [(type, field)].
@@ -1268,23 +648,16 @@ mod tests {
     }
 
     #[test]
-    fn each_schema_lists_the_serde_fields_in_order_with_the_cdr_layout_serde_writes() {
-        let fields: [Vec<&str>; 8] = [
-            serde_fields::<UwbRange>(),
-            serde_fields::<WheelOdometry>(),
-            serde_fields::<PoseEstimate>(),
-            serde_fields::<PlannerCommand>(),
-            serde_fields::<GroundTruth>(),
-            serde_fields::<Health>(),
-            serde_fields::<Progress>(),
-            serde_fields::<Control>(),
-        ];
+    fn each_schema_lists_the_described_fields_with_the_cdr_layout_serde_writes() {
         for (k, (topic, schema)) in EXACT_CHANNELS.iter().enumerate() {
             assert_eq!(exact_schema_name(topic), Some(*schema));
+            let desc = exact_message(topic).unwrap();
+            assert_eq!(*schema, format!("uwbnav_msgs/msg/{}", desc.name));
             let text = exact_schema_text(topic).unwrap();
             let defs = definitions(&text);
             let names: Vec<&str> = defs[0].1.iter().map(|(_, n)| n.as_str()).collect();
-            assert_eq!(names, fields[k], "{topic}");
+            let described: Vec<&str> = desc.fields.iter().map(|f| f.name).collect();
+            assert_eq!(names, described, "{topic}");
             // every field has its comment line
             let comments = text
                 .split("====")
@@ -1298,17 +671,8 @@ mod tests {
                 .iter()
                 .find(|(n, _)| n == "uwbnav_msgs/Header")
                 .unwrap();
-            let hn: Vec<&str> = header.1.iter().map(|(_, n)| n.as_str()).collect();
-            assert_eq!(hn, serde_fields::<Header>());
-            if *topic == TOPIC_HEALTH {
-                let sh = defs
-                    .iter()
-                    .find(|(n, _)| n == "uwbnav_msgs/StreamHealth")
-                    .unwrap();
-                let sn: Vec<&str> = sh.1.iter().map(|(_, n)| n.as_str()).collect();
-                assert_eq!(sn, serde_fields::<StreamHealth>());
-            }
-            let s = Words([7u64; 200].iter()).sample(k);
+            assert_eq!(header.1.len(), Header::MESSAGE.fields.len());
+            let s = sample(k, 7);
             assert_eq!(s.topic(), *topic);
             let payload = s.encode().unwrap().len() - 4;
             assert_eq!(cdr_size(&defs, 0, 0), payload, "{topic}");
@@ -1316,10 +680,133 @@ mod tests {
         }
         let (_, text) = latency_schema();
         let defs = definitions(&text);
+        assert_eq!(defs.len(), 1);
         let names: Vec<&str> = defs[0].1.iter().map(|(_, n)| n.as_str()).collect();
-        assert_eq!(names, serde_fields::<LatencyRecord>());
+        assert_eq!(
+            names,
+            [
+                "command_seq",
+                "estimate_seq",
+                "range_seq",
+                "e2e_ns",
+                "acquisition_to_range_ns",
+                "range_to_estimate_ns",
+                "estimate_to_command_ns"
+            ]
+        );
         let payload = ros2::encode(&LatencyRecord::default()).unwrap().len() - 4;
         assert_eq!(cdr_size(&defs, 0, 0), payload);
+    }
+
+    uwbnav_types::message! {
+        /// A sample as a newcomer would add one.
+        #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+        struct Added {
+            /// Header.
+            #[msg("common header")]
+            header: Header,
+            /// Counters.
+            #[msg("some counters")]
+            counts: [u32; 2],
+            /// The new field.
+            #[msg("a field added last, m")]
+            added: f64,
+        }
+    }
+
+    /// The struct's field list is the schema's: a field added to a described struct is in its
+    /// schema text, with its type and comment, and in its CDR.
+    #[test]
+    fn a_field_added_to_a_described_struct_is_in_its_schema_and_its_cdr() {
+        let text = ros2::described_schema_text(&Added::MESSAGE);
+        let main = text.split("====").next().unwrap();
+        assert_eq!(
+            main,
+            "# common header\nuwbnav_msgs/Header header\n# some counters\nuint32[2] counts\n\
+             # a field added last, m\nfloat64 added\n"
+        );
+        assert!(text.contains("\nMSG: uwbnav_msgs/Header\n# per publisher"));
+        let a = Added {
+            header: Header::default(),
+            counts: [1, 2],
+            added: 0.5,
+        };
+        let data = ros2::encode(&a).unwrap();
+        assert_eq!(cdr_size(&definitions(&text), 0, 0), data.len() - 4);
+        assert_eq!(
+            data,
+            cdr_of(
+                &Added::MESSAGE,
+                &mut [0, 0, 0, 0, 0, 1, 2, 0.5f64.to_bits()].into_iter()
+            )
+        );
+    }
+
+    /// The committed recordings (made before the schemas were derived) carry, byte for byte,
+    /// the schema texts written today, and every message encodes back to its bytes: the
+    /// exact samples through their serde derive, `sys/latency` likewise, each mirror as the
+    /// mirror of its sample.
+    #[test]
+    fn the_committed_recordings_carry_these_schemas_and_encode_back_to_their_bytes() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../recordings");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+            .collect();
+        files.sort();
+        assert!(files.len() >= 3, "{files:?}");
+        let mut ours: Vec<(&str, &str, String)> = EXACT_CHANNELS
+            .iter()
+            .map(|&(t, n)| (t, n, exact_schema_text(t).unwrap()))
+            .collect();
+        for (t, schema) in MIRRORS {
+            let (n, text) = schema();
+            ours.push((t, n, text));
+        }
+        let (n, text) = latency_schema();
+        ours.push((TOPIC_LATENCY, n, text));
+        for f in &files {
+            let rec = crate::read_file(f).unwrap();
+            assert!(rec.damage.is_empty() && rec.truncation.is_none(), "{f:?}");
+            for ch in &rec.channels {
+                let (_, name, text) = ours.iter().find(|(t, ..)| *t == ch.topic).unwrap();
+                assert_eq!(ch.schema_name, *name, "{f:?} {}", ch.topic);
+                // as text, so that a difference reads as one
+                assert_eq!(
+                    std::str::from_utf8(&ch.schema),
+                    Ok(text.as_str()),
+                    "{f:?} {}",
+                    ch.topic
+                );
+            }
+            let (mut mirrors, mut rebuilt) = (Vec::new(), Vec::new());
+            let mut counts = [0usize; 3];
+            for m in &rec.messages {
+                let ch = &rec.channels[m.channel];
+                if let Some(s) = decode(ch, &m.data).unwrap() {
+                    assert_eq!(s.encode().unwrap(), m.data, "{f:?} {}", ch.topic);
+                    rebuilt.extend(mirror(&s).unwrap());
+                    counts[0] += 1;
+                } else if let Some(l) = decode_latency(ch, &m.data).unwrap() {
+                    assert_eq!(ros2::encode(&l).unwrap(), m.data, "{f:?}");
+                    counts[1] += 1;
+                } else {
+                    mirrors.push((ch.topic.as_str(), m.data.clone()));
+                    counts[2] += 1;
+                }
+            }
+            for (topic, _) in MIRRORS {
+                let of = |v: &[(&str, Vec<u8>)]| -> Vec<Vec<u8>> {
+                    v.iter()
+                        .filter(|(t, _)| *t == topic)
+                        .map(|(_, d)| d.clone())
+                        .collect()
+                };
+                assert_eq!(of(&mirrors), of(&rebuilt), "{f:?} {topic}");
+            }
+            assert!(counts.iter().all(|&c| c > 0), "{f:?}: {counts:?}");
+        }
     }
 
     fn tmp(name: &str) -> std::path::PathBuf {
@@ -1340,17 +827,8 @@ mod tests {
         let stamps = [50u64, 10, 30, 10, 40, 20, 60, 0];
         let mut written = Vec::new();
         for (k, &t) in stamps.iter().enumerate() {
-            let mut s = Words([k as u64 + 1; 200].iter()).sample(k);
-            match &mut s {
-                AnySample::Range(x) => x.header.publish_mono_ns = t,
-                AnySample::Odometry(x) => x.header.publish_mono_ns = t,
-                AnySample::Estimate(x) => x.header.publish_mono_ns = t,
-                AnySample::Command(x) => x.header.publish_mono_ns = t,
-                AnySample::Truth(x) => x.header.publish_mono_ns = t,
-                AnySample::Health(x) => x.header.publish_mono_ns = t,
-                AnySample::Progress(x) => x.header.publish_mono_ns = t,
-                AnySample::Control(x) => x.header.publish_mono_ns = t,
-            }
+            let mut s = sample(k, k as u64 + 1);
+            s.header_mut().publish_mono_ns = t;
             write_sample(&mut w, &s).unwrap();
             written.push(s);
         }
@@ -1382,7 +860,7 @@ mod tests {
         );
         for s in &written {
             let g = got.iter().find(|g| g.topic() == s.topic()).unwrap();
-            assert_eq!(bits(g), bits(s));
+            assert_eq!(g.encode().unwrap(), s.encode().unwrap());
         }
         assert_eq!(latency_records(&rec).unwrap(), vec![l]);
         // the mirrors carry the sample's content
@@ -1399,7 +877,7 @@ mod tests {
 
     #[test]
     fn the_estimate_mirror_places_gamma_at_x_y_yaw() {
-        let mut e = match Words([0u64; 200].iter()).sample(2) {
+        let mut e = match sample(2, 0) {
             AnySample::Estimate(e) => e,
             _ => unreachable!(),
         };
@@ -1416,7 +894,7 @@ mod tests {
         assert_eq!(c.iter().filter(|v| **v != 0.0).count(), 9);
         assert_eq!((m.header.stamp.sec, m.header.stamp.nanosec), (2, 1));
         assert!((m.pose.pose.orientation.yaw() - 0.5).abs() < 1e-15);
-        let mut c = match Words([0u64; 200].iter()).sample(3) {
+        let mut c = match sample(3, 0) {
             AnySample::Command(c) => c,
             _ => unreachable!(),
         };

@@ -41,23 +41,32 @@ pub const HOPS: [&str; 3] = [
 /// covers any stall of a consumer while keeping the memory bounded.
 pub const WINDOW: u64 = 4096;
 
-/// The latency of one command (recorded on `sys/latency`). Times in ns; 0 = unknown.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct LatencyRecord {
-    /// seq of the planner command.
-    pub command_seq: u64,
-    /// seq of the estimate it was planned from.
-    pub estimate_seq: u64,
-    /// seq of the newest range of that estimate.
-    pub range_seq: u64,
-    /// Acquisition of that range → publication of the command.
-    pub e2e_ns: u64,
-    /// Acquisition of the range → its publication on `uwb/range` (0: range not seen).
-    pub acquisition_to_range_ns: u64,
-    /// Publication of the range → publication of the estimate (0: range not seen).
-    pub range_to_estimate_ns: u64,
-    /// Publication of the estimate → publication of the command.
-    pub estimate_to_command_ns: u64,
+uwbnav_types::message! {
+    /// The latency of one command (recorded on `sys/latency`). Times in ns; 0 = unknown.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct LatencyRecord {
+        /// seq of the planner command.
+        #[msg("seq of the planner command")]
+        pub command_seq: u64,
+        /// seq of the estimate it was planned from.
+        #[msg("seq of the estimate it was planned from")]
+        pub estimate_seq: u64,
+        /// seq of the newest range of that estimate.
+        #[msg("seq of the newest range of that estimate")]
+        pub range_seq: u64,
+        /// Acquisition of that range → publication of the command.
+        #[msg("acquisition of that range -> publication of the command, ns")]
+        pub e2e_ns: u64,
+        /// Acquisition of the range → its publication on `uwb/range` (0: range not seen).
+        #[msg("acquisition of the range -> its publication on uwb/range, ns (0: unknown)")]
+        pub acquisition_to_range_ns: u64,
+        /// Publication of the range → publication of the estimate (0: range not seen).
+        #[msg("publication of the range -> publication of the estimate, ns (0: unknown)")]
+        pub range_to_estimate_ns: u64,
+        /// Publication of the estimate → publication of the command.
+        #[msg("publication of the estimate -> publication of the command, ns")]
+        pub estimate_to_command_ns: u64,
+    }
 }
 
 impl LatencyRecord {

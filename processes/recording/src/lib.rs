@@ -7,11 +7,13 @@
 //! up to the last flush when the robot lost power mid-write.
 //!
 //! - [`channels`]: the channels of a uwbnav recording: every IPC sample on its exact channel
-//!   (`uwbnav_msgs` schemas, bit-exact round trip), ROS mirrors for Foxglove, `sys/latency`.
+//!   (`uwbnav_msgs` schemas derived from the sample's definition, bit-exact round trip), ROS
+//!   mirrors for Foxglove, `sys/latency`.
 //! - [`latency`]: the one latency computation (tracker, records, percentiles) shared by the
 //!   launcher, the recorder and `uwbnav latency`.
-//! - [`ros2`]: CDR (through serde and the `cdr` crate) and the `ros2msg` definitions of the
-//!   standard messages we record (`geometry_msgs/...`, `std_msgs/Header`).
+//! - [`ros2`]: CDR (through serde and the `cdr` crate), the `ros2msg` definitions of the
+//!   standard messages we record (`geometry_msgs/...`, `std_msgs/Header`) and the text of
+//!   uwbnav's own from the field descriptions `uwbnav_types::message!` generates.
 //! - [`writer`]: MCAP, profile `ros2`, zstd chunks, a chunk closed and flushed at least once a
 //!   second so that a crash loses at most the open chunk; every chunk, the data section and
 //!   the summary carry their CRC.

@@ -4,8 +4,13 @@
 //! types it uses, each introduced by a line of 80 `=` and `MSG: package/Type`, as ROS 2's
 //! rosbag2 writes them; Foxglove and `mcap-ros2-support` decode messages with it.
 //! Messages are CDR little endian with the 4-byte encapsulation header `00 01 00 00`.
+//!
+//! uwbnav's own messages (`uwbnav_msgs`) are not written here: [`described_schema_text`]
+//! derives their text from the field description that `uwbnav_types::message!` generates
+//! with the struct, the same struct whose serde derive writes the CDR.
 
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
+use uwbnav_types::message::{FieldType, MessageDesc};
 
 /// Why a CDR payload could not be decoded.
 #[derive(Debug, thiserror::Error)]
@@ -39,6 +44,67 @@ pub fn schema_text(main: &str, deps: &[(&str, &str)]) -> String {
         s.push('\n');
     }
     s
+}
+
+/// Package of uwbnav's own messages.
+pub const UWBNAV_PACKAGE: &str = "uwbnav_msgs";
+
+/// The `ros2msg` type of a described field: the primitive's ROS name, `T[N]` for an array,
+/// `uwbnav_msgs/Name` for a nested message.
+fn ros2_type(t: &FieldType) -> String {
+    match t {
+        FieldType::U8 => "uint8".into(),
+        FieldType::U32 => "uint32".into(),
+        FieldType::U64 => "uint64".into(),
+        FieldType::I64 => "int64".into(),
+        FieldType::F64 => "float64".into(),
+        FieldType::Array(elem, n) => format!("{}[{n}]", ros2_type(elem)),
+        FieldType::Message(m) => format!("{UWBNAV_PACKAGE}/{}", m.name),
+    }
+}
+
+/// One definition: a `# comment` line and a `type name` line per field.
+fn definition(m: &MessageDesc) -> String {
+    let mut s = String::new();
+    for f in m.fields {
+        s.push_str("# ");
+        s.push_str(f.comment);
+        s.push('\n');
+        s.push_str(&ros2_type(&f.ty));
+        s.push(' ');
+        s.push_str(f.name);
+        s.push('\n');
+    }
+    s
+}
+
+/// The nested messages of `m`, each once, in the order a depth-first walk meets them.
+fn nested(m: &MessageDesc, out: &mut Vec<&'static MessageDesc>) {
+    for f in m.fields {
+        let mut t = &f.ty;
+        while let FieldType::Array(elem, _) = t {
+            t = elem;
+        }
+        if let FieldType::Message(n) = t
+            && !out.iter().any(|o| o.name == n.name)
+        {
+            out.push(n);
+            nested(n, out);
+        }
+    }
+}
+
+/// The full `ros2msg` schema text of a described message: its definition, then that of
+/// every message it nests.
+pub fn described_schema_text(m: &MessageDesc) -> String {
+    let mut deps = Vec::new();
+    nested(m, &mut deps);
+    let deps: Vec<(String, String)> = deps
+        .iter()
+        .map(|d| (format!("{UWBNAV_PACKAGE}/{}", d.name), definition(d)))
+        .collect();
+    let deps: Vec<(&str, &str)> = deps.iter().map(|(n, t)| (n.as_str(), t.as_str())).collect();
+    schema_text(&definition(m), &deps)
 }
 
 /// `builtin_interfaces/Time`.
