@@ -3,6 +3,11 @@
 //! Text needs a TrueType font; plotters' `ab_glyph` renderer takes one from memory, so no
 //! fontconfig is needed: the first of `$UWBNAV_FONT` and the usual DejaVu / Liberation paths
 //! is loaded (Debian: `apt-get install fonts-dejavu-core`, which `.ci/run` installs).
+//!
+//! Every chart is set up by one [`Frame`] (caption, margin, label areas, mesh, axis
+//! descriptions, label font) and closes with one [`legend`] style, and a figure of several
+//! panels lists what differs between them in a table drawn by [`each_panel`]: a figure says
+//! only what is its own, and the figures keep one look.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -14,6 +19,7 @@ use montecarlo::campaign::{Analysis, Campaign};
 use montecarlo::rows::Row;
 use nalgebra::Vector2;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 use uwbnav_types::{LaunchFile, Potential};
@@ -86,6 +92,164 @@ macro_rules! render {
 type Series = (String, Vec<(f64, f64)>, RGBColor, bool);
 
 type DResult<DB> = Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
+
+/// A chart of these figures: x and y in metres, seconds, conditions...
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// What the background of a chart shows.
+#[derive(Clone, Copy)]
+enum Grid<'a> {
+    /// The mesh both ways.
+    Lines,
+    /// No mesh (a heat map fills its area).
+    Blank,
+    /// Categories at the integers of x, named by these labels; the mesh across only.
+    Categories(&'a [String]),
+}
+
+/// The frame every chart of this module is drawn in: caption, margin, label areas, mesh,
+/// axis descriptions and label font. Built in one place so that the figures look alike and
+/// a change of style is made once; the constructors are the two looks the figures use, the
+/// setters the few departures from them.
+struct Frame<'a> {
+    title: &'a str,
+    title_px: u32,
+    margin: u32,
+    y_label_area: u32,
+    x_desc: Option<&'a str>,
+    y_desc: &'a str,
+    label_px: u32,
+    grid: Grid<'a>,
+}
+
+impl<'a> Frame<'a> {
+    /// A chart of quantities: caption 18 px, labels 13 px, the mesh both ways.
+    fn new(title: &'a str, x_desc: &'a str, y_desc: &'a str) -> Self {
+        Self {
+            title,
+            title_px: 18,
+            margin: 10,
+            y_label_area: 60,
+            x_desc: Some(x_desc),
+            y_desc,
+            label_px: 13,
+            grid: Grid::Lines,
+        }
+    }
+
+    /// A chart over named categories: caption 17 px, labels 12 px, no x description.
+    fn categories(title: &'a str, labels: &'a [String], y_desc: &'a str) -> Self {
+        Self {
+            title_px: 17,
+            x_desc: None,
+            label_px: 12,
+            grid: Grid::Categories(labels),
+            ..Self::new(title, "", y_desc)
+        }
+    }
+
+    fn margin(self, margin: u32) -> Self {
+        Self { margin, ..self }
+    }
+
+    fn y_label_area(self, y_label_area: u32) -> Self {
+        Self {
+            y_label_area,
+            ..self
+        }
+    }
+
+    fn x_desc(self, x_desc: &'a str) -> Self {
+        Self {
+            x_desc: Some(x_desc),
+            ..self
+        }
+    }
+
+    fn without_mesh(self) -> Self {
+        Self {
+            grid: Grid::Blank,
+            ..self
+        }
+    }
+
+    /// The chart on `area` over `x` × `y`, its mesh and axes drawn.
+    fn draw<'b, DB: DrawingBackend>(
+        &self,
+        area: &'b DrawingArea<DB, Shift>,
+        x: std::ops::Range<f64>,
+        y: std::ops::Range<f64>,
+    ) -> Result<Chart<'b, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+        let mut chart = ChartBuilder::on(area)
+            .caption(self.title, ("sans-serif", self.title_px))
+            .margin(self.margin)
+            .x_label_area_size(40)
+            .y_label_area_size(self.y_label_area)
+            .build_cartesian_2d(x, y)?;
+        let names = match self.grid {
+            Grid::Categories(labels) => labels,
+            _ => &[],
+        };
+        let category = |x: &f64| category_label(names, *x);
+        let mut mesh = chart.configure_mesh();
+        match self.grid {
+            Grid::Lines => {}
+            Grid::Blank => {
+                mesh.disable_mesh();
+            }
+            Grid::Categories(labels) => {
+                mesh.disable_x_mesh()
+                    .x_labels(labels.len().max(1))
+                    .x_label_formatter(&category);
+            }
+        }
+        if let Some(d) = self.x_desc {
+            mesh.x_desc(d);
+        }
+        mesh.y_desc(self.y_desc)
+            .label_style(("sans-serif", self.label_px))
+            .draw()?;
+        Ok(chart)
+    }
+}
+
+/// The legend of every chart: the series' labels in a white, nearly opaque box with a black
+/// border (at plotters' default place unless `at`).
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    at: Option<SeriesLabelPosition>,
+) -> DResult<DB> {
+    let mut labels = chart.configure_series_labels();
+    if let Some(at) = at {
+        labels.position(at);
+    }
+    labels
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+}
+
+/// The left and right halves of a figure.
+fn halves<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>) -> [DrawingArea<DB, Shift>; 2] {
+    let (a, b) = root.split_horizontally(root.dim_in_pixel().0 as i32 / 2);
+    [a, b]
+}
+
+/// Draw panel `k` of a figure with `draw(panel, k)`, each in turn, stopping at the first
+/// error.
+fn each_panel<DB: DrawingBackend, T>(
+    panels: &[DrawingArea<DB, Shift>],
+    mut draw: impl FnMut(
+        &DrawingArea<DB, Shift>,
+        usize,
+    ) -> Result<T, DrawingAreaErrorKind<DB::ErrorType>>,
+) -> DResult<DB> {
+    for (k, panel) in panels.iter().enumerate() {
+        draw(panel, k)?;
+    }
+    Ok(())
+}
 
 /// A perceptually ordered colour map (viridis, 5 stops, linear in between), `t` in [0, 1].
 fn colour(t: f64) -> RGBColor {
@@ -173,20 +337,12 @@ fn heatmap<DB: DrawingBackend>(
     let x1 = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max) + hx;
     let y0 = ys.iter().copied().fold(f64::INFINITY, f64::min) - hy;
     let y1 = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max) + hy;
-    let mut chart = ChartBuilder::on(&main)
-        .caption(title, ("sans-serif", 18))
+    let mut chart = Frame::new(title, xlabel, ylabel)
         .margin(8)
-        .x_label_area_size(40)
-        .y_label_area_size(55)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
+        .y_label_area(55)
+        .without_mesh()
+        .draw(&main, x0..x1, y0..y1)?;
     let plot_px = chart.plotting_area().dim_in_pixel();
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc(xlabel)
-        .y_desc(ylabel)
-        .label_style(("sans-serif", 13))
-        .draw()?;
     chart.draw_series(ys.iter().enumerate().flat_map(|(j, &y)| {
         xs.iter().enumerate().map(move |(i, &x)| {
             let v = z[j][i];
@@ -198,16 +354,14 @@ fn heatmap<DB: DrawingBackend>(
             Rectangle::new([(x - hx, y - hy), (x + hx, y + hy)], c.filled())
         })
     }))?;
-    for (x, y, label) in marks {
-        chart.draw_series(std::iter::once(Circle::new((*x, *y), 5, WHITE.filled())))?;
-        chart.draw_series(std::iter::once(Circle::new(
-            (*x, *y),
-            5,
-            BLACK.stroke_width(1),
-        )))?;
+    for &(x, y, label) in marks {
+        chart.draw_series([
+            Circle::new((x, y), 5, WHITE.filled()),
+            Circle::new((x, y), 5, BLACK.stroke_width(1)),
+        ])?;
         chart.draw_series(std::iter::once(Text::new(
             label.to_string(),
-            (*x, *y),
+            (x, y),
             ("sans-serif", 13).into_font().color(&WHITE),
         )))?;
     }
@@ -242,7 +396,7 @@ fn lines<DB: DrawingBackend>(
     xlabel: &str,
     ylabel: &str,
     series: &[Series],
-    legend: SeriesLabelPosition,
+    at: SeriesLabelPosition,
 ) -> DResult<DB> {
     let pts: Vec<(f64, f64)> = series
         .iter()
@@ -251,18 +405,7 @@ fn lines<DB: DrawingBackend>(
         .collect();
     let (x0, x1) = min_max(pts.iter().map(|p| p.0));
     let (_, y1) = min_max(pts.iter().map(|p| p.1));
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x0..x1, 0.0..y1 * 1.08)?;
-    chart
-        .configure_mesh()
-        .x_desc(xlabel)
-        .y_desc(ylabel)
-        .label_style(("sans-serif", 13))
-        .draw()?;
+    let mut chart = Frame::new(title, xlabel, ylabel).draw(area, x0..x1, 0.0..y1 * 1.08)?;
     // Solid series first, dashed ones over them, so that a dashed curve lying on a solid one
     // stays visible (its gaps show the solid colour); the dashed series' markers are rings
     // around the solid series' dots, so coinciding points show both.
@@ -296,14 +439,7 @@ fn lines<DB: DrawingBackend>(
             chart.draw_series(data.iter().map(|&p| Circle::new(p, 3, c.filled())))?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(legend)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()?;
-    Ok(())
+    legend(&mut chart, Some(at))
 }
 
 /// The largest difference of two curves relative to the largest |y| of either, when they have
@@ -377,48 +513,29 @@ fn boxes<DB: DrawingBackend>(
         .fold(0.1f64, f64::max);
     let n = items.len().max(1);
     let labels: Vec<String> = items.iter().map(|i| i.0.clone()).collect();
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 17))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(55)
-        .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..y1 * 1.1)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(n)
-        .x_label_formatter(&|x| category_label(&labels, *x))
+    let mut chart = Frame::categories(title, &labels, ylabel)
         .x_desc(xlabel)
-        .y_desc(ylabel)
-        .label_style(("sans-serif", 12))
-        .draw()?;
+        .y_label_area(55)
+        .draw(area, -0.5..(n as f64 - 0.5), 0.0..y1 * 1.1)?;
     let blue = RGBColor(31, 119, 180);
     for (k, (_, b, mean)) in items.iter().enumerate() {
         let x = k as f64;
         if !b.iter().all(|v| v.is_finite()) {
             continue;
         }
-        chart.draw_series(std::iter::once(Rectangle::new(
-            [(x - 0.3, b[2]), (x + 0.3, b[4])],
-            blue.mix(0.35).filled(),
-        )))?;
-        chart.draw_series(std::iter::once(Rectangle::new(
-            [(x - 0.3, b[2]), (x + 0.3, b[4])],
-            blue.stroke_width(1),
-        )))?;
-        chart.draw_series(std::iter::once(PathElement::new(
-            [(x - 0.3, b[3]), (x + 0.3, b[3])],
-            BLACK.stroke_width(2),
-        )))?;
-        for (a, c) in [(b[1], b[2]), (b[4], b[5])] {
-            chart.draw_series(std::iter::once(PathElement::new([(x, a), (x, c)], BLACK)))?;
-        }
-        for w in [b[1], b[5]] {
-            chart.draw_series(std::iter::once(PathElement::new(
-                [(x - 0.15, w), (x + 0.15, w)],
-                BLACK,
-            )))?;
-        }
+        // the box (filled, then outlined), the median, the whiskers and their caps
+        let quartiles = [(x - 0.3, b[2]), (x + 0.3, b[4])];
+        chart.draw_series([
+            Rectangle::new(quartiles, blue.mix(0.35).filled()),
+            Rectangle::new(quartiles, blue.stroke_width(1)),
+        ])?;
+        chart.draw_series([
+            PathElement::new([(x - 0.3, b[3]), (x + 0.3, b[3])], BLACK.stroke_width(2)),
+            PathElement::new([(x, b[1]), (x, b[2])], BLACK),
+            PathElement::new([(x, b[4]), (x, b[5])], BLACK),
+            PathElement::new([(x - 0.15, b[1]), (x + 0.15, b[1])], BLACK),
+            PathElement::new([(x - 0.15, b[5]), (x + 0.15, b[5])], BLACK),
+        ])?;
         if mean.is_finite() {
             chart.draw_series(std::iter::once(TriangleMarker::new(
                 (x, *mean),
@@ -461,20 +578,11 @@ fn bars<DB: DrawingBackend>(
         .filter(|v| v.is_finite())
         .fold(1e-6f64, f64::max);
     let n = groups.len().max(1);
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", 17))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..y1 * 1.15)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(n)
-        .x_label_formatter(&|x| category_label(groups, *x))
-        .y_desc(ylabel)
-        .label_style(("sans-serif", 12))
-        .draw()?;
+    let mut chart = Frame::categories(title, groups, ylabel).draw(
+        area,
+        -0.5..(n as f64 - 0.5),
+        0.0..y1 * 1.15,
+    )?;
     let w = 0.8 / series.len().max(1) as f64;
     for (s, (name, vals, c)) in series.iter().enumerate() {
         let c = *c;
@@ -491,13 +599,33 @@ fn bars<DB: DrawingBackend>(
             .label(name.clone())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], c.filled()));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()?;
-    Ok(())
+    legend(&mut chart, None)
+}
+
+/// One panel of bars: title, y description, series (name, one value per group, colour).
+type BarPanel<'a> = (&'a str, &'a str, Vec<(String, Vec<f64>, RGBColor)>);
+
+/// A figure of bar charts over the same groups, its panels side by side.
+fn bar_figure(stem: &Path, size: (u32, u32), groups: &[String], panels: &[BarPanel]) -> Result<()> {
+    render!(stem, size, |root| {
+        each_panel(&root.split_evenly((1, panels.len())), |area, k| {
+            let (title, ylabel, series) = &panels[k];
+            bars(area, title, ylabel, groups, series)
+        })
+    })
+}
+
+/// A figure of the position RMSE per group, two series: the first in the TM colour, the
+/// second in the GM colour.
+fn rmse_bars(
+    stem: &Path,
+    size: (u32, u32),
+    title: &str,
+    groups: &[String],
+    [(a, va), (b, vb)]: [(&str, Vec<f64>); 2],
+) -> Result<()> {
+    let series = vec![(a.into(), va, TM_COLOUR), (b.into(), vb, GM_COLOUR)];
+    bar_figure(stem, size, groups, &[(title, "RMSE xy [m]", series)])
 }
 
 fn num(s: &str) -> f64 {
@@ -554,31 +682,24 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
             // the paper's Fig. 5: TM dashed, GM solid
             let tm_name = "TM: trace minimisation, Tr N (eq. 16)";
             let gm_name = "GM: GDOP minimisation (eq. 25)";
+            let panels = [
+                (title_xy, "RMSE xy [m]", tm_xy, gm_xy),
+                (title_th, "RMSE θ [rad]", tm_th, gm_th),
+            ];
             let stem = out("fig5-tm-vs-gm");
             render!(&stem, (1200, 480), |root| {
-                let (a, b) = root.split_horizontally(600);
-                lines(
-                    &a,
-                    &title_xy,
-                    &xlabel,
-                    "RMSE xy [m]",
-                    &[
-                        (tm_name.into(), tm_xy.clone(), TM_COLOUR, true),
-                        (gm_name.into(), gm_xy.clone(), GM_COLOUR, false),
-                    ],
-                    // the RMSE grows with the noise: the upper left is empty
-                    SeriesLabelPosition::UpperLeft,
-                )
-                .and_then(|_| {
+                each_panel(&halves(&root), |area, k| {
+                    let (title, ylabel, tm, gm) = &panels[k];
                     lines(
-                        &b,
-                        &title_th,
+                        area,
+                        title,
                         &xlabel,
-                        "RMSE θ [rad]",
+                        ylabel,
                         &[
-                            (tm_name.into(), tm_th.clone(), TM_COLOUR, true),
-                            (gm_name.into(), gm_th.clone(), GM_COLOUR, false),
+                            (tm_name.into(), tm.clone(), TM_COLOUR, true),
+                            (gm_name.into(), gm.clone(), GM_COLOUR, false),
                         ],
+                        // the RMSE grows with the noise: the upper left is empty
                         SeriesLabelPosition::UpperLeft,
                     )
                 })
@@ -615,30 +736,20 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                     };
                     let mean = grid(|r| r.stats.final_error_mean);
                     let var = grid(|r| r.stats.final_error_var);
+                    let panels = [("mean final distance", mean, "m"), ("variance", var, "m²")];
                     let stem = out(&format!("alpha-exp-{layout}-target-{target}"));
                     render!(&stem, (1200, 520), |root| {
-                        let (a, b) = root.split_horizontally(600);
-                        heatmap(
-                            &a,
-                            &format!("{layout}, target {target}: mean final distance"),
-                            "φ",
-                            "τ",
-                            &phis,
-                            &taus,
-                            &mean,
-                            "m",
-                            &[],
-                        )
-                        .and_then(|_| {
+                        each_panel(&halves(&root), |area, k| {
+                            let (what, z, unit) = &panels[k];
                             heatmap(
-                                &b,
-                                &format!("{layout}, target {target}: variance"),
+                                area,
+                                &format!("{layout}, target {target}: {what}"),
                                 "φ",
                                 "τ",
                                 &phis,
                                 &taus,
-                                &var,
-                                "m²",
+                                z,
+                                unit,
                                 &[],
                             )
                         })
@@ -648,24 +759,28 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
         }
         Analysis::AlphaInfo => {
             let zetas = labels(c, "zeta");
+            // the row of a condition of this campaign's four axes
+            let at = |layout: &str, target: &str, noise: &str, zeta: &str| {
+                select(
+                    c,
+                    rows,
+                    &[
+                        ("layout", layout),
+                        ("target", target),
+                        ("noise", noise),
+                        ("zeta", zeta),
+                    ],
+                )
+                .first()
+                .copied()
+            };
             for layout in labels(c, "layout") {
                 for target in labels(c, "target") {
                     let items = |noise: &str| -> Vec<(String, [f64; 7], f64)> {
                         zetas
                             .iter()
                             .filter_map(|z| {
-                                select(
-                                    c,
-                                    rows,
-                                    &[
-                                        ("layout", &layout),
-                                        ("target", &target),
-                                        ("noise", noise),
-                                        ("zeta", z),
-                                    ],
-                                )
-                                .first()
-                                .map(|r| {
+                                at(&layout, &target, noise, z).map(|r| {
                                     (z.clone(), r.stats.final_error_box, r.stats.final_error_mean)
                                 })
                             })
@@ -673,21 +788,14 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                     };
                     let stem = out(&format!("alpha-info-box-{layout}-target-{target}"));
                     render!(&stem, (1200, 480), |root| {
-                        let (a, b) = root.split_horizontally(600);
-                        boxes(
-                            &a,
-                            &format!("Fig. 10: {layout}, target {target}, medium noise"),
-                            "ζ",
-                            "final distance to target [m]",
-                            &items("medium"),
-                        )
-                        .and_then(|_| {
+                        each_panel(&halves(&root), |area, k| {
+                            let noise = ["medium", "high"][k];
                             boxes(
-                                &b,
-                                &format!("Fig. 10: {layout}, target {target}, high noise"),
+                                area,
+                                &format!("Fig. 10: {layout}, target {target}, {noise} noise"),
                                 "ζ",
                                 "final distance to target [m]",
-                                &items("high"),
+                                &items(noise),
                             )
                         })
                     })?;
@@ -706,20 +814,7 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                     for target in labels(c, "target") {
                         let pts = zetas
                             .iter()
-                            .filter_map(|z| {
-                                select(
-                                    c,
-                                    rows,
-                                    &[
-                                        ("layout", &layout),
-                                        ("target", &target),
-                                        ("noise", noise),
-                                        ("zeta", z),
-                                    ],
-                                )
-                                .first()
-                                .map(|r| (num(z), f(r)))
-                            })
+                            .filter_map(|z| at(&layout, &target, noise, z).map(|r| (num(z), f(r))))
                             .collect();
                         s.push((
                             format!("{layout}, target {target}"),
@@ -732,44 +827,46 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                 }
                 s
             };
+            const POSITION_STD: &str = "worst sqrt(Tr Ξ) along path [m]";
+            const HEADING_STD: &str = "worst σθ along path [rad]";
+            let position: fn(&Row) -> f64 = |r| r.stats.max_std_xy;
+            let heading: fn(&Row) -> f64 = |r| r.stats.max_std_theta;
+            let panels = [
+                (
+                    "Fig. 11-a: position std, medium noise",
+                    "medium",
+                    POSITION_STD,
+                    position,
+                ),
+                (
+                    "Fig. 11-b: heading std, medium noise",
+                    "medium",
+                    HEADING_STD,
+                    heading,
+                ),
+                (
+                    "Fig. 11-c: position std, high noise",
+                    "high",
+                    POSITION_STD,
+                    position,
+                ),
+                (
+                    "Fig. 11-d: heading std, high noise",
+                    "high",
+                    HEADING_STD,
+                    heading,
+                ),
+            ];
             let stem = out("alpha-info-std");
             render!(&stem, (1200, 900), |root| {
-                let panels = root.split_evenly((2, 2));
-                lines(
-                    &panels[0],
-                    "Fig. 11-a: position std, medium noise",
-                    "ζ",
-                    "worst sqrt(Tr Ξ) along path [m]",
-                    &curves("medium", |r| r.stats.max_std_xy),
-                    SeriesLabelPosition::MiddleRight,
-                )
-                .and_then(|_| {
+                each_panel(&root.split_evenly((2, 2)), |area, k| {
+                    let (title, noise, ylabel, f) = panels[k];
                     lines(
-                        &panels[1],
-                        "Fig. 11-b: heading std, medium noise",
+                        area,
+                        title,
                         "ζ",
-                        "worst σθ along path [rad]",
-                        &curves("medium", |r| r.stats.max_std_theta),
-                        SeriesLabelPosition::MiddleRight,
-                    )
-                })
-                .and_then(|_| {
-                    lines(
-                        &panels[2],
-                        "Fig. 11-c: position std, high noise",
-                        "ζ",
-                        "worst sqrt(Tr Ξ) along path [m]",
-                        &curves("high", |r| r.stats.max_std_xy),
-                        SeriesLabelPosition::MiddleRight,
-                    )
-                })
-                .and_then(|_| {
-                    lines(
-                        &panels[3],
-                        "Fig. 11-d: heading std, high noise",
-                        "ζ",
-                        "worst σθ along path [rad]",
-                        &curves("high", |r| r.stats.max_std_theta),
+                        ylabel,
+                        &curves(noise, f),
                         SeriesLabelPosition::MiddleRight,
                     )
                 })
@@ -786,32 +883,25 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                 gc.push(x.map_or(f64::NAN, |x| x.cost));
                 ac.push(r.stats.path_cost);
             }
-            let stem = out("table1-optimality");
-            render!(&stem, (1200, 480), |root| {
-                let (a, b) = root.split_horizontally(600);
-                bars(
-                    &a,
-                    "Table I: worst-case position std",
-                    "max(σx, σy) [m]",
-                    &groups,
-                    &[
-                        ("graph optimum".into(), gx.clone(), GM_COLOUR),
-                        ("APF (mean of runs)".into(), ax.clone(), TM_COLOUR),
-                    ],
-                )
-                .and_then(|_| {
-                    bars(
-                        &b,
-                        "path cost ∫ Tr Ξ ds",
-                        "cost [m³]",
-                        &groups,
-                        &[
-                            ("graph optimum".into(), gc.clone(), GM_COLOUR),
-                            ("APF (mean of runs)".into(), ac.clone(), TM_COLOUR),
-                        ],
-                    )
-                })
-            })?;
+            let series = |graph: Vec<f64>, apf: Vec<f64>| {
+                vec![
+                    ("graph optimum".to_string(), graph, GM_COLOUR),
+                    ("APF (mean of runs)".to_string(), apf, TM_COLOUR),
+                ]
+            };
+            bar_figure(
+                &out("table1-optimality"),
+                (1200, 480),
+                &groups,
+                &[
+                    (
+                        "Table I: worst-case position std",
+                        "max(σx, σy) [m]",
+                        series(gx, ax),
+                    ),
+                    ("path cost ∫ Tr Ξ ds", "cost [m³]", series(gc, ac)),
+                ],
+            )?;
         }
         Analysis::Experiment => {
             let mut groups = Vec::new();
@@ -833,18 +923,9 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
                 }
             }
             let stem = out("table2-experiment");
-            render!(&stem, (1000, 480), |root| {
-                bars(
-                    &root,
-                    "Table II in simulation: position RMSE",
-                    "RMSE xy [m]",
-                    &groups,
-                    &[
-                        ("optimal (TM)".into(), o.clone(), TM_COLOUR),
-                        ("non-optimal (straight)".into(), n.clone(), GM_COLOUR),
-                    ],
-                )
-            })?;
+            let title = "Table II in simulation: position RMSE";
+            let series = [("optimal (TM)", o), ("non-optimal (straight)", n)];
+            rmse_bars(&stem, (1000, 480), title, &groups, series)?;
         }
         Analysis::TdmaAlignment => {
             let pairs = montecarlo::analysis::tdma_pairs(c, rows);
@@ -852,18 +933,17 @@ pub fn campaign_plots(c: &Campaign, rows: &[Row], dir: &Path) -> Result<Vec<Path
             let on: Vec<f64> = pairs.iter().map(|p| p.1).collect();
             let off: Vec<f64> = pairs.iter().map(|p| p.2).collect();
             let stem = out("tdma-alignment");
-            render!(&stem, (800, 480), |root| {
-                bars(
-                    &root,
-                    "TDMA sweep: position RMSE",
-                    "RMSE xy [m]",
-                    &groups,
-                    &[
-                        ("aligned to the epoch".into(), on.clone(), TM_COLOUR),
-                        ("stacked (paper's baseline)".into(), off.clone(), GM_COLOUR),
-                    ],
-                )
-            })?;
+            let series = [
+                ("aligned to the epoch", on),
+                ("stacked (paper's baseline)", off),
+            ];
+            rmse_bars(
+                &stem,
+                (800, 480),
+                "TDMA sweep: position RMSE",
+                &groups,
+                series,
+            )?;
         }
         Analysis::None => {
             let items: Vec<(String, [f64; 7], f64)> = rows
@@ -995,26 +1075,28 @@ fn field_size(lf: &LaunchFile) -> (u32, u32) {
     fit_size(x1 - x0, y1 - y0, FIELD_EXTRA)
 }
 
-/// What a potential is, for titles: the paper's names (Section III) and equations.
-fn potential_title(pot: Potential, kept: bool) -> &'static str {
+/// What a potential is, for titles (the paper's names, Section III, and equations), and the
+/// colour bar's label: the quantity and its unit. Tr N / σρ² is a sum of squared distances
+/// (m²); Tr N is that times σρ² (m⁴); GDOP and Tr Ξ / σρ² are ratios (1).
+fn potential_text(pot: Potential, kept: bool) -> (&'static str, &'static str) {
     match (pot, kept) {
-        (Potential::Tm, false) => "TM (trace minimisation: Tr N / σρ², eqs. 16-17)",
-        (Potential::Tm, true) => "TM (trace minimisation: Tr N, eq. 16, σρ² kept)",
-        (Potential::Gm, _) => "GM (GDOP minimisation: GDOP, eq. 25)",
-        (Potential::Trace, _) => "exact trace (Tr Ξ / σρ², eq. 9)",
-        (Potential::None, _) => "no potential",
-    }
-}
-
-/// The colour bar's label: the quantity and its unit. Tr N / σρ² is a sum of squared
-/// distances (m²); Tr N is that times σρ² (m⁴); GDOP and Tr Ξ / σρ² are ratios (1).
-fn potential_unit(pot: Potential, kept: bool) -> &'static str {
-    match (pot, kept) {
-        (Potential::Tm, false) => "Ṽ = Tr N / σρ²  [m²]",
-        (Potential::Tm, true) => "Ṽ = Tr N  [m⁴]",
-        (Potential::Gm, _) => "log10 GDOP  (dimensionless)",
-        (Potential::Trace, _) => "log10 Tr Ξ / σρ²  (dimensionless)",
-        (Potential::None, _) => "",
+        (Potential::Tm, false) => (
+            "TM (trace minimisation: Tr N / σρ², eqs. 16-17)",
+            "Ṽ = Tr N / σρ²  [m²]",
+        ),
+        (Potential::Tm, true) => (
+            "TM (trace minimisation: Tr N, eq. 16, σρ² kept)",
+            "Ṽ = Tr N  [m⁴]",
+        ),
+        (Potential::Gm, _) => (
+            "GM (GDOP minimisation: GDOP, eq. 25)",
+            "log10 GDOP  (dimensionless)",
+        ),
+        (Potential::Trace, _) => (
+            "exact trace (Tr Ξ / σρ², eq. 9)",
+            "log10 Tr Ξ / σρ²  (dimensionless)",
+        ),
+        (Potential::None, _) => ("no potential", ""),
     }
 }
 
@@ -1063,8 +1145,8 @@ pub fn field(lf: &LaunchFile, pot: Potential, stem: &Path) -> Result<()> {
     let marks: Vec<(f64, f64, &str)> = marks.iter().map(|(x, y, s)| (*x, *y, s.as_str())).collect();
     let kept =
         pot == Potential::Tm && lf.planner.tm_range_variance == uwbnav_types::TmRangeVariance::Kept;
-    let title = format!("Fig. 3: Ṽ of {}, {}", potential_title(pot, kept), lf.name);
-    let unit = potential_unit(pot, kept);
+    let (what, unit) = potential_text(pot, kept);
+    let title = format!("Fig. 3: Ṽ of {what}, {}", lf.name);
     render!(stem, size, |root| {
         heatmap(&root, &title, "x [m]", "y [m]", &xs, &ys, &z, unit, &marks)
     })
@@ -1186,18 +1268,10 @@ fn draw_trajectory<DB: DrawingBackend>(
     title: &str,
     (x0, x1, y0, y1): (f64, f64, f64, f64),
 ) -> DResult<DB> {
-    let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc("x [m]")
-        .y_desc("y [m]")
-        .label_style(("sans-serif", 13))
-        .draw()?;
+    let mut chart =
+        Frame::new(title, "x [m]", "y [m]")
+            .y_label_area(50)
+            .draw(root, x0..x1, y0..y1)?;
     let ok = |r: &&TrajRow| r.ex.abs() < 1e6 && r.cxx.is_finite() && r.cxx < 1e6;
     chart
         .draw_series(LineSeries::new(
@@ -1259,15 +1333,8 @@ fn draw_trajectory<DB: DrawingBackend>(
         )))?
         .label("start")
         .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.filled()));
-    chart
-        .configure_series_labels()
-        // anchors stand at corners: the middle of the bottom edge is the likelier empty spot
-        .position(SeriesLabelPosition::LowerMiddle)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()?;
-    Ok(())
+    // anchors stand at corners: the middle of the bottom edge is the likelier empty spot
+    legend(&mut chart, Some(SeriesLabelPosition::LowerMiddle))
 }
 
 #[cfg(test)]
@@ -1350,23 +1417,9 @@ mod tests {
             .collect();
         let mut buf = vec![0u8; (w * h * 3) as usize];
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        let title = format!(
-            "Fig. 3: Ṽ of {}, {}",
-            potential_title(Potential::Tm, false),
-            lf.name
-        );
-        let (pw, ph) = heatmap(
-            &root,
-            &title,
-            "x [m]",
-            "y [m]",
-            &xs,
-            &ys,
-            &z,
-            potential_unit(Potential::Tm, false),
-            &[],
-        )
-        .unwrap();
+        let (what, unit) = potential_text(Potential::Tm, false);
+        let title = format!("Fig. 3: Ṽ of {what}, {}", lf.name);
+        let (pw, ph) = heatmap(&root, &title, "x [m]", "y [m]", &xs, &ys, &z, unit, &[]).unwrap();
         let r = pw as f64 / ph as f64;
         assert!(
             (r / aspect - 1.0).abs() < 0.03,
