@@ -166,6 +166,19 @@ struct FlatStruct<'a> {
     out: &'a mut Vec<(String, Num)>,
 }
 
+/// What the serializer answers for the shapes samples never have (enums with data, maps).
+type Refused = Result<Impossible<(), FlatError>, FlatError>;
+
+/// The serializer's methods for the numeric leaves: each pushes its value as a [`Num`].
+macro_rules! leaves {
+    ($($num:ident as $wide:ty: $($method:ident($t:ty)),*;)*) => {$($(
+        #[allow(clippy::unnecessary_cast)]
+        fn $method(self, v: $t) -> Result<(), FlatError> {
+            self.push(Num::$num(v as $wide))
+        }
+    )*)*};
+}
+
 impl<'a> ser::Serializer for Flat<'a> {
     type Ok = ();
     type Error = FlatError;
@@ -177,41 +190,11 @@ impl<'a> ser::Serializer for Flat<'a> {
     type SerializeStruct = FlatStruct<'a>;
     type SerializeStructVariant = Impossible<(), FlatError>;
 
-    fn serialize_bool(self, v: bool) -> Result<(), FlatError> {
-        self.push(Num::U(v as u64))
-    }
-    fn serialize_i8(self, v: i8) -> Result<(), FlatError> {
-        self.push(Num::I(v as i64))
-    }
-    fn serialize_i16(self, v: i16) -> Result<(), FlatError> {
-        self.push(Num::I(v as i64))
-    }
-    fn serialize_i32(self, v: i32) -> Result<(), FlatError> {
-        self.push(Num::I(v as i64))
-    }
-    fn serialize_i64(self, v: i64) -> Result<(), FlatError> {
-        self.push(Num::I(v))
-    }
-    fn serialize_u8(self, v: u8) -> Result<(), FlatError> {
-        self.push(Num::U(v as u64))
-    }
-    fn serialize_u16(self, v: u16) -> Result<(), FlatError> {
-        self.push(Num::U(v as u64))
-    }
-    fn serialize_u32(self, v: u32) -> Result<(), FlatError> {
-        self.push(Num::U(v as u64))
-    }
-    fn serialize_u64(self, v: u64) -> Result<(), FlatError> {
-        self.push(Num::U(v))
-    }
-    fn serialize_f32(self, v: f32) -> Result<(), FlatError> {
-        self.push(Num::F(v as f64))
-    }
-    fn serialize_f64(self, v: f64) -> Result<(), FlatError> {
-        self.push(Num::F(v))
-    }
-    fn serialize_char(self, v: char) -> Result<(), FlatError> {
-        self.push(Num::U(v as u64))
+    leaves! {
+        U as u64: serialize_bool(bool), serialize_char(char),
+            serialize_u8(u8), serialize_u16(u16), serialize_u32(u32), serialize_u64(u64);
+        I as i64: serialize_i8(i8), serialize_i16(i16), serialize_i32(i32), serialize_i64(i64);
+        F as f64: serialize_f32(f32), serialize_f64(f64);
     }
     fn serialize_str(self, _: &str) -> Result<(), FlatError> {
         Err(self.unsupported("string"))
@@ -272,16 +255,10 @@ impl<'a> ser::Serializer for Flat<'a> {
     fn serialize_tuple_struct(self, _: &'static str, _: usize) -> Result<FlatSeq<'a>, FlatError> {
         self.serialize_seq(None)
     }
-    fn serialize_tuple_variant(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeTupleVariant, FlatError> {
+    fn serialize_tuple_variant(self, _: &str, _: u32, _: &str, _: usize) -> Refused {
         Err(self.unsupported("enum"))
     }
-    fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, FlatError> {
+    fn serialize_map(self, _: Option<usize>) -> Refused {
         Err(self.unsupported("map"))
     }
     fn serialize_struct(self, _: &'static str, _: usize) -> Result<FlatStruct<'a>, FlatError> {
@@ -290,13 +267,7 @@ impl<'a> ser::Serializer for Flat<'a> {
             out: self.out,
         })
     }
-    fn serialize_struct_variant(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeStructVariant, FlatError> {
+    fn serialize_struct_variant(self, _: &str, _: u32, _: &str, _: usize) -> Refused {
         Err(self.unsupported("enum"))
     }
 }
@@ -312,38 +283,28 @@ impl FlatSeq<'_> {
     }
 }
 
-impl ser::SerializeSeq for FlatSeq<'_> {
-    type Ok = ();
-    type Error = FlatError;
-    fn serialize_element<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), FlatError> {
-        self.element(value)
-    }
-    fn end(self) -> Result<(), FlatError> {
-        Ok(())
-    }
+/// Sequences, tuples and tuple structs are all `path[i]` element by element: one
+/// implementation for the three serde traits, which differ only in the method's name.
+macro_rules! flat_seq {
+    ($($trait_:ident::$method:ident),*) => {$(
+        impl ser::$trait_ for FlatSeq<'_> {
+            type Ok = ();
+            type Error = FlatError;
+            fn $method<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), FlatError> {
+                self.element(value)
+            }
+            fn end(self) -> Result<(), FlatError> {
+                Ok(())
+            }
+        }
+    )*};
 }
 
-impl ser::SerializeTuple for FlatSeq<'_> {
-    type Ok = ();
-    type Error = FlatError;
-    fn serialize_element<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), FlatError> {
-        self.element(value)
-    }
-    fn end(self) -> Result<(), FlatError> {
-        Ok(())
-    }
-}
-
-impl ser::SerializeTupleStruct for FlatSeq<'_> {
-    type Ok = ();
-    type Error = FlatError;
-    fn serialize_field<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), FlatError> {
-        self.element(value)
-    }
-    fn end(self) -> Result<(), FlatError> {
-        Ok(())
-    }
-}
+flat_seq!(
+    SerializeSeq::serialize_element,
+    SerializeTuple::serialize_element,
+    SerializeTupleStruct::serialize_field
+);
 
 impl ser::SerializeStruct for FlatStruct<'_> {
     type Ok = ();
@@ -371,22 +332,10 @@ impl ser::SerializeStruct for FlatStruct<'_> {
 /// Every compared leaf of a sample, in declaration order.
 fn flatten(s: &AnySample) -> Result<Vec<(String, Num)>> {
     let mut out = Vec::new();
-    fn root(out: &mut Vec<(String, Num)>) -> Flat<'_> {
-        Flat {
-            path: String::new(),
-            out,
-        }
-    }
-    match s {
-        AnySample::Range(v) => v.serialize(root(&mut out)),
-        AnySample::Odometry(v) => v.serialize(root(&mut out)),
-        AnySample::Estimate(v) => v.serialize(root(&mut out)),
-        AnySample::Command(v) => v.serialize(root(&mut out)),
-        AnySample::Truth(v) => v.serialize(root(&mut out)),
-        AnySample::Health(v) => v.serialize(root(&mut out)),
-        AnySample::Progress(v) => v.serialize(root(&mut out)),
-        AnySample::Control(v) => v.serialize(root(&mut out)),
-    }
+    s.serialize(Flat {
+        path: String::new(),
+        out: &mut out,
+    })
     .with_context(|| format!("cannot compare a {} sample", s.topic()))?;
     out.retain(|(p, _)| !IGNORED_FIELDS.contains(&p.as_str()));
     Ok(out)
@@ -438,6 +387,26 @@ pub struct TopicDiff {
     pub fields: Vec<FieldDiff>,
 }
 
+impl TopicDiff {
+    /// A topic with nothing in it that differs: what a comparison starts from.
+    fn identical(topic: &str) -> Self {
+        Self {
+            topic: topic.to_string(),
+            identical: true,
+            absent: false,
+            count_a: 0,
+            count_b: 0,
+            only_in_a: 0,
+            only_in_b: 0,
+            first_only_in_a: None,
+            first_only_in_b: None,
+            differing_messages: 0,
+            first_differing_seq: None,
+            fields: Vec::new(),
+        }
+    }
+}
+
 /// The whole comparison.
 #[derive(Debug, Clone, Serialize)]
 pub struct DiffReport {
@@ -471,18 +440,9 @@ fn compare_topic(topic: &str, a: &[AnySample], b: &[AnySample]) -> Result<TopicD
     let (ma, count_a) = by_seq(a, topic)?;
     let (mb, count_b) = by_seq(b, topic)?;
     let mut d = TopicDiff {
-        topic: topic.to_string(),
-        identical: true,
-        absent: false,
         count_a,
         count_b,
-        only_in_a: 0,
-        only_in_b: 0,
-        first_only_in_a: None,
-        first_only_in_b: None,
-        differing_messages: 0,
-        first_differing_seq: None,
-        fields: Vec::new(),
+        ..TopicDiff::identical(topic)
     };
     let mut fields: Vec<Option<FieldDiff>> = Vec::new();
     let mut seqs: Vec<u64> = ma.keys().chain(mb.keys()).copied().collect();
@@ -609,18 +569,8 @@ pub fn compare(
         match (ra.channel(t).is_some(), rb.channel(t).is_some()) {
             (true, true) => out.push(compare_topic(t, &sa, &sb)?),
             (false, false) if !explicit => out.push(TopicDiff {
-                topic: t.clone(),
-                identical: true,
                 absent: true,
-                count_a: 0,
-                count_b: 0,
-                only_in_a: 0,
-                only_in_b: 0,
-                first_only_in_a: None,
-                first_only_in_b: None,
-                differing_messages: 0,
-                first_differing_seq: None,
-                fields: Vec::new(),
+                ..TopicDiff::identical(t)
             }),
             (false, false) => bail!(
                 "topic {t} is in neither {} nor {}",

@@ -100,6 +100,17 @@ macro_rules! exact_channels {
             $($(#[doc = $doc])* $variant($ty),)*
         }
 
+        /// A sample serializes as the sample it holds (no tag: the channel says which), so
+        /// that code walking any sample's fields (the CDR encoder, `uwbnav diff`) needs no
+        /// match of its own.
+        impl Serialize for AnySample {
+            fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+                match self {
+                    $(AnySample::$variant(s) => s.serialize(serializer),)*
+                }
+            }
+        }
+
         $(impl Recorded for $ty {
             const TOPIC: &'static str = $topic;
             const SCHEMA: &'static str = concat!("uwbnav_msgs/msg/", stringify!($ty));
@@ -134,9 +145,7 @@ macro_rules! exact_channels {
 
             /// The sample encoded as CDR for its exact channel.
             pub fn encode(&self) -> Result<Vec<u8>, CdrError> {
-                match self {
-                    $(AnySample::$variant(s) => ros2::encode(s),)*
-                }
+                ros2::encode(self)
             }
 
             /// The sample of an exact topic from its CDR (`None` for any other topic).
