@@ -23,7 +23,7 @@ pub const MAX_ANCHORS: usize = 16;
 pub use config::{
     AlphaInfoCovariance, AlphaSchedule, AnchorConfig, BaseConfig, BaseProtocol, ConfigError,
     EncoderConfig, EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig, HeadingMode,
-    HilConfig, LaunchFile, MotorConfig, NoiseConfig, OdometryUse, PipelineConfig, PlannerConfig,
-    Potential, ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig,
-    TmRangeVariance, UnknownAnchors, UwbConfig, UwbSource, WakeStrategy,
+    HilConfig, LaunchFile, LiveConfig, MotorConfig, NoiseConfig, OdometryUse, PipelineConfig,
+    PlannerConfig, Potential, ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig,
+    TmRangeVariance, UnknownAnchors, UwbConfig, UwbSource, WakeStrategy, parse_live_address,
 };
