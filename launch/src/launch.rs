@@ -33,6 +33,13 @@
 //! devices; its truth scores the run and its safety score is the summary's `hil`. The
 //! launcher follows the emergency stops on the control topic (`estop` in the summary) and
 //! restarts a motor-driver or planner during one with `--estop-latched`.
+//!
+//! With `--live ADDR:PORT` (or the launch file's `[live] address`) the live-view process
+//! starts last and serves the run over the Foxglove WebSocket protocol. It is a viewer, not
+//! a part of the pipeline: it starts with the pipeline (an address it cannot listen on is
+//! refused before time starts), is never restarted, and when it dies during the run the
+//! launcher says so once (`live_error` in the summary) and the run goes on, its exit code
+//! unaffected. It is stopped with the pipeline, so the port closes when the launch ends.
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::IsTerminal;
@@ -136,6 +143,38 @@ pub struct Args {
     /// Do not record.
     #[arg(long)]
     pub no_record: bool,
+    /// Serve the run live over the Foxglove WebSocket protocol on ADDR:PORT (a port alone:
+    /// 127.0.0.1, this computer only; 0.0.0.0:PORT for every interface). In Foxglove: Open
+    /// connection → Foxglove WebSocket → ws://HOST:PORT. Overrides the launch file's
+    /// `[live] address`; off when neither names one. The live view is its own process: a
+    /// slow or absent viewer, or a live view that dies, never holds up the pipeline.
+    #[arg(long, value_name = "ADDR:PORT", value_parser = uwbnav_types::parse_live_address)]
+    pub live: Option<std::net::SocketAddr>,
+}
+
+/// The address of the live view: `--live`, else the launch file's `[live] address` (already
+/// validated with the file), else none.
+pub fn live_address(
+    flag: Option<std::net::SocketAddr>,
+    lf: &LaunchFile,
+) -> Result<Option<std::net::SocketAddr>> {
+    match (flag, &lf.live.address) {
+        (Some(a), _) => Ok(Some(a)),
+        (None, Some(a)) => uwbnav_types::parse_live_address(a)
+            .map(Some)
+            .map_err(|e| anyhow!("launch file key `live.address`: {e}")),
+        (None, None) => Ok(None),
+    }
+}
+
+/// The live view's process: a viewer of the run, never a part of it.
+pub const LIVE_VIEW: &str = "live-view";
+
+/// The live view ended during a run: say so once; the run goes on without it.
+pub(crate) fn live_view_ended(who: &str, how: &str) -> String {
+    let e = format!("the live view {how}");
+    eprintln!("uwbnav {who}: {e}; the pipeline goes on without it");
+    e
 }
 
 /// What the recorder recorded of one topic.
@@ -255,6 +294,12 @@ pub struct Summary {
     pub leftover_files: Vec<String>,
     /// The recording (none with `--no-record`).
     pub recording: Option<String>,
+    /// The live view's address (`--live`, `[live] address`), when there was one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<String>,
+    /// Why the live view stopped before the end of the run, when it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live_error: Option<String>,
     /// Its parts: the recording, then one more per restart of the recorder.
     pub recording_parts: Vec<String>,
     /// What the recorder recorded and lost, per topic.
@@ -315,6 +360,8 @@ pub fn main(args: Args) -> Result<ExitCode> {
         .processes
         .iter()
         .filter(|p| !(recording_failed && p.name == "recorder"))
+        // a viewer that died was reported; it is no part of the run
+        .filter(|p| p.name != LIVE_VIEW)
         .all(|p| p.exit_code == 0 && !p.killed);
     Ok(match summary.ended.as_str() {
         "goal" if clean && recording_failed => {
@@ -383,8 +430,10 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
             .with_context(|| format!("cannot create the directory of {}", p.display()))?;
     }
 
+    let live = live_address(args.live, &lf)?;
     let result = run(
         args,
+        live,
         &lf,
         &source,
         seed,
@@ -407,6 +456,7 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
 #[allow(clippy::too_many_arguments)]
 fn run(
     args: &Args,
+    live: Option<std::net::SocketAddr>,
     lf: &LaunchFile,
     source: &str,
     seed: u64,
@@ -493,6 +543,15 @@ fn run(
             args: common(&extra),
         });
     }
+    if let Some(addr) = live {
+        // last: it is no part of the pipeline (nor of the processes that start alone)
+        specs.push(Spec {
+            program: None,
+            role: LIVE_VIEW,
+            args: common(&["--listen".into(), addr.to_string()]),
+        });
+    }
+    let mut live_error: Option<String> = None;
     let n_procs = specs.len();
     let mut obs = Observed::default();
 
@@ -643,7 +702,12 @@ fn run(
                             RestartPolicy::OnFailure => code != 0,
                             RestartPolicy::Always => true,
                         };
-                        if p.role == "recorder"
+                        if p.role == LIVE_VIEW {
+                            // a viewer that dies never stops the robot, nor is it restarted
+                            // (a port another process took would fail again)
+                            p.retired = true;
+                            live_error.get_or_insert(live_view_ended("launch", &how));
+                        } else if p.role == "recorder"
                             && code == i32::from(uwbnav_node::EXIT_RECORDING_FAILED)
                         {
                             // its file failed and it said why: another one would fail too
@@ -844,6 +908,8 @@ fn run(
     summary.recording = parts.first().map(|p| p.display().to_string());
     summary.recording_parts = parts.iter().map(|p| p.display().to_string()).collect();
     summary.recording_error = recording_error;
+    summary.live = live.map(|a| a.to_string());
+    summary.live_error = live_error;
     if lf.hil.is_some() {
         summary.hil = Some(
             std::fs::read_to_string(&hil_report)
@@ -1170,6 +1236,8 @@ fn summarise(
         recorded: stats.as_ref().map(|s| s.topics.clone()).unwrap_or_default(),
         recorder_channel_full: stats.map_or(0, |s| s.channel_full),
         recording_error: None,
+        live: None,
+        live_error: None,
         latency_records: records,
     })
 }
@@ -1261,6 +1329,12 @@ fn print_summary(s: &Summary, source: &str) {
     }
     if let Some(e) = &s.recording_error {
         println!("  INCOMPLETE: {e}");
+    }
+    if let Some(a) = &s.live {
+        match &s.live_error {
+            Some(e) => println!("live view       ws://{a} (stopped early: {e})"),
+            None => println!("live view       ws://{a}"),
+        }
     }
     for p in &s.processes {
         println!(

@@ -91,6 +91,11 @@ pub struct Args {
     /// checks, the damaged ones dropped.
     #[arg(long)]
     pub allow_damaged: bool,
+    /// Serve the replay live over the Foxglove WebSocket protocol on ADDR:PORT (a port
+    /// alone: 127.0.0.1). Only this flag turns it on: the recorded launch file's `[live]`
+    /// key is the robot's, not this computer's.
+    #[arg(long, value_name = "ADDR:PORT", value_parser = uwbnav_types::parse_live_address)]
+    pub live: Option<std::net::SocketAddr>,
 }
 
 /// The summary of a replay.
@@ -130,6 +135,12 @@ pub struct Summary {
     /// Why the recording is incomplete (the writer's own error, or a recorder that failed),
     /// when it is: the replay went on without it.
     pub recording_error: Option<String>,
+    /// The live view's address (`--live`), when there was one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<String>,
+    /// Why the live view stopped before the end of the replay, when it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live_error: Option<String>,
     /// The processes.
     pub processes: Vec<ProcessReport>,
 }
@@ -251,6 +262,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         .processes
         .iter()
         .filter(|p| !(recording_failed && p.name == "recorder"))
+        .filter(|p| p.name != crate::launch::LIVE_VIEW)
         .all(|p| p.exit_code == 0 && !p.killed);
     Ok(if !clean {
         eprintln!("uwbnav replay: a process did not exit cleanly");
@@ -352,6 +364,14 @@ fn run(
         role: "replayer",
         args: rargs,
     });
+    if let Some(addr) = args.live {
+        specs.push(Spec {
+            program: None,
+            role: crate::launch::LIVE_VIEW,
+            args: node_args(&["--listen", &addr.to_string()]),
+        });
+    }
+    let mut live_error: Option<String> = None;
     eprintln!(
         "uwbnav replay: {} ({}), domain {domain}",
         args.file.display(),
@@ -449,7 +469,12 @@ fn run(
             if p.retired || !p.poll_exit()? || failure.is_some() {
                 continue;
             }
-            if p.role == "recorder" {
+            if p.role == crate::launch::LIVE_VIEW {
+                // a viewer never stops the replay
+                p.retired = true;
+                live_error
+                    .get_or_insert(crate::launch::live_view_ended("replay", &p.how_it_ended()));
+            } else if p.role == "recorder" {
                 // a recording never stops the replay: it goes on without it
                 p.retired = true;
                 let e = if p.exit == Some(i32::from(uwbnav_node::EXIT_RECORDING_FAILED)) {
@@ -540,6 +565,8 @@ fn run(
             .filter(|p| Path::new(p).exists()),
         recorded: stats.map(|s| s.topics).unwrap_or_default(),
         recording_error,
+        live: args.live.map(|a| a.to_string()),
+        live_error,
         processes: procs.iter().map(|p| p.report(0.0)).collect(),
     })
 }

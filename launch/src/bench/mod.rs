@@ -434,6 +434,7 @@ fn pipeline(file: &Path, lf: &LaunchFile, k: f64, cycles: u32) -> Result<Run> {
         summary_json: None,
         record: None,
         no_record: true,
+        live: None,
     };
     let (s, _) = crate::launch::execute(&args)?;
     if s.ended != "duration" {
