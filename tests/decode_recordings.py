@@ -10,6 +10,8 @@ checks known values against the launch file kept in the `uwbnav` metadata record
   message for message in the same order; every PoseEstimate covariance is symmetric;
 - `ros/planner/command` and `ros/sim/truth` mirror `planner/command` and `sim/truth`;
 - the first `sim/truth` (seq 0) is the launch file's `[start]` (when the file has one);
+- `/scene` (foxglove_msgs/msg/SceneUpdate), where present, has one update per estimate with
+  the launch file's anchors, and `/pose` (foxglove_msgs/msg/PoseInFrame) mirrors the estimate;
 - seq has no gaps on the single-publisher topics, and per process on `sys/health` and
   `sys/progress`.
 
@@ -153,6 +155,27 @@ def check_file(path):
             by.setdefault(name(d.process), []).append(d.header.seq)
         for proc, seqs in by.items():
             check_seqs(f"{topic} of {proc}", seqs)
+
+    # the scene for Foxglove's 3D panel (recordings made since the live view): one update per
+    # estimate, the anchors of the launch file in it, and /pose mirroring the estimate
+    scenes = get("/scene")
+    if scenes or "/pose" in topics:
+        check(len(scenes) == len(est), f"/scene has {len(scenes)} messages, estimate/pose {len(est)}")
+        for k, u in enumerate(scenes):
+            ents = {e.id: e for e in u.entities}
+            check(all(e.frame_id == "map" for e in u.entities), f"/scene #{k}: an entity not in `map`")
+            a = ents.get("anchors")
+            check(a is not None and len(a.spheres) == len(anchors), f"/scene #{k}: anchors missing")
+            for sp in a.spheres:
+                p = sp.pose.position
+                check(any(same(p.x, w[0]) and same(p.y, w[1]) for w in anchors.values()),
+                      f"/scene #{k}: an anchor sphere at ({p.x}, {p.y}) is not in the launch file")
+            check("estimate" in ents, f"/scene #{k}: no estimate entity")
+        poses = get("/pose")
+        check(len(poses) == len(est), f"/pose has {len(poses)} messages, estimate/pose {len(est)}")
+        for k, (e, m) in enumerate(zip(est, poses)):
+            p = m.pose.position
+            check(same(p.x, e.x) and same(p.y, e.y), f"/pose #{k} does not mirror estimate/pose seq {e.header.seq}")
 
     for lat in get("sys/latency"):
         check(lat.e2e_ns >= lat.estimate_to_command_ns,

@@ -202,12 +202,12 @@ fn run(cli: Cli) -> Result<()> {
         }))
         .start_blocking()
         .map_err(|e| anyhow!("cannot listen on {}: {e}", cli.listen))?;
-    tracing::info!(
+    say(&format!(
         "{ROLE}: serving the Foxglove WebSocket protocol on ws://{}:{} (Foxglove: Open \
          connection → Foxglove WebSocket)",
         cli.listen.ip(),
         server.port()
-    );
+    ));
     let (tx, rx) = sync_channel::<Out>(HANDOVER);
     let tag_height = lf.robot.tag_height;
     let server_thread = std::thread::Builder::new()
@@ -302,16 +302,23 @@ fn run(cli: Cli) -> Result<()> {
     let _ = server_thread.join();
     server.stop().wait_blocking();
     drops.inputs_lost = inputs.lost().into_iter().collect();
-    tracing::info!(
+    say(&format!(
         "{ROLE}: stopped serving; handed over {} messages, dropped {} (hand-over full {}, \
          inputs lost {:?})",
         drops.handed_over,
         drops.total(),
         drops.handover_dropped,
         drops.inputs_lost
-    );
+    ));
     health.finish(stamp, &[]);
     result
+}
+
+/// A line for the user on standard error (dropped when standard error is closed: a viewer
+/// must not die of a closed pipe).
+fn say(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{line}");
 }
 
 /// A planner command as JSON (the raw-message panel of the layout shows it).

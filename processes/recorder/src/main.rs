@@ -19,6 +19,11 @@
 //!   receive thread then waits for the writer: the iceoryx2 queues absorb the wait, and a
 //!   sample they could not hold would show as a seq gap, never silently).
 //!
+//! The writer thread also draws the scene (`uwbnav_recording::scene`): at each estimate it
+//! writes `/scene` (`foxglove_msgs/msg/SceneUpdate`) and `/pose`
+//! (`foxglove_msgs/msg/PoseInFrame`), so that the file opens in Foxglove's 3D panel with the
+//! anchors, the range circles, the estimate and its ellipses, the truth and the paths.
+//!
 //! The writer closes a chunk and flushes the file at least once a second, so a crash or a
 //! power cut loses at most the last second. A metadata record `uwbnav` holds the launch file,
 //! its anchors, the seed, the version and the source of the data. Every 50 ms, and whenever
@@ -46,10 +51,11 @@ use anyhow::{Context, Result, anyhow};
 use clap::Parser;
 use crossbeam::channel::{Receiver, Sender, TrySendError, bounded};
 use serde::Serialize;
-use uwbnav_node::{HealthReporter, Input, NodeArgs, Sample, Watermarks, exit_code, mono_ns};
-use uwbnav_recording::channels::{AnySample, add_channels, write_latency, write_sample};
+use uwbnav_node::{HealthReporter, Input, NodeArgs, Sample, Watermarks, exit_code};
+use uwbnav_recording::channels::{AnySample, add_channels, write_latency, write_sample_at};
 use uwbnav_recording::gaps::SeqGaps;
 use uwbnav_recording::latency::{LatencyRecord, LatencyTracker};
+use uwbnav_recording::scene::SceneWriter;
 use uwbnav_recording::{RecordingWriter, WriteError};
 use uwbnav_types::samples::*;
 
@@ -102,8 +108,21 @@ struct Cli {
 /// sample; the channel's slots are the size of the largest sample).
 #[allow(clippy::large_enum_variant)]
 enum Msg {
-    Sample(AnySample),
+    /// A sample and the wall clock when it was received (its log time).
+    Sample(AnySample, u64),
+    /// A latency record and its log time (its command's receipt).
     Latency(LatencyRecord, u64),
+}
+
+/// CLOCK_REALTIME now, ns since the Unix epoch: the log time of what the recorder received
+/// (as rosbag2 stamps its messages), so that Foxglove's timeline shows the day of the run.
+/// The samples' own CLOCK_MONOTONIC and pipeline times stay in their headers (and the
+/// publish time of every message is the sample's `publish_mono_ns`); everything that orders
+/// or measures a recording reads those, never the log time.
+fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
 /// The recorder's account, as `uwbnav launch` reads it.
@@ -205,6 +224,8 @@ impl ReceiveSide {
     /// Poll every topic and hand what arrived to the writer.
     fn receive(&mut self) -> Result<()> {
         self.inputs.poll(&mut self.batch)?;
+        // one receipt time per batch: its samples arrived between two polls
+        let received = wall_ns();
         for s in self.batch.drain(..) {
             self.gaps.observe(&s);
             if let AnySample::Truth(t) = &s {
@@ -217,11 +238,10 @@ impl ReceiveSide {
             if let Some(tx) = &self.tx {
                 let mut ok = true;
                 if let Some(l) = latency {
-                    let t = s.header().publish_mono_ns;
-                    ok = hand_over(tx, Msg::Latency(l, t), &mut self.channel_full);
+                    ok = hand_over(tx, Msg::Latency(l, received), &mut self.channel_full);
                 }
                 let stamp = s.header().stamp_ns;
-                ok = ok && hand_over(tx, Msg::Sample(s), &mut self.channel_full);
+                ok = ok && hand_over(tx, Msg::Sample(s, received), &mut self.channel_full);
                 if ok {
                     self.handed = self.handed.max(stamp);
                 } else {
@@ -273,20 +293,22 @@ type Written = (
 );
 
 /// The writer thread: write, flush every second, until the channel closes or a write fails.
-fn write_loop(mut w: RecordingWriter, rx: Receiver<Msg>) -> Written {
+fn write_loop(mut w: RecordingWriter, rx: Receiver<Msg>, mut scene: SceneWriter) -> Written {
     let mut per_topic: HashMap<&'static str, u64> = HashMap::new();
     let r = (|| -> Result<(), WriteError> {
         loop {
             match rx.recv_timeout(Duration::from_millis(100)) {
-                Ok(Msg::Sample(s)) => {
-                    write_sample(&mut w, &s)?;
+                Ok(Msg::Sample(s, log)) => {
+                    write_sample_at(&mut w, &s, log)?;
+                    scene.observe(&mut w, &s, log)?;
                     *per_topic.entry(s.topic()).or_default() += 1;
                 }
-                Ok(Msg::Latency(l, t)) => write_latency(&mut w, &l, t)?,
+                Ok(Msg::Latency(l, log)) => write_latency(&mut w, &l, log)?,
                 Err(crossbeam::channel::RecvTimeoutError::Timeout) => {}
                 Err(crossbeam::channel::RecvTimeoutError::Disconnected) => return Ok(()),
             }
-            w.flush_if_due(mono_ns())?;
+            // the clock of the log times
+            w.flush_if_due(wall_ns())?;
         }
     })();
     (r.map(|()| w), per_topic)
@@ -297,6 +319,7 @@ fn open_writer(cli: &Cli, lf: &uwbnav_types::LaunchFile) -> Result<RecordingWrit
     let library = format!("uwbnav-recorder {}", env!("CARGO_PKG_VERSION"));
     let mut writer = RecordingWriter::create(&cli.output, &library)?;
     add_channels(&mut writer)?;
+    uwbnav_recording::scene::add_channels(&mut writer)?;
     writer.write_metadata("uwbnav", metadata(cli, lf)?)?;
     writer.flush()?;
     Ok(writer)
@@ -354,9 +377,10 @@ fn run(cli: Cli) -> Result<bool> {
     let (tx, handle) = match open_writer(&cli, &lf) {
         Ok(writer) => {
             let (tx, rx) = bounded::<Msg>(CHANNEL);
+            let scene = SceneWriter::new(&lf);
             let handle = std::thread::Builder::new()
                 .name("recorder-writer".into())
-                .spawn(move || write_loop(writer, rx))
+                .spawn(move || write_loop(writer, rx, scene))
                 .context("cannot start the writer thread")?;
             (Some(tx), Some(handle))
         }

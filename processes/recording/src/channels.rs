@@ -625,13 +625,23 @@ pub fn truth_mirror(t: &GroundTruth) -> ros2::PoseStamped {
 /// Write a sample on its exact channel and, for the estimate, the command and the truth, on
 /// its ROS mirror. Log time and publish time are the sample's `publish_mono_ns`.
 pub fn write_sample(w: &mut RecordingWriter, s: &AnySample) -> Result<(), WriteError> {
-    let t = s.header().publish_mono_ns;
+    write_sample_at(w, s, s.header().publish_mono_ns)
+}
+
+/// [`write_sample`] with the log time `log_time_ns` (the recorder's: the wall clock at
+/// receipt); the publish time stays the sample's `publish_mono_ns`.
+pub fn write_sample_at(
+    w: &mut RecordingWriter,
+    s: &AnySample,
+    log_time_ns: u64,
+) -> Result<(), WriteError> {
+    let (t, log) = (s.header().publish_mono_ns, log_time_ns);
     let topic = s.topic();
     let data = s.encode().map_err(|source| WriteError::Encode {
         topic: topic.to_string(),
         source,
     })?;
-    w.write(topic, t, t, &data)?;
+    w.write(topic, log, t, &data)?;
     let mirror = match s {
         AnySample::Estimate(e) => Some((
             TOPIC_ROS_ESTIMATE,
@@ -648,7 +658,7 @@ pub fn write_sample(w: &mut RecordingWriter, s: &AnySample) -> Result<(), WriteE
         _ => None,
     };
     if let Some((topic, data)) = mirror {
-        w.write(topic, t, t, &data)?;
+        w.write(topic, log, t, &data)?;
     }
     Ok(())
 }

@@ -26,6 +26,7 @@ pub mod gaps;
 pub mod latency;
 pub mod reader;
 pub mod ros2;
+pub mod scene;
 mod verify;
 pub mod writer;
 

@@ -211,25 +211,36 @@ pub fn circle_points(cx: f64, cy: f64, z: f64, r: f64, n: usize) -> Vec<[f64; 3]
 pub struct BoundedPath {
     points: VecDeque<[f64; 2]>,
     cap: usize,
+    step: f64,
 }
 
 impl BoundedPath {
-    /// An empty path of at most `cap` points (at least 2).
+    /// An empty path of at most `cap` points (at least 2), a point every [`PATH_STEP`].
     pub fn new(cap: usize) -> Self {
+        Self::with_step(cap, PATH_STEP)
+    }
+
+    /// An empty path of at most `cap` points (at least 2), a point every `step` m.
+    pub fn with_step(cap: usize, step: f64) -> Self {
         Self {
             points: VecDeque::new(),
             cap: cap.max(2),
+            step: if step.is_finite() {
+                step.max(0.0)
+            } else {
+                PATH_STEP
+            },
         }
     }
 
-    /// Add a position (kept when it moved [`PATH_STEP`] from the last one; non-finite ones
-    /// are not drawn).
+    /// Add a position (kept when it moved the path's step from the last one; non-finite
+    /// ones are not drawn).
     pub fn push(&mut self, x: f64, y: f64) {
         if !(x.is_finite() && y.is_finite()) {
             return;
         }
         if let Some(last) = self.points.back()
-            && (last[0] - x).hypot(last[1] - y) < PATH_STEP
+            && (last[0] - x).hypot(last[1] - y) < self.step
         {
             return;
         }
@@ -304,6 +315,12 @@ pub struct SceneModel {
 impl SceneModel {
     /// The scene of a launch file, paths of at most `path_len` points.
     pub fn new(lf: &LaunchFile, path_len: usize) -> Self {
+        Self::with_path_step(lf, path_len, PATH_STEP)
+    }
+
+    /// The scene of a launch file, paths of at most `path_len` points a `step` m apart (a
+    /// recording keeps a coarser path than the live view: it writes the scene many times).
+    pub fn with_path_step(lf: &LaunchFile, path_len: usize, step: f64) -> Self {
         Self {
             anchors: lf.anchors.iter().map(|a| (a.id, [a.x, a.y, a.z])).collect(),
             goal: [lf.goal.x, lf.goal.y],
@@ -313,8 +330,8 @@ impl SceneModel {
             last_sweep: Vec::new(),
             estimate: None,
             truth: None,
-            est_path: BoundedPath::new(path_len),
-            truth_path: BoundedPath::new(path_len),
+            est_path: BoundedPath::with_step(path_len, step),
+            truth_path: BoundedPath::with_step(path_len, step),
         }
     }
 
