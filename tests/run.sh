@@ -9,17 +9,29 @@ cd "$(dirname "$0")/.."
 bash tests/setup.sh
 cargo build --release --workspace --bins
 t=$(mktemp -d)
-trap 'rm -rf "$t"' EXIT
-# every test, then one closing line for the whole run (cargo prints one per test binary)
+# one closing line for the whole run, whatever stops it: the cargo tests, then the Python
+# readers' check as one more test (cargo prints a line per test binary)
+passed=0 failed=0 ignored=0
+close() {
+  rc=$?
+  [ "$rc" -ne 0 ] && [ "$failed" -eq 0 ] && failed=1
+  echo "== tests/run.sh: $passed passed, $failed failed ($ignored ignored)"
+  rm -rf "$t"
+  exit "$rc"
+}
+trap close EXIT
 status=0
 cargo test --release --workspace 2>&1 | tee "$t/cargo-test.log" || status=$?
 count() { grep -E '^test result:' "$t/cargo-test.log" | grep -oE "[0-9]+ $1" | awk '{s += $1} END {print s + 0}'; }
-echo "== cargo test: $(count passed) passed, $(count failed) failed, $(count ignored) ignored"
+passed=$(count passed) failed=$(count failed) ignored=$(count ignored)
+echo "== cargo test: $passed passed, $failed failed, $ignored ignored"
 [ "$status" -eq 0 ] || exit "$status"
 echo "== the Python mcap readers decode every recording (tests/check_recordings.sh)"
+failed=1 # until it has passed
 ./target/release/uwbnav launch --time-scale 10 --domain "checkfresh$$" --record "$t/fresh.mcap" >"$t/launch.out" 2>&1 \
   || { cat "$t/launch.out"; exit 1; }
 cargo run --release -q -p uwbnav-system-tests --example synthetic_recording -- "$t/synthetic.mcap"
 tuc=../shared/datasets/tuc-indoor-uwb
 ./target/release/uwbnav import --format tuc --input "$tuc/Indoor_UWB_Input.txt" --truth "$tuc/Indoor_UWB_GT.txt" -o "$t/tuc.mcap" >/dev/null
 bash tests/check_recordings.sh recordings/*.mcap "$t/fresh.mcap" "$t/synthetic.mcap" "$t/tuc.mcap"
+failed=0 passed=$((passed + 1))
