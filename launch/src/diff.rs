@@ -60,14 +60,7 @@ pub struct Args {
     pub allow_damaged: bool,
 }
 
-/// What [`compare`] accepts besides complete, intact recordings.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Accept {
-    /// A truncated recording: what is readable before it stops.
-    pub truncated: bool,
-    /// A damaged (or truncated) recording: every record that checks.
-    pub damaged: bool,
-}
+pub use crate::damage::Accept;
 
 /// The topics compared by default.
 pub const DEFAULT_TOPICS: [&str; 5] = [
@@ -508,28 +501,7 @@ fn compare_topic(topic: &str, a: &[AnySample], b: &[AnySample]) -> Result<TopicD
 
 fn load(path: &Path, accept: Accept) -> Result<(Recording, Vec<AnySample>)> {
     let rec = read_file(path)?;
-    if let Some(d) = rec.damage_summary()
-        && !accept.damaged
-    {
-        bail!(
-            "{} is damaged ({d}): compare intact recordings (`uwbnav recover` rebuilds one \
-             from it), or pass --allow-damaged to compare every record that checks",
-            path.display()
-        );
-    }
-    if let Some(t) = &rec.truncation
-        && !(accept.truncated || accept.damaged)
-    {
-        bail!(
-            "{} is truncated at byte {} of {} ({}): compare complete recordings (`uwbnav \
-             recover` rebuilds one from it), or pass --allow-truncated to compare what is \
-             readable",
-            path.display(),
-            t.offset,
-            t.file_len,
-            t.reason
-        );
-    }
+    crate::damage::check(&rec, path, "diff", ("compare", "comparing"), accept)?;
     let s = samples(&rec).with_context(|| format!("cannot decode {}", path.display()))?;
     Ok((rec, s))
 }

@@ -71,28 +71,17 @@ pub fn main(args: Args) -> Result<ExitCode> {
         );
     }
     let rec = uwbnav_recording::read_file(&args.file)?;
-    if let Some(d) = rec.damage_summary() {
-        if !args.allow_damaged {
-            bail!(
-                "{} is damaged ({d}): `uwbnav recover` rebuilds an intact file from it, or \
-                 pass --allow-damaged to evaluate every record that checks",
-                args.file.display()
-            );
-        }
-        eprintln!(
-            "uwbnav evaluate: {} is damaged ({d}): evaluating every record that checks",
-            args.file.display()
-        );
-    }
-    if let Some(t) = &rec.truncation {
-        eprintln!(
-            "uwbnav evaluate: {} is truncated at byte {} ({}): evaluating its {} complete chunks",
-            args.file.display(),
-            t.offset,
-            t.reason,
-            rec.chunks
-        );
-    }
+    let accept = crate::damage::Accept {
+        truncated: true,
+        damaged: args.allow_damaged,
+    };
+    crate::damage::check(
+        &rec,
+        &args.file,
+        "evaluate",
+        ("evaluate", "evaluating"),
+        accept,
+    )?;
     let text = rec
         .metadata("uwbnav")
         .and_then(|m| m.get("launch_file"))

@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use serde::Serialize;
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_recording::latency::{HOPS, histogram_ascii};
@@ -94,28 +94,12 @@ fn line(p: &Percentiles) -> String {
 /// Run the command.
 pub fn main(args: Args) -> Result<ExitCode> {
     let rec = read_file(&args.file)?;
-    if let Some(d) = rec.damage_summary() {
-        if !args.allow_damaged {
-            bail!(
-                "{} is damaged ({d}): `uwbnav recover` rebuilds an intact file from it, or \
-                 pass --allow-damaged for the figures of every record that checks",
-                args.file.display()
-            );
-        }
-        eprintln!(
-            "uwbnav: note: {} is damaged ({d}): figures from every record that checks",
-            args.file.display()
-        );
-    }
-    if let Some(t) = &rec.truncation {
-        eprintln!(
-            "uwbnav: note: {} is truncated at byte {} of {} ({}): figures from the part before",
-            args.file.display(),
-            t.offset,
-            t.file_len,
-            t.reason
-        );
-    }
+    let accept = crate::damage::Accept {
+        truncated: true,
+        damaged: args.allow_damaged,
+    };
+    let doing = ("measure the latency of", "measuring the latency of");
+    crate::damage::check(&rec, &args.file, "latency", doing, accept)?;
     let s = samples(&rec).with_context(|| format!("cannot decode {}", args.file.display()))?;
     let recs = records(&s);
     let report = LatencyReport::from_records(&recs);

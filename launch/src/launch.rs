@@ -53,7 +53,7 @@ use obf_estimator::EstimateFlags;
 use serde::Serialize;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::iceoryx2::waitset::WaitSetRunResult;
-use uwbnav_node::{Ipc, check_domain, check_time_scale, mono_ns};
+use uwbnav_node::{check_time_scale, mono_ns};
 use uwbnav_recording::channels::AnySample;
 use uwbnav_recording::latency::{LatencyReport, LatencyTracker, Percentiles};
 use uwbnav_types::config::RestartPolicy;
@@ -61,8 +61,9 @@ use uwbnav_types::samples::*;
 use uwbnav_types::{EncoderSource, LaunchFile};
 
 pub use crate::procs::ProcessReport;
-use crate::procs::{self, Proc, Spec};
+use crate::procs::{self, Proc};
 use crate::scenario;
+use crate::session::{self, LIVE_VIEW, NodeArgs, Session};
 
 /// The processes of a simulated run, in start order (without the encoder-reader when the
 /// estimators use no odometry, `estimator.odometry = "none"`).
@@ -165,16 +166,6 @@ pub fn live_address(
             .map_err(|e| anyhow!("launch file key `live.address`: {e}")),
         (None, None) => Ok(None),
     }
-}
-
-/// The live view's process: a viewer of the run, never a part of it.
-pub const LIVE_VIEW: &str = "live-view";
-
-/// The live view ended during a run: say so once; the run goes on without it.
-pub(crate) fn live_view_ended(who: &str, how: &str) -> String {
-    let e = format!("the live view {how}");
-    eprintln!("uwbnav {who}: {e}; the pipeline goes on without it");
-    e
 }
 
 /// What the recorder recorded of one topic.
@@ -350,19 +341,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let (summary, source) = execute(&args)?;
     print_summary(&summary, &source);
     if let Some(p) = &args.summary_json {
-        let json = serde_json::to_string_pretty(&summary)?;
-        std::fs::write(p, format!("{json}\n"))
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        session::write_json(p, &summary)?;
     }
     let recording_failed = summary.recording_error.is_some();
-    // a failed recording is reported as such (exit 3), not as a failed process
-    let clean = summary
-        .processes
-        .iter()
-        .filter(|p| !(recording_failed && p.name == "recorder"))
-        // a viewer that died was reported; it is no part of the run
-        .filter(|p| p.name != LIVE_VIEW)
-        .all(|p| p.exit_code == 0 && !p.killed);
+    let clean = session::exited_cleanly(&summary.processes, recording_failed);
     Ok(match summary.ended.as_str() {
         "goal" if clean && recording_failed => {
             eprintln!("uwbnav launch: the goal was reached; the recording is incomplete");
@@ -388,11 +370,6 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
     check_time_scale(args.time_scale)?;
     let (lf, source) = scenario::load(args.file.as_deref())?;
     let seed = args.seed.unwrap_or(lf.seed);
-    let domain = args
-        .domain
-        .clone()
-        .unwrap_or_else(|| format!("launch{}", std::process::id()));
-    check_domain(&domain)?;
     let duration = args
         .duration
         .unwrap_or(lf.planner.max_steps as f64 * lf.rates.ts + 5.0);
@@ -400,34 +377,20 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
         bail!("bad --duration {duration}: expected a number of seconds > 0");
     }
     // the domain is ours before any port of it exists, until our last process has exited
-    let lock = uwbnav_node::domain::DomainLock::acquire(&domain, &command_line())?;
-    let scratch = uwbnav_node::domain::scratch_dir(&domain)?;
+    let session = Session::open(args.domain.as_deref(), "launch")?;
     let mut lf = lf;
-    uwbnav_node::resolve_devices(&mut lf, &domain)?;
-    if !lf.is_simulated()
-        && let Err(e) = check_real_sources(&lf, &source, args.time_scale)
-    {
-        let _ = std::fs::remove_dir_all(&scratch);
-        lock.release();
-        return Err(e);
+    uwbnav_node::resolve_devices(&mut lf, session.domain())?;
+    if !lf.is_simulated() {
+        check_real_sources(&lf, &source, args.time_scale)?;
     }
-    let launch_file = scenario::file_for_children(args.file.as_deref(), &scratch)?;
-    let exe = std::env::current_exe().context("cannot find the uwbnav executable")?;
-    let dir = exe
-        .parent()
-        .map(Path::to_path_buf)
-        .ok_or_else(|| anyhow!("the uwbnav executable has no directory"))?;
-    uwbnav_node::init_logging();
+    let launch_file = scenario::file_for_children(args.file.as_deref(), session.scratch())?;
     let record = match (&args.record, args.no_record) {
         (_, true) => None,
         (Some(p), false) => Some(p.clone()),
         (None, false) => Some(default_recording_path(&lf.name)),
     };
-    if let Some(p) = &record
-        && let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty())
-    {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create the directory of {}", p.display()))?;
+    if let Some(p) = &record {
+        session::create_parent_dir(p)?;
     }
 
     let live = live_address(args.live, &lf)?;
@@ -437,17 +400,12 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
         &lf,
         &source,
         seed,
-        &domain,
         duration,
         &launch_file,
-        &dir,
         record.as_deref(),
-        &scratch,
-        &lock,
+        &session,
     );
-    let leftover = procs::remove_domain_files(&domain);
-    let _ = std::fs::remove_dir_all(&scratch);
-    lock.release();
+    let leftover = session.close();
     let mut summary = result?;
     summary.leftover_files = leftover;
     Ok((summary, source))
@@ -460,17 +418,13 @@ fn run(
     lf: &LaunchFile,
     source: &str,
     seed: u64,
-    domain: &str,
     duration: f64,
     launch_file: &Path,
-    dir: &Path,
     record: Option<&Path>,
-    scratch: &Path,
-    lock: &uwbnav_node::domain::DomainLock,
+    session: &Session,
 ) -> Result<Summary> {
-    let ipc = Ipc::new(domain, "launcher")?;
-    // iceoryx2 made its node counter writable by everyone: ours alone, before anyone joins
-    lock.tighten()?;
+    let (domain, scratch, dir) = (session.domain(), session.scratch(), session.bin_dir());
+    let ipc = session.ipc("launcher")?;
     // create every service of the domain before any process opens it, and subscribe
     // only the commands and the health wake the launcher: the pipeline's own hops notify no
     // listener of the launcher (each listener costs the publisher a datagram per sample)
@@ -490,36 +444,11 @@ fn run(
         "uwbnav launch: {} ({source}), domain {domain}, seed {seed}, time scale {}",
         lf.name, args.time_scale
     );
-    let common = |extra: &[String]| -> Vec<String> {
-        let mut v = vec![
-            "--launch".to_string(),
-            launch_file.display().to_string(),
-            "--domain".into(),
-            domain.into(),
-            "--time-scale".into(),
-            args.time_scale.to_string(),
-            "--seed".into(),
-            seed.to_string(),
-        ];
-        v.extend_from_slice(extra);
-        v
-    };
+    let nodes = NodeArgs::new(launch_file, domain, args.time_scale).with_seed(seed);
     let stats_path = scratch.join("recorder-stats.json");
     let mut specs = Vec::new();
     if let Some(path) = record {
-        // first, so that it is subscribed before anything is published
-        specs.push(Spec {
-            program: None,
-            role: "recorder",
-            args: common(&[
-                "--output".into(),
-                path.display().to_string(),
-                "--stats".into(),
-                stats_path.display().to_string(),
-                "--source".into(),
-                format!("uwbnav launch {source}"),
-            ]),
-        });
+        specs.push(nodes.recorder(path, &stats_path, &format!("uwbnav launch {source}")));
     }
     let real = !lf.is_simulated();
     let roles: Vec<&'static str> = if real {
@@ -537,19 +466,10 @@ fn run(
         } else {
             Vec::new()
         };
-        specs.push(Spec {
-            program: None,
-            role,
-            args: common(&extra),
-        });
+        specs.push(nodes.spec(role, extra));
     }
     if let Some(addr) = live {
-        // last: it is no part of the pipeline (nor of the processes that start alone)
-        specs.push(Spec {
-            program: None,
-            role: LIVE_VIEW,
-            args: common(&["--listen".into(), addr.to_string()]),
-        });
+        specs.push(nodes.live_view(addr));
     }
     let mut live_error: Option<String> = None;
     let n_procs = specs.len();
@@ -576,21 +496,15 @@ fn run(
     let tty = std::io::stderr().is_terminal();
     let duration_ns = uwbnav_node::s_to_ns(duration);
 
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
-    let attach = |l| {
-        waitset
-            .attach_notification(l)
-            .map_err(|e| anyhow!("attach: {e:?}"))
-    };
+    let waitset = uwbnav_node::waitset()?;
     // woken by the planner's commands (the end of every cycle) and the health topic; the
     // other topics are drained at those wake-ups and on a 5 ms tick, so that observing does
     // not add wake-ups to the CPUs the pipeline runs on
-    let _g = [attach(&l_cmd)?, attach(&l_health)?];
-    let g_tick = waitset
-        .attach_interval(Duration::from_millis(5))
-        .map_err(|e| anyhow!("attach: {e:?}"))?;
+    let _g = [
+        uwbnav_node::attach(&waitset, &l_cmd)?,
+        uwbnav_node::attach(&waitset, &l_health)?,
+    ];
+    let g_tick = uwbnav_node::attach_interval(&waitset, Duration::from_millis(5))?;
     let mut ticks = 0u64;
     let mut restarted_sim = false;
     let mut parts: Vec<PathBuf> = record.map(Path::to_path_buf).into_iter().collect();
@@ -671,11 +585,10 @@ fn run(
                 obs.saw(TOPIC_HEALTH, &name, h.header.seq);
                 obs.health.insert((name, h.pid), h);
             })?;
-            if recorder_degraded && recording_error.is_none() {
+            if recorder_degraded {
                 // the file failed: the writer's own error, once; the mission goes on
-                let e = recording_failure(&stats_path);
-                eprintln!("uwbnav launch: {e}; the mission goes on without recording");
-                recording_error = Some(e);
+                let why = || recording_failure(&stats_path);
+                session::recording_stopped("launch", "mission", why, &mut recording_error);
             }
             if sim_ready && restarted_sim {
                 // a restarted robot-sim waits for the start signal, like the first
@@ -706,19 +619,19 @@ fn run(
                             // a viewer that dies never stops the robot, nor is it restarted
                             // (a port another process took would fail again)
                             p.retired = true;
-                            live_error.get_or_insert(live_view_ended("launch", &how));
+                            live_error.get_or_insert(session::live_view_ended("launch", &how));
                         } else if p.role == "recorder"
                             && code == i32::from(uwbnav_node::EXIT_RECORDING_FAILED)
                         {
                             // its file failed and it said why: another one would fail too
                             p.retired = true;
-                            if recording_error.is_none() {
-                                let e = recording_failure(&stats_path);
-                                eprintln!(
-                                    "uwbnav launch: {e}; the mission goes on without recording"
-                                );
-                                recording_error = Some(e);
-                            }
+                            let why = || recording_failure(&stats_path);
+                            session::recording_stopped(
+                                "launch",
+                                "mission",
+                                why,
+                                &mut recording_error,
+                            );
                         } else if allowed && p.restarts < rt.max_restarts {
                             let backoff =
                                 (u64::from(rt.restart_backoff_ms) << p.restarts.min(5)).min(2000);
@@ -734,17 +647,23 @@ fn run(
                         } else if p.role == "recorder" {
                             // a recorder that keeps dying never stops the robot
                             p.retired = true;
-                            let e = format!(
-                                "recording stopped at {:.1} s: the recorder {how}{}",
-                                obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
-                                if allowed {
-                                    format!(" (after {} restarts)", p.restarts)
-                                } else {
-                                    String::new()
-                                }
+                            let why = || {
+                                format!(
+                                    "recording stopped at {:.1} s: the recorder {how}{}",
+                                    obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
+                                    if allowed {
+                                        format!(" (after {} restarts)", p.restarts)
+                                    } else {
+                                        String::new()
+                                    }
+                                )
+                            };
+                            session::recording_stopped(
+                                "launch",
+                                "mission",
+                                why,
+                                &mut recording_error,
                             );
-                            eprintln!("uwbnav launch: {e}; the mission goes on without recording");
-                            recording_error.get_or_insert(e);
                         } else {
                             ended = Some("process-exited".into());
                             failure = Some(anyhow!(
@@ -1040,11 +959,6 @@ pub(crate) fn final_account(
         *recording_error = Some(e);
     }
     account
-}
-
-/// This command's line, for the domain lock (who owns a domain).
-pub(crate) fn command_line() -> String {
-    std::env::args().collect::<Vec<_>>().join(" ")
 }
 
 /// The recorder's account of the run, written when it exits.

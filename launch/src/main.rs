@@ -43,6 +43,7 @@ macro_rules! eprintln {
 }
 
 mod bench;
+mod damage;
 mod diff;
 mod estop;
 mod evaluate;
@@ -57,6 +58,7 @@ mod procs;
 mod recover;
 mod replay;
 mod scenario;
+mod session;
 mod simulate;
 
 use std::process::ExitCode;

@@ -331,14 +331,6 @@ pub fn stop_all(procs: &mut [Proc]) {
     }
 }
 
-/// Remove whatever files the domain left in shared memory and under iceoryx2's root (only
-/// once every process of the domain is gone). Returns the files removed other than
-/// iceoryx2's persistent node counter (`global_mgmt`): after a clean run there are none, the
-/// processes removed their own.
-pub fn remove_domain_files(domain: &str) -> Vec<String> {
-    uwbnav_node::domain::remove_domain_files(domain)
-}
-
 /// Stop a run's processes in the order that loses nothing: every process but the recorder
 /// first (SIGTERM; `observe` runs meanwhile, to collect their last samples), then the
 /// recorder, which reads what they published last before it closes its file. SIGKILL for

@@ -28,7 +28,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
-use uwbnav_node::{Ipc, check_domain};
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_recording::latency::{LatencyReport, LatencyTracker};
 use uwbnav_types::LaunchFile;
@@ -36,6 +35,7 @@ use uwbnav_types::samples::*;
 
 use crate::launch::{ProcessReport, RecorderStats, TopicRecord};
 use crate::procs::{self, Spec};
+use crate::session::{self, LIVE_VIEW, NodeArgs, Session};
 
 /// Without progress from the replay for this long (real time) it is declared stuck.
 const STUCK_TIMEOUT: Duration = Duration::from_secs(30);
@@ -180,16 +180,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
             args.file.display()
         );
     }
-    let domain = args
-        .domain
-        .clone()
-        .unwrap_or_else(|| format!("replay{}", std::process::id()));
-    check_domain(&domain)?;
     let (text, origin) = launch_text(&args, &rec)?;
     // the domain is ours before any port of it exists: a replay never joins a live pipeline
-    let lock = uwbnav_node::domain::DomainLock::acquire(&domain, &crate::launch::command_line())?;
-    let scratch = uwbnav_node::domain::scratch_dir(&domain)?;
-    let launch_file = scratch.join("launch.toml");
+    let session = Session::open(args.domain.as_deref(), "replay")?;
+    let launch_file = session.scratch().join("launch.toml");
     uwbnav_node::domain::write_private(&launch_file, text.as_bytes())?;
     LaunchFile::from_path(&launch_file).with_context(|| format!("bad launch file: {origin}"))?;
     let recorded_scale: f64 = rec
@@ -198,38 +192,23 @@ pub fn main(args: Args) -> Result<ExitCode> {
         .and_then(|t| t.parse().ok())
         .filter(|k: &f64| k.is_finite() && *k > 0.0)
         .unwrap_or(1.0);
-    let exe = std::env::current_exe().context("cannot find the uwbnav executable")?;
-    let dir = exe
-        .parent()
-        .map(Path::to_path_buf)
-        .ok_or_else(|| anyhow!("the uwbnav executable has no directory"))?;
-    uwbnav_node::init_logging();
-    if let Some(p) = &args.record
-        && let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty())
-    {
-        std::fs::create_dir_all(d)
-            .with_context(|| format!("cannot create the directory of {}", p.display()))?;
+    if let Some(p) = &args.record {
+        session::create_parent_dir(p)?;
     }
 
     let result = run(
         &args,
-        &domain,
         &launch_file,
-        &dir,
-        &scratch,
         (recorded_scale * rate).min(1000.0),
-        &lock,
+        &session,
     );
-    procs::remove_domain_files(&domain);
-    let _ = std::fs::remove_dir_all(&scratch);
-    lock.release();
+    session.close();
     let mut summary = result?;
     summary.truncated_at = rec.truncation.as_ref().map(|t| t.offset);
     summary.damage = rec.damage.clone();
     print_summary(&summary);
     if let Some(p) = &args.summary_json {
-        std::fs::write(p, serde_json::to_string_pretty(&summary)? + "\n")
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        session::write_json(p, &summary)?;
     }
     if let Some(d) = rec.damage_summary() {
         let msg = format!(
@@ -258,12 +237,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         eprintln!("uwbnav replay: {msg}");
     }
     let recording_failed = summary.recording_error.is_some();
-    let clean = summary
-        .processes
-        .iter()
-        .filter(|p| !(recording_failed && p.name == "recorder"))
-        .filter(|p| p.name != crate::launch::LIVE_VIEW)
-        .all(|p| p.exit_code == 0 && !p.killed);
+    let clean = session::exited_cleanly(&summary.processes, recording_failed);
     Ok(if !clean {
         eprintln!("uwbnav replay: a process did not exit cleanly");
         ExitCode::from(2)
@@ -275,17 +249,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
     })
 }
 
-fn run(
-    args: &Args,
-    domain: &str,
-    launch_file: &Path,
-    dir: &Path,
-    scratch: &Path,
-    time_scale: f64,
-    lock: &uwbnav_node::domain::DomainLock,
-) -> Result<Summary> {
-    let ipc = Ipc::new(domain, "replay-launcher")?;
-    lock.tighten()?;
+fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> Result<Summary> {
+    let (domain, scratch, dir) = (session.domain(), session.scratch(), session.bin_dir());
+    let ipc = session.ipc("replay-launcher")?;
     // the deep queue: a lockstep replay runs as fast as the pipeline can, and this process
     // only looks every 2 ms (or later, when the host stalls it)
     let mut ranges = ipc.deep_poller::<UwbRange>(TOPIC_UWB_RANGE)?;
@@ -295,45 +261,16 @@ fn run(
     let (l_prog, mut prog) = ipc.subscriber::<Progress>(TOPIC_PROGRESS)?;
     let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
 
-    let node_args = |extra: &[&str]| -> Vec<String> {
-        let mut v = vec![
-            "--launch".to_string(),
-            launch_file.display().to_string(),
-            "--domain".into(),
-            domain.into(),
-            "--time-scale".into(),
-            time_scale.to_string(),
-        ];
-        v.extend(extra.iter().map(|s| s.to_string()));
-        v
-    };
+    let nodes = NodeArgs::new(launch_file, domain, time_scale);
     let lockstep: &[&str] = if args.lockstep { &["--lockstep"] } else { &[] };
     let stats_path = scratch.join("recorder-stats.json");
     let mut specs = Vec::new();
     if let Some(out) = &args.record {
-        specs.push(Spec {
-            program: None,
-            role: "recorder",
-            args: node_args(&[
-                "--output",
-                &out.display().to_string(),
-                "--stats",
-                &stats_path.display().to_string(),
-                "--source",
-                &format!("uwbnav replay {}", args.file.display()),
-            ]),
-        });
+        let source = format!("uwbnav replay {}", args.file.display());
+        specs.push(nodes.recorder(out, &stats_path, &source));
     }
-    specs.push(Spec {
-        program: None,
-        role: "obf-estimator",
-        args: node_args(lockstep),
-    });
-    specs.push(Spec {
-        program: None,
-        role: "apf-planner",
-        args: node_args(lockstep),
-    });
+    specs.push(nodes.spec("obf-estimator", lockstep.iter().copied()));
+    specs.push(nodes.spec("apf-planner", lockstep.iter().copied()));
     let mut rargs = vec![
         "--input".to_string(),
         args.file.display().to_string(),
@@ -365,11 +302,7 @@ fn run(
         args: rargs,
     });
     if let Some(addr) = args.live {
-        specs.push(Spec {
-            program: None,
-            role: crate::launch::LIVE_VIEW,
-            args: node_args(&["--listen", &addr.to_string()]),
-        });
+        specs.push(nodes.live_view(addr));
     }
     let mut live_error: Option<String> = None;
     eprintln!(
@@ -435,10 +368,9 @@ fn run(
         )? {
             last_progress = Instant::now();
         }
-        if degraded && recording_error.is_none() {
-            let e = crate::launch::recording_failure(&stats_path);
-            eprintln!("uwbnav replay: {e}; the replay goes on without recording");
-            recording_error = Some(e);
+        if degraded {
+            let why = || crate::launch::recording_failure(&stats_path);
+            session::recording_stopped("replay", "replay", why, &mut recording_error);
         }
         if done.is_some() && finished_at.is_none() {
             finished_at = Some(started.elapsed().as_secs_f64());
@@ -469,23 +401,21 @@ fn run(
             if p.retired || !p.poll_exit()? || failure.is_some() {
                 continue;
             }
-            if p.role == crate::launch::LIVE_VIEW {
+            if p.role == LIVE_VIEW {
                 // a viewer never stops the replay
                 p.retired = true;
-                live_error
-                    .get_or_insert(crate::launch::live_view_ended("replay", &p.how_it_ended()));
+                live_error.get_or_insert(session::live_view_ended("replay", &p.how_it_ended()));
             } else if p.role == "recorder" {
                 // a recording never stops the replay: it goes on without it
                 p.retired = true;
-                let e = if p.exit == Some(i32::from(uwbnav_node::EXIT_RECORDING_FAILED)) {
-                    crate::launch::recording_failure(&stats_path)
-                } else {
-                    format!("recording stopped: the recorder {}", p.how_it_ended())
+                let why = || {
+                    if p.exit == Some(i32::from(uwbnav_node::EXIT_RECORDING_FAILED)) {
+                        crate::launch::recording_failure(&stats_path)
+                    } else {
+                        format!("recording stopped: the recorder {}", p.how_it_ended())
+                    }
                 };
-                if recording_error.is_none() {
-                    eprintln!("uwbnav replay: {e}; the replay goes on without recording");
-                }
-                recording_error.get_or_insert(e);
+                session::recording_stopped("replay", "replay", why, &mut recording_error);
             } else {
                 failure = Some(anyhow!("{} {} during the replay", p.role, p.how_it_ended()));
             }

@@ -126,22 +126,15 @@ pub fn chain_args(
     time_scale: f64,
     socket_dir: &std::path::Path,
 ) -> Vec<String> {
-    vec![
-        "bench".into(),
-        "chain".into(),
-        "--role".into(),
-        role.arg().into(),
-        "--transport".into(),
-        transport.arg().into(),
-        "--launch".into(),
-        launch.display().to_string(),
-        "--domain".into(),
-        domain.into(),
-        "--time-scale".into(),
-        time_scale.to_string(),
-        "--socket-dir".into(),
-        socket_dir.display().to_string(),
-    ]
+    let mut v: Vec<String> = ["bench", "chain", "--role", role.arg()]
+        .into_iter()
+        .chain(["--transport", transport.arg()])
+        .map(String::from)
+        .collect();
+    // the same common arguments as a node of a launch
+    v.extend_from_slice(crate::session::NodeArgs::new(launch, domain, time_scale).args());
+    v.extend(["--socket-dir".into(), socket_dir.display().to_string()]);
+    v
 }
 
 /// A socket `recv` that found nothing yet (non-blocking, timed out or interrupted), as opposed
@@ -399,9 +392,7 @@ fn relay_iceoryx2<T: uwbnav_node::Sample>(
     watch: Watch,
     mut forward: impl FnMut(&T) -> Result<()>,
 ) -> Result<()> {
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let waitset = uwbnav_node::waitset()?;
     let mut waker = Waker::new(&waitset, s.wake);
     let g = waker.attach(listener, input, watch)?;
     let tick = waker.interval(Duration::from_secs(1))?;

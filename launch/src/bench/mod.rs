@@ -42,6 +42,7 @@ use uwbnav_types::{LaunchFile, WakeStrategy};
 
 use crate::procs::{self, Proc, Spec};
 use crate::scenario;
+use crate::session::Session;
 use chain::{Role, Transport};
 
 /// Benchmarks of the pipeline.
@@ -354,10 +355,10 @@ fn measure(
         let (r, cpu, t) = pipeline(&file, &lf, k, n)?;
         pipe.add(r, &cpu, t);
         eprintln!("uwbnav bench: wake {wake}, round {round}: the bare iceoryx2 chain");
-        let (r, cpu, t) = bare_chain(Transport::Iceoryx2, &file, &lf, k, n, scratch)?;
+        let (r, cpu, t) = bare_chain(Transport::Iceoryx2, &file, &lf, k, n)?;
         iox.add(r, &cpu, t);
         eprintln!("uwbnav bench: wake {wake}, round {round}: the Unix-socket chain");
-        let (r, cpu, t) = bare_chain(Transport::UnixSocket, &file, &lf, k, n, scratch)?;
+        let (r, cpu, t) = bare_chain(Transport::UnixSocket, &file, &lf, k, n)?;
         sock.add(r, &cpu, t);
     }
     let pipeline = pipe.figures("pipeline");
@@ -462,7 +463,6 @@ fn bare_chain(
     lf: &LaunchFile,
     k: f64,
     cycles: u32,
-    scratch: &Path,
 ) -> Result<Run> {
     let domain = format!(
         "bench{}{}",
@@ -472,30 +472,23 @@ fn bare_chain(
             Transport::UnixSocket => "u",
         }
     );
-    let socket_dir = scratch.join(format!("sockets-{domain}"));
-    std::fs::create_dir_all(&socket_dir)
-        .with_context(|| format!("cannot create {}", socket_dir.display()))?;
-    let lock = uwbnav_node::domain::DomainLock::acquire(&domain, &crate::launch::command_line())?;
-    let r = run_chain(transport, file, lf, k, cycles, &domain, &socket_dir, &lock);
-    procs::remove_domain_files(&domain);
-    lock.release();
-    let _ = std::fs::remove_dir_all(&socket_dir);
+    // the sockets of the socket chain live in the session's scratch directory
+    let session = Session::open(Some(&domain), "bench")?;
+    let r = run_chain(transport, file, lf, k, cycles, &session);
+    session.close();
     r
 }
 
-#[allow(clippy::too_many_arguments)]
 fn run_chain(
     transport: Transport,
     file: &Path,
     lf: &LaunchFile,
     k: f64,
     cycles: u32,
-    domain: &str,
-    socket_dir: &Path,
-    lock: &uwbnav_node::domain::DomainLock,
+    session: &Session,
 ) -> Result<Run> {
-    let ipc = Ipc::new(domain, "bench")?;
-    lock.tighten()?;
+    let (domain, socket_dir) = (session.domain(), session.scratch());
+    let ipc = session.ipc("bench")?;
     // every service exists before a process opens it (as the launcher does); the data topics
     // are observed by polling, so that observing wakes no process (the pipeline's launcher
     // is woken by the commands only, as here)
@@ -513,6 +506,7 @@ fn run_chain(
         }
         Transport::Iceoryx2 => None,
     };
+    let dir = session.bin_dir();
     let exe: PathBuf = std::env::current_exe().context("cannot find the uwbnav executable")?;
     let specs: Vec<Spec> = Role::ALL
         .iter()
@@ -522,7 +516,6 @@ fn run_chain(
             args: chain::chain_args(role, transport, file, domain, k, socket_dir),
         })
         .collect();
-    let dir = exe.parent().unwrap_or(Path::new("."));
     let mut procs =
         procs::start_connected(&ipc, &l_health, &mut health, dir, &specs, "bench", |_| {})?;
     let r = observe(
@@ -575,15 +568,9 @@ fn observe(
     let mut socket_records: Vec<LatencyRecord> = Vec::new();
     let mut commands = 0u32;
     let mut buf = vec![0u8; 4096];
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
-    let _g = waitset
-        .attach_notification(l_cmd)
-        .map_err(|e| anyhow!("attach: {e:?}"))?;
-    let _tick = waitset
-        .attach_interval(Duration::from_millis(5))
-        .map_err(|e| anyhow!("attach: {e:?}"))?;
+    let waitset = uwbnav_node::waitset()?;
+    let _g = uwbnav_node::attach(&waitset, l_cmd)?;
+    let _tick = uwbnav_node::attach_interval(&waitset, Duration::from_millis(5))?;
     let mut last_exit_check = Instant::now();
     while commands < cycles {
         if started.elapsed() > give_up {

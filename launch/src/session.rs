@@ -1,0 +1,299 @@
+//! The start-up and tear-down the pipeline commands share: `uwbnav launch`, `uwbnav replay`
+//! and the bare chains of `uwbnav bench latency`.
+//!
+//! A run takes its domain before any iceoryx2 port of it exists
+//! ([`uwbnav_node::domain::DomainLock`]), works in the domain's private scratch directory,
+//! starts the binaries that sit next to the running `uwbnav`, and at its end, however it
+//! ends, removes what the domain left in shared memory, its scratch directory and its lock.
+//! [`Session`] is that life cycle: opened before anything else, closed after the last process
+//! has exited, and dropped on an early error with the same clean-up, so that no error path
+//! leaves a lock or a scratch directory behind. [`NodeArgs`] builds the command lines of the
+//! processes every run starts the same way (a node, the recorder, the live view), so that a
+//! launch and a replay cannot start them differently.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow};
+use serde::Serialize;
+use uwbnav_node::domain::DomainLock;
+use uwbnav_node::{Ipc, check_domain};
+
+use crate::procs::{ProcessReport, Spec};
+
+/// A run's hold on its domain, from before its first port until its last process has exited.
+#[derive(Debug)]
+pub struct Session {
+    domain: String,
+    scratch: PathBuf,
+    bin_dir: PathBuf,
+    /// `None` once torn down.
+    lock: Option<DomainLock>,
+}
+
+impl Session {
+    /// Take `domain` (by default `<prefix><pid>`, unique per run) for this command, make its
+    /// scratch directory and find the process binaries. Refuses a domain another run owns,
+    /// naming the owner.
+    pub fn open(domain: Option<&str>, prefix: &str) -> Result<Self> {
+        let domain =
+            domain.map_or_else(|| format!("{prefix}{}", std::process::id()), str::to_owned);
+        check_domain(&domain)?;
+        let exe = std::env::current_exe().context("cannot find the uwbnav executable")?;
+        let bin_dir = exe
+            .parent()
+            .map(Path::to_path_buf)
+            .ok_or_else(|| anyhow!("the uwbnav executable has no directory"))?;
+        let lock = DomainLock::acquire(&domain, &command_line())?;
+        let mut session = Session {
+            domain,
+            scratch: PathBuf::new(),
+            bin_dir,
+            lock: Some(lock),
+        };
+        // from here on an error drops the session, which releases the domain
+        session.scratch = uwbnav_node::domain::scratch_dir(&session.domain)?;
+        uwbnav_node::init_logging();
+        Ok(session)
+    }
+
+    /// The domain of the run's iceoryx2 services.
+    pub fn domain(&self) -> &str {
+        &self.domain
+    }
+
+    /// The run's private scratch directory (removed at the end).
+    pub fn scratch(&self) -> &Path {
+        &self.scratch
+    }
+
+    /// Where the process binaries are: next to the running `uwbnav`.
+    pub fn bin_dir(&self) -> &Path {
+        &self.bin_dir
+    }
+
+    /// The run's own iceoryx2 node, the first of the domain, and the domain's shared memory
+    /// made owner-only (iceoryx2 makes its node counter writable by everyone) before any
+    /// other process joins.
+    pub fn ipc(&self, name: &str) -> Result<Ipc> {
+        let ipc = Ipc::new(&self.domain, name)?;
+        if let Some(lock) = &self.lock {
+            lock.tighten()?;
+        }
+        Ok(ipc)
+    }
+
+    /// End the run's hold on the domain: the domain's shared-memory files are removed (their
+    /// names are returned: what the processes left behind), then the scratch directory, then
+    /// the lock.
+    pub fn close(mut self) -> Vec<String> {
+        self.tear_down()
+    }
+
+    fn tear_down(&mut self) -> Vec<String> {
+        let Some(lock) = self.lock.take() else {
+            return Vec::new();
+        };
+        let leftover = uwbnav_node::domain::remove_domain_files(&self.domain);
+        if !self.scratch.as_os_str().is_empty() {
+            let _ = std::fs::remove_dir_all(&self.scratch);
+        }
+        lock.release();
+        leftover
+    }
+}
+
+impl Drop for Session {
+    fn drop(&mut self) {
+        self.tear_down();
+    }
+}
+
+/// This command's line, for the domain lock (who owns a domain).
+pub fn command_line() -> String {
+    std::env::args().collect::<Vec<_>>().join(" ")
+}
+
+/// The arguments every node of a run starts with (its launch file, domain, time scale and,
+/// in a simulated run, the seed), and the specs of the processes built from them.
+#[derive(Debug, Clone)]
+pub struct NodeArgs(Vec<String>);
+
+impl NodeArgs {
+    /// `--launch FILE --domain NAME --time-scale K`.
+    pub fn new(launch_file: &Path, domain: &str, time_scale: f64) -> Self {
+        NodeArgs(vec![
+            "--launch".into(),
+            launch_file.display().to_string(),
+            "--domain".into(),
+            domain.into(),
+            "--time-scale".into(),
+            time_scale.to_string(),
+        ])
+    }
+
+    /// And `--seed SEED`.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.0.extend(["--seed".into(), seed.to_string()]);
+        self
+    }
+
+    /// The arguments themselves.
+    pub fn args(&self) -> &[String] {
+        &self.0
+    }
+
+    /// The node `role` with these arguments and `extra` after them.
+    pub fn spec<I>(&self, role: &'static str, extra: I) -> Spec
+    where
+        I: IntoIterator,
+        I::Item: Into<String>,
+    {
+        let mut args = self.0.clone();
+        args.extend(extra.into_iter().map(Into::into));
+        Spec {
+            program: None,
+            role,
+            args,
+        }
+    }
+
+    /// The recorder, writing `output` and its account to `stats`, the recording's source
+    /// named `source` in its metadata. It starts first, so that it is subscribed to every
+    /// topic before anything is published.
+    pub fn recorder(&self, output: &Path, stats: &Path, source: &str) -> Spec {
+        self.spec(
+            "recorder",
+            [
+                "--output".into(),
+                output.display().to_string(),
+                "--stats".into(),
+                stats.display().to_string(),
+                "--source".into(),
+                source.to_string(),
+            ],
+        )
+    }
+
+    /// The live view on `addr`. It starts last: it is no part of the pipeline.
+    pub fn live_view(&self, addr: SocketAddr) -> Spec {
+        self.spec(LIVE_VIEW, ["--listen".into(), addr.to_string()])
+    }
+}
+
+/// The live view's process: a viewer of the run, never a part of it.
+pub const LIVE_VIEW: &str = "live-view";
+
+/// The live view ended during a run: say so once, as `uwbnav <who>`; the run goes on without
+/// it.
+pub fn live_view_ended(who: &str, how: &str) -> String {
+    let e = format!("the live view {how}");
+    eprintln!("uwbnav {who}: {e}; the pipeline goes on without it");
+    e
+}
+
+/// The recording stopped during a run (`why` says why): say so once, as `uwbnav <who>`, and
+/// keep it in `recording_error`; the `run` (the mission, the replay) goes on without it.
+pub fn recording_stopped(
+    who: &str,
+    run: &str,
+    why: impl FnOnce() -> String,
+    recording_error: &mut Option<String>,
+) {
+    if recording_error.is_none() {
+        let e = why();
+        eprintln!("uwbnav {who}: {e}; the {run} goes on without recording");
+        *recording_error = Some(e);
+    }
+}
+
+/// Every process of the run exited cleanly: a recorder whose failure the summary reports
+/// (exit 3, not a failed process) and the live view (a viewer) left out.
+pub fn exited_cleanly(processes: &[ProcessReport], recording_failed: bool) -> bool {
+    processes
+        .iter()
+        .filter(|p| !(recording_failed && p.name == "recorder"))
+        .filter(|p| p.name != LIVE_VIEW)
+        .all(|p| p.exit_code == 0 && !p.killed)
+}
+
+/// Create the directory a file is to be written in (a recording), if it has one.
+pub fn create_parent_dir(file: &Path) -> Result<()> {
+    if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the directory of {}", file.display()))?;
+    }
+    Ok(())
+}
+
+/// Write a summary as pretty JSON (`--summary-json`).
+pub fn write_json<T: Serialize>(path: &Path, summary: &T) -> Result<()> {
+    let json = serde_json::to_string_pretty(summary)?;
+    std::fs::write(path, format!("{json}\n"))
+        .with_context(|| format!("cannot write {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn node_args_put_the_common_arguments_first() {
+        let n = NodeArgs::new(Path::new("/x/l.toml"), "d1", 2.5).with_seed(7);
+        let s = n.spec("uwb-reader", ["--lockstep"]);
+        assert_eq!(s.role, "uwb-reader");
+        assert_eq!(
+            s.args,
+            [
+                "--launch",
+                "/x/l.toml",
+                "--domain",
+                "d1",
+                "--time-scale",
+                "2.5",
+                "--seed",
+                "7",
+                "--lockstep"
+            ]
+        );
+        let r = n.recorder(Path::new("o.mcap"), Path::new("s.json"), "uwbnav launch x");
+        assert_eq!(r.role, "recorder");
+        assert_eq!(
+            &r.args[8..],
+            [
+                "--output",
+                "o.mcap",
+                "--stats",
+                "s.json",
+                "--source",
+                "uwbnav launch x"
+            ]
+        );
+        let l = n.live_view("127.0.0.1:8765".parse().unwrap());
+        assert_eq!(
+            (l.role, &l.args[8..]),
+            (
+                LIVE_VIEW,
+                &["--listen".to_string(), "127.0.0.1:8765".into()][..]
+            )
+        );
+    }
+
+    #[test]
+    fn a_dropped_session_releases_its_domain() {
+        let domain = format!("sessiontest{}", std::process::id());
+        let s = Session::open(Some(&domain), "x").unwrap();
+        let scratch = s.scratch().to_path_buf();
+        assert!(scratch.is_dir());
+        // a second run is refused while the first holds the domain
+        assert!(Session::open(Some(&domain), "x").is_err());
+        drop(s);
+        assert!(
+            !scratch.exists(),
+            "the scratch directory outlived the session"
+        );
+        let again = Session::open(Some(&domain), "x").unwrap();
+        assert_eq!(again.domain(), domain);
+        assert!(again.close().is_empty());
+    }
+}
