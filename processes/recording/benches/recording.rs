@@ -11,15 +11,20 @@ use uwbnav_recording::channels::{AnySample, add_channels, decode, samples, write
 use uwbnav_recording::{RecordingWriter, read_file};
 use uwbnav_types::samples::{GroundTruth, Header, PoseEstimate};
 
+/// The header of sample `i` of a publisher of period `period_ns`.
+fn header(i: u64, period_ns: i64, cause_seq: u64) -> Header {
+    Header {
+        seq: i,
+        stamp_ns: i as i64 * period_ns,
+        origin_mono_ns: 1_000 + i,
+        publish_mono_ns: 2_000 + i * 1000,
+        cause_seq,
+    }
+}
+
 fn truth(i: u64) -> AnySample {
     AnySample::Truth(GroundTruth {
-        header: Header {
-            seq: i,
-            stamp_ns: i as i64 * 5_000_000,
-            origin_mono_ns: 1_000 + i,
-            publish_mono_ns: 2_000 + i * 1000,
-            cause_seq: i / 20,
-        },
+        header: header(i, 5_000_000, i / 20),
         x: 2.0 + i as f64 * 1e-3,
         y: 8.0 - i as f64 * 2e-3,
         theta: 0.1 * (i as f64).sin(),
@@ -31,13 +36,7 @@ fn truth(i: u64) -> AnySample {
 
 fn estimate(i: u64) -> AnySample {
     AnySample::Estimate(PoseEstimate {
-        header: Header {
-            seq: i,
-            stamp_ns: i as i64 * 100_000_000,
-            origin_mono_ns: 1_000 + i,
-            publish_mono_ns: 2_000 + i * 1000,
-            cause_seq: 3 * i,
-        },
+        header: header(i, 100_000_000, 3 * i),
         x: 2.0 + i as f64 * 1e-2,
         y: 8.0,
         theta: 0.3,

@@ -965,9 +965,12 @@ mod tests {
         uwbnav_scratch::Scratch::new("uwbnav-recording", name)
     }
 
-    /// A file of `n` messages on two topics, flushed (a chunk closed) every 10 messages.
-    fn sample_file(path: &Path, n: u64, finish: bool) {
-        let mut w = RecordingWriter::create(path, "test").unwrap();
+    /// A file of `n` messages on two topics, flushed (a chunk closed) every 10 messages, in
+    /// a scratch directory `name` of its own: the directory and the file's path.
+    fn sample_file(name: &str, n: u64, finish: bool) -> (uwbnav_scratch::Scratch, PathBuf) {
+        let d = tmp(name);
+        let path = d.join("a.mcap");
+        let mut w = RecordingWriter::create(&path, "test").unwrap();
         w.set_flush_period_ns(10);
         let mut meta = BTreeMap::new();
         meta.insert("seed".to_string(), "7".to_string());
@@ -999,13 +1002,12 @@ mod tests {
             w.flush().unwrap();
             std::mem::forget(w); // as if the process was killed: no summary, no footer
         }
+        (d, path)
     }
 
     #[test]
     fn a_finished_file_reads_completely() {
-        let d = tmp("full");
-        let p = d.join("a.mcap");
-        sample_file(&p, 100, true);
+        let (_d, p) = sample_file("full", 100, true);
         let r = read_file(&p).unwrap();
         assert!(r.is_intact(), "{:?}", r.problems());
         assert_eq!(r.profile, "ros2");
@@ -1025,9 +1027,7 @@ mod tests {
 
     #[test]
     fn every_cut_keeps_every_complete_chunk_and_names_the_offset() {
-        let d = tmp("cut");
-        let p = d.join("a.mcap");
-        sample_file(&p, 60, true);
+        let (_d, p) = sample_file("cut", 60, true);
         let full = std::fs::read(&p).unwrap();
         let all = read_bytes(&full).unwrap();
         let mut last = 0;
@@ -1057,9 +1057,7 @@ mod tests {
 
     #[test]
     fn a_killed_writer_leaves_a_file_readable_to_its_last_flush_and_recover_rebuilds_it() {
-        let d = tmp("killed");
-        let p = d.join("killed.mcap");
-        sample_file(&p, 55, false);
+        let (d, p) = sample_file("killed", 55, false);
         let r = read_file(&p).unwrap();
         assert!(r.truncation.is_some());
         assert_eq!(r.messages.len(), 55, "everything flushed is readable");
@@ -1159,9 +1157,7 @@ mod tests {
     }
 
     fn base(name: &str, finish: bool) -> Base {
-        let d = tmp(name);
-        let p = d.join("a.mcap");
-        sample_file(&p, 100, finish);
+        let (_d, p) = sample_file(name, 100, finish);
         let bytes = std::fs::read(&p).unwrap();
         let all = read_bytes(&bytes).unwrap().messages;
         let chunks = chunks_of(&bytes);
