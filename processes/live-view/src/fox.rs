@@ -18,7 +18,7 @@ use foxglove::messages::{
 };
 use foxglove::{Channel, Context, RawChannel, Schema};
 use serde_json::Value;
-use uwbnav_scene::{Entity, FRAME_BASE, FRAME_MAP, LineKind, PoseView, Rgba, yaw_quaternion};
+use uwbnav_scene::{FRAME_BASE, FRAME_MAP, LineKind, PoseView, Rgba, yaw_quaternion};
 
 use crate::field::FieldGrid;
 
@@ -49,22 +49,18 @@ fn color(c: Rgba) -> Option<Color> {
     Some(Color { r, g, b, a })
 }
 
-fn point(p: &[f64; 3]) -> Point3 {
-    Point3 {
-        x: p[0],
-        y: p[1],
-        z: p[2],
-    }
+fn point([x, y, z]: [f64; 3]) -> Point3 {
+    Point3 { x, y, z }
+}
+
+fn vector3([x, y, z]: [f64; 3]) -> Option<Vector3> {
+    Some(Vector3 { x, y, z })
 }
 
 fn pose_at(p: [f64; 3], yaw: f64) -> Option<Pose> {
     let [qx, qy, qz, qw] = yaw_quaternion(yaw);
     Some(Pose {
-        position: Some(Vector3 {
-            x: p[0],
-            y: p[1],
-            z: p[2],
-        }),
+        position: vector3(p),
         orientation: Some(Quaternion {
             x: qx,
             y: qy,
@@ -74,81 +70,22 @@ fn pose_at(p: [f64; 3], yaw: f64) -> Option<Pose> {
     })
 }
 
-/// One scene entity as `foxglove.SceneEntity` in `map`.
-pub fn scene_entity(e: &Entity, now: Timestamp) -> SceneEntity {
-    SceneEntity {
-        timestamp: Some(now),
-        frame_id: FRAME_MAP.into(),
-        id: e.id.clone(),
-        lifetime: None,
-        frame_locked: false,
-        spheres: e
-            .spheres
-            .iter()
-            .map(|s| SpherePrimitive {
-                pose: pose_at(s.center, 0.0),
-                size: Some(Vector3 {
-                    x: s.diameter,
-                    y: s.diameter,
-                    z: s.diameter,
-                }),
-                color: color(s.color),
-            })
-            .collect(),
-        texts: e
-            .texts
-            .iter()
-            .map(|t| TextPrimitive {
-                pose: pose_at(t.position, 0.0),
-                billboard: true,
-                font_size: t.font_size,
-                scale_invariant: true,
-                color: color(t.color),
-                text: t.text.clone(),
-            })
-            .collect(),
-        lines: e
-            .lines
-            .iter()
-            .map(|l| LinePrimitive {
-                r#type: match l.kind {
-                    LineKind::Strip => line_primitive::Type::LineStrip,
-                    LineKind::Loop => line_primitive::Type::LineLoop,
-                } as i32,
-                pose: pose_at([0.0; 3], 0.0),
-                thickness: l.thickness,
-                scale_invariant: false,
-                points: l.points.iter().map(point).collect(),
-                color: color(l.color),
-                colors: Vec::new(),
-                indices: Vec::new(),
-            })
-            .collect(),
-        cylinders: e
-            .cylinders
-            .iter()
-            .map(|c| CylinderPrimitive {
-                pose: pose_at(c.center, 0.0),
-                size: Some(Vector3 {
-                    x: c.diameter,
-                    y: c.diameter,
-                    z: c.height,
-                }),
-                bottom_scale: 1.0,
-                top_scale: 1.0,
-                color: color(c.color),
-            })
-            .collect(),
-        ..SceneEntity::default()
+/// A pose at `p`, not rotated.
+fn at(p: [f64; 3]) -> Option<Pose> {
+    pose_at(p, 0.0)
+}
+
+fn line_type(kind: LineKind) -> i32 {
+    match kind {
+        LineKind::Strip => line_primitive::Type::LineStrip as i32,
+        LineKind::Loop => line_primitive::Type::LineLoop as i32,
     }
 }
 
-/// A scene update replacing `entities`.
-pub fn scene_update(entities: &[Entity], now: Timestamp) -> SceneUpdate {
-    SceneUpdate {
-        deletions: Vec::new(),
-        entities: entities.iter().map(|e| scene_entity(e, now)).collect(),
-    }
+uwbnav_scene::scene_encoding! {
+    stamp: Timestamp => Some;
+    SceneUpdate { SceneEntity { SpherePrimitive, CylinderPrimitive, LinePrimitive, TextPrimitive } };
+    pose: at, size: vector3, color: color, point: point, line_type: line_type,
 }
 
 /// A pose in `map`.
@@ -270,7 +207,7 @@ impl Channels {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use uwbnav_scene::{Line, Sphere, colours};
+    use uwbnav_scene::{Entity, Line, Sphere, colours};
 
     #[test]
     fn entities_encode_as_scene_updates_that_decode_back() {

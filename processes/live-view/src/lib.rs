@@ -281,25 +281,12 @@ fn hold_name(h: u8) -> &'static str {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use uwbnav_types::LaunchFile;
+    use uwbnav_scene::testing::{command, estimate, launch_file};
     use uwbnav_types::samples::{Header, MAX_STREAMS, StreamHealth, fixed_name};
-
-    fn lf() -> LaunchFile {
-        let text = r#"
-            anchors = [
-              { id = 1, x = 0.0, y = 0.0 },
-              { id = 2, x = 10.0, y = 0.0 },
-              { id = 3, x = 0.0, y = 10.0 },
-            ]
-            start = { x = 1.0, y = 1.0, theta = 0.0 }
-            goal = { x = 8.0, y = 8.0 }
-        "#;
-        LaunchFile::from_toml_str(text, "t.toml").expect("valid")
-    }
 
     #[test]
     fn the_field_is_the_planners_potential_on_a_centred_grid() {
-        let prm = apf_planner::PlannerParams::from_config(&lf());
+        let prm = apf_planner::PlannerParams::from_config(&launch_file());
         let g = field::uncertainty_grid(&prm, 5.0, 5.0, 4.0, 8);
         assert_eq!((g.columns, g.rows, g.values.len()), (8, 8, 64));
         assert_eq!(g.origin, [3.0, 3.0]);
@@ -332,21 +319,7 @@ mod tests {
             state: 2,
             reserved: 0,
         }));
-        let cmd = |hold: u8| PlannerCommand {
-            header: Header::default(),
-            v: 0.0,
-            omega: 0.0,
-            alpha: 0.0,
-            gamma: 0.0,
-            v_goal: 0.0,
-            v_tilde: 0.0,
-            grad: [0.0; 2],
-            step: 1,
-            status: 2,
-            hold_reason: hold,
-            trigger: 0,
-            reserved: 0,
-        };
+        let cmd = |hold: u8| command(Header::default(), hold, 0);
         b.observe(&AnySample::Command(cmd(hold_reason::NONE)));
         b.observe(&AnySample::Command(cmd(hold_reason::DEGRADED)));
         let mut drops = Drops::default();
@@ -369,22 +342,7 @@ mod tests {
         cov[0] = 0.09;
         cov[4] = 0.16;
         cov[8] = 0.01;
-        let e = PoseEstimate {
-            header: Header::default(),
-            x: 1.0,
-            y: 2.0,
-            theta: 0.5,
-            cov,
-            oldest_origin_mono_ns: 0,
-            flags: 0,
-            ranges_used: 3,
-            ranges_rejected: 0,
-            epoch: 0,
-            trigger: 0,
-            reserved: 0,
-            last_range_seq: 0,
-            last_odometry_seq: 0,
-        };
+        let e = estimate(1.0, 2.0, cov);
         let j = estimate_json(&e);
         let f = |k: &str| j[k].as_f64().expect(k);
         assert!((f("std_x") - 0.3).abs() < 1e-12);

@@ -59,34 +59,19 @@ impl SeqGaps {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use uwbnav_types::samples::{GroundTruth, Header};
-
-    fn truth(seq: u64) -> AnySample {
-        AnySample::Truth(GroundTruth {
-            header: Header {
-                seq,
-                ..Header::default()
-            },
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
-            v: 0.0,
-            omega: 0.0,
-            dt: 0.0,
-        })
-    }
+    use uwbnav_scene::testing::truth;
 
     #[test]
     fn gaps_are_counted_and_a_restarted_publisher_is_not_a_loss() {
         let mut g = SeqGaps::new(true);
         for s in [2, 3, 5, 6, 0, 1] {
-            g.observe(&truth(s));
+            g.observe(&AnySample::Truth(truth(s, 0.0, 0.0)));
         }
         // 0 and 1 before the first, 4; the restart at 0 is no loss
         assert_eq!(g.lost("sim/truth"), 3);
         let mut g = SeqGaps::new(false);
         for s in [2, 3, 5] {
-            g.observe(&truth(s));
+            g.observe(&AnySample::Truth(truth(s, 0.0, 0.0)));
         }
         assert_eq!(g.lost("sim/truth"), 1);
     }

@@ -319,7 +319,8 @@ pub fn ascii_histogram_ns(values_ns: impl IntoIterator<Item = u64>, width: usize
 #[cfg(test)]
 mod tests {
     use super::*;
-    use uwbnav_types::samples::{Header, PlannerCommand, PoseEstimate, UwbRange, estimate_trigger};
+    use uwbnav_scene::testing;
+    use uwbnav_types::samples::{Header, PoseEstimate, UwbRange, estimate_trigger};
 
     fn header(seq: u64, origin: u64, publish: u64, cause: u64) -> Header {
         Header {
@@ -334,53 +335,27 @@ mod tests {
     fn range(seq: u64, origin: u64, publish: u64) -> AnySample {
         AnySample::Range(UwbRange {
             header: header(seq, origin, publish, 0),
-            anchor_id: 1,
-            quality: 0,
-            anchor: [0.0; 3],
-            range: 1.0,
-            variance: 0.01,
-            epoch_ns: 0,
-            epoch: 0,
-            slot: 0,
-            sweep_len: 3,
+            ..testing::range(1, [0.0; 3], 1.0, 0, 0)
         })
     }
 
     fn estimate(seq: u64, origin: u64, publish: u64, range_seq: u64, flags: u32) -> AnySample {
         AnySample::Estimate(PoseEstimate {
             header: header(seq, origin, publish, range_seq),
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
-            cov: [0.0; 9],
             oldest_origin_mono_ns: origin,
             flags,
-            ranges_used: 3,
-            ranges_rejected: 0,
-            epoch: 0,
             trigger: estimate_trigger::COMPLETE,
-            reserved: 0,
             last_range_seq: range_seq,
-            last_odometry_seq: 0,
+            ..testing::estimate(0.0, 0.0, [0.0; 9])
         })
     }
 
     fn command(seq: u64, origin: u64, publish: u64, est: u64, hold: u8, trigger: u8) -> AnySample {
-        AnySample::Command(PlannerCommand {
-            header: header(seq, origin, publish, est),
-            v: 0.0,
-            omega: 0.0,
-            alpha: 0.0,
-            gamma: 0.0,
-            v_goal: 0.0,
-            v_tilde: 0.0,
-            grad: [0.0; 2],
-            step: 0,
-            status: 0,
-            hold_reason: hold,
+        AnySample::Command(testing::command(
+            header(seq, origin, publish, est),
+            hold,
             trigger,
-            reserved: 0,
-        })
+        ))
     }
 
     #[test]

@@ -257,12 +257,13 @@ pub struct TwistStamped {
     pub twist: Twist,
 }
 
-const TIME: &str = "int32 sec\nuint32 nanosec";
+// The definitions of the messages above, also the dependencies of the scene's (`scene`).
+pub(crate) const TIME: &str = "int32 sec\nuint32 nanosec";
 const HEADER: &str = "builtin_interfaces/Time stamp\nstring frame_id";
-const POINT: &str = "float64 x\nfloat64 y\nfloat64 z";
-const QUATERNION: &str = "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1";
-const POSE: &str = "Point position\nQuaternion orientation";
-const VECTOR3: &str = "float64 x\nfloat64 y\nfloat64 z";
+pub(crate) const POINT: &str = "float64 x\nfloat64 y\nfloat64 z";
+pub(crate) const QUATERNION: &str = "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1";
+pub(crate) const POSE: &str = "Point position\nQuaternion orientation";
+pub(crate) const VECTOR3: &str = "float64 x\nfloat64 y\nfloat64 z";
 const TWIST: &str = "Vector3  linear\nVector3  angular";
 
 /// Schema name and text of `geometry_msgs/msg/PoseWithCovarianceStamped`.

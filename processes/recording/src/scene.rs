@@ -9,7 +9,8 @@
 //! picture itself is decided in `uwbnav_scene`, the crate the live view draws from too. This
 //! module only encodes it: the ROS 2 definitions of Foxglove's schemas (the `foxglove_msgs`
 //! package's `.msg` files, dependencies concatenated after `=====` lines as rosbag2 writes
-//! them) and serde structs in the same field order for CDR.
+//! them) and serde structs in the same field order for CDR, onto which
+//! `uwbnav_scene::scene_encoding!` maps the scene's primitives (the live view's mapping too).
 //!
 //! One scene update per estimate (the truth's 200 Hz would only repeat it), with every
 //! entity in it, so that a viewer that seeks anywhere in the file sees the whole scene from
@@ -19,11 +20,14 @@
 //! scene stays a few kB per update.
 
 use serde::{Deserialize, Serialize};
-use uwbnav_scene::{Entity, FRAME_MAP, LineKind, Rgba, SceneModel};
+use uwbnav_scene::{FRAME_MAP, LineKind, Rgba, SceneModel};
 use uwbnav_types::LaunchFile;
 
 use crate::channels::AnySample;
-use crate::ros2::{self, Point, Pose, Quaternion, Time, Vector3, schema_text};
+use crate::ros2::{
+    self, POINT, POSE, Point, Pose, QUATERNION, Quaternion, TIME, Time, VECTOR3, Vector3,
+    schema_text,
+};
 use crate::{RecordingWriter, WriteError};
 
 /// Topic of the scene.
@@ -249,11 +253,6 @@ pub struct PoseInFrame {
     pub pose: Pose,
 }
 
-const TIME: &str = "int32 sec\nuint32 nanosec";
-const POSE: &str = "Point position\nQuaternion orientation";
-const POINT: &str = "float64 x\nfloat64 y\nfloat64 z";
-const QUATERNION: &str = "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1";
-const VECTOR3: &str = "float64 x\nfloat64 y\nfloat64 z";
 const COLOR: &str = "float64 r\nfloat64 g\nfloat64 b\nfloat64 a";
 const ENTITY: &str = "builtin_interfaces/Time timestamp\nstring frame_id\nstring id\n\
 builtin_interfaces/Duration lifetime\nbool frame_locked\nfoxglove_msgs/KeyValuePair[] metadata\n\
@@ -344,94 +343,33 @@ fn color(c: Rgba) -> Color {
     Color { r, g, b, a }
 }
 
-fn point(p: &[f64; 3]) -> Point {
-    Point {
-        x: p[0],
-        y: p[1],
-        z: p[2],
-    }
+fn point([x, y, z]: [f64; 3]) -> Point {
+    Point { x, y, z }
 }
 
-fn at(p: &[f64; 3]) -> Pose {
+fn vector3([x, y, z]: [f64; 3]) -> Vector3 {
+    Vector3 { x, y, z }
+}
+
+/// A pose at `p`, not rotated.
+fn at(p: [f64; 3]) -> Pose {
     Pose {
         position: point(p),
         orientation: Quaternion::default(),
     }
 }
 
-/// One entity of the scene in CDR's structs.
-pub fn scene_entity(e: &Entity, stamp: Time) -> SceneEntity {
-    SceneEntity {
-        timestamp: stamp,
-        frame_id: FRAME_MAP.into(),
-        id: e.id.clone(),
-        spheres: e
-            .spheres
-            .iter()
-            .map(|s| BoxPrimitive {
-                pose: at(&s.center),
-                size: Vector3 {
-                    x: s.diameter,
-                    y: s.diameter,
-                    z: s.diameter,
-                },
-                color: color(s.color),
-            })
-            .collect(),
-        cylinders: e
-            .cylinders
-            .iter()
-            .map(|c| CylinderPrimitive {
-                pose: at(&c.center),
-                size: Vector3 {
-                    x: c.diameter,
-                    y: c.diameter,
-                    z: c.height,
-                },
-                bottom_scale: 1.0,
-                top_scale: 1.0,
-                color: color(c.color),
-            })
-            .collect(),
-        lines: e
-            .lines
-            .iter()
-            .map(|l| LinePrimitive {
-                r#type: match l.kind {
-                    LineKind::Strip => 0,
-                    LineKind::Loop => 1,
-                },
-                pose: Pose::default(),
-                thickness: l.thickness,
-                scale_invariant: false,
-                points: l.points.iter().map(point).collect(),
-                color: color(l.color),
-                colors: Vec::new(),
-                indices: Vec::new(),
-            })
-            .collect(),
-        texts: e
-            .texts
-            .iter()
-            .map(|t| TextPrimitive {
-                pose: at(&t.position),
-                billboard: true,
-                font_size: t.font_size,
-                scale_invariant: true,
-                color: color(t.color),
-                text: t.text.clone(),
-            })
-            .collect(),
-        ..SceneEntity::default()
+fn line_type(kind: LineKind) -> u8 {
+    match kind {
+        LineKind::Strip => 0,
+        LineKind::Loop => 1,
     }
 }
 
-/// A scene update of `entities`.
-pub fn scene_update(entities: &[Entity], stamp: Time) -> SceneUpdate {
-    SceneUpdate {
-        deletions: Vec::new(),
-        entities: entities.iter().map(|e| scene_entity(e, stamp)).collect(),
-    }
+uwbnav_scene::scene_encoding! {
+    stamp: Time => std::convert::identity;
+    SceneUpdate { SceneEntity { BoxPrimitive, CylinderPrimitive, LinePrimitive, TextPrimitive } };
+    pose: at, size: vector3, color: color, point: point, line_type: line_type,
 }
 
 /// Add `/scene` and `/pose`.
@@ -508,30 +446,18 @@ fn encode<T: Serialize>(topic: &str, m: &T) -> Result<Vec<u8>, WriteError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn lf() -> LaunchFile {
-        let text = r#"
-            anchors = [
-              { id = 1, x = 0.0, y = 0.0 },
-              { id = 2, x = 10.0, y = 0.0 },
-              { id = 3, x = 0.0, y = 10.0 },
-            ]
-            start = { x = 1.0, y = 1.0, theta = 0.0 }
-            goal = { x = 8.0, y = 8.0 }
-        "#;
-        LaunchFile::from_toml_str(text, "t.toml").expect("valid")
-    }
+    use uwbnav_scene::testing::launch_file;
 
     #[test]
     fn a_scene_update_round_trips_through_cdr() {
-        let model = SceneModel::new(&lf(), 10);
+        let model = SceneModel::new(&launch_file(), 10);
         let u = scene_update(&model.entities(), Time::from_ns(1_500_000_000));
         let bytes = ros2::encode(&u).expect("encodes");
         let back: SceneUpdate = ros2::decode(&bytes).expect("decodes");
         assert_eq!(back, u);
         assert_eq!(back.entities[0].id, "anchors");
         assert_eq!(back.entities[0].spheres.len(), 3);
-        assert_eq!(back.entities[1].cylinders[0].size.x, 0.6);
+        assert_eq!(back.entities[1].cylinders[0].size.x, 1.0);
     }
 
     #[test]

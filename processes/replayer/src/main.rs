@@ -144,6 +144,11 @@ fn reached(a: u64, b: u64) -> bool {
     b == NO_SEQ || (a != NO_SEQ && a >= b)
 }
 
+/// The higher of `last` and `seq`, where [`NO_SEQ`] means "nothing yet".
+fn highest(last: u64, seq: u64) -> u64 {
+    if last == NO_SEQ { seq } else { last.max(seq) }
+}
+
 struct Outputs {
     range: Output<UwbRange>,
     odometry: Output<WheelOdometry>,
@@ -186,6 +191,12 @@ impl Pipeline {
         self.marks.get(&(process.to_string(), input.to_string()))
     }
 
+    /// `process`'s watermark of `input` has reached `seq`.
+    fn processed(&self, process: &str, input: &str, seq: u64) -> bool {
+        self.mark(process, input)
+            .is_some_and(|m| m.watermark >= seq)
+    }
+
     /// Take every progress sample already sent.
     fn refresh(&mut self) -> Result<()> {
         let marks = &mut self.marks;
@@ -222,19 +233,13 @@ impl Pipeline {
         let Some(need) = seq.checked_sub(RECORDER_WINDOW) else {
             return Ok(());
         };
-        if self
-            .mark("recorder", topic)
-            .is_some_and(|m| m.watermark >= need)
-        {
+        if self.processed("recorder", topic, need) {
             return Ok(());
         }
         self.wait(
             ipc,
             &format!("the recorder receiving {topic} {need}"),
-            |p| {
-                p.mark("recorder", topic)
-                    .is_some_and(|m| m.watermark >= need)
-            },
+            |p| p.processed("recorder", topic, need),
         )
     }
 
@@ -256,10 +261,7 @@ impl Pipeline {
             self.wait(
                 ipc,
                 &format!("apf-planner processing estimate {last}"),
-                |p| {
-                    p.mark("apf-planner", TOPIC_POSE_ESTIMATE)
-                        .is_some_and(|m| m.watermark >= last)
-                },
+                |p| p.processed("apf-planner", TOPIC_POSE_ESTIMATE, last),
             )?;
             *seen = n;
         }
@@ -487,19 +489,11 @@ fn run(cli: Cli) -> Result<()> {
             match s {
                 AnySample::Range(r) => {
                     out.range.republish(r, true)?;
-                    last_range = if last_range == NO_SEQ {
-                        seq
-                    } else {
-                        last_range.max(seq)
-                    };
+                    last_range = highest(last_range, seq);
                 }
                 AnySample::Odometry(o) => {
                     out.odometry.republish(o, true)?;
-                    last_odometry = if last_odometry == NO_SEQ {
-                        seq
-                    } else {
-                        last_odometry.max(seq)
-                    };
+                    last_odometry = highest(last_odometry, seq);
                 }
                 AnySample::Truth(t) => {
                     out.truth.republish(t, false)?;
@@ -613,30 +607,19 @@ fn main() -> std::process::ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use uwbnav_scene::testing::truth;
 
-    fn truth(seq: u64) -> AnySample {
-        AnySample::Truth(GroundTruth {
-            header: Header {
-                seq,
-                stamp_ns: 0,
-                origin_mono_ns: 0,
-                publish_mono_ns: 0,
-                cause_seq: 0,
-            },
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
-            v: 0.0,
-            omega: 0.0,
-            dt: 0.0,
-        })
+    fn truths(seqs: &[u64]) -> Vec<AnySample> {
+        seqs.iter()
+            .map(|&s| AnySample::Truth(truth(s, 0.0, 0.0)))
+            .collect()
     }
 
     #[test]
     fn a_publisher_that_started_again_from_zero_continues_its_seqs() {
         // 0..5, killed, restarted from 0 (an older uwbnav), 0..3; then restarted again
         let seqs: Vec<u64> = (0..5).chain(0..3).chain(0..2).collect();
-        let mut inputs: Vec<AnySample> = seqs.iter().map(|&s| truth(s)).collect();
+        let mut inputs = truths(&seqs);
         let restarts = continue_restarted_seqs(&mut inputs);
         let out: Vec<u64> = inputs.iter().map(|s| s.header().seq).collect();
         assert_eq!(out, (0..10).collect::<Vec<u64>>());
@@ -649,7 +632,7 @@ mod tests {
     #[test]
     fn increasing_seqs_with_gaps_are_left_as_recorded() {
         let seqs = [0u64, 1, 5, 6, 9];
-        let mut inputs: Vec<AnySample> = seqs.iter().map(|&s| truth(s)).collect();
+        let mut inputs = truths(&seqs);
         assert!(continue_restarted_seqs(&mut inputs).is_empty());
         let out: Vec<u64> = inputs.iter().map(|s| s.header().seq).collect();
         assert_eq!(out, seqs);

@@ -8,7 +8,10 @@
 //! once, here, free of I/O and of either encoding: samples in, plain primitives out
 //! ([`Entity`]: spheres, texts, lines, cylinders in the `map` frame), and the unit tests check
 //! the geometry (ellipse axes of a known covariance, circle radii, bounded paths) without a
-//! socket or a file.
+//! socket or a file. How those primitives map onto Foxglove's schema is decided here too,
+//! once for both encodings ([`scene_encoding!`]); each encoder only names its message types.
+//! The fixtures of the tests (a launch file, samples) are the module `testing`, behind the
+//! feature of that name, for the tests of the crates that feed the scene as well.
 //!
 //! What is drawn ([`SceneModel::entities`]):
 //! - `anchors`: a sphere and a text label (`A<id>`) per anchor, at its height (static: see
@@ -29,6 +32,9 @@ use std::collections::VecDeque;
 
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::{GroundTruth, PoseEstimate, UwbRange, range_quality};
+
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
 
 /// The frame every entity is in.
 pub const FRAME_MAP: &str = "map";
@@ -144,12 +150,90 @@ pub struct Entity {
 }
 
 impl Entity {
-    fn new(id: &str) -> Self {
+    /// An entity with nothing in it yet.
+    pub fn new(id: impl Into<String>) -> Self {
         Self {
-            id: id.to_string(),
+            id: id.into(),
             ..Self::default()
         }
     }
+}
+
+/// An encoding of the scene in Foxglove's schema: defines `scene_entity(e, stamp)` (an
+/// [`Entity`] as a `SceneEntity` in the frame `map`) and `scene_update(entities, stamp)` (a
+/// `SceneUpdate` replacing them), the one mapping of the scene's primitives onto Foxglove's
+/// schema for both encodings of it: the live view's protobuf `foxglove.SceneUpdate` and the
+/// recording's CDR `foxglove_msgs/msg/SceneUpdate`.
+///
+/// Why a macro: the two encodings' messages have the same fields of different types
+/// (protobuf wraps each message field in an `Option`, and its line type is an `i32`), so
+/// one function cannot build both; the mapping (which primitive, the sizes, what faces the
+/// viewer, what is in pixels) is written here once and cannot differ between them. The
+/// caller names its stamp type and how a stamp is written in an entity, its message types,
+/// and how it writes a pose at a point (not rotated), a size `[x, y, z]`, a colour, a
+/// point and a [`LineKind`] (Foxglove's numbers: `LINE_STRIP` 0, `LINE_LOOP` 1). What the
+/// scene does not draw (arrows, cubes, triangles, models, metadata, deletions) is the
+/// message's default, as is the lifetime (until replaced).
+#[macro_export]
+macro_rules! scene_encoding {
+    (
+        stamp: $Stamp:ty => $timestamp:expr;
+        $Update:ident { $Entity:ident { $Sphere:ident, $Cylinder:ident, $Line:ident, $Text:ident } };
+        pose: $pose:expr, size: $size:expr, color: $color:expr, point: $point:expr,
+        line_type: $line_type:expr $(,)?
+    ) => {
+        /// One entity of the scene in this encoding, in the frame `map`.
+        pub fn scene_entity(e: &$crate::Entity, stamp: $Stamp) -> $Entity {
+            let sphere = |s: &$crate::Sphere| $Sphere {
+                pose: ($pose)(s.center),
+                size: ($size)([s.diameter; 3]),
+                color: ($color)(s.color),
+            };
+            let cylinder = |c: &$crate::Cylinder| $Cylinder {
+                pose: ($pose)(c.center),
+                size: ($size)([c.diameter, c.diameter, c.height]),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: ($color)(c.color),
+            };
+            let line = |l: &$crate::Line| $Line {
+                r#type: ($line_type)(l.kind),
+                pose: ($pose)([0.0; 3]),
+                thickness: l.thickness,
+                scale_invariant: false,
+                points: l.points.iter().map(|p| ($point)(*p)).collect(),
+                color: ($color)(l.color),
+                colors: Vec::new(),
+                indices: Vec::new(),
+            };
+            let text = |t: &$crate::Text| $Text {
+                pose: ($pose)(t.position),
+                billboard: true,
+                font_size: t.font_size,
+                scale_invariant: true,
+                color: ($color)(t.color),
+                text: t.text.clone(),
+            };
+            $Entity {
+                timestamp: ($timestamp)(stamp),
+                frame_id: $crate::FRAME_MAP.into(),
+                id: e.id.clone(),
+                spheres: e.spheres.iter().map(sphere).collect(),
+                cylinders: e.cylinders.iter().map(cylinder).collect(),
+                lines: e.lines.iter().map(line).collect(),
+                texts: e.texts.iter().map(text).collect(),
+                ..$Entity::default()
+            }
+        }
+
+        /// A scene update replacing `entities` (and deleting nothing).
+        pub fn scene_update(entities: &[$crate::Entity], stamp: $Stamp) -> $Update {
+            $Update {
+                deletions: Vec::new(),
+                entities: entities.iter().map(|e| scene_entity(e, stamp)).collect(),
+            }
+        }
+    };
 }
 
 /// The axes of a covariance ellipse at 1σ.
@@ -493,13 +577,7 @@ impl SceneModel {
             out.push(e);
         }
         if let (Some(p), Some(ell)) = (self.estimate(), self.estimate_ellipse()) {
-            let mut e = Entity::new("estimate");
-            e.spheres.push(Sphere {
-                center: [p.x, p.y, z],
-                diameter: 0.15,
-                color: colours::ESTIMATE,
-            });
-            e.lines.push(heading(&p, z, colours::ESTIMATE));
+            let mut e = pose_entity("estimate", &p, z, 0.15, colours::ESTIMATE);
             for (k, color) in [(1.0, colours::SIGMA1), (2.0, colours::SIGMA2)] {
                 e.lines.push(Line {
                     kind: LineKind::Loop,
@@ -511,14 +589,7 @@ impl SceneModel {
             out.push(e);
         }
         if let Some(t) = self.truth {
-            let mut e = Entity::new("truth");
-            e.spheres.push(Sphere {
-                center: [t.x, t.y, z],
-                diameter: 0.12,
-                color: colours::TRUTH,
-            });
-            e.lines.push(heading(&t, z, colours::TRUTH));
-            out.push(e);
+            out.push(pose_entity("truth", &t, z, 0.12, colours::TRUTH));
         }
         for (id, path, color) in [
             ("path/estimate", &self.est_path, colours::ESTIMATE),
@@ -546,14 +617,22 @@ impl SceneModel {
     }
 }
 
-/// A 0.4 m line from the pose along its heading.
-fn heading(p: &PoseView, z: f64, color: Rgba) -> Line {
+/// A pose at height `z`: a sphere of `diameter` and a 0.4 m line along its heading.
+fn pose_entity(id: &str, p: &PoseView, z: f64, diameter: f64, color: Rgba) -> Entity {
     let (s, c) = p.theta.sin_cos();
-    Line {
-        kind: LineKind::Strip,
-        points: vec![[p.x, p.y, z], [p.x + 0.4 * c, p.y + 0.4 * s, z]],
-        thickness: 0.03,
-        color,
+    Entity {
+        spheres: vec![Sphere {
+            center: [p.x, p.y, z],
+            diameter,
+            color,
+        }],
+        lines: vec![Line {
+            kind: LineKind::Strip,
+            points: vec![[p.x, p.y, z], [p.x + 0.4 * c, p.y + 0.4 * s, z]],
+            thickness: 0.03,
+            color,
+        }],
+        ..Entity::new(id)
     }
 }
 
@@ -566,54 +645,7 @@ pub fn yaw_quaternion(yaw: f64) -> [f64; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use uwbnav_types::samples::Header;
-
-    fn lf() -> LaunchFile {
-        let text = r#"
-            anchors = [
-              { id = 1, x = 0.0, y = 0.0, z = 0.0 },
-              { id = 2, x = 10.0, y = 0.0, z = 0.0 },
-              { id = 3, x = 0.0, y = 10.0, z = 2.0 },
-            ]
-            start = { x = 1.0, y = 1.0, theta = 0.0 }
-            goal = { x = 8.0, y = 8.0, tolerance = 0.5 }
-        "#;
-        LaunchFile::from_toml_str(text, "test.toml").expect("a valid launch file")
-    }
-
-    fn range(anchor_id: u32, anchor: [f64; 3], rho: f64, epoch: u64, slot: u32) -> UwbRange {
-        UwbRange {
-            header: Header::default(),
-            anchor_id,
-            quality: 0,
-            anchor,
-            range: rho,
-            variance: 0.01,
-            epoch_ns: 0,
-            epoch,
-            slot,
-            sweep_len: 3,
-        }
-    }
-
-    fn estimate(x: f64, y: f64, cov: [f64; 9]) -> PoseEstimate {
-        PoseEstimate {
-            header: Header::default(),
-            x,
-            y,
-            theta: 0.0,
-            cov,
-            oldest_origin_mono_ns: 0,
-            flags: 0,
-            ranges_used: 3,
-            ranges_rejected: 0,
-            epoch: 0,
-            trigger: 0,
-            reserved: 0,
-            last_range_seq: 0,
-            last_odometry_seq: 0,
-        }
-    }
+    use crate::testing::{estimate, launch_file, range, truth};
 
     fn dist(p: &[f64; 3], c: [f64; 2]) -> f64 {
         (p[0] - c[0]).hypot(p[1] - c[1])
@@ -643,7 +675,7 @@ mod tests {
 
     #[test]
     fn the_estimate_entity_carries_its_1_and_2_sigma_ellipses() {
-        let mut s = SceneModel::new(&lf(), 10);
+        let mut s = SceneModel::new(&launch_file(), 10);
         let mut cov = [0.0; 9];
         cov[0] = 0.04;
         cov[4] = 0.01;
@@ -672,7 +704,7 @@ mod tests {
 
     #[test]
     fn circle_radii_equal_the_ranges_projected_onto_the_tag_plane() {
-        let mut s = SceneModel::new(&lf(), 10);
+        let mut s = SceneModel::new(&launch_file(), 10);
         s.on_range(&range(1, [0.0, 0.0, 0.0], 5.0, 0, 0));
         s.on_range(&range(2, [10.0, 0.0, 0.0], 6.5, 0, 1));
         assert!(s.last_sweep().is_empty(), "the sweep is not complete yet");
@@ -715,18 +747,9 @@ mod tests {
             "{xs:?}"
         );
 
-        let mut s = SceneModel::new(&lf(), 50);
+        let mut s = SceneModel::new(&launch_file(), 50);
         for i in 0..1000 {
-            let t = GroundTruth {
-                header: Header::default(),
-                x: i as f64 * 0.05,
-                y: 0.0,
-                theta: 0.0,
-                v: 0.0,
-                omega: 0.0,
-                dt: 0.0,
-            };
-            s.on_truth(&t);
+            s.on_truth(&truth(i, i as f64 * 0.05, 0.0));
         }
         assert_eq!(s.truth_path().len(), 50);
         let ents = s.dynamic_entities();
@@ -737,7 +760,7 @@ mod tests {
 
     #[test]
     fn static_entities_are_the_anchors_and_the_goal_disc() {
-        let s = SceneModel::new(&lf(), 10);
+        let s = SceneModel::new(&launch_file(), 10);
         let st = s.static_entities();
         assert_eq!(st[0].id, "anchors");
         assert_eq!(st[0].spheres.len(), 3);
