@@ -8,8 +8,13 @@ pub mod damage;
 pub mod fake_serial;
 pub mod recordings;
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::sync::mpsc::Receiver;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
 pub use uwbnav_scratch::Scratch;
 
 /// The project root (the workspace directory).
@@ -42,6 +47,13 @@ pub fn binary(name: &str) -> PathBuf {
 pub fn uwbnav() -> Command {
     let mut c = Command::new(binary("uwbnav"));
     c.current_dir(project_root());
+    c
+}
+
+/// `uwbnav launch ARGS` (more arguments may follow: a launch file, `--record`, ...).
+pub fn launch(args: &[&str]) -> Command {
+    let mut c = uwbnav();
+    c.arg("launch").args(args);
     c
 }
 
@@ -110,6 +122,21 @@ pub fn stderr_lines(
     (rx, all)
 }
 
+/// The element of the JSON array `list` whose `key` is `value` (a summary's process by its
+/// name, a report's topic, ...); panics naming what it did not find.
+pub fn element<'a>(list: &'a serde_json::Value, key: &str, value: &str) -> &'a serde_json::Value {
+    list.as_array()
+        .unwrap_or_else(|| panic!("not an array: {list}"))
+        .iter()
+        .find(|e| e[key] == value)
+        .unwrap_or_else(|| panic!("no element with {key} {value:?} in {list}"))
+}
+
+/// The process of a launch or replay summary named `name`.
+pub fn summary_process<'a>(summary: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    element(&summary["processes"], "name", name)
+}
+
 /// The names of the processes a launch or replay summary lists, in its order.
 pub fn process_names(summary: &serde_json::Value) -> Vec<&str> {
     summary["processes"]
@@ -151,6 +178,21 @@ pub fn read_json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// The summary at `json` of a launch that reached its goal, every process of which restarted
+/// `restarts` times and exited with 0; `context` (a log) is shown with a failure.
+pub fn goal_summary(json: &Path, restarts: u64, context: &str) -> serde_json::Value {
+    let s = read_json(json);
+    assert_eq!(s["goal_reached"], true, "{s}\n{context}");
+    for p in s["processes"]
+        .as_array()
+        .expect("the summary lists its processes")
+    {
+        assert_eq!(p["restarts"], restarts, "{p}: {s}\n{context}");
+        assert_eq!(p["exit_code"], 0, "{p}: {s}\n{context}");
+    }
+    s
+}
+
 /// Two busy loops that keep both cores of this machine busy while the value lives (a lockstep
 /// replay must give the same result however slow its processes are).
 pub struct BusyCores(Vec<Child>);
@@ -177,6 +219,107 @@ impl Drop for BusyCores {
         for c in &mut self.0 {
             let _ = c.kill();
             let _ = c.wait();
+        }
+    }
+}
+
+/// A running command (a launch, a replay) whose standard error is read line by line as it
+/// comes and whose standard output is collected; killed on drop unless it was finished.
+pub struct Running {
+    /// The command's process.
+    pub child: Child,
+    lines: Receiver<String>,
+    err: Option<JoinHandle<String>>,
+    out: Option<JoinHandle<String>>,
+}
+
+impl Running {
+    /// Start `cmd` with both outputs piped.
+    pub fn spawn(cmd: &mut Command) -> Self {
+        let mut child = cmd
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
+        let mut out = child.stdout.take().expect("a piped standard output");
+        let (lines, err) = stderr_lines(&mut child);
+        let out = std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = out.read_to_string(&mut s);
+            s
+        });
+        Running {
+            child,
+            lines,
+            err: Some(err),
+            out: Some(out),
+        }
+    }
+
+    /// `uwbnav launch ARGS --record REC --summary-json JSON`, started.
+    pub fn recorded_launch(args: &[&str], rec: &Path, json: &Path) -> Self {
+        Self::spawn(launch(args).record(rec).summary_json(json))
+    }
+
+    /// Wait (30 s at most) for a line of standard error containing `what`; returns it.
+    pub fn wait_for(&mut self, what: &str) -> String {
+        let t0 = Instant::now();
+        let mut seen = String::new();
+        while t0.elapsed() < Duration::from_secs(30) {
+            match self.lines.recv_timeout(Duration::from_secs(1)) {
+                Ok(l) if l.contains(what) => return l,
+                Ok(l) => {
+                    seen.push_str(&l);
+                    seen.push('\n');
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+                Err(_) => break,
+            }
+        }
+        let _ = self.child.kill();
+        panic!("no `{what}` on the launch's standard error: {seen}");
+    }
+
+    /// The pid the launcher printed for `role` (`uwbnav launch: <role> pid N`), the newest.
+    pub fn pid_of(&mut self, role: &str) -> u32 {
+        let l = self.wait_for(&format!(": {role} pid "));
+        let pid = l.rsplit(' ').next().unwrap_or_default();
+        pid.parse()
+            .unwrap_or_else(|e| panic!("not a pid in `{l}`: {e}"))
+    }
+
+    /// Wait (120 s at most) for the end: (status, standard output, standard error).
+    pub fn finish(mut self) -> (ExitStatus, String, String) {
+        let t0 = Instant::now();
+        let status = loop {
+            if let Some(s) = self.child.try_wait().expect("waiting for the child") {
+                break s;
+            }
+            if t0.elapsed() > Duration::from_secs(120) {
+                let _ = self.child.kill();
+                panic!(
+                    "the command (pid {}) did not end within 120 s",
+                    self.child.id()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let joined = |h: Option<JoinHandle<String>>| {
+            h.map(|h| h.join().expect("an output reader"))
+                .unwrap_or_default()
+        };
+        let err = joined(self.err.take());
+        let out = joined(self.out.take());
+        (status, out, err)
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        // a failed test leaves no launch behind (its processes follow their launcher)
+        if self.err.is_some() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
         }
     }
 }

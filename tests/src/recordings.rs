@@ -11,7 +11,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use uwbnav_recording::channels::{add_channels, write_latency, write_sample};
+use uwbnav_recording::channels::{add_channels, samples, write_latency, write_sample};
 use uwbnav_recording::{AnySample, LatencyTracker, RecordingWriter, WriteError};
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::*;
@@ -329,4 +329,46 @@ pub fn write_recording(
     }
     w.finish()?;
     Ok(())
+}
+
+/// Every sample of a recording file, in its order.
+pub fn read_samples(path: &Path) -> Vec<AnySample> {
+    let rec =
+        uwbnav_recording::read_file(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    samples(&rec).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A type of sample, to pick out of [`AnySample`]s (see [`of_kind`]).
+pub trait Kind: Copy {
+    /// The sample `s` holds, if it is of this type.
+    fn of(s: &AnySample) -> Option<Self>;
+}
+
+macro_rules! kinds {
+    ($($variant:ident($ty:ty)),* $(,)?) => {
+        $(impl Kind for $ty {
+            fn of(s: &AnySample) -> Option<Self> {
+                match s {
+                    AnySample::$variant(x) => Some(*x),
+                    _ => None,
+                }
+            }
+        })*
+    };
+}
+
+kinds!(
+    Range(UwbRange),
+    Odometry(WheelOdometry),
+    Estimate(PoseEstimate),
+    Command(PlannerCommand),
+    Truth(GroundTruth),
+    Health(Health),
+    Progress(Progress),
+    Control(Control),
+);
+
+/// The samples of one type among `all`, in their order: `of_kind::<PoseEstimate>(&all)`.
+pub fn of_kind<T: Kind>(all: &[AnySample]) -> Vec<T> {
+    all.iter().filter_map(T::of).collect()
 }

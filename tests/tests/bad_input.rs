@@ -27,11 +27,14 @@ use std::process::{Command, Output, Stdio};
 
 use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
-use uwbnav_system_tests::recordings::write_recording;
+use uwbnav_system_tests::recordings::{of_kind, write_recording};
 use uwbnav_system_tests::{
-    PipelineArgs, lockstep_replay, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+    PipelineArgs, launch, lockstep_replay, project_root, read_json, run, scratch, stderr, stdout,
+    uwbnav,
 };
-use uwbnav_types::samples::{Health, PlannerCommand, PoseEstimate, pose_flags};
+use uwbnav_types::samples::{
+    GroundTruth, Health, PlannerCommand, PoseEstimate, UwbRange, pose_flags,
+};
 
 fn domain(tag: &str) -> String {
     format!("b{}{tag}", std::process::id())
@@ -125,12 +128,9 @@ fn replay_doctored(tag: &str, doctor: impl FnOnce(&mut Vec<AnySample>)) -> Outco
     let dir = scratch(&format!("bad-{tag}"));
     let (launch, mut inputs) = base();
     doctor(&mut inputs);
-    let sweeps = inputs
+    let sweeps = of_kind::<UwbRange>(&inputs)
         .iter()
-        .filter_map(|s| match s {
-            AnySample::Range(r) => Some(r.epoch),
-            _ => None,
-        })
+        .map(|r| r.epoch)
         .collect::<std::collections::BTreeSet<_>>()
         .len();
     let file = dir.join("doctored.mcap");
@@ -383,18 +383,12 @@ fn odometry_spikes_and_nans_are_rejected_and_counted() {
     assert_eq!(o.rejected("odom/wheel"), 4, "{}", o.summary);
     // the spikes did not throw the estimate off: every position within 0.5 m of the clean
     // replay's truth path (the truth is in the base recording)
-    let truth: Vec<(i64, f64, f64)> = clean
-        .iter()
-        .filter_map(|s| match s {
-            AnySample::Truth(t) => Some((t.header.stamp_ns, t.x, t.y)),
-            _ => None,
-        })
-        .collect();
+    let truth = of_kind::<GroundTruth>(&clean);
     for e in o.estimates.iter().filter(|e| e.flags & 1 != 0) {
         let i = truth
-            .partition_point(|t| t.0 < e.header.stamp_ns)
+            .partition_point(|t| t.header.stamp_ns < e.header.stamp_ns)
             .min(truth.len() - 1);
-        let d = ((e.x - truth[i].1).powi(2) + (e.y - truth[i].2).powi(2)).sqrt();
+        let d = ((e.x - truth[i].x).powi(2) + (e.y - truth[i].y).powi(2)).sqrt();
         assert!(d < 0.5, "estimate {d:.2} m off the truth: {e:?}");
     }
 }
@@ -637,40 +631,50 @@ fn a_campaign_override_out_of_its_bound_names_the_key_the_bound_and_the_conditio
 
 #[test]
 fn malformed_launch_files_name_the_key_and_what_is_expected() {
-    // a value of the wrong type
-    refused(
-        "type",
-        |t| t.replace("ts = 0.1 ", "ts = \"fast\" "),
-        &["rates.ts", "line 29", "expected f64"],
-    );
-    // out of range
-    refused(
-        "range",
-        |t| t.replace("range_std = 0.05", "range_std = -0.05"),
-        &[
-            "noise.range_std",
-            "-0.05 is out of bounds",
-            "expected 0 < range_std ≤ 10 m",
-        ],
-    );
-    // a misspelt key
-    refused(
-        "unknown",
-        |t| t.replace("v_max = 1.0", "vmax = 1.0"),
-        &["planner.vmax", "unknown field", "expected one of"],
-    );
-    // a missing table
-    refused(
-        "missing",
-        |t| t.replace("goal = { x = 12.0, y = 10.0, tolerance = 0.3 }", ""),
-        &["missing field `goal`"],
-    );
-    // not TOML at all: the line is named
-    refused(
-        "syntax",
-        |t| t.replace("[planner]", "[planner"),
-        &["line 33", "unclosed table"],
-    );
+    let cases: [(&str, &str, &str, &[&str]); 5] = [
+        // a value of the wrong type
+        (
+            "type",
+            "ts = 0.1 ",
+            "ts = \"fast\" ",
+            &["rates.ts", "line 29", "expected f64"],
+        ),
+        // out of range
+        (
+            "range",
+            "range_std = 0.05",
+            "range_std = -0.05",
+            &[
+                "noise.range_std",
+                "-0.05 is out of bounds",
+                "expected 0 < range_std ≤ 10 m",
+            ],
+        ),
+        // a misspelt key
+        (
+            "unknown",
+            "v_max = 1.0",
+            "vmax = 1.0",
+            &["planner.vmax", "unknown field", "expected one of"],
+        ),
+        // a missing table
+        (
+            "missing",
+            "goal = { x = 12.0, y = 10.0, tolerance = 0.3 }",
+            "",
+            &["missing field `goal`"],
+        ),
+        // not TOML at all: the line is named
+        (
+            "syntax",
+            "[planner]",
+            "[planner",
+            &["line 33", "unclosed table"],
+        ),
+    ];
+    for (tag, from, to, expect) in cases {
+        refused(tag, |t| t.replace(from, to), expect);
+    }
 }
 
 /// A pipe whose reader is already gone: every write into it fails (EPIPE) or raises SIGPIPE,
@@ -786,6 +790,13 @@ fn every_command_into_a_closed_pipe_ends_quietly() {
     }
 }
 
+/// `uwbnav launch launch/paper-fig4.toml --no-record --time-scale 10 --domain DOMAIN`.
+fn fig4_launch(domain: &str) -> Command {
+    let mut c = launch(&["--no-record", "--time-scale", "10", "--domain", domain]);
+    c.arg("launch/paper-fig4.toml");
+    c
+}
+
 #[test]
 fn the_pipeline_commands_into_a_closed_pipe_finish_their_run() {
     // launch, replay and bench supervise processes: a reader that goes away drops their
@@ -794,16 +805,7 @@ fn the_pipeline_commands_into_a_closed_pipe_finish_their_run() {
     let json = d.join("launch.json");
     into_closed_pipe(
         "launch",
-        uwbnav()
-            .args([
-                "launch",
-                "launch/paper-fig4.toml",
-                "--no-record",
-                "--time-scale",
-                "10",
-            ])
-            .args(["--domain", &domain("cpl"), "--summary-json"])
-            .arg(&json),
+        fig4_launch(&domain("cpl")).summary_json(&json),
         false,
     );
     assert_eq!(read_json(&json)["ended"], "goal");
@@ -819,11 +821,7 @@ fn the_pipeline_commands_into_a_closed_pipe_finish_their_run() {
     assert!(json.is_file(), "no replay summary");
     into_closed_pipe(
         "bench latency",
-        uwbnav().args([
-            "bench",
-            "latency",
-            "--cycles",
-            "20",
+        uwbnav().args(["bench", "latency", "--cycles", "20"]).args([
             "--rounds",
             "1",
             "--priority",
@@ -841,17 +839,9 @@ fn a_launch_with_its_standard_error_closed_too_runs_to_the_goal() {
     let json = d.join("s.json");
     let o = into_closed_pipe(
         "launch",
-        uwbnav()
+        fig4_launch(&domain("cse"))
             .env("RUST_LOG", "info")
-            .args([
-                "launch",
-                "launch/paper-fig4.toml",
-                "--no-record",
-                "--time-scale",
-                "10",
-            ])
-            .args(["--domain", &domain("cse"), "--summary-json"])
-            .arg(&json),
+            .summary_json(&json),
         true,
     );
     assert!(o.status.success(), "{:?}", o.status);
@@ -887,16 +877,7 @@ fn a_standard_output_on_a_full_disk_is_an_error_not_a_panic() {
             "{args:?}: {err}"
         );
     }
-    let o = run(uwbnav()
-        .args([
-            "launch",
-            "launch/paper-fig4.toml",
-            "--no-record",
-            "--time-scale",
-            "10",
-        ])
-        .args(["--domain", &domain("full")])
-        .stdout(full()));
+    let o = run(fig4_launch(&domain("full")).stdout(full()));
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert!(err.contains("cannot write to standard output"), "{err}");

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use uwbnav_recording::channels::{AnySample, exact_schema_text, write_sample};
 use uwbnav_recording::{RecordingWriter, channels::EXACT_CHANNELS};
-use uwbnav_system_tests::recordings::{synthetic_samples, write_recording};
-use uwbnav_system_tests::{project_root, run, scratch, stderr, stdout, uwbnav};
+use uwbnav_system_tests::recordings::{of_kind, synthetic_samples, write_recording};
+use uwbnav_system_tests::{element, project_root, run, scratch, stderr, stdout, uwbnav};
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::*;
 
@@ -36,15 +36,36 @@ fn diff(a: &Path, b: &Path, extra: &[&str]) -> std::process::Output {
     run(uwbnav().arg("diff").arg(a).arg(b).args(extra))
 }
 
+/// `a` and `b` written to `dir/a.mcap` and `dir/b.mcap` and compared by `uwbnav diff`, which
+/// exits with `code` (0 identical, 1 different): the two paths and its standard output.
+fn compared(dir: &Path, a: &[AnySample], b: &[AnySample], code: i32) -> (PathBuf, PathBuf, String) {
+    let (a, b) = (recording(dir, "a.mcap", a), recording(dir, "b.mcap", b));
+    let o = diff(&a, &b, &[]);
+    assert_eq!(o.status.code(), Some(code), "{}{}", stdout(&o), stderr(&o));
+    (a, b, stdout(&o))
+}
+
+/// `samples` written to `dir/name`: the file and `uwbnav latency FILE --json`'s report.
+fn latency_report(dir: &Path, name: &str, samples: &[AnySample]) -> (PathBuf, serde_json::Value) {
+    let f = recording(dir, name, samples);
+    let o = run(uwbnav().arg("latency").arg(&f).arg("--json"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j = serde_json::from_str(&stdout(&o)).unwrap();
+    (f, j)
+}
+
+/// The line of `uwbnav diff`'s report `out` about `topic`.
+fn topic_line<'a>(out: &'a str, topic: &str) -> &'a str {
+    out.lines()
+        .find(|l| l.starts_with(topic))
+        .unwrap_or_else(|| panic!("no line for {topic}: {out}"))
+}
+
 #[test]
 fn identical_recordings_diff_to_exit_0() {
     let d = scratch("diff-same");
     let s = base_samples();
-    let a = recording(&d, "a.mcap", &s);
-    let b = recording(&d, "b.mcap", &s);
-    let o = diff(&a, &b, &[]);
-    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
-    let out = stdout(&o);
+    let (_, _, out) = compared(&d, &s, &s, 0);
     for t in [
         "uwb/range",
         "odom/wheel",
@@ -76,15 +97,8 @@ fn one_changed_estimate_field_is_named_with_its_topic_and_seq() {
             e.y += 0.25;
         }
     }
-    let a = recording(&d, "a.mcap", &a_s);
-    let b = recording(&d, "b.mcap", &b_s);
-    let o = diff(&a, &b, &[]);
-    assert_eq!(o.status.code(), Some(1), "{}{}", stdout(&o), stderr(&o));
-    let out = stdout(&o);
-    let line = out
-        .lines()
-        .find(|l| l.starts_with("estimate/pose"))
-        .expect("a line for estimate/pose");
+    let (a, b, out) = compared(&d, &a_s, &b_s, 1);
+    let line = topic_line(&out, "estimate/pose");
     assert!(
         line.contains("DIFFERS") && line.contains("y differs in 1 message, first at seq 5"),
         "{line}"
@@ -104,12 +118,7 @@ fn one_changed_estimate_field_is_named_with_its_topic_and_seq() {
     assert_eq!(o.status.code(), Some(1));
     let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(j["identical"], false);
-    let t = j["topics"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|t| t["topic"] == "estimate/pose")
-        .unwrap();
+    let t = element(&j["topics"], "topic", "estimate/pose");
     assert_eq!(t["identical"], false);
     assert_eq!(t["first_differing_seq"], 5);
     assert_eq!(t["fields"].as_array().unwrap().len(), 1);
@@ -143,10 +152,7 @@ fn only_monotonic_stamps_changed_is_identical() {
             AnySample::Control(x) => shift(&mut x.header),
         }
     }
-    let a = recording(&d, "a.mcap", &a_s);
-    let b = recording(&d, "b.mcap", &b_s);
-    let o = diff(&a, &b, &[]);
-    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    compared(&d, &a_s, &b_s, 0);
 }
 
 #[test]
@@ -158,15 +164,8 @@ fn missing_messages_are_differences() {
         .filter(|s| !matches!(s, AnySample::Command(c) if c.header.seq == 10 || c.header.seq == 11))
         .copied()
         .collect();
-    let a = recording(&d, "a.mcap", &a_s);
-    let b = recording(&d, "b.mcap", &b_s);
-    let o = diff(&a, &b, &[]);
-    assert_eq!(o.status.code(), Some(1), "{}{}", stdout(&o), stderr(&o));
-    let out = stdout(&o);
-    let line = out
-        .lines()
-        .find(|l| l.starts_with("planner/command"))
-        .expect("a planner/command line");
+    let (a, b, out) = compared(&d, &a_s, &b_s, 1);
+    let line = topic_line(&out, "planner/command");
     assert!(
         line.contains("30 messages in A, 28 in B") && line.contains("2 only in A (first seq 10)"),
         "{line}"
@@ -255,56 +254,41 @@ fn header(seq: u64, origin: u64, publish: u64, cause: u64) -> Header {
 /// estimate -> command 1 .. 100 µs), one more on a degraded estimate and one holding (both
 /// left out), and health with deadline misses.
 fn known_latency_samples() -> Vec<AnySample> {
+    // the rest of each sample is one of the synthetic run's: a latency depends on the headers,
+    // the estimates' flags and the commands' hold reason and trigger alone
+    let base = base_samples();
+    let (range, estimate, command) = (
+        of_kind::<UwbRange>(&base)[0],
+        of_kind::<PoseEstimate>(&base)[0],
+        of_kind::<PlannerCommand>(&base)[0],
+    );
     let mut out = Vec::new();
     let t0 = 1_000_000_000u64;
     for i in 0..102u64 {
         let t = t0 + i * 100_000_000;
         out.push(AnySample::Range(UwbRange {
             header: header(i, t, t + 2_000, 0),
-            anchor_id: 1,
-            quality: 0,
-            anchor: [0.0; 3],
-            range: 1.0,
-            variance: 0.01,
-            epoch_ns: 0,
             epoch: i,
-            slot: 0,
-            sweep_len: 1,
+            ..range
         }));
         out.push(AnySample::Estimate(PoseEstimate {
             header: header(i, t, t + 12_000, i),
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
-            cov: [0.0; 9],
             oldest_origin_mono_ns: t,
             flags: if i == 100 { pose_flags::DEGRADED } else { 0 },
-            ranges_used: 1,
-            ranges_rejected: 0,
             epoch: i as u32,
-            trigger: 0,
-            reserved: 0,
             last_range_seq: i,
-            last_odometry_seq: NO_SEQ,
+            ..estimate
         }));
         out.push(AnySample::Command(PlannerCommand {
             header: header(i, t, t + 12_000 + (i % 100 + 1) * 1_000, i),
-            v: 0.0,
-            omega: 0.0,
-            alpha: 0.0,
-            gamma: 0.0,
-            v_goal: 0.0,
-            v_tilde: 0.0,
-            grad: [0.0; 2],
             step: i as u32,
-            status: 0,
             hold_reason: if i == 101 {
                 hold_reason::ESTIMATE_DEADLINE
             } else {
                 hold_reason::NONE
             },
-            trigger: 0,
-            reserved: 0,
+            trigger: command_trigger::ESTIMATE,
+            ..command
         }));
     }
     let health = |seq: u64, process: &str, streams: &[(&str, u64)]| {
@@ -344,10 +328,7 @@ fn known_latency_samples() -> Vec<AnySample> {
 #[test]
 fn latency_of_known_records_gives_known_percentiles_and_json_keys() {
     let d = scratch("latency");
-    let f = recording(&d, "lat.mcap", &known_latency_samples());
-    let o = run(uwbnav().arg("latency").arg(&f).arg("--json"));
-    assert!(o.status.success(), "{}", stderr(&o));
-    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let (f, j) = latency_report(&d, "lat.mcap", &known_latency_samples());
     let keys: Vec<&str> = j.as_object().unwrap().keys().map(|k| k.as_str()).collect();
     for k in [
         "e2e_us",
@@ -407,10 +388,7 @@ fn latency_of_known_records_gives_known_percentiles_and_json_keys() {
 #[test]
 fn latency_of_the_synthetic_run_matches_its_hops() {
     let d = scratch("latency-syn");
-    let f = recording(&d, "syn.mcap", &base_samples());
-    let o = run(uwbnav().arg("latency").arg(&f).arg("--json"));
-    assert!(o.status.success(), "{}", stderr(&o));
-    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let (_, j) = latency_report(&d, "syn.mcap", &base_samples());
     assert_eq!(j["e2e_us"]["count"], 30);
     let e2e = j["e2e_us"]["p50"].as_f64().unwrap();
     assert!((e2e - 133.0).abs() < 0.2, "3 + 50 + 80 µs: {e2e}");

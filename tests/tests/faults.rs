@@ -8,11 +8,11 @@
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
 use std::path::Path;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
 use uwbnav_recording::channels::{AnySample, samples};
-use uwbnav_system_tests::{PipelineArgs, domain_files, read_json, scratch, stderr_lines, uwbnav};
+use uwbnav_system_tests::{Running, domain_files, goal_summary, scratch};
 use uwbnav_types::samples::{name_str, pose_flags};
 
 fn domain(tag: &str) -> String {
@@ -38,35 +38,12 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
     let dir = scratch("killall");
     let d = domain("k");
     let json = dir.join("s.json");
-    let rec = dir.join("run.mcap");
-    let mut child = uwbnav()
-        .arg("launch")
-        .args([
-            "--time-scale",
-            "10",
-            "--seed",
-            "4",
-            "--domain",
-            &d,
-            "--record",
-        ])
-        .arg(&rec)
-        .summary_json(&json)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let (rx, reader) = stderr_lines(&mut child);
-    let t0 = Instant::now();
-    loop {
-        let line = rx
-            .recv_timeout(Duration::from_secs(30))
-            .expect("the launch started");
-        if line.contains("time started") {
-            break;
-        }
-        assert!(t0.elapsed() < Duration::from_secs(30));
-    }
+    let mut live = Running::recorded_launch(
+        &["--time-scale", "10", "--seed", "4", "--domain", &d],
+        &dir.join("run.mcap"),
+        &json,
+    );
+    live.wait_for("time started");
     // one process every 0.2 s of real time (2 s simulated), the whole set, within the
     // about 1 s the run takes at 10x (each fault holds the robot for a while, so it takes
     // longer)
@@ -86,15 +63,9 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
         let st = Command::new("kill").args(["-KILL", &pid]).status().unwrap();
         assert!(st.success(), "kill {role} {pid}");
     }
-    let status = child.wait().unwrap();
-    let log = reader.join().unwrap();
+    let (status, _, log) = live.finish();
     assert!(status.success(), "{log}");
-    let s = read_json(&json);
-    assert_eq!(s["goal_reached"], true, "{s}\n{log}");
-    for p in s["processes"].as_array().unwrap() {
-        assert_eq!(p["restarts"], 1, "{p}: {s}");
-        assert_eq!(p["exit_code"], 0, "{p}");
-    }
+    let s = goal_summary(&json, 1, &log);
     // the gaps are reported: the consumers of the killed processes missed their deadlines
     // (each process publishes its health at once on a miss), the estimator flagged the
     // estimates of the missing sweeps

@@ -15,20 +15,17 @@
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::Read;
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::process::{Command, ExitStatus, Output, Stdio};
 use std::sync::Mutex;
-use std::sync::mpsc::Receiver;
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_system_tests::{
-    PipelineArgs, lockstep_replay, project_root, read_json, run, scratch, show, stderr,
-    stderr_lines, stdout, uwbnav,
+    PipelineArgs, Running, goal_summary, launch, lockstep_replay, project_root, read_json, run,
+    scratch, show, stderr, stdout, summary_process, uwbnav,
 };
 use uwbnav_types::samples::name_str;
 
@@ -46,16 +43,20 @@ fn need_root() {
     );
 }
 
-/// `uwbnav` with the runtime directory left to its default (root: `/run/uwbnav`), whatever
-/// the environment of the test says.
-fn uwbnav_default_runtime() -> Command {
-    let mut c = uwbnav();
-    c.env_remove("UWBNAV_RUNTIME_DIR")
+/// `cmd` with the runtime directory left to its default (root: `/run/uwbnav`), whatever the
+/// environment of the test says.
+fn default_runtime(mut cmd: Command) -> Command {
+    cmd.env_remove("UWBNAV_RUNTIME_DIR")
         .env_remove("XDG_RUNTIME_DIR");
-    c
+    cmd
 }
 
-/// Root's default runtime directory (see `uwbnav_default_runtime`).
+/// A lockstep replay of the committed Fig. 4 recording into `domain`.
+fn fig4_replay(domain: &str) -> Command {
+    lockstep_replay(&project_root().join("recordings/fig4-tm.mcap"), domain)
+}
+
+/// Root's default runtime directory (see `default_runtime`).
 const ROOT_RUNTIME: &str = "/run/uwbnav";
 
 // ---------------------------------------------------------------------------------------
@@ -214,90 +215,15 @@ impl Drop for Tmpfs {
     }
 }
 
-// ---------------------------------------------------------------------------------------
-// A running launch whose standard error is read line by line.
-
-struct Running {
-    child: Child,
-    lines: Receiver<String>,
-    err: Option<JoinHandle<String>>,
-    out: Option<JoinHandle<String>>,
-}
-
-impl Running {
-    fn spawn(cmd: &mut Command) -> Self {
-        let mut child = cmd
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
-        let mut out = child.stdout.take().unwrap();
-        let (lines, err) = stderr_lines(&mut child);
-        let out = std::thread::spawn(move || {
-            let mut s = String::new();
-            let _ = out.read_to_string(&mut s);
-            s
-        });
-        Running {
-            child,
-            lines,
-            err: Some(err),
-            out: Some(out),
-        }
-    }
-
-    /// Wait for a line of standard error containing `what`; returns it.
-    fn wait_for(&mut self, what: &str) -> String {
-        let t0 = Instant::now();
-        let mut seen = String::new();
-        while t0.elapsed() < Duration::from_secs(30) {
-            match self.lines.recv_timeout(Duration::from_secs(1)) {
-                Ok(l) if l.contains(what) => return l,
-                Ok(l) => {
-                    seen.push_str(&l);
-                    seen.push('\n');
-                }
-                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
-                Err(_) => break,
-            }
-        }
-        let _ = self.child.kill();
-        panic!("no `{what}` on the launch's standard error: {seen}");
-    }
-
-    /// The pid the launcher printed for `role` (`uwbnav launch: <role> pid N`), the newest.
-    fn pid_of(&mut self, role: &str) -> u32 {
-        let l = self.wait_for(&format!(": {role} pid "));
-        l.rsplit(' ').next().unwrap().parse().unwrap()
-    }
-
-    /// Wait for the end: (status, standard output, standard error).
-    fn finish(mut self) -> (ExitStatus, String, String) {
-        let t0 = Instant::now();
-        let status = loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                break s;
-            }
-            if t0.elapsed() > Duration::from_secs(120) {
-                let _ = self.child.kill();
-                panic!("the launch did not end within 120 s");
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        let err = self.err.take().unwrap().join().unwrap();
-        let out = self.out.take().unwrap().join().unwrap();
-        (status, out, err)
-    }
-}
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        // a failed test leaves no launch behind (its processes follow their launcher)
-        if self.err.is_some() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
+/// Start `cmd` (a launch), SIGKILL its `role` `after` its time started, and wait for the end:
+/// the killed pid, and the status and both outputs of `cmd`.
+fn killing(cmd: &mut Command, role: &str, after: Duration) -> (u32, (ExitStatus, String, String)) {
+    let mut run_ = Running::spawn(cmd);
+    let pid = run_.pid_of(role);
+    run_.wait_for("time started");
+    std::thread::sleep(after);
+    kill9(pid);
+    (pid, run_.finish())
 }
 
 fn kill9(pid: u32) {
@@ -386,20 +312,10 @@ fn a_second_launch_and_a_replay_into_a_live_domain_are_refused_and_the_live_run_
     let rec = dir.join("live.mcap");
     let json = dir.join("live.json");
     // time scale 3: about 10 s, time enough for the intruders
-    let mut live = Running::spawn(
-        uwbnav()
-            .arg("launch")
-            .args([
-                "--time-scale",
-                "3",
-                "--seed",
-                "5",
-                "--domain",
-                &d,
-                "--record",
-            ])
-            .arg(&rec)
-            .summary_json(&json),
+    let mut live = Running::recorded_launch(
+        &["--time-scale", "3", "--seed", "5", "--domain", &d],
+        &rec,
+        &json,
     );
     live.wait_for("time started");
     let live_pid = live.child.id();
@@ -437,17 +353,9 @@ fn a_second_launch_and_a_replay_into_a_live_domain_are_refused_and_the_live_run_
 
     let second_json = dir.join("second.json");
     let t0 = Instant::now();
-    let o = run(uwbnav()
-        .arg("launch")
-        .args([
-            "--time-scale",
-            "10",
-            "--domain",
-            &d,
-            "--no-record",
-            "--summary-json",
-        ])
-        .arg(&second_json));
+    let o = run(
+        launch(&["--time-scale", "10", "--domain", &d, "--no-record"]).summary_json(&second_json),
+    );
     refused(&o, "a second launch");
     // at once: no waiting for the live run (which lasts several seconds more)
     assert!(
@@ -457,20 +365,12 @@ fn a_second_launch_and_a_replay_into_a_live_domain_are_refused_and_the_live_run_
     );
     assert!(!second_json.exists(), "the refused launch wrote a summary");
 
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(project_root().join("recordings/fig4-tm.mcap"))
-        .args(["--lockstep", "--domain", &d]));
+    let o = run(&mut fig4_replay(&d));
     refused(&o, "a replay");
 
     let (status, out, err) = live.finish();
     assert!(status.success(), "the live run: {status:?}\n{out}{err}");
-    let s = read_json(&json);
-    assert_eq!(s["goal_reached"], true, "{s}");
-    for p in s["processes"].as_array().unwrap() {
-        assert_eq!(p["restarts"], 0, "{p}");
-        assert_eq!(p["exit_code"], 0, "{p}");
-    }
+    let s = goal_summary(&json, 0, &err);
     // the health the launcher heard came from the live processes only
     let pids: BTreeSet<u64> = s["processes"]
         .as_array()
@@ -511,17 +411,8 @@ fn two_launches_started_together_into_one_domain_one_runs_and_the_other_is_refus
     let dir = scratch("hd-together");
     let d = domain("two");
     let start = |i: usize| {
-        uwbnav()
-            .arg("launch")
-            .args([
-                "--time-scale",
-                "10",
-                "--domain",
-                &d,
-                "--no-record",
-                "--summary-json",
-            ])
-            .arg(dir.join(format!("{i}.json")))
+        launch(&["--time-scale", "10", "--domain", &d, "--no-record"])
+            .summary_json(dir.join(format!("{i}.json")))
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -569,11 +460,11 @@ fn another_users_symlink_in_the_old_scratch_directory_is_never_written_through()
         v = victim.display()
     ));
     let json = dir.join("s.json");
-    let o = run(uwbnav_default_runtime()
-        .arg("launch")
-        .args(["--time-scale", "10", "--domain", &d, "--record"])
-        .arg(dir.join("r.mcap"))
-        .summary_json(&json));
+    let o = run(
+        default_runtime(launch(&["--time-scale", "10", "--domain", &d]))
+            .record(dir.join("r.mcap"))
+            .summary_json(&json),
+    );
     assert_eq!(std::fs::read_to_string(&victim).unwrap(), "ORIGINAL\n");
     assert!(!stderr(&o).contains("panicked"), "{}", show(&o));
     // the other user's directory is not the launch's: it runs, in its own private one
@@ -613,10 +504,8 @@ fn a_domain_with_another_users_file_in_dev_shm_is_refused_naming_the_file_and_it
         assert_eq!(std::fs::read(&planted).unwrap(), b"0123456789abcdef");
         assert!(processes_of_domain(&d).is_empty());
     };
-    let o = run(uwbnav()
-        .arg("launch")
-        .args(["--time-scale", "10", "--domain", &d, "--record"])
-        .arg(dir.join("r.mcap"))
+    let o = run(launch(&["--time-scale", "10", "--domain", &d])
+        .record(dir.join("r.mcap"))
         .summary_json(&json));
     check(&o, "launch");
     assert!(!json.exists(), "a summary of a run that did not start");
@@ -624,10 +513,7 @@ fn a_domain_with_another_users_file_in_dev_shm_is_refused_naming_the_file_and_it
         !dir.join("r.mcap").exists(),
         "a recording of a run that did not start"
     );
-    let o = run(uwbnav()
-        .arg("replay")
-        .arg(project_root().join("recordings/fig4-tm.mcap"))
-        .args(["--lockstep", "--domain", &d]));
+    let o = run(&mut fig4_replay(&d));
     check(&o, "replay");
 }
 
@@ -668,22 +554,15 @@ fn a_runtime_directory_of_another_user_or_a_symlink_is_refused_naming_its_owner(
             ),
         ),
     ] {
-        let o = run(uwbnav().env("UWBNAV_RUNTIME_DIR", rt).arg("launch").args([
-            "--time-scale",
-            "10",
-            "--domain",
-            &d,
-            "--no-record",
-        ]));
+        let o = run(
+            launch(&["--time-scale", "10", "--domain", &d, "--no-record"])
+                .env("UWBNAV_RUNTIME_DIR", rt),
+        );
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{}: {}", rt.display(), show(&o));
         assert!(err.contains(&expect), "expected `{expect}` in: {err}");
         assert!(!started(&err), "started processes: {err}");
-        let o = run(uwbnav()
-            .env("UWBNAV_RUNTIME_DIR", rt)
-            .arg("replay")
-            .arg(project_root().join("recordings/fig4-tm.mcap"))
-            .args(["--lockstep", "--domain", &d]));
+        let o = run(fig4_replay(&d).env("UWBNAV_RUNTIME_DIR", rt));
         assert_eq!(
             o.status.code(),
             Some(2),
@@ -704,10 +583,7 @@ fn nothing_a_live_launch_creates_is_writable_by_group_or_others() {
     let dir = scratch("hd-modes");
     let d = domain("modes");
     let mut live = Running::spawn(
-        uwbnav_default_runtime()
-            .arg("launch")
-            .args(["--time-scale", "5", "--domain", &d, "--record"])
-            .arg(dir.join("r.mcap")),
+        default_runtime(launch(&["--time-scale", "5", "--domain", &d])).record(dir.join("r.mcap")),
     );
     live.wait_for("time started");
     std::thread::sleep(Duration::from_millis(500));
@@ -741,14 +617,7 @@ fn nothing_a_live_launch_creates_is_writable_by_group_or_others() {
             if m.file_type().is_symlink() {
                 continue;
             }
-            if m.mode() & 0o022 != 0 || m.uid() != 0 {
-                bad.push(format!(
-                    "{} {:o} uid {}",
-                    e.path().display(),
-                    m.mode() & 0o7777,
-                    m.uid()
-                ));
-            }
+            bad.extend(open_to_others(&e.path(), &m));
             if m.is_dir() {
                 dirs.push(e.path());
             }
@@ -770,14 +639,7 @@ fn nothing_a_live_launch_creates_is_writable_by_group_or_others() {
         };
         shm += 1;
         mgmt += usize::from(name.ends_with("global_mgmt"));
-        if m.mode() & 0o022 != 0 || m.uid() != 0 {
-            bad.push(format!(
-                "{} {:o} uid {}",
-                e.path().display(),
-                m.mode() & 0o7777,
-                m.uid()
-            ));
-        }
+        bad.extend(open_to_others(&e.path(), &m));
     }
     assert!(
         shm > 10 && mgmt == 1,
@@ -795,6 +657,12 @@ fn nothing_a_live_launch_creates_is_writable_by_group_or_others() {
 
     let (status, out, err) = live.finish();
     assert!(status.success(), "{out}{err}");
+}
+
+/// `path` with its mode and owner, if it is writable by group or others or not root's.
+fn open_to_others(path: &Path, m: &std::fs::Metadata) -> Option<String> {
+    (m.mode() & 0o022 != 0 || m.uid() != 0)
+        .then(|| format!("{} {:o} uid {}", path.display(), m.mode() & 0o7777, m.uid()))
 }
 
 fn walk(root: &Path) -> Vec<PathBuf> {
@@ -815,20 +683,51 @@ fn walk(root: &Path) -> Vec<PathBuf> {
 // ---------------------------------------------------------------------------------------
 // 3. A recording never stops the robot.
 
-/// The launcher says once why the recording stopped, with the writer's own error.
-fn says_once(err: &str, who: &str, goes_on: &str, expect: &str) {
+/// The summary's `recording_error`.
+fn recording_error(s: &Value) -> &str {
+    s["recording_error"]
+        .as_str()
+        .unwrap_or_else(|| panic!("no recording_error: {s}"))
+}
+
+/// `who` ("launch", "replay") ended with its recording stopped because `rec`'s disk is full,
+/// and went on without it: the exit code says the recording is incomplete, standard error
+/// says once why, with the writer's own error (`before` it in the line) and that it `goes_on`,
+/// and the summary at `json` names the error. Returns standard error and the summary.
+fn stopped_by_a_full_disk(
+    o: &Output,
+    (who, goes_on): (&str, &str),
+    before: &str,
+    rec: &Path,
+    json: &Path,
+) -> (String, Value) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(o));
+    let expect = format!(
+        "{before}cannot write {}: No space left on device (os error 28)",
+        rec.display()
+    );
     let lines: Vec<&str> = err
         .lines()
         .filter(|l| l.starts_with(&format!("uwbnav {who}: recording stopped at ")))
         .collect();
     assert_eq!(lines.len(), 1, "said {} times: {err}", lines.len());
     assert!(
-        lines[0].contains(expect) && lines[0].ends_with(goes_on),
+        lines[0].contains(&expect) && lines[0].ends_with(goes_on),
         "expected `{expect}` ... `{goes_on}`: {}",
         lines[0]
     );
-    assert_eq!(count_lines(err, goes_on), 1, "{err}");
+    assert_eq!(count_lines(&err, goes_on), 1, "{err}");
+    let s = read_json(json);
+    assert!(
+        recording_error(&s).contains("No space left on device"),
+        "{s}"
+    );
+    (err, s)
 }
+
+/// What a launch says when its recording stopped and the mission went on.
+const LAUNCH_GOES_ON: (&str, &str) = ("launch", "the mission goes on without recording");
 
 #[test]
 fn a_full_disk_stops_the_recording_never_the_mission() {
@@ -836,45 +735,21 @@ fn a_full_disk_stops_the_recording_never_the_mission() {
     let fs = Tmpfs::mount(&dir.join("full"), "200k");
     let rec = fs.0.join("r.mcap");
     let json = dir.join("s.json");
-    let o = run(uwbnav()
-        .arg("launch")
-        .args([
-            "--time-scale",
-            "5",
-            "--seed",
-            "6",
-            "--domain",
-            &domain("full"),
-            "--record",
-        ])
-        .arg(&rec)
-        .summary_json(&json));
-    let (out, err) = (stdout(&o), stderr(&o));
-    assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(&o));
+    let d = domain("full");
+    let o = run(
+        launch(&["--time-scale", "5", "--seed", "6", "--domain", &d])
+            .record(&rec)
+            .summary_json(&json),
+    );
+    let (err, s) = stopped_by_a_full_disk(&o, LAUNCH_GOES_ON, "s: ", &rec, &json);
+    let out = stdout(&o);
     assert!(
         err.contains("the goal was reached; the recording is incomplete"),
         "{err}"
     );
-    says_once(
-        &err,
-        "launch",
-        "the mission goes on without recording",
-        &format!(
-            "s: cannot write {}: No space left on device (os error 28)",
-            rec.display()
-        ),
-    );
     // never restarted: another file on the same disk would fail too
     assert!(!err.contains("recorder (pid"), "{err}");
-    let s = read_json(&json);
     assert_eq!(s["goal_reached"], true, "{s}");
-    assert!(
-        s["recording_error"]
-            .as_str()
-            .unwrap()
-            .contains("No space left on device"),
-        "{s}"
-    );
     for p in s["processes"].as_array().unwrap() {
         assert_eq!(p["restarts"], 0, "{p}");
         let code = if p["name"] == "recorder" {
@@ -908,37 +783,13 @@ fn a_recording_that_cannot_even_start_leaves_no_file_and_the_mission_reaches_its
     fs.fill_leaving(0);
     let rec = fs.0.join("r.mcap");
     let json = dir.join("s.json");
-    let o = run(uwbnav()
-        .arg("launch")
-        .args([
-            "--time-scale",
-            "10",
-            "--domain",
-            &domain("nospace"),
-            "--record",
-        ])
-        .arg(&rec)
-        .summary_json(&json));
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(&o));
-    says_once(
-        &err,
-        "launch",
-        "the mission goes on without recording",
-        &format!(
-            "cannot write {}: No space left on device (os error 28)",
-            rec.display()
-        ),
+    let o = run(
+        launch(&["--time-scale", "10", "--domain", &domain("nospace")])
+            .record(&rec)
+            .summary_json(&json),
     );
-    let s = read_json(&json);
+    let (_, s) = stopped_by_a_full_disk(&o, LAUNCH_GOES_ON, "", &rec, &json);
     assert_eq!(s["goal_reached"], true, "{s}");
-    assert!(
-        s["recording_error"]
-            .as_str()
-            .unwrap()
-            .contains("No space left on device"),
-        "{s}"
-    );
     assert!(fs.files().is_empty(), "left: {:?}", fs.files());
     assert!(s["recording_parts"].as_array().unwrap().is_empty(), "{s}");
 }
@@ -960,25 +811,8 @@ fn a_replay_onto_a_full_disk_runs_to_its_end_and_says_the_recording_is_incomplet
     let o = run(lockstep_replay(&file, &domain("rfull"))
         .record(&rec)
         .summary_json(&json));
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(RECORDING_INCOMPLETE), "{}", show(&o));
-    says_once(
-        &err,
-        "replay",
-        "the replay goes on without recording",
-        &format!(
-            "cannot write {}: No space left on device (os error 28)",
-            rec.display()
-        ),
-    );
-    let s = read_json(&json);
-    assert!(
-        s["recording_error"]
-            .as_str()
-            .unwrap()
-            .contains("No space left on device"),
-        "{s}"
-    );
+    let goes_on = ("replay", "the replay goes on without recording");
+    let (_, s) = stopped_by_a_full_disk(&o, goes_on, "", &rec, &json);
     // the whole file was replayed, with the same outputs
     for k in ["inputs", "estimates", "commands"] {
         assert_eq!(s[k], reference[k], "{k}: {s} vs {reference}");
@@ -997,14 +831,14 @@ fn a_replay_onto_a_full_disk_runs_to_its_end_and_says_the_recording_is_incomplet
 #[test]
 fn a_sigkilled_launcher_takes_every_process_with_it_within_1_s_and_the_domain_is_free() {
     let d = domain("orphan");
-    let mut launch = Running::spawn(uwbnav().arg("launch").args([
+    let mut launcher = Running::spawn(&mut launch(&[
         "--time-scale",
         "1",
         "--domain",
         &d,
         "--no-record",
     ]));
-    launch.wait_for("time started");
+    launcher.wait_for("time started");
     std::thread::sleep(Duration::from_millis(300));
     let procs = processes_of_domain(&d);
     assert_eq!(
@@ -1013,8 +847,8 @@ fn a_sigkilled_launcher_takes_every_process_with_it_within_1_s_and_the_domain_is
         "the launcher and its 5 processes: {procs:?}"
     );
     let t0 = Instant::now();
-    kill9(launch.child.id());
-    let _ = launch.child.wait();
+    kill9(launcher.child.id());
+    let _ = launcher.child.wait();
     let mut left = processes_of_domain(&d);
     while !left.is_empty() && t0.elapsed() < Duration::from_millis(1500) {
         std::thread::sleep(Duration::from_millis(10));
@@ -1032,12 +866,16 @@ fn a_sigkilled_launcher_takes_every_process_with_it_within_1_s_and_the_domain_is
         "still running {took:?} after the launcher died: {left:#?}"
     );
     eprintln!("the dead launcher's processes were gone after {took:?}");
-    let (_, _, _) = launch.finish();
+    let (_, _, _) = launcher.finish();
 
     // the domain is usable again at once
-    let o = run(uwbnav()
-        .arg("launch")
-        .args(["--time-scale", "10", "--domain", &d, "--no-record"]));
+    let o = run(&mut launch(&[
+        "--time-scale",
+        "10",
+        "--domain",
+        &d,
+        "--no-record",
+    ]));
     assert!(o.status.success(), "relaunch into {d}: {}", show(&o));
     assert!(stdout(&o).contains("goal reached yes"), "{}", show(&o));
 }
@@ -1045,21 +883,16 @@ fn a_sigkilled_launcher_takes_every_process_with_it_within_1_s_and_the_domain_is
 #[test]
 fn a_recorder_killed_with_restarts_disabled_is_reported_killed_by_sigkill_and_the_run_goes_on() {
     let dir = scratch("hd-killrec");
-    let launch = launch_file_with(&dir, "[pipeline.recorder]\nrestart = \"never\"\n");
+    let file = launch_file_with(&dir, "[pipeline.recorder]\nrestart = \"never\"\n");
     let json = dir.join("s.json");
-    let mut run_ = Running::spawn(
-        uwbnav()
-            .arg("launch")
-            .arg(&launch)
-            .args(["--time-scale", "5", "--domain", &domain("krec"), "--record"])
-            .arg(dir.join("r.mcap"))
+    let (_, (status, out, err)) = killing(
+        launch(&["--time-scale", "5", "--domain", &domain("krec")])
+            .arg(&file)
+            .record(dir.join("r.mcap"))
             .summary_json(&json),
+        "recorder",
+        Duration::from_millis(1000),
     );
-    let pid = run_.pid_of("recorder");
-    run_.wait_for("time started");
-    std::thread::sleep(Duration::from_millis(1000));
-    kill9(pid);
-    let (status, out, err) = run_.finish();
     let all = format!("{out}{err}");
     assert_eq!(status.code(), Some(RECORDING_INCOMPLETE), "{all}");
     assert!(
@@ -1074,40 +907,22 @@ fn a_recorder_killed_with_restarts_disabled_is_reported_killed_by_sigkill_and_th
     );
     let s = read_json(&json);
     assert_eq!(s["goal_reached"], true, "{s}");
-    let rec = s["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "recorder")
-        .unwrap();
+    let rec = summary_process(&s, "recorder");
     assert_eq!(rec["signal"], "SIGKILL", "{rec}");
     assert_eq!(rec["restarts"], 0, "{rec}");
-    assert!(
-        s["recording_error"]
-            .as_str()
-            .unwrap()
-            .contains("killed by SIGKILL"),
-        "{s}"
-    );
+    assert!(recording_error(&s).contains("killed by SIGKILL"), "{s}");
 }
 
 #[test]
 fn a_process_killed_with_restarts_disabled_ends_the_run_reported_killed_by_sigkill() {
     let dir = scratch("hd-killuwb");
-    let launch = launch_file_with(&dir, "[pipeline.uwb_reader]\nrestart = \"never\"\n");
+    let file = launch_file_with(&dir, "[pipeline.uwb_reader]\nrestart = \"never\"\n");
     let d = domain("kuwb");
-    let mut run_ = Running::spawn(uwbnav().arg("launch").arg(&launch).args([
-        "--time-scale",
-        "5",
-        "--domain",
-        &d,
-        "--no-record",
-    ]));
-    let pid = run_.pid_of("uwb-reader");
-    run_.wait_for("time started");
-    std::thread::sleep(Duration::from_millis(500));
-    kill9(pid);
-    let (status, out, err) = run_.finish();
+    let (_, (status, out, err)) = killing(
+        launch(&["--time-scale", "5", "--domain", &d, "--no-record"]).arg(&file),
+        "uwb-reader",
+        Duration::from_millis(500),
+    );
     let all = format!("{out}{err}");
     assert_eq!(status.code(), Some(2), "{all}");
     assert!(
@@ -1130,26 +945,14 @@ fn launch_with_a_restarted_sim(
 ) -> (Vec<AnySample>, Value, u32) {
     let rec = dir.join("run.mcap");
     let json = dir.join("s.json");
-    let mut live = Running::spawn(
-        uwbnav()
-            .arg("launch")
-            .args([
-                "--time-scale",
-                "5",
-                "--seed",
-                "4",
-                "--domain",
-                &domain(tag),
-                "--record",
-            ])
-            .arg(&rec)
+    let d = domain(tag);
+    let (sim, (status, out, err)) = killing(
+        launch(&["--time-scale", "5", "--seed", "4", "--domain", &d])
+            .record(&rec)
             .summary_json(&json),
+        "robot-sim",
+        kill_after,
     );
-    let sim = live.pid_of("robot-sim");
-    live.wait_for("time started");
-    std::thread::sleep(kill_after);
-    kill9(sim);
-    let (status, out, err) = live.finish();
     assert!(status.success(), "{out}{err}");
     assert!(
         err.contains(&format!(
@@ -1265,23 +1068,23 @@ fn a_launch_with_another_runtime_directory_is_refused_from_a_live_domain() {
     // next restart then fails ("no ground truth for 10s: stuck", exit 2)
     let dir = scratch("hd-otherrt");
     let d = domain("ort");
-    let mut live = Running::spawn(uwbnav_default_runtime().arg("launch").args([
+    let mut live = Running::spawn(&mut default_runtime(launch(&[
         "--time-scale",
         "2",
         "--domain",
         &d,
         "--no-record",
-    ]));
+    ])));
     live.wait_for("time started");
     let xdg = dir.join("xdg");
     std::fs::create_dir(&xdg).unwrap();
     std::fs::set_permissions(&xdg, std::os::unix::fs::PermissionsExt::from_mode(0o700)).unwrap();
     let shm_before = shm_files(&d);
-    let o = run(uwbnav()
-        .env_remove("UWBNAV_RUNTIME_DIR")
-        .env("XDG_RUNTIME_DIR", &xdg)
-        .arg("launch")
-        .args(["--time-scale", "10", "--domain", &d, "--no-record"]));
+    let o = run(
+        launch(&["--time-scale", "10", "--domain", &d, "--no-record"])
+            .env_remove("UWBNAV_RUNTIME_DIR")
+            .env("XDG_RUNTIME_DIR", &xdg),
+    );
     let shm_after = shm_files(&d);
     // end the live run (its processes follow their launcher) and remove what it left
     drop(live);
@@ -1361,7 +1164,7 @@ fn a_descriptor_another_user_opened_of_the_node_counter_cannot_harm_the_pipeline
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(300));
-    let mut live = Running::spawn(uwbnav().arg("launch").args([
+    let mut live = Running::spawn(&mut launch(&[
         "--time-scale",
         "2",
         "--domain",

@@ -8,8 +8,11 @@
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 
 use serde_json::Value;
+use std::process::Output;
+
 use uwbnav_system_tests::{
-    PipelineArgs, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+    PipelineArgs, launch, project_root, read_json, run, scratch, stderr, stdout, summary_process,
+    uwbnav,
 };
 
 /// One at a time: the spinning strategies take both cores, and the figures of one test should
@@ -62,27 +65,18 @@ fn check_strategy(s: &Value, cycles: u64) {
     for k in ["pipeline", "bare_iceoryx2", "unix_socket"] {
         check_chain(&s[k], k, cycles);
     }
-    let (p, b, u) = (
-        num(&s["pipeline"]["p50_us"], "p50"),
-        num(&s["bare_iceoryx2"]["p50_us"], "p50"),
-        num(&s["unix_socket"]["p50_us"], "p50"),
-    );
-    let r = num(
-        &s["ratio_pipeline_to_bare_p50"],
-        "ratio_pipeline_to_bare_p50",
-    );
-    assert!(
-        (r - p / b).abs() < 1e-9 * r.max(1.0),
-        "ratio {r} != {p} / {b}: {s}"
-    );
-    let r = num(
-        &s["ratio_pipeline_to_socket_p50"],
-        "ratio_pipeline_to_socket_p50",
-    );
-    assert!(
-        (r - p / u).abs() < 1e-9 * r.max(1.0),
-        "ratio {r} != {p} / {u}: {s}"
-    );
+    let p = num(&s["pipeline"]["p50_us"], "p50");
+    for (chain, ratio) in [
+        ("bare_iceoryx2", "ratio_pipeline_to_bare_p50"),
+        ("unix_socket", "ratio_pipeline_to_socket_p50"),
+    ] {
+        let b = num(&s[chain]["p50_us"], "p50");
+        let r = num(&s[ratio], ratio);
+        assert!(
+            (r - p / b).abs() < 1e-9 * r.max(1.0),
+            "{ratio} {r} != {p} / {b}: {s}"
+        );
+    }
     // the pipeline's hops are measured, so is the share of its two processes' work
     let hops = s["pipeline"]["hops_us"].as_object().unwrap();
     assert!(hops.contains_key("uwb/range -> estimate/pose"), "{hops:?}");
@@ -92,20 +86,21 @@ fn check_strategy(s: &Value, cycles: u64) {
     );
 }
 
+/// `uwbnav bench latency --cycles CYCLES --rounds 1 ARGS`; asserts it succeeded.
+fn bench(cycles: u64, args: &[&str]) -> Output {
+    let o = run(uwbnav()
+        .args(["bench", "latency", "--rounds", "1", "--cycles"])
+        .arg(cycles.to_string())
+        .args(args));
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    o
+}
+
 #[test]
 fn bench_latency_json_has_every_figure_and_consistent_ratios() {
     let _one = serial();
     let cycles = 30;
-    let o = run(uwbnav().args([
-        "bench",
-        "latency",
-        "--cycles",
-        &cycles.to_string(),
-        "--rounds",
-        "1",
-        "--json",
-    ]));
-    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let o = bench(cycles, &["--json"]);
     let d: Value = serde_json::from_str(&stdout(&o))
         .unwrap_or_else(|e| panic!("not JSON ({e}): {}", stdout(&o)));
     // the top level is the first (here the only, default) strategy: event
@@ -128,18 +123,7 @@ fn bench_latency_json_has_every_figure_and_consistent_ratios() {
 fn bench_latency_measures_every_wake_strategy_and_prints_a_table() {
     let _one = serial();
     let cycles = 20;
-    let o = run(uwbnav().args([
-        "bench",
-        "latency",
-        "--cycles",
-        &cycles.to_string(),
-        "--rounds",
-        "1",
-        "--wake",
-        "all",
-        "--json",
-    ]));
-    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let o = bench(cycles, &["--wake", "all", "--json"]);
     let d: Value = serde_json::from_str(&stdout(&o)).unwrap();
     let runs = d["runs"].as_array().unwrap();
     let names: Vec<&str> = runs.iter().map(|r| r["wake"].as_str().unwrap()).collect();
@@ -148,17 +132,7 @@ fn bench_latency_measures_every_wake_strategy_and_prints_a_table() {
         check_strategy(r, cycles);
     }
     // the table, without --json
-    let o = run(uwbnav().args([
-        "bench",
-        "latency",
-        "--cycles",
-        "10",
-        "--rounds",
-        "1",
-        "--wake",
-        "predictive",
-    ]));
-    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let o = bench(10, &["--wake", "predictive"]);
     let out = stdout(&o);
     for w in [
         "wake predictive",
@@ -231,12 +205,12 @@ fn every_wake_strategy_drives_the_pipeline_to_the_goal() {
     for wake in ["event", "spin", "predictive"] {
         let file = with_wake(&dir, wake);
         let json = dir.join(format!("{wake}.json"));
-        let o = run(uwbnav()
-            .arg("launch")
-            .arg(&file)
-            .args(["--time-scale", "10", "--no-record", "--domain"])
-            .arg(domain(&format!("w{}", &wake[..2])))
-            .summary_json(&json));
+        let d = domain(&format!("w{}", &wake[..2]));
+        let o = run(
+            launch(&["--time-scale", "10", "--no-record", "--domain", &d])
+                .arg(&file)
+                .summary_json(&json),
+        );
         assert!(
             o.status.success(),
             "wake {wake}: {}{}",
@@ -257,12 +231,7 @@ fn every_wake_strategy_drives_the_pipeline_to_the_goal() {
             assert_eq!(p["exit_code"], 0, "wake {wake}: {p}");
             assert_eq!(p["killed"], false, "wake {wake}: {p}");
         }
-        let est = s["processes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|p| p["name"] == "obf-estimator")
-            .unwrap_or_else(|| panic!("no obf-estimator: {s}"));
+        let est = summary_process(&s, "obf-estimator");
         estimator_cpu.push(num(&est["cpu_per_sim_s"], "cpu_per_sim_s"));
     }
     // the key took effect: a spinning estimator uses far more CPU than a blocking one
@@ -279,7 +248,7 @@ fn a_bad_wake_value_is_named_with_its_key() {
     text.push_str("\n[pipeline.apf_planner]\nwake = \"busy\"\n");
     let f = dir.join("bad.toml");
     std::fs::write(&f, text).unwrap();
-    let o = run(uwbnav().arg("launch").arg(&f).args(["--no-record"]));
+    let o = run(launch(&["--no-record"]).arg(&f));
     assert_eq!(o.status.code(), Some(2), "{}{}", stdout(&o), stderr(&o));
     let e = stderr(&o);
     assert!(e.contains("pipeline.apf_planner.wake"), "{e}");

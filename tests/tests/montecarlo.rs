@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 use uwbnav_system_tests::{project_root, read_json, run, scratch, stderr, stdout, uwbnav};
 
-fn small_campaign(dir: &Path) -> PathBuf {
+/// The small campaign written into `dir`: its path, as an argument.
+fn small_campaign(dir: &Path) -> String {
     let base = project_root().join("launch/paper-fig4.toml");
     let text = format!(
         r#"
@@ -34,7 +35,12 @@ values = ["tm", "gm"]
     );
     let p = dir.join("small.toml");
     std::fs::write(&p, text).unwrap();
-    p
+    p.display().to_string()
+}
+
+/// `dir/name`, as an argument.
+fn out(dir: &Path, name: &str) -> String {
+    dir.join(name).display().to_string()
 }
 
 fn mc(args: &[&str]) -> std::process::Output {
@@ -52,31 +58,30 @@ fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// The result files of the campaign outputs `a` and `b` are the same, byte for byte.
+fn same_results(a: &Path, b: &Path, what: &str) {
+    for f in ["conditions.csv", "runs.csv", "summary.json", "table.csv"] {
+        assert_eq!(read(&a.join(f)), read(&b.join(f)), "{f}: {what}");
+    }
+}
+
 #[test]
 fn results_do_not_depend_on_threads_nor_on_sharding() {
     let d = scratch("mc-determinism");
     let c = small_campaign(&d);
-    let c = c.to_str().unwrap();
-    let out = |n: &str| d.join(n).to_str().unwrap().to_string();
-    mc(&[c, "--threads", "1", "--out", &out("one"), "--no-plots"]);
-    mc(&[c, "--threads", "2", "--out", &out("two"), "--no-plots"]);
-    for f in ["conditions.csv", "runs.csv", "summary.json", "table.csv"] {
-        assert_eq!(
-            read(&d.join("one").join(f)),
-            read(&d.join("two").join(f)),
-            "{f} differs between 1 and 2 threads"
-        );
-    }
+    mc(&[&c, "--threads", "1", "--out", &out(&d, "one"), "--no-plots"]);
+    mc(&[&c, "--threads", "2", "--out", &out(&d, "two"), "--no-plots"]);
+    same_results(&d.join("one"), &d.join("two"), "1 and 2 threads differ");
     // 6 conditions over 4 shards (one shard gets one condition), given out of order to merge
     for k in 0..4 {
         mc(&[
-            c,
+            &c,
             "--threads",
             "2",
             "--shard",
             &format!("{k}/4"),
             "--out",
-            &out(&format!("s{k}")),
+            &out(&d, &format!("s{k}")),
         ]);
         assert!(
             !d.join(format!("s{k}/summary.json")).exists(),
@@ -85,25 +90,23 @@ fn results_do_not_depend_on_threads_nor_on_sharding() {
     }
     mc(&[
         "merge",
-        &out("s2"),
-        &out("s0"),
-        &out("s3"),
-        &out("s1"),
+        &out(&d, "s2"),
+        &out(&d, "s0"),
+        &out(&d, "s3"),
+        &out(&d, "s1"),
         "--out",
-        &out("merged"),
+        &out(&d, "merged"),
         "--no-plots",
     ]);
-    for f in ["conditions.csv", "runs.csv", "summary.json", "table.csv"] {
-        assert_eq!(
-            read(&d.join("one").join(f)),
-            read(&d.join("merged").join(f)),
-            "{f}: the merged shards differ from the unsharded run"
-        );
-    }
+    same_results(
+        &d.join("one"),
+        &d.join("merged"),
+        "the merged shards differ from the unsharded run",
+    );
     let runs = String::from_utf8(read(&d.join("one/runs.csv"))).unwrap();
     assert_eq!(runs.lines().count(), 1 + 6 * 12);
     // another seed gives other results
-    mc(&[c, "--seed", "5", "--out", &out("other"), "--no-plots"]);
+    mc(&[&c, "--seed", "5", "--out", &out(&d, "other"), "--no-plots"]);
     assert_ne!(
         read(&d.join("one/runs.csv")),
         read(&d.join("other/runs.csv"))
@@ -114,11 +117,9 @@ fn results_do_not_depend_on_threads_nor_on_sharding() {
 fn merge_refuses_incomplete_or_mixed_shards() {
     let d = scratch("mc-merge-errors");
     let c = small_campaign(&d);
-    let c = c.to_str().unwrap();
-    let out = |n: &str| d.join(n).to_str().unwrap().to_string();
-    mc(&[c, "--runs", "2", "--shard", "0/2", "--out", &out("a")]);
+    mc(&[&c, "--runs", "2", "--shard", "0/2", "--out", &out(&d, "a")]);
     mc(&[
-        c,
+        &c,
         "--runs",
         "2",
         "--shard",
@@ -126,18 +127,18 @@ fn merge_refuses_incomplete_or_mixed_shards() {
         "--seed",
         "8",
         "--out",
-        &out("b"),
+        &out(&d, "b"),
     ]);
-    let o = run(uwbnav().args(["montecarlo", "merge", &out("a"), "--out", &out("m")]));
+    let o = run(uwbnav().args(["montecarlo", "merge", &out(&d, "a"), "--out", &out(&d, "m")]));
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("0..2"), "{}", stderr(&o));
     let o = run(uwbnav().args([
         "montecarlo",
         "merge",
-        &out("a"),
-        &out("b"),
+        &out(&d, "a"),
+        &out(&d, "b"),
         "--out",
-        &out("m"),
+        &out(&d, "m"),
     ]));
     assert_eq!(o.status.code(), Some(2));
     assert!(
@@ -145,10 +146,10 @@ fn merge_refuses_incomplete_or_mixed_shards() {
         "{}",
         stderr(&o)
     );
-    let o = run(uwbnav().args(["montecarlo", c, "--runs", "0", "--out", &out("x")]));
+    let o = run(uwbnav().args(["montecarlo", &c, "--runs", "0", "--out", &out(&d, "x")]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--runs"), "{}", stderr(&o));
-    let o = run(uwbnav().args(["montecarlo", c, "--shard", "2/2", "--out", &out("x")]));
+    let o = run(uwbnav().args(["montecarlo", &c, "--shard", "2/2", "--out", &out(&d, "x")]));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("K < N"), "{}", stderr(&o));
 }

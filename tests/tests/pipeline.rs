@@ -9,13 +9,15 @@
 
 use std::path::Path;
 use std::process::Stdio;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde_json::Value;
+use uwbnav_system_tests::recordings::{of_kind, read_samples};
 use uwbnav_system_tests::{
-    BusyCores, PipelineArgs, domain_files, lockstep_replay, process_names, project_root, read_json,
-    run, scratch, stderr, stderr_lines, stdout, uwbnav,
+    BusyCores, PipelineArgs, Running, domain_files, launch, lockstep_replay, process_names,
+    project_root, read_json, run, scratch, stderr, stdout, uwbnav,
 };
+use uwbnav_types::samples::PoseEstimate;
 
 fn domain(tag: &str) -> String {
     format!("t{}{tag}", std::process::id())
@@ -59,18 +61,11 @@ fn launch_reaches_the_goal_with_separate_processes_and_cleans_up() {
     let dir = scratch("launch");
     let d = domain("a");
     let json = dir.join("s.json");
-    let o = run(uwbnav()
-        .args([
-            "launch",
-            "--time-scale",
-            "10",
-            "--seed",
-            "3",
-            "--domain",
-            &d,
-        ])
-        .record(dir.join("run.mcap"))
-        .summary_json(&json));
+    let o = run(
+        launch(&["--time-scale", "10", "--seed", "3", "--domain", &d])
+            .record(dir.join("run.mcap"))
+            .summary_json(&json),
+    );
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     let s = read_json(&json);
     check_clean_run(&s);
@@ -132,11 +127,17 @@ fn launch_agrees_with_simulate_on_the_same_scenario_and_seed() {
     let sim = read_json(&sim_json);
     let launch_json = dir.join("launch.json");
     let d = domain("b");
-    let o = run(uwbnav()
-        .args(["launch", "--no-record"])
-        .arg(&file)
-        .args(["--time-scale", "10", "--seed", "3", "--domain", &d])
-        .summary_json(&launch_json));
+    let o = run(launch(&[
+        "--no-record",
+        "--time-scale",
+        "10",
+        "--seed",
+        "3",
+        "--domain",
+        &d,
+    ])
+    .arg(&file)
+    .summary_json(&launch_json));
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     let pipe = read_json(&launch_json);
     check_clean_run(&pipe);
@@ -169,32 +170,14 @@ fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
     let rec = dir.join("stall.mcap");
     let d = domain("c");
     let k = 2.0;
-    let mut child = uwbnav()
-        .arg("launch")
-        .arg(project_root().join("launch/paper-fig4.toml"))
-        .args(["--time-scale", "2", "--seed", "3", "--domain", &d])
-        .record(&rec)
-        .summary_json(&json)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("uwbnav launch");
-    let (rx, reader) = stderr_lines(&mut child);
-    let mut uwb_pid = None;
-    let t0 = Instant::now();
-    loop {
-        let line = rx
-            .recv_timeout(Duration::from_secs(30))
-            .expect("the launcher started the processes");
-        if let Some(rest) = line.strip_prefix("uwbnav launch: uwb-reader pid ") {
-            uwb_pid = Some(rest.trim().to_string());
-        }
-        if line.contains("time started") {
-            break;
-        }
-        assert!(t0.elapsed() < Duration::from_secs(30));
-    }
-    let pid = uwb_pid.expect("the launcher printed the uwb-reader's pid");
+    let mut live = Running::spawn(
+        launch(&["--time-scale", "2", "--seed", "3", "--domain", &d])
+            .arg(project_root().join("launch/paper-fig4.toml"))
+            .record(&rec)
+            .summary_json(&json),
+    );
+    let pid = live.pid_of("uwb-reader").to_string();
+    live.wait_for("time started");
     // let the robot move for 3 s of simulated time, then stop the reader for 300 ms of it
     std::thread::sleep(Duration::from_secs_f64(3.0 / k));
     let sig = |s: &str| {
@@ -207,8 +190,7 @@ fn a_stalled_uwb_reader_is_detected_the_planner_holds_and_the_run_recovers() {
     sig("-STOP");
     std::thread::sleep(Duration::from_secs_f64(0.3 / k));
     sig("-CONT");
-    let status = child.wait().expect("wait for uwbnav launch");
-    let log = reader.join().expect("stderr reader");
+    let (status, _, log) = live.finish();
     assert!(status.success(), "{log}");
     let s = read_json(&json);
     check_clean_run(&s);
@@ -275,15 +257,21 @@ fn two_domains_at_the_same_time_do_not_see_each_other() {
     let ja = dir.join("a.json");
     let jb = dir.join("b.json");
     let spawn = |file: &str, d: &str, j: &Path| {
-        uwbnav()
-            .args(["launch", "--no-record"])
-            .arg(project_root().join(file))
-            .args(["--time-scale", "10", "--seed", "5", "--domain", d])
-            .summary_json(j)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("uwbnav launch")
+        launch(&[
+            "--no-record",
+            "--time-scale",
+            "10",
+            "--seed",
+            "5",
+            "--domain",
+            d,
+        ])
+        .arg(project_root().join(file))
+        .summary_json(j)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("uwbnav launch")
     };
     let a = spawn("launch/paper-fig4.toml", &da, &ja);
     let b = spawn("launch/symmetric-10m.toml", &db, &jb);
@@ -328,34 +316,22 @@ fn a_launch_without_odometry_runs_no_encoder_reader_and_reaches_the_goal() {
     std::fs::write(&file, text).unwrap();
     let (json, rec) = (dir.join("s.json"), dir.join("r.mcap"));
     let d = domain("n");
-    let o = run(uwbnav()
-        .arg("launch")
-        .arg(&file)
-        .args(["--time-scale", "10", "--seed", "3", "--domain", &d])
-        .record(&rec)
-        .summary_json(&json));
+    let o = run(
+        launch(&["--time-scale", "10", "--seed", "3", "--domain", &d])
+            .arg(&file)
+            .record(&rec)
+            .summary_json(&json),
+    );
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     let s = read_json(&json);
     assert_eq!(s["goal_reached"], true, "{s}");
-    let roles: Vec<&str> = s["processes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["name"].as_str().unwrap_or(""))
-        .collect();
+    let roles = process_names(&s);
     assert!(!roles.contains(&"encoder-reader"), "{roles:?}");
     assert!(roles.contains(&"obf-estimator"), "{roles:?}");
-    let all =
-        uwbnav_recording::channels::samples(&uwbnav_recording::read_file(&rec).unwrap()).unwrap();
+    let all = read_samples(&rec);
     use uwbnav_recording::channels::AnySample;
     assert!(!all.iter().any(|s| matches!(s, AnySample::Odometry(_))));
-    let est: Vec<_> = all
-        .iter()
-        .filter_map(|s| match s {
-            AnySample::Estimate(e) => Some(*e),
-            _ => None,
-        })
-        .collect();
+    let est = of_kind::<PoseEstimate>(&all);
     assert!(est.len() > 20, "{} estimates", est.len());
     let stale = uwbnav_types::samples::pose_flags::ODOMETRY_STALE;
     assert!(

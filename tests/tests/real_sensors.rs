@@ -13,15 +13,16 @@ use std::process::{Output, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use uwbnav_recording::channels::{AnySample, samples};
+use uwbnav_recording::channels::AnySample;
 use uwbnav_system_tests::fake_serial::{
     FakePort, FakeRobot, TICKS_PER_REV, WHEEL_RADIUS, enc_line, lec_line, mono_ns,
 };
+use uwbnav_system_tests::recordings::{of_kind, read_samples};
 use uwbnav_system_tests::{
     PipelineArgs, lockstep_replay, process_names, read_json, run, scratch, show, stderr, stdout,
     uwbnav,
 };
-use uwbnav_types::samples::{Health, name_str, pose_flags};
+use uwbnav_types::samples::{Health, PoseEstimate, UwbRange, WheelOdometry, name_str, pose_flags};
 
 fn domain(tag: &str) -> String {
     format!("s{}{tag}", std::process::id())
@@ -89,49 +90,33 @@ struct Did {
     streams: Vec<i64>,
 }
 
-/// The fake DWM1001: waits for the reader's `lec` before it streams (and again after every
-/// reconnection), 10 lines a second.
-fn fake_dwm(mut port: FakePort, robot: FakeRobot, script: Vec<Step>) -> Did {
+/// Follow `script` on `port`: a streaming step calls `lines(port, k, garbage)` for k = 0, 1,
+/// ... every `period` for its duration (it returns how many junk lines it wrote), after
+/// `connect(port)` at the first streaming step and the first after each unplugging.
+fn play(
+    mut port: FakePort,
+    script: Vec<Step>,
+    period: Duration,
+    connect: impl Fn(&mut FakePort),
+    lines: impl Fn(&mut FakePort, u64, bool) -> usize,
+) -> Did {
     let mut did = Did::default();
-    let mut streaming = false;
+    let mut connected = false;
     for step in script {
         match step {
             Step::Stream(d, garbage) => {
-                if !streaming {
-                    assert!(
-                        port.wait_for(b"\r\r", Duration::from_secs(20)),
-                        "the reader woke no shell"
-                    );
-                    assert!(
-                        port.wait_for(b"lec\r", Duration::from_secs(20)),
-                        "the reader started no lec stream"
-                    );
-                    streaming = true;
+                if !connected {
+                    connect(&mut port);
+                    connected = true;
                 }
                 did.streams.push(mono_ns());
                 let t0 = Instant::now();
                 let mut k = 0u64;
                 while t0.elapsed() < d {
-                    let (x, y) = robot.at(mono_ns());
-                    let line = lec_line(x, y);
-                    if k % 7 == 3 {
-                        // one good line in two pieces
-                        let (a, b) = line.split_at(line.len() / 2);
-                        port.write(a.as_bytes());
-                        std::thread::sleep(Duration::from_millis(5));
-                        port.write(b.as_bytes());
-                    } else {
-                        port.write(line.as_bytes());
-                    }
-                    if garbage && k % 5 == 4 {
-                        port.write(b"\x00\xff\xfe binary noise \xc3\r\n");
-                        port.write(&line.as_bytes()[..40]);
-                        port.write(b"\r\n");
-                        port.write(b"#&%! not a DIST line\r\n");
-                        did.junk.extend([mono_ns(); 3]);
-                    }
+                    let junk = lines(&mut port, k, garbage);
+                    did.junk.extend(std::iter::repeat_n(mono_ns(), junk));
                     k += 1;
-                    std::thread::sleep(Duration::from_millis(100));
+                    std::thread::sleep(period);
                 }
             }
             Step::Silent(d) => std::thread::sleep(d),
@@ -139,46 +124,76 @@ fn fake_dwm(mut port: FakePort, robot: FakeRobot, script: Vec<Step>) -> Did {
                 port.unplug();
                 std::thread::sleep(d);
                 port.plug();
-                streaming = false;
+                connected = false;
             }
         }
     }
     did
 }
 
+/// The fake DWM1001: waits for the reader's `lec` before it streams (and again after every
+/// reconnection), 10 lines a second.
+fn fake_dwm(port: FakePort, robot: FakeRobot, script: Vec<Step>) -> Did {
+    let wake = |port: &mut FakePort| {
+        assert!(
+            port.wait_for(b"\r\r", Duration::from_secs(20)),
+            "the reader woke no shell"
+        );
+        assert!(
+            port.wait_for(b"lec\r", Duration::from_secs(20)),
+            "the reader started no lec stream"
+        );
+    };
+    play(
+        port,
+        script,
+        Duration::from_millis(100),
+        wake,
+        |port, k, garbage| {
+            let (x, y) = robot.at(mono_ns());
+            let line = lec_line(x, y);
+            if k % 7 == 3 {
+                // one good line in two pieces
+                let (a, b) = line.split_at(line.len() / 2);
+                port.write(a.as_bytes());
+                std::thread::sleep(Duration::from_millis(5));
+                port.write(b.as_bytes());
+            } else {
+                port.write(line.as_bytes());
+            }
+            if !(garbage && k % 5 == 4) {
+                return 0;
+            }
+            port.write(b"\x00\xff\xfe binary noise \xc3\r\n");
+            port.write(&line.as_bytes()[..40]);
+            port.write(b"\r\n");
+            port.write(b"#&%! not a DIST line\r\n");
+            3
+        },
+    )
+}
+
 /// The fake encoder board: 50 lines a second, from the start.
-fn fake_encoder(mut port: FakePort, robot: FakeRobot, script: Vec<Step>) -> Did {
-    let mut did = Did::default();
-    for step in script {
-        match step {
-            Step::Stream(d, garbage) => {
-                did.streams.push(mono_ns());
-                let t0 = Instant::now();
-                let mut k = 0u64;
-                while t0.elapsed() < d {
-                    let line = enc_line(&robot, mono_ns(), k.is_multiple_of(2));
-                    port.write(line.as_bytes());
-                    if garbage && k % 10 == 9 {
-                        port.write(b"ENC,12,34\r\n");
-                        let mut bad = enc_line(&robot, mono_ns(), true);
-                        bad.replace_range(4..5, if &bad[4..5] == "7" { "8" } else { "7" });
-                        port.write(bad.as_bytes());
-                        port.write(line.as_bytes()); // a duplicate device time
-                        did.junk.extend([mono_ns(); 3]);
-                    }
-                    k += 1;
-                    std::thread::sleep(Duration::from_millis(20));
-                }
+fn fake_encoder(port: FakePort, robot: FakeRobot, script: Vec<Step>) -> Did {
+    play(
+        port,
+        script,
+        Duration::from_millis(20),
+        |_| {},
+        |port, k, garbage| {
+            let line = enc_line(&robot, mono_ns(), k.is_multiple_of(2));
+            port.write(line.as_bytes());
+            if !(garbage && k % 10 == 9) {
+                return 0;
             }
-            Step::Silent(d) => std::thread::sleep(d),
-            Step::Unplug(d) => {
-                port.unplug();
-                std::thread::sleep(d);
-                port.plug();
-            }
-        }
-    }
-    did
+            port.write(b"ENC,12,34\r\n");
+            let mut bad = enc_line(&robot, mono_ns(), true);
+            bad.replace_range(4..5, if &bad[4..5] == "7" { "8" } else { "7" });
+            port.write(bad.as_bytes());
+            port.write(line.as_bytes()); // a duplicate device time
+            3
+        },
+    )
 }
 
 /// A launch of the fake robot with both fakes following their scripts.
@@ -226,8 +241,7 @@ fn launch(tag: &str, dwm: Vec<Step>, enc: Vec<Step>, seconds: f64) -> Run {
         show(&out)
     );
     let summary = read_json(&json);
-    let recording = uwbnav_recording::read_file(&rec).unwrap();
-    let samples = samples(&recording).unwrap();
+    let samples = read_samples(&rec);
     Run {
         out,
         summary,
@@ -301,6 +315,18 @@ impl Run {
             .filter(|s| matches!(s, AnySample::Range(r) if r.header.stamp_ns > t_ns))
             .count()
     }
+
+    /// The tag's stream came `back` (after the `what`): at least 40 ranges after it, and from
+    /// 0.3 s after it at least `fixes` position fixes, within 0.15 m RMS.
+    fn resumed(&self, back: i64, fixes: usize, what: &str) {
+        let ranges = self.ranges_after(back);
+        assert!(ranges >= 40, "{ranges} ranges after the {what}");
+        let (n, rms, _) = self.fixes_after(back + 300_000_000);
+        assert!(
+            n >= fixes && rms < 0.15,
+            "{n} fixes after the {what}, rms {rms}"
+        );
+    }
 }
 
 fn secs(s: f64) -> Duration {
@@ -359,14 +385,7 @@ fn streams_with_garbage_and_partial_lines_become_ranges_odometry_and_estimates_a
             "{key}: rejected {counted}, junk sent {all}, {during} of it while publishing"
         );
     }
-    let recorded: Vec<_> = r
-        .samples
-        .iter()
-        .filter_map(|s| match s {
-            AnySample::Range(x) => Some(*x),
-            _ => None,
-        })
-        .collect();
+    let recorded = of_kind::<UwbRange>(&r.samples);
     assert_eq!(recorded.len() as u64, ranges.received);
     for (k, w) in recorded.chunks(4).enumerate() {
         assert!(
@@ -387,14 +406,7 @@ fn streams_with_garbage_and_partial_lines_become_ranges_odometry_and_estimates_a
         );
     }
     // odometry every Ts, from tick differences across both counters' wrap-around
-    let odo: Vec<_> = r
-        .samples
-        .iter()
-        .filter_map(|s| match s {
-            AnySample::Odometry(o) => Some(*o),
-            _ => None,
-        })
-        .collect();
+    let odo = of_kind::<WheelOdometry>(&r.samples);
     assert!(odo.len() >= 30, "{} odometry samples", odo.len());
     let (sv, sdt) = odo
         .iter()
@@ -479,26 +491,18 @@ fn silent_devices_are_deadline_misses_and_the_pipeline_goes_on() {
     );
     r.check_clean();
     // 1.2 s of silence against 150 ms deadlines
-    assert!(
-        r.count("deadline_misses", "uwb-reader:dwm1001") >= 3,
-        "{}",
-        r.summary
-    );
-    assert!(
-        r.count("deadline_misses", "encoder-reader:encoder") >= 3,
-        "{}",
-        r.summary
-    );
-    assert!(
-        r.count("deadline_misses", "obf-estimator:uwb/range") >= 1,
-        "{}",
-        r.summary
-    );
-    assert!(
-        r.count("deadline_misses", "obf-estimator:odom/wheel") >= 1,
-        "{}",
-        r.summary
-    );
+    for (stream, at_least) in [
+        ("uwb-reader:dwm1001", 3),
+        ("encoder-reader:encoder", 3),
+        ("obf-estimator:uwb/range", 1),
+        ("obf-estimator:odom/wheel", 1),
+    ] {
+        assert!(
+            r.count("deadline_misses", stream) >= at_least,
+            "{stream}: {}",
+            r.summary
+        );
+    }
     // the estimator reported the missing ranges, the planner held
     assert!(
         r.summary["degraded_estimates"].as_u64().unwrap() >= 1,
@@ -509,13 +513,9 @@ fn silent_devices_are_deadline_misses_and_the_pipeline_goes_on() {
         .samples
         .iter()
         .any(|s| matches!(s, AnySample::Estimate(e) if e.flags & pose_flags::ODOMETRY_STALE != 0));
-    let triggers: Vec<(i64, u32, u32)> = r
-        .samples
+    let triggers: Vec<(i64, u32, u32)> = of_kind::<PoseEstimate>(&r.samples)
         .iter()
-        .filter_map(|s| match s {
-            AnySample::Estimate(e) => Some((e.header.stamp_ns / 1_000_000, e.trigger, e.flags)),
-            _ => None,
-        })
+        .map(|e| (e.header.stamp_ns / 1_000_000, e.trigger, e.flags))
         .collect();
     assert!(
         stale,
@@ -527,17 +527,7 @@ fn silent_devices_are_deadline_misses_and_the_pipeline_goes_on() {
         r.summary
     );
     // and everything resumed
-    let back = r.dwm.streams[1];
-    assert!(
-        r.ranges_after(back) >= 40,
-        "{} ranges after the silence",
-        r.ranges_after(back)
-    );
-    let (n, rms, _) = r.fixes_after(back + 300_000_000);
-    assert!(
-        n >= 8 && rms < 0.15,
-        "{n} fixes after the silence, rms {rms}"
-    );
+    r.resumed(r.dwm.streams[1], 8, "silence");
 }
 
 #[test]
@@ -568,12 +558,7 @@ fn unplugged_devices_are_reopened_by_path_and_the_pipeline_goes_on() {
             "{role} did not reopen: {err}"
         );
     }
-    let back = r.dwm.streams[1];
-    assert!(
-        r.ranges_after(back) >= 40,
-        "{} ranges after the return",
-        r.ranges_after(back)
-    );
+    r.resumed(r.dwm.streams[1], 10, "return");
     let enc_back = r.enc.streams[1];
     let odo_after = r
         .samples
@@ -583,11 +568,6 @@ fn unplugged_devices_are_reopened_by_path_and_the_pipeline_goes_on() {
     assert!(
         odo_after >= 10,
         "{odo_after} odometry samples after the return"
-    );
-    let (n, rms, _) = r.fixes_after(back + 300_000_000);
-    assert!(
-        n >= 10 && rms < 0.15,
-        "{n} fixes after the return, rms {rms}"
     );
 }
 

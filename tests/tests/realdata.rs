@@ -9,11 +9,14 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 use serde_json::Value;
-use uwbnav_recording::channels::{AnySample, samples};
+use uwbnav_dataset::recorded::Input;
+use uwbnav_recording::channels::AnySample;
+use uwbnav_system_tests::recordings::{of_kind, read_samples};
 use uwbnav_system_tests::{
-    PipelineArgs, lockstep_replay, project_root, read_json, run, scratch, show, stderr, stdout,
-    uwbnav,
+    PipelineArgs, element, lockstep_replay, project_root, read_json, run, scratch, show, stderr,
+    stdout, uwbnav,
 };
+use uwbnav_types::samples::{GroundTruth, PoseEstimate, UwbRange, WheelOdometry};
 
 fn dataset() -> PathBuf {
     project_root().join("../shared/datasets/tuc-indoor-uwb")
@@ -30,6 +33,19 @@ fn import_tuc(out: &Path) -> Output {
         .arg(out))
 }
 
+/// `uwbnav import --format csv` into `out`: each `(--NAME, text)` of `files` is written to
+/// `dir/NAME.csv` and given as `--NAME dir/NAME.csv`; `args` follow.
+fn import_csv(dir: &Path, files: &[(&str, &str)], args: &[&str], out: &Path) -> Output {
+    let mut cmd = uwbnav();
+    cmd.args(["import", "--format", "csv"]);
+    for (option, text) in files {
+        let file = dir.join(format!("{}.csv", option.trim_start_matches('-')));
+        std::fs::write(&file, text).unwrap();
+        cmd.arg(option).arg(file);
+    }
+    run(cmd.args(args).arg("-o").arg(out))
+}
+
 fn evaluate(file: &Path) -> Value {
     let o = run(uwbnav().arg("evaluate").arg(file).arg("--json"));
     assert!(o.status.success(), "{}", show(&o));
@@ -38,18 +54,13 @@ fn evaluate(file: &Path) -> Value {
 
 /// Position RMSE of a recording's estimates against its truth, interpolated to their stamps.
 fn rmse_of_estimates(file: &Path) -> (usize, f64) {
-    let rec = uwbnav_recording::read_file(file).unwrap();
-    let all = samples(&rec).unwrap();
-    let truth: Vec<(i64, f64, f64)> = all
+    let all = read_samples(file);
+    let truth: Vec<(i64, f64, f64)> = of_kind::<GroundTruth>(&all)
         .iter()
-        .filter_map(|s| match s {
-            AnySample::Truth(t) => Some((t.header.stamp_ns, t.x, t.y)),
-            _ => None,
-        })
+        .map(|t| (t.header.stamp_ns, t.x, t.y))
         .collect();
     let (mut se, mut n) = (0.0, 0usize);
-    for s in &all {
-        let AnySample::Estimate(e) = s else { continue };
+    for e in of_kind::<PoseEstimate>(&all) {
         if e.flags & 1 == 0 {
             continue;
         }
@@ -104,12 +115,7 @@ fn the_real_dataset_imports_replays_and_evaluates_and_the_obf_beats_least_square
     // the static start calibrates the biases: the dataset's ranges are long
     let cal = &e["calibration"]["bias_m"];
     assert_eq!(cal.as_object().unwrap().len(), 4, "{e}");
-    let calibrated = e["variants"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|v| v["name"] == "aligned, calibrated, no gate")
-        .unwrap();
+    let calibrated = element(&e["variants"], "name", "aligned, calibrated, no gate");
     assert!(
         calibrated["rmse_xy_m"]["obf"].as_f64().unwrap() < obf,
         "{e}"
@@ -188,51 +194,43 @@ fn csv_files_import_with_wheel_speeds_and_bad_files_are_named() {
         o.push_str(&format!("{ts},0.3,0.3\n"));
         t.push_str(&format!("{ts},{x},{y},0\n"));
     }
-    for (name, text) in [("a.csv", &a), ("r.csv", &r), ("o.csv", &o), ("t.csv", &t)] {
-        std::fs::write(dir.join(name), text).unwrap();
-    }
     let rec = dir.join("csv.mcap");
-    let o = run(uwbnav()
-        .args(["import", "--format", "csv", "--ranges"])
-        .arg(dir.join("r.csv"))
-        .arg("--anchors")
-        .arg(dir.join("a.csv"))
-        .arg("--odometry")
-        .arg(dir.join("o.csv"))
-        .args(["--wheel-base", "0.3", "--truth"])
-        .arg(dir.join("t.csv"))
-        .arg("-o")
-        .arg(&rec));
+    let o = import_csv(
+        &dir,
+        &[
+            ("--ranges", &r),
+            ("--anchors", &a),
+            ("--odometry", &o),
+            ("--truth", &t),
+        ],
+        &["--wheel-base", "0.3"],
+        &rec,
+    );
     assert!(o.status.success(), "{}", show(&o));
     let e = evaluate(&rec);
     // exact ranges: every estimator is right to a few mm once aligned
     assert!(e["rmse_xy_m"]["obf"].as_f64().unwrap() < 0.02, "{e}");
-    let rec_r = uwbnav_recording::read_file(&rec).unwrap();
-    let odo: Vec<f64> = samples(&rec_r)
-        .unwrap()
+    let odo: Vec<f64> = of_kind::<WheelOdometry>(&read_samples(&rec))
         .iter()
-        .filter_map(|s| match s {
-            AnySample::Odometry(o) if o.dt > 0.0 => Some(o.v),
-            _ => None,
-        })
+        .filter(|o| o.dt > 0.0)
+        .map(|o| o.v)
         .collect();
     assert!(odo.iter().all(|v| (v - 0.3).abs() < 1e-9), "{odo:?}");
     // a bad file is named with its line
-    std::fs::write(dir.join("bad.csv"), "t_s,anchor_id,range_m\n0.0,9,1.0\n").unwrap();
-    let o = run(uwbnav()
-        .args(["import", "--format", "csv", "--ranges"])
-        .arg(dir.join("bad.csv"))
-        .arg("--anchors")
-        .arg(dir.join("a.csv"))
-        .arg("-o")
-        .arg(dir.join("bad.mcap")));
+    let bad = "t_s,anchor_id,range_m\n0.0,9,1.0\n";
+    let o = import_csv(
+        &dir,
+        &[("--ranges", bad), ("--anchors", &a)],
+        &[],
+        &dir.join("bad.mcap"),
+    );
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
-    assert!(stderr(&o).contains("bad.csv:2: anchor 9"), "{}", show(&o));
-    let o = run(uwbnav()
-        .args(["import", "--format", "csv", "--anchors"])
-        .arg(dir.join("a.csv"))
-        .arg("-o")
-        .arg(dir.join("x.mcap")));
+    assert!(
+        stderr(&o).contains("ranges.csv:2: anchor 9"),
+        "{}",
+        show(&o)
+    );
+    let o = import_csv(&dir, &[("--anchors", &a)], &[], &dir.join("x.mcap"));
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     assert!(stderr(&o).contains("--ranges"), "{}", show(&o));
     // evaluate needs truth
@@ -244,7 +242,7 @@ fn csv_files_import_with_wheel_speeds_and_bad_files_are_named() {
         "a launch recording has truth: {}",
         show(&o)
     );
-    let o = run(uwbnav().arg("evaluate").arg(dir.join("a.csv")));
+    let o = run(uwbnav().arg("evaluate").arg(dir.join("anchors.csv")));
     assert_eq!(o.status.code(), Some(2), "{}", show(&o));
     assert!(!stderr(&o).contains("panicked"), "{}", show(&o));
 }
@@ -282,24 +280,18 @@ fn ranges_alone_import_without_odometry_and_the_filters_beat_least_squares() {
         }
         t.push_str(&format!("{ts:.3},{x:.5},{y:.5},{th:.5}\n"));
     }
-    for (name, text) in [("a.csv", &a), ("r.csv", &r), ("t.csv", &t)] {
-        std::fs::write(dir.join(name), text).unwrap();
-    }
     let rec = dir.join("ro.mcap");
-    let o = run(uwbnav()
-        .args(["import", "--format", "csv", "--ranges"])
-        .arg(dir.join("r.csv"))
-        .arg("--anchors")
-        .arg(dir.join("a.csv"))
-        .arg("--truth")
-        .arg(dir.join("t.csv"))
-        .arg("-o")
-        .arg(&rec));
+    let o = import_csv(
+        &dir,
+        &[("--ranges", &r), ("--anchors", &a), ("--truth", &t)],
+        &[],
+        &rec,
+    );
     assert!(o.status.success(), "{}", show(&o));
     assert!(stdout(&o).contains("ranges alone"), "{}", show(&o));
     // no odometry at all, and the launch file says so
     let file = uwbnav_recording::read_file(&rec).unwrap();
-    let all = samples(&file).unwrap();
+    let all = read_samples(&rec);
     assert!(!all.iter().any(|s| matches!(s, AnySample::Odometry(_))));
     let text = file.metadata("uwbnav").unwrap()["launch_file"].clone();
     let lf = uwbnav_types::LaunchFile::from_toml_str(&text, "recorded").unwrap();
@@ -337,34 +329,18 @@ fn ranges_alone_import_without_odometry_and_the_filters_beat_least_squares() {
         .arg(&ekf_launch)
         .record(&again));
     assert!(o.status.success(), "{}", show(&o));
-    let inputs: Vec<uwbnav_dataset::recorded::Input> = all
-        .iter()
-        .filter_map(|s| match s {
-            AnySample::Range(r) => Some(uwbnav_dataset::recorded::Input::Range(*r)),
-            _ => None,
-        })
+    let inputs: Vec<Input> = of_kind::<UwbRange>(&all)
+        .into_iter()
+        .map(Input::Range)
         .collect();
-    let truth: Vec<_> = all
-        .iter()
-        .filter_map(|s| match s {
-            AnySample::Truth(t) => Some(*t),
-            _ => None,
-        })
-        .collect();
+    let truth = of_kind::<GroundTruth>(&all);
     let want = uwbnav_dataset::recorded::Recorded {
         launch: &lf,
         inputs: &inputs,
         truth: &truth,
     }
     .estimates(uwbnav_types::EstimatorKind::Ekf);
-    let got: Vec<_> = samples(&uwbnav_recording::read_file(&again).unwrap())
-        .unwrap()
-        .into_iter()
-        .filter_map(|s| match s {
-            AnySample::Estimate(p) => Some(p),
-            _ => None,
-        })
-        .collect();
+    let got = of_kind::<PoseEstimate>(&read_samples(&again));
     assert_eq!(got.len(), want.len(), "estimates replayed vs evaluated");
     assert!(want.len() >= 590, "{} epochs", want.len());
     for (k, (p, (stamp, w))) in got.iter().zip(&want).enumerate() {

@@ -14,8 +14,8 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 use uwbnav_system_tests::damage::flip_in_chunk;
 use uwbnav_system_tests::{
-    BusyCores, PipelineArgs, lockstep_replay, project_root, read_json, remove_domain_files, run,
-    scratch, show, stderr, stdout, uwbnav,
+    BusyCores, PipelineArgs, launch, lockstep_replay, project_root, read_json, remove_domain_files,
+    run, scratch, show, stderr, stdout, uwbnav,
 };
 
 fn domain(tag: &str) -> String {
@@ -24,11 +24,7 @@ fn domain(tag: &str) -> String {
 
 /// `uwbnav launch` with a recording; returns the summary.
 fn launch_recorded(args: &[&str], rec: &Path, json: &Path) -> (Output, Value) {
-    let o = run(uwbnav()
-        .arg("launch")
-        .args(args)
-        .record(rec)
-        .summary_json(json));
+    let o = run(launch(args).record(rec).summary_json(json));
     let s = if json.is_file() {
         read_json(json)
     } else {
@@ -300,29 +296,32 @@ fn truncated(dir: &Path) -> PathBuf {
     cut
 }
 
+/// A lockstep replay of the bad `file` fails (exit 2, no panic) with an error that `says`,
+/// after it replayed what it could: returns its summary. With `allow` it succeeds.
+fn replay_bad(file: &Path, tag: &str, says: impl Fn(&str) -> bool, allow: &str) -> Value {
+    let json = file.with_extension("json");
+    let o = run(lockstep_replay(file, &domain(tag)).summary_json(&json));
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(says(&err), "{err}");
+    let s = read_json(&json);
+    assert!(s["inputs"].as_u64().unwrap() > 0, "{s}");
+    let o = run(lockstep_replay(file, &domain(&format!("{tag}a"))).arg(allow));
+    assert!(o.status.success(), "{allow}: {}", show(&o));
+    s
+}
+
 #[test]
 fn a_truncated_recording_replays_its_complete_chunks_then_fails_naming_the_offset() {
     let dir = scratch("truncated");
     let cut = truncated(&dir);
-    let json = dir.join("s.json");
-    let o = run(lockstep_replay(&cut, &domain("x")).summary_json(&json));
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
-    assert!(!err.contains("panicked"), "{err}");
-    assert!(
-        err.contains("cut.mcap") && err.contains("truncated at byte"),
-        "{err}"
-    );
-    // it did replay what was complete
-    let s = read_json(&json);
-    assert!(s["inputs"].as_u64().unwrap() > 0, "{s}");
-    let o = run(uwbnav().arg("replay").arg(&cut).args([
-        "--lockstep",
+    replay_bad(
+        &cut,
+        "x",
+        |err| err.contains("cut.mcap") && err.contains("truncated at byte"),
         "--allow-truncated",
-        "--domain",
-        &domain("y"),
-    ]));
-    assert!(o.status.success(), "{}", show(&o));
+    );
 }
 
 #[test]
@@ -332,28 +331,14 @@ fn a_damaged_recording_replays_what_checks_then_fails_naming_the_chunk() {
     // a bit flipped in the middle of the first chunk's records, as ../shared/checks/hardening
     // flips it (on main the replay took the file for intact and exited 0)
     let c = flip_in_chunk(&project_root().join("recordings/fig4-tm.mcap"), &bad, 0);
-    let json = dir.join("s.json");
-    let o = run(lockstep_replay(&bad, &domain("dm")).summary_json(&json));
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
-    assert!(!err.contains("panicked"), "{err}");
-    assert!(
+    let says = |err: &str| {
         err.contains("bad.mcap is damaged")
             && err.contains(&format!("chunk at byte {}", c.start))
-            && err.contains("--allow-damaged"),
-        "{err}"
-    );
+            && err.contains("--allow-damaged")
+    };
     // it did replay every record that checks, and its summary names the damage
-    let s = read_json(&json);
-    assert!(s["inputs"].as_u64().unwrap() > 0, "{s}");
+    let s = replay_bad(&bad, "dm", says, "--allow-damaged");
     assert_eq!(s["damage"][0]["offset"], c.start as u64, "{s}");
-    let o = run(uwbnav().arg("replay").arg(&bad).args([
-        "--lockstep",
-        "--allow-damaged",
-        "--domain",
-        &domain("dn"),
-    ]));
-    assert!(o.status.success(), "{}", show(&o));
 }
 
 #[test]
