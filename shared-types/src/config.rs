@@ -7,6 +7,9 @@
 //! error names the file, the key (a dotted path such as `anchors[2].x` or `noise.range_std`)
 //! and what was expected.
 //!
+//! Defaults: a key a section leaves out takes the value of the section's `Default` (the
+//! section struct is `#[serde(default)]`), so the parser and `Default` cannot disagree.
+//!
 //! Sources: `[uwb]` and `[encoder]` say where the measurements come from: simulated from
 //! robot-sim's ground truth (`sim`, the default, so every scenario file stays valid) or real
 //! devices on serial ports (`dwm1001`, `serial`), with the port settings and, for the encoders,
@@ -162,6 +165,13 @@ pub struct AnchorConfig {
     pub bias: f64,
 }
 
+impl AnchorConfig {
+    /// The anchor's position `[x, y, z]`, m.
+    pub fn position(&self) -> [f64; 3] {
+        [self.x, self.y, self.z]
+    }
+}
+
 /// Initial pose of the robot (the truth, in simulation; the estimator is not told it).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -194,46 +204,28 @@ fn default_goal_tolerance() -> f64 {
 
 /// Sensor noise, used by the simulated sensors and by the estimators' weights.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct NoiseConfig {
     /// Standard deviation of a UWB range, σρ, m.
-    #[serde(default = "default_range_std")]
     pub range_std: f64,
     /// Standard deviation of the measured forward speed, σv, m/s.
-    #[serde(default = "default_v_std")]
     pub v_std: f64,
     /// Standard deviation of the measured turn rate, σω, rad/s.
-    #[serde(default = "default_omega_std")]
     pub omega_std: f64,
     /// Simulation only: probability that a range is a non-line-of-sight outlier.
-    #[serde(default)]
     pub nlos_probability: f64,
     /// Simulation only: an outlier adds a positive error drawn uniformly from `[0, nlos_max]`, m.
-    #[serde(default = "default_nlos_max")]
     pub nlos_max: f64,
-}
-
-fn default_range_std() -> f64 {
-    0.05
-}
-fn default_v_std() -> f64 {
-    0.01
-}
-fn default_omega_std() -> f64 {
-    0.01
-}
-fn default_nlos_max() -> f64 {
-    1.0
 }
 
 impl Default for NoiseConfig {
     fn default() -> Self {
         Self {
-            range_std: default_range_std(),
-            v_std: default_v_std(),
-            omega_std: default_omega_std(),
+            range_std: 0.05,
+            v_std: 0.01,
+            omega_std: 0.01,
             nlos_probability: 0.0,
-            nlos_max: default_nlos_max(),
+            nlos_max: 1.0,
         }
     }
 }
@@ -252,31 +244,21 @@ pub enum RangingMode {
 
 /// Rates of the pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct RatesConfig {
     /// Sampling period of odometry, estimator and planner, Ts, s (the paper: 0.1).
-    #[serde(default = "default_ts")]
     pub ts: f64,
     /// Length of one UWB ranging slot, s (the paper's devices: 0.025).
-    #[serde(default = "default_uwb_slot")]
     pub uwb_slot: f64,
     /// Simultaneous ranging or one anchor per slot.
-    #[serde(default)]
     pub ranging: RangingMode,
-}
-
-fn default_ts() -> f64 {
-    0.1
-}
-fn default_uwb_slot() -> f64 {
-    0.025
 }
 
 impl Default for RatesConfig {
     fn default() -> Self {
         Self {
-            ts: default_ts(),
-            uwb_slot: default_uwb_slot(),
+            ts: 0.1,
+            uwb_slot: 0.025,
             ranging: RangingMode::default(),
         }
     }
@@ -357,39 +339,30 @@ impl Default for AlphaSchedule {
 
 /// The APF planner of Section III.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct PlannerConfig {
     /// The uncertainty potential.
-    #[serde(default)]
     pub potential: Potential,
     /// The α schedule.
-    #[serde(default)]
     pub alpha: AlphaSchedule,
     /// Smallest step length γ, m; γ is chosen in `[gamma_min, v_max · ts]` (eqs. 19-22).
-    #[serde(default = "default_gamma_min")]
     pub gamma_min: f64,
     /// Largest forward speed, m/s.
-    #[serde(default = "default_v_max")]
     pub v_max: f64,
     /// Largest turn rate, rad/s.
-    #[serde(default = "default_omega_max")]
     pub omega_max: f64,
     /// The run stops, unreached, after this many planner steps.
-    #[serde(default = "default_max_steps")]
     pub max_steps: u32,
     /// Whether σρ² stays in the TM potential (eq. 16) or is dropped (eqs. 17-18, the
     /// default). Only with `potential = "tm"`.
-    #[serde(default)]
     pub tm_range_variance: TmRangeVariance,
     /// Stop with zero velocity once the estimate is within `goal.tolerance` of the goal (the
     /// default). `false`: run `max_steps` steps whatever the distance (a fixed-length run, as
     /// the final headings of the paper's Fig. 4 need).
-    #[serde(default = "default_true")]
     pub stop_at_goal: bool,
     /// Which Γ eq. (28) reads: the estimate's Γ_k (the default) or the Γ_{k+1} the step is
     /// predicted to reach, as the paper's text writes it. Only with the `information` α
     /// schedule.
-    #[serde(default)]
     pub alpha_info_covariance: AlphaInfoCovariance,
 }
 
@@ -491,28 +464,15 @@ impl<'de> Deserialize<'de> for AlphaInfoCovariance {
     }
 }
 
-fn default_gamma_min() -> f64 {
-    0.01
-}
-fn default_v_max() -> f64 {
-    1.0
-}
-fn default_omega_max() -> f64 {
-    3.0
-}
-fn default_max_steps() -> u32 {
-    1000
-}
-
 impl Default for PlannerConfig {
     fn default() -> Self {
         Self {
             potential: Potential::default(),
             alpha: AlphaSchedule::default(),
-            gamma_min: default_gamma_min(),
-            v_max: default_v_max(),
-            omega_max: default_omega_max(),
-            max_steps: default_max_steps(),
+            gamma_min: 0.01,
+            v_max: 1.0,
+            omega_max: 3.0,
+            max_steps: 1000,
             tm_range_variance: TmRangeVariance::default(),
             stop_at_goal: true,
             alpha_info_covariance: AlphaInfoCovariance::default(),
@@ -564,45 +524,36 @@ pub enum HeadingMode {
 
 /// The estimator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct EstimatorConfig {
     /// ObF or EKF.
-    #[serde(default)]
     pub kind: EstimatorKind,
     /// ObF heading mode.
-    #[serde(default)]
     pub heading: HeadingMode,
     /// Ranges above this are rejected as absurd, m.
-    #[serde(default = "default_max_range")]
     pub max_range: f64,
     /// Odometry faster than this is rejected as a spike (an encoder glitch), m/s.
-    #[serde(default = "default_max_odometry_speed")]
     pub max_odometry_speed: f64,
     /// Odometry turning faster than this is rejected as a spike, rad/s.
-    #[serde(default = "default_max_odometry_rate")]
     pub max_odometry_rate: f64,
     /// Align every range of a TDMA sweep to the sweep's epoch with the odometry between the
     /// two instants (on by default; off reproduces the paper's stacking of the ranges as if
     /// simultaneous, its Table II baseline). No effect on simultaneous ranging.
-    #[serde(default = "default_true")]
     pub align_tdma: bool,
     /// Innovation gate for outliers (NLOS), in standard deviations; absent: no gating.
     /// The ObF drops the range with the largest normalised residual of its own fix while that
     /// exceeds the gate and at least four ranges remain (no prior needed); the EKF skips a
     /// range whose normalised innovation exceeds it.
-    #[serde(default)]
     pub gate_sigma: Option<f64>,
     /// Whether the estimators use wheel odometry. `none`: no process publishes `odom/wheel`
     /// (no encoder-reader runs), an epoch does not wait for odometry, and the EKF runs a
     /// constant-velocity model instead of the unicycle driven by odometry. `uwbnav import`
     /// writes `none` for data without odometry.
-    #[serde(default)]
     pub odometry: OdometryUse,
     /// The constant-velocity EKF's white-noise acceleration (used with `odometry = "none"`):
     /// its power spectral density is `accel_std²` (m²/s³), so over one second the velocity
     /// random-walks by `accel_std` m/s. The default, 1, suits a walking person and a small
     /// robot (manoeuvres of about 1 m/s² at 1 m/s).
-    #[serde(default = "default_accel_std")]
     pub accel_std: f64,
 }
 
@@ -617,71 +568,41 @@ pub enum OdometryUse {
     None,
 }
 
-fn default_accel_std() -> f64 {
-    1.0
-}
-
-fn default_true() -> bool {
-    true
-}
-
-fn default_max_range() -> f64 {
-    200.0
-}
-
-fn default_max_odometry_speed() -> f64 {
-    5.0
-}
-
-fn default_max_odometry_rate() -> f64 {
-    10.0
-}
-
 impl Default for EstimatorConfig {
     fn default() -> Self {
         Self {
             kind: EstimatorKind::default(),
             heading: HeadingMode::default(),
-            max_range: default_max_range(),
-            max_odometry_speed: default_max_odometry_speed(),
-            max_odometry_rate: default_max_odometry_rate(),
+            max_range: 200.0,
+            max_odometry_speed: 5.0,
+            max_odometry_rate: 10.0,
             align_tdma: true,
             gate_sigma: None,
             odometry: OdometryUse::default(),
-            accel_std: default_accel_std(),
+            accel_std: 1.0,
         }
     }
 }
 
 /// The robot's physical description.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct RobotConfig {
     /// Height of the UWB tag above the floor, m (the anchors' `z` share this reference).
-    #[serde(default)]
     pub tag_height: f64,
     /// Wheel radius, m (needed by `encoder.source = "serial"`).
-    #[serde(default)]
     pub wheel_radius: Option<f64>,
     /// Distance between the two drive wheels, m (needed by `encoder.source = "serial"`).
-    #[serde(default)]
     pub wheel_base: Option<f64>,
     /// Encoder ticks per wheel revolution (needed by `encoder.source = "serial"`).
-    #[serde(default)]
     pub ticks_per_rev: Option<f64>,
     /// Fastest plausible wheel speed, m/s: an encoder sample implying more is a spike and is
     /// rejected.
-    #[serde(default = "default_max_wheel_speed")]
     pub max_wheel_speed: f64,
     /// The motor board (`[robot.base]`): with it, `uwbnav launch` runs the motor-driver
     /// process, which owns the board's serial port and turns the planner's commands into
     /// wheel speeds.
-    #[serde(default)]
     pub base: Option<BaseConfig>,
-}
-
-fn default_max_wheel_speed() -> f64 {
-    2.0
 }
 
 /// The serial protocol of a motor board.
@@ -725,33 +646,23 @@ fn default_reply_timeout() -> f64 {
 
 /// The motor-driver's safety layer (`[motor]`), independent of the planner.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct MotorConfig {
     /// No fresh planner command for this long: wheels to zero, s (default 2 Ts).
-    #[serde(default)]
     pub command_timeout: Option<f64>,
     /// The fastest a wheel is driven, m/s: faster commands are scaled down, both wheels by
     /// the same factor (the path's curvature is kept).
-    #[serde(default = "default_motor_max_wheel_speed")]
     pub max_wheel_speed: f64,
     /// The fastest a wheel's commanded speed changes, m/s² (stops are immediate).
-    #[serde(default = "default_motor_max_wheel_accel")]
     pub max_wheel_accel: f64,
-}
-
-fn default_motor_max_wheel_speed() -> f64 {
-    1.0
-}
-fn default_motor_max_wheel_accel() -> f64 {
-    3.0
 }
 
 impl Default for MotorConfig {
     fn default() -> Self {
         Self {
             command_timeout: None,
-            max_wheel_speed: default_motor_max_wheel_speed(),
-            max_wheel_accel: default_motor_max_wheel_accel(),
+            max_wheel_speed: 1.0,
+            max_wheel_accel: 3.0,
         }
     }
 }
@@ -760,22 +671,17 @@ impl Default for MotorConfig {
 /// owns the physics and creates pseudo-terminals at the devices of `[uwb]` and
 /// `[robot.base]`, behind which it plays the DWM1001 tag and the ROSArduinoBridge board.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct HilConfig {
     /// The fake board's encoder counters at power-on (a board that has run a while; near
     /// `i32::MAX` they wrap during the run, as the firmware's `long` counters do).
-    #[serde(default = "default_counter_start")]
     pub counter_start: i64,
-}
-
-fn default_counter_start() -> i64 {
-    i64::from(i32::MAX) - 20_000
 }
 
 impl Default for HilConfig {
     fn default() -> Self {
         Self {
-            counter_start: default_counter_start(),
+            counter_start: i64::from(i32::MAX) - 20_000,
         }
     }
 }
@@ -787,7 +693,7 @@ impl Default for RobotConfig {
             wheel_radius: None,
             wheel_base: None,
             ticks_per_rev: None,
-            max_wheel_speed: default_max_wheel_speed(),
+            max_wheel_speed: 2.0,
             base: None,
         }
     }
@@ -817,37 +723,27 @@ pub enum UnknownAnchors {
 
 /// The UWB source of the pipeline's uwb-reader.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct UwbConfig {
     /// `sim` or `dwm1001`.
-    #[serde(default)]
     pub source: UwbSource,
     /// The DWM1001's serial device (required with `dwm1001`), e.g. `/dev/ttyACM0` or a
     /// `/dev/serial/by-id/...` link. Reopened by this path after an unplug.
-    #[serde(default)]
     pub device: Option<String>,
     /// Baud rate of the serial port (the DWM1001's UART: 115200).
-    #[serde(default = "default_baud")]
     pub baud: u32,
     /// The tag's position update period, s: one `lec` line per period is expected; silence
     /// for this times `pipeline.deadline_tolerance` is a missed deadline. Default `rates.ts`.
-    #[serde(default)]
     pub update_period: Option<f64>,
     /// Ranges of anchors the launch file does not list: `ignore` (counted) or `device`.
-    #[serde(default)]
     pub unknown_anchors: UnknownAnchors,
     /// After every (re)open, wake the UART shell (`\r\r`) and start the stream (`lec\r`
     /// one second later). Off for a tag that already streams `lec` lines on its own.
-    #[serde(default = "default_true")]
     pub start_shell: bool,
     /// Seconds between attempts to reopen a lost device.
-    #[serde(default = "default_reopen_interval")]
     pub reopen_interval: f64,
 }
 
-fn default_baud() -> u32 {
-    115_200
-}
 fn default_reopen_interval() -> f64 {
     0.5
 }
@@ -857,7 +753,7 @@ impl Default for UwbConfig {
         Self {
             source: UwbSource::default(),
             device: None,
-            baud: default_baud(),
+            baud: 115_200,
             update_period: None,
             unknown_anchors: UnknownAnchors::default(),
             start_shell: true,
@@ -882,27 +778,18 @@ pub enum EncoderSource {
 
 /// The odometry source of the pipeline's encoder-reader.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct EncoderConfig {
     /// `sim`, `serial` or `base`.
-    #[serde(default)]
     pub source: EncoderSource,
     /// The encoder board's serial device (required with `serial`), e.g. `/dev/ttyUSB0`.
-    #[serde(default)]
     pub device: Option<String>,
     /// Baud rate.
-    #[serde(default = "default_baud")]
     pub baud: u32,
     /// Width of the board's tick counters, bits (1-64): they wrap at `2^counter_bits`.
-    #[serde(default = "default_counter_bits")]
     pub counter_bits: u32,
     /// Seconds between attempts to reopen a lost device.
-    #[serde(default = "default_reopen_interval")]
     pub reopen_interval: f64,
-}
-
-fn default_counter_bits() -> u32 {
-    32
 }
 
 impl Default for EncoderConfig {
@@ -910,8 +797,8 @@ impl Default for EncoderConfig {
         Self {
             source: EncoderSource::default(),
             device: None,
-            baud: default_baud(),
-            counter_bits: default_counter_bits(),
+            baud: 115_200,
+            counter_bits: 32,
             reopen_interval: default_reopen_interval(),
         }
     }
@@ -989,28 +876,21 @@ impl fmt::Display for WakeStrategy {
 
 /// Real-time settings of one pipeline process; every field is optional.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct ProcessRtConfig {
     /// SCHED_FIFO priority 1..=99; none: the default time-sharing scheduler.
-    #[serde(default)]
     pub priority: Option<u8>,
     /// Pin the process to this CPU; none: any CPU.
-    #[serde(default)]
     pub cpu: Option<usize>,
     /// Lock all the process's memory (mlockall) so it never pages.
-    #[serde(default)]
     pub mlockall: bool,
     /// How the process waits for its inputs (default `event`).
-    #[serde(default)]
     pub wake: WakeStrategy,
     /// What `uwbnav launch` does when the process exits during a run.
-    #[serde(default)]
     pub restart: RestartPolicy,
     /// Most restarts in one run; then the run ends as failed.
-    #[serde(default = "default_max_restarts")]
     pub max_restarts: u32,
     /// Wait before the first restart, ms; it doubles with every restart, up to 2 s.
-    #[serde(default = "default_restart_backoff_ms")]
     pub restart_backoff_ms: u32,
 }
 
@@ -1022,17 +902,10 @@ impl Default for ProcessRtConfig {
             mlockall: false,
             wake: WakeStrategy::default(),
             restart: RestartPolicy::default(),
-            max_restarts: default_max_restarts(),
-            restart_backoff_ms: default_restart_backoff_ms(),
+            max_restarts: 5,
+            restart_backoff_ms: 100,
         }
     }
-}
-
-fn default_max_restarts() -> u32 {
-    5
-}
-fn default_restart_backoff_ms() -> u32 {
-    100
 }
 
 /// When a process of a launch is restarted (as robotics launchers offer).
@@ -1050,60 +923,39 @@ pub enum RestartPolicy {
 
 /// The real-time process pipeline (`uwbnav launch`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct PipelineConfig {
     /// An input stream misses its deadline when nothing arrives for its period times this.
-    #[serde(default = "default_deadline_tolerance")]
     pub deadline_tolerance: f64,
     /// The planner keeps planning on up to this many consecutive degraded (dead-reckoned)
     /// estimates and holds (zero velocity) on the next ones.
-    #[serde(default = "default_max_degraded")]
     pub max_degraded_estimates: u32,
     /// Integration step of robot-sim, s (must divide `rates.uwb_slot` and `rates.ts`).
-    #[serde(default = "default_sim_step")]
     pub sim_step: f64,
     /// robot-sim.
-    #[serde(default)]
     pub robot_sim: ProcessRtConfig,
     /// uwb-reader.
-    #[serde(default)]
     pub uwb_reader: ProcessRtConfig,
     /// encoder-reader.
-    #[serde(default)]
     pub encoder_reader: ProcessRtConfig,
     /// obf-estimator.
-    #[serde(default)]
     pub obf_estimator: ProcessRtConfig,
     /// apf-planner.
-    #[serde(default)]
     pub apf_planner: ProcessRtConfig,
     /// recorder.
-    #[serde(default)]
     pub recorder: ProcessRtConfig,
     /// motor-driver.
-    #[serde(default)]
     pub motor_driver: ProcessRtConfig,
     /// fake-robot (hardware in the loop).
-    #[serde(default)]
     pub fake_robot: ProcessRtConfig,
-}
-
-fn default_deadline_tolerance() -> f64 {
-    1.5
-}
-fn default_max_degraded() -> u32 {
-    1
-}
-fn default_sim_step() -> f64 {
-    0.005
 }
 
 impl Default for PipelineConfig {
     fn default() -> Self {
         Self {
-            deadline_tolerance: default_deadline_tolerance(),
-            max_degraded_estimates: default_max_degraded(),
-            sim_step: default_sim_step(),
+            deadline_tolerance: 1.5,
+            max_degraded_estimates: 1,
+            sim_step: 0.005,
             robot_sim: ProcessRtConfig::default(),
             uwb_reader: ProcessRtConfig::default(),
             encoder_reader: ProcessRtConfig::default(),

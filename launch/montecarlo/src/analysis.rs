@@ -8,6 +8,7 @@ use serde::Serialize;
 
 use crate::campaign::{Analysis, Campaign};
 use crate::rows::Row;
+use crate::stats::ConditionStats as Stats;
 
 /// One claim of the paper and what we found.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -110,40 +111,48 @@ fn tm_vs_gm(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
     let (Some((t0, g0)), Some((t1, g1))) = (pair(lo), pair(hi)) else {
         return out;
     };
-    let tm_pos_wins = noise
-        .iter()
-        .filter_map(|n| pair(n))
-        .filter(|(t, g)| t.rmse_xy < g.rmse_xy)
-        .count();
-    let gm_head_wins = noise
-        .iter()
-        .filter_map(|n| pair(n))
-        .filter(|(t, g)| g.rmse_theta < t.rmse_theta)
-        .count();
-    out.push(Claim {
-        source: "Section IV-A, Fig. 5-a".into(),
-        paper: "TM has the lower position RMSE (GM a larger positioning RMS error)".into(),
-        ours: format!(
-            "lowest noise `{lo}`: TM {:.4} m, GM {:.4} m; TM lower in {tm_pos_wins} of {} \
-             noise conditions",
-            t0.rmse_xy,
-            g0.rmse_xy,
-            noise.len()
-        ),
-        holds: t0.rmse_xy < g0.rmse_xy,
-    });
-    out.push(Claim {
-        source: "Section IV-A, Fig. 5-b".into(),
-        paper: "GM yields the lower orientation RMSE".into(),
-        ours: format!(
-            "lowest noise `{lo}`: TM {:.4} rad, GM {:.4} rad; GM lower in {gm_head_wins} of {} \
-             noise conditions",
-            t0.rmse_theta,
-            g0.rmse_theta,
-            noise.len()
-        ),
-        holds: g0.rmse_theta < t0.rmse_theta,
-    });
+    // "TM (or GM) has the lower `rmse`": at the lowest noise, and in how many noise conditions
+    let lower = |source: &str, paper: &str, tm_lower: bool, unit: &str, rmse: fn(&Stats) -> f64| {
+        let winner = if tm_lower { "TM" } else { "GM" };
+        let lower_is = |t: &Stats, g: &Stats| {
+            if tm_lower {
+                rmse(t) < rmse(g)
+            } else {
+                rmse(g) < rmse(t)
+            }
+        };
+        let wins = noise
+            .iter()
+            .filter_map(|n| pair(n))
+            .filter(|(t, g)| lower_is(t, g))
+            .count();
+        Claim {
+            source: source.into(),
+            paper: paper.into(),
+            ours: format!(
+                "lowest noise `{lo}`: TM {:.4} {unit}, GM {:.4} {unit}; {winner} lower in {wins} \
+                 of {} noise conditions",
+                rmse(&t0),
+                rmse(&g0),
+                noise.len()
+            ),
+            holds: lower_is(&t0, &g0),
+        }
+    };
+    out.push(lower(
+        "Section IV-A, Fig. 5-a",
+        "TM has the lower position RMSE (GM a larger positioning RMS error)",
+        true,
+        "m",
+        |s| s.rmse_xy,
+    ));
+    out.push(lower(
+        "Section IV-A, Fig. 5-b",
+        "GM yields the lower orientation RMSE",
+        false,
+        "rad",
+        |s| s.rmse_theta,
+    ));
     let rel = |a: f64, b: f64| (a - b).abs() / (0.5 * (a + b));
     let (d0, d1) = (rel(t0.rmse_xy, g0.rmse_xy), rel(t1.rmse_xy, g1.rmse_xy));
     out.push(Claim {
@@ -418,31 +427,37 @@ fn experiment(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
             }
         }
     }
-    let n_ok = better.iter().filter(|(_, _, o, n)| o < n).count();
-    out.push(Claim {
-        source: "Section V, Table II".into(),
-        paper: "the TM (\"optimal\") path has a lower position RMSE than the shortest-time path, \
-                at both speeds and every target"
-            .into(),
-        ours: better
-            .iter()
-            .map(|(s, t, o, n)| format!("v {s}, target {t}: {o:.4} vs {n:.4} m"))
-            .collect::<Vec<_>>()
-            .join("; "),
-        holds: !better.is_empty() && n_ok == better.len(),
-    });
-    let n_slow = slower_better.iter().filter(|(_, _, a, b)| a < b).count();
-    out.push(Claim {
-        source: "Section V, Table II, Fig. 15".into(),
-        paper: "the RMSE is larger at 0.8 m/s than at 0.4 m/s (TDMA latency)".into(),
-        ours: slower_better
-            .iter()
-            .map(|(p, t, a, b)| format!("{p}, target {t}: {a:.4} → {b:.4} m"))
-            .collect::<Vec<_>>()
-            .join("; "),
-        holds: !slower_better.is_empty() && n_slow == slower_better.len(),
-    });
+    out.push(every_lower(
+        "Section V, Table II",
+        "the TM (\"optimal\") path has a lower position RMSE than the shortest-time path, at \
+         both speeds and every target",
+        &better,
+        |(s, t, o, n)| format!("v {s}, target {t}: {o:.4} vs {n:.4} m"),
+    ));
+    out.push(every_lower(
+        "Section V, Table II, Fig. 15",
+        "the RMSE is larger at 0.8 m/s than at 0.4 m/s (TDMA latency)",
+        &slower_better,
+        |(p, t, a, b)| format!("{p}, target {t}: {a:.4} → {b:.4} m"),
+    ));
     out
+}
+
+/// The claim that `a < b` in every comparison `(_, _, a, b)`, of which there is at least one;
+/// our figure lists them, each as `show` writes it.
+fn every_lower(
+    source: &str,
+    paper: &str,
+    comparisons: &[(String, String, f64, f64)],
+    show: fn(&(String, String, f64, f64)) -> String,
+) -> Claim {
+    let lower = comparisons.iter().filter(|(_, _, a, b)| a < b).count();
+    Claim {
+        source: source.into(),
+        paper: paper.into(),
+        ours: comparisons.iter().map(show).collect::<Vec<_>>().join("; "),
+        holds: !comparisons.is_empty() && lower == comparisons.len(),
+    }
 }
 
 /// Position RMSE with the sweep aligned (`align` = `true`) and stacked (`false`) at each

@@ -666,45 +666,52 @@ mod tests {
         );
     }
 
+    /// `GOOD` with `from` replaced by `to` is refused: at `key` when given, with a message
+    /// that says each of `says`.
+    fn refused(from: &str, to: &str, key: Option<&str>, says: &[&str]) {
+        let e = parse(&GOOD.replace(from, to)).unwrap_err();
+        if key.is_some() {
+            assert_eq!(e.key.as_deref(), key, "{e}");
+        }
+        let s = e.to_string();
+        for w in says {
+            assert!(s.contains(w), "{s}");
+        }
+    }
+
     #[test]
     fn unknown_key_names_the_key() {
-        let e = parse(&GOOD.replace("runs = 3", "runs = 3\nrunz = 4")).unwrap_err();
-        assert!(e.to_string().contains("c.toml"), "{e}");
-        assert!(e.to_string().contains("runz"), "{e}");
+        refused("runs = 3", "runs = 3\nrunz = 4", None, &["c.toml", "runz"]);
     }
 
     #[test]
     fn bad_override_value_names_the_launch_key() {
-        let e = parse(&GOOD.replace("[0.01, 0.1, 3]", "[-0.01, 0.1, 3]")).unwrap_err();
-        let s = e.to_string();
-        assert!(s.contains("c.toml"), "{s}");
-        assert!(s.contains("noise.range_std"), "{s}");
+        refused(
+            "[0.01, 0.1, 3]",
+            "[-0.01, 0.1, 3]",
+            None,
+            &["c.toml", "noise.range_std"],
+        );
     }
 
     #[test]
     fn missing_required_axis() {
-        let e = parse(&GOOD.replace("\"none\"", "\"tm-vs-gm\"")).unwrap_err();
-        assert_eq!(e.key.as_deref(), Some("axes"));
-        assert!(e.to_string().contains("noise"), "{e}");
+        refused("\"none\"", "\"tm-vs-gm\"", Some("axes"), &["noise"]);
     }
 
     #[test]
     fn axis_needs_exactly_one_kind() {
-        let e = parse(&GOOD.replace("values = [\"tm\", \"gm\"]", "")).unwrap_err();
-        assert_eq!(e.key.as_deref(), Some("axes[0]"));
+        refused("values = [\"tm\", \"gm\"]", "", Some("axes[0]"), &[]);
     }
 
     #[test]
     fn bad_base_is_reported() {
-        let e = parse(&GOOD.replace("paper-fig4", "nope")).unwrap_err();
-        assert_eq!(e.key.as_deref(), Some("base"));
-        assert!(e.to_string().contains("nope"), "{e}");
+        refused("paper-fig4", "nope", Some("base"), &["nope"]);
     }
 
     #[test]
     fn unknown_launch_key_in_override_is_an_error() {
-        let e = parse(&GOOD.replace("v_std = 0.02", "v_sdt = 0.02")).unwrap_err();
-        assert!(e.to_string().contains("v_sdt"), "{e}");
+        refused("v_std = 0.02", "v_sdt = 0.02", None, &["v_sdt"]);
     }
 
     /// alpha-info-eq16 is alpha-info with σρ² kept in TM, and nothing else.

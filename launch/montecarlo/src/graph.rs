@@ -160,66 +160,88 @@ fn walk_back(pred: &[u32], src: usize, dst: usize) -> Vec<usize> {
     path
 }
 
+/// The distances from `src` and the predecessors of a shortest-path search.
+struct Tree {
+    dist: Vec<f64>,
+    pred: Vec<u32>,
+}
+
+impl Tree {
+    fn new(g: &Graph, src: usize) -> Self {
+        let n = g.pos.len();
+        let mut dist = vec![f64::INFINITY; n];
+        dist[src] = 0.0;
+        Self {
+            dist,
+            pred: vec![u32::MAX; n],
+        }
+    }
+
+    /// Relax the edge `(v, w)` out of `u`, whose distance is `du`: `v`'s new distance when
+    /// the edge shortens it.
+    #[inline]
+    fn relax(&mut self, u: usize, du: f64, (v, w): (u32, f64)) -> Option<f64> {
+        let nd = du + w;
+        if nd < self.dist[v as usize] {
+            self.dist[v as usize] = nd;
+            self.pred[v as usize] = u as u32;
+            Some(nd)
+        } else {
+            None
+        }
+    }
+
+    /// The cost and the node sequence to `dst`, or None if unreachable.
+    fn path(&self, src: usize, dst: usize) -> Option<(f64, Vec<usize>)> {
+        self.dist[dst]
+            .is_finite()
+            .then(|| (self.dist[dst], walk_back(&self.pred, src, dst)))
+    }
+}
+
 /// Dijkstra from `src` to `dst`: the cost and the node sequence, or None if unreachable.
 pub fn dijkstra(g: &Graph, src: usize, dst: usize) -> Option<(f64, Vec<usize>)> {
-    let n = g.pos.len();
-    let mut dist = vec![f64::INFINITY; n];
-    let mut pred = vec![u32::MAX; n];
+    let mut t = Tree::new(g, src);
     let mut heap = BinaryHeap::new();
-    dist[src] = 0.0;
     heap.push(Item(0.0, src as u32));
     while let Some(Item(d, u)) = heap.pop() {
         let u = u as usize;
-        if d > dist[u] {
+        if d > t.dist[u] {
             continue;
         }
         if u == dst {
             break;
         }
-        for &(v, w) in &g.adj[u] {
-            let nd = d + w;
-            if nd < dist[v as usize] {
-                dist[v as usize] = nd;
-                pred[v as usize] = u as u32;
-                heap.push(Item(nd, v));
+        for &edge in &g.adj[u] {
+            if let Some(nd) = t.relax(u, d, edge) {
+                heap.push(Item(nd, edge.0));
             }
         }
     }
-    dist[dst]
-        .is_finite()
-        .then(|| (dist[dst], walk_back(&pred, src, dst)))
+    t.path(src, dst)
 }
 
 /// Bellman-Ford from `src` to `dst` (the paper's algorithm), stopping when a sweep changes
 /// nothing.
 pub fn bellman_ford(g: &Graph, src: usize, dst: usize) -> Option<(f64, Vec<usize>)> {
     let n = g.pos.len();
-    let mut dist = vec![f64::INFINITY; n];
-    let mut pred = vec![u32::MAX; n];
-    dist[src] = 0.0;
+    let mut t = Tree::new(g, src);
     for _ in 0..n {
         let mut changed = false;
         for u in 0..n {
-            let du = dist[u];
+            let du = t.dist[u];
             if !du.is_finite() {
                 continue;
             }
-            for &(v, w) in &g.adj[u] {
-                let nd = du + w;
-                if nd < dist[v as usize] {
-                    dist[v as usize] = nd;
-                    pred[v as usize] = u as u32;
-                    changed = true;
-                }
+            for &edge in &g.adj[u] {
+                changed |= t.relax(u, du, edge).is_some();
             }
         }
         if !changed {
             break;
         }
     }
-    dist[dst]
-        .is_finite()
-        .then(|| (dist[dst], walk_back(&pred, src, dst)))
+    t.path(src, dst)
 }
 
 /// The 16 lattice headings, in angular order.
@@ -242,9 +264,9 @@ pub const HEADINGS: [(i32, i32); 16] = [
     (2, -1),
 ];
 
-/// The optimal reference of one condition.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReferenceResult {
+/// The figures of the optimal reference that a condition's row carries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceFigures {
     /// Optimal cost by Dijkstra.
     pub cost: f64,
     /// Optimal cost by Bellman-Ford.
@@ -257,12 +279,19 @@ pub struct ReferenceResult {
     pub ptheta: f64,
     /// Length of the optimal path, m.
     pub length: f64,
+    /// The optimum runs along an APF path rather than the lattice.
+    pub via_apf: bool,
+}
+
+/// The optimal reference of one condition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceResult {
+    /// Its figures.
+    pub figures: ReferenceFigures,
     /// Nodes of the graph.
     pub nodes: usize,
     /// Edges of the graph.
     pub edges: usize,
-    /// The optimum runs along an APF path rather than the lattice.
-    pub via_apf: bool,
     /// The optimal path.
     pub path: Vec<Vector2<f64>>,
 }
@@ -356,15 +385,17 @@ pub fn reference(
         }
     }
     ReferenceResult {
-        cost,
-        cost_bellman_ford: cost_bf,
-        px,
-        py,
-        ptheta: pt,
-        length,
+        figures: ReferenceFigures {
+            cost,
+            cost_bellman_ford: cost_bf,
+            px,
+            py,
+            ptheta: pt,
+            length,
+            via_apf: nodes.iter().any(|&n| n >= lattice_nodes),
+        },
         nodes: g.pos.len(),
         edges: g.edges(),
-        via_apf: nodes.iter().any(|&n| n >= lattice_nodes),
         path,
     }
 }
@@ -431,7 +462,7 @@ mod tests {
             resolution: 0.5,
             apf_paths: 0,
         };
-        let r = reference(&lf, &m, &cfg, &[]);
+        let r = reference(&lf, &m, &cfg, &[]).figures;
         assert!(r.cost.is_finite());
         assert!((r.cost - r.cost_bellman_ford).abs() <= 1e-9 * r.cost);
         assert!(!r.via_apf);
@@ -470,7 +501,7 @@ mod tests {
             proptest::prop_assume!(r.path_cost.is_finite());
             proptest::prop_assert_eq!(m.path_cost(&path, Vector2::new(gx, gy)), r.path_cost);
             let cfg = ReferenceConfig { area: [-1.0, -1.0, 12.0, 12.0], resolution: 0.5, apf_paths: 1 };
-            let opt = reference(&lf, &m, &cfg, &[path]);
+            let opt = reference(&lf, &m, &cfg, &[path]).figures;
             proptest::prop_assert!(opt.cost <= r.path_cost, "optimum {} > APF {}", opt.cost, r.path_cost);
             proptest::prop_assert!((opt.cost - opt.cost_bellman_ford).abs() <= 1e-9 * opt.cost,
                 "dijkstra {} vs bellman-ford {}", opt.cost, opt.cost_bellman_ford);

@@ -4,26 +4,8 @@
 
 use crate::campaign::Axis;
 use crate::engine::ConditionResult;
+use crate::graph::ReferenceFigures;
 use crate::stats::{self, CONDITION_COLUMNS, ConditionStats};
-
-/// The optimal reference's figures in a row.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ReferenceRow {
-    /// Dijkstra's optimal cost.
-    pub cost: f64,
-    /// Bellman-Ford's optimal cost.
-    pub cost_bellman_ford: f64,
-    /// Worst σx along the optimum, m.
-    pub px: f64,
-    /// Worst σy, m.
-    pub py: f64,
-    /// Worst σθ, rad.
-    pub ptheta: f64,
-    /// Length, m.
-    pub length: f64,
-    /// Whether the optimum follows an APF path.
-    pub via_apf: bool,
-}
 
 /// One row of `conditions.csv`.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,7 +17,7 @@ pub struct Row {
     /// Statistics.
     pub stats: ConditionStats,
     /// The optimal reference, if any.
-    pub reference: Option<ReferenceRow>,
+    pub reference: Option<ReferenceFigures>,
 }
 
 impl Row {
@@ -45,15 +27,7 @@ impl Row {
             index: r.index,
             labels: labels.to_vec(),
             stats: r.stats,
-            reference: r.reference.as_ref().map(|x| ReferenceRow {
-                cost: x.cost,
-                cost_bellman_ford: x.cost_bellman_ford,
-                px: x.px,
-                py: x.py,
-                ptheta: x.ptheta,
-                length: x.length,
-                via_apf: x.via_apf,
-            }),
+            reference: r.reference.as_ref().map(|x| x.figures),
         }
     }
 }
@@ -108,7 +82,7 @@ pub fn parse_condition_line(line: &str, n_axes: usize) -> Result<Row, String> {
     let reference = if rf.iter().all(|s| s.is_empty()) {
         None
     } else {
-        Some(ReferenceRow {
+        Some(ReferenceFigures {
             cost: num(rf[0])?,
             cost_bellman_ford: num(rf[1])?,
             px: num(rf[2])?,

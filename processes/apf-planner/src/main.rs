@@ -26,32 +26,25 @@
 
 use anyhow::Result;
 use apf_planner::{Command, PlanStatus, Planner, PlannerParams};
-use clap::Parser;
 use nalgebra::Matrix3;
 use obf_estimator::{Estimate, EstimateFlags};
 use unicycle::Pose;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, Output, Waker, Watch, Watermarks, deadline, exit_code,
-    mono_ns, run_result_text,
+    EstopLatched, FirstError, HealthReporter, Lockstep, NodeArgs, Output, Waker, Watch, Watermarks,
+    deadline, mono_ns, run_result_text,
 };
 use uwbnav_types::samples::*;
 
 const ROLE: &str = "apf-planner";
 
-/// The planner process.
-#[derive(Debug, Parser)]
-#[command(name = "apf-planner", version, about)]
-struct Cli {
+/// The planner's flags.
+#[derive(Debug, clap::Args)]
+struct Flags {
     #[command(flatten)]
-    node: NodeArgs,
-    /// Lockstep replay: ignore the wall-clock deadline of the estimate stream and act on the
-    /// replayer's DEADLINE control samples instead.
-    #[arg(long)]
-    lockstep: bool,
-    /// Start with the emergency stop engaged (a restart during a stop: the launcher knows).
-    #[arg(long)]
-    estop_latched: bool,
+    lockstep: Lockstep,
+    #[command(flatten)]
+    estop: EstopLatched,
 }
 
 /// The library's estimate from the sample.
@@ -92,8 +85,12 @@ fn publish(
     })
 }
 
-fn run(cli: Cli) -> Result<()> {
-    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+fn run(node: NodeArgs, flags: Flags) -> Result<()> {
+    let Flags {
+        lockstep: Lockstep { lockstep },
+        estop: EstopLatched { estop_latched },
+    } = flags;
+    let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
     let mut planner = Planner::new(PlannerParams::from_config(&lf));
     let max_degraded = lf.pipeline.max_degraded_estimates;
     let (est_listener, mut estimates) = ipc.subscriber::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
@@ -103,12 +100,10 @@ fn run(cli: Cli) -> Result<()> {
     let mut health = HealthReporter::new(&ipc, ROLE)?;
     health.publish(health_state::READY, 0, &[estimates.health])?;
 
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let waitset = uwbnav_node::waitset()?;
     // the wake strategy predicts an estimate every Ts (real time)
     let mut waker = Waker::new(&waitset, uwbnav_node::wake_strategy(&lf, ROLE));
-    let k = cli.node.time_scale;
+    let k = node.time_scale;
     let g_est = waker.attach(
         &est_listener,
         &estimates,
@@ -126,10 +121,10 @@ fn run(cli: Cli) -> Result<()> {
     let mut err = FirstError::default();
     // the last command published set the wheels moving
     let mut moving = false;
-    let mut estopped = cli.estop_latched;
+    let mut estopped = estop_latched;
     let result = waker.run(|id| {
         let r = (|| -> Result<()> {
-            let mut missed = !cli.lockstep && id.has_missed_deadline(g_est);
+            let mut missed = !lockstep && id.has_missed_deadline(g_est);
             let misses = estimates.health.missed_deadlines;
             let mut last_control = None;
             // the emergency-stop changes, in order (engage or release); rare, and an empty
@@ -138,7 +133,7 @@ fn run(cli: Cli) -> Result<()> {
             if id.has_event_from(g_ctl) {
                 control.drain(&ctl_listener, |c| {
                     last_control = Some(c.header.seq);
-                    if cli.lockstep
+                    if lockstep
                         && c.command == control_command::DEADLINE
                         && name_str(&c.input) == TOPIC_POSE_ESTIMATE
                     {
@@ -272,6 +267,5 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
-    exit_code(ROLE, run(cli))
+    uwbnav_node::run_process(ROLE, "The planner process", run)
 }

@@ -415,6 +415,19 @@ impl Planner {
 
     /// Choose γ in `[γ_min, v_max Ts]` minimising σθ²(γ) along `u` from `p` (eqs. 19-22).
     pub fn choose_gamma(&self, p: Vector2<f64>, xi_k: &Matrix2<f64>, u: Vector2<f64>) -> f64 {
+        self.choose_gamma_with(p, xi_k, u, true)
+    }
+
+    /// [`Self::choose_gamma`]; without `use_floor` every interior point of the shortcut is
+    /// evaluated (what a test compares the floor's decisions against).
+    #[inline]
+    fn choose_gamma_with(
+        &self,
+        p: Vector2<f64>,
+        xi_k: &Matrix2<f64>,
+        u: Vector2<f64>,
+        use_floor: bool,
+    ) -> f64 {
         let prm = &self.params;
         let (lo, hi) = (prm.gamma_min, prm.gamma_max());
         let f = |g: f64| prm.heading_term_at(p, xi_k, u, g);
@@ -439,6 +452,7 @@ impl Planner {
                 let c = hi - INV_PHI * (hi - lo);
                 let d = lo + INV_PHI * (hi - lo);
                 let floor = match prm.potential {
+                    _ if !use_floor => None,
                     // GM's Ξ is an unchecked inverse: no floor
                     Potential::Gm => None,
                     _ => heading_floor(u, xi_k),
@@ -945,31 +959,6 @@ mod tests {
         );
     }
 
-    /// `choose_gamma` as it was before the interior points could be decided by
-    /// [`heading_floor`]: the floor must never change its answer.
-    fn choose_gamma_evaluating_everything(
-        planner: &Planner,
-        p: Vector2<f64>,
-        xi_k: &Matrix2<f64>,
-        u: Vector2<f64>,
-    ) -> f64 {
-        let prm = &planner.params;
-        let (lo, hi) = (prm.gamma_min, prm.gamma_max());
-        let f = |g: f64| prm.heading_term_at(p, xi_k, u, g);
-        if hi > lo + prm.gamma_tol {
-            let (f_hi, decreasing) = prm.decreasing_at(p, xi_k, u, hi);
-            if f_hi.is_finite() && decreasing {
-                let c = hi - INV_PHI * (hi - lo);
-                let d = lo + INV_PHI * (hi - lo);
-                if f_hi < f(d) && f_hi < f(c) {
-                    return hi;
-                }
-            }
-        }
-        let (g, v) = golden_section(f, lo, hi, prm.gamma_tol);
-        if v.is_finite() { g } else { hi }
-    }
-
     #[test]
     fn the_heading_floor_is_below_every_computed_heading_term_and_changes_no_gamma() {
         use rand::{RngExt, SeedableRng};
@@ -1020,7 +1009,8 @@ mod tests {
                     }
                 }
             }
-            let want = choose_gamma_evaluating_everything(&planner, p, &xi_k, u);
+            // as it was before the interior points could be decided by the floor
+            let want = planner.choose_gamma_with(p, &xi_k, u, false);
             assert_eq!(
                 planner.choose_gamma(p, &xi_k, u).to_bits(),
                 want.to_bits(),

@@ -205,6 +205,23 @@ mod tests {
         (a - b).norm() / b.norm().max(1e-300)
     }
 
+    /// The gradient of `potential` at `p` matches central differences, wherever `p` lies
+    /// farther than `clearance` from every anchor and the potential is below 1e3 (away from
+    /// the lines where GDOP blows up).
+    fn gradient_matches_away_from_anchors(
+        potential: fn(Vector2<f64>, &[Vector2<f64>]) -> (f64, Vector2<f64>),
+        p: Vector2<f64>,
+        a: &[Vector2<f64>],
+        clearance: f64,
+    ) -> Result<(), TestCaseError> {
+        prop_assume!(a.iter().all(|q| (p - q).norm() > clearance));
+        let (v, g) = potential(p, a);
+        prop_assume!(v < 1e3);
+        let n = central(|q| potential(q, a).0, p);
+        prop_assert!(rel_err(g, n) < 1e-6, "{g:?} {n:?}");
+        Ok(())
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(500))]
 
@@ -250,24 +267,13 @@ mod tests {
 
         #[test]
         fn gm_gradient_matches_central_differences(x in -5.0f64..20.0, y in -5.0f64..20.0, m in 3usize..5) {
-            let a = &anchors()[..m];
-            let p = Vector2::new(x, y);
-            prop_assume!(a.iter().all(|q| (p - q).norm() > 0.2));
-            let (v, g) = gm(p, a);
-            prop_assume!(v < 1e3); // away from the lines where GDOP blows up
-            let n = central(|q| gm(q, a).0, p);
-            prop_assert!(rel_err(g, n) < 1e-6, "{g:?} {n:?}");
+            gradient_matches_away_from_anchors(gm, Vector2::new(x, y), &anchors()[..m], 0.2)?;
         }
 
         #[test]
         fn trace_gradient_matches_central_differences(x in -5.0f64..20.0, y in -5.0f64..20.0, m in 3usize..5) {
-            let a = &anchors()[..m];
-            let p = Vector2::new(x, y);
-            prop_assume!(a.iter().all(|q| (p - q).norm() > 1.01));
-            let (v, g) = trace(p, a);
-            prop_assume!(v < 1e3);
-            let n = central(|q| trace(q, a).0, p);
-            prop_assert!(rel_err(g, n) < 1e-6, "{g:?} {n:?}");
+            // outside the 1 m around each anchor where the variance floor acts
+            gradient_matches_away_from_anchors(trace, Vector2::new(x, y), &anchors()[..m], 1.01)?;
         }
 
         #[test]

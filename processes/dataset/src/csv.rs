@@ -42,10 +42,10 @@ fn rows(input: Input<'_>, min: usize, max: usize) -> Result<Vec<(usize, Vec<f64>
         }
         first = false;
         if fields.len() < min || fields.len() > max {
-            return Err(ParseError {
-                file: input.name.into(),
-                line: ln,
-                message: format!(
+            return Err(ParseError::new(
+                input.name,
+                ln,
+                format!(
                     "expected {} columns, found {}",
                     if min == max {
                         min.to_string()
@@ -54,22 +54,22 @@ fn rows(input: Input<'_>, min: usize, max: usize) -> Result<Vec<(usize, Vec<f64>
                     },
                     fields.len()
                 ),
-            });
+            ));
         }
         let mut vals = Vec::with_capacity(fields.len());
         for (k, p) in parsed.iter().enumerate() {
             match p {
                 Some(v) if v.is_finite() => vals.push(*v),
                 _ => {
-                    return Err(ParseError {
-                        file: input.name.into(),
-                        line: ln,
-                        message: format!(
+                    return Err(ParseError::new(
+                        input.name,
+                        ln,
+                        format!(
                             "column {}: expected a finite number, got {:?}",
                             k + 1,
                             fields[k]
                         ),
-                    });
+                    ));
                 }
             }
         }
@@ -82,11 +82,11 @@ fn id(input: Input<'_>, line: usize, v: f64) -> Result<u32, ParseError> {
     if v >= 0.0 && v.fract() == 0.0 && v <= u32::MAX as f64 {
         Ok(v as u32)
     } else {
-        Err(ParseError {
-            file: input.name.into(),
+        Err(ParseError::new(
+            input.name,
             line,
-            message: format!("anchor id must be an unsigned integer, got {v}"),
-        })
+            format!("anchor id must be an unsigned integer, got {v}"),
+        ))
     }
 }
 
@@ -109,29 +109,29 @@ pub fn parse(
     if let Some(b) = wheel_base
         && !(b.is_finite() && b > 0.0)
     {
-        return Err(ParseError {
-            file: odometry.map_or("--wheel-base", |o| o.name).into(),
-            line: 0,
-            message: format!("the wheel base must be > 0, got {b}"),
-        });
+        return Err(ParseError::new(
+            odometry.map_or("--wheel-base", |o| o.name),
+            0,
+            format!("the wheel base must be > 0, got {b}"),
+        ));
     }
     for (ln, r) in rows(ranges, 3, 4)? {
         let anchor = id(ranges, ln, r[1])?;
         if ds.anchor(anchor).is_none() {
-            return Err(ParseError {
-                file: ranges.name.into(),
-                line: ln,
-                message: format!("anchor {anchor} is not in {}", anchors.name),
-            });
+            return Err(ParseError::new(
+                ranges.name,
+                ln,
+                format!("anchor {anchor} is not in {}", anchors.name),
+            ));
         }
         if let Some(&v) = r.get(3)
             && v <= 0.0
         {
-            return Err(ParseError {
-                file: ranges.name.into(),
-                line: ln,
-                message: format!("variance must be > 0, got {v}"),
-            });
+            return Err(ParseError::new(
+                ranges.name,
+                ln,
+                format!("variance must be > 0, got {v}"),
+            ));
         }
         ds.ranges.push(TimedRange {
             t: r[0],
@@ -176,6 +176,18 @@ mod tests {
         Input { name, text }
     }
 
+    /// The error of ranges and anchors alone.
+    fn refused(ranges: &str, anchors: &str) -> ParseError {
+        parse(
+            i("ranges.csv", ranges),
+            i("anchors.csv", anchors),
+            None,
+            None,
+            None,
+        )
+        .unwrap_err()
+    }
+
     #[test]
     fn parses_all_four_files() {
         let ds = parse(
@@ -206,42 +218,14 @@ mod tests {
 
     #[test]
     fn errors_name_file_line_and_problem() {
-        let e = parse(
-            i("ranges.csv", "0,9,1.0\n"),
-            i("anchors.csv", ANCHORS),
-            None,
-            None,
-            None,
-        )
-        .unwrap_err();
+        let e = refused("0,9,1.0\n", ANCHORS);
         assert_eq!((e.file.as_str(), e.line), ("ranges.csv", 1));
         assert!(e.message.contains("anchor 9"));
-        let e = parse(
-            i("ranges.csv", "0,1,abc\n"),
-            i("anchors.csv", ANCHORS),
-            None,
-            None,
-            None,
-        )
-        .unwrap_err();
+        let e = refused("0,1,abc\n", ANCHORS);
         assert!(e.message.contains("column 3"), "{e}");
-        let e = parse(
-            i("ranges.csv", "0,1\n"),
-            i("anchors.csv", ANCHORS),
-            None,
-            None,
-            None,
-        )
-        .unwrap_err();
+        let e = refused("0,1\n", ANCHORS);
         assert!(e.message.contains("columns"), "{e}");
-        let e = parse(
-            i("ranges.csv", "0,1,1.0\n0.1,2,1.0\n"),
-            i("anchors.csv", "1,0,0\n2,1,1\n"),
-            None,
-            None,
-            None,
-        )
-        .unwrap_err();
+        let e = refused("0,1,1.0\n0.1,2,1.0\n", "1,0,0\n2,1,1\n");
         assert!(e.message.contains("at least 3"), "{e}");
         let e = parse(
             i("r", RANGES),
@@ -252,7 +236,7 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.message.contains("wheel base"), "{e}");
-        let e = parse(i("r", "0,1,2,-0.1\n"), i("a", ANCHORS), None, None, None).unwrap_err();
+        let e = refused("0,1,2,-0.1\n", ANCHORS);
         assert!(e.message.contains("variance"), "{e}");
     }
 

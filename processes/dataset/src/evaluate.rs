@@ -13,7 +13,7 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector2;
 use obf_estimator::ranges::planar;
 use obf_estimator::wls::gn_fix;
 use obf_estimator::{Ekf, EstimateFlags, Estimator, EstimatorParams, Obf, Odometry};
@@ -118,12 +118,7 @@ impl Acc {
 
 /// Run the ObF, the EKF and plain least squares over `ds`.
 pub fn evaluate(ds: &Dataset, opt: &EvaluateOptions) -> Evaluation {
-    let positions: Vec<Vector3<f64>> = ds
-        .anchors
-        .iter()
-        .map(|a| Vector3::new(a.position[0], a.position[1], a.position[2]))
-        .collect();
-    let mut asm = SweepAssembler::new(&positions, opt.sweep_timeout);
+    let mut asm = SweepAssembler::of_dataset(ds, opt.sweep_timeout);
     let params = EstimatorParams {
         align_tdma: opt.align_tdma,
         gate_sigma: opt.gate_sigma,
@@ -137,7 +132,7 @@ pub fn evaluate(ds: &Dataset, opt: &EvaluateOptions) -> Evaluation {
     let (mut epochs, mut used, mut unknown) = (0, 0, 0);
     let default_var = opt.range_std * opt.range_std;
     for r in &ds.ranges {
-        let Some(index) = ds.anchors.iter().position(|a| a.id == r.anchor) else {
+        let Some(index) = ds.anchor_index(r.anchor) else {
             unknown += 1;
             continue;
         };

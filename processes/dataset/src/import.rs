@@ -25,7 +25,6 @@
 
 use std::fmt::Write as _;
 
-use nalgebra::Vector3;
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::{GroundTruth, Header, UwbRange, WheelOdometry};
 
@@ -103,11 +102,7 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 
 /// Import a dataset (see the module documentation).
 pub fn import(ds: &Dataset, opt: &ImportOptions) -> Result<Imported, ParseError> {
-    let err = |message: String| ParseError {
-        file: opt.name.clone(),
-        line: 0,
-        message,
-    };
+    let err = |message: String| ParseError::new(&opt.name, 0, message);
     if !(opt.range_std.is_finite() && opt.range_std > 0.0) {
         return Err(err(format!("range std must be > 0, got {}", opt.range_std)));
     }
@@ -129,18 +124,13 @@ pub fn import(ds: &Dataset, opt: &ImportOptions) -> Result<Imported, ParseError>
     };
 
     // sweeps
-    let positions: Vec<Vector3<f64>> = ds
-        .anchors
-        .iter()
-        .map(|a| Vector3::new(a.position[0], a.position[1], a.position[2]))
-        .collect();
-    let mut asm = SweepAssembler::new(&positions, opt.sweep_timeout);
+    let mut asm = SweepAssembler::of_dataset(ds, opt.sweep_timeout);
     let default_var = opt.range_std * opt.range_std;
     let mut pending: Vec<(usize, usize)> = Vec::new(); // (range index, anchor index)
     let mut sweeps: Vec<(f64, Vec<usize>)> = Vec::new();
     let mut superseded = 0;
     for (k, r) in ds.ranges.iter().enumerate() {
-        let Some(ai) = ds.anchors.iter().position(|a| a.id == r.anchor) else {
+        let Some(ai) = ds.anchor_index(r.anchor) else {
             continue;
         };
         pending.push((k, ai));

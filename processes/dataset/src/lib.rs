@@ -34,6 +34,15 @@ pub struct Anchor {
     pub position: [f64; 3],
 }
 
+impl From<&uwbnav_types::AnchorConfig> for Anchor {
+    fn from(a: &uwbnav_types::AnchorConfig) -> Self {
+        Self {
+            id: a.id,
+            position: a.position(),
+        }
+    }
+}
+
 /// One anchor range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TimedRange {
@@ -96,10 +105,26 @@ pub struct ParseError {
     pub message: String,
 }
 
+impl ParseError {
+    /// A problem at `line` of `file`.
+    pub fn new(file: &str, line: usize, message: impl Into<String>) -> Self {
+        Self {
+            file: file.to_string(),
+            line,
+            message: message.into(),
+        }
+    }
+}
+
 impl Dataset {
     /// The anchor with this id.
     pub fn anchor(&self, id: u32) -> Option<&Anchor> {
         self.anchors.iter().find(|a| a.id == id)
+    }
+
+    /// The place in `anchors` of the anchor with this id.
+    pub fn anchor_index(&self, id: u32) -> Option<usize> {
+        self.anchors.iter().position(|a| a.id == id)
     }
 
     /// Sort every stream by time (stable), so importers may read in any order.
@@ -127,11 +152,7 @@ impl Dataset {
     /// Check the streams: at least three anchors with distinct ids, ranges of known anchors,
     /// finite values. Returns the first problem.
     pub fn check(&self, file: &str) -> Result<(), ParseError> {
-        let err = |message: String| ParseError {
-            file: file.to_string(),
-            line: 0,
-            message,
-        };
+        let err = |message: String| ParseError::new(file, 0, message);
         if self.anchors.len() < 3 {
             return Err(err(format!(
                 "{} anchors: at least 3 are needed",

@@ -131,15 +131,7 @@ impl Recorded<'_> {
     /// The recording as a [`Dataset`] (anchors of the launch file, ranges, truth).
     pub fn dataset(&self) -> Dataset {
         let mut ds = Dataset {
-            anchors: self
-                .launch
-                .anchors
-                .iter()
-                .map(|a| Anchor {
-                    id: a.id,
-                    position: [a.x, a.y, a.z],
-                })
-                .collect(),
+            anchors: self.launch.anchors.iter().map(Anchor::from).collect(),
             ..Dataset::default()
         };
         for i in self.inputs {

@@ -12,7 +12,7 @@ use obf_estimator::{Range, RangeSet};
 use unicycle::Twist;
 use uwbnav_types::MAX_ANCHORS;
 
-use crate::TimedOdometry;
+use crate::{Dataset, TimedOdometry};
 
 /// One completed sweep.
 #[derive(Debug, Clone, Copy)]
@@ -49,6 +49,17 @@ impl SweepAssembler {
             last_epoch: None,
             timeout,
         }
+    }
+
+    /// An assembler for the anchors of `ds` (an anchor's index is its place in
+    /// `ds.anchors`, [`Dataset::anchor_index`]).
+    pub fn of_dataset(ds: &Dataset, timeout: f64) -> Self {
+        let positions: Vec<Vector3<f64>> = ds
+            .anchors
+            .iter()
+            .map(|a| Vector3::from(a.position))
+            .collect();
+        Self::new(&positions, timeout)
     }
 
     fn fresh(&self) -> usize {
@@ -114,14 +125,17 @@ pub fn mean_twist(odometry: &[TimedOdometry], t0: f64, t1: f64) -> Twist {
 mod tests {
     use super::*;
 
+    /// The corners of a unit square.
+    const SQUARE: [Vector3<f64>; 4] = [
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(1.0, 0.0, 0.0),
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(1.0, 1.0, 0.0),
+    ];
+
     #[test]
     fn round_robin_makes_complete_sweeps_with_ages() {
-        let a = [
-            Vector3::zeros(),
-            Vector3::new(1.0, 0.0, 0.0),
-            Vector3::new(0.0, 1.0, 0.0),
-        ];
-        let mut s = SweepAssembler::new(&a, 1.0);
+        let mut s = SweepAssembler::new(&SQUARE[..3], 1.0);
         assert!(s.push(0, 0.0, 1.0, 0.01).is_none());
         assert!(s.push(1, 0.1, 1.0, 0.01).is_none());
         let w = s.push(2, 0.2, 1.0, 0.01).unwrap();
@@ -132,13 +146,7 @@ mod tests {
 
     #[test]
     fn a_silent_anchor_times_out_with_three_fresh() {
-        let a = [
-            Vector3::zeros(),
-            Vector3::new(1.0, 0.0, 0.0),
-            Vector3::new(0.0, 1.0, 0.0),
-            Vector3::new(1.0, 1.0, 0.0),
-        ];
-        let mut s = SweepAssembler::new(&a, 0.5);
+        let mut s = SweepAssembler::new(&SQUARE, 0.5);
         for (i, t) in [(0, 0.0), (1, 0.1), (2, 0.2)] {
             assert!(s.push(i, t, 1.0, 0.01).is_none());
         }

@@ -22,29 +22,57 @@
 
 use crate::{Anchor, Dataset, ParseError, TimedOdometry, TimedPose, TimedRange};
 
-fn num(file: &str, line: usize, s: Option<&str>, what: &str) -> Result<f64, ParseError> {
-    let v = s
-        .and_then(|s| s.parse::<f64>().ok())
-        .filter(|v| v.is_finite());
-    v.ok_or_else(|| ParseError {
-        file: file.to_string(),
-        line,
-        message: format!(
-            "{what}: expected a finite number, got {:?}",
-            s.unwrap_or("nothing")
-        ),
-    })
+/// One record of a file: where it is, for the errors, and its fields after the type.
+struct Record<'a> {
+    file: &'a str,
+    line: usize,
+    fields: std::str::SplitWhitespace<'a>,
 }
 
-/// The non-blank, non-comment lines of a file: `(line number, type, remaining fields)`.
-fn records(text: &str) -> impl Iterator<Item = (usize, &str, std::str::SplitWhitespace<'_>)> {
-    text.lines().enumerate().filter_map(|(i, raw)| {
+impl Record<'_> {
+    /// The next field, a finite number (`what` names it in the error).
+    fn num(&mut self, what: &str) -> Result<f64, ParseError> {
+        let s = self.fields.next();
+        s.and_then(|s| s.parse::<f64>().ok())
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| {
+                self.error(format!(
+                    "{what}: expected a finite number, got {:?}",
+                    s.unwrap_or("nothing")
+                ))
+            })
+    }
+
+    /// The next `N` fields, finite numbers (`what` names each in the errors).
+    fn nums<const N: usize>(&mut self, what: [&str; N]) -> Result<[f64; N], ParseError> {
+        let mut out = [0.0; N];
+        for (v, what) in out.iter_mut().zip(what) {
+            *v = self.num(what)?;
+        }
+        Ok(out)
+    }
+
+    fn error(&self, message: impl Into<String>) -> ParseError {
+        ParseError::new(self.file, self.line, message)
+    }
+}
+
+/// The non-blank, non-comment lines of `file`: `(type, record)`.
+fn records<'a>(text: &'a str, file: &'a str) -> impl Iterator<Item = (&'a str, Record<'a>)> {
+    text.lines().enumerate().filter_map(move |(i, raw)| {
         let line = raw.trim();
         if line.is_empty() || line.starts_with('#') {
             return None;
         }
-        let mut f = line.split_whitespace();
-        f.next().map(|kind| (i + 1, kind, f))
+        let mut fields = line.split_whitespace();
+        fields.next().map(|kind| {
+            let record = Record {
+                file,
+                line: i + 1,
+                fields,
+            };
+            (kind, record)
+        })
     })
 }
 
@@ -56,34 +84,29 @@ pub fn parse(
     truth: Option<(&str, &str)>,
 ) -> Result<Dataset, ParseError> {
     let mut ds = Dataset::default();
-    for (ln, kind, mut f) in records(input) {
+    for (kind, mut r) in records(input, input_name) {
         match kind {
             "range2" => {
-                let t = num(input_name, ln, f.next(), "time stamp")?;
-                let range = num(input_name, ln, f.next(), "range")?;
-                let var = num(input_name, ln, f.next(), "range covariance")?;
-                let x = num(input_name, ln, f.next(), "anchor x")?;
-                let y = num(input_name, ln, f.next(), "anchor y")?;
-                let id = f
+                let [t, range, var, x, y] = r.nums([
+                    "time stamp",
+                    "range",
+                    "range covariance",
+                    "anchor x",
+                    "anchor y",
+                ])?;
+                let id = r
+                    .fields
                     .next()
                     .and_then(|s| s.parse::<u32>().ok())
-                    .ok_or_else(|| ParseError {
-                        file: input_name.into(),
-                        line: ln,
-                        message: "anchor id: expected an unsigned integer".into(),
-                    })?;
+                    .ok_or_else(|| r.error("anchor id: expected an unsigned integer"))?;
                 match ds.anchors.iter().find(|a| a.id == id) {
                     Some(a)
                         if (a.position[0] - x).abs() > 1e-9 || (a.position[1] - y).abs() > 1e-9 =>
                     {
-                        return Err(ParseError {
-                            file: input_name.into(),
-                            line: ln,
-                            message: format!(
-                                "anchor {id} moved from {:?} to ({x}, {y})",
-                                a.position
-                            ),
-                        });
+                        return Err(r.error(format!(
+                            "anchor {id} moved from {:?} to ({x}, {y})",
+                            a.position
+                        )));
                     }
                     Some(_) => {}
                     None => ds.anchors.push(Anchor {
@@ -99,18 +122,18 @@ pub fn parse(
                 });
             }
             "odom2diff" => {
-                let t = num(input_name, ln, f.next(), "time stamp")?;
                 // see the module documentation: column 3 is the left wheel, 4 the right
-                let vl = num(input_name, ln, f.next(), "wheel velocity (column 3)")?;
-                let vr = num(input_name, ln, f.next(), "wheel velocity (column 4)")?;
-                let _vy = num(input_name, ln, f.next(), "y velocity")?;
-                let half_base = num(input_name, ln, f.next(), "distance between wheels")?;
+                let [t, vl, vr, _vy, half_base] = r.nums([
+                    "time stamp",
+                    "wheel velocity (column 3)",
+                    "wheel velocity (column 4)",
+                    "y velocity",
+                    "distance between wheels",
+                ])?;
                 if half_base <= 0.0 {
-                    return Err(ParseError {
-                        file: input_name.into(),
-                        line: ln,
-                        message: format!("distance between wheels must be > 0, got {half_base}"),
-                    });
+                    return Err(r.error(format!(
+                        "distance between wheels must be > 0, got {half_base}"
+                    )));
                 }
                 ds.odometry.push(TimedOdometry {
                     t,
@@ -119,23 +142,17 @@ pub fn parse(
                 });
             }
             other => {
-                return Err(ParseError {
-                    file: input_name.into(),
-                    line: ln,
-                    message: format!(
-                        "unknown measurement type `{other}` (expected range2 or odom2diff)"
-                    ),
-                });
+                return Err(r.error(format!(
+                    "unknown measurement type `{other}` (expected range2 or odom2diff)"
+                )));
             }
         }
     }
     if let Some((text, name)) = truth {
-        for (ln, kind, mut f) in records(text) {
+        for (kind, mut r) in records(text, name) {
             match kind {
                 "point2" => {
-                    let t = num(name, ln, f.next(), "time stamp")?;
-                    let x = num(name, ln, f.next(), "x")?;
-                    let y = num(name, ln, f.next(), "y")?;
+                    let [t, x, y] = r.nums(["time stamp", "x", "y"])?;
                     ds.truth.push(TimedPose {
                         t,
                         x,
@@ -144,11 +161,9 @@ pub fn parse(
                     });
                 }
                 other => {
-                    return Err(ParseError {
-                        file: name.into(),
-                        line: ln,
-                        message: format!("unknown ground-truth type `{other}` (expected point2)"),
-                    });
+                    return Err(r.error(format!(
+                        "unknown ground-truth type `{other}` (expected point2)"
+                    )));
                 }
             }
         }

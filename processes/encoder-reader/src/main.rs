@@ -13,12 +13,12 @@
 //! The first sample (time 0) has `dt = 0`, as the first update of `uwbnav simulate`.
 
 use anyhow::Result;
-use clap::Parser;
 use robot_sim::rng::run_rng;
 use robot_sim::sensors::Sensors;
+use sensor_protocols::encoder::{RateWindow, WheelRates};
 use unicycle::Twist;
 use uwbnav_node::truth::{Taken, run_on_truth};
-use uwbnav_node::{Ipc, NodeArgs, exit_code, mono_ns, s_to_ns};
+use uwbnav_node::{Ipc, NoFlags, NodeArgs, mono_ns, s_to_ns};
 use uwbnav_types::samples::*;
 use uwbnav_types::{EncoderSource, LaunchFile};
 
@@ -28,48 +28,19 @@ pub(crate) const ROLE: &str = "encoder-reader";
 /// The random stream of the encoder noise (the UWB reader uses stream 1).
 const RNG_STREAM: u64 = 2;
 
-/// The wheel-encoder reader (source: sim or an encoder board on a serial port, per launch file).
-#[derive(Debug, Parser)]
-#[command(name = "encoder-reader", version, about)]
-struct Cli {
-    #[command(flatten)]
-    node: NodeArgs,
+/// The mean twist the window accumulated and its interval (zero and 0 when empty), starting
+/// a new window.
+fn take_twist(window: &mut RateWindow) -> (Twist, f64) {
+    window
+        .take()
+        .map_or((Twist::ZERO, 0.0), |r| (Twist::new(r.v, r.omega), r.dt))
 }
 
-/// The twist integrated over the current period.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Integrator {
-    v_dt: f64,
-    omega_dt: f64,
-    dt: f64,
-}
-
-impl Integrator {
-    fn add(&mut self, v: f64, omega: f64, dt: f64) {
-        self.v_dt += v * dt;
-        self.omega_dt += omega * dt;
-        self.dt += dt;
-    }
-    /// The mean twist and the interval, and start again.
-    fn take(&mut self) -> (Twist, f64) {
-        let out = if self.dt > 0.0 {
-            (
-                Twist::new(self.v_dt / self.dt, self.omega_dt / self.dt),
-                self.dt,
-            )
-        } else {
-            (Twist::ZERO, 0.0)
-        };
-        *self = Self::default();
-        out
-    }
-}
-
-fn run(cli: Cli) -> Result<()> {
-    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+fn run(node: NodeArgs) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
     match lf.encoder.source {
-        EncoderSource::Sim => run_sim(&cli, &lf, &ipc),
-        EncoderSource::Serial => serial::run(&lf, &ipc, cli.node.time_scale),
+        EncoderSource::Sim => run_sim(&node, &lf, &ipc),
+        EncoderSource::Serial => serial::run(&lf, &ipc, node.time_scale),
         EncoderSource::Base => anyhow::bail!(
             "encoder.source = \"base\": the motor-driver owns the motor board and publishes \
              the odometry; no encoder-reader runs with this launch file"
@@ -77,23 +48,27 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn run_sim(cli: &Cli, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
-    let seed = cli.node.seed.unwrap_or(lf.seed);
+fn run_sim(node: &NodeArgs, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
+    let seed = node.seed.unwrap_or(lf.seed);
     let mut rng = run_rng(seed, RNG_STREAM);
     let sensors = Sensors::from_config(lf);
     let ts_ns = s_to_ns(lf.rates.ts);
     let mut out = ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
     let mut next_epoch_ns = 0i64;
-    let mut acc = Integrator::default();
-    run_on_truth(ROLE, lf, ipc, cli.node.time_scale, |s| {
+    let mut window = RateWindow::default();
+    run_on_truth(ROLE, lf, ipc, node.time_scale, |s| {
         if !(s.v.is_finite() && s.omega.is_finite() && s.dt >= 0.0) {
             return Ok(Taken::Rejected);
         }
-        acc.add(s.v, s.omega, s.dt);
+        window.add(WheelRates {
+            v: s.v,
+            omega: s.omega,
+            dt: s.dt,
+        });
         if s.header.stamp_ns < next_epoch_ns {
             return Ok(Taken::Published(0));
         }
-        let (twist, dt) = acc.take();
+        let (twist, dt) = take_twist(&mut window);
         let measured = if dt > 0.0 {
             sensors.odometry(twist, &mut rng)
         } else {
@@ -113,8 +88,12 @@ fn run_sim(cli: &Cli, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
-    exit_code(ROLE, run(cli))
+    uwbnav_node::run_process(
+        ROLE,
+        "The wheel-encoder reader (source: sim or an encoder board on a serial port, per launch \
+         file)",
+        |node, NoFlags {}| run(node),
+    )
 }
 
 #[cfg(test)]
@@ -123,14 +102,19 @@ mod tests {
 
     #[test]
     fn mean_twist_over_the_period() {
-        let mut i = Integrator::default();
-        assert_eq!(i.take(), (Twist::ZERO, 0.0));
+        let mut w = RateWindow::default();
+        assert_eq!(take_twist(&mut w), (Twist::ZERO, 0.0));
         for k in 0..20 {
-            i.add(if k < 10 { 1.0 } else { 0.0 }, 0.5, 0.005);
+            let v = if k < 10 { 1.0 } else { 0.0 };
+            w.add(WheelRates {
+                v,
+                omega: 0.5,
+                dt: 0.005,
+            });
         }
-        let (t, dt) = i.take();
+        let (t, dt) = take_twist(&mut w);
         assert!((dt - 0.1).abs() < 1e-12);
         assert!((t.v - 0.5).abs() < 1e-12 && (t.omega - 0.5).abs() < 1e-12);
-        assert_eq!(i, Integrator::default());
+        assert_eq!(w, RateWindow::default());
     }
 }

@@ -215,6 +215,12 @@ mod tests {
         .expect("valid limits")
     }
 
+    /// [`layer`] once it has driven at time 0.
+    fn started() -> Safety {
+        let mut s = started();
+        s
+    }
+
     fn close(a: WheelSpeeds, l: f64, r: f64) -> bool {
         (a.left - l).abs() < 1e-12 && (a.right - r).abs() < 1e-12
     }
@@ -228,8 +234,7 @@ mod tests {
 
     #[test]
     fn a_command_ramps_at_the_acceleration_limit_and_is_then_taken_exactly() {
-        let mut s = layer();
-        s.drive(0);
+        let mut s = started();
         s.command(0.4, 0.0, false, 0).expect("finite");
         // 2 m/s² for 33 ms: 0.066 m/s per frame
         let (w, why) = s.drive(33 * MS);
@@ -266,8 +271,7 @@ mod tests {
 
     #[test]
     fn the_watchdog_stops_at_once_after_the_timeout_counts_one_trip_and_recovers() {
-        let mut s = layer();
-        s.drive(0);
+        let mut s = started();
         s.command(0.01, 0.0, false, 0).expect("finite");
         assert_eq!(s.drive(200 * MS).1, Drive::Command);
         let (w, why) = s.drive(201 * MS);
@@ -282,8 +286,7 @@ mod tests {
 
     #[test]
     fn a_command_is_as_fresh_as_its_publication_not_its_arrival() {
-        let mut s = layer();
-        s.drive(0);
+        let mut s = started();
         // published 300 ms before it is driven (it waited in a queue): stale at once
         s.command(0.3, 0.0, false, 100 * MS).expect("finite");
         assert_eq!(s.drive(400 * MS), (WheelSpeeds::ZERO, Drive::Watchdog));
@@ -294,8 +297,7 @@ mod tests {
 
     #[test]
     fn holds_and_degraded_estimates_stop_at_once() {
-        let mut s = layer();
-        s.drive(0);
+        let mut s = started();
         for k in 0..10 {
             s.command(0.2, 0.0, false, k * 10 * MS).expect("finite");
             s.drive(k * 10 * MS);
@@ -316,8 +318,7 @@ mod tests {
 
     #[test]
     fn the_emergency_stop_latches_and_only_a_later_command_moves_after_its_release() {
-        let mut s = layer();
-        s.drive(0);
+        let mut s = started();
         s.command(0.2, 0.0, false, 0).expect("finite");
         assert_eq!(s.drive(10 * MS).1, Drive::Command);
         s.estop(true, 20 * MS);
@@ -343,8 +344,7 @@ mod tests {
 
     #[test]
     fn a_non_finite_command_is_refused_and_the_last_good_one_stays_watched() {
-        let mut s = layer();
-        s.drive(0);
+        let mut s = started();
         s.command(0.1, 0.0, false, 0).expect("finite");
         assert!(s.command(f64::NAN, 0.0, false, 50 * MS).is_err());
         assert!(s.command(0.1, f64::INFINITY, false, 50 * MS).is_err());

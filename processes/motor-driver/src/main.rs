@@ -36,13 +36,13 @@
 use std::time::Duration;
 
 use anyhow::{Context, Result, anyhow, bail};
-use clap::Parser;
 use motor_driver::{Drive, Safety, SafetyParams};
 use sensor_protocols::encoder::WheelGeometry;
 use sensor_protocols::rosarduino::{self, Base, Command, Reply};
-use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::serial::SerialDevice;
-use uwbnav_node::{FirstError, HealthReporter, NodeArgs, Watermarks, mono_ns, run_result_text};
+use uwbnav_node::{
+    EstopLatched, FirstError, HealthReporter, NodeArgs, Watermarks, mono_ns, run_result_text,
+};
 use uwbnav_types::EncoderSource;
 use uwbnav_types::samples::*;
 
@@ -53,17 +53,6 @@ use board::{Board, Failed};
 pub(crate) const ROLE: &str = "motor-driver";
 /// Resend a standing `m` this often (the firmware stops 2 s after the last one).
 const KEEPALIVE_NS: u64 = 1_000_000_000;
-
-/// The motor driver (a ROSArduinoBridge board on a serial port, per launch file).
-#[derive(Debug, Parser)]
-#[command(name = "motor-driver", version, about)]
-struct Cli {
-    #[command(flatten)]
-    node: NodeArgs,
-    /// Start with the emergency stop engaged (a restart during a stop: the launcher knows).
-    #[arg(long)]
-    estop_latched: bool,
-}
 
 /// The board and what was last sent to it; dropping it stops the wheels.
 struct Wheels {
@@ -131,12 +120,12 @@ impl Drop for Wheels {
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
-    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
-    if cli.node.time_scale != 1.0 {
+fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
+    if node.time_scale != 1.0 {
         bail!(
             "[robot.base] is a real motor board: it runs in real time, not at --time-scale {}",
-            cli.node.time_scale
+            node.time_scale
         );
     }
     let base_cfg =
@@ -152,7 +141,7 @@ fn run(cli: Cli) -> Result<()> {
         max_wheel_accel: lf.motor.max_wheel_accel,
         wheel_base: geometry.wheel_base,
     })?;
-    if cli.estop_latched {
+    if estop_latched {
         safety.estop(true, mono_ns());
         tracing::warn!("{ROLE}: starting with the emergency stop engaged");
     }
@@ -191,19 +180,13 @@ fn run(cli: Cli) -> Result<()> {
         &streams(&commands.health, &estimates.health, &wheels, 0),
     )?;
 
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
-    let attach = |l| {
-        waitset
-            .attach_notification(l)
-            .map_err(|e| anyhow!("attach: {e:?}"))
-    };
-    let _guards = [attach(&ctl_listener)?, attach(&cmd_listener)?];
+    let waitset = uwbnav_node::waitset()?;
+    let _guards = [
+        uwbnav_node::attach(&waitset, &ctl_listener)?,
+        uwbnav_node::attach(&waitset, &cmd_listener)?,
+    ];
     let frame = Duration::from_millis(u64::from(rosarduino::PID_INTERVAL_MS));
-    let _tick = waitset
-        .attach_interval(frame)
-        .map_err(|e| anyhow!("attach: {e:?}"))?;
+    let _tick = uwbnav_node::attach_interval(&waitset, frame)?;
     let ts_ns = (lf.rates.ts * 1e9) as u64;
     let mut odometer = base.odometer();
     let mut started = false;
@@ -354,6 +337,9 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
-    uwbnav_node::exit_code(ROLE, run(cli))
+    uwbnav_node::run_process(
+        ROLE,
+        "The motor driver (a ROSArduinoBridge board on a serial port, per launch file)",
+        run,
+    )
 }

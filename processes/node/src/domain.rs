@@ -598,6 +598,30 @@ mod tests {
         d
     }
 
+    /// A test's scratch directory, made with [`private_dir`] and removed when dropped.
+    struct Scratch(PathBuf);
+
+    impl Scratch {
+        fn private(name: &str) -> Self {
+            let d = temp(name);
+            private_dir(&d).expect("private scratch dir");
+            Self(d)
+        }
+    }
+
+    impl std::ops::Deref for Scratch {
+        type Target = Path;
+        fn deref(&self) -> &Path {
+            &self.0
+        }
+    }
+
+    impl Drop for Scratch {
+        fn drop(&mut self) {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+
     #[test]
     fn a_private_dir_is_made_owner_only_and_a_loose_one_of_ours_is_tightened() {
         let d = temp("private");
@@ -624,8 +648,7 @@ mod tests {
 
     #[test]
     fn a_private_file_is_never_written_through_a_symlink() {
-        let d = temp("nofollow");
-        private_dir(&d).expect("dir");
+        let d = Scratch::private("nofollow");
         let victim = d.join("victim");
         std::fs::write(&victim, "ORIGINAL").expect("victim");
         let link = d.join("stats.json");
@@ -639,15 +662,12 @@ mod tests {
         write_private(&f, b"x").expect("write");
         let m = std::fs::metadata(&f).expect("meta");
         assert_eq!(m.mode() & 0o777, 0o600);
-        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]
     fn only_the_scratch_dirs_of_dead_domains_are_removed() {
-        let runtime = temp("sweep-runtime");
-        let locks = temp("sweep-locks");
-        private_dir(&runtime).expect("runtime");
-        private_dir(&locks).expect("locks");
+        let runtime = Scratch::private("sweep-runtime");
+        let locks = Scratch::private("sweep-locks");
         let live = format!("sweeplive{}", std::process::id());
         let held = DomainLock::acquire_in(&locks, &live, "uwbnav launch live").expect("live");
         // a dead domain: its lock file is there, no process holds it (a SIGKILLed pipeline)
@@ -670,14 +690,11 @@ mod tests {
         let again = DomainLock::acquire_in(&locks, "sweepdead", "uwbnav launch").expect("free");
         again.release();
         held.release();
-        let _ = std::fs::remove_dir_all(&runtime);
-        let _ = std::fs::remove_dir_all(&locks);
     }
 
     #[test]
     fn a_held_domain_is_refused_naming_its_owner_and_free_once_released() {
-        let d = temp("lock");
-        private_dir(&d).expect("dir");
+        let d = Scratch::private("lock");
         let domain = format!("locktest{}", std::process::id());
         let first = DomainLock::acquire_in(&d, &domain, "uwbnav launch first").expect("first");
         let e = DomainLock::acquire_in(&d, &domain, "uwbnav launch second")
@@ -693,13 +710,11 @@ mod tests {
         let owner = std::fs::read_to_string(again.path()).expect("lock file");
         assert!(owner.contains("uwbnav launch again"), "{owner}");
         drop(again);
-        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]
     fn a_released_domain_leaves_no_lock_file_unless_a_process_still_holds_it() {
-        let d = temp("release");
-        private_dir(&d).expect("dir");
+        let d = Scratch::private("release");
         let domain = format!("reltest{}", std::process::id());
         let lock = DomainLock::acquire_in(&d, &domain, "uwbnav launch").expect("lock");
         let path = lock.path().to_path_buf();
@@ -725,13 +740,11 @@ mod tests {
         drop(child);
         let again = DomainLock::acquire_in(&d, &domain, "uwbnav launch 3").expect("free");
         again.release();
-        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]
     fn a_world_writable_segment_is_replaced_by_an_owner_only_copy() {
-        let d = temp("tighten");
-        private_dir(&d).expect("dir");
+        let d = Scratch::private("tighten");
         let p = d.join("segment");
         std::fs::write(&p, [1u8, 2, 3, 4]).expect("write");
         std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o666)).expect("chmod");
@@ -747,6 +760,5 @@ mod tests {
             .write_all(&[9, 9, 9, 9])
             .expect("write through the early descriptor");
         assert_eq!(std::fs::read(&p).expect("read"), vec![1, 2, 3, 4]);
-        let _ = std::fs::remove_dir_all(&d);
     }
 }

@@ -44,7 +44,7 @@ use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory as EventFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
-use iceoryx2::waitset::WaitSetRunResult;
+use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetRunResult};
 use uwbnav_types::samples::*;
 use uwbnav_types::{LaunchFile, WakeStrategy};
 
@@ -182,6 +182,46 @@ pub fn start(role: &str, args: &NodeArgs) -> Result<(LaunchFile, Ipc)> {
         wake_strategy(&lf, role)
     );
     Ok((lf, ipc))
+}
+
+/// No command-line flags beyond [`NodeArgs`] (see [`run_process`]).
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct NoFlags {}
+
+/// `--lockstep`, the flag of the processes that act on deadlines (see [`run_process`]).
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct Lockstep {
+    /// Lockstep replay: ignore the wall-clock deadlines of the inputs and act on the
+    /// replayer's DEADLINE control samples instead.
+    #[arg(long)]
+    pub lockstep: bool,
+}
+
+/// `--estop-latched`, the flag of the processes that hold the robot on an emergency stop.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct EstopLatched {
+    /// Start with the emergency stop engaged (a restart during a stop: the launcher knows).
+    #[arg(long)]
+    pub estop_latched: bool,
+}
+
+/// The `main` of a pipeline process: parse its command line, [`NodeArgs`] then the process's
+/// own flags `F` (`--help` names the program `role` and describes it as `about`), run `run`
+/// on them, and exit with [`exit_code`] of its result.
+pub fn run_process<F: clap::Args>(
+    role: &'static str,
+    about: &'static str,
+    run: impl FnOnce(NodeArgs, F) -> Result<()>,
+) -> std::process::ExitCode {
+    use clap::{Args, FromArgMatches};
+    let command = clap::Command::new(role)
+        .version(env!("CARGO_PKG_VERSION"))
+        .about(about);
+    let mut matches = F::augment_args(NodeArgs::augment_args(command)).get_matches();
+    let parsed = NodeArgs::from_arg_matches_mut(&mut matches)
+        .and_then(|node| Ok((node, F::from_arg_matches_mut(&mut matches)?)));
+    let (node, flags) = parsed.unwrap_or_else(|e| e.exit());
+    exit_code(role, run(node, flags))
 }
 
 /// Run a process's main function and turn its result into an exit code: 0 on a clean
@@ -780,6 +820,33 @@ impl FirstError {
             None => Ok(()),
         }
     }
+}
+
+/// A new WaitSet of the pipeline's service type.
+pub fn waitset() -> Result<WaitSet<ipc::Service>> {
+    WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow!("waitset: {e:?}"))
+}
+
+/// Wake `waitset` on the notifications of `listener`.
+pub fn attach<'w, 'l>(
+    waitset: &'w WaitSet<ipc::Service>,
+    listener: &'l Listener<ipc::Service>,
+) -> Result<WaitSetGuard<'w, 'l, ipc::Service>> {
+    waitset.attach_notification(listener).map_err(attach_error)
+}
+
+/// Wake `waitset` every `period`.
+pub fn attach_interval(
+    waitset: &WaitSet<ipc::Service>,
+    period: Duration,
+) -> Result<WaitSetGuard<'_, 'static, ipc::Service>> {
+    waitset.attach_interval(period).map_err(attach_error)
+}
+
+fn attach_error(e: WaitSetAttachmentError) -> anyhow::Error {
+    anyhow!("attach: {e:?}")
 }
 
 /// Run a WaitSet until the callback stops it or termination is requested (SIGINT/SIGTERM).

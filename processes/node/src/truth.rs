@@ -13,8 +13,7 @@
 
 use std::time::Duration;
 
-use anyhow::{Result, anyhow};
-use iceoryx2::prelude::*;
+use anyhow::Result;
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::{GroundTruth, TOPIC_GROUND_TRUTH, health_state};
 
@@ -42,9 +41,7 @@ pub fn run_on_truth(
     let mut health = HealthReporter::new(ipc, role)?;
     health.publish(health_state::READY, 0, &[truth.health])?;
 
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let waitset = crate::waitset()?;
     let truth_deadline = deadline(
         lf.rates.uwb_slot,
         lf.pipeline.deadline_tolerance,

@@ -749,28 +749,25 @@ mod tests {
     #[test]
     fn next_due_keeps_the_phase_of_the_last_sample() {
         let (last, p, w) = (1_000, 100, 10);
-        assert_eq!(next_due(last, p, 900, w), 1_100, "before the last sample");
-        assert_eq!(next_due(last, p, 1_050, w), 1_100);
-        assert_eq!(next_due(last, p, 1_110, w), 1_100, "inside the window");
-        assert_eq!(
-            next_due(last, p, 1_111, w),
-            1_200,
-            "past it: the next period"
-        );
-        assert_eq!(next_due(last, p, 1_210, w), 1_200);
-        assert_eq!(next_due(last, p, 1_211, w), 1_300);
-        assert_eq!(next_due(last, p, 10_050, w), 10_100, "many periods later");
-        assert_eq!(
-            next_due(last, p, 10_000, w),
-            10_000,
-            "many periods later, on a due instant: still inside its window"
-        );
-        assert_eq!(
-            next_due(last, 0, 5_000, w),
-            1_000,
-            "no period: no prediction"
-        );
-        assert_eq!(next_due(u64::MAX - 5, p, 0, w), u64::MAX, "saturates");
+        // (last sample, period, now): the next due instant
+        for ((last, p, now), due, why) in [
+            ((last, p, 900), 1_100, "before the last sample"),
+            ((last, p, 1_050), 1_100, ""),
+            ((last, p, 1_110), 1_100, "inside the window"),
+            ((last, p, 1_111), 1_200, "past it: the next period"),
+            ((last, p, 1_210), 1_200, ""),
+            ((last, p, 1_211), 1_300, ""),
+            ((last, p, 10_050), 10_100, "many periods later"),
+            (
+                (last, p, 10_000),
+                10_000,
+                "many periods later, on a due instant: still inside its window",
+            ),
+            ((last, 0, 5_000), 1_000, "no period: no prediction"),
+            ((u64::MAX - 5, p, 0), u64::MAX, "saturates"),
+        ] {
+            assert_eq!(next_due(last, p, now, w), due, "now {now}: {why}");
+        }
     }
 
     #[test]

@@ -453,26 +453,13 @@ impl Estimator for Ekf {
 mod tests {
     use super::*;
     use crate::ranges::Range;
+    use crate::testutil::sweep;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
     use unicycle::Twist;
 
     const TS: f64 = 0.1;
-
-    fn sweep(p: Pose, anchors: &[(f64, f64)], sigma: f64, rng: &mut ChaCha8Rng) -> RangeSet {
-        let n = Normal::new(0.0, sigma).unwrap();
-        let mut s = RangeSet::new();
-        for &(x, y) in anchors {
-            let d = (p.x - x).hypot(p.y - y) + n.sample(rng);
-            s.push(Range::new(
-                nalgebra::Vector3::new(x, y, 0.0),
-                d,
-                sigma * sigma,
-            ));
-        }
-        s
-    }
 
     /// Position NEES of the EKF after convergence, over 2000 trials, on layouts of 3, 4 and 8
     /// anchors: the mean lies in the two-sided 95 % interval of χ²(2n)/n and the sample

@@ -50,6 +50,28 @@ pub fn from_config(lf: &uwbnav_types::LaunchFile) -> Box<dyn Estimator + Send> {
 /// Helpers shared by the statistical tests.
 #[cfg(test)]
 pub(crate) mod testutil {
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+    use unicycle::Pose;
+
+    use crate::{Range, RangeSet};
+
+    /// One simultaneous sweep from `p` to every anchor at `(x, y, 0)`, each range with
+    /// Gaussian noise of σ `sigma` and that variance.
+    pub fn sweep(p: Pose, anchors: &[(f64, f64)], sigma: f64, rng: &mut ChaCha8Rng) -> RangeSet {
+        let n = Normal::new(0.0, sigma).unwrap();
+        let mut s = RangeSet::new();
+        for &(x, y) in anchors {
+            let d = (p.x - x).hypot(p.y - y) + n.sample(rng);
+            s.push(Range::new(
+                nalgebra::Vector3::new(x, y, 0.0),
+                d,
+                sigma * sigma,
+            ));
+        }
+        s
+    }
+
     /// The anchor layouts of the consistency tests: 3, 4 and 8 anchors.
     pub const LAYOUTS: [&[(f64, f64)]; 3] = [
         &[(0.0, 0.0), (10.0, 2.0), (3.0, 9.0)],

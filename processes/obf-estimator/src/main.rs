@@ -33,29 +33,16 @@
 //! that is what makes the replayed estimates bit-identical to the recorded ones.
 
 use anyhow::Result;
-use clap::Parser;
 use obf_estimator::Estimate;
 use obf_estimator::epochs::{EpochCollector, EpochInputs, Trigger};
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
-    FirstError, HealthReporter, NodeArgs, Output, Waker, Watch, Watermarks, deadline, exit_code,
+    FirstError, HealthReporter, Lockstep, NodeArgs, Output, Waker, Watch, Watermarks, deadline,
     mono_ns, run_result_text,
 };
 use uwbnav_types::samples::*;
 
 const ROLE: &str = "obf-estimator";
-
-/// The estimator process (ObF or EKF per launch file).
-#[derive(Debug, Parser)]
-#[command(name = "obf-estimator", version, about)]
-struct Cli {
-    #[command(flatten)]
-    node: NodeArgs,
-    /// Lockstep replay: ignore the wall-clock deadlines and act on the replayer's DEADLINE
-    /// control samples instead.
-    #[arg(long)]
-    lockstep: bool,
-}
 
 struct State {
     estimator: Box<dyn obf_estimator::Estimator + Send>,
@@ -147,9 +134,9 @@ impl State {
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
-    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
-    let k = cli.node.time_scale;
+fn run(node: NodeArgs, Lockstep { lockstep }: Lockstep) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
+    let k = node.time_scale;
     let tol = lf.pipeline.deadline_tolerance;
     // the longest gap between two ranges: of the round robin, or of the device's lines
     let uwb_gap = lf.uwb_gap();
@@ -167,9 +154,7 @@ fn run(cli: Cli) -> Result<()> {
     let mut health = HealthReporter::new(&ipc, ROLE)?;
     health.publish(health_state::READY, 0, &[uwb.health, odo.health])?;
 
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let waitset = uwbnav_node::waitset()?;
     // the wake strategy predicts the ranges of a sweep (simulated: one per slot, the pattern
     // repeating every Ts; a DWM1001: a line's ranges at once, every update period) and
     // odometry every Ts (real time)
@@ -198,7 +183,6 @@ fn run(cli: Cli) -> Result<()> {
     // launcher's start signal) are drained and ignored
     let g_ctl = waker.attach(&ctl_listener, &control, Watch::plain())?;
     let g_tick = waker.interval(std::time::Duration::from_secs(1))?;
-    let lockstep = cli.lockstep;
     // reused every wake-up: no allocation once they have grown to the queue depth
     let mut rbuf: Vec<UwbRange> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut obuf: Vec<WheelOdometry> = Vec::with_capacity(uwbnav_node::BUFFER);
@@ -320,6 +304,9 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
-    exit_code(ROLE, run(cli))
+    uwbnav_node::run_process(
+        ROLE,
+        "The estimator process (ObF or EKF per launch file)",
+        run,
+    )
 }

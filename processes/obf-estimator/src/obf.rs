@@ -233,13 +233,7 @@ mod tests {
     }
 
     fn sweep(p: Pose, sigma: f64, rng: &mut ChaCha8Rng) -> RangeSet {
-        let n = Normal::new(0.0, sigma).unwrap();
-        let mut s = RangeSet::new();
-        for &(x, y) in &ANCHORS {
-            let d = (p.x - x).hypot(p.y - y) + n.sample(rng);
-            s.push(Range::new(Vector3::new(x, y, 0.0), d, sigma * sigma));
-        }
-        s
+        crate::testutil::sweep(p, &ANCHORS, sigma, rng)
     }
 
     #[test]

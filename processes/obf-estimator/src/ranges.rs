@@ -23,7 +23,7 @@ use crate::MAX_ANCHORS;
 use crate::estimate::Odometry;
 
 /// One anchor range.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Range {
     /// The anchor's position in the world frame, m.
     pub anchor: Vector3<f64>,
@@ -66,7 +66,7 @@ pub enum Rejection {
 }
 
 /// A planar range after validation and projection.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PlanarRange {
     /// Anchor position in the plane, m.
     pub anchor: Vector2<f64>,
@@ -90,60 +90,68 @@ impl PlanarRange {
     }
 }
 
-/// Up to [`MAX_ANCHORS`] ranges, on the stack.
-#[derive(Debug, Clone, Copy)]
-pub struct RangeSet {
+/// Up to [`MAX_ANCHORS`] items on the stack, in the order pushed: the storage of
+/// [`RangeSet`] and [`PlanarSet`].
+#[derive(Debug, Clone, Copy, Default)]
+struct Slots<T> {
     len: usize,
-    items: [Range; MAX_ANCHORS],
-    overflow: u32,
+    items: [T; MAX_ANCHORS],
 }
 
-impl Default for RangeSet {
-    fn default() -> Self {
-        Self::new()
+impl<T: Copy> Slots<T> {
+    /// Add `item`; false (and nothing added) when full.
+    #[inline]
+    fn push(&mut self, item: T) -> bool {
+        if self.len < MAX_ANCHORS {
+            self.items[self.len] = item;
+            self.len += 1;
+            true
+        } else {
+            false
+        }
     }
+    fn as_slice(&self) -> &[T] {
+        &self.items[..self.len]
+    }
+    fn as_mut_slice(&mut self) -> &mut [T] {
+        &mut self.items[..self.len]
+    }
+}
+
+/// Up to [`MAX_ANCHORS`] ranges, on the stack.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RangeSet {
+    slots: Slots<Range>,
+    overflow: u32,
 }
 
 impl RangeSet {
     /// An empty set.
-    pub const fn new() -> Self {
-        const EMPTY: Range = Range {
-            anchor: Vector3::new(0.0, 0.0, 0.0),
-            range: 0.0,
-            variance: 0.0,
-            age: 0.0,
-        };
-        Self {
-            len: 0,
-            items: [EMPTY; MAX_ANCHORS],
-            overflow: 0,
-        }
+    pub fn new() -> Self {
+        Self::default()
     }
     /// Add a range; past [`MAX_ANCHORS`] it is counted as an overflow and dropped.
     pub fn push(&mut self, r: Range) {
-        if self.len < MAX_ANCHORS {
-            self.items[self.len] = r;
-            self.len += 1;
-        } else {
+        if !self.slots.push(r) {
             self.overflow += 1;
         }
     }
     /// Remove every range.
     pub fn clear(&mut self) {
-        self.len = 0;
+        self.slots.len = 0;
         self.overflow = 0;
     }
     /// Number of ranges held.
     pub fn len(&self) -> usize {
-        self.len
+        self.slots.len
     }
     /// No range held.
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.slots.len == 0
     }
     /// The ranges held.
     pub fn as_slice(&self) -> &[Range] {
-        &self.items[..self.len]
+        self.slots.as_slice()
     }
     /// Ranges dropped because the set was full.
     pub fn overflow(&self) -> u32 {
@@ -151,7 +159,7 @@ impl RangeSet {
     }
     /// The ranges held, mutably.
     pub fn as_mut_slice(&mut self) -> &mut [Range] {
-        &mut self.items[..self.len]
+        self.slots.as_mut_slice()
     }
 }
 
@@ -190,62 +198,43 @@ pub fn align_to_epoch(
 }
 
 /// Valid planar ranges of one epoch, on the stack.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct PlanarSet {
-    len: usize,
-    items: [PlanarRange; MAX_ANCHORS],
+    slots: Slots<PlanarRange>,
     /// Ranges rejected by validation (including overflow).
     pub rejected: u32,
 }
 
-impl Default for PlanarSet {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
 impl PlanarSet {
     /// An empty set.
-    pub const fn new() -> Self {
-        const EMPTY: PlanarRange = PlanarRange {
-            anchor: Vector2::new(0.0, 0.0),
-            range: 0.0,
-            variance: 0.0,
-            age: 0.0,
-        };
-        Self {
-            len: 0,
-            items: [EMPTY; MAX_ANCHORS],
-            rejected: 0,
-        }
+    pub fn new() -> Self {
+        Self::default()
     }
     /// Add a planar range (dropped and counted past capacity).
     pub fn push(&mut self, r: PlanarRange) {
-        if self.len < MAX_ANCHORS {
-            self.items[self.len] = r;
-            self.len += 1;
-        } else {
+        if !self.slots.push(r) {
             self.rejected += 1;
         }
     }
     /// The valid ranges.
     pub fn as_slice(&self) -> &[PlanarRange] {
-        &self.items[..self.len]
+        self.slots.as_slice()
     }
     /// Number held.
     pub fn len(&self) -> usize {
-        self.len
+        self.slots.len
     }
     /// None held.
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.slots.len == 0
     }
     /// Remove the range at `i` (order of the others kept; the first stays the reference
     /// anchor unless it is the one removed).
     pub fn remove(&mut self, i: usize) {
-        if i < self.len {
-            self.items.copy_within(i + 1..self.len, i);
-            self.len -= 1;
+        let s = &mut self.slots;
+        if i < s.len {
+            s.items.copy_within(i + 1..s.len, i);
+            s.len -= 1;
         }
     }
 }
@@ -305,7 +294,7 @@ pub fn planar(set: &RangeSet, tag_height: f64, max_range: f64) -> PlanarSet {
 /// slots written are touched, where a fresh set would first zero all [`MAX_ANCHORS`].
 #[inline]
 pub fn planar_into(set: &RangeSet, tag_height: f64, max_range: f64, out: &mut PlanarSet) {
-    out.len = 0;
+    out.slots.len = 0;
     out.rejected = set.overflow();
     for r in set.as_slice() {
         match validate(r, tag_height, max_range) {

@@ -271,6 +271,33 @@ pub fn information_at(p: Vector2<f64>, ranges: &[PlanarRange]) -> Result<Matrix2
     Ok(m)
 }
 
+/// `Σ w`, `Σ w r` and `Σ w r rᵀ` over anchors 2..m (`r` relative to the reference anchor),
+/// element by element, as [`FixGeometry`] accumulates them.
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    sw: f64,
+    swr_x: f64,
+    swr_y: f64,
+    m00: f64,
+    m01: f64,
+    m10: f64,
+    m11: f64,
+}
+
+impl Moments {
+    #[inline(always)]
+    fn add(&mut self, w: f64, rel: Vector2<f64>) {
+        self.sw += w;
+        let (wx, wy) = (w * rel.x, w * rel.y);
+        self.swr_x += wx;
+        self.swr_y += wy;
+        self.m00 += wx * rel.x;
+        self.m10 += wy * rel.x;
+        self.m01 += wx * rel.y;
+        self.m11 += wy * rel.y;
+    }
+}
+
 /// Fixed anchors with their range variances, prepared once for repeated Ξ queries at
 /// hypothetical positions (the planner's γ search asks for Ξ at four or more positions per
 /// step, the optimal reference's cost at every point of a path).
@@ -359,34 +386,36 @@ impl FixGeometry {
         let (dx, dy) = (px - self.a1.x, py - self.a1.y);
         let z1sq = dx * dx + dy * dy;
         let s = self.var1 * z1sq.max(self.var1);
-        let (mut sw, mut swr_x, mut swr_y) = (0.0, 0.0, 0.0);
-        let (mut m00, mut m01, mut m10, mut m11) = (0.0, 0.0, 0.0, 0.0);
-        // the derivatives of Σ w, Σ w r and Σ w r rᵀ
-        let (mut dsw, mut dv_x, mut dv_y) = (0.0, 0.0, 0.0);
-        let (mut da00, mut da01, mut da11) = (0.0, 0.0, 0.0);
+        // Σ w, Σ w r and Σ w r rᵀ, and (with SLOPE) their derivatives along u
+        let (mut sums, mut slopes) = (Moments::default(), Moments::default());
         for &(a, rel, var) in &self.others[..self.m - 1] {
             let (ex, ey) = (px - a.x, py - a.y);
             let zi = ex * ex + ey * ey;
             let w = 1.0 / (var * zi.max(var));
-            sw += w;
-            let (wx, wy) = (w * rel.x, w * rel.y);
-            swr_x += wx;
-            swr_y += wy;
-            m00 += wx * rel.x;
-            m10 += wy * rel.x;
-            m01 += wx * rel.y;
-            m11 += wy * rel.y;
+            sums.add(w, rel);
             if SLOPE && zi > var {
                 let dw = -var * w * w * (2.0 * (ex * u.x + ey * u.y));
-                dsw += dw;
-                let (dwx, dwy) = (dw * rel.x, dw * rel.y);
-                dv_x += dwx;
-                dv_y += dwy;
-                da00 += dwx * rel.x;
-                da01 += dwx * rel.y;
-                da11 += dwy * rel.y;
+                slopes.add(dw, rel);
             }
         }
+        let Moments {
+            sw,
+            swr_x,
+            swr_y,
+            m00,
+            m01,
+            m10,
+            m11,
+        } = sums;
+        let Moments {
+            sw: dsw,
+            swr_x: dv_x,
+            swr_y: dv_y,
+            m00: da00,
+            m01: da01,
+            m11: da11,
+            ..
+        } = slopes;
         let c = s / (1.0 + s * sw);
         let (cx, cy) = (c * swr_x, c * swr_y);
         let m00 = m00 - cx * swr_x;

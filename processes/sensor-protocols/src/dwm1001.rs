@@ -310,45 +310,23 @@ AN2,0A3F,6.00,6.00,2.00,5.10,AN3,D2E1,0.00,6.00,2.00,4.44,POS,2.31,2.05,0.00,87"
 
     #[test]
     fn rejects_what_is_wrong() {
-        assert_eq!(parse_lec("dwm> "), Err(LecError::NotDist));
-        assert_eq!(parse_lec("DIST,x"), Err(LecError::BadCount));
-        assert_eq!(parse_lec("DIST,99"), Err(LecError::TooManyAnchors));
-        assert_eq!(
-            parse_lec("DIST,2,AN0,1,0,0,0,1.0"),
-            Err(LecError::BadAnchor(1))
-        );
-        assert_eq!(
-            parse_lec("DIST,1,AN1,1,0,0,0,1.0"),
-            Err(LecError::BadAnchor(0))
-        );
-        assert_eq!(
-            parse_lec("DIST,1,AN0,zz,0,0,0,1.0"),
-            Err(LecError::BadAnchor(0))
-        );
-        assert_eq!(
-            parse_lec("DIST,1,AN0,1,0,0,0,nan"),
-            Err(LecError::BadNumber(0))
-        );
-        assert_eq!(
-            parse_lec("DIST,1,AN0,1,0,0,0,inf"),
-            Err(LecError::BadNumber(0))
-        );
-        assert_eq!(
-            parse_lec("DIST,1,AN0,1,0,0,0,1.0,POS,1,2"),
-            Err(LecError::BadPosition)
-        );
-        assert_eq!(
-            parse_lec("DIST,1,AN0,1,0,0,0,1.0,POS,1,2,3,101"),
-            Err(LecError::BadPosition)
-        );
-        assert_eq!(
-            parse_lec("DIST,1,AN0,1,0,0,0,1.0,XYZ"),
-            Err(LecError::Trailing)
-        );
-        assert_eq!(
-            parse_lec("DIST,1,AN0,1,0,0,0,1.0,POS,1,2,3,4,5"),
-            Err(LecError::Trailing)
-        );
+        use LecError::*;
+        for (line, why) in [
+            ("dwm> ", NotDist),
+            ("DIST,x", BadCount),
+            ("DIST,99", TooManyAnchors),
+            ("DIST,2,AN0,1,0,0,0,1.0", BadAnchor(1)),
+            ("DIST,1,AN1,1,0,0,0,1.0", BadAnchor(0)),
+            ("DIST,1,AN0,zz,0,0,0,1.0", BadAnchor(0)),
+            ("DIST,1,AN0,1,0,0,0,nan", BadNumber(0)),
+            ("DIST,1,AN0,1,0,0,0,inf", BadNumber(0)),
+            ("DIST,1,AN0,1,0,0,0,1.0,POS,1,2", BadPosition),
+            ("DIST,1,AN0,1,0,0,0,1.0,POS,1,2,3,101", BadPosition),
+            ("DIST,1,AN0,1,0,0,0,1.0,XYZ", Trailing),
+            ("DIST,1,AN0,1,0,0,0,1.0,POS,1,2,3,4,5", Trailing),
+        ] {
+            assert_eq!(parse_lec(line), Err(why), "{line:?}");
+        }
         // a line cut mid-way (the device was unplugged)
         assert!(parse_lec(&LINE[..60]).is_err());
     }

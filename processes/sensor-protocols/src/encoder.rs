@@ -283,15 +283,8 @@ impl RateWindow {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testutil::G;
     use proptest::prelude::*;
-
-    const G: WheelGeometry = WheelGeometry {
-        ticks_per_rev: 1000.0,
-        wheel_radius: 0.05,
-        wheel_base: 0.3,
-        counter_bits: 16,
-        max_wheel_speed: 5.0,
-    };
 
     fn line(t: u32, l: u64, r: u64) -> String {
         let body = format!("ENC,{t},{l},{r}");

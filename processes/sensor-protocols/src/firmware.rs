@@ -451,11 +451,11 @@ fn atoi(s: &[u8]) -> i16 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::encoder::WheelGeometry;
     use crate::framer::LineFramer;
     use crate::rosarduino::{
         Base, Command, MAX_TICKS_PER_FRAME, PidGains, RESYNC, Reply, encoder_sample,
     };
+    use crate::testutil::{G, assert_rates_of_30_frames, m, ticks, wrapping_drives};
     use proptest::prelude::*;
 
     /// Bytes in at `t`; the reply lines, each checked to end in CR LF and to hold no other
@@ -481,23 +481,6 @@ mod tests {
         let mut got = Vec::new();
         fw.advance(t, |f| got.push(f));
         got
-    }
-
-    fn m(l: i32, r: i32) -> Command {
-        Command::SetSpeeds {
-            left_ticks_per_frame: l,
-            right_ticks_per_frame: r,
-        }
-    }
-
-    fn targets_of(c: &Command) -> (i32, i32) {
-        match *c {
-            Command::SetSpeeds {
-                left_ticks_per_frame: l,
-                right_ticks_per_frame: r,
-            } => (l, r),
-            _ => panic!("{c:?}"),
-        }
     }
 
     #[test]
@@ -541,7 +524,7 @@ mod tests {
             match *c {
                 Command::SetSpeeds { .. } => {
                     let clamp = |t: i32| t.clamp(-MAX_TICKS_PER_FRAME, MAX_TICKS_PER_FRAME);
-                    let (l, r) = targets_of(c);
+                    let (l, r) = ticks(*c);
                     assert_eq!(fw.targets(), (clamp(l), clamp(r)));
                     assert_eq!(fw.moving(), (l, r) != (0, 0));
                 }
@@ -861,20 +844,8 @@ mod tests {
 
     #[test]
     fn counters_wrap_and_the_odometer_follows() {
-        let g = WheelGeometry {
-            ticks_per_rev: 1000.0,
-            wheel_radius: 0.05,
-            wheel_base: 0.3,
-            counter_bits: 16,
-            max_wheel_speed: 5.0,
-        };
-        let base = Base::new(g);
-        let ahead = base.command(0.3, -0.5, 1.0);
-        let (l, r) = targets_of(&ahead);
-        assert_eq!((l, r), (39, 24));
-        let back = m(-l, -r);
-        // the left counter crosses i32::MAX forward; the right one i32::MIN backward
-        for (start, c) in [((i32::MAX - 40, 0), ahead), ((0, i32::MIN + 40), back)] {
+        let base = Base::new(G);
+        for (start, c) in wrapping_drives(&base) {
             let mut fw = Firmware::new(0, start);
             let mut odometer = base.odometer();
             let read = |fw: &mut Firmware, t: u32| {
@@ -896,7 +867,7 @@ mod tests {
             assert_eq!(got.len(), 30);
             let end = fw.counts();
             assert!(end.0 < start.0 || end.1 > start.1, "no wrap: {end:?}");
-            let (tl, tr) = targets_of(&c);
+            let (tl, tr) = ticks(c);
             assert_eq!(
                 end,
                 (start.0.wrapping_add(30 * tl), start.1.wrapping_add(30 * tr))
@@ -908,12 +879,7 @@ mod tests {
                 "{end:?}"
             );
             let rates = odometer.update(sample).unwrap().unwrap();
-            let (v, omega) = base.speeds_of(tl, tr).unicycle(g.wheel_base);
-            assert!((rates.dt - 0.99).abs() < 1e-12);
-            assert!((rates.v - v).abs() < 1e-12, "{rates:?} {v}");
-            assert!((rates.omega - omega).abs() < 1e-12, "{rates:?} {omega}");
-            let travelled = 0.5 * f64::from(tl + tr) * 30.0 * g.metres_per_tick();
-            assert!((rates.distance() - travelled).abs() < 1e-12);
+            assert_rates_of_30_frames(&rates, &base, (tl, tr));
         }
     }
 

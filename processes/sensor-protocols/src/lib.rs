@@ -26,3 +26,63 @@ pub mod encoder;
 pub mod firmware;
 pub mod framer;
 pub mod rosarduino;
+
+/// What the tests of several modules share.
+#[cfg(test)]
+mod testutil {
+    use crate::encoder::{WheelGeometry, WheelRates};
+    use crate::rosarduino::{Base, Command};
+
+    /// The wheels of the tests: 1000 ticks a revolution, 5 cm wheels 30 cm apart, 16-bit
+    /// counters.
+    pub const G: WheelGeometry = WheelGeometry {
+        ticks_per_rev: 1000.0,
+        wheel_radius: 0.05,
+        wheel_base: 0.3,
+        counter_bits: 16,
+        max_wheel_speed: 5.0,
+    };
+
+    /// `m <l> <r>`.
+    pub fn m(l: i32, r: i32) -> Command {
+        Command::SetSpeeds {
+            left_ticks_per_frame: l,
+            right_ticks_per_frame: r,
+        }
+    }
+
+    /// The ticks per frame of an `m` command (anything else panics).
+    pub fn ticks(c: Command) -> (i32, i32) {
+        match c {
+            Command::SetSpeeds {
+                left_ticks_per_frame: l,
+                right_ticks_per_frame: r,
+            } => (l, r),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// The drives of the wrap tests, on `base` with the wheels [`G`]: `(counters at the
+    /// start, m command)`, 39 and 24 ticks a frame ahead, then as many back, so that 30
+    /// frames take the left counter across `i32::MAX` forward and the right one across
+    /// `i32::MIN` backward.
+    pub fn wrapping_drives(base: &Base) -> [((i32, i32), Command); 2] {
+        let ahead = base.command(0.3, -0.5, 1.0);
+        let (l, r) = ticks(ahead);
+        assert_eq!((l, r), (39, 24));
+        [((i32::MAX - 40, 0), ahead), ((0, i32::MIN + 40), m(-l, -r))]
+    }
+
+    /// `rates`, read over 30 PID frames of `m <l> <r>` on `base` (with the wheels [`G`]), are
+    /// what the board's speeds for those ticks give: interval, speeds and distance. Returns
+    /// the turn rate.
+    pub fn assert_rates_of_30_frames(rates: &WheelRates, base: &Base, (l, r): (i32, i32)) -> f64 {
+        let (v, omega) = base.speeds_of(l, r).unicycle(G.wheel_base);
+        assert!((rates.dt - 0.99).abs() < 1e-12);
+        assert!((rates.v - v).abs() < 1e-12, "{rates:?} {v}");
+        assert!((rates.omega - omega).abs() < 1e-12, "{rates:?} {omega}");
+        let travelled = 0.5 * f64::from(l + r) * 30.0 * G.metres_per_tick();
+        assert!((rates.distance() - travelled).abs() < 1e-12);
+        omega
+    }
+}

@@ -805,6 +805,7 @@ impl WheelLimiter {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testutil::{G, assert_rates_of_30_frames, m, ticks, wrapping_drives};
     use proptest::prelude::*;
 
     /// The firmware's command parser (`loop()` and the `atoi` calls of `runCommand()` in
@@ -852,13 +853,6 @@ mod tests {
             }
         }
         out
-    }
-
-    fn m(l: i32, r: i32) -> Command {
-        Command::SetSpeeds {
-            left_ticks_per_frame: l,
-            right_ticks_per_frame: r,
-        }
     }
 
     #[test]
@@ -1040,24 +1034,6 @@ mod tests {
         );
     }
 
-    const G: WheelGeometry = WheelGeometry {
-        ticks_per_rev: 1000.0,
-        wheel_radius: 0.05,
-        wheel_base: 0.3,
-        counter_bits: 16,
-        max_wheel_speed: 5.0,
-    };
-
-    fn ticks(c: Command) -> (i32, i32) {
-        match c {
-            Command::SetSpeeds {
-                left_ticks_per_frame: l,
-                right_ticks_per_frame: r,
-            } => (l, r),
-            other => panic!("{other:?}"),
-        }
-    }
-
     #[test]
     fn unicycle_and_wheels_are_inverse() {
         let w = WheelSpeeds::of_unicycle(0.4, 1.0, 0.3);
@@ -1167,15 +1143,7 @@ mod tests {
             }
         );
         let b = Base::new(G);
-        let ahead = b.command(0.3, -0.5, 1.0);
-        let (tl, tr) = ticks(ahead);
-        assert_eq!((tl, tr), (39, 24));
-        let back = Command::SetSpeeds {
-            left_ticks_per_frame: -tl,
-            right_ticks_per_frame: -tr,
-        };
-        // 30 frames: the left counter crosses i32::MAX forward; the right one i32::MIN backward
-        for (start, c) in [((i32::MAX - 40, 0), ahead), ((0, i32::MIN + 40), back)] {
+        for (start, c) in wrapping_drives(&b) {
             let end = drive(start, c, 30);
             assert!(
                 end.0 < start.0 || end.1 > start.1,
@@ -1189,13 +1157,7 @@ mod tests {
                 .update(encoder_sample(end.0, end.1, t0.wrapping_add(dt_us)))
                 .unwrap()
                 .unwrap();
-            let (l, r) = ticks(c);
-            let (v, omega) = b.speeds_of(l, r).unicycle(G.wheel_base);
-            assert!((rates.dt - 0.99).abs() < 1e-12);
-            assert!((rates.v - v).abs() < 1e-12, "{rates:?} {v}");
-            assert!((rates.omega - omega).abs() < 1e-12, "{rates:?} {omega}");
-            let travelled = 0.5 * f64::from(l + r) * 30.0 * G.metres_per_tick();
-            assert!((rates.distance() - travelled).abs() < 1e-12);
+            let omega = assert_rates_of_30_frames(&rates, &b, ticks(c));
             assert!((rates.turn() - omega * 0.99).abs() < 1e-12);
         }
     }

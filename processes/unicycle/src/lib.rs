@@ -93,6 +93,13 @@ pub struct Limits {
     pub omega_max: f64,
 }
 
+impl Limits {
+    /// Limits of `v_max` m/s and `omega_max` rad/s.
+    pub const fn new(v_max: f64, omega_max: f64) -> Self {
+        Self { v_max, omega_max }
+    }
+}
+
 /// `sin(x) / x`, 1 at 0.
 ///
 /// Below `|x| = 1/2` (the unicycle's half-turn `ω Ts / 2` always is) its Taylor series to
@@ -367,10 +374,7 @@ mod tests {
     use proptest::prelude::*;
 
     const TS: f64 = 0.1;
-    const WIDE: Limits = Limits {
-        v_max: 1e9,
-        omega_max: 1e9,
-    };
+    const WIDE: Limits = Limits::new(1e9, 1e9);
 
     #[test]
     fn straight_line_limit() {
@@ -438,10 +442,7 @@ mod tests {
 
     #[test]
     fn saturation_limits_hold() {
-        let lim = Limits {
-            v_max: 0.4,
-            omega_max: 1.0,
-        };
+        let lim = Limits::new(0.4, 1.0);
         // wanted: 0.1 m to the left of a robot heading +x: φ = π/2 > limits.
         let (tw, sat) = invert(0.0, 0.0, 0.1, TS, lim);
         assert!(sat.omega && sat.backward && sat.v);
@@ -455,10 +456,7 @@ mod tests {
 
     #[test]
     fn saturated_command_keeps_chord_length_when_v_allows() {
-        let lim = Limits {
-            v_max: 10.0,
-            omega_max: 0.5,
-        };
+        let lim = Limits::new(10.0, 0.5);
         let (tw, sat) = invert(0.0, 0.03, 0.04, TS, lim);
         assert!(sat.omega && !sat.v);
         let (dx, dy, _) = displacement(0.0, tw, TS);

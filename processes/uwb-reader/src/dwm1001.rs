@@ -124,7 +124,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
             .iter()
             .map(|a| KnownAnchor {
                 id: a.id,
-                position: [a.x, a.y, a.z],
+                position: a.position(),
             })
             .collect(),
         adopt_unknown: lf.uwb.unknown_anchors == UnknownAnchors::Device,

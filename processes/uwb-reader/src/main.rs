@@ -15,12 +15,11 @@
 //! The ranges of epoch 0 fall before time 0, when the robot stood at its start pose.
 
 use anyhow::Result;
-use clap::Parser;
 use robot_sim::rng::run_rng;
 use robot_sim::sensors::Sensors;
 use unicycle::Pose;
 use uwbnav_node::truth::{Taken, run_on_truth};
-use uwbnav_node::{Ipc, NodeArgs, exit_code, mono_ns, s_to_ns};
+use uwbnav_node::{Ipc, NoFlags, NodeArgs, mono_ns, s_to_ns};
 use uwbnav_types::samples::*;
 use uwbnav_types::{LaunchFile, UwbSource};
 
@@ -29,14 +28,6 @@ mod dwm1001;
 pub(crate) const ROLE: &str = "uwb-reader";
 /// The random stream of the UWB noise (the encoder uses stream 2).
 const RNG_STREAM: u64 = 1;
-
-/// The UWB reader (source: sim or a DWM1001 on a serial port, per launch file).
-#[derive(Debug, Parser)]
-#[command(name = "uwb-reader", version, about)]
-struct Cli {
-    #[command(flatten)]
-    node: NodeArgs,
-}
 
 /// When each range of the round robin is taken: anchor `j` of epoch `k` at
 /// `k·ts - (m-1-j)·slot`, in pipeline nanoseconds.
@@ -83,22 +74,22 @@ impl Schedule {
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
-    let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
+fn run(node: NodeArgs) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
     match lf.uwb.source {
-        UwbSource::Sim => run_sim(&cli, &lf, &ipc),
-        UwbSource::Dwm1001 => dwm1001::run(&lf, &ipc, cli.node.time_scale),
+        UwbSource::Sim => run_sim(&node, &lf, &ipc),
+        UwbSource::Dwm1001 => dwm1001::run(&lf, &ipc, node.time_scale),
     }
 }
 
-fn run_sim(cli: &Cli, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
-    let seed = cli.node.seed.unwrap_or(lf.seed);
+fn run_sim(node: &NodeArgs, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
+    let seed = node.seed.unwrap_or(lf.seed);
     let mut rng = run_rng(seed, RNG_STREAM);
     let sensors = Sensors::from_config(lf);
     let variance = lf.noise.range_std * lf.noise.range_std;
     let mut schedule = Schedule::new(sensors.anchors().len(), lf.rates.ts, lf.rates.uwb_slot);
     let mut out = ipc.publisher::<UwbRange>(TOPIC_UWB_RANGE)?;
-    run_on_truth(ROLE, lf, ipc, cli.node.time_scale, |s| {
+    run_on_truth(ROLE, lf, ipc, node.time_scale, |s| {
         if !(s.x.is_finite() && s.y.is_finite()) {
             return Ok(Taken::Rejected);
         }
@@ -130,8 +121,11 @@ fn run_sim(cli: &Cli, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
 }
 
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
-    exit_code(ROLE, run(cli))
+    uwbnav_node::run_process(
+        ROLE,
+        "The UWB reader (source: sim or a DWM1001 on a serial port, per launch file)",
+        |node, NoFlags {}| run(node),
+    )
 }
 
 #[cfg(test)]
