@@ -115,7 +115,8 @@ pub fn command_line() -> String {
 }
 
 /// The arguments every node of a run starts with (its launch file, domain, time scale and,
-/// in a simulated run, the seed), and the specs of the processes built from them.
+/// in a simulated run, the seed: what [`uwbnav_node::NodeArgs`] parses on the other side),
+/// and the specs of the processes built from them.
 #[derive(Debug, Clone)]
 pub struct NodeArgs(Vec<String>);
 

@@ -50,7 +50,7 @@ fn latency_report(dir: &Path, name: &str, samples: &[AnySample]) -> (PathBuf, se
     let f = recording(dir, name, samples);
     let o = run(uwbnav().arg("latency").arg(&f).arg("--json"));
     assert!(o.status.success(), "{}", stderr(&o));
-    let j = serde_json::from_str(&stdout(&o)).unwrap();
+    let j = serde_json::from_str(&stdout(&o)).expect("uwbnav latency --json prints JSON");
     (f, j)
 }
 

@@ -29,7 +29,6 @@ use apf_planner::{Command, PlanStatus, Planner, PlannerParams};
 use nalgebra::Matrix3;
 use obf_estimator::{Estimate, EstimateFlags};
 use unicycle::Pose;
-use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
     EstopLatched, FirstError, HealthReporter, Lockstep, NodeArgs, Output, Waker, Watch, Watermarks,
     deadline, mono_ns, run_result_text,

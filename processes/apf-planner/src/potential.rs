@@ -205,11 +205,14 @@ mod tests {
         (a - b).norm() / b.norm().max(1e-300)
     }
 
+    /// A potential and its gradient at a point, given the anchors.
+    type PotentialFn = fn(Vector2<f64>, &[Vector2<f64>]) -> (f64, Vector2<f64>);
+
     /// The gradient of `potential` at `p` matches central differences, wherever `p` lies
     /// farther than `clearance` from every anchor and the potential is below 1e3 (away from
     /// the lines where GDOP blows up).
     fn gradient_matches_away_from_anchors(
-        potential: fn(Vector2<f64>, &[Vector2<f64>]) -> (f64, Vector2<f64>),
+        potential: PotentialFn,
         p: Vector2<f64>,
         a: &[Vector2<f64>],
         clearance: f64,

@@ -217,7 +217,8 @@ mod tests {
 
     /// [`layer`] once it has driven at time 0.
     fn started() -> Safety {
-        let mut s = started();
+        let mut s = layer();
+        s.drive(0);
         s
     }
 

@@ -868,33 +868,6 @@ pub fn wait_loop(
     }
 }
 
-/// A new WaitSet of the pipeline's service type.
-pub fn waitset() -> Result<WaitSet<ipc::Service>> {
-    WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))
-}
-
-/// Wake `waitset` on every notification of `listener` (for as long as the guard lives).
-pub fn attach<'w, 'a>(
-    waitset: &'w WaitSet<ipc::Service>,
-    listener: &'a Listener<ipc::Service>,
-) -> Result<iceoryx2::waitset::WaitSetGuard<'w, 'a, ipc::Service>> {
-    waitset
-        .attach_notification(listener)
-        .map_err(|e| anyhow!("attach: {e:?}"))
-}
-
-/// Wake `waitset` every `period` (for as long as the guard lives).
-pub fn attach_interval(
-    waitset: &WaitSet<ipc::Service>,
-    period: Duration,
-) -> Result<iceoryx2::waitset::WaitSetGuard<'_, 'static, ipc::Service>> {
-    waitset
-        .attach_interval(period)
-        .map_err(|e| anyhow!("attach: {e:?}"))
-}
-
 /// Sleep on the node for `d`; false when termination is requested (SIGINT/SIGTERM). A
 /// signal that only interrupts the sleep (SIGCONT) shortens it and returns true.
 pub fn sleep(ipc: &Ipc, d: Duration) -> bool {

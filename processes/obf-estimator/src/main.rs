@@ -35,7 +35,6 @@
 use anyhow::Result;
 use obf_estimator::Estimate;
 use obf_estimator::epochs::{EpochCollector, EpochInputs, Trigger};
-use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::{
     FirstError, HealthReporter, Lockstep, NodeArgs, Output, Waker, Watch, Watermarks, deadline,
     mono_ns, run_result_text,
