@@ -19,8 +19,8 @@ use uwbnav_system_tests::fake_serial::{
 };
 use uwbnav_system_tests::recordings::{of_kind, read_samples};
 use uwbnav_system_tests::{
-    PipelineArgs, lockstep_replay, process_names, read_json, run, scratch, show, stderr, stdout,
-    uwbnav,
+    PipelineArgs, Scratch, lockstep_replay, process_names, read_json, run, scratch, show, stderr,
+    stdout, uwbnav,
 };
 use uwbnav_types::samples::{Health, PoseEstimate, UwbRange, WheelOdometry, name_str, pose_flags};
 
@@ -205,6 +205,8 @@ struct Run {
     robot: FakeRobot,
     dwm: Did,
     enc: Did,
+    /// The run's directory (its recording): removed when the test has done with the run.
+    _dir: Scratch,
 }
 
 fn launch(tag: &str, dwm: Vec<Step>, enc: Vec<Step>, seconds: f64) -> Run {
@@ -250,6 +252,7 @@ fn launch(tag: &str, dwm: Vec<Step>, enc: Vec<Step>, seconds: f64) -> Run {
         robot,
         dwm,
         enc,
+        _dir: dir,
     }
 }
 

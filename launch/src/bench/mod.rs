@@ -230,17 +230,18 @@ fn latency(args: LatencyArgs) -> Result<ExitCode> {
             args.rate, base.rates.ts
         )
     })?;
-    uwbnav_node::init_logging();
-    let scratch = uwbnav_node::domain::runtime_dir()?.join(format!("bench-{}", std::process::id()));
-    uwbnav_node::domain::private_dir(&scratch)?;
+    // the bench's own domain (`bench<pid>`, no process of it) holds its scratch directory (the
+    // launch files of its runs): held, it is never taken for a dead run's and swept by a run
+    // starting meanwhile
+    let session = Session::open(None, "bench")?;
     let r = (|| -> Result<Vec<StrategyFigures>> {
         let mut runs = Vec::new();
         for &wake in &wakes {
-            runs.push(measure(&base, wake, k, &args, &scratch)?);
+            runs.push(measure(&base, wake, k, &args, session.scratch())?);
         }
         Ok(runs)
     })();
-    let _ = std::fs::remove_dir_all(&scratch);
+    session.close();
     let runs = r?;
     let report = Report {
         cycles: args.cycles,
