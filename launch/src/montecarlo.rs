@@ -14,6 +14,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use montecarlo::analysis;
+use montecarlo::lanes::Width;
 use montecarlo::rows::{self, Row};
 use montecarlo::{Campaign, RunOptions, Shard};
 use serde::{Deserialize, Serialize};
@@ -57,6 +58,10 @@ pub struct Args {
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Runs that step together in SIMD lanes: `auto` (4 with AVX2, else 2), 4, 2, or 1 (the
+    /// scalar loop). Every width gives the same results, bit for bit.
+    #[arg(long, default_value = "auto", value_parser = Width::parse)]
+    pub lanes: Width,
 }
 
 #[derive(Debug, clap::Subcommand)]
@@ -91,6 +96,9 @@ struct Meta {
     first_condition: usize,
     end_condition: usize,
     runs_csv: bool,
+    /// The lane width the runs used (`f64x4 (AVX2)`, `f64x2`, `scalar`); shards may differ.
+    #[serde(default)]
+    lanes: String,
 }
 
 /// Run the command.
@@ -121,6 +129,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         threads,
         shard,
         keep_runs: campaign.spec.runs_csv,
+        width: args.lanes,
     };
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let (lo, hi) = shard.range(campaign.conditions.len());
@@ -162,15 +171,17 @@ pub fn main(args: Args) -> Result<ExitCode> {
         first_condition: lo,
         end_condition: hi,
         runs_csv: campaign.spec.runs_csv,
+        lanes: args.lanes.describe(),
     };
     std::fs::write(
         out.join("meta.json"),
         format!("{}\n", serde_json::to_string_pretty(&meta)?),
     )?;
     eprintln!(
-        "uwbnav: {total} trajectories of {} conditions in {secs:.2} s on {threads} threads \
-         ({:.0} trajectories/s)",
+        "uwbnav: {total} trajectories of {} conditions in {secs:.2} s on {threads} threads, \
+         lanes {} ({:.0} trajectories/s)",
         hi - lo,
+        args.lanes.describe(),
         total as f64 / secs.max(1e-9)
     );
     if shard.n > 1 {

@@ -22,6 +22,7 @@ use uwbnav_types::LaunchFile;
 
 use crate::campaign::{Campaign, Condition, ReferenceConfig};
 use crate::graph::{self, CostModel, ReferenceResult};
+use crate::lanes::{self, LaneLoop, Width};
 use crate::stats::{self, ConditionStats};
 
 /// The outcome of one run.
@@ -218,6 +219,9 @@ pub struct RunOptions {
     pub shard: Shard,
     /// Keep every run's result.
     pub keep_runs: bool,
+    /// Runs per batch of the lane loop ([`crate::lanes`]; [`Width::Scalar`]: the scalar loop
+    /// only). The results are the same bits whatever the width.
+    pub width: Width,
 }
 
 /// Runs per work item: small enough to balance the threads and to show progress, big enough
@@ -277,6 +281,17 @@ pub fn run_campaign(
     let (job_tx, job_rx) = channel::unbounded::<Job>();
     let (done_tx, done_rx) = channel::unbounded::<Done>();
     let loops: Vec<ClosedLoop> = conds.iter().map(|c| ClosedLoop::new(&c.launch)).collect();
+    // the lane form of the conditions that have one (those with a reference run the scalar
+    // loop: it also integrates the path's cost)
+    let lane_loops: Vec<Option<LaneLoop>> = loops
+        .iter()
+        .map(|cl| {
+            (opts.width != Width::Scalar && reference.is_none())
+                .then(|| LaneLoop::new(cl))
+                .flatten()
+        })
+        .collect();
+    let width = opts.width;
     let mut c0 = 0;
     while c0 < conds.len() {
         let c1 = (c0 + COND_BLOCK).min(conds.len());
@@ -315,6 +330,7 @@ pub fn run_campaign(
             let done_tx = done_tx.clone();
             let costs = &costs;
             let loops = &loops;
+            let lane_loops = &lane_loops;
             s.spawn(move |_| {
                 // the tapes of the runs lo..hi of the current item, reused from item to item
                 let mut tape = Vec::new();
@@ -338,7 +354,13 @@ pub fn run_campaign(
                             for cond in c0..c1 {
                                 let cl = &loops[cond];
                                 let cost = costs[cond].as_ref();
-                                let results = if len > 0 && cl.draws_only_normals() {
+                                let lane_loop = lane_loops[cond].as_ref();
+                                let results = if let Some(ll) = lane_loop.filter(|_| len > 0) {
+                                    let tapes: Vec<&[f64]> = tape.chunks(len).collect();
+                                    let mut results = Vec::with_capacity(tapes.len());
+                                    lanes::simulate(ll, width, &tapes, &mut results);
+                                    results
+                                } else if len > 0 && cl.draws_only_normals() {
                                     (lo..hi)
                                         .zip(tape.chunks(len).zip(&rests))
                                         .map(|(_, (normals, rest))| {

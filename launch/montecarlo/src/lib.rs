@@ -7,16 +7,20 @@
 //! - [`campaign`]: campaign files (a base launch file, overrides, axes) and their conditions.
 //! - [`engine`]: one run's outcome, and a campaign's runs over crossbeam worker threads,
 //!   deterministic whatever the thread count or sharding.
+//! - [`lanes`]: the closed loop of several runs at once in SIMD lanes, bit for bit the
+//!   scalar loop (the one `unsafe` block of the crate calls its AVX2 form after detecting
+//!   AVX2).
 //! - [`stats`]: per-condition statistics, reduced in run order.
 //! - [`rows`]: the CSV rows a shard writes and `merge` reads back.
 //! - [`graph`]: the optimal reference of Table I (state lattice, Dijkstra, Bellman-Ford).
 //! - [`analysis`]: the paper's claims checked against the rows, and the paper's tables.
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 
 pub mod analysis;
 pub mod campaign;
 pub mod engine;
 pub mod graph;
+pub mod lanes;
 pub mod rows;
 pub mod stats;
 

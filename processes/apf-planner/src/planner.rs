@@ -240,6 +240,23 @@ impl PlannerParams {
         self.hold_var_bound = sqrt_at_most(std);
     }
 
+    /// The largest `|p - goal|²` that is "at the goal": `sqrt(x) <= goal_tolerance` exactly
+    /// when `x <= goal_sq_bound()`.
+    pub fn goal_sq_bound(&self) -> f64 {
+        self.goal_sq_bound
+    }
+
+    /// The largest `Tr Ξ` the planner moves with: `sqrt(x) <= hold_std` exactly when
+    /// `x <= hold_var_bound()`.
+    pub fn hold_var_bound(&self) -> f64 {
+        self.hold_var_bound
+    }
+
+    /// The anchors prepared for the Ξ queries of the γ search.
+    pub fn geometry(&self) -> &FixGeometry {
+        &self.geometry
+    }
+
     /// Anchor positions in the plane.
     pub fn anchor_positions(&self) -> &[Vector2<f64>] {
         &self.positions[..self.m]
@@ -396,6 +413,12 @@ impl Planner {
     /// A planner at step 0.
     pub fn new(params: PlannerParams) -> Self {
         Self { params, k: 0 }
+    }
+
+    /// A planner that has taken `k` steps (the batched closed loop of the Monte Carlo engine
+    /// hands a trajectory's rare steps to the scalar planner this way).
+    pub fn at_step(params: PlannerParams, k: u32) -> Self {
+        Self { params, k }
     }
 
     /// The parameters.

@@ -39,7 +39,7 @@ use crate::ranges::{PlanarSet, RangeSet, planar_into};
 use crate::wls::{FixError, gated_wls_fix, wls_fix};
 
 /// Smallest chord length squared that still says something about the heading, m².
-const MIN_CHORD_SQ: f64 = 1e-12;
+pub const MIN_CHORD_SQ: f64 = 1e-12;
 
 /// The ObF. Holds only the previous estimate (and a scratch set for the epoch's valid
 /// ranges, reused so that an epoch writes only the ranges it has): O(1) state, no allocation.
@@ -56,6 +56,18 @@ impl Obf {
         Self {
             params,
             last: Estimate::none(),
+            valid: PlanarSet::new(),
+        }
+    }
+
+    /// A filter whose previous estimate is `last`: where [`Estimator::update`] would be
+    /// after returning `last`. The batched closed loop of the Monte Carlo engine hands a
+    /// trajectory's rare epochs (a degenerate fix, a rejected range) to the scalar filter this
+    /// way.
+    pub fn resume(params: EstimatorParams, last: Estimate) -> Self {
+        Self {
+            params,
+            last,
             valid: PlanarSet::new(),
         }
     }

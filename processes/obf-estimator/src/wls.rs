@@ -338,6 +338,16 @@ impl FixGeometry {
         self.m
     }
 
+    /// The reference anchor and its range variance.
+    pub fn reference(&self) -> (Vector2<f64>, f64) {
+        (self.a1, self.var1)
+    }
+
+    /// Anchors 2..m: position, position relative to the reference anchor, range variance.
+    pub fn others(&self) -> &[(Vector2<f64>, Vector2<f64>, f64)] {
+        &self.others[..self.m.saturating_sub(1)]
+    }
+
     /// No anchor.
     pub fn is_empty(&self) -> bool {
         self.m == 0

@@ -208,6 +208,46 @@ impl ClosedLoop {
         &self.planner
     }
 
+    /// The sensor models.
+    pub fn sensors(&self) -> &Sensors {
+        &self.sensors
+    }
+
+    /// Which estimator runs.
+    pub fn estimator_kind(&self) -> EstimatorKind {
+        self.estimator
+    }
+
+    /// The estimator's parameters.
+    pub fn estimator_params(&self) -> &EstimatorParams {
+        &self.estimator_params
+    }
+
+    /// How the anchors are ranged.
+    pub fn ranging(&self) -> RangingMode {
+        self.ranging
+    }
+
+    /// The variance every range is reported with, m² (σρ²).
+    pub fn range_variance(&self) -> f64 {
+        self.var
+    }
+
+    /// The true start pose.
+    pub fn start(&self) -> Pose {
+        self.start
+    }
+
+    /// The period Ts, s.
+    pub fn ts(&self) -> f64 {
+        self.ts
+    }
+
+    /// The most periods a run lasts.
+    pub fn max_steps(&self) -> u32 {
+        self.max_steps
+    }
+
     /// The most normals one run can draw when it draws nothing else (no NLOS outliers): one
     /// per anchor at each of at most `max_steps + 1` epochs, two per period between them.
     pub fn max_normals(&self) -> usize {

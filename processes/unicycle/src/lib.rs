@@ -100,6 +100,21 @@ impl Limits {
     }
 }
 
+/// The coefficients of [`sinc`]'s series, `(-1)ⁿ / (2n+1)!` for `n = 1..7` (shared with the
+/// Monte Carlo engine's lane form of [`sinc`], which must give the same bits).
+pub const SINC_SERIES: [f64; 7] = [
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5_040.0,
+    1.0 / 362_880.0,
+    -1.0 / 39_916_800.0,
+    1.0 / 6_227_020_800.0,
+    -1.0 / 1_307_674_368_000.0,
+];
+
+/// [`sinc`] uses its series where `|x|` is below this, and `sin(x) / x` elsewhere.
+pub const SINC_SERIES_BELOW: f64 = 0.5;
+
 /// `sin(x) / x`, 1 at 0.
 ///
 /// Below `|x| = 1/2` (the unicycle's half-turn `ω Ts / 2` always is) its Taylor series to
@@ -109,17 +124,8 @@ impl Limits {
 /// (independent pairs of terms) rather than Horner's (one long dependent chain).
 #[inline]
 pub fn sinc(x: f64) -> f64 {
-    // (-1)ⁿ / (2n+1)!, n = 1..7
-    const S: [f64; 7] = [
-        -1.0 / 6.0,
-        1.0 / 120.0,
-        -1.0 / 5_040.0,
-        1.0 / 362_880.0,
-        -1.0 / 39_916_800.0,
-        1.0 / 6_227_020_800.0,
-        -1.0 / 1_307_674_368_000.0,
-    ];
-    if x.abs() < 0.5 {
+    const S: [f64; 7] = SINC_SERIES;
+    if x.abs() < SINC_SERIES_BELOW {
         let z = x * x;
         let z2 = z * z;
         let z4 = z2 * z2;
@@ -149,6 +155,25 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
+/// [`atan2`]'s polynomial: `atan(t) = t + t³ P(t²)` on `|t| ≤ tan(π/8)`, least squares on
+/// Chebyshev nodes, weighted by the relative error (mpmath, 50 digits).
+pub const ATAN_POLY: [f64; 11] = [
+    -0.33333333333333187,
+    0.1999999999995094,
+    -0.1428571427995913,
+    0.11111110772667618,
+    -0.09090897471908112,
+    0.07692055490588258,
+    -0.06663053814161533,
+    0.058475455697872096,
+    -0.050378420221120136,
+    0.038029343584793096,
+    -0.017870555997701647,
+];
+
+/// `tan(π/8)`: above it [`atan2`] reduces its argument by `(t - 1) / (t + 1)`.
+pub const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
+
 /// `atan2(y, x)`, in `[-π, π]`, within 2 ulp of the C library's (tested on 2 M arguments), at
 /// three quarters of its latency.
 ///
@@ -169,22 +194,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
     use std::f64::consts::FRAC_PI_4;
-    // atan(t) = t + t³ P(t²) on |t| ≤ tan(π/8): least squares on Chebyshev nodes, weighted
-    // by the relative error (mpmath, 50 digits)
-    const P: [f64; 11] = [
-        -0.33333333333333187,
-        0.1999999999995094,
-        -0.1428571427995913,
-        0.11111110772667618,
-        -0.09090897471908112,
-        0.07692055490588258,
-        -0.06663053814161533,
-        0.058475455697872096,
-        -0.050378420221120136,
-        0.038029343584793096,
-        -0.017870555997701647,
-    ];
-    const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
+    const P: [f64; 11] = ATAN_POLY;
     let (ax, ay) = (x.abs(), y.abs());
     let (mn, mx) = if ay > ax { (ax, ay) } else { (ay, ax) };
     if !((f64::MIN_POSITIVE..f64::INFINITY).contains(&mx) && mn <= mx) {
@@ -223,6 +233,43 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     (off + sign * a).copysign(y)
 }
 
+/// `π/2` in three parts for [`sin_cos`]'s argument reduction (Cody and Waite): the first
+/// two of 33 bits, so that `k` times each is exact for `|k| < 2²⁰`.
+pub const HALF_PI_PARTS: [f64; 3] = [
+    f64::from_bits(0x3FF9_21FB_5440_0000),
+    f64::from_bits(0x3DD0_B461_1A60_0000),
+    2.022_266_248_795_950_7e-21,
+];
+
+/// [`sin_cos`]'s sine polynomial: `sin r = r + r³ S(r²)` on `|r| ≤ π/4`.
+pub const SIN_POLY: [f64; 6] = [
+    -0.166_666_666_666_666_3,
+    0.008_333_333_333_321_907,
+    -0.000_198_412_698_294_522_43,
+    2.755_731_358_095_979e-6,
+    -2.505_074_222_357_712e-8,
+    1.589_594_310_335_737e-10,
+];
+
+/// [`sin_cos`]'s cosine polynomial: `cos r = 1 - r²/2 + r⁴ C(r²)` on `|r| ≤ π/4`.
+pub const COS_POLY: [f64; 6] = [
+    0.041_666_666_666_666_59,
+    -0.001_388_888_888_887_250_5,
+    2.480_158_728_855_358e-5,
+    -2.755_731_410_296_429e-7,
+    2.087_569_148_326_968_6e-9,
+    -1.135_809_360_927_640_3e-11,
+];
+
+/// [`sin_cos`] reduces its argument itself below this magnitude (2²⁰) and leaves larger ones,
+/// infinities and NaN to the C library.
+pub const SIN_COS_REDUCED_BELOW: f64 = 1_048_576.0;
+
+/// `1.5 · 2⁵²`: adding and removing it rounds to the nearest integer (`round()` is a library
+/// call on x86-64 without SSE4.1). The low bits of the sum's mantissa are that integer's low
+/// bits, two's complement.
+pub const ROUND_SHIFTER: f64 = 6_755_399_441_055_744.0;
+
 /// `(sin a, cos a)`, each within 2 ulp of the C library's (absolutely within 2⁻⁷⁷ where it is
 /// below 2⁻²⁶; tested on 2 M arguments), in less time than its `sin` and `cos`.
 ///
@@ -238,32 +285,15 @@ pub fn atan2(y: f64, x: f64) -> f64 {
 /// - the quadrant `k mod 4` swaps and negates them.
 #[inline]
 pub fn sin_cos(a: f64) -> (f64, f64) {
-    // π/2 = P1 + P2 + P3
-    const P1: f64 = f64::from_bits(0x3FF9_21FB_5440_0000);
-    const P2: f64 = f64::from_bits(0x3DD0_B461_1A60_0000);
-    const P3: f64 = 2.022_266_248_795_950_7e-21;
-    const S: [f64; 6] = [
-        -0.166_666_666_666_666_3,
-        0.008_333_333_333_321_907,
-        -0.000_198_412_698_294_522_43,
-        2.755_731_358_095_979e-6,
-        -2.505_074_222_357_712e-8,
-        1.589_594_310_335_737e-10,
-    ];
-    const C: [f64; 6] = [
-        0.041_666_666_666_666_59,
-        -0.001_388_888_888_887_250_5,
-        2.480_158_728_855_358e-5,
-        -2.755_731_410_296_429e-7,
-        2.087_569_148_326_968_6e-9,
-        -1.135_809_360_927_640_3e-11,
-    ];
-    if a.is_nan() || a.abs() >= 1_048_576.0 {
+    const P1: f64 = HALF_PI_PARTS[0];
+    const P2: f64 = HALF_PI_PARTS[1];
+    const P3: f64 = HALF_PI_PARTS[2];
+    const S: [f64; 6] = SIN_POLY;
+    const C: [f64; 6] = COS_POLY;
+    if a.is_nan() || a.abs() >= SIN_COS_REDUCED_BELOW {
         return a.sin_cos();
     }
-    // round to the nearest integer by adding and removing 1.5 · 2⁵²: `round()` is a library
-    // call on x86-64 without SSE4.1
-    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    const SHIFTER: f64 = ROUND_SHIFTER;
     let k = (a * std::f64::consts::FRAC_2_PI + SHIFTER) - SHIFTER;
     let r = ((a - k * P1) - k * P2) - k * P3;
     let z = r * r;

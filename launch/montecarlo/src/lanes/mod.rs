@@ -1,0 +1,129 @@
+//! Monte Carlo runs in SIMD lanes: `L` runs of one condition step together, one per lane of
+//! `f64` vectors (four on AVX2, two elsewhere), and each gives the scalar loop's result bit for
+//! bit.
+//!
+//! Why: a campaign runs the closed loop some 10⁸ times, and one step is a few hundred
+//! floating-point operations on data that fits in registers. The scalar loop spends its time
+//! in the latency of long dependent chains (divisions, square roots, the angle polynomials);
+//! independent runs side by side fill the vector units instead.
+//!
+//! How bit-identity holds: [`simd`]'s lane operations are the scalar IEEE operations lane by
+//! lane, [`math`] repeats the unicycle crate's angle functions operation for operation, and
+//! [`closed_loop`] repeats the closed loop's arithmetic in the scalar code's order. Where a
+//! run leaves the common path (a rejected range, a degenerate fix, the planner's
+//! golden-section search, a library call) that lane runs the scalar code from its own state.
+//! Every run reads the same normals as the scalar loop (its stream's tape), so the results do
+//! not depend on which lane, batch, thread or shard runs it. Tests run both loops on random
+//! conditions and compare the bits.
+//!
+//! [`Width`] is chosen at run time: [`Width::detect`] takes four lanes where the CPU has AVX2
+//! (the four-lane loop is then compiled for it, behind `is_x86_feature_detected!`), two
+//! elsewhere. `uwbnav montecarlo --lanes` overrides it; `--lanes 1` is the scalar loop.
+
+mod closed_loop;
+mod math;
+mod simd;
+
+pub use closed_loop::LaneLoop;
+
+use crate::engine::RunResult;
+
+/// How many runs step together.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Width {
+    /// One run at a time: the scalar loop ([`crate::engine::simulate_with`]).
+    Scalar,
+    /// Two lanes (SSE2 on x86-64, NEON on aarch64).
+    X2,
+    /// Four lanes (AVX2 where the CPU has it).
+    X4,
+}
+
+impl Width {
+    /// The widest this CPU runs natively: four lanes with AVX2, two otherwise.
+    pub fn detect() -> Self {
+        if avx2() { Self::X4 } else { Self::X2 }
+    }
+
+    /// Runs per batch.
+    pub fn lanes(self) -> usize {
+        match self {
+            Self::Scalar => 1,
+            Self::X2 => 2,
+            Self::X4 => 4,
+        }
+    }
+
+    /// What ran, for meta.json and the log: `f64x4 (AVX2)`, `f64x2`, `scalar`.
+    pub fn describe(self) -> String {
+        match self {
+            Self::Scalar => "scalar".into(),
+            Self::X2 => "f64x2".into(),
+            Self::X4 if avx2() => "f64x4 (AVX2)".into(),
+            Self::X4 => "f64x4 (as 2 x f64x2: no AVX2)".into(),
+        }
+    }
+
+    /// `auto`, `1` (scalar), `2` or `4`.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s.trim() {
+            "auto" => Ok(Self::detect()),
+            "1" | "scalar" => Ok(Self::Scalar),
+            "2" => Ok(Self::X2),
+            "4" => Ok(Self::X4),
+            _ => Err(format!("`{s}`: expected auto, 1 (the scalar loop), 2 or 4")),
+        }
+    }
+}
+
+fn avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The four-lane loop compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn run4_avx2(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult]) {
+    closed_loop::run::<4>(ll, tapes, out)
+}
+
+/// Run `ll` once per tape (`tapes[i]`: the normals of run `i`, at least
+/// [`LaneLoop::normals`] of them) in batches of `width`, appending the results to `out` in
+/// tape order. [`Width::Scalar`] is taken as two lanes: the scalar loop is the engine's.
+pub fn simulate(ll: &LaneLoop, width: Width, tapes: &[&[f64]], out: &mut Vec<RunResult>) {
+    let need = ll.normals();
+    assert!(
+        tapes.iter().all(|t| t.len() >= need),
+        "a tape shorter than the {need} normals a run may read"
+    );
+    let l = width.lanes().max(2);
+    let fast = width == Width::X4 && avx2();
+    let mut res = [RunResult::default(); 4];
+    for batch in tapes.chunks(l) {
+        let res = &mut res[..batch.len()];
+        match (l, fast) {
+            #[cfg(target_arch = "x86_64")]
+            (4, true) => {
+                // SAFETY: `fast` holds only when the CPU has AVX2, the one precondition of
+                // calling a function compiled with `target_feature(enable = "avx2")`.
+                #[allow(unsafe_code)]
+                unsafe {
+                    run4_avx2(ll, batch, res)
+                }
+            }
+            (4, _) => closed_loop::run::<4>(ll, batch, res),
+            _ => closed_loop::run::<2>(ll, batch, res),
+        }
+        out.extend_from_slice(res);
+    }
+}
+
+#[cfg(test)]
+mod tests;
