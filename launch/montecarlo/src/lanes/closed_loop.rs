@@ -40,7 +40,7 @@ use uwbnav_types::{
 };
 
 use super::math::{atan2, sin_cos, sinc, wrap_angle};
-use super::simd::{F, M};
+use super::simd::{Lanes, Mask, ScalarOps};
 use crate::engine::RunResult;
 
 /// One anchor as the sensors and the estimator see it.
@@ -48,7 +48,6 @@ use crate::engine::RunResult;
 struct Anchor {
     x: f64,
     y: f64,
-    z: f64,
     bias: f64,
     /// `(z - tag height)²` of the simulated sensor.
     dz_sq: f64,
@@ -86,7 +85,6 @@ pub struct LaneLoop {
     max_steps: u32,
     ts: f64,
     // the estimator
-    est_tag_height: f64,
     max_range: f64,
     fused: bool,
     odometry: bool,
@@ -109,7 +107,11 @@ pub struct LaneLoop {
     gamma_d: f64,
     probe_v: f64,
     v_max: f64,
-    omega_max: f64,
+    /// `ω_max Ts / 2`, the largest half-turn.
+    phi_omega: f64,
+    /// `1.25 σω²` of the chord heading's variance (19), and `2 (m - 1)` of TM's gradient.
+    chord_var_coef: f64,
+    two_w1: f64,
     geo_a1: (f64, f64),
     geo_var1: f64,
     geo: [GeoAnchor; MAX_ANCHORS],
@@ -133,7 +135,7 @@ impl LaneLoop {
             && cl.ranging() == RangingMode::Simultaneous
             && cl.draws_only_normals()
             && ep.gate_sigma.is_none()
-            && (3..=MAX_ANCHORS).contains(&m)
+            && super::ANCHOR_COUNTS.contains(&m)
             && var > 0.0
             && var.is_finite()
             && matches!(pp.potential, Potential::Tm | Potential::None)
@@ -142,7 +144,12 @@ impl LaneLoop {
                 AlphaSchedule::Constant { .. } | AlphaSchedule::Exponential { .. }
             )
             && pp.gamma_max() > pp.gamma_min + pp.gamma_tol
-            && pp.geometry().len() == m;
+            && pp.geometry().len() == m
+            && ep.tag_height.is_finite()
+            && sensors
+                .anchors()
+                .iter()
+                .all(|a| a.position.iter().all(|c| c.is_finite()));
         if !qualifies {
             return None;
         }
@@ -156,7 +163,6 @@ impl LaneLoop {
             *o = Anchor {
                 x: p.x,
                 y: p.y,
-                z: p.z,
                 bias: a.bias,
                 dz_sq: dz * dz,
                 est_dz,
@@ -198,7 +204,6 @@ impl LaneLoop {
             start: (start.x, start.y, start.theta),
             max_steps: cl.max_steps(),
             ts: cl.ts(),
-            est_tag_height: ep.tag_height,
             max_range: ep.max_range,
             fused: heading == HeadingMode::Fused,
             odometry: ep.odometry,
@@ -223,11 +228,18 @@ impl LaneLoop {
             gamma_d: lo + INV_PHI * (hi - lo),
             probe_v: pp.gamma_max() / pp.ts,
             v_max: pp.limits.v_max,
-            omega_max: pp.limits.omega_max,
+            phi_omega: 0.5 * pp.limits.omega_max * pp.ts,
+            chord_var_coef: 1.25 * ep.omega_std * ep.omega_std,
+            two_w1: 2.0 * (m - 1) as f64,
             geo_a1: (a1.x, a1.y),
             geo_var1: var1,
             geo,
         })
+    }
+
+    /// Number of anchors.
+    pub fn anchor_count(&self) -> usize {
+        self.m
     }
 
     /// The normals one run reads from its tape at most (its tape must hold them).
@@ -240,13 +252,16 @@ impl LaneLoop {
 /// lanes; with `SLOPE` also `d/dγ tᵀ Ξ(q + γ u) t`. Lanes where it does not exist are unset
 /// in the mask.
 #[inline(always)]
-fn geometry_at<const L: usize, const SLOPE: bool>(
+fn geometry_at<V: Lanes, const N: usize, const SLOPE: bool>(
     ll: &LaneLoop,
-    q: (F<L>, F<L>),
-    u: (F<L>, F<L>),
-    t: (F<L>, F<L>),
-) -> ([F<L>; 4], F<L>, M<L>) {
-    let zero = F::splat(0.0);
+    q: (V, V),
+    u: (V, V),
+    t: (V, V),
+) -> ([V; 4], V, V::M)
+where
+    f64: ScalarOps<V>,
+{
+    let zero = V::splat(0.0);
     let (px, py) = q;
     let (ux, uy) = u;
     let var1 = ll.geo_var1;
@@ -256,11 +271,11 @@ fn geometry_at<const L: usize, const SLOPE: bool>(
     // Σ w, Σ w r, Σ w r rᵀ (m00, m10, m01, m11), and their slopes
     let mut sums = [zero; 7];
     let mut slopes = [zero; 7];
-    for g in &ll.geo[..ll.m - 1] {
+    for g in &ll.geo[..N - 1] {
         let (ex, ey) = (px - g.x, py - g.y);
         let zi = ex * ex + ey * ey;
         let w = 1.0 / (g.var * zi.max(g.var));
-        add_moments(&mut sums, M::splat(true), w, g.rel_x, g.rel_y);
+        add_moments(&mut sums, <V::M as Mask>::splat(true), w, g.rel_x, g.rel_y);
         if SLOPE {
             let dw = -g.var * w * w * (2.0 * (ex * ux + ey * uy));
             add_moments(&mut slopes, zi.gt(g.var), dw, g.rel_x, g.rel_y);
@@ -301,7 +316,7 @@ fn geometry_at<const L: usize, const SLOPE: bool>(
 
 /// `Moments::add` of the fix geometry, on the lanes of `on`.
 #[inline(always)]
-fn add_moments<const L: usize>(s: &mut [F<L>; 7], on: M<L>, w: F<L>, rx: f64, ry: f64) {
+fn add_moments<V: Lanes>(s: &mut [V; 7], on: V::M, w: V, rx: f64, ry: f64) {
     let (wx, wy) = (w * rx, w * ry);
     let add = [w, wx, wy, wx * rx, wy * rx, wx * ry, wy * ry];
     for (acc, a) in s.iter_mut().zip(add) {
@@ -309,9 +324,62 @@ fn add_moments<const L: usize>(s: &mut [F<L>; 7], on: M<L>, w: F<L>, rx: f64, ry
     }
 }
 
+/// A lane's run as it ends, for [`finish`].
+struct Ending {
+    reached: bool,
+    steps: u32,
+    valid: bool,
+    heading_known: bool,
+    truth: (f64, f64),
+    goal: (f64, f64),
+    n_xy: f64,
+    se_xy: f64,
+    n_theta: f64,
+    se_theta: f64,
+    max_var: [f64; 4],
+    trace: f64,
+    var_theta: f64,
+    path: f64,
+}
+
+/// The end of [`crate::engine::simulate_with`]: a run's result from its last step and its
+/// sums.
+fn finish(e: &Ending) -> RunResult {
+    let (fx, fy) = (e.truth.0 - e.goal.0, e.truth.1 - e.goal.1);
+    // the counts are whole numbers held exactly in f64: `n as f64` of the scalar code
+    let rms = |n: f64, se: f64| {
+        if n == 0.0 { f64::NAN } else { (se / n).sqrt() }
+    };
+    let [max_std_xy, max_std_x, max_std_y, max_std_theta] = e.max_var.map(f64::sqrt);
+    RunResult {
+        reached: e.reached,
+        steps: e.steps,
+        final_error: (fx * fx + fy * fy).sqrt(),
+        rmse_xy: rms(e.n_xy, e.se_xy),
+        rmse_theta: rms(e.n_theta, e.se_theta),
+        max_std_xy,
+        max_std_x,
+        max_std_y,
+        max_std_theta,
+        final_std_xy: if e.valid { e.trace.sqrt() } else { f64::NAN },
+        final_std_theta: if e.valid && e.heading_known {
+            e.var_theta.max(0.0).sqrt()
+        } else {
+            f64::NAN
+        },
+        path_length: e.path,
+        path_cost: f64::NAN,
+    }
+}
+
+/// `x²`, outside the generic code (where `f64 * f64` would not infer).
+fn sq(x: f64) -> f64 {
+    x * x
+}
+
 /// [`apf_planner::gamma::heading_variance_term`]: `ũ (Ξ_k + Ξ_{k+1}) ũᵀ / γ²`.
 #[inline(always)]
-fn heading_term<const L: usize>(u: (F<L>, F<L>), xk: &[F<L>; 4], xn: &[F<L>; 4], g: F<L>) -> F<L> {
+fn heading_term<V: Lanes>(u: (V, V), xk: &[V; 4], xn: &[V; 4], g: V) -> V {
     let (t0, t1) = (u.1, -u.0);
     let th = [xk[0] + xn[0], xk[1] + xn[1], xk[2] + xn[2], xk[3] + xn[3]];
     let r0 = t0 * th[0] + t1 * th[2];
@@ -321,94 +389,105 @@ fn heading_term<const L: usize>(u: (F<L>, F<L>), xk: &[F<L>; 4], xn: &[F<L>; 4],
 
 /// Lane `i` of `a`.
 #[inline(always)]
-fn lane<const L: usize>(a: &[F<L>], i: usize) -> impl Iterator<Item = f64> + '_ {
-    a.iter().map(move |v| v.0[i])
+fn lane<V: Lanes>(a: &[V], i: usize) -> impl Iterator<Item = f64> + '_ {
+    a.iter().map(move |v| v.get(i))
 }
 
 /// The estimate of lane `i` as the scalar code sees it.
 #[inline(always)]
-fn estimate_of<const L: usize>(
-    pose: &[F<L>; 3],
-    cov: &[F<L>; 9],
-    flags: u32,
+fn estimate_of<V: Lanes>(
+    pose: &[V; 3],
+    cov: &[V; 9],
+    valid: V::M,
+    unknown: V::M,
     i: usize,
 ) -> Estimate {
     let mut e = Estimate::none();
-    e.pose = unicycle::Pose::new(pose[0].0[i], pose[1].0[i], pose[2].0[i]);
+    e.pose = unicycle::Pose::new(pose[0].get(i), pose[1].get(i), pose[2].get(i));
     for (r, v) in lane(cov, i).enumerate() {
         e.cov[(r / 3, r % 3)] = v;
     }
-    e.flags = EstimateFlags(flags);
+    // the scalar estimator and planner read no other flag of an estimate
+    let no_estimate = if valid.at(i) { 0 } else { NO_ESTIMATE };
+    let heading = if unknown.at(i) { HEADING_UNKNOWN } else { 0 };
+    e.flags = EstimateFlags(no_estimate | heading);
     e
 }
 
 /// Store `e` in lane `i`.
 #[inline(always)]
-fn set_estimate<const L: usize>(
-    pose: &mut [F<L>; 3],
-    cov: &mut [F<L>; 9],
-    flags: &mut [u32; L],
-    i: usize,
-    e: &Estimate,
-) {
-    (pose[0].0[i], pose[1].0[i], pose[2].0[i]) = (e.pose.x, e.pose.y, e.pose.theta);
+fn set_estimate<V: Lanes>(pose: &mut [V; 3], cov: &mut [V; 9], i: usize, e: &Estimate) {
+    pose[0].set(i, e.pose.x);
+    pose[1].set(i, e.pose.y);
+    pose[2].set(i, e.pose.theta);
     for (r, c) in cov.iter_mut().enumerate() {
-        c.0[i] = e.cov[(r / 3, r % 3)];
+        c.set(i, e.cov[(r / 3, r % 3)]);
     }
-    flags[i] = e.flags.0;
 }
 
 #[inline(always)]
-fn mask<const L: usize>(f: impl Fn(usize) -> bool) -> M<L> {
-    M::from_fn(f)
+fn mask<V: Lanes>(f: impl Fn(usize) -> bool) -> V::M {
+    <V::M as Mask>::from_fn(f)
 }
 
 const NO_ESTIMATE: u32 = EstimateFlags::NO_ESTIMATE.0;
 const HEADING_UNKNOWN: u32 = EstimateFlags::HEADING_UNKNOWN.0;
 
-/// `live` runs (at most `L`) of `ll`, run `i` reading its normals from `tapes[i]`; their
-/// results go to `out[..live]`.
+/// `live` runs (at most `L`) of `ll`, whose anchors number `N`, run `i` reading its normals
+/// from `tapes[i]`; their results go to `out[..live]`. (`N` is a constant so that the
+/// per-anchor arrays and loops have a known size: they stay in registers, unrolled.)
 #[inline(always)]
-pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult]) {
+pub fn run<V: Lanes, const L: usize, const N: usize>(
+    ll: &LaneLoop,
+    tapes: &[&[f64]],
+    out: &mut [RunResult],
+) where
+    f64: ScalarOps<V>,
+{
+    assert_eq!(V::L, L);
+    assert_eq!(ll.m, N, "the lane loop of {} anchors run as {N}", ll.m);
     let live = tapes.len().min(L).min(out.len());
     let tape: [&[f64]; L] = std::array::from_fn(|i| tapes[i.min(live - 1)]);
-    let zero = F::<L>::splat(0.0);
-    let m = ll.m;
+    let zero = V::splat(0.0);
+    let m = N;
     let ts = ll.ts;
     // the truth and the odometry of the last period
     let (mut tx, mut ty, mut tth) = (
-        F::splat(ll.start.0),
-        F::splat(ll.start.1),
-        F::splat(ll.start.2),
+        V::splat(ll.start.0),
+        V::splat(ll.start.1),
+        V::splat(ll.start.2),
     );
     let (mut odo_v, mut odo_w, mut odo_dt) = (zero, zero, zero);
     // the estimator's last estimate (pose, Γ row by row, flags) and the planner's step
     let none = Estimate::none();
     let mut pose = [
-        F::splat(none.pose.x),
-        F::splat(none.pose.y),
-        F::splat(none.pose.theta),
+        V::splat(none.pose.x),
+        V::splat(none.pose.y),
+        V::splat(none.pose.theta),
     ];
-    let mut cov: [F<L>; 9] = std::array::from_fn(|r| F::splat(none.cov[(r / 3, r % 3)]));
-    let mut flags = [none.flags.0; L];
-    let mut pk = [0u32; L];
-    let mut active: M<L> = mask(|i| i < live);
+    let mut cov: [V; 9] = std::array::from_fn(|r| V::splat(none.cov[(r / 3, r % 3)]));
+    // its flags that matter: an estimate exists; its heading is unknown
+    let mut valid = <V::M as Mask>::splat(none.is_valid());
+    let mut unknown = <V::M as Mask>::splat(none.flags.contains(EstimateFlags::HEADING_UNKNOWN));
+    // the planner's step index (a whole number, exact in f64)
+    let mut pk = V::splat(0.0);
+    let mut active: V::M = mask::<V>(|i| i < live);
     // simulate_with's statistics
-    let (mut n_xy, mut n_theta) = ([0u32; L], [0u32; L]);
+    let (mut n_xy, mut n_theta) = (zero, zero);
     let (mut se_xy, mut se_theta, mut path) = (zero, zero, zero);
     let mut max_var = [zero; 4];
     let (mut qx, mut qy) = (zero, zero);
     let mut next = 0usize;
     let mut k = 0u32;
     let normal = |next: &mut usize| {
-        let n = F(std::array::from_fn(|i| tape[i][*next]));
+        let n = V::from_fn(|i| tape[i][*next]);
         *next += 1;
         n
     };
     loop {
         // 1. the ranges of the epoch
-        let mut z = [zero; MAX_ANCHORS];
-        for (zj, a) in z.iter_mut().zip(&ll.anchors[..m]) {
+        let mut z = [zero; N];
+        for (zj, a) in z.iter_mut().zip(&ll.anchors[..N]) {
             let n = normal(&mut next);
             let (dx, dy) = (tx - a.x, ty - a.y);
             let range = (dx * dx + dy * dy + a.dz_sq).sqrt();
@@ -416,13 +495,14 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
         }
 
         // 2. the ObF: ranges validated and projected, the WLS fix, the chord heading, Γ
-        let mut bad = M::splat(false);
-        let mut pr = [zero; MAX_ANCHORS];
-        let mut pv = [F::splat(ll.var); MAX_ANCHORS];
+        let mut bad = <V::M as Mask>::splat(false);
+        let mut pr = [zero; N];
+        let mut pv = [V::splat(ll.var); N];
         for j in 0..m {
             let (r, a) = (z[j], &ll.anchors[j]);
-            let sum = r + ll.var + a.x + a.y + a.z + ll.est_tag_height;
-            bad = bad | !sum.is_finite() | r.lt(0.0) | r.gt(ll.max_range);
+            // `validate`'s finiteness test: with the anchor, the variance and the tag height
+            // finite (LaneLoop::new), it holds exactly when the range is finite
+            bad = bad | !r.is_finite() | r.lt(0.0) | r.gt(ll.max_range);
             if a.est_dz == 0.0 {
                 pr[j] = r;
             } else {
@@ -483,7 +563,7 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
             0.5 * (i10 + i01),
             0.5 * (i11 + i11),
         ];
-        let had: M<L> = mask(|i| flags[i] & NO_ESTIMATE == 0);
+        let had = valid;
         // the chord from the last position (eqs. 11, 19) and the cross term of (13)
         let (dx, dy) = (px - pose[0], py - pose[1]);
         let a2 = dx * dx + dy * dy;
@@ -501,7 +581,7 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
         let r1 = bx * th[1] + by * th[3];
         let geo = (r0 * bx + r1 * by) / (a2 * a2);
         let om = ll.est_omega_std;
-        let rc = 1.25 * om * om * odo_dt * odo_dt + geo;
+        let rc = V::splat(ll.chord_var_coef) * odo_dt * odo_dt + geo;
         let cc = (
             -(xi[0] * bx + xi[1] * by) / a2,
             -(xi[2] * bx + xi[3] * by) / a2,
@@ -528,53 +608,63 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
             with_chord.select(cross_c.0, 0.0),
             with_chord.select(cross_c.1, 0.0),
         );
-        let unknown = var.gt(ll.heading_known_var);
         let mut new_pose = [px, py, theta];
         let mut new_cov = [
             xi[0], xi[1], cross.0, xi[2], xi[3], cross.1, cross.0, cross.1, var,
         ];
-        let mut new_flags: [u32; L] = std::array::from_fn(|i| {
-            EstimateFlags::POSITION_FIX.0 | if unknown.at(i) { HEADING_UNKNOWN } else { 0 }
-        });
+        let mut new_valid = <V::M as Mask>::splat(true);
+        let mut new_unknown = var.gt(ll.heading_known_var);
         let scalar_estimator = bad & active;
         if scalar_estimator.any() {
+            let (mut fallback_valid, mut fallback_unknown) = ([false; L], [false; L]);
             for i in 0..L {
                 if !scalar_estimator.at(i) {
                     continue;
                 }
                 let mut ranges = RangeSet::new();
-                for (zj, a) in z.iter().zip(&ll.cl.sensors().anchors()[..m]) {
-                    ranges.push(Range::new(a.position, zj.0[i], ll.var));
+                for (zj, a) in z.iter().zip(ll.cl.sensors().anchors()) {
+                    ranges.push(Range::new(a.position, zj.get(i), ll.var));
                 }
-                let last = estimate_of(&pose, &cov, flags[i], i);
-                let odometry = Odometry::new(Twist::new(odo_v.0[i], odo_w.0[i]), odo_dt.0[i]);
+                let last = estimate_of(&pose, &cov, valid, unknown, i);
+                let odometry = Odometry::new(Twist::new(odo_v.get(i), odo_w.get(i)), odo_dt.get(i));
                 let e = Obf::resume(*ll.cl.estimator_params(), last).update(&ranges, odometry);
-                set_estimate(&mut new_pose, &mut new_cov, &mut new_flags, i, &e);
+                set_estimate(&mut new_pose, &mut new_cov, i, &e);
+                fallback_valid[i] = e.is_valid();
+                fallback_unknown[i] = e.flags.contains(EstimateFlags::HEADING_UNKNOWN);
             }
+            let (fv, fu) = (fallback_valid, fallback_unknown);
+            let pick = |lane: V::M, fb: [bool; L]| {
+                <V::M as Mask>::from_fn(|i| {
+                    if scalar_estimator.at(i) {
+                        fb[i]
+                    } else {
+                        lane.at(i)
+                    }
+                })
+            };
+            new_valid = pick(new_valid, fv);
+            new_unknown = pick(new_unknown, fu);
         }
-        (pose, cov, flags) = (new_pose, new_cov, new_flags);
+        (pose, cov, valid, unknown) = (new_pose, new_cov, new_valid, new_unknown);
 
         // 3. the planner
-        let valid: M<L> = mask(|i| flags[i] & NO_ESTIMATE == 0);
-        let heading_unknown: M<L> = mask(|i| flags[i] & HEADING_UNKNOWN != 0);
+        let heading_unknown = unknown;
         let (ex, ey) = (pose[0], pose[1]);
         let (gdx, gdy) = (ex - ll.goal.0, ey - ll.goal.1);
-        let reached =
-            valid & M::splat(ll.stop_at_goal) & (gdx * gdx + gdy * gdy).le(ll.goal_sq_bound);
-        let limit = valid & !reached & mask(|i| pk[i] >= ll.planner_max_steps);
+        let reached = valid
+            & <V::M as Mask>::splat(ll.stop_at_goal)
+            & (gdx * gdx + gdy * gdy).le(ll.goal_sq_bound);
+        let limit = valid & !reached & pk.ge(ll.planner_max_steps as f64);
         let var_xy = (cov[0] + cov[4]).max(0.0);
         let hold = var_xy.eq(f64::INFINITY) | var_xy.gt(ll.hold_var_bound);
         let go = valid & !reached & !limit & !hold;
-        let alpha = F(std::array::from_fn(|i| {
-            ll.alpha[(pk[i] as usize).min(ll.alpha.len() - 1)]
-        }));
+        let alpha = V::from_fn(|i| ll.alpha[(pk.get(i) as usize).min(ll.alpha.len() - 1)]);
         let (mut gtx, mut gty) = (zero, zero);
         if let Some(kept) = ll.tm {
             let p0 = ll.positions[0];
-            let w1 = (m - 1) as f64;
-            gtx = 2.0 * w1 * (ex - p0.0);
-            gty = 2.0 * w1 * (ey - p0.1);
-            for p in &ll.positions[1..m] {
+            gtx = (ex - p0.0) * ll.two_w1;
+            gty = (ey - p0.1) * ll.two_w1;
+            for p in &ll.positions[1..N] {
                 gtx = gtx + 2.0 * (ex - p.0);
                 gty = gty + 2.0 * (ey - p.1);
             }
@@ -591,13 +681,13 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
         let u = (-gx / n, -gy / n);
         // γ: the longest step, when σθ² still decreases there and beats the search's first
         // two interior points (Planner::choose_gamma's shortcut)
-        let hi = F::splat(ll.gamma_hi);
+        let hi = V::splat(ll.gamma_hi);
         let xk = [cov[0], cov[1], cov[3], cov[4]];
         let at_hi = (ex + hi * u.0, ey + hi * u.1);
-        let (xi_hi, dn, ok) = geometry_at::<L, true>(ll, at_hi, u, (u.1, -u.0));
+        let (xi_hi, dn, ok) = geometry_at::<V, N, true>(ll, at_hi, u, (u.1, -u.0));
         let f_hi = ok.select(heading_term(u, &xk, &xi_hi, hi), f64::INFINITY);
         let decreasing = ok & dn.lt(2.0 * hi * f_hi);
-        let floor_term = heading_term(u, &xk, &[zero; 4], F::splat(1.0));
+        let floor_term = heading_term(u, &xk, &[zero; 4], V::splat(1.0));
         let spread = u.0.abs() + u.1.abs();
         let big = xk[0]
             .abs()
@@ -606,15 +696,16 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
             .max(xk[3].abs());
         let floor = floor_term - 1e-9 * (spread * spread * big);
         let has_floor = floor.gt(0.0);
-        let mut beats = M::splat(true);
+        let mut beats = <V::M as Mask>::splat(true);
         for x in [ll.gamma_d, ll.gamma_c] {
-            let by_floor = has_floor & f_hi.lt(floor / (x * x));
+            let by_floor = has_floor & f_hi.lt(floor / sq(x));
             let mut b = by_floor;
             let need = descends & !by_floor;
             if need.any() {
-                let xv = F::splat(x);
+                let xv = V::splat(x);
                 let at = (ex + xv * u.0, ey + xv * u.1);
-                let (xi_x, _, ok_x) = geometry_at::<L, false>(ll, at, (zero, zero), (zero, zero));
+                let (xi_x, _, ok_x) =
+                    geometry_at::<V, N, false>(ll, at, (zero, zero), (zero, zero));
                 let f_x = ok_x.select(heading_term(u, &xk, &xi_x, xv), f64::INFINITY);
                 b = b | f_hi.lt(f_x);
             }
@@ -627,48 +718,47 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
         phi = phi
             .abs()
             .gt(PHI_FORWARD_MAX)
-            .select(F::splat(PHI_FORWARD_MAX).copysign(phi), phi);
-        let phi_omega = 0.5 * ll.omega_max * ts;
+            .select(V::splat(PHI_FORWARD_MAX).copysign(phi), phi);
+        let phi_omega = ll.phi_omega;
         phi = phi
             .abs()
             .gt(phi_omega)
-            .select(F::splat(phi_omega).copysign(phi), phi);
+            .select(V::splat(phi_omega).copysign(phi), phi);
         let omega = 2.0 * phi / ts;
         let v = ll.gamma_hi / (ts * sinc(phi));
         let v = v.gt(ll.v_max).select(ll.v_max, v);
         let mut cmd_v = shortcut.select(v, probing.select(ll.probe_v, 0.0));
         let mut cmd_w = shortcut.select(omega, 0.0);
-        let mut status: [PlanStatus; L] = std::array::from_fn(|i| {
-            if !valid.at(i) {
-                PlanStatus::Holding
-            } else if reached.at(i) {
-                PlanStatus::Reached
-            } else if limit.at(i) {
-                PlanStatus::StepLimit
-            } else if hold.at(i) {
-                PlanStatus::Holding
-            } else if probing.at(i) {
-                PlanStatus::Probing
-            } else {
-                PlanStatus::Moving
-            }
-        });
+        // the statuses that end a run
+        let (mut reached, mut limit) = (reached, limit);
         let old_pk = pk;
-        for i in 0..L {
-            pk[i] += go.at(i) as u32;
-        }
+        pk = go.select(pk + 1.0, pk);
         let scalar_planner = descends & !shortcut & active;
         if scalar_planner.any() {
+            let mut fallback_status = [PlanStatus::Moving; L];
             for i in 0..L {
                 if !scalar_planner.at(i) {
                     continue;
                 }
-                let mut planner = Planner::at_step(*ll.cl.planner_params(), old_pk[i]);
-                let cmd = planner.step(&estimate_of(&pose, &cov, flags[i], i));
-                (cmd_v.0[i], cmd_w.0[i]) = (cmd.twist.v, cmd.twist.omega);
-                status[i] = cmd.status;
-                pk[i] = planner.steps();
+                let mut planner = Planner::at_step(*ll.cl.planner_params(), old_pk.get(i) as u32);
+                let cmd = planner.step(&estimate_of(&pose, &cov, valid, unknown, i));
+                cmd_v.set(i, cmd.twist.v);
+                cmd_w.set(i, cmd.twist.omega);
+                fallback_status[i] = cmd.status;
+                pk.set(i, planner.steps() as f64);
             }
+            let st = fallback_status;
+            let pick = |lane: V::M, s: PlanStatus| {
+                <V::M as Mask>::from_fn(|i| {
+                    if scalar_planner.at(i) {
+                        st[i] == s
+                    } else {
+                        lane.at(i)
+                    }
+                })
+            };
+            reached = pick(reached, PlanStatus::Reached);
+            limit = pick(limit, PlanStatus::StepLimit);
         }
 
         // 4. the statistics of the step (simulate_with's observer)
@@ -684,10 +774,8 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
         se_xy = counted.select(se_xy + (edx * edx + edy * edy), se_xy);
         let werr = wrap_angle(pose[2] - tth);
         se_theta = known.select(se_theta + werr * werr, se_theta);
-        for i in 0..L {
-            n_xy[i] += counted.at(i) as u32;
-            n_theta[i] += known.at(i) as u32;
-        }
+        n_xy = counted.select(n_xy + 1.0, n_xy);
+        n_theta = known.select(n_theta + 1.0, n_theta);
         let trace = (cov[0] + cov[4]).max(0.0);
         max_var[0] = counted.select(max_var[0].max(trace), max_var[0]);
         max_var[1] = counted.select(max_var[1].max(cov[0].max(0.0)), max_var[1]);
@@ -695,47 +783,27 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
         max_var[3] = known.select(max_var[3].max(cov[8].max(0.0)), max_var[3]);
 
         // 5. the runs that end here
-        let ended: M<L> = on
-            & mask(|i| {
-                matches!(status[i], PlanStatus::Reached | PlanStatus::StepLimit)
-                    || k >= ll.max_steps
-            });
+        let ended = on & (reached | limit | <V::M as Mask>::splat(k >= ll.max_steps));
         for i in 0..L {
             if !ended.at(i) {
                 continue;
             }
-            let valid = valid.at(i);
-            let known = valid && !heading_unknown.at(i);
-            let n_xy = n_xy[i];
-            let n_theta = n_theta[i];
-            let (fx, fy) = (tx.0[i] - ll.goal.0, ty.0[i] - ll.goal.1);
-            out[i] = RunResult {
-                reached: status[i] == PlanStatus::Reached,
+            out[i] = finish(&Ending {
+                reached: reached.at(i),
                 steps: k,
-                final_error: (fx * fx + fy * fy).sqrt(),
-                rmse_xy: if n_xy == 0 {
-                    f64::NAN
-                } else {
-                    (se_xy.0[i] / n_xy as f64).sqrt()
-                },
-                rmse_theta: if n_theta == 0 {
-                    f64::NAN
-                } else {
-                    (se_theta.0[i] / n_theta as f64).sqrt()
-                },
-                max_std_xy: max_var[0].0[i].sqrt(),
-                max_std_x: max_var[1].0[i].sqrt(),
-                max_std_y: max_var[2].0[i].sqrt(),
-                max_std_theta: max_var[3].0[i].sqrt(),
-                final_std_xy: if valid { trace.0[i].sqrt() } else { f64::NAN },
-                final_std_theta: if known {
-                    cov[8].0[i].max(0.0).sqrt()
-                } else {
-                    f64::NAN
-                },
-                path_length: path.0[i],
-                path_cost: f64::NAN,
-            };
+                valid: valid.at(i),
+                heading_known: !heading_unknown.at(i),
+                truth: (tx.get(i), ty.get(i)),
+                goal: ll.goal,
+                n_xy: n_xy.get(i),
+                se_xy: se_xy.get(i),
+                n_theta: n_theta.get(i),
+                se_theta: se_theta.get(i),
+                max_var: [0, 1, 2, 3].map(|j| max_var[j].get(i)),
+                trace: trace.get(i),
+                var_theta: cov[8].get(i),
+                path: path.get(i),
+            });
         }
         active = active & !ended;
         if !active.any() {
@@ -755,7 +823,7 @@ pub fn run<const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult
             odo_v = cmd_v + ll.v_std * nv;
             odo_w = cmd_w + ll.omega_std * nw;
         }
-        odo_dt = F::splat(ts);
+        odo_dt = V::splat(ts);
         k += 1;
     }
 }

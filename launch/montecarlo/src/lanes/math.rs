@@ -12,11 +12,14 @@ use unicycle::{
     SINC_SERIES, SINC_SERIES_BELOW, TAN_PI_8,
 };
 
-use super::simd::{F, M};
+use super::simd::{Lanes, Mask, ScalarOps};
 
 /// [`unicycle::sinc`].
 #[inline(always)]
-pub fn sinc<const L: usize>(x: F<L>) -> F<L> {
+pub fn sinc<V: Lanes>(x: V) -> V
+where
+    f64: ScalarOps<V>,
+{
     let s = SINC_SERIES;
     let z = x * x;
     let z2 = z * z;
@@ -29,19 +32,25 @@ pub fn sinc<const L: usize>(x: F<L>) -> F<L> {
 
 /// [`unicycle::wrap_angle`].
 #[inline(always)]
-pub fn wrap_angle<const L: usize>(a: F<L>) -> F<L> {
+pub fn wrap_angle<V: Lanes>(a: V) -> V
+where
+    f64: ScalarOps<V>,
+{
     const TAU: f64 = 2.0 * PI;
     // `|a| < 2π`: the remainder is `a` itself; elsewhere (and NaN) the scalar function
     let far = !a.abs().lt(TAU);
     let neg = a.lt(0.0);
     let w = neg.select(a + TAU, a);
-    let w = w.gt(PI).select(w - 2.0 * PI, w);
+    let w = w.gt(PI).select(w - TAU, w);
     w.patch(far, a, unicycle::wrap_angle)
 }
 
 /// [`unicycle::atan2`].
 #[inline(always)]
-pub fn atan2<const L: usize>(y: F<L>, x: F<L>) -> F<L> {
+pub fn atan2<V: Lanes>(y: V, x: V) -> V
+where
+    f64: ScalarOps<V>,
+{
     let p = ATAN_POLY;
     let (ax, ay) = (x.abs(), y.abs());
     let swap = ay.gt(ax);
@@ -68,7 +77,7 @@ pub fn atan2<const L: usize>(y: F<L>, x: F<L>) -> F<L> {
     let r2 = q4 + p[10] * s2;
     let poly = (r0 + r1 * s4) + r2 * s8;
     let a = t + (t * s) * poly;
-    let off = reduced.select(FRAC_PI_4, 0.0);
+    let off: V = reduced.select(FRAC_PI_4, 0.0);
     let off = swap.select(FRAC_PI_2 - off, off);
     let sign = swap.select(-1.0, 1.0);
     let left = x.lt(0.0);
@@ -77,9 +86,9 @@ pub fn atan2<const L: usize>(y: F<L>, x: F<L>) -> F<L> {
     let r = (off + sign * a).copysign(y);
     if (!ok).any() {
         let mut o = r;
-        for i in 0..L {
+        for i in 0..V::L {
             if !ok.at(i) {
-                o.0[i] = unicycle::atan2(y.0[i], x.0[i]);
+                o.set(i, unicycle::atan2(y.get(i), x.get(i)));
             }
         }
         return o;
@@ -89,7 +98,10 @@ pub fn atan2<const L: usize>(y: F<L>, x: F<L>) -> F<L> {
 
 /// [`unicycle::sin_cos`]: `(sin a, cos a)`.
 #[inline(always)]
-pub fn sin_cos<const L: usize>(a: F<L>) -> (F<L>, F<L>) {
+pub fn sin_cos<V: Lanes>(a: V) -> (V, V)
+where
+    f64: ScalarOps<V>,
+{
     let [p1, p2, p3] = HALF_PI_PARTS;
     let (sp, cp) = (SIN_POLY, COS_POLY);
     let far = !a.abs().lt(SIN_COS_REDUCED_BELOW);
@@ -105,18 +117,19 @@ pub fn sin_cos<const L: usize>(a: F<L>) -> (F<L>, F<L>) {
     let cos = (1.0 - 0.5 * z) + z2 * pc;
     // k mod 4: the low bits of the shifted sum's mantissa (the scalar function's
     // `(k as i64) & 3`, for |k| < 2²⁰)
-    let bits = shifted.to_bits();
-    let odd = M::from_fn(|i| bits[i] & 1 != 0);
-    let neg_s = M::from_fn(|i| bits[i] & 2 != 0);
-    let neg_c = M::from_fn(|i| ((bits[i] & 3) + 1) & 2 != 0);
+    let (odd, neg_s) = shifted.low_bits();
+    // (q + 1) & 2 for q = k mod 4: q = 1 or 2
+    let neg_c = (odd & !neg_s) | (!odd & neg_s);
     let s = odd.select(cos, sin);
     let c = odd.select(sin, cos);
     let mut s = neg_s.select(-s, s);
     let mut c = neg_c.select(-c, c);
     if far.any() {
-        for i in 0..L {
+        for i in 0..V::L {
             if far.at(i) {
-                (s.0[i], c.0[i]) = unicycle::sin_cos(a.0[i]);
+                let (si, ci) = unicycle::sin_cos(a.get(i));
+                s.set(i, si);
+                c.set(i, ci);
             }
         }
     }
@@ -125,6 +138,7 @@ pub fn sin_cos<const L: usize>(a: F<L>) -> (F<L>, F<L>) {
 
 #[cfg(test)]
 mod tests {
+    use super::super::simd::F;
     use super::*;
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -161,47 +175,39 @@ mod tests {
             .collect()
     }
 
-    fn lanes4(v: &[f64], i: usize) -> F<4> {
-        F([v[i], v[i + 1], v[i + 2], v[i + 3]])
+    /// Every lane of `V`'s forms against the scalar functions on `xs` and `ys`.
+    fn check<V: Lanes>(xs: &[f64], ys: &[f64])
+    where
+        f64: ScalarOps<V>,
+    {
+        for i in (0..xs.len() - V::L).step_by(V::L) {
+            let x = V::from_fn(|l| xs[i + l]);
+            let y = V::from_fn(|l| ys[i + l]);
+            let (at, sc, si, wr) = (atan2(y, x), sin_cos(x), sinc(x), wrap_angle(x));
+            for l in 0..V::L {
+                let (xl, yl) = (xs[i + l], ys[i + l]);
+                let want = unicycle::atan2(yl, xl);
+                assert_eq!(at.get(l).to_bits(), want.to_bits(), "atan2({yl:e}, {xl:e})");
+                let (s, c) = unicycle::sin_cos(xl);
+                assert_eq!(sc.0.get(l).to_bits(), s.to_bits(), "sin({xl:e})");
+                assert_eq!(sc.1.get(l).to_bits(), c.to_bits(), "cos({xl:e})");
+                let want = unicycle::sinc(xl);
+                assert_eq!(si.get(l).to_bits(), want.to_bits(), "sinc({xl:e})");
+                let want = unicycle::wrap_angle(xl);
+                assert_eq!(wr.get(l).to_bits(), want.to_bits(), "wrap({xl:e})");
+            }
+        }
     }
 
     #[test]
     fn every_lane_is_the_scalar_function_bit_for_bit() {
         let xs = args(1, 400_000);
         let ys = args(2, 400_000);
-        for i in (0..xs.len() - 4).step_by(4) {
-            let (x, y) = (lanes4(&xs, i), lanes4(&ys, i));
-            let at = atan2(y, x);
-            let sc = sin_cos(x);
-            let si = sinc(x);
-            let wr = wrap_angle(x);
-            for l in 0..4 {
-                let (xl, yl) = (xs[i + l], ys[i + l]);
-                let want = unicycle::atan2(yl, xl);
-                assert_eq!(at.0[l].to_bits(), want.to_bits(), "atan2({yl:e}, {xl:e})");
-                let (s, c) = unicycle::sin_cos(xl);
-                assert_eq!(sc.0.0[l].to_bits(), s.to_bits(), "sin({xl:e})");
-                assert_eq!(sc.1.0[l].to_bits(), c.to_bits(), "cos({xl:e})");
-                let want = unicycle::sinc(xl);
-                assert_eq!(si.0[l].to_bits(), want.to_bits(), "sinc({xl:e})");
-                let want = unicycle::wrap_angle(xl);
-                assert_eq!(wr.0[l].to_bits(), want.to_bits(), "wrap({xl:e})");
-            }
-        }
-    }
-
-    #[test]
-    fn two_lanes_agree_with_four() {
-        let xs = args(3, 40_000);
-        for i in (0..xs.len() - 4).step_by(4) {
-            let x4 = lanes4(&xs, i);
-            let lo = F([xs[i], xs[i + 1]]);
-            let a4 = atan2(x4, F::splat(0.3));
-            let a2 = atan2(lo, F::splat(0.3));
-            assert_eq!(
-                a4.0[..2].iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-                a2.0.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
-            );
+        check::<F<2>>(&xs, &ys);
+        check::<F<4>>(&xs, &ys);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            check::<super::super::simd::Avx4>(&xs, &ys);
         }
     }
 }

@@ -87,11 +87,29 @@ fn avx2() -> bool {
     }
 }
 
+/// The anchor counts the lane loop is compiled for.
+pub const ANCHOR_COUNTS: std::ops::RangeInclusive<usize> = 3..=6;
+
+/// `closed_loop::run::<L, N>` for the anchor count `ll` has.
+#[inline(always)]
+fn run_lanes<V: simd::Lanes, const L: usize>(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult])
+where
+    f64: simd::ScalarOps<V>,
+{
+    match ll.anchor_count() {
+        3 => closed_loop::run::<V, L, 3>(ll, tapes, out),
+        4 => closed_loop::run::<V, L, 4>(ll, tapes, out),
+        5 => closed_loop::run::<V, L, 5>(ll, tapes, out),
+        6 => closed_loop::run::<V, L, 6>(ll, tapes, out),
+        m => unreachable!("LaneLoop::new takes 3 to 6 anchors, not {m}"),
+    }
+}
+
 /// The four-lane loop compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn run4_avx2(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult]) {
-    closed_loop::run::<4>(ll, tapes, out)
+    run_lanes::<simd::Avx4, 4>(ll, tapes, out)
 }
 
 /// Run `ll` once per tape (`tapes[i]`: the normals of run `i`, at least
@@ -118,8 +136,8 @@ pub fn simulate(ll: &LaneLoop, width: Width, tapes: &[&[f64]], out: &mut Vec<Run
                     run4_avx2(ll, batch, res)
                 }
             }
-            (4, _) => closed_loop::run::<4>(ll, batch, res),
-            _ => closed_loop::run::<2>(ll, batch, res),
+            (4, _) => run_lanes::<simd::F<4>, 4>(ll, batch, res),
+            _ => run_lanes::<simd::F<2>, 2>(ll, batch, res),
         }
         out.extend_from_slice(res);
     }
