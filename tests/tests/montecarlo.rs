@@ -264,6 +264,59 @@ fn every_shipped_campaign_runs_and_writes_its_summary_and_plots() {
     }
 }
 
+/// Issue #21: the lane loop gives the scalar loop's results bit for bit, so every shipped
+/// campaign writes the same bytes whatever the lane width, and meta.json says which ran.
+#[test]
+fn every_shipped_campaign_writes_the_same_bytes_at_every_lane_width() {
+    let d = scratch("mc-lanes");
+    for c in &campaigns() {
+        let name = c.file_stem().unwrap().to_str().unwrap();
+        let dirs: Vec<PathBuf> = ["1", "2", "4", "auto"]
+            .iter()
+            .map(|w| {
+                let out = d.join(format!("{name}-{w}"));
+                mc(&[
+                    c.to_str().unwrap(),
+                    "--runs",
+                    "3",
+                    "--lanes",
+                    w,
+                    "--no-plots",
+                    "--out",
+                    out.to_str().unwrap(),
+                ]);
+                out
+            })
+            .collect();
+        for (w, dir) in ["scalar", "f64x2", "f64x4"].iter().zip(&dirs) {
+            let meta = read_json(&dir.join("meta.json"));
+            let lanes = meta["lanes"]
+                .as_str()
+                .expect("meta.json names the lane width");
+            assert!(lanes.starts_with(w), "{name}: {lanes} for {w}");
+        }
+        for dir in &dirs[1..] {
+            for f in ["conditions.csv", "runs.csv", "summary.json", "table.csv"] {
+                let (a, b) = (dirs[0].join(f), dir.join(f));
+                if a.exists() || b.exists() {
+                    assert!(
+                        read(&a) == read(&b),
+                        "{name}: {f} differs between the scalar loop and {}",
+                        dir.display()
+                    );
+                }
+            }
+        }
+    }
+    let o = run(uwbnav().args(["montecarlo", "x.toml", "--lanes", "3", "--out", "y"]));
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("expected auto, 1 (the scalar loop), 2 or 4"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 #[test]
 fn plot_field_and_trajectory_write_png_and_svg() {
     let d = scratch("plots");

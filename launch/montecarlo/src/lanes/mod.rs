@@ -20,8 +20,11 @@
 //! (the four-lane loop is then compiled for it, behind `is_x86_feature_detected!`), two
 //! elsewhere. `uwbnav montecarlo --lanes` overrides it; `--lanes 1` is the scalar loop.
 
+// lane loops index every array they touch by the lane: `for i in 0..L` says so
+#[allow(clippy::needless_range_loop)]
 mod closed_loop;
 mod math;
+#[allow(clippy::needless_range_loop)]
 mod simd;
 
 pub use closed_loop::LaneLoop;

@@ -1,7 +1,9 @@
 //! Throughput of the lane loop against the scalar loop on the conditions of a campaign shard,
 //! the best of several trials (a host that pauses the machine only ever makes a trial slower).
 //!
-//! `cargo run --release -p uwbnav-montecarlo --example lanes_speed -- CAMPAIGN [RUNS] [TRIALS]`
+//! `cargo bench -p uwbnav-montecarlo --bench lanes -- [CAMPAIGN] [RUNS] [TRIALS]` (from the
+//! project root; the defaults: launch/campaigns/alpha-exp.toml, 40 runs, 7 trials). The
+//! NumPy baseline of issue #21 is `../shared/checks/montecarlo-speed`'s.
 
 use std::time::Instant;
 
