@@ -1,8 +1,9 @@
 //! Throughput of the lane loop against the scalar loop on the conditions of a campaign shard,
 //! the best of several trials (a host that pauses the machine only ever makes a trial slower).
 //!
-//! `cargo bench -p uwbnav-montecarlo --bench lanes -- [CAMPAIGN] [RUNS] [TRIALS]` (from the
-//! project root; the defaults: launch/campaigns/alpha-exp.toml, 40 runs, 7 trials). The
+//! `cargo bench -p uwbnav-montecarlo --bench lanes -- [CAMPAIGN] [RUNS] [TRIALS]` (the
+//! defaults: launch/campaigns/alpha-exp.toml, 40 runs, 7 trials; cargo runs a bench in its
+//! crate's directory, so give CAMPAIGN as an absolute path). The
 //! NumPy baseline of issue #21 is `../shared/checks/montecarlo-speed`'s.
 
 use std::time::Instant;
@@ -14,10 +15,11 @@ use robot_sim::rng::run_rng;
 use robot_sim::{ClosedLoop, NoiseTape};
 
 fn main() {
-    let mut args = std::env::args().skip(1);
+    // `cargo bench` adds `--bench`; it runs the bench from this crate's directory
+    let mut args = std::env::args().skip(1).filter(|a| !a.starts_with("--"));
     let path = args
         .next()
-        .unwrap_or("launch/campaigns/alpha-exp.toml".into());
+        .unwrap_or(concat!(env!("CARGO_MANIFEST_DIR"), "/../campaigns/alpha-exp.toml").into());
     let runs: usize = args.next().map_or(40, |a| a.parse().expect("RUNS"));
     let trials: usize = args.next().map_or(7, |a| a.parse().expect("TRIALS"));
     let campaign = Campaign::from_path(std::path::Path::new(&path)).expect("campaign");
