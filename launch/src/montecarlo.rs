@@ -178,9 +178,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
         format!("{}\n", serde_json::to_string_pretty(&meta)?),
     )?;
     eprintln!(
-        "uwbnav: {total} trajectories of {} conditions in {secs:.2} s on {threads} threads, \
+        "uwbnav: {total} trajectories of {} conditions in {secs:.2} s on {threads} thread{}, \
          lanes {} ({:.0} trajectories/s)",
         hi - lo,
+        if threads.get() == 1 { "" } else { "s" },
         args.lanes.describe(),
         total as f64 / secs.max(1e-9)
     );

@@ -275,7 +275,7 @@ fn every_shipped_campaign_writes_the_same_bytes_at_every_lane_width() {
             .iter()
             .map(|w| {
                 let out = d.join(format!("{name}-{w}"));
-                mc(&[
+                let o = mc(&[
                     c.to_str().unwrap(),
                     "--runs",
                     "3",
@@ -285,6 +285,15 @@ fn every_shipped_campaign_writes_the_same_bytes_at_every_lane_width() {
                     "--out",
                     out.to_str().unwrap(),
                 ]);
+                // the throughput line names what ran, as the user reads it
+                let e = stderr(&o);
+                let want = match *w {
+                    "1" => "lanes scalar (",
+                    "2" => "lanes f64x2 (",
+                    "4" => "lanes f64x4",
+                    _ => " lanes f64x",
+                };
+                assert!(e.contains(want) && e.contains(" trajectories/s)"), "{e}");
                 out
             })
             .collect();

@@ -111,22 +111,39 @@ fn random_condition(rng: &mut ChaCha8Rng) -> String {
 }
 
 fn bits(r: &RunResult) -> Vec<u64> {
+    // every field by name, no `..`: a field added to RunResult does not compile here until
+    // it is compared too
+    let RunResult {
+        reached,
+        steps,
+        final_error,
+        rmse_xy,
+        rmse_theta,
+        max_std_xy,
+        max_std_x,
+        max_std_y,
+        max_std_theta,
+        final_std_xy,
+        final_std_theta,
+        path_length,
+        path_cost,
+    } = *r;
     [
-        r.final_error,
-        r.rmse_xy,
-        r.rmse_theta,
-        r.max_std_xy,
-        r.max_std_x,
-        r.max_std_y,
-        r.max_std_theta,
-        r.final_std_xy,
-        r.final_std_theta,
-        r.path_length,
-        r.path_cost,
+        final_error,
+        rmse_xy,
+        rmse_theta,
+        max_std_xy,
+        max_std_x,
+        max_std_y,
+        max_std_theta,
+        final_std_xy,
+        final_std_theta,
+        path_length,
+        path_cost,
     ]
     .iter()
     .map(|x| x.to_bits())
-    .chain([r.reached as u64, r.steps as u64])
+    .chain([reached as u64, steps as u64])
     .collect()
 }
 
