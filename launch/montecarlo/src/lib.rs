@@ -8,8 +8,8 @@
 //! - [`engine`]: one run's outcome, and a campaign's runs over crossbeam worker threads,
 //!   deterministic whatever the thread count or sharding.
 //! - [`lanes`]: the closed loop of several runs at once in SIMD lanes, bit for bit the
-//!   scalar loop (the one `unsafe` block of the crate calls its AVX2 form after detecting
-//!   AVX2).
+//!   scalar loop. The crate's only unsafe code is there: the AVX2 intrinsics of
+//!   `lanes::simd::Avx4`, and the call of the AVX2-compiled loop after detecting AVX2.
 //! - [`stats`]: per-condition statistics, reduced in run order.
 //! - [`rows`]: the CSV rows a shard writes and `merge` reads back.
 //! - [`graph`]: the optimal reference of Table I (state lattice, Dijkstra, Bellman-Ford).

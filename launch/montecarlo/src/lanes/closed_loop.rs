@@ -430,6 +430,12 @@ fn mask<V: Lanes>(f: impl Fn(usize) -> bool) -> V::M {
     <V::M as Mask>::from_fn(f)
 }
 
+/// The scalar code's flags on the lanes of `on` (the lanes it ran), `lanes` elsewhere.
+#[inline(always)]
+fn overlay<M: Mask, const L: usize>(on: M, scalar: [bool; L], lanes: M) -> M {
+    M::from_fn(|i| if on.at(i) { scalar[i] } else { lanes.at(i) })
+}
+
 const NO_ESTIMATE: u32 = EstimateFlags::NO_ESTIMATE.0;
 const HEADING_UNKNOWN: u32 = EstimateFlags::HEADING_UNKNOWN.0;
 
@@ -632,18 +638,8 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
                 fallback_valid[i] = e.is_valid();
                 fallback_unknown[i] = e.flags.contains(EstimateFlags::HEADING_UNKNOWN);
             }
-            let (fv, fu) = (fallback_valid, fallback_unknown);
-            let pick = |lane: V::M, fb: [bool; L]| {
-                <V::M as Mask>::from_fn(|i| {
-                    if scalar_estimator.at(i) {
-                        fb[i]
-                    } else {
-                        lane.at(i)
-                    }
-                })
-            };
-            new_valid = pick(new_valid, fv);
-            new_unknown = pick(new_unknown, fu);
+            new_valid = overlay(scalar_estimator, fallback_valid, new_valid);
+            new_unknown = overlay(scalar_estimator, fallback_unknown, new_unknown);
         }
         (pose, cov, valid, unknown) = (new_pose, new_cov, new_valid, new_unknown);
 
@@ -747,18 +743,9 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
                 fallback_status[i] = cmd.status;
                 pk.set(i, planner.steps() as f64);
             }
-            let st = fallback_status;
-            let pick = |lane: V::M, s: PlanStatus| {
-                <V::M as Mask>::from_fn(|i| {
-                    if scalar_planner.at(i) {
-                        st[i] == s
-                    } else {
-                        lane.at(i)
-                    }
-                })
-            };
-            reached = pick(reached, PlanStatus::Reached);
-            limit = pick(limit, PlanStatus::StepLimit);
+            let is = |s: PlanStatus| fallback_status.map(|f| f == s);
+            reached = overlay(scalar_planner, is(PlanStatus::Reached), reached);
+            limit = overlay(scalar_planner, is(PlanStatus::StepLimit), limit);
         }
 
         // 4. the statistics of the step (simulate_with's observer)
