@@ -4,7 +4,8 @@
 //! It joins the pipeline's domain as one more iceoryx2 node, publishes a
 //! [`control_command::ESTOP`] (or, with `--release`, [`control_command::ESTOP_RELEASE`]) on
 //! the control topic and waits for the acknowledgements: the motor-driver's (it has sent
-//! `m 0 0` and the board has answered) and the planner's (it holds, reason "estop"). Both are
+//! `m 0 0` and the board has answered; one being restarted, which the launcher's roles in the
+//! domain lock name, acknowledges once it is back) and the planner's (it holds, reason "estop"). Both are
 //! a progress watermark on the control topic published after the request. The stop is latched
 //! in the motor-driver: it refuses motion until a release, whoever sent the stop, and a
 //! motor-driver or planner restarted meanwhile starts latched (the launcher knows). The
@@ -86,12 +87,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
         );
     }
     let live = pipeline(args.domain.as_deref())?;
-    let has = |name: &str| {
+    let running = |name: &str| {
         live.processes
             .iter()
             .any(|p| p.ends_with(&format!("({name})")))
     };
+    // a process of the pipeline that is being restarted holds nothing for a moment: the
+    // launcher's roles say it is there (and it starts latched, or is told again once ready)
+    let has = |name: &str| running(name) || live.roles.iter().any(|r| r == name);
     let (driver, planner) = (has("motor-driver"), has("apf-planner"));
+    let restarting = driver && !running("motor-driver");
     let ipc = Ipc::new(&live.domain, "estop")?;
     let mut progress = ipc.poller::<Progress>(TOPIC_PROGRESS)?;
     let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
@@ -137,11 +142,17 @@ pub fn main(args: Args) -> Result<ExitCode> {
             lines.push(format!("motor-driver released the wheels ({ms:.1} ms)"))
         }
         (true, Some(ms)) => lines.push(format!(
-            "motor-driver stopped the wheels {ms:.1} ms after the request and refuses motion"
+            "motor-driver{} stopped the wheels {ms:.1} ms after the request and refuses motion",
+            if restarting { " (restarting)" } else { "" }
         )),
         (true, None) => lines.push(format!(
-            "motor-driver did NOT acknowledge within {:.1} s",
-            args.timeout
+            "motor-driver did NOT acknowledge within {:.1} s{}",
+            args.timeout,
+            if restarting {
+                " (it is being restarted: it starts with the stop latched)"
+            } else {
+                ""
+            }
         )),
         (false, _) => lines.push("no motor-driver in this pipeline (simulated wheels)".into()),
     }

@@ -41,7 +41,7 @@
 //! launcher says so once (`live_error` in the summary) and the run goes on, its exit code
 //! unaffected. It is stopped with the pipeline, so the port closes when the launch ends.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -474,6 +474,7 @@ fn run(
         }
         specs.push(nodes.live_view(addr));
     }
+    session.note_roles(&specs.iter().map(|s| s.role).collect::<Vec<_>>())?;
     let mut live_error: Option<String> = None;
     let n_procs = specs.len();
     let mut obs = Observed::default();
@@ -509,7 +510,9 @@ fn run(
     ];
     let g_tick = uwbnav_node::attach_interval(&waitset, Duration::from_millis(5))?;
     let mut ticks = 0u64;
-    let mut restarted_sim = false;
+    // restarted processes not yet ready: each is sent the start signal (and a latched
+    // emergency stop) once it is
+    let mut restarted: BTreeSet<&'static str> = BTreeSet::new();
     let mut parts: Vec<PathBuf> = record.map(Path::to_path_buf).into_iter().collect();
     let mut ended: Option<String> = None;
     let mut failure: Option<anyhow::Error> = None;
@@ -541,9 +544,11 @@ fn run(
                     o.header.seq,
                 )
             })?;
+            let mut estop_now = false;
             controls.poll(|c| match c.command {
                 control_command::ESTOP if !estopped => {
                     estopped = true;
+                    estop_now = true;
                     obs.estop.engaged += 1;
                     eprintln!("\nuwbnav launch: EMERGENCY STOP engaged (uwbnav estop)");
                 }
@@ -578,12 +583,23 @@ fn run(
                     _ => {}
                 }
             })?;
-            let mut sim_ready = false;
+            if estop_now {
+                // a motor-driver waiting for its restart is what stops the wheels now (the
+                // board runs on until then): restart it at once, latched
+                for p in procs.iter_mut().filter(|p| p.role == "motor-driver") {
+                    if p.restart_at.is_some() {
+                        p.restart_at = Some(Instant::now());
+                    }
+                }
+            }
+            let mut ready: Vec<String> = Vec::new();
             let mut recorder_degraded = false;
             health.drain(&l_health, |h| {
                 obs.health_pids.insert(h.pid);
                 let name = name_str(&h.process);
-                sim_ready |= h.state == health_state::READY && name == "robot-sim";
+                if h.state == health_state::READY {
+                    ready.push(name.clone());
+                }
                 recorder_degraded |= h.state == health_state::DEGRADED && name == "recorder";
                 obs.saw(TOPIC_HEALTH, &name, h.header.seq);
                 obs.health.insert((name, h.pid), h);
@@ -593,10 +609,18 @@ fn run(
                 let why = || recording_failure(&stats_path);
                 session::recording_stopped("launch", "mission", why, &mut recording_error);
             }
-            if sim_ready && restarted_sim {
-                // a restarted robot-sim waits for the start signal, like the first
-                restarted_sim = false;
+            for name in &ready {
+                let Some(role) = restarted.take(name.as_str()) else {
+                    continue;
+                };
+                // a restarted process waits for the start signal, like the first (robot-sim
+                // starts its time on it, a motor-driver its encoder polling); one restarted
+                // during an emergency stop is told again, in case the stop came while it
+                // was starting (the launcher passed --estop-latched if it came before)
                 procs::send_start(&mut control)?;
+                if estopped && matches!(role, "motor-driver" | "apf-planner") {
+                    procs::send_control(&mut control, control_command::ESTOP)?;
+                }
             }
             prog.poll(|p| obs.saw(TOPIC_PROGRESS, &name_str(&p.process), p.header.seq))?;
             if id.has_event_from(&g_tick) {
@@ -697,12 +721,23 @@ fn run(
                             }
                         }
                         match p.role {
-                            "robot-sim" => {
+                            "robot-sim" | "fake-robot" => {
                                 if let Some(&(t, x, y, th)) = obs.truth.last() {
                                     spec.args.push("--resume".into());
                                     spec.args.push(format!("{t},{x},{y},{th}"));
+                                    if p.role == "fake-robot" {
+                                        spec.args.push("--resume-travelled".into());
+                                        spec.args.push(path_length(&obs.truth).to_string());
+                                    }
                                 }
-                                restarted_sim = true;
+                            }
+                            "obf-estimator" => {
+                                // from the last estimate the pipeline saw, never from nothing
+                                spec.args.push("--resumed".into());
+                                if let Some(e) = obs.estimates.last() {
+                                    spec.args.push("--resume-estimate".into());
+                                    spec.args.push(serde_json::to_string(e)?);
+                                }
                             }
                             "motor-driver" | "apf-planner" if estopped => {
                                 // a stop is latched across a restart
@@ -720,6 +755,7 @@ fn run(
                             _ => {}
                         }
                         p.respawn(dir, &spec, "launch")?;
+                        restarted.insert(p.role);
                     }
                 }
                 // on real sensors there is no truth; a silent device is reported, not fatal
@@ -846,6 +882,14 @@ fn run(
         );
     }
     Ok(summary)
+}
+
+/// The length of the path through the truth samples `(t, x, y, θ)`, m.
+fn path_length(truth: &[(i64, f64, f64, f64)]) -> f64 {
+    truth
+        .windows(2)
+        .map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2))
+        .sum()
 }
 
 /// What the parts of a recording hold together, per topic: recorded, and lost (seq gaps,

@@ -415,9 +415,14 @@ pub fn connect(
 /// replayer its recording, a benchmark chain its source) on it. Every process subscribed to
 /// control before it said it was ready, so the signal cannot pass it.
 pub fn send_start(control: &mut Output<Control>) -> Result<()> {
+    send_control(control, control_command::START)
+}
+
+/// Send `command` ([`control_command`]) on the control topic.
+pub fn send_control(control: &mut Output<Control>, command: u32) -> Result<()> {
     control.publish(0, uwbnav_node::mono_ns(), 0, |header| Control {
         header,
-        command: control_command::START,
+        command,
         reserved: 0,
         input: [0; NAME_LEN],
     })?;

@@ -451,6 +451,15 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
     {
         return Err(e);
     }
+    if procs.iter().any(|p| {
+        p.role == "replayer" && p.exit == Some(i32::from(uwbnav_node::EXIT_NOT_REPRODUCED))
+    }) {
+        // what the recorded run did that this replay did not, the replayer said above
+        bail!(
+            "this lockstep replay does not reproduce {} (the replayer said why above)",
+            args.file.display()
+        );
+    }
     let stats: Option<RecorderStats> = args
         .record
         .as_deref()

@@ -72,6 +72,15 @@ impl Session {
         &self.bin_dir
     }
 
+    /// Note the roles of the run's processes in its lock (see
+    /// [`DomainLock::note_roles`]).
+    pub fn note_roles(&self, roles: &[&str]) -> Result<()> {
+        match &self.lock {
+            Some(lock) => lock.note_roles(roles),
+            None => Ok(()),
+        }
+    }
+
     /// The run's own iceoryx2 node, the first of the domain, and the domain's shared memory
     /// made owner-only (iceoryx2 makes its node counter writable by everyone) before any
     /// other process joins.

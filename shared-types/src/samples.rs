@@ -473,6 +473,19 @@ crate::message! {
 /// published, `outputs` the number of recorded deadline events it repeated.
 pub const PROGRESS_REPLAY_DONE: &str = "replay";
 
+/// The pseudo-input of a restarted estimator's first watermark: `watermark` is the seq of the
+/// estimate it resumes from ([`NO_SEQ`]: none, it starts afresh), `outputs` its next seq. A
+/// lockstep replay repeats the resumption there ([`control_command::RESUME`]).
+pub const PROGRESS_RESUME: &str = "resume";
+
+/// The pseudo-inputs of a resumed estimator's skip watermarks, one per input stream: the
+/// highest seq of the stream it never used (those the dead incarnation had taken, and those
+/// published while no estimator ran), published as the first sample of the stream arrives. A
+/// lockstep replay skips the same ([`control_command::SKIP`]).
+pub const PROGRESS_SKIP_RANGE: &str = "skip:uwb/range";
+/// See [`PROGRESS_SKIP_RANGE`].
+pub const PROGRESS_SKIP_ODOMETRY: &str = "skip:odom/wheel";
+
 crate::message! {
     /// The launcher's (or the replayer's) control signal.
     #[repr(C)]
@@ -483,7 +496,7 @@ crate::message! {
         #[msg("common header")]
         pub header: Header,
         /// [`control_command`].
-        #[msg("1 start, 2 deadline (lockstep replay)")]
+        #[msg("1 start, 2 deadline, 3 estop, 4 estop release, 5 resume, 6 skip (5, 6: lockstep replay)")]
         pub command: u32,
         /// Padding, zero.
         #[msg("padding, zero")]
@@ -507,6 +520,14 @@ pub mod control_command {
     pub const ESTOP: u32 = 3;
     /// Release the emergency stop (`uwbnav estop --release`).
     pub const ESTOP_RELEASE: u32 = 4;
+    /// Lockstep replay: resume as the restarted estimator of the recorded run did, from the
+    /// estimate whose seq is the header's `cause_seq` (the last one published: a fresh epoch
+    /// collector and the filter where that estimate leaves it), taking no input the estimate
+    /// had already received.
+    pub const RESUME: u32 = 5;
+    /// Lockstep replay: take no sample of the stream `input` up to the header's `cause_seq`
+    /// (what the restarted estimator of the recorded run never received).
+    pub const SKIP: u32 = 6;
 }
 
 const _: () = assert!(MAX_ANCHORS <= u32::MAX as usize);

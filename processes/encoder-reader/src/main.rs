@@ -36,6 +36,18 @@ fn take_twist(window: &mut RateWindow) -> (Twist, f64) {
         .map_or((Twist::ZERO, 0.0), |r| (Twist::new(r.v, r.omega), r.dt))
 }
 
+/// The end of the next odometry period after a sample published at `stamp_ns` for the
+/// period ending `due_ns`: one period on, or, when `stamp_ns` is already past that (periods
+/// were missed), the first period end after `stamp_ns`.
+fn next_epoch_after(stamp_ns: i64, due_ns: i64, ts_ns: i64) -> i64 {
+    let next = due_ns + ts_ns;
+    if stamp_ns < next {
+        next
+    } else {
+        (stamp_ns.div_euclid(ts_ns) + 1) * ts_ns
+    }
+}
+
 fn run(node: NodeArgs) -> Result<()> {
     let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
     match lf.encoder.source {
@@ -82,7 +94,9 @@ fn run_sim(node: &NodeArgs, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
                 dt,
             }
         })?;
-        next_epoch_ns += ts_ns;
+        // the next period's end; periods missed (a reader restarted mid-run, a stall) are
+        // skipped, not made up for with a burst of samples
+        next_epoch_ns = next_epoch_after(s.header.stamp_ns, next_epoch_ns, ts_ns);
         Ok(Taken::Published(1))
     })
 }
@@ -99,6 +113,18 @@ fn main() -> std::process::ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_reader_that_missed_periods_skips_them_instead_of_bursting() {
+        // on schedule: one period on
+        assert_eq!(next_epoch_after(100, 100, 100), 200);
+        assert_eq!(next_epoch_after(103, 100, 100), 200);
+        // restarted at 9.003 s with nothing published since 0: the next is 9.1 s, not 0.1 s
+        let ts = 100_000_000;
+        assert_eq!(next_epoch_after(9_003_000_000, 0, ts), 9_100_000_000);
+        // exactly on a period end that was missed: the one after it
+        assert_eq!(next_epoch_after(900, 0, 100), 1000);
+    }
 
     #[test]
     fn mean_twist_over_the_period() {

@@ -19,6 +19,12 @@
 //!
 //! Its only inputs from the pipeline are bytes on the two ports; the topics it reads are for
 //! the score alone.
+//!
+//! **Restart** (`--resume`, from the launcher's supervision): the robot's hardware powered up
+//! again. The robot is where the last truth had it, the truth goes on at once, the
+//! pseudo-terminals are created anew at the same paths (the readers reopen them), and the
+//! board starts as after a reset (counters at `counter_start`, wheels stopped, the tag's
+//! shell not streaming until the reader starts it again).
 
 use std::fs::File;
 use std::io::{Read, Write};
@@ -54,6 +60,14 @@ struct Cli {
     /// Write the run's HIL score here (JSON) when stopping.
     #[arg(long, value_name = "PATH")]
     report: Option<PathBuf>,
+    /// A restart: the robot is where the last truth had it, `T_NS,X,Y,THETA` (the launcher
+    /// passes it), and the run has started (the board powers up again; its counters start
+    /// anew).
+    #[arg(long, value_name = "T_NS,X,Y,THETA")]
+    resume: Option<uwbnav_node::ResumeTruth>,
+    /// With --resume: the distance the robot had travelled, m (the score goes on from it).
+    #[arg(long, value_name = "M", default_value_t = 0.0, requires = "resume")]
+    resume_travelled: f64,
 }
 
 /// A pseudo-terminal in raw mode whose slave is reachable at a path (a symlink).
@@ -138,11 +152,27 @@ fn run(cli: Cli) -> Result<()> {
     // within i32 (validated): the firmware's `long` counters
     let start = hil.counter_start as i32;
     let mut fw = Firmware::new(0, (start, start));
-    let mut physics = Physics::new(
-        Pose::new(lf.start.x, lf.start.y, lf.start.theta),
-        geometry.metres_per_tick(),
-        geometry.wheel_base,
+    let pose = cli.resume.map_or_else(
+        || Pose::new(lf.start.x, lf.start.y, lf.start.theta),
+        |r| Pose::new(r.x, r.y, r.theta),
     );
+    let mut physics = Physics::new(pose, geometry.metres_per_tick(), geometry.wheel_base);
+    if let Some(r) = cli.resume {
+        if !(cli.resume_travelled.is_finite() && cli.resume_travelled >= 0.0) {
+            bail!(
+                "bad --resume-travelled {}: expected metres >= 0",
+                cli.resume_travelled
+            );
+        }
+        physics.travelled = cli.resume_travelled;
+        tracing::warn!(
+            "{ROLE}: restarted: the robot resumes at ({:.3}, {:.3}) at {:.3} s, {:.2} m travelled",
+            r.x,
+            r.y,
+            r.t_ns as f64 * 1e-9,
+            cli.resume_travelled
+        );
+    }
     let mut shell = TagShell::default();
     let mut score = Score::new(t0);
     let mut rng = robot_sim::rng::run_rng(lf.seed, RNG_STREAM);
@@ -150,7 +180,8 @@ fn run(cli: Cli) -> Result<()> {
     let period_ns = (lf.uwb_update_period() * 1e9) as u64;
     let mut next_lec = t0 + period_ns;
     let mut lec_lines = 0u64;
-    let mut started = false;
+    // a restarted robot is in a started run: the truth goes on at once
+    let mut started = cli.resume.is_some();
     let mut next_health = t0 + 1_000_000_000;
     let mut buf = [0u8; 512];
     let mut replies = Vec::with_capacity(256);

@@ -384,6 +384,17 @@ impl DomainLock {
         &self.path
     }
 
+    /// Say in the lock which processes the pipeline runs (a `roles` line), so that a command
+    /// joining it (`uwbnav estop`) knows a process that is being restarted, and is absent for
+    /// a moment, belongs to it.
+    pub fn note_roles(&self, roles: &[&str]) -> Result<()> {
+        use std::io::{Seek, SeekFrom};
+        let mut f: &File = &self.file;
+        f.seek(SeekFrom::End(0))?;
+        f.write_all(format!("roles {}\n", roles.join(" ")).as_bytes())
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
+
     /// Make the domain's shared memory owner-only: iceoryx2 creates its global management
     /// segment writable by every user. Each such file is replaced by an owner-only copy
     /// (created under a fresh name, renamed over it), so that a descriptor another user opened
@@ -470,6 +481,9 @@ pub struct LiveDomain {
     pub owner: String,
     /// The processes that hold the lock (the pipeline's), as `pid N (name)`.
     pub processes: Vec<String>,
+    /// The roles the pipeline runs, as its launcher noted them ([`DomainLock::note_roles`]):
+    /// a process being restarted is among them though it holds nothing for a moment.
+    pub roles: Vec<String>,
 }
 
 /// The domains of this user that a pipeline runs in now: their lock is held open by a live
@@ -503,10 +517,16 @@ pub fn live_domains() -> Vec<LiveDomain> {
                 .trim()
                 .to_string()
         };
+        let roles = text
+            .lines()
+            .find_map(|l| l.strip_prefix("roles "))
+            .map(|r| r.split_whitespace().map(str::to_string).collect())
+            .unwrap_or_default();
         out.push(LiveDomain {
             domain: domain.to_string(),
             owner: format!("pid {} ({})", field("pid "), field("command ")),
             processes,
+            roles,
         });
     }
     out.sort_by(|a, b| a.domain.cmp(&b.domain));

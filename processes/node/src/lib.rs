@@ -111,6 +111,10 @@ fn parse_seq_start(s: &str) -> std::result::Result<(String, u64), String> {
 /// end without its file, and said why in its account. A launcher does not restart it.
 pub const EXIT_RECORDING_FAILED: u8 = 3;
 
+/// Exit code of a lockstep replayer that could not reproduce the recorded run (a process
+/// restart it cannot repeat, or recorded events the replay never reached): it said why.
+pub const EXIT_NOT_REPRODUCED: u8 = 4;
+
 /// The environment variable by which a launcher tells its processes its pid, so that they die
 /// with it ([`bind_to_parent`]).
 pub const PARENT_PID_ENV: &str = "UWBNAV_LAUNCHER_PID";
@@ -308,6 +312,48 @@ pub fn init_logging() {
 /// the tolerance, divided by the time scale.
 pub fn deadline(period_s: f64, tolerance: f64, time_scale: f64) -> Duration {
     Duration::from_secs_f64((period_s * tolerance / time_scale).max(1e-4))
+}
+
+/// The truth a restarted robot (robot-sim, fake-robot) resumes from: the launcher passes
+/// the last `sim/truth` sample it saw as `--resume T_NS,X,Y,THETA`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResumeTruth {
+    /// Pipeline time of the truth, ns.
+    pub t_ns: i64,
+    /// Position, m.
+    pub x: f64,
+    /// Position, m.
+    pub y: f64,
+    /// Heading, rad.
+    pub theta: f64,
+}
+
+impl std::str::FromStr for ResumeTruth {
+    type Err = anyhow::Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        let bad = || anyhow::anyhow!("bad --resume `{s}`: expected T_NS,X,Y,THETA");
+        let f: Vec<&str> = s.split(',').map(str::trim).collect();
+        let [t, x, y, theta] = f[..] else {
+            return Err(bad());
+        };
+        let t_ns: i64 = t.parse().map_err(|_| bad())?;
+        let v = |x: &str| {
+            x.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(bad)
+        };
+        if t_ns < 0 {
+            return Err(bad());
+        }
+        Ok(ResumeTruth {
+            t_ns,
+            x: v(x)?,
+            y: v(y)?,
+            theta: v(theta)?,
+        })
+    }
 }
 
 /// Seconds to pipeline nanoseconds, rounded.
@@ -910,6 +956,32 @@ pub fn run_result_text(r: &WaitSetRunResult) -> &'static str {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_resume_truth_is_four_finite_fields_with_a_time_that_is_not_negative() {
+        let r: ResumeTruth = "1500000000, -2.5,3,0.25".parse().unwrap();
+        assert_eq!(
+            r,
+            ResumeTruth {
+                t_ns: 1_500_000_000,
+                x: -2.5,
+                y: 3.0,
+                theta: 0.25
+            }
+        );
+        for bad in [
+            "",
+            "1,2,3",
+            "1,2,3,4,5",
+            "-1,0,0,0",
+            "1,NaN,0,0",
+            "1,x,0,0",
+            "1.5,0,0,0",
+        ] {
+            let e = bad.parse::<ResumeTruth>().unwrap_err().to_string();
+            assert!(e.contains("T_NS,X,Y,THETA"), "{bad}: {e}");
+        }
+    }
 
     #[test]
     fn domains_are_checked() {

@@ -440,6 +440,34 @@ impl Estimator for Ekf {
         self.model = Self::initial_model(&self.params);
     }
 
+    fn resume(&mut self, last: Estimate) {
+        if !last.is_valid() {
+            return self.reset();
+        }
+        let xi = last.cov.fixed_view::<2, 2>(0, 0).into_owned();
+        let p = Vector2::new(last.pose.x, last.pose.y);
+        self.last = last;
+        self.model = if self.params.odometry {
+            // a known heading: the filter goes on from the estimate; an unknown one: the
+            // estimate's position is the first fix of the chord that initialises it
+            let heading_known = !last.flags.contains(EstimateFlags::HEADING_UNKNOWN);
+            Model::Unicycle {
+                waiting: (!heading_known).then_some((PositionFix { p, xi }, Travel::default())),
+            }
+        } else {
+            // the velocity is not in the estimate: at rest, as unknown as at the start
+            let mut cov = Matrix4::zeros();
+            cov.fixed_view_mut::<2, 2>(0, 0).copy_from(&xi);
+            let v0 = INITIAL_SPEED_STD * INITIAL_SPEED_STD;
+            cov[(2, 2)] = v0;
+            cov[(3, 3)] = v0;
+            Model::ConstantVelocity {
+                s: Vector4::new(p.x, p.y, 0.0, 0.0),
+                p: cov,
+            }
+        };
+    }
+
     fn name(&self) -> &'static str {
         "ekf"
     }

@@ -249,6 +249,12 @@ impl EpochCollector {
         self.slots.iter().flatten().count()
     }
 
+    /// Something arrived since the last epoch closed: a range of a sweep, or odometry not
+    /// yet taken. A deadline with nothing new has nothing to estimate from.
+    pub fn has_news(&self) -> bool {
+        self.sweep.is_some() || !self.odometry.is_empty()
+    }
+
     /// A sweep is being collected and every one of its slots holds a range.
     pub fn sweep_complete(&self) -> bool {
         self.sweep
@@ -300,6 +306,9 @@ impl EpochCollector {
             Some((_, epoch_ns, _)) => epoch_ns.max(self.input_stamp()),
             None => self.input_stamp(),
         };
+        // pipeline time never goes backwards: a deadline with no sweep, after a sweep whose
+        // epoch is later than the odometry, keeps the previous epoch's stamp
+        let stamp = stamp.max(self.last_stamp_ns.unwrap_or(i64::MIN));
         // the odometry up to the stamp: mean twist over its intervals
         let (mut v_dt, mut w_dt, mut dt) = (0.0, 0.0, 0.0);
         while let Some(o) = self.odometry.front() {
@@ -438,6 +447,24 @@ mod tests {
         assert_eq!(e.pipeline_flags(), 0);
         // a range of that epoch again is late
         assert!(!c.on_range(range(3, 1, 1, 0, 3, 110)).0);
+    }
+
+    #[test]
+    fn a_deadline_after_a_later_sweep_never_stamps_back_in_time() {
+        // the sweep's epoch (100) is later than the odometry (90); then everything stops
+        // (robot-sim SIGSTOPped) and the uwb deadline fires again and again
+        let mut c = EpochCollector::new(&lf(""));
+        assert!(c.on_odometry(odo(0, 90, 0.5, 0.1)));
+        for (k, id) in [1, 2, 3].into_iter().enumerate() {
+            c.on_range(range(k as u64, id, 1, k as u32, 3, 50 + 25 * k as i64));
+        }
+        let e = c.close(Trigger::UwbDeadline);
+        assert_eq!(e.stamp_ns, 100);
+        assert!(!c.has_news(), "everything was taken");
+        let again = c.close(Trigger::UwbDeadline);
+        assert_eq!(again.stamp_ns, 100, "not the odometry's 90");
+        assert!(c.on_odometry(odo(1, 190, 0.5, 0.1)));
+        assert!(c.has_news());
     }
 
     #[test]

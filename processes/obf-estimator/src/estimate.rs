@@ -233,8 +233,14 @@ pub fn sweep_for_update(
 pub trait Estimator {
     /// Consume one epoch.
     fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate;
-    /// Forget everything (as after a restart).
+    /// Forget everything.
     fn reset(&mut self);
+    /// Continue from `last`, an estimate this filter published before (a restarted
+    /// estimator resumes from the last one its predecessor published): the state that
+    /// `last` describes, and for what it does not describe (the constant-velocity filter's
+    /// velocity, a heading still being initialised) what a filter starting there would take.
+    /// An invalid `last` is a [`Estimator::reset`].
+    fn resume(&mut self, last: Estimate);
     /// Short name ("obf", "ekf").
     fn name(&self) -> &'static str;
     /// The latest estimate.

@@ -96,3 +96,86 @@ pub(crate) mod testutil {
         (q(-1.959964) / n as f64, q(1.959964) / n as f64)
     }
 }
+
+#[cfg(test)]
+mod resume_tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use unicycle::{Pose, Twist};
+
+    use crate::{Ekf, Estimate, EstimateFlags, Estimator, EstimatorParams, Obf, Odometry};
+
+    const ANCHORS: [(f64, f64); 4] = [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)];
+
+    /// `n` epochs of a robot driving an arc, ranged with noise: (sweep, odometry) each.
+    fn epochs(n: usize) -> Vec<(crate::RangeSet, Odometry)> {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let tw = Twist::new(0.4, 0.2);
+        let mut truth = Pose::new(3.0, 3.0, 0.3);
+        (0..n)
+            .map(|_| {
+                truth = unicycle::step(truth, tw, 0.1);
+                let s = crate::testutil::sweep(truth, &ANCHORS, 0.05, &mut rng);
+                (s, Odometry::new(tw, 0.1))
+            })
+            .collect()
+    }
+
+    fn run(f: &mut dyn Estimator, e: &[(crate::RangeSet, Odometry)]) -> Vec<Estimate> {
+        e.iter().map(|(s, o)| f.update(s, *o)).collect()
+    }
+
+    #[test]
+    fn a_filter_whose_state_is_its_estimate_resumes_exactly_where_it_stopped() {
+        // the ObF, and the unicycle EKF once its heading is known: a restarted estimator
+        // resumed from the last published estimate goes on bit for bit as if it had run on
+        let e = epochs(60);
+        let p = EstimatorParams::new(0.02, 0.05);
+        type Make = fn(EstimatorParams) -> Box<dyn Estimator>;
+        let filters: [(&str, Make); 2] = [
+            ("obf", |p| Box::new(Obf::new(p))),
+            ("ekf", |p| Box::new(Ekf::new(p))),
+        ];
+        for (name, make) in filters {
+            let whole = run(&mut *make(p), &e);
+            let mut first = make(p);
+            let before = run(&mut *first, &e[..30]);
+            let last = *before.last().expect("30 epochs");
+            assert!(
+                !last.flags.contains(EstimateFlags::HEADING_UNKNOWN),
+                "{name}"
+            );
+            let mut resumed = make(p);
+            resumed.resume(last);
+            let after = run(&mut *resumed, &e[30..]);
+            assert_eq!(&whole[30..], &after[..], "{name}");
+        }
+    }
+
+    #[test]
+    fn a_resumed_filter_starts_where_the_estimate_was_never_from_the_origin() {
+        let e = epochs(40);
+        for odometry in [true, false] {
+            let p = EstimatorParams {
+                odometry,
+                ..EstimatorParams::new(0.02, 0.05)
+            };
+            let mut first = Ekf::new(p);
+            let last = *run(&mut first, &e[..20]).last().expect("20 epochs");
+            let mut resumed = Ekf::new(p);
+            resumed.resume(last);
+            let next = resumed.update(&e[20].0, e[20].1);
+            let d = (next.position() - last.position()).norm();
+            assert!(
+                d < 0.2,
+                "odometry {odometry}: moved {d} m from the resumed estimate"
+            );
+            assert!(next.is_valid(), "odometry {odometry}");
+        }
+        // an invalid estimate is a reset: the first fix comes from the ranges alone
+        let mut f = Obf::new(EstimatorParams::new(0.02, 0.05));
+        f.resume(Estimate::none());
+        let fix = f.update(&e[0].0, Odometry::default());
+        assert!(fix.flags.contains(EstimateFlags::HEADING_UNKNOWN));
+    }
+}

@@ -31,26 +31,165 @@
 //! [`control_command::DEADLINE`] on `sys/control` at the point of the input streams where
 //! the recorded run's deadline fired, and the estimator acts on it exactly as it did then;
 //! that is what makes the replayed estimates bit-identical to the recorded ones.
+//!
+//! **Restart** (`--resumed`, from the launcher's supervision): a restarted estimator resumes
+//! from the last estimate its predecessor published (`--resume-estimate`, the sample as
+//! JSON), never from nothing: the filter continues from that estimate's state
+//! ([`obf_estimator::Estimator::resume`]) with a fresh epoch collector, and takes no input that
+//! estimate had already received. It says so in its first watermarks: [`PROGRESS_RESUME`]
+//! (the estimate it resumed from), then, at the first sample of each input, the highest seq
+//! of that input it does not use ([`PROGRESS_SKIP_RANGE`], [`PROGRESS_SKIP_ODOMETRY`]: what
+//! its predecessor took, and what was published while no estimator ran). A lockstep replay
+//! repeats exactly that with [`control_command::RESUME`] and [`control_command::SKIP`].
+//!
+//! A deadline with nothing new (no range of a sweep, no odometry not yet taken: every input
+//! has stopped) publishes nothing: the planner's own deadline then holds the robot. An
+//! estimate's stamp is never earlier than the previous one's.
 
-use anyhow::Result;
-use obf_estimator::Estimate;
+use anyhow::{Context, Result};
+use nalgebra::Matrix3;
 use obf_estimator::epochs::{EpochCollector, EpochInputs, Trigger};
+use obf_estimator::{Estimate, EstimateFlags};
 use uwbnav_node::{
-    FirstError, HealthReporter, Lockstep, NodeArgs, Output, Waker, Watch, Watermarks, deadline,
-    mono_ns, run_result_text,
+    FirstError, HealthReporter, NodeArgs, Output, Waker, Watch, Watermarks, deadline, mono_ns,
+    run_result_text,
 };
 use uwbnav_types::samples::*;
 
 const ROLE: &str = "obf-estimator";
+
+/// The estimator's flags.
+#[derive(Debug, Clone, clap::Args)]
+struct Flags {
+    /// Lockstep replay: ignore the wall-clock deadlines of the inputs and act on the
+    /// replayer's DEADLINE, RESUME and SKIP control samples instead.
+    #[arg(long)]
+    lockstep: bool,
+    /// A restart (the launcher's supervision): resume, from --resume-estimate when given,
+    /// and announce what is resumed and skipped.
+    #[arg(long)]
+    resumed: bool,
+    /// The last estimate the previous incarnation published, as JSON: resume from it.
+    #[arg(long, value_name = "JSON", requires = "resumed")]
+    resume_estimate: Option<String>,
+}
+
+/// The library's estimate that a published one describes (the inverse of
+/// [`State::publish`]): a resumed filter starts from exactly what was published.
+fn estimate_of(e: &PoseEstimate) -> Estimate {
+    Estimate {
+        pose: unicycle::Pose::new(e.x, e.y, e.theta),
+        cov: Matrix3::from_row_slice(&e.cov),
+        flags: EstimateFlags(e.flags & pose_flags::ESTIMATOR_MASK),
+        ranges_used: e.ranges_used,
+        ranges_rejected: e.ranges_rejected,
+    }
+}
+
+/// The higher of two seqs, [`NO_SEQ`] being "none".
+fn highest(a: u64, b: u64) -> u64 {
+    match (a, b) {
+        (NO_SEQ, b) => b,
+        (a, NO_SEQ) => a,
+        (a, b) => a.max(b),
+    }
+}
+
+/// What a resumed estimator does not take of one input stream.
+#[derive(Debug, Clone, Copy)]
+struct Skip {
+    /// Samples up to this seq are not used ([`NO_SEQ`]: none).
+    up_to: u64,
+    /// The highest seq skipped so far (a watermark: processed, by not using it).
+    skipped: u64,
+    /// The threshold is still to be announced at the stream's first sample.
+    announce: bool,
+}
+
+impl Skip {
+    const NONE: Skip = Skip {
+        up_to: NO_SEQ,
+        skipped: NO_SEQ,
+        announce: false,
+    };
+
+    /// Skip up to `up_to`; `announce` at the first sample.
+    fn from(up_to: u64, announce: bool) -> Skip {
+        Skip {
+            up_to,
+            skipped: NO_SEQ,
+            announce,
+        }
+    }
+
+    /// At a sample of seq `seq`: the threshold to announce, if this is the first (what
+    /// came before it was never received: it is skipped too).
+    fn first(&mut self, seq: u64) -> Option<u64> {
+        if !self.announce {
+            return None;
+        }
+        self.announce = false;
+        if let Some(before) = seq.checked_sub(1) {
+            self.up_to = highest(self.up_to, before);
+        }
+        Some(self.up_to)
+    }
+
+    /// The sample of seq `seq` is not to be used.
+    fn skips(&mut self, seq: u64) -> bool {
+        let skip = self.up_to != NO_SEQ && seq <= self.up_to;
+        if skip {
+            self.skipped = highest(self.skipped, seq);
+        }
+        skip
+    }
+}
 
 struct State {
     estimator: Box<dyn obf_estimator::Estimator + Send>,
     epochs: EpochCollector,
     out: Output<PoseEstimate>,
     updates: u64,
+    /// The last estimate published: a lockstep RESUME resumes from it.
+    last: Option<PoseEstimate>,
+    /// The stamp of the last estimate published: the next is never earlier.
+    last_stamp: i64,
+    skip_range: Skip,
+    skip_odometry: Skip,
 }
 
 impl State {
+    /// Resume from `from` (None: afresh): the filter where that estimate leaves it, a fresh
+    /// epoch collector, no input that estimate had received.
+    fn resume(
+        &mut self,
+        lf: &uwbnav_types::LaunchFile,
+        from: Option<PoseEstimate>,
+        announce: bool,
+    ) {
+        match &from {
+            Some(e) => self.estimator.resume(estimate_of(e)),
+            None => self.estimator.reset(),
+        }
+        self.epochs = EpochCollector::new(lf);
+        self.skip_range = Skip::from(from.map_or(NO_SEQ, |e| e.last_range_seq), announce);
+        self.skip_odometry = Skip::from(from.map_or(NO_SEQ, |e| e.last_odometry_seq), announce);
+        if let Some(e) = from {
+            self.last_stamp = self.last_stamp.max(e.header.stamp_ns);
+            self.last = Some(e);
+        }
+    }
+
+    /// The highest range seq processed (used or skipped).
+    fn range_watermark(&self) -> u64 {
+        highest(self.epochs.last_range_seq(), self.skip_range.skipped)
+    }
+
+    /// The highest odometry seq processed (used or skipped).
+    fn odometry_watermark(&self) -> u64 {
+        highest(self.epochs.last_odometry_seq(), self.skip_odometry.skipped)
+    }
+
     /// Take a range into the sweep (updating first with an incomplete sweep it closes);
     /// false when it is rejected.
     fn on_range(&mut self, r: UwbRange) -> Result<bool> {
@@ -69,8 +208,12 @@ impl State {
         Ok(())
     }
 
-    /// Close the epoch on a deadline and update.
+    /// Close the epoch on a deadline and update; nothing when nothing arrived since the last
+    /// epoch (every input has stopped: a repeated estimate would say nothing new).
     fn update(&mut self, trigger: Trigger) -> Result<()> {
+        if !self.epochs.has_news() {
+            return Ok(());
+        }
         let inputs = self.epochs.close(trigger);
         self.publish(inputs)
     }
@@ -106,9 +249,12 @@ impl State {
             && est.pose.theta.is_finite()
             && cov.iter().all(|v| v.is_finite());
         let trigger = inputs.trigger;
+        let stamp = inputs.stamp_ns.max(self.last_stamp);
         if finite {
-            self.out
-                .publish(inputs.stamp_ns, origin, cause, |header| PoseEstimate {
+            self.last_stamp = stamp;
+            let mut sent = None;
+            self.out.publish(stamp, origin, cause, |header| {
+                let e = PoseEstimate {
                     header,
                     x: est.pose.x,
                     y: est.pose.y,
@@ -123,7 +269,11 @@ impl State {
                     reserved: 0,
                     last_range_seq: inputs.last_range_seq,
                     last_odometry_seq: inputs.last_odometry_seq,
-                })?;
+                };
+                sent = Some(e);
+                e
+            })?;
+            self.last = sent;
         } else {
             // never publish a NaN: the estimator reports its state, it does not invent one
             tracing::warn!("{ROLE}: non-finite estimate not published ({trigger:?})");
@@ -133,7 +283,14 @@ impl State {
     }
 }
 
-fn run(node: NodeArgs, Lockstep { lockstep }: Lockstep) -> Result<()> {
+fn run(node: NodeArgs, flags: Flags) -> Result<()> {
+    let lockstep = flags.lockstep;
+    let resume_from = flags
+        .resume_estimate
+        .as_deref()
+        .map(serde_json::from_str::<PoseEstimate>)
+        .transpose()
+        .context("bad --resume-estimate: expected an estimate/pose sample as JSON")?;
     let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
     let k = node.time_scale;
     let tol = lf.pipeline.deadline_tolerance;
@@ -149,7 +306,28 @@ fn run(node: NodeArgs, Lockstep { lockstep }: Lockstep) -> Result<()> {
         epochs: EpochCollector::new(&lf),
         out: ipc.publisher(TOPIC_POSE_ESTIMATE)?,
         updates: 0,
+        last: None,
+        last_stamp: i64::MIN,
+        skip_range: Skip::NONE,
+        skip_odometry: Skip::NONE,
     };
+    if flags.resumed {
+        // announced before anything is taken: a lockstep replay repeats it at this point
+        st.resume(&lf, resume_from, true);
+        let from = resume_from.map_or(NO_SEQ, |e| e.header.seq);
+        let stamp = resume_from.map_or(0, |e| e.header.stamp_ns);
+        progress.publish(PROGRESS_RESUME, from, st.out.next_seq(), stamp)?;
+        match resume_from {
+            Some(e) => tracing::warn!(
+                "{ROLE}: restarted: resuming from estimate {} ({:.3}, {:.3}) at {:.3} s",
+                e.header.seq,
+                e.x,
+                e.y,
+                e.header.stamp_ns as f64 * 1e-9
+            ),
+            None => tracing::warn!("{ROLE}: restarted before any estimate: starting afresh"),
+        }
+    }
     let mut health = HealthReporter::new(&ipc, ROLE)?;
     health.publish(health_state::READY, 0, &[uwb.health, odo.health])?;
 
@@ -197,13 +375,31 @@ fn run(node: NodeArgs, Lockstep { lockstep }: Lockstep) -> Result<()> {
                 control.drain(&ctl_listener, |c| cbuf.push(c))?;
                 for c in cbuf.iter() {
                     last_control = Some(c.header.seq);
-                    if !lockstep || c.command != control_command::DEADLINE {
+                    if !lockstep {
                         continue;
                     }
-                    // a deadline of another process's input is not ours
-                    match name_str(&c.input).as_str() {
-                        TOPIC_UWB_RANGE => uwb_missed = true,
-                        TOPIC_WHEEL_ODOMETRY => odo_missed = true,
+                    match (c.command, name_str(&c.input).as_str()) {
+                        // a deadline of another process's input is not ours
+                        (control_command::DEADLINE, TOPIC_UWB_RANGE) => uwb_missed = true,
+                        (control_command::DEADLINE, TOPIC_WHEEL_ODOMETRY) => odo_missed = true,
+                        (control_command::RESUME, _) => {
+                            let from = c.header.cause_seq;
+                            let last = st.last.filter(|e| e.header.seq == from);
+                            if from != NO_SEQ && last.is_none() {
+                                anyhow::bail!(
+                                    "lockstep: told to resume from estimate {from}, but the \
+                                     last one published is {:?}: the replay has diverged",
+                                    st.last.map(|e| e.header.seq)
+                                );
+                            }
+                            st.resume(&lf, last, false);
+                        }
+                        (control_command::SKIP, TOPIC_UWB_RANGE) => {
+                            st.skip_range.up_to = c.header.cause_seq;
+                        }
+                        (control_command::SKIP, TOPIC_WHEEL_ODOMETRY) => {
+                            st.skip_odometry.up_to = c.header.cause_seq;
+                        }
                         _ => {}
                     }
                 }
@@ -244,12 +440,20 @@ fn run(node: NodeArgs, Lockstep { lockstep }: Lockstep) -> Result<()> {
                     || (i < obuf.len()
                         && obuf[i].header.publish_mono_ns <= rbuf[j].header.publish_mono_ns);
                 if odo_first {
-                    if !st.epochs.on_odometry(obuf[i]) {
+                    let seq = obuf[i].header.seq;
+                    if let Some(w) = st.skip_odometry.first(seq) {
+                        progress.publish(PROGRESS_SKIP_ODOMETRY, w, st.out.next_seq(), 0)?;
+                    }
+                    if !st.skip_odometry.skips(seq) && !st.epochs.on_odometry(obuf[i]) {
                         odo.reject();
                     }
                     i += 1;
                 } else {
-                    if !st.on_range(rbuf[j])? {
+                    let seq = rbuf[j].header.seq;
+                    if let Some(w) = st.skip_range.first(seq) {
+                        progress.publish(PROGRESS_SKIP_RANGE, w, st.out.next_seq(), 0)?;
+                    }
+                    if !st.skip_range.skips(seq) && !st.on_range(rbuf[j])? {
                         uwb.reject();
                     }
                     j += 1;
@@ -272,11 +476,11 @@ fn run(node: NodeArgs, Lockstep { lockstep }: Lockstep) -> Result<()> {
             let outputs = st.out.next_seq();
             let stamp = st.epochs.input_stamp().max(0);
             if odo.health.received != odo_n {
-                let seq = st.epochs.last_odometry_seq();
+                let seq = st.odometry_watermark();
                 progress.publish(TOPIC_WHEEL_ODOMETRY, seq, outputs, stamp)?;
             }
             if uwb.health.received != uwb_n {
-                let seq = st.epochs.last_range_seq();
+                let seq = st.range_watermark();
                 progress.publish(TOPIC_UWB_RANGE, seq, outputs, stamp)?;
             }
             if let Some(seq) = last_control {

@@ -215,6 +215,15 @@ impl Estimator for Obf {
         self.last = Estimate::none();
     }
 
+    fn resume(&mut self, last: Estimate) {
+        // the ObF's state is its last estimate (eqs. 11-13 need nothing else)
+        self.last = if last.is_valid() {
+            last
+        } else {
+            Estimate::none()
+        };
+    }
+
     fn name(&self) -> &'static str {
         "obf"
     }

@@ -102,12 +102,114 @@ enum Event {
     /// estimate deadline fired ([`control_command::DEADLINE`]), or an emergency stop was
     /// engaged or released ([`control_command::ESTOP`], [`control_command::ESTOP_RELEASE`]).
     Planner { after_estimate: u64, command: u32 },
+    /// The estimator was restarted after publishing `outputs` estimates and resumed from
+    /// estimate `from` ([`NO_SEQ`]: afresh), skipping each input up to its seq.
+    Resume {
+        from: u64,
+        outputs: u64,
+        skip_range: Option<u64>,
+        skip_odometry: Option<u64>,
+    },
 }
 
-/// The deadline events of a recording, in recorded order.
+/// The estimator's restart announcements ([`PROGRESS_RESUME`] and the skips that follow it)
+/// as [`Event::Resume`]s, at the place of the announcement.
+fn resumptions(all: &[AnySample]) -> Vec<(usize, Event)> {
+    let mut out: Vec<(usize, Event)> = Vec::new();
+    for (i, s) in all.iter().enumerate() {
+        let AnySample::Progress(p) = s else { continue };
+        if name_str(&p.process) != "obf-estimator" {
+            continue;
+        }
+        match name_str(&p.input).as_str() {
+            PROGRESS_RESUME => out.push((
+                i,
+                Event::Resume {
+                    from: p.watermark,
+                    outputs: p.outputs,
+                    skip_range: None,
+                    skip_odometry: None,
+                },
+            )),
+            input @ (PROGRESS_SKIP_RANGE | PROGRESS_SKIP_ODOMETRY) => {
+                if let Some((
+                    _,
+                    Event::Resume {
+                        skip_range,
+                        skip_odometry,
+                        ..
+                    },
+                )) = out.last_mut()
+                {
+                    let slot = if input == PROGRESS_SKIP_RANGE {
+                        skip_range
+                    } else {
+                        skip_odometry
+                    };
+                    slot.get_or_insert(p.watermark);
+                }
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+/// What a lockstep replay of `all` cannot reproduce: a planner that was restarted (its state
+/// after the restart is not in the recording), an estimator restarted more often than it
+/// announced a resumption (a recording of an older uwbnav).
+fn unreproducible(all: &[AnySample]) -> Vec<String> {
+    let mut pids: std::collections::BTreeMap<String, Vec<u32>> = Default::default();
+    for s in all {
+        if let AnySample::Health(h) = s {
+            let p = pids.entry(name_str(&h.process)).or_default();
+            if !p.contains(&h.pid) {
+                p.push(h.pid);
+            }
+        }
+    }
+    let restarts = |role: &str| pids.get(role).map_or(0, |p| p.len().saturating_sub(1));
+    let mut why = Vec::new();
+    if restarts("apf-planner") > 0 {
+        why.push(format!(
+            "apf-planner was restarted {} time(s) during the recorded run (pids {:?}): what a \
+             restarted planner starts from (its step count, its potential's schedule, its \
+             holds) is not in the recording",
+            restarts("apf-planner"),
+            pids["apf-planner"]
+        ));
+    }
+    let announced = resumptions(all).len();
+    if restarts("obf-estimator") > announced {
+        why.push(format!(
+            "obf-estimator was restarted {} time(s) during the recorded run but announced {} \
+             resumption(s) (a recording of an older uwbnav): what it resumed from is not in \
+             the recording",
+            restarts("obf-estimator"),
+            announced
+        ));
+    }
+    why
+}
+
+/// The deadline events of a recording, and the estimator's resumptions, in recorded order.
 fn events(all: &[AnySample]) -> Vec<Event> {
-    all.iter()
-        .filter_map(|s| match s {
+    let mut resumes = resumptions(all).into_iter().peekable();
+    let mut out = Vec::new();
+    for (i, s) in all.iter().enumerate() {
+        while let Some((_, e)) = resumes.next_if(|(at, _)| *at <= i) {
+            out.push(e);
+        }
+        out.extend(deadline_event(s));
+    }
+    out.extend(resumes.map(|(_, e)| e));
+    out
+}
+
+/// The deadline event a recorded sample says happened, if any.
+fn deadline_event(s: &AnySample) -> Option<Event> {
+    {
+        match s {
             AnySample::Estimate(e) if e.trigger == estimate_trigger::UWB_DEADLINE => {
                 Some(Event::Estimator {
                     input: TOPIC_UWB_RANGE,
@@ -135,8 +237,8 @@ fn events(all: &[AnySample]) -> Vec<Event> {
                 })
             }
             _ => None,
-        })
-        .collect()
+        }
+    }
 }
 
 /// `a` has reached `b`, where [`NO_SEQ`] means "nothing" (reached by anything).
@@ -269,6 +371,40 @@ impl Pipeline {
     }
 }
 
+/// Send `command` on the control topic (for `input`, with `cause` as its cause seq) and
+/// wait until `process` has acted on it.
+#[allow(clippy::too_many_arguments)]
+fn send_control(
+    ipc: &Ipc,
+    pipe: &mut Pipeline,
+    out: &mut Outputs,
+    process: &str,
+    command: u32,
+    input: &str,
+    cause: u64,
+    stamp: i64,
+    what: &str,
+) -> Result<()> {
+    // the control topic has other publishers (the start signal is seq 0 of the launcher's
+    // publisher), so a watermark >= our seq may be an older control's: wait for a control
+    // watermark the process published after this one was sent (its progress samples have
+    // their own seq)
+    pipe.refresh()?;
+    let before = pipe.mark(process, TOPIC_CONTROL).map(|m| m.header.seq);
+    let cseq = out
+        .control
+        .publish(stamp, mono_ns(), cause, |header| Control {
+            header,
+            command,
+            reserved: 0,
+            input: fixed_name(input),
+        })?;
+    pipe.wait(ipc, &format!("{process} acting on {what}"), |p| {
+        p.mark(process, TOPIC_CONTROL)
+            .is_some_and(|m| Some(m.header.seq) != before && m.watermark >= cseq)
+    })
+}
+
 /// Move a sample of pass `k` of a looped replay after the previous pass.
 fn shifted(s: AnySample, k: u64, seq_span: u64, time_span: i64, epoch_span: u64) -> AnySample {
     if k == 0 {
@@ -320,7 +456,8 @@ fn continue_restarted_seqs(inputs: &mut [AnySample]) -> Vec<(&'static str, usize
     restarts
 }
 
-fn run(cli: Cli) -> Result<()> {
+/// Ok(false): a lockstep replay that did not reproduce the recording (it said why).
+fn run(cli: Cli) -> Result<bool> {
     uwbnav_node::init_logging();
     let rate = cli.rate.unwrap_or(1.0);
     if !(rate.is_finite() && rate > 0.0) {
@@ -391,6 +528,14 @@ fn run(cli: Cli) -> Result<()> {
     } else {
         Default::default()
     };
+    let cannot = if cli.lockstep {
+        unreproducible(&all)
+    } else {
+        Vec::new()
+    };
+    for why in &cannot {
+        tracing::error!("{ROLE}: this lockstep replay cannot reproduce the recording: {why}");
+    }
     // per topic, so that a looped pass continues each topic's seqs without a gap
     let mut seq_spans: std::collections::HashMap<&'static str, u64> = Default::default();
     for s in &inputs {
@@ -435,7 +580,7 @@ fn run(cli: Cli) -> Result<()> {
     while !started {
         if !uwbnav_node::sleep(&ipc, Duration::from_millis(2)) {
             health.finish(0, &[]);
-            return Ok(());
+            return Ok(true);
         }
         control.drain(&ctl_listener, |c| {
             started |= c.command == control_command::START
@@ -522,6 +667,52 @@ fn run(cli: Cli) -> Result<()> {
             while pass == 0
                 && let Some(ev) = pending.front().copied()
             {
+                if let Event::Resume {
+                    from,
+                    outputs,
+                    skip_range,
+                    skip_odometry,
+                } = ev
+                {
+                    // the estimator restarted here in the recorded run: once the replay's has
+                    // published as many estimates, it resumes as the restarted one did
+                    if pipe.estimates() < outputs {
+                        break;
+                    }
+                    pending.pop_front();
+                    let mut controls = vec![(control_command::RESUME, "", from)];
+                    if let Some(w) = skip_range {
+                        controls.push((control_command::SKIP, TOPIC_UWB_RANGE, w));
+                    }
+                    if let Some(w) = skip_odometry {
+                        controls.push((control_command::SKIP, TOPIC_WHEEL_ODOMETRY, w));
+                    }
+                    for (command, input, cause) in controls {
+                        let what = if command == control_command::RESUME {
+                            format!("resuming from estimate {from}")
+                        } else {
+                            format!("skipping {input} up to {cause}")
+                        };
+                        if stopped(send_control(
+                            &ipc,
+                            &mut pipe,
+                            &mut out,
+                            "obf-estimator",
+                            command,
+                            input,
+                            cause,
+                            stamp,
+                            &what,
+                        ))? {
+                            break 'passes;
+                        }
+                    }
+                    tracing::info!(
+                        "{ROLE}: the estimator resumed from estimate {from} as in the recorded run"
+                    );
+                    repeated += 1;
+                    continue;
+                }
                 let (process, input, command) = match ev {
                     Event::Estimator {
                         input,
@@ -547,27 +738,14 @@ fn run(cli: Cli) -> Result<()> {
                     _ => break,
                 };
                 pending.pop_front();
-                // the control topic has other publishers (the start signal is seq 0 of the
-                // command's own publisher), so a watermark >= our seq may be an older
-                // control's: wait for a control watermark the process published after this
-                // one was sent (its progress samples have their own seq)
-                pipe.refresh()?;
-                let before = pipe.mark(process, TOPIC_CONTROL).map(|m| m.header.seq);
-                let cseq = out.control.publish(stamp, mono_ns(), 0, |header| Control {
-                    header,
-                    command,
-                    reserved: 0,
-                    input: fixed_name(input),
-                })?;
                 let what = match command {
                     control_command::ESTOP => "an emergency stop".to_string(),
                     control_command::ESTOP_RELEASE => "an emergency-stop release".to_string(),
                     _ => format!("a {input} deadline"),
                 };
-                let acted = pipe.wait(&ipc, &format!("{process} acting on {what}"), |p| {
-                    p.mark(process, TOPIC_CONTROL)
-                        .is_some_and(|m| Some(m.header.seq) != before && m.watermark >= cseq)
-                });
+                let acted = send_control(
+                    &ipc, &mut pipe, &mut out, process, command, input, 0, stamp, &what,
+                );
                 if stopped(acted)? || stopped(pipe.wait_planner(&ipc, &mut estimates_seen))? {
                     break 'passes;
                 }
@@ -579,12 +757,26 @@ fn run(cli: Cli) -> Result<()> {
         }
         pass += 1;
     }
+    // a window cuts the recording's events short on purpose; a whole lockstep replay that
+    // leaves some unrepeated has diverged
+    let windowed = cli.start_offset > 0.0 || cli.duration.is_some();
+    let diverged = cli.lockstep && !windowed && !pending.is_empty();
     if !pending.is_empty() {
-        tracing::warn!(
-            "{ROLE}: {} recorded wall-clock events were not repeated (the replay diverged from \
-             the recording, or a window was chosen)",
-            pending.len()
+        let msg = format!(
+            "{ROLE}: {} recorded events were not repeated (the first: {:?}){}",
+            pending.len(),
+            pending.front().expect("not empty"),
+            if windowed {
+                ": the window ends before them"
+            } else {
+                ": the replay diverged from the recording"
+            }
         );
+        if diverged {
+            tracing::error!("{msg}");
+        } else {
+            tracing::warn!("{msg}");
+        }
     }
     let secs = t0.elapsed().as_secs_f64();
     tracing::info!(
@@ -596,12 +788,15 @@ fn run(cli: Cli) -> Result<()> {
     // stay until told to stop, so that the recorder reads the last samples
     while uwbnav_node::sleep(&ipc, Duration::from_millis(20)) {}
     health.finish(stamp, &[]);
-    Ok(())
+    Ok(cannot.is_empty() && !diverged)
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    exit_code(ROLE, run(cli))
+    match run(cli) {
+        Ok(false) => std::process::ExitCode::from(uwbnav_node::EXIT_NOT_REPRODUCED),
+        r => exit_code(ROLE, r.map(|_| ())),
+    }
 }
 
 #[cfg(test)]

@@ -40,31 +40,12 @@ struct Cli {
     /// Resume a run instead of starting one: simulated time (ns) and the true pose
     /// `T_NS,X,Y,THETA` (the launcher passes the last truth when it restarts robot-sim).
     #[arg(long, value_name = "T_NS,X,Y,THETA")]
-    resume: Option<String>,
-}
-
-/// The state a restarted robot-sim resumes from.
-fn parse_resume(s: &str) -> Result<(i64, Pose)> {
-    let f: Vec<&str> = s.split(',').collect();
-    let bad = || anyhow::anyhow!("bad --resume `{s}`: expected T_NS,X,Y,THETA");
-    if f.len() != 4 {
-        return Err(bad());
-    }
-    let t: i64 = f[0].trim().parse().map_err(|_| bad())?;
-    let v: Vec<f64> = f[1..]
-        .iter()
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| bad())?;
-    if t < 0 || v.iter().any(|x| !x.is_finite()) {
-        return Err(bad());
-    }
-    Ok((t, Pose::new(v[0], v[1], v[2])))
+    resume: Option<uwbnav_node::ResumeTruth>,
 }
 
 fn run(cli: Cli) -> Result<()> {
     let (lf, ipc) = uwbnav_node::start(ROLE, &cli.node)?;
-    let resume = cli.resume.as_deref().map(parse_resume).transpose()?;
+    let resume = cli.resume.map(|r| (r.t_ns, Pose::new(r.x, r.y, r.theta)));
     let k = cli.node.time_scale;
     let step_s = lf.pipeline.sim_step;
     let step_ns = s_to_ns(step_s);
