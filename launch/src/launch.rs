@@ -261,6 +261,11 @@ pub struct Summary {
     pub hil: Option<serde_json::Value>,
     /// When the estimator reported missing ranges.
     pub detections: Vec<Detection>,
+    /// Where the truth stopped (its publisher died or hung) for longer than
+    /// [`TRUTH_GAP_S`]: the run is not scored there.
+    pub truth_gaps: Vec<TruthGap>,
+    /// Estimates with no truth within one Ts of their stamp (in a truth gap): not scored.
+    pub unscored_estimates: u64,
     /// Simulated time at the end, s (on real sensors: the real time of the run).
     pub sim_time_s: f64,
     /// The run was on real sensors (no simulated robot, no truth).
@@ -334,6 +339,42 @@ struct Observed {
     health_pids: std::collections::BTreeSet<u32>,
     last_step: u32,
     estop: EstopSummary,
+}
+
+/// A stop of the truth stream longer than this is a [`TruthGap`], s.
+pub const TRUTH_GAP_S: f64 = 0.25;
+
+/// A stretch of the run without truth.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct TruthGap {
+    /// The last truth before it, s.
+    pub from_s: f64,
+    /// The first truth after it, s (none: the truth never came back).
+    pub to_s: Option<f64>,
+}
+
+/// The gaps longer than [`TRUTH_GAP_S`] in `stamps` (sorted, ns), the last one open when the
+/// run went on until `end_ns` without truth.
+fn truth_gaps(stamps: &[i64], end_ns: i64) -> Vec<TruthGap> {
+    let gap_ns = (TRUTH_GAP_S * 1e9) as i64;
+    let s = |ns: i64| ns as f64 * 1e-9;
+    let mut out: Vec<TruthGap> = stamps
+        .windows(2)
+        .filter(|w| w[1] - w[0] > gap_ns)
+        .map(|w| TruthGap {
+            from_s: s(w[0]),
+            to_s: Some(s(w[1])),
+        })
+        .collect();
+    if let Some(&last) = stamps.last()
+        && end_ns - last > gap_ns
+    {
+        out.push(TruthGap {
+            from_s: s(last),
+            to_s: None,
+        });
+    }
+    out
 }
 
 /// Run the command.
@@ -480,12 +521,47 @@ fn run(
     let mut obs = Observed::default();
 
     let t0 = Instant::now();
-    let mut procs =
+    let started =
         procs::start_connected(&ipc, &l_health, &mut health, dir, &specs, "launch", |h| {
             obs.health_pids.insert(h.pid);
             // a process restarted before its next health sample continues from this one
             obs.saw(TOPIC_HEALTH, &name_str(&h.process), h.header.seq);
-        })?;
+        });
+    let mut procs = match started.map_err(|e| e.downcast::<procs::StartInterrupted>()) {
+        Ok(procs) => procs,
+        Err(Ok(procs::StartInterrupted { procs })) => {
+            // SIGINT or SIGTERM before the start: nothing moved, the processes are stopped;
+            // the run is summarised as interrupted, like one interrupted later
+            eprintln!("uwbnav launch: interrupted while the processes were starting: stopped");
+            let mut recording_error = None;
+            let stats =
+                record.and_then(|p| final_account(&stats_path, p, "launch", &mut recording_error));
+            if let Some(p) = record
+                && p.exists()
+                && uwbnav_recording::holds_nothing(p)
+            {
+                let _ = std::fs::remove_file(p);
+            }
+            let real_time_s = t0.elapsed().as_secs_f64();
+            let mut summary = summarise(
+                lf,
+                seed,
+                domain,
+                args.time_scale,
+                "interrupted".into(),
+                real_time_s,
+                &obs,
+                &procs,
+                stats,
+            )?;
+            summary.recording_error = recording_error;
+            summary.hil = std::fs::read_to_string(&hil_report)
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok());
+            return Ok(summary);
+        }
+        Err(Err(e)) => return Err(e),
+    };
     procs::send_start(&mut control)?;
     for p in procs.iter_mut() {
         p.mark_start();
@@ -642,7 +718,13 @@ fn run(
                             RestartPolicy::OnFailure => code != 0,
                             RestartPolicy::Always => true,
                         };
-                        if p.role == LIVE_VIEW {
+                        if uwbnav_node::termination_requested() {
+                            // Ctrl-C on a terminal reaches the whole process group: a process
+                            // that left on it before this launcher acted on the signal is the
+                            // interruption, not a failure
+                            ended = Some("interrupted".into());
+                            break;
+                        } else if p.role == LIVE_VIEW {
                             // a viewer that dies never stops the robot, nor is it restarted
                             // (a port another process took would fail again)
                             p.retired = true;
@@ -1067,15 +1149,23 @@ fn summarise(
 ) -> Result<Summary> {
     let mut truth = obs.truth.clone();
     truth.sort_by_key(|t| t.0);
-    let truth_at = |stamp: i64| -> Option<(f64, f64, f64)> {
+    let nearest = |stamp: i64| -> Option<(i64, f64, f64, f64)> {
         let i = truth.partition_point(|t| t.0 < stamp);
-        let near = [i.checked_sub(1), Some(i)]
+        [i.checked_sub(1), Some(i)]
             .into_iter()
             .flatten()
             .filter_map(|j| truth.get(j))
-            .min_by_key(|t| (t.0 - stamp).abs())?;
-        Some((near.1, near.2, near.3))
+            .min_by_key(|t| (t.0 - stamp).abs())
+            .copied()
     };
+    // an estimate is scored against the truth at its stamp, not against a stale one
+    let ts_ns = uwbnav_node::s_to_ns(lf.rates.ts);
+    let truth_at = |stamp: i64| -> Option<(f64, f64, f64)> {
+        nearest(stamp)
+            .filter(|t| (t.0 - stamp).abs() <= ts_ns)
+            .map(|t| (t.1, t.2, t.3))
+    };
+    let mut unscored = 0u64;
     let (mut se_xy, mut n_xy, mut se_th, mut n_th) = (0.0, 0u64, 0.0, 0u64);
     let mut detections: Vec<Detection> = Vec::new();
     let mut last_normal: Option<i64> = None;
@@ -1111,7 +1201,13 @@ fn summarise(
         if flags.contains(EstimateFlags::NO_ESTIMATE) {
             continue;
         }
-        if let Some((x, y, th)) = truth_at(e.header.stamp_ns) {
+        let Some((x, y, th)) = truth_at(e.header.stamp_ns) else {
+            if lf.is_simulated() || lf.hil.is_some() {
+                unscored += 1;
+            }
+            continue;
+        };
+        {
             se_xy += (e.x - x).powi(2) + (e.y - y).powi(2);
             n_xy += 1;
             if !flags.contains(EstimateFlags::HEADING_UNKNOWN) {
@@ -1130,8 +1226,22 @@ fn summarise(
     let end_stamp = obs
         .reached_at
         .unwrap_or_else(|| truth.last().map_or(0, |t| t.0));
-    let final_error_m =
-        truth_at(end_stamp).map_or(f64::NAN, |(x, y, _)| (x - lf.goal.x).hypot(y - lf.goal.y));
+    let final_error_m = nearest(end_stamp).map_or(f64::NAN, |(_, x, y, _)| {
+        (x - lf.goal.x).hypot(y - lf.goal.y)
+    });
+    let stamps: Vec<i64> = truth.iter().map(|t| t.0).collect();
+    let run_end = obs
+        .estimates
+        .iter()
+        .map(|e| e.header.stamp_ns)
+        .chain(obs.command_list.iter().map(|c| c.header.stamp_ns))
+        .max()
+        .unwrap_or(0);
+    let truth_gaps = if truth.is_empty() {
+        Vec::new()
+    } else {
+        truth_gaps(&stamps, run_end)
+    };
 
     // latency: the one computation the recorder and `uwbnav latency` use too
     let mut timeline: Vec<AnySample> = obs
@@ -1181,6 +1291,8 @@ fn summarise(
         estop: obs.estop,
         hil: None,
         detections,
+        truth_gaps,
+        unscored_estimates: unscored,
         sim_time_s,
         real_sensors: !lf.is_simulated(),
         real_time_s,
@@ -1226,6 +1338,19 @@ fn print_summary(s: &Summary, source: &str) {
         s.real_time_s
     );
     println!("final error     {:.3} m from the goal", s.final_error_m);
+    for g in &s.truth_gaps {
+        match g.to_s {
+            Some(to) => println!(
+                "TRUTH STOPPED   at {:.2} s for {:.2} s (the estimates in between are not scored)",
+                g.from_s,
+                to - g.from_s
+            ),
+            None => println!(
+                "TRUTH STOPPED   at {:.2} s and never came back (not scored after it)",
+                g.from_s
+            ),
+        }
+    }
     println!("RMSE position   {:.4} m", s.rmse_xy_m);
     println!("RMSE heading    {:.4} rad", s.rmse_theta_rad);
     let l = &s.latency_us;
@@ -1318,5 +1443,36 @@ fn print_summary(s: &Summary, source: &str) {
                 n => format!("  restarts {n}"),
             }
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stopped_truth_is_a_gap_and_one_that_never_came_back_is_open() {
+        let ms = |v: &[i64]| v.iter().map(|m| m * 1_000_000).collect::<Vec<i64>>();
+        // every 33 ms, then 400 ms without truth (a fake robot restarted), then on
+        let stamps = ms(&[0, 33, 66, 466, 499]);
+        let gaps = truth_gaps(&stamps, 499_000_000);
+        assert_eq!(
+            gaps,
+            vec![TruthGap {
+                from_s: 0.066,
+                to_s: Some(0.466)
+            }]
+        );
+        // a pause shorter than the limit is no gap; the run going on 1 s after the last
+        // truth is an open one
+        let gaps = truth_gaps(&ms(&[0, 200, 400]), 1_400_000_000);
+        assert_eq!(
+            gaps,
+            vec![TruthGap {
+                from_s: 0.4,
+                to_s: None
+            }]
+        );
+        assert!(truth_gaps(&ms(&[0, 200, 400]), 600_000_000).is_empty());
     }
 }

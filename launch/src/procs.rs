@@ -164,7 +164,24 @@ impl Proc {
     }
 }
 
+/// A start cut short by SIGINT or SIGTERM: the processes started so far, stopped and
+/// reaped, so that the run can still be summarised.
+#[derive(Debug)]
+pub struct StartInterrupted {
+    /// The processes started so far (all exited).
+    pub procs: Vec<Proc>,
+}
+
+impl std::fmt::Display for StartInterrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("interrupted while the processes were starting")
+    }
+}
+
+impl std::error::Error for StartInterrupted {}
+
 /// A started process.
+#[derive(Debug)]
 pub struct Proc {
     /// Role (the binary's name).
     pub role: &'static str,
@@ -371,7 +388,8 @@ pub fn stop_in_order(procs: &mut [Proc], mut observe: impl FnMut() -> Result<()>
 }
 
 /// Wait until every process has created its ports (its first health sample says so); stop
-/// them all if one exits first, on Ctrl-C, or after [`CONNECT_TIMEOUT`]. `ready` holds the
+/// them all if one exits first, on Ctrl-C or SIGTERM (a [`StartInterrupted`]), or after
+/// [`CONNECT_TIMEOUT`]. `ready` holds the
 /// roles known to be ready (it grows); `seen` gets every health sample.
 pub fn connect(
     ipc: &Ipc,
@@ -386,7 +404,7 @@ pub fn connect(
     let r = (|| -> Result<()> {
         while !roles.iter().all(|r| ready.contains(*r)) {
             if !uwbnav_node::sleep(ipc, Duration::from_millis(2)) {
-                bail!("interrupted while the processes were starting");
+                return Err(StartInterrupted { procs: Vec::new() }.into());
             }
             health.drain(listener, |h| {
                 ready.insert(name_str(&h.process));
@@ -462,7 +480,14 @@ pub fn start_connected(
                 return Err(e);
             }
         }
-        connect(ipc, listener, health, &mut procs, &mut ready, &mut seen)?;
+        if let Err(e) = connect(ipc, listener, health, &mut procs, &mut ready, &mut seen) {
+            // the processes started so far go with an interruption (they are stopped)
+            return Err(if e.is::<StartInterrupted>() {
+                StartInterrupted { procs }.into()
+            } else {
+                e
+            });
+        }
     }
     Ok(procs)
 }

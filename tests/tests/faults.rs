@@ -90,10 +90,9 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
         "lost {lost_truth} truth samples: {s}"
     );
 
-    // the restarted estimator re-acquired the position from scratch, with no initial
-    // guess, within two sweeps: its second estimate is a fix near the truth (the heading
-    // needs a chord longer than the fixes' noise). It continued its predecessor's seqs: the
-    // estimate topic is one publisher whose seqs only increase
+    // the restarted estimator resumed from its predecessor's last estimate (never from
+    // nothing): its second estimate is near the truth. It continued its predecessor's seqs:
+    // the estimate topic is one publisher whose seqs only increase
     let (mut estimates, mut truth, mut health) = (Vec::new(), Vec::new(), Vec::new());
     for p in parts {
         let r = uwbnav_recording::read_file(Path::new(p.as_str().unwrap())).unwrap();
@@ -123,6 +122,14 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
         .unwrap_or_else(|| panic!("no estimate after the estimator's restart: {seqs:?}"));
     let (first, second) = (estimates[restart], estimates[restart + 1]);
     assert_eq!(second.header.seq, first.header.seq + 1);
+    let before = estimates[restart
+        .checked_sub(1)
+        .expect("an estimate before the restart")];
+    let jump = (first.x - before.x).hypot(first.y - before.y);
+    assert!(
+        jump < 1.0,
+        "resumed {jump} m away: {before:?} then {first:?}"
+    );
     assert_eq!(second.flags & pose_flags::DEGRADED, 0, "{second:?}");
     let t = truth
         .iter()
@@ -144,9 +151,9 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
 }
 
 /// SIGTERM, what systemd and `timeout` send, ends a launch as Ctrl-C does: every process
-/// stopped, the summary written ("interrupted", exit 130), within 2 s; and one that comes
-/// while the launch is still starting its processes ends it cleanly too (exit 2, saying so),
-/// never as a death by the signal (exit 143) that leaves the domain behind.
+/// stopped, the summary written ("interrupted", exit 130), within 2 s, in the run and while
+/// the launch is still starting its processes alike; never a death by the signal (exit 143)
+/// that leaves the domain behind, nor an error without a summary.
 #[test]
 fn sigterm_ends_a_launch_as_ctrl_c_does_in_the_run_and_while_it_starts() {
     use std::os::unix::process::ExitStatusExt;
@@ -185,26 +192,43 @@ fn sigterm_ends_a_launch_as_ctrl_c_does_in_the_run_and_while_it_starts() {
             took < Duration::from_millis(2500),
             "{tag}: {took:?} to end: {err}"
         );
-        if tag == "run" {
-            assert_eq!(out.status.code(), Some(130), "{err}");
-            let s = uwbnav_system_tests::read_json(&json);
-            assert_eq!(s["ended"], "interrupted", "{s}");
-        } else {
-            // the processes may have connected within the 15 ms: then it is the run's end
-            let code = out.status.code();
-            assert!(code == Some(2) || code == Some(130), "{code:?}: {err}");
-            if code == Some(2) {
-                assert!(
-                    err.contains("interrupted while the processes were starting"),
-                    "{err}"
-                );
-            }
-        }
+        // in the run and while starting alike: exit 130 and the summary written
+        assert_eq!(out.status.code(), Some(130), "{tag}: {err}");
+        let s = uwbnav_system_tests::read_json(&json);
+        assert_eq!(s["ended"], "interrupted", "{tag}: {s}");
+        assert_eq!(s["goal_reached"], false, "{tag}: {s}");
         // nothing of the domain is left, and no process of it runs on
         std::thread::sleep(Duration::from_millis(300));
         assert!(domain_files(&d).is_empty(), "{tag}: {:?}", domain_files(&d));
         for role in uwbnav_system_tests::SIMULATED_PIPELINE {
             assert_eq!(pid_of(role, &d), None, "{tag}: {role} outlived the launch");
         }
+    }
+}
+
+/// Ctrl-C on a terminal reaches the launcher and every process of its group at once: a
+/// process that leaves on it before the launcher has acted on the signal is the
+/// interruption, not a process that died (exit 130 and the summary, never exit 2 with
+/// "exited with code 0 during the run"). Repeated: the race it guards against is narrow.
+#[test]
+fn ctrl_c_to_the_whole_process_group_ends_the_run_as_interrupted() {
+    use std::os::unix::process::CommandExt;
+    let dir = scratch("sigint-group");
+    for k in 0..4 {
+        let d = domain(&format!("g{k}"));
+        let json = dir.join(format!("{k}.json"));
+        let mut cmd =
+            uwbnav_system_tests::launch(&["--time-scale", "2", "--no-record", "--domain", &d]);
+        cmd.arg("--summary-json").arg(&json).process_group(0);
+        let mut live = Running::spawn(&mut cmd);
+        live.wait_for("time started");
+        std::thread::sleep(Duration::from_millis(300 + 150 * k));
+        // the whole group, as a terminal's Ctrl-C
+        let pgid = nix::unistd::Pid::from_raw(-(live.child.id() as i32));
+        nix::sys::signal::kill(pgid, nix::sys::signal::Signal::SIGINT).unwrap();
+        let (status, _, log) = live.finish();
+        assert_eq!(status.code(), Some(130), "run {k}: {log}");
+        let s = uwbnav_system_tests::read_json(&json);
+        assert_eq!(s["ended"], "interrupted", "run {k}: {s}");
     }
 }

@@ -14,6 +14,7 @@ mod pipeline;
 mod real_sensors;
 mod record_replay;
 mod recording_tools;
+mod restarts;
 mod robot;
 mod simulate;
 mod tdma_alignment;

@@ -36,15 +36,15 @@ fn take_twist(window: &mut RateWindow) -> (Twist, f64) {
         .map_or((Twist::ZERO, 0.0), |r| (Twist::new(r.v, r.omega), r.dt))
 }
 
-/// The end of the next odometry period after a sample published at `stamp_ns` for the
-/// period ending `due_ns`: one period on, or, when `stamp_ns` is already past that (periods
-/// were missed), the first period end after `stamp_ns`.
-fn next_epoch_after(stamp_ns: i64, due_ns: i64, ts_ns: i64) -> i64 {
-    let next = due_ns + ts_ns;
-    if stamp_ns < next {
-        next
+/// When the next odometry sample is due, at a truth sample of `stamp_ns`, the one due at
+/// `due_ns` not yet published: still `due_ns`, unless a whole period has passed since (the
+/// reader was restarted mid-run, or stalled), and then the first period end at or after
+/// `stamp_ns`.
+fn catch_up(stamp_ns: i64, due_ns: i64, ts_ns: i64) -> i64 {
+    if stamp_ns < due_ns + ts_ns {
+        due_ns
     } else {
-        (stamp_ns.div_euclid(ts_ns) + 1) * ts_ns
+        stamp_ns.div_euclid(ts_ns) * ts_ns + if stamp_ns % ts_ns == 0 { 0 } else { ts_ns }
     }
 }
 
@@ -77,6 +77,9 @@ fn run_sim(node: &NodeArgs, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
             omega: s.omega,
             dt: s.dt,
         });
+        // periods missed (a reader restarted mid-run, a stall) are skipped, not made up for
+        // with a burst of samples: the next sample is at the next period's end
+        next_epoch_ns = catch_up(s.header.stamp_ns, next_epoch_ns, ts_ns);
         if s.header.stamp_ns < next_epoch_ns {
             return Ok(Taken::Published(0));
         }
@@ -94,9 +97,7 @@ fn run_sim(node: &NodeArgs, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
                 dt,
             }
         })?;
-        // the next period's end; periods missed (a reader restarted mid-run, a stall) are
-        // skipped, not made up for with a burst of samples
-        next_epoch_ns = next_epoch_after(s.header.stamp_ns, next_epoch_ns, ts_ns);
+        next_epoch_ns += ts_ns;
         Ok(Taken::Published(1))
     })
 }
@@ -116,14 +117,17 @@ mod tests {
 
     #[test]
     fn a_reader_that_missed_periods_skips_them_instead_of_bursting() {
-        // on schedule: one period on
-        assert_eq!(next_epoch_after(100, 100, 100), 200);
-        assert_eq!(next_epoch_after(103, 100, 100), 200);
-        // restarted at 9.003 s with nothing published since 0: the next is 9.1 s, not 0.1 s
+        // on schedule: the sample due is still due
+        assert_eq!(catch_up(0, 0, 100), 0);
+        assert_eq!(catch_up(95, 100, 100), 100);
+        assert_eq!(catch_up(103, 100, 100), 100);
+        // restarted at 9.095 s, nothing published since 0: the next is at 9.1 s (not at
+        // once, 5 ms before it, and not the 90 periods missed)
         let ts = 100_000_000;
-        assert_eq!(next_epoch_after(9_003_000_000, 0, ts), 9_100_000_000);
-        // exactly on a period end that was missed: the one after it
-        assert_eq!(next_epoch_after(900, 0, 100), 1000);
+        assert_eq!(catch_up(9_095_000_000, 0, ts), 9_100_000_000);
+        // on a period end after missed ones: that one
+        assert_eq!(catch_up(900, 100, 100), 900);
+        assert_eq!(catch_up(200, 100, 100), 200);
     }
 
     #[test]

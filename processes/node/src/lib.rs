@@ -267,6 +267,12 @@ pub fn catch_termination_signals() {
     let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
 }
 
+/// SIGINT or SIGTERM has reached this process (see [`catch_termination_signals`]). The
+/// signal is taken: the caller acts on it (a WaitSet or [`sleep`] no longer sees it).
+pub fn termination_requested() -> bool {
+    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+}
+
 /// The time scale must be a finite number in [`MIN_TIME_SCALE`, `MAX_TIME_SCALE`].
 pub fn check_time_scale(k: f64) -> Result<()> {
     if !(k.is_finite() && (MIN_TIME_SCALE..=MAX_TIME_SCALE).contains(&k)) {

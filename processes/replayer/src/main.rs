@@ -707,8 +707,9 @@ fn run(cli: Cli) -> Result<bool> {
                             break 'passes;
                         }
                     }
-                    tracing::info!(
-                        "{ROLE}: the estimator resumed from estimate {from} as in the recorded run"
+                    tracing::warn!(
+                        "{ROLE}: the recorded run restarted the estimator here: it resumed from \
+                         estimate {from}, as the restarted one did"
                     );
                     repeated += 1;
                     continue;
