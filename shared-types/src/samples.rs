@@ -496,7 +496,7 @@ crate::message! {
         #[msg("common header")]
         pub header: Header,
         /// [`control_command`].
-        #[msg("1 start, 2 deadline, 3 estop, 4 estop release, 5 resume, 6 skip (5, 6: lockstep replay)")]
+        #[msg("1 start, 2 deadline, 3 estop, 4 estop release, 5 resume, 6 skip, 7 end of input (5-7: lockstep replay)")]
         pub command: u32,
         /// Padding, zero.
         #[msg("padding, zero")]
@@ -528,6 +528,9 @@ pub mod control_command {
     /// Lockstep replay: take no sample of the stream `input` up to the header's `cause_seq`
     /// (what the restarted estimator of the recorded run never received).
     pub const SKIP: u32 = 6;
+    /// Lockstep replay: take no sample of the stream `input` after the header's `cause_seq`
+    /// (the recorded estimator's last watermark on it: it was stopped before it took more).
+    pub const END_OF_INPUT: u32 = 7;
 }
 
 const _: () = assert!(MAX_ANCHORS <= u32::MAX as usize);

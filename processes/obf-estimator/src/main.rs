@@ -40,7 +40,10 @@
 //! (the estimate it resumed from), then, at the first sample of each input, the highest seq
 //! of that input it does not use ([`PROGRESS_SKIP_RANGE`], [`PROGRESS_SKIP_ODOMETRY`]: what
 //! its predecessor took, and what was published while no estimator ran). A lockstep replay
-//! repeats exactly that with [`control_command::RESUME`] and [`control_command::SKIP`].
+//! repeats exactly that with [`control_command::RESUME`] and [`control_command::SKIP`]. A
+//! stopped run's last inputs, which the recorded estimator had no time to take (the readers
+//! publish while everything stops), are not taken in the replay either
+//! ([`control_command::END_OF_INPUT`]: from the recorded estimator's last watermarks).
 //!
 //! A deadline with nothing new (no range of a sweep, no odometry not yet taken: every input
 //! has stopped) publishes nothing: the planner's own deadline then holds the robot. An
@@ -100,6 +103,9 @@ fn highest(a: u64, b: u64) -> u64 {
 struct Skip {
     /// Samples up to this seq are not used ([`NO_SEQ`]: none).
     up_to: u64,
+    /// Samples after this seq are not used ([`NO_SEQ`]: none): a lockstep replay's end of
+    /// the input the recorded estimator took before it was stopped.
+    after: u64,
     /// The highest seq skipped so far (a watermark: processed, by not using it).
     skipped: u64,
     /// The threshold is still to be announced at the stream's first sample.
@@ -109,6 +115,7 @@ struct Skip {
 impl Skip {
     const NONE: Skip = Skip {
         up_to: NO_SEQ,
+        after: NO_SEQ,
         skipped: NO_SEQ,
         announce: false,
     };
@@ -117,6 +124,7 @@ impl Skip {
     fn from(up_to: u64, announce: bool) -> Skip {
         Skip {
             up_to,
+            after: NO_SEQ,
             skipped: NO_SEQ,
             announce,
         }
@@ -137,7 +145,8 @@ impl Skip {
 
     /// The sample of seq `seq` is not to be used.
     fn skips(&mut self, seq: u64) -> bool {
-        let skip = self.up_to != NO_SEQ && seq <= self.up_to;
+        let skip = (self.up_to != NO_SEQ && seq <= self.up_to)
+            || (self.after != NO_SEQ && seq > self.after);
         if skip {
             self.skipped = highest(self.skipped, seq);
         }
@@ -172,8 +181,10 @@ impl State {
             None => self.estimator.reset(),
         }
         self.epochs = EpochCollector::new(lf);
+        let ends = (self.skip_range.after, self.skip_odometry.after);
         self.skip_range = Skip::from(from.map_or(NO_SEQ, |e| e.last_range_seq), announce);
         self.skip_odometry = Skip::from(from.map_or(NO_SEQ, |e| e.last_odometry_seq), announce);
+        (self.skip_range.after, self.skip_odometry.after) = ends;
         if let Some(e) = from {
             self.last_stamp = self.last_stamp.max(e.header.stamp_ns);
             self.last = Some(e);
@@ -399,6 +410,12 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
                         }
                         (control_command::SKIP, TOPIC_WHEEL_ODOMETRY) => {
                             st.skip_odometry.up_to = c.header.cause_seq;
+                        }
+                        (control_command::END_OF_INPUT, TOPIC_UWB_RANGE) => {
+                            st.skip_range.after = c.header.cause_seq;
+                        }
+                        (control_command::END_OF_INPUT, TOPIC_WHEEL_ODOMETRY) => {
+                            st.skip_odometry.after = c.header.cause_seq;
                         }
                         _ => {}
                     }

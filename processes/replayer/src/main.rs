@@ -22,6 +22,15 @@
 //!   was). The outputs are then bit-identical to the recorded ones when the code is
 //!   unchanged, however loaded the machine is.
 //!
+//! A lockstep replay also repeats a restarted estimator's resumption
+//! ([`control_command::RESUME`], [`control_command::SKIP`], where the recording's
+//! `resume`/`skip:*` watermarks say), and ends the estimator's inputs where the recorded
+//! estimator's last watermarks do ([`control_command::END_OF_INPUT`]: the readers publish a
+//! last sample or two while the pipeline stops, which the recorded estimator never took).
+//! What it cannot repeat (a restarted planner; a restart of an older uwbnav that announced
+//! nothing) it names at the start, and it exits with [`uwbnav_node::EXIT_NOT_REPRODUCED`],
+//! as it does when recorded events were never reached.
+//!
 //! With `--recorder` (a recorder records the replay) it never publishes a topic more than
 //! half the recorder's queue ahead of the recorder's watermark on it, so the recording of a
 //! replay loses nothing however fast the replay runs or however loaded the machine is.
@@ -598,6 +607,54 @@ fn run(cli: Cli) -> Result<bool> {
         pending.len()
     );
 
+    if cli.lockstep && !cli.looped {
+        // the recorded run's last inputs that its estimator had no time to take (the readers
+        // publish while the pipeline stops): the replay's does not take them either
+        for topic in [TOPIC_UWB_RANGE, TOPIC_WHEEL_ODOMETRY] {
+            let took = all
+                .iter()
+                .filter_map(|s| match s {
+                    AnySample::Progress(p)
+                        if name_str(&p.process) == "obf-estimator"
+                            && name_str(&p.input) == topic
+                            && p.watermark != NO_SEQ =>
+                    {
+                        Some(p.watermark)
+                    }
+                    _ => None,
+                })
+                .max();
+            let last = inputs
+                .iter()
+                .filter(|s| s.topic() == topic)
+                .map(|s| s.header().seq)
+                .max();
+            if let (Some(took), Some(last)) = (took, last)
+                && last > took
+            {
+                tracing::info!(
+                    "{ROLE}: the recorded estimator stopped after {topic} {took} (of {last}): \
+                     the replay's takes no more"
+                );
+                let what = format!("the end of {topic} at {took}");
+                let end = control_command::END_OF_INPUT;
+                if stopped(send_control(
+                    &ipc,
+                    &mut pipe,
+                    &mut out,
+                    "obf-estimator",
+                    end,
+                    topic,
+                    took,
+                    0,
+                    &what,
+                ))? {
+                    health.finish(0, &[]);
+                    return Ok(true);
+                }
+            }
+        }
+    }
     let (mut published, mut repeated) = (0u64, 0u64);
     let (mut last_range, mut last_odometry) = (NO_SEQ, NO_SEQ);
     let mut estimates_seen = 0u64;
