@@ -14,6 +14,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use uwbnav_dataset::import::{ImportOptions, import};
+use uwbnav_node::domain::Existing;
 use uwbnav_recording::RecordingWriter;
 use uwbnav_recording::channels::{AnySample, add_channels, write_sample};
 
@@ -187,7 +188,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
             .with_context(|| format!("cannot create the directory of {}", args.output.display()))?;
     }
     let library = format!("uwbnav-import {}", env!("CARGO_PKG_VERSION"));
-    let mut w = RecordingWriter::create(&args.output, &library)?;
+    // a recording of yours at the output is replaced; a link or another user's file refused
+    let file = uwbnav_node::domain::create_output(&args.output, Existing::ReplaceOurs)?;
+    let mut w = RecordingWriter::from_file(file, &args.output, &library)?;
     add_channels(&mut w)?;
     let anchors: Vec<serde_json::Value> = im
         .launch

@@ -195,6 +195,10 @@ pub struct RecorderStats {
     /// Pipeline time of the last sample handed to the writer before it failed, s.
     #[serde(default)]
     pub stopped_at_s: Option<f64>,
+    /// The file was never created: what is at its path was refused (a symbolic link,
+    /// another user's file, an earlier part) and left as it was.
+    #[serde(default)]
+    pub not_created: bool,
 }
 
 /// A run of estimates flagged by the uwb deadline: when the estimator reported it.
@@ -390,7 +394,7 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
         (None, false) => Some(default_recording_path(&lf.name)),
     };
     if let Some(p) = &record {
-        session::create_parent_dir(p)?;
+        session::prepare_recording_path(p)?;
     }
 
     let live = live_address(args.live, &lf)?;
@@ -798,13 +802,14 @@ fn run(
             obs.health.insert((name_str(&h.process), h.pid), h);
         })
     })?;
-    // no empty part is left behind: a part without a complete chunk holds nothing
-    parts.retain(|p| {
-        if p.exists() && uwbnav_recording::holds_nothing(p) {
-            let _ = std::fs::remove_file(p);
-        }
-        p.exists()
-    });
+    // no empty part is left behind: a part without a complete chunk holds nothing; a part
+    // whose path the recorder refused (what is there is not this recording's) is no part
+    let restarted = parts.len() > 1;
+    let refused = read_recorder_stats(&stats_path, Path::new(""))
+        .ok()
+        .filter(|s| s.not_created)
+        .map(|s| PathBuf::from(s.path));
+    parts.retain(|p| Some(p) != refused.as_ref() && session::keep_part(p));
     let stats =
         record.and_then(|path| final_account(&stats_path, path, "launch", &mut recording_error));
     if let Some(e) = failure {
@@ -822,9 +827,9 @@ fn run(
         &procs_left,
         stats,
     )?;
-    if parts.len() > 1 {
+    if restarted {
         // a restarted recorder: account for the parts together, the gap between them
-        // counted as lost
+        // counted as lost (the last recorder's account is of its part alone)
         summary.recorded = parts_account(&parts)?;
     }
     summary.recording = parts.first().map(|p| p.display().to_string());

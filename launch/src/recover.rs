@@ -11,7 +11,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Result, bail};
-use uwbnav_recording::recover;
+use uwbnav_node::domain::Existing;
+use uwbnav_recording::{RecordingWriter, WriteError, recover_with};
 
 /// Rebuild an intact, indexed recording from a truncated or damaged one.
 ///
@@ -39,7 +40,15 @@ pub fn main(args: Args) -> Result<ExitCode> {
             args.file.display()
         );
     }
-    let r = recover(&args.file, &args.output)?;
+    // a recording of yours at the output is replaced; a link or another user's file refused
+    let r = recover_with(&args.file, || {
+        let file = uwbnav_node::domain::create_output(&args.output, Existing::ReplaceOurs)
+            .map_err(|e| WriteError::Create {
+                path: args.output.clone(),
+                source: std::io::Error::other(format!("{e:#}")),
+            })?;
+        RecordingWriter::from_file(file, &args.output, "uwbnav recover")
+    })?;
     let span = r.span_ns.map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9);
     if r.was_complete {
         println!(

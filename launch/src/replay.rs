@@ -197,7 +197,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         format!("bad --rate {rate}: the recording ran at time scale {recorded_scale}")
     })?;
     if let Some(p) = &args.record {
-        session::create_parent_dir(p)?;
+        session::prepare_recording_path(p)?;
     }
 
     let result = run(&args, &launch_file, scale, &session);
@@ -455,11 +455,9 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
         .record
         .as_deref()
         .and_then(|p| crate::launch::final_account(&stats_path, p, "replay", &mut recording_error));
-    if let Some(p) = &args.record
-        && p.exists()
-        && uwbnav_recording::holds_nothing(p)
-    {
-        let _ = std::fs::remove_file(p);
+    if let Some(p) = &args.record {
+        // an empty file is removed; what the recorder refused at the path is left alone
+        session::keep_part(p);
     }
     seen.sort_by_key(|s| s.header().publish_mono_ns);
     let mut tracker = LatencyTracker::default();

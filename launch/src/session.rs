@@ -2,9 +2,13 @@
 //! and the bare chains of `uwbnav bench latency`.
 //!
 //! A run takes its domain before any iceoryx2 port of it exists
-//! ([`uwbnav_node::domain::DomainLock`]), works in the domain's private scratch directory,
-//! starts the binaries that sit next to the running `uwbnav`, and at its end, however it
-//! ends, removes what the domain left in shared memory, its scratch directory and its lock.
+//! ([`uwbnav_node::domain::DomainLock`]: its lock in `/dev/shm`, and its private scratch
+//! directory, locked by every process of the run), refuses a `/dev/shm` without the room a
+//! pipeline needs ([`uwbnav_node::domain::check_shm_room`]: the message names the room needed
+//! and the room free), works in the scratch directory, starts the binaries that sit next to
+//! the running `uwbnav`, and at its end, however it ends, removes what the domain left in
+//! shared memory, its scratch directory and its lock (those two unless a process of the run
+//! still holds them: then the next run's sweep does, once they are free).
 //! [`Session`] is that life cycle: opened before anything else, closed after the last process
 //! has exited, and dropped on an early error with the same clean-up, so that no error path
 //! leaves a lock or a scratch directory behind. [`NodeArgs`] builds the command lines of the
@@ -16,7 +20,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow};
 use serde::Serialize;
-use uwbnav_node::domain::DomainLock;
+use uwbnav_node::domain::{self, DomainLock};
 use uwbnav_node::{Ipc, check_domain};
 
 use crate::procs::{ProcessReport, Spec};
@@ -34,7 +38,8 @@ pub struct Session {
 impl Session {
     /// Take `domain` (by default `<prefix><pid>`, unique per run) for this command, make its
     /// scratch directory and find the process binaries. Refuses a domain another run owns,
-    /// naming the owner.
+    /// naming the owner, and a `/dev/shm` without the room for the run (removing the lock it
+    /// took).
     pub fn open(domain: Option<&str>, prefix: &str) -> Result<Self> {
         let domain =
             domain.map_or_else(|| format!("{prefix}{}", std::process::id()), str::to_owned);
@@ -45,14 +50,21 @@ impl Session {
             .map(Path::to_path_buf)
             .ok_or_else(|| anyhow!("the uwbnav executable has no directory"))?;
         let lock = DomainLock::acquire(&domain, &command_line())?;
-        let mut session = Session {
+        // before the first segment: a write to one that tmpfs has no room for is a SIGBUS
+        if let Err(e) = domain::check_shm_room(Path::new(domain::SHM_DIR), domain::SHM_NEED_BYTES) {
+            lock.release();
+            return Err(e);
+        }
+        let scratch = lock
+            .scratch_dir()
+            .map(Path::to_path_buf)
+            .ok_or_else(|| anyhow!("domain {domain}: no scratch directory"))?;
+        let session = Session {
             domain,
-            scratch: PathBuf::new(),
+            scratch,
             bin_dir,
             lock: Some(lock),
         };
-        // from here on an error drops the session, which releases the domain
-        session.scratch = uwbnav_node::domain::scratch_dir(&session.domain)?;
         uwbnav_node::init_logging();
         Ok(session)
     }
@@ -94,10 +106,8 @@ impl Session {
         let Some(lock) = self.lock.take() else {
             return Vec::new();
         };
-        let leftover = uwbnav_node::domain::remove_domain_files(&self.domain);
-        if !self.scratch.as_os_str().is_empty() {
-            let _ = std::fs::remove_dir_all(&self.scratch);
-        }
+        let leftover = domain::remove_domain_files(&self.domain);
+        // the scratch directory and the lock, unless a process of the run still holds them
         lock.release();
         leftover
     }
@@ -238,13 +248,31 @@ pub fn exited_cleanly(processes: &[ProcessReport], recording_failed: bool) -> bo
         .all(|p| p.exit_code == 0 && !p.killed)
 }
 
-/// Create the directory a file is to be written in (a recording), if it has one.
-pub fn create_parent_dir(file: &Path) -> Result<()> {
+/// Create the directory a recording is to be written in, if it has one, and check what is at
+/// its path before anything starts: nothing, or a recording of the user's that it replaces. A
+/// symbolic link, another user's file or anything but a regular file is refused naming its
+/// owner ([`domain::check_existing`]; the recorder creates the file exclusively all the same).
+pub fn prepare_recording_path(file: &Path) -> Result<()> {
     if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the directory of {}", file.display()))?;
     }
-    Ok(())
+    domain::check_existing(file, domain::Existing::ReplaceOurs)
+}
+
+/// After the run: whether `part` is a part of its recording, a file the recorder wrote. One
+/// that holds no complete chunk is removed (an empty part helps no one); what is not a
+/// regular file of the user's (what was planted at the path, which the recorder refused) is
+/// no part, and is left as it is.
+pub fn keep_part(part: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    let ours = std::fs::symlink_metadata(part)
+        .is_ok_and(|m| m.is_file() && m.uid() == nix::unistd::geteuid().as_raw());
+    if ours && uwbnav_recording::holds_nothing(part) {
+        let _ = std::fs::remove_file(part);
+        return false;
+    }
+    ours
 }
 
 /// Write a summary as pretty JSON (`--summary-json`).

@@ -1208,3 +1208,333 @@ fn a_descriptor_another_user_opened_of_the_node_counter_cannot_harm_the_pipeline
     assert!(err.contains("obf-estimator (pid"), "no restart: {err}");
     assert!(!err.contains("UnableToGenerateUniqueNodeId"), "{err}");
 }
+
+// ---------------------------------------------------------------------------------------
+// 5. Issue 29, item 4: files no fault and no other user can turn against the run.
+
+/// A sticky directory anyone may write into (as `/tmp`), in a directory others may enter.
+fn sticky_dir(dir: &Path) -> PathBuf {
+    std::fs::set_permissions(dir, std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let public = dir.join("pub");
+    std::fs::create_dir(&public).unwrap();
+    std::fs::set_permissions(
+        &public,
+        std::os::unix::fs::PermissionsExt::from_mode(0o1777),
+    )
+    .unwrap();
+    public
+}
+
+#[test]
+fn a_recording_part_is_never_written_through_another_users_symlink() {
+    // the acceptance script's row 4, with `fs.protected_symlinks` out of the way: another
+    // user plants `r-part2.mcap` in a world-writable sticky directory as a link to a file of
+    // root's; the recorder is killed and restarted, and its part 2 was written through the link
+    let user = TempUser::new("p");
+    let dir = scratch("hd-part2");
+    let public = sticky_dir(&dir);
+    let victim = dir.join("victim");
+    std::fs::write(&victim, "victim\n").unwrap();
+    let part2 = public.join("r-part2.mcap");
+    user.sh(&format!("ln -s {} {}", victim.display(), part2.display()));
+    let json = dir.join("s.json");
+    let rec = public.join("r.mcap");
+    let (_, (status, out, err)) = killing(
+        launch(&["--time-scale", "4", "--domain", &domain("part2")])
+            .record(&rec)
+            .summary_json(&json),
+        "recorder",
+        Duration::from_millis(1500),
+    );
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "victim\n");
+    assert!(part2.is_symlink(), "the planted link is left as it was");
+    let s = read_json(&json);
+    let said = format!(
+        "{} is a symbolic link (owned by {} (uid {}))",
+        part2.display(),
+        user.name,
+        user.uid
+    );
+    // the mission goes on; the recording is incomplete, and the summary says why
+    assert_eq!(status.code(), Some(RECORDING_INCOMPLETE), "{out}{err}");
+    assert_eq!(s["goal_reached"], true, "{s}");
+    assert!(recording_error(&s).contains(&said), "{s}");
+    assert_eq!(
+        s["recording_parts"],
+        serde_json::json!([rec.display().to_string()]),
+        "{s}"
+    );
+    assert!(
+        !uwbnav_recording::holds_nothing(&rec),
+        "part 1 is the recording"
+    );
+
+    // the first part planted: refused before anything starts, naming the link's owner
+    let first = public.join("first.mcap");
+    user.sh(&format!("ln -s {} {}", victim.display(), first.display()));
+    let o = run(launch(&["--time-scale", "10", "--domain", &domain("part1")]).record(&first));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    let said = format!(
+        "{} is a symbolic link (owned by {}",
+        first.display(),
+        user.name
+    );
+    assert!(stderr(&o).contains(&said), "{}", show(&o));
+    assert!(!started(&stderr(&o)), "{}", show(&o));
+    // ... and so is another user's file
+    let theirs = public.join("theirs.mcap");
+    user.sh(&format!("echo theirs > {}", theirs.display()));
+    let o = run(launch(&["--time-scale", "10", "--domain", &domain("part1b")]).record(&theirs));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(
+        stderr(&o).contains(&format!("{} {}", theirs.display(), user.described())),
+        "{}",
+        show(&o)
+    );
+    assert_eq!(std::fs::read_to_string(&theirs).unwrap(), "theirs\n");
+    assert_eq!(std::fs::read_to_string(&victim).unwrap(), "victim\n");
+}
+
+#[test]
+fn a_recording_of_ones_own_at_the_path_is_replaced_by_a_new_file() {
+    // what a user expects of `--record run.mcap` run twice: the second run's recording, in a
+    // new file (a hard link to the old one keeps the old contents)
+    let dir = scratch("hd-replace");
+    let rec = dir.join("run.mcap");
+    std::fs::write(&rec, "an old run\n").unwrap();
+    std::fs::hard_link(&rec, dir.join("old")).unwrap();
+    let o = run(launch(&["--time-scale", "10", "--domain", &domain("replace")]).record(&rec));
+    assert!(o.status.success(), "{}", show(&o));
+    assert!(!uwbnav_recording::holds_nothing(&rec));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("old")).unwrap(),
+        "an old run\n"
+    );
+}
+
+/// The domain's lock in `/dev/shm`.
+fn shm_lock(d: &str) -> PathBuf {
+    PathBuf::from(format!("/dev/shm/uwbnav-{d}.lock"))
+}
+
+#[test]
+fn a_live_run_survives_a_launch_that_cannot_see_its_lock() {
+    // the acceptance script's row 5: the live run's lock in /dev/shm removed by hand, then a
+    // launch of another domain; and a launch with a /dev/shm of its own (a private mount
+    // namespace, as in a container). Each removed the live run's scratch directory, which
+    // holds its recorder's account: the run ended "recording incomplete" (exit 3)
+    need_root();
+    let dir = scratch("hd-unseen");
+    let d = domain("unseen");
+    let json = dir.join("s.json");
+    let mut live = Running::spawn(
+        default_runtime(launch(&["--time-scale", "2", "--domain", &d]))
+            .record(dir.join("r.mcap"))
+            .summary_json(&json),
+    );
+    live.wait_for("time started");
+    std::fs::remove_file(shm_lock(&d)).unwrap();
+    let o = run(&mut default_runtime(launch(&[
+        "--time-scale",
+        "10",
+        "--domain",
+        &domain("unseen2"),
+        "--no-record",
+    ])));
+    assert!(o.status.success(), "{}", show(&o));
+    let own_shm = format!(
+        "mount -t tmpfs -o size=64m tmpfs /dev/shm && exec {} launch --time-scale 10 --domain {} \
+         --no-record",
+        uwbnav_system_tests::binary("uwbnav").display(),
+        domain("unseen3")
+    );
+    let mut unshare = Command::new("unshare");
+    unshare
+        .args(["-m", "sh", "-c", &own_shm])
+        .current_dir(project_root());
+    let o = run(&mut default_runtime(unshare));
+    assert!(o.status.success(), "{}", show(&o));
+    assert!(
+        Path::new(ROOT_RUNTIME).join(&d).is_dir(),
+        "the live run's scratch directory was removed"
+    );
+    let (status, out, err) = live.finish();
+    assert!(status.success(), "the live run: {out}{err}");
+    let s = read_json(&json);
+    assert_eq!(s["goal_reached"], true, "{s}");
+    assert!(s["recording_error"].is_null(), "{s}");
+}
+
+#[test]
+fn a_refused_launch_leaves_no_lock_and_a_killed_ones_is_removed_by_the_next_launch() {
+    // refused after the lock was taken (another user's file among the domain's): the lock
+    // stayed in /dev/shm
+    let user = TempUser::new("l");
+    let d = domain("refl");
+    let planted = PathBuf::from(format!("/dev/shm/uwbnav_{d}_x"));
+    let _planted = Planted(vec![planted.clone()]);
+    user.sh(&format!("printf x > {}", planted.display()));
+    let o = run(&mut launch(&[
+        "--time-scale",
+        "10",
+        "--domain",
+        &d,
+        "--no-record",
+    ]));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    assert!(!shm_lock(&d).exists(), "a refused launch left its lock");
+    // refused by a bad argument after the lock was taken (real sensors at a time scale)
+    let d = domain("refa");
+    let o = run(&mut launch(&[
+        "launch/robot-dwm1001.toml",
+        "--time-scale",
+        "10",
+        "--domain",
+        &d,
+        "--no-record",
+    ]));
+    assert!(!o.status.success(), "{}", show(&o));
+    assert!(!shm_lock(&d).exists(), "a refused launch left its lock");
+    assert!(uwbnav_system_tests::domain_files(&d).is_empty());
+
+    // a SIGKILLed launcher leaves its lock and iceoryx2's node counter; the next launch, of
+    // any domain, removes them
+    let d = domain("killl");
+    let mut launcher = Running::spawn(&mut launch(&[
+        "--time-scale",
+        "1",
+        "--domain",
+        &d,
+        "--no-record",
+    ]));
+    launcher.wait_for("time started");
+    kill9(launcher.child.id());
+    let _ = launcher.child.wait();
+    let t0 = Instant::now();
+    while !processes_of_domain(&d).is_empty() && t0.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = launcher.finish();
+    assert!(shm_lock(&d).exists(), "the killed launch's lock");
+    let o = run(&mut launch(&[
+        "--time-scale",
+        "10",
+        "--domain",
+        &domain("killl2"),
+        "--no-record",
+    ]));
+    assert!(o.status.success(), "{}", show(&o));
+    assert!(!shm_lock(&d).exists(), "the dead domain's lock is left");
+    let left = uwbnav_system_tests::domain_files(&d);
+    assert!(left.is_empty(), "the dead domain left {left:?}");
+}
+
+#[test]
+fn no_process_leaves_a_file_in_dev_shm_writable_by_others() {
+    // a process started without a launcher (as these tests and a developer do) creates the
+    // domain's node counter, mode 0666, and nothing replaced it
+    need_root();
+    let dir = scratch("hd-0666");
+    let d = domain("m666");
+    let lf = project_root().join("launch/paper-fig4.toml");
+    let log = std::fs::File::create(dir.join("sim.log")).unwrap();
+    let mut sim = Command::new(uwbnav_system_tests::binary("robot-sim"))
+        .arg("--launch")
+        .arg(&lf)
+        .args(["--domain", &d, "--time-scale", "10"])
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let counter = || {
+        uwbnav_system_tests::domain_files(&d)
+            .into_iter()
+            .any(|f| f.ends_with("global_mgmt"))
+    };
+    while !counter() && t0.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let saw = counter();
+    std::thread::sleep(Duration::from_millis(300));
+    let mut open = Vec::new();
+    for f in uwbnav_system_tests::domain_files(&d) {
+        if let Ok(m) = std::fs::symlink_metadata(&f)
+            && m.mode() & 0o022 != 0
+        {
+            open.push(format!("{f} {:o}", m.mode() & 0o7777));
+        }
+    }
+    let _ = nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(sim.id() as i32),
+        nix::sys::signal::Signal::SIGTERM,
+    );
+    let _ = sim.wait();
+    // and after it: still none (its node counter outlives it)
+    for f in uwbnav_system_tests::domain_files(&d) {
+        if let Ok(m) = std::fs::symlink_metadata(&f)
+            && m.mode() & 0o022 != 0
+        {
+            open.push(format!("{f} {:o} (after)", m.mode() & 0o7777));
+        }
+    }
+    uwbnav_system_tests::remove_domain_files(&d);
+    let log = std::fs::read_to_string(dir.join("sim.log")).unwrap();
+    assert!(saw, "robot-sim made no node counter: {log}");
+    assert!(open.is_empty(), "writable by others: {open:#?}");
+}
+
+/// `uwbnav ARGS` in a private mount namespace whose `/dev/shm` is a tmpfs of `size`.
+fn with_own_dev_shm(size: &str, args: &str) -> Output {
+    need_root();
+    let script = format!(
+        "mount -t tmpfs -o size={size} tmpfs /dev/shm && exec {} {args}",
+        uwbnav_system_tests::binary("uwbnav").display()
+    );
+    run(Command::new("unshare")
+        .args(["-m", "sh", "-c", &script])
+        .current_dir(project_root()))
+}
+
+#[test]
+fn a_dev_shm_without_room_is_refused_before_anything_starts() {
+    // with 40 kB free the launcher died of SIGBUS (exit 135, no output), with 200 kB
+    // robot-sim did
+    let need = "16.0 MB";
+    for size in ["40k", "200k", "8m"] {
+        let o = with_own_dev_shm(
+            size,
+            &format!(
+                "launch --time-scale 10 --domain {} --no-record",
+                domain("room")
+            ),
+        );
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{size}: {}", show(&o));
+        assert!(
+            err.contains("/dev/shm has ") && err.contains(need) && err.contains(" free (of "),
+            "{size}: {err}"
+        );
+        assert!(!started(&err), "{size}: {err}");
+    }
+    let fig4 = project_root().join("recordings/fig4-tm.mcap");
+    let o = with_own_dev_shm(
+        "200k",
+        &format!(
+            "replay --lockstep --domain {} {}",
+            domain("roomr"),
+            fig4.display()
+        ),
+    );
+    assert_eq!(o.status.code(), Some(2), "replay: {}", show(&o));
+    assert!(stderr(&o).contains("/dev/shm has "), "{}", show(&o));
+    // with the room: the run
+    let o = with_own_dev_shm(
+        "20m",
+        &format!(
+            "launch --time-scale 10 --domain {} --no-record",
+            domain("roomok")
+        ),
+    );
+    assert!(o.status.success(), "{}", show(&o));
+}

@@ -17,10 +17,13 @@
 //!   `<runtime>/iceoryx2/`, not the world-shared `/tmp/iceoryx2/` ([`Ipc`](crate::Ipc) sets it).
 //!   Its shared-memory segments are in `/dev/shm` (POSIX shared memory has no other place)
 //!   under the domain's prefix, and iceoryx2 creates them owner-only, except its global
-//!   management segment (the node counter), which it creates writable by everyone. The domain
-//!   owner replaces it at once ([`DomainLock::tighten`]): a copy created owner-only under a
-//!   fresh name is renamed over it, so a descriptor another user opened in the instant it was
-//!   writable refers to the replaced file, which no process of the pipeline opens again.
+//!   management segment (the node counter), which it creates writable by everyone (with an
+//!   explicit `fchmod`, so no `umask` prevents it). Every process replaces it right after
+//!   creating its node ([`tighten_domain`], from [`Ipc::new`](crate::Ipc::new)), whichever
+//!   process created it (the launcher, one started by hand, a restarted one): a copy created
+//!   owner-only under a fresh name is renamed over it, so a descriptor another user opened in
+//!   the instant it was writable refers to the replaced file, which no process of the
+//!   pipeline opens again.
 //! - **A domain is owned** ([`DomainLock::acquire`]): a launcher takes an exclusive `flock`
 //!   on `/dev/shm/uwbnav-<domain>.lock` (mode 0600) before any iceoryx2 port of the domain
 //!   exists and writes its pid and command line into it. The lock lives beside the domain's
@@ -34,11 +37,29 @@
 //!   whatever the dead pipeline left of the domain in shared memory. A lock taken is checked to
 //!   still be the file at its path (a lock on a file its owner had just removed would let two
 //!   owners in), so an owner whose processes have all exited may remove it
-//!   ([`DomainLock::release`]).
+//!   ([`DomainLock::release`]), and so does a launch refused after it took it.
+//! - **The scratch directory** (`<runtime>/<domain>/`: a run's launch file, its recorder's
+//!   account, a hardware-in-the-loop run's pseudo-terminals) is locked the same way, by
+//!   [`SCRATCH_LOCK`] in it, which the launcher takes after the domain's lock and every
+//!   process of the pipeline inherits. Whether a pipeline lives is decided by that lock
+//!   alone, never by a file's absence: the lock in `/dev/shm` may be gone (removed by hand)
+//!   or out of sight (a launch in a private mount namespace, as in a container, has a
+//!   `/dev/shm` of its own). A directory is removed only while its lock is held by the one
+//!   removing it: its owner at the end of the run, or the next launcher of any domain, which
+//!   removes the directories of dead pipelines (a SIGKILLed launcher cannot remove its own;
+//!   [`remove_dead_scratch_dirs`]), and the locks in `/dev/shm` that no process holds, with
+//!   what their pipelines left in shared memory ([`remove_dead_domains`]: a SIGKILLed
+//!   launcher leaves its lock and iceoryx2's node counter). A launcher whose domain's
+//!   scratch directory is locked by a live pipeline (one whose `/dev/shm` it cannot see) is
+//!   refused, naming it.
 //! - Before it starts, the owner refuses a domain of which a file in `/dev/shm` belongs to
-//!   another user, naming the file and its owner.
+//!   another user, naming the file and its owner, and a `/dev/shm` without the room a
+//!   pipeline needs ([`check_shm_room`], [`SHM_NEED_BYTES`]), naming the room needed and the
+//!   room free: a process writing to a segment tmpfs has no page for dies of SIGBUS.
 //! - Scratch files are written through [`write_private`]: created mode 0600 and never
-//!   through a symlink.
+//!   through a symlink. A recording, each of its parts, is created exclusively
+//!   ([`create_output`]): never through a symbolic link, never over another user's file,
+//!   a later part never over any file; a recording of the user's at the path is replaced.
 
 use std::fs::File;
 use std::io::Write;
@@ -46,7 +67,7 @@ use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt, PermissionsE
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use nix::fcntl::{FcntlArg, FdFlag, FlockArg, OFlag};
 
 use crate::{check_domain, domain_prefix};
@@ -160,6 +181,92 @@ pub fn write_private(path: &Path, bytes: &[u8]) -> Result<()> {
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// What [`create_output`] does with a file already at its path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Existing {
+    /// Replace a regular file of the user's (a recording of an earlier run at the same
+    /// path): it is removed, and the new one created in its place.
+    ReplaceOurs,
+    /// Refuse any (a later part of a recording is always a new file).
+    Refuse,
+}
+
+/// Create `path`, a file the user asked for (a recording, each of its parts), for writing:
+/// exclusively (`O_CREAT | O_EXCL`, which never follows a symbolic link), so that nothing
+/// planted at the path is ever written through or into. What is there already is refused,
+/// naming its owner: a symbolic link (whoever made it), another user's file, anything but a
+/// regular file; a regular file of the user's is replaced with [`Existing::ReplaceOurs`]
+/// (removed, never truncated: a hard link someone made to another file stays that file's)
+/// and refused with [`Existing::Refuse`].
+pub fn create_output(path: &Path, existing: Existing) -> Result<File> {
+    for _ in 0..3 {
+        let created = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .custom_flags(OFlag::O_NOFOLLOW.bits())
+            .open(path);
+        match created {
+            Ok(f) => return Ok(f),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+            Err(e) => return Err(e).with_context(|| format!("cannot create {}", path.display())),
+        }
+        check_existing(path, existing)?;
+        match std::fs::remove_file(path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(e).with_context(|| format!("cannot replace {}", path.display()));
+            }
+        }
+    }
+    bail!(
+        "{} keeps being created again by someone else while it is replaced: refusing it",
+        path.display()
+    )
+}
+
+/// What is at `path` may be replaced by [`create_output`] with `existing` (nothing is, or a
+/// regular file of the user's with [`Existing::ReplaceOurs`]); anything else is refused,
+/// naming its owner. The launchers check a recording's path with it before anything starts.
+pub fn check_existing(path: &Path, existing: Existing) -> Result<()> {
+    let m = match std::fs::symlink_metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e).with_context(|| format!("cannot inspect {}", path.display())),
+    };
+    let owner = user_name(m.uid());
+    if m.file_type().is_symlink() {
+        bail!(
+            "{} is a symbolic link (owned by {owner}): refusing to write a recording through \
+             it; remove it, or record to another path",
+            path.display()
+        );
+    }
+    if m.uid() != euid() {
+        bail!(
+            "{} belongs to {owner}, not to you ({}): refusing to write over another user's \
+             file; record to another path",
+            path.display(),
+            user_name(euid())
+        );
+    }
+    if !m.file_type().is_file() {
+        bail!(
+            "{} exists and is not a regular file: refusing it",
+            path.display()
+        );
+    }
+    if existing == Existing::Refuse {
+        bail!(
+            "{} exists (it belongs to you, {owner}; a part of an earlier recording?): a part of \
+             a recording is always a new file, never written over one; remove it, or record \
+             to another path",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 /// The private scratch directory of `domain` (`<runtime>/<domain>`), created and checked.
 pub fn scratch_dir(domain: &str) -> Result<PathBuf> {
     check_domain(domain)?;
@@ -228,8 +335,56 @@ pub fn remove_domain_files(domain: &str) -> Vec<String> {
     removed
 }
 
-/// The exclusive ownership of a domain (see the module docs). Dropping it releases the
-/// launcher's hold; the processes it started hold the lock until they exit.
+/// The room in `/dev/shm` a domain's pipeline needs, bytes: 16 MiB. The figure is measured:
+/// the sum of the sizes of a domain's files in `/dev/shm` at their peak (sampled every 50 ms
+/// through a whole run) is 6.6 MB for `uwbnav launch --no-record`, 7.8 MB with the recorder,
+/// 8.6 MB with the recorder and `--live`, 8.1 MB for `launch/robot-hil.toml` with the
+/// recorder, 6.8 MB for a replay with `--record` (rate or lockstep); 64 to 97 files. A
+/// segment's pages are allocated as they are first written (0.4 to 0.7 MB at the peak of
+/// those runs), but a ring of samples comes to write all of its slots, so the sizes are the
+/// bound, and 16 MiB leaves almost twice the largest. A write to a segment that tmpfs has no
+/// page for kills the process with SIGBUS, which is why a `/dev/shm` without the room is
+/// refused before anything starts ([`check_shm_room`]).
+pub const SHM_NEED_BYTES: u64 = 16 << 20;
+
+/// `bytes` for a message: `40 kB`, `16.0 MB` (powers of 1024, as `df -h` prints them).
+fn size_text(bytes: u64) -> String {
+    if bytes < 1 << 20 {
+        format!("{} kB", bytes.div_ceil(1024))
+    } else {
+        format!("{:.1} MB", bytes as f64 / f64::from(1u32 << 20))
+    }
+}
+
+/// Refuse a `dir` (`/dev/shm`) with less than `need` bytes free for an unprivileged process
+/// (statvfs `f_bavail`), naming the room needed and the room free.
+pub fn check_shm_room(dir: &Path, need: u64) -> Result<()> {
+    let st = nix::sys::statvfs::statvfs(dir)
+        .with_context(|| format!("cannot read the free space of {}", dir.display()))?;
+    let free = (st.blocks_available() as u64).saturating_mul(st.fragment_size() as u64);
+    let total = (st.blocks() as u64).saturating_mul(st.fragment_size() as u64);
+    if free < need {
+        bail!(
+            "{} has {} free (of {}), and a pipeline's shared memory needs {}: refusing to \
+             start (its processes would die of SIGBUS); free some room there (`df -h {0}`, \
+             `ls -la {0}`), or give it more (a container's `--shm-size`)",
+            dir.display(),
+            size_text(free),
+            size_text(total),
+            size_text(need)
+        );
+    }
+    Ok(())
+}
+
+/// The name of the lock in a domain's scratch directory (`<runtime>/<domain>/`): the proof
+/// that the pipeline which owns the directory is alive (see [`remove_dead_scratch_dirs`]).
+pub const SCRATCH_LOCK: &str = ".pipeline.lock";
+
+/// The exclusive ownership of a domain (see the module docs): its lock beside its segments in
+/// `/dev/shm`, and the lock in its scratch directory. Dropping it releases the launcher's
+/// hold (the processes it started hold both locks until they exit) and leaves the files for
+/// the next owner; [`DomainLock::release`] removes them.
 #[derive(Debug)]
 pub struct DomainLock {
     domain: String,
@@ -237,127 +392,66 @@ pub struct DomainLock {
     /// The locked file. Closing it never unlocks on its own: the lock stays while any process
     /// of the pipeline holds a descriptor of it (an explicit unlock would end it for all).
     file: File,
+    /// The scratch directory and its locked [`SCRATCH_LOCK`], once taken.
+    scratch: Option<(PathBuf, File)>,
 }
 
 impl DomainLock {
     /// Take `domain` for the command `what` (e.g. `uwbnav launch ...`): at once, or refuse
     /// naming the owner. A pipeline whose launcher has died but whose processes are still
     /// exiting is waited for (up to 3 s). Once taken, whatever a dead pipeline of the domain
-    /// left is removed; a domain with shared-memory files of another user is refused.
+    /// left is removed; a domain with shared-memory files of another user is refused. Then
+    /// the scratch directories of dead pipelines are removed and the domain's own is made
+    /// and locked ([`Self::scratch_dir`]). A refusal after the lock was taken removes the
+    /// lock again.
     pub fn acquire(domain: &str, what: &str) -> Result<Self> {
-        let lock = Self::acquire_in(Path::new(SHM_DIR), domain, what)?;
-        if let Ok(runtime) = runtime_dir() {
+        let mut lock = Self::acquire_in(Path::new(SHM_DIR), domain, what)?;
+        let scratch = runtime_dir().and_then(|runtime| {
             remove_dead_scratch_dirs(&runtime, Path::new(SHM_DIR));
+            take_scratch(&runtime, domain, what)
+        });
+        match scratch {
+            Ok(s) => {
+                lock.scratch = Some(s);
+                Ok(lock)
+            }
+            Err(e) => {
+                lock.release();
+                Err(e)
+            }
         }
-        Ok(lock)
     }
 
-    /// [`Self::acquire`] with the lock in `dir`.
+    /// [`Self::acquire`] with the lock in `dir`, without the scratch directory.
     pub fn acquire_in(dir: &Path, domain: &str, what: &str) -> Result<Self> {
         check_domain(domain)?;
         // not under the domain's prefix: removing the domain's files never removes the lock
         let path = dir.join(format!("uwbnav-{domain}.lock"));
-        let t0 = Instant::now();
-        let lock = loop {
-            if let Ok(m) = std::fs::symlink_metadata(&path)
-                && m.uid() != euid()
-            {
-                bail!(
-                    "domain {domain} is in use by {}: its lock {} belongs to them; choose \
-                     another --domain",
-                    user_name(m.uid()),
-                    path.display()
-                );
-            }
-            let file = std::fs::OpenOptions::new()
-                .read(true)
-                .write(true)
-                .create(true)
-                .truncate(false)
-                .mode(0o600)
-                .custom_flags(OFlag::O_NOFOLLOW.bits())
-                .open(&path)
-                .with_context(|| {
-                    format!(
-                        "cannot open the lock of domain {domain}, {} (it may be a symbolic link)",
-                        path.display()
-                    )
-                })?;
-            let m = file.metadata()?;
-            if m.uid() != euid() || !m.file_type().is_file() {
-                bail!(
-                    "the lock of domain {domain}, {}, belongs to {}: refusing it",
-                    path.display(),
-                    user_name(m.uid())
-                );
-            }
-            match lock_exclusive(&file) {
-                Ok(()) => {
-                    // still the file at the path? (its last owner may have removed it)
-                    let same = std::fs::symlink_metadata(&path).is_ok_and(|p| {
-                        file.metadata()
-                            .is_ok_and(|f| (f.dev(), f.ino()) == (p.dev(), p.ino()))
-                    });
-                    if same {
-                        break file;
-                    }
-                }
-                Err(nix::errno::Errno::EWOULDBLOCK) => {
-                    let owner = std::fs::read_to_string(&path).unwrap_or_default();
-                    let owner_pid = owner
-                        .lines()
-                        .find_map(|l| l.strip_prefix("pid "))
-                        .and_then(|p| p.trim().parse::<i32>().ok());
-                    let owner_alive = owner_pid.is_some_and(pid_alive);
-                    if !owner_alive && t0.elapsed() < ORPHAN_GRACE {
-                        // its processes are exiting: they were told when their launcher died
-                        std::thread::sleep(Duration::from_millis(20));
-                        continue;
-                    }
-                    let command = owner
-                        .lines()
-                        .find_map(|l| l.strip_prefix("command "))
-                        .unwrap_or("?")
-                        .trim()
-                        .to_string();
-                    let who = match owner_pid {
-                        Some(pid) if owner_alive => format!("pid {pid} ({command})"),
-                        Some(pid) => format!(
-                            "the processes of pid {pid} ({command}), which has exited: {}",
-                            holders(&path).join(", ")
-                        ),
-                        None => "another process".to_string(),
-                    };
-                    bail!(
-                        "domain {domain} is in use by {who}: refusing to join a live pipeline; \
-                         choose another --domain, or stop that run first"
-                    );
-                }
-                Err(e) => {
-                    return Err(e).with_context(|| format!("cannot lock {}", path.display()));
-                }
-            }
+        let file = take_lock(&path, domain, what, |m| {
+            anyhow!(
+                "domain {domain} is in use by {}: its lock {} belongs to them; choose another \
+                 --domain",
+                user_name(m.uid()),
+                path.display()
+            )
+        })?;
+        let lock = Self {
+            domain: domain.to_string(),
+            path,
+            file,
+            scratch: None,
         };
-        // every process started from here on holds the lock too (the launcher may die first)
-        nix::fcntl::fcntl(&lock, FcntlArg::F_SETFD(FdFlag::empty()))
-            .context("cannot let the pipeline's processes inherit the domain lock")?;
-        let mut text = format!("pid {}\ncommand {what}\n", std::process::id());
-        text.truncate(4096);
-        {
-            let mut f: &File = &lock;
-            f.set_len(0)?;
-            f.write_all(text.as_bytes())
-                .with_context(|| format!("cannot write {}", path.display()))?;
-        }
         let foreign = foreign_files(domain);
         if let Some((file, uid)) = foreign.first() {
-            bail!(
+            let e = anyhow!(
                 "domain {domain}: {} belongs to {}, not to you: refusing a domain whose shared \
                  memory another user can control ({} such file(s)); choose another --domain",
                 file.display(),
                 user_name(*uid),
                 foreign.len()
             );
+            lock.release();
+            return Err(e);
         }
         // no process of the domain is alive (each would hold the lock): what is there is stale
         let stale = remove_domain_files(domain);
@@ -367,11 +461,7 @@ impl DomainLock {
                 stale.len()
             );
         }
-        Ok(Self {
-            domain: domain.to_string(),
-            path,
-            file: lock,
-        })
+        Ok(lock)
     }
 
     /// The domain.
@@ -384,42 +474,247 @@ impl DomainLock {
         &self.path
     }
 
-    /// Make the domain's shared memory owner-only: iceoryx2 creates its global management
-    /// segment writable by every user. Each such file is replaced by an owner-only copy
-    /// (created under a fresh name, renamed over it), so that a descriptor another user opened
-    /// while it was writable refers to a file no process of the pipeline opens again. Called
-    /// by the owner right after it created its own node (before any other process of the
-    /// domain starts).
-    pub fn tighten(&self) -> Result<()> {
-        for p in domain_files(&self.domain) {
-            let Ok(m) = std::fs::symlink_metadata(&p) else {
-                continue;
-            };
-            if m.file_type().is_file() && m.mode() & 0o077 != 0 {
-                replace_owner_only(&p)
-                    .with_context(|| format!("cannot make {} owner-only", p.display()))?;
-            }
-        }
-        Ok(())
+    /// The domain's scratch directory (`<runtime>/<domain>`), locked by the pipeline: `None`
+    /// for a lock taken with [`Self::acquire_in`].
+    pub fn scratch_dir(&self) -> Option<&Path> {
+        self.scratch.as_ref().map(|(d, _)| d.as_path())
     }
 
-    /// Release the domain and remove the lock file, if no process of the pipeline holds the
-    /// lock any more (they inherited it): the file is locked once more, alone, and removed
-    /// while locked. Dropping the lock without this leaves the file for the next owner.
+    /// Make the domain's shared memory owner-only ([`tighten_domain`]). Called by the owner
+    /// right after it created its own node (before any other process of the domain starts);
+    /// every process does it again after creating its node ([`crate::Ipc::new`]).
+    pub fn tighten(&self) -> Result<()> {
+        tighten_domain(&self.domain)
+    }
+
+    /// Release the domain, and remove its scratch directory and its lock file if no process
+    /// of the pipeline holds them any more (they inherited them): each is locked once more,
+    /// alone, and removed while locked (a directory still locked is left for the sweep of a
+    /// later run, [`remove_dead_scratch_dirs`]). Dropping the lock without this leaves both
+    /// for the next owner.
     pub fn release(self) {
-        let Self { path, file, .. } = self;
+        let Self {
+            path,
+            file,
+            scratch,
+            ..
+        } = self;
+        if let Some((dir, own)) = scratch {
+            drop(own);
+            if let Some(lock) = lock_if_free(&dir.join(SCRATCH_LOCK)) {
+                remove_scratch_dir(&dir);
+                drop(lock);
+            }
+        }
         drop(file);
-        let Ok(file) = std::fs::OpenOptions::new()
-            .read(true)
-            .custom_flags(OFlag::O_NOFOLLOW.bits())
-            .open(&path)
-        else {
-            return;
-        };
-        if lock_exclusive(&file).is_ok() {
+        if let Some(lock) = lock_if_free(&path) {
             let _ = std::fs::remove_file(&path);
+            drop(lock);
         }
     }
+}
+
+/// Take the lock file at `path` for `domain` and the command `what`: created mode 0600 if
+/// missing (never through a symbolic link), locked exclusively at once, checked to still be
+/// the file at the path, made inheritable by the processes started from here on, and its
+/// pid and command written into it. A lock held by a live process is refused naming it; one
+/// whose owner has exited is waited for up to [`ORPHAN_GRACE`] (its processes are exiting, or
+/// a sweep holds it for a moment). `foreign` words the refusal of a lock file of another user.
+fn take_lock(
+    path: &Path,
+    domain: &str,
+    what: &str,
+    foreign: impl Fn(&std::fs::Metadata) -> anyhow::Error,
+) -> Result<File> {
+    let t0 = Instant::now();
+    let lock = loop {
+        if let Ok(m) = std::fs::symlink_metadata(path)
+            && m.uid() != euid()
+        {
+            return Err(foreign(&m));
+        }
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .mode(0o600)
+            .custom_flags(OFlag::O_NOFOLLOW.bits())
+            .open(path)
+            .with_context(|| {
+                format!(
+                    "cannot open the lock of domain {domain}, {} (it may be a symbolic link)",
+                    path.display()
+                )
+            })?;
+        let m = file.metadata()?;
+        if m.uid() != euid() || !m.file_type().is_file() {
+            bail!(
+                "the lock of domain {domain}, {}, belongs to {}: refusing it",
+                path.display(),
+                user_name(m.uid())
+            );
+        }
+        match lock_exclusive(&file) {
+            Ok(()) => {
+                // still the file at the path? (its last owner, or a sweep, may have removed it)
+                if same_file(&file, path) {
+                    break file;
+                }
+            }
+            Err(nix::errno::Errno::EWOULDBLOCK) => {
+                let owner = std::fs::read_to_string(path).unwrap_or_default();
+                let owner_pid = owner
+                    .lines()
+                    .find_map(|l| l.strip_prefix("pid "))
+                    .and_then(|p| p.trim().parse::<i32>().ok());
+                let owner_alive = owner_pid.is_some_and(pid_alive);
+                if !owner_alive && t0.elapsed() < ORPHAN_GRACE {
+                    // its processes are exiting: they were told when their launcher died
+                    std::thread::sleep(Duration::from_millis(20));
+                    continue;
+                }
+                let command = owner
+                    .lines()
+                    .find_map(|l| l.strip_prefix("command "))
+                    .unwrap_or("?")
+                    .trim()
+                    .to_string();
+                let who = match owner_pid {
+                    Some(pid) if owner_alive => format!("pid {pid} ({command})"),
+                    Some(pid) => format!(
+                        "the processes of pid {pid} ({command}), which has exited: {}",
+                        holders(path).join(", ")
+                    ),
+                    None => "another process".to_string(),
+                };
+                bail!(
+                    "domain {domain} is in use by {who}: refusing to join a live pipeline; \
+                     choose another --domain, or stop that run first"
+                );
+            }
+            Err(e) => {
+                return Err(e).with_context(|| format!("cannot lock {}", path.display()));
+            }
+        }
+    };
+    // every process started from here on holds the lock too (the launcher may die first)
+    nix::fcntl::fcntl(&lock, FcntlArg::F_SETFD(FdFlag::empty()))
+        .context("cannot let the pipeline's processes inherit the domain lock")?;
+    let mut text = format!("pid {}\ncommand {what}\n", std::process::id());
+    text.truncate(4096);
+    {
+        let mut f: &File = &lock;
+        f.set_len(0)?;
+        f.write_all(text.as_bytes()).with_context(|| {
+            format!(
+                "cannot write {} (is {} full?)",
+                path.display(),
+                path.parent().unwrap_or(path).display()
+            )
+        })?;
+    }
+    Ok(lock)
+}
+
+/// Make and lock the scratch directory of `domain` in `runtime` ([`SCRATCH_LOCK`] in it,
+/// [`take_lock`]). A directory whose lock a live process holds is refused naming it: a
+/// pipeline of the same domain whose `/dev/shm` this one cannot see (another mount
+/// namespace) owns it.
+fn take_scratch(runtime: &Path, domain: &str, what: &str) -> Result<(PathBuf, File)> {
+    let dir = runtime.join(domain);
+    let t0 = Instant::now();
+    loop {
+        private_dir(&dir)?;
+        let path = dir.join(SCRATCH_LOCK);
+        match take_lock(&path, domain, what, |m| {
+            anyhow!(
+                "{} belongs to {}: refusing it",
+                path.display(),
+                user_name(m.uid())
+            )
+        }) {
+            Ok(f) => return Ok((dir, f)),
+            // a sweep removed the directory between our mkdir and our lock: again
+            Err(_) if !path.exists() && t0.elapsed() < ORPHAN_GRACE => continue,
+            Err(e) => {
+                return Err(e.context(format!(
+                    "the scratch directory {} of domain {domain} is held by a live pipeline \
+                     (one in another mount namespace, with a /dev/shm of its own?)",
+                    dir.display()
+                )));
+            }
+        }
+    }
+}
+
+/// `file` is still the file at `path` (not a symbolic link, not removed or replaced).
+fn same_file(file: &File, path: &Path) -> bool {
+    std::fs::symlink_metadata(path).is_ok_and(|p| {
+        file.metadata()
+            .is_ok_and(|f| (f.dev(), f.ino()) == (p.dev(), p.ino()))
+    })
+}
+
+/// The lock file at `path`, locked exclusively, if it is a file of ours that no process holds
+/// (and still the file at the path). `None` when it is missing, another user's or held.
+fn lock_if_free(path: &Path) -> Option<File> {
+    let f = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(OFlag::O_NOFOLLOW.bits())
+        .open(path)
+        .ok()?;
+    let ours = f
+        .metadata()
+        .is_ok_and(|m| m.uid() == euid() && m.file_type().is_file());
+    (ours && lock_exclusive(&f).is_ok() && same_file(&f, path)).then_some(f)
+}
+
+/// The prefix of a scratch directory being removed: renamed first (atomically), so that a
+/// launcher making the directory anew meanwhile makes a fresh one, never one half removed.
+const TOMBSTONE: &str = ".removed-";
+
+/// Remove a scratch directory whose lock the caller holds: renamed to a fresh name beside it
+/// (which no process opens), then removed.
+fn remove_scratch_dir(dir: &Path) -> bool {
+    let (Some(parent), Some(name)) = (dir.parent(), dir.file_name()) else {
+        return false;
+    };
+    let tomb = parent.join(format!(
+        "{TOMBSTONE}{}-{}-{}",
+        name.to_string_lossy(),
+        std::process::id(),
+        crate::mono_ns()
+    ));
+    std::fs::rename(dir, &tomb).is_ok() && std::fs::remove_dir_all(&tomb).is_ok()
+}
+
+/// Make the shared memory of `domain` owner-only: iceoryx2 creates its global management
+/// segment (the node counter) writable by every user, with an explicit `fchmod` (so no
+/// `umask` prevents it). Each file of ours with permissions for group or others is replaced
+/// by an owner-only copy (created under a fresh name, renamed over it), so that a descriptor
+/// another user opened while it was writable refers to a file no process of the pipeline
+/// opens again. Every process calls it right after creating its node ([`crate::Ipc::new`]):
+/// whichever process created the counter (a launcher, a process started by hand, a restarted
+/// one after the counter was removed) leaves it owner-only.
+pub fn tighten_domain(domain: &str) -> Result<()> {
+    for p in domain_files(domain) {
+        let Ok(m) = std::fs::symlink_metadata(&p) else {
+            continue;
+        };
+        if m.file_type().is_file() && m.uid() == euid() && m.mode() & 0o077 != 0 {
+            match replace_owner_only(&p) {
+                Ok(()) => {}
+                // another process of the domain replaced it first
+                Err(e) if !p.exists() => drop(e),
+                Err(e) => {
+                    return Err(e)
+                        .with_context(|| format!("cannot make {} owner-only", p.display()));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Replace `path` by an owner-only copy of it: written to a fresh name beside it (created
@@ -513,12 +808,18 @@ pub fn live_domains() -> Vec<LiveDomain> {
     out
 }
 
-/// Remove the scratch directories (`<runtime>/<domain>`) of the domains no process holds any
-/// more: a launcher killed with SIGKILL cannot remove its own, and the next launcher of
-/// another domain would otherwise leave them forever. A domain is dead when its lock file in
-/// `lock_dir` is gone or can be locked; the directory is removed while that lock is held, so a
-/// launcher taking the domain at the same time waits for it (it sees a dead owner and retries)
-/// and then creates its scratch directory anew. Returns the directories removed.
+/// Remove the scratch directories (`<runtime>/<domain>`) of the pipelines that are dead: a
+/// launcher killed with SIGKILL cannot remove its own, and the next launcher of another
+/// domain would otherwise leave them forever. A pipeline is dead when the lock in its
+/// directory ([`SCRATCH_LOCK`], which every process of the pipeline holds open) can be taken;
+/// the directory is removed while it is held, renamed first, so that a launcher taking the
+/// domain at the same time waits for it (it sees a dead owner and retries) and then creates
+/// its scratch directory anew. The decision is never made by the absence of a file: a
+/// directory without its lock (one a process started by hand made), or whose pipeline's lock
+/// in `/dev/shm` is gone (removed by hand, or never visible: a launch in another mount
+/// namespace), is left as it is. What a crashed sweep left half removed is removed. Then the
+/// dead domains' locks in `lock_dir` ([`remove_dead_domains`]). Returns the directories
+/// removed.
 pub fn remove_dead_scratch_dirs(runtime: &Path, lock_dir: &Path) -> Vec<PathBuf> {
     let mut removed = Vec::new();
     let Ok(entries) = std::fs::read_dir(runtime) else {
@@ -526,31 +827,57 @@ pub fn remove_dead_scratch_dirs(runtime: &Path, lock_dir: &Path) -> Vec<PathBuf>
     };
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        if name == "iceoryx2"
-            || check_domain(&name).is_err()
-            || !e.file_type().is_ok_and(|t| t.is_dir())
-        {
+        if !e.file_type().is_ok_and(|t| t.is_dir()) {
             continue;
         }
-        let lock_path = lock_dir.join(format!("uwbnav-{name}.lock"));
-        let lock = std::fs::OpenOptions::new()
-            .read(true)
-            .custom_flags(OFlag::O_NOFOLLOW.bits())
-            .open(&lock_path);
-        let dead = match &lock {
-            Ok(f) => {
-                f.metadata()
-                    .is_ok_and(|m| m.uid() == euid() && m.file_type().is_file())
-                    && lock_exclusive(f).is_ok()
-            }
-            Err(err) => err.kind() == std::io::ErrorKind::NotFound,
-        };
-        if dead && std::fs::remove_dir_all(e.path()).is_ok() {
-            removed.push(e.path());
+        if name.starts_with(TOMBSTONE) {
+            // renamed by a sweep that did not finish (nothing opens it): finish it
+            let _ = std::fs::remove_dir_all(e.path());
+            continue;
         }
-        // dropping `lock` releases it (this process never passed it on)
+        if name == "iceoryx2" || check_domain(&name).is_err() {
+            continue;
+        }
+        if let Some(lock) = lock_if_free(&e.path().join(SCRATCH_LOCK)) {
+            if remove_scratch_dir(&e.path()) {
+                removed.push(e.path());
+            }
+            drop(lock);
+        }
     }
+    remove_dead_domains(lock_dir);
     removed
+}
+
+/// Remove the domain locks in `lock_dir` that no process holds, with what their dead
+/// pipelines left in shared memory ([`remove_domain_files`]): a launcher killed with SIGKILL
+/// leaves its lock and iceoryx2's node counter, and a domain that is never used again would
+/// keep them forever. Each is removed while locked, as [`DomainLock::release`] does. Returns
+/// the domains cleaned.
+pub fn remove_dead_domains(lock_dir: &Path) -> Vec<String> {
+    let mut cleaned = Vec::new();
+    let Ok(entries) = std::fs::read_dir(lock_dir) else {
+        return cleaned;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(domain) = name
+            .strip_prefix("uwbnav-")
+            .and_then(|n| n.strip_suffix(".lock"))
+            .filter(|d| check_domain(d).is_ok())
+        else {
+            continue;
+        };
+        if let Some(lock) = lock_if_free(&e.path()) {
+            if lock_dir == Path::new(SHM_DIR) && foreign_files(domain).is_empty() {
+                remove_domain_files(domain);
+            }
+            let _ = std::fs::remove_file(e.path());
+            drop(lock);
+            cleaned.push(domain.to_string());
+        }
+    }
+    cleaned
 }
 
 fn lock_exclusive(file: &File) -> nix::Result<()> {
@@ -665,31 +992,139 @@ mod tests {
     }
 
     #[test]
-    fn only_the_scratch_dirs_of_dead_domains_are_removed() {
+    fn a_scratch_dir_is_removed_only_when_its_own_lock_can_be_taken() {
         let runtime = Scratch::private("sweep-runtime");
         let locks = Scratch::private("sweep-locks");
-        let live = format!("sweeplive{}", std::process::id());
-        let held = DomainLock::acquire_in(&locks, &live, "uwbnav launch live").expect("live");
-        // a dead domain: its lock file is there, no process holds it (a SIGKILLed pipeline)
-        std::fs::write(locks.join("uwbnav-sweepdead.lock"), "pid 1\n").expect("dead lock");
-        for d in [live.as_str(), "sweepdead", "sweepgone", "iceoryx2"] {
-            std::fs::create_dir_all(runtime.join(d).join("sub")).expect("scratch");
-        }
-        let mut removed = remove_dead_scratch_dirs(&runtime, &locks);
-        removed.sort();
-        assert_eq!(
-            removed,
-            vec![runtime.join("sweepdead"), runtime.join("sweepgone")]
+        let pid = std::process::id();
+        let (live, dead, unlocked) = (
+            format!("sweeplive{pid}"),
+            format!("sweepdead{pid}"),
+            format!("sweepnolock{pid}"),
+        );
+        // a live pipeline: its scratch lock held (by the launcher and its processes), its
+        // lock in /dev/shm gone (removed by hand, or in another mount namespace)
+        let (live_dir, held) = take_scratch(&runtime, &live, "uwbnav launch live").expect("live");
+        std::fs::write(live_dir.join("recorder-stats.json"), "{}").expect("stats");
+        // a dead one (a SIGKILLed pipeline): its scratch lock is there, no process holds it
+        let (dead_dir, dead_lock) =
+            take_scratch(&runtime, &dead, "uwbnav launch dead").expect("dead");
+        std::fs::create_dir_all(dead_dir.join("sub")).expect("sub");
+        drop(dead_lock);
+        // a directory without a lock (made by a process started by hand): not provably dead
+        std::fs::create_dir_all(runtime.join(&unlocked)).expect("no lock");
+        std::fs::create_dir_all(runtime.join("iceoryx2")).expect("iceoryx2");
+        // what a sweep that crashed left half removed
+        std::fs::create_dir_all(runtime.join(format!("{TOMBSTONE}x-1-2"))).expect("tomb");
+        let removed = remove_dead_scratch_dirs(&runtime, &locks);
+        assert_eq!(removed, vec![dead_dir.clone()]);
+        assert!(
+            live_dir.join("recorder-stats.json").is_file(),
+            "a live pipeline's scratch is kept"
         );
         assert!(
-            runtime.join(&live).is_dir(),
-            "a live domain's scratch is kept"
+            runtime.join(&unlocked).is_dir(),
+            "a directory without a lock is kept"
         );
         assert!(runtime.join("iceoryx2").is_dir(), "iceoryx2's root is kept");
-        // the sweep released the dead domain's lock: it can be taken
-        let again = DomainLock::acquire_in(&locks, "sweepdead", "uwbnav launch").expect("free");
-        again.release();
+        let names: Vec<String> = std::fs::read_dir(&*runtime)
+            .expect("runtime")
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(TOMBSTONE))
+            .collect();
+        assert!(names.is_empty(), "tombstones left: {names:?}");
+        // the live pipeline's directory is refused to a second owner (naming the holder) and
+        // free once its holders are gone
+        let e = take_scratch(&runtime, &live, "uwbnav launch second").expect_err("held");
+        let text = format!("{e:#}");
+        assert!(
+            text.contains("uwbnav launch live") && text.contains("mount namespace"),
+            "{text}"
+        );
+        drop(held);
+        let (_, again) = take_scratch(&runtime, &live, "uwbnav launch again").expect("free");
+        drop(again);
+    }
+
+    #[test]
+    fn the_dead_domains_locks_are_removed_and_the_live_ones_kept() {
+        let locks = Scratch::private("dead-locks");
+        let pid = std::process::id();
+        let live = format!("locklive{pid}");
+        let held = DomainLock::acquire_in(&locks, &live, "uwbnav launch live").expect("live");
+        // a SIGKILLed launch's lock: there, held by no one
+        let dead = format!("lockdead{pid}");
+        std::fs::write(locks.join(format!("uwbnav-{dead}.lock")), "pid 1\n").expect("dead");
+        assert_eq!(remove_dead_domains(&locks), vec![dead.clone()]);
+        assert!(!locks.join(format!("uwbnav-{dead}.lock")).exists());
+        assert!(held.path().exists(), "a live domain's lock is kept");
         held.release();
+    }
+
+    #[test]
+    fn a_refused_domain_leaves_no_lock_file() {
+        let locks = Scratch::private("refused");
+        let pid = std::process::id();
+        let d = format!("refused{pid}");
+        let first = DomainLock::acquire_in(&locks, &d, "uwbnav launch").expect("first");
+        assert!(DomainLock::acquire_in(&locks, &d, "uwbnav launch 2").is_err());
+        first.release();
+        let names: Vec<_> = std::fs::read_dir(&*locks).expect("dir").flatten().collect();
+        assert!(names.is_empty(), "{names:?}");
+    }
+
+    #[test]
+    fn a_dev_shm_without_room_is_refused_naming_the_room_needed_and_free() {
+        let d = Scratch::private("room");
+        let st = nix::sys::statvfs::statvfs(&*d).expect("statvfs");
+        let free = st.blocks_available() as u64 * st.fragment_size() as u64;
+        let e = check_shm_room(&d, free + (64 << 20)).expect_err("more than is free");
+        let text = format!("{e:#}");
+        assert!(text.contains(&d.display().to_string()), "{text}");
+        assert!(text.contains(&size_text(free + (64 << 20))), "{text}");
+        assert!(text.contains("free (of"), "{text}");
+        check_shm_room(&d, 4096).expect("4 kB");
+        assert_eq!(size_text(40 * 1024), "40 kB");
+        assert_eq!(size_text(SHM_NEED_BYTES), "16.0 MB");
+    }
+
+    #[test]
+    fn an_output_is_never_written_through_a_link_nor_over_a_part() {
+        let d = Scratch::private("output");
+        let victim = d.join("victim");
+        std::fs::write(&victim, "ORIGINAL").expect("victim");
+        let link = d.join("r-part2.mcap");
+        std::os::unix::fs::symlink(&victim, &link).expect("symlink");
+        for existing in [Existing::ReplaceOurs, Existing::Refuse] {
+            let e = create_output(&link, existing).expect_err("a link is refused");
+            let text = format!("{e:#}");
+            assert!(
+                text.contains("symbolic link") && text.contains(&user_name(euid())),
+                "{text}"
+            );
+        }
+        assert!(link.is_symlink(), "the link is left as it was");
+        assert_eq!(
+            std::fs::read_to_string(&victim).expect("victim"),
+            "ORIGINAL"
+        );
+        // a recording of ours: replaced (a new file, not the old one truncated), refused as a
+        // later part
+        let own = d.join("r.mcap");
+        std::fs::write(&own, "OLD RUN").expect("own");
+        let hard = d.join("hard");
+        std::fs::hard_link(&own, &hard).expect("hard link");
+        let e = create_output(&own, Existing::Refuse).expect_err("a part is always new");
+        assert!(format!("{e:#}").contains("always a new file"), "{e:#}");
+        let mut f = create_output(&own, Existing::ReplaceOurs).expect("replace ours");
+        f.write_all(b"NEW").expect("write");
+        assert_eq!(std::fs::read_to_string(&own).expect("own"), "NEW");
+        assert_eq!(std::fs::read_to_string(&hard).expect("hard"), "OLD RUN");
+        // nothing there: created
+        create_output(&d.join("fresh.mcap"), Existing::Refuse).expect("fresh");
+        // a directory: refused
+        std::fs::create_dir(d.join("dir.mcap")).expect("dir");
+        assert!(create_output(&d.join("dir.mcap"), Existing::ReplaceOurs).is_err());
     }
 
     #[test]

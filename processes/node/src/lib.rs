@@ -355,7 +355,8 @@ pub struct Ipc {
 }
 
 impl Ipc {
-    /// The node of `role` in `domain`.
+    /// The node of `role` in `domain`, and the domain's shared memory left owner-only
+    /// ([`domain::tighten_domain`]: the node counter iceoryx2 creates writable by everyone).
     pub fn new(domain: &str, role: &str) -> Result<Self> {
         check_domain(domain)?;
         let mut config = Config::default();
@@ -373,6 +374,8 @@ impl Ipc {
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<ipc::Service>()
             .map_err(|e| anyhow!("cannot create the iceoryx2 node of {role}: {e:?}"))?;
+        // iceoryx2 made its node counter writable by everyone if this node created it
+        domain::tighten_domain(domain)?;
         Ok(Self {
             node,
             domain: domain.to_string(),

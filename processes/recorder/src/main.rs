@@ -33,8 +33,14 @@
 //! topic: recorded, lost) to `--stats` and into the file as the metadata record
 //! `uwbnav.recorder`.
 //!
+//! The file is created exclusively (`uwbnav_node::domain::create_output`): never through a
+//! symbolic link, never over another user's file; a recording of the user's at the path is
+//! replaced, and a later part of a recording (`--continuation`, a restarted recorder's) is
+//! always a new file. What is refused at the path is named with its owner and left as it was
+//! (`not_created` in the account).
+//!
 //! A recording never stops the robot: when the file cannot be created or written (disk full,
-//! an I/O error), the recorder keeps running without it. It stops writing, writes its account
+//! an I/O error, a path refused), the recorder keeps running without it. It stops writing, writes its account
 //! with the writer's own error (`error`, and `stopped_at_s`, the pipeline time of the last
 //! sample handed to the writer) to `--stats` at once, reports the fault in its health
 //! (`health_state::DEGRADED`), and goes on receiving, counting and publishing watermarks, so
@@ -51,6 +57,7 @@ use anyhow::{Context, Result, anyhow};
 use clap::Parser;
 use crossbeam::channel::{Receiver, Sender, TrySendError, bounded};
 use serde::Serialize;
+use uwbnav_node::domain::{Existing, create_output};
 use uwbnav_node::{HealthReporter, Input, NodeArgs, Sample, Watermarks, exit_code};
 use uwbnav_recording::channels::{AnySample, add_channels, write_latency, write_sample_at};
 use uwbnav_recording::gaps::SeqGaps;
@@ -89,7 +96,8 @@ const DATA_TOPICS: [&str; 5] = [
 struct Cli {
     #[command(flatten)]
     node: NodeArgs,
-    /// The MCAP file to write (replaced if it exists).
+    /// The MCAP file to write: created new (a recording of yours at the path is replaced;
+    /// a symbolic link, another user's file or, with `--continuation`, any file is refused).
     #[arg(long, value_name = "PATH")]
     output: PathBuf,
     /// Write the account of the recording (per topic: recorded, lost) as JSON here at exit.
@@ -141,6 +149,10 @@ struct Stats {
     /// The file was removed: it held no complete chunk.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     removed: bool,
+    /// The file was never created: what is at its path was refused (a symbolic link, another
+    /// user's file, an earlier part) and is left as it was.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    not_created: bool,
 }
 
 #[derive(Debug, Default, Clone, Copy, Serialize)]
@@ -314,10 +326,15 @@ fn write_loop(mut w: RecordingWriter, rx: Receiver<Msg>, mut scene: SceneWriter)
     (r.map(|()| w), per_topic)
 }
 
-/// Start the file: create it, its channels and its metadata.
-fn open_writer(cli: &Cli, lf: &uwbnav_types::LaunchFile) -> Result<RecordingWriter> {
+/// Start the file, created new ([`uwbnav_node::domain::create_output`]): its header, its
+/// channels and its metadata.
+fn open_writer(
+    file: std::fs::File,
+    cli: &Cli,
+    lf: &uwbnav_types::LaunchFile,
+) -> Result<RecordingWriter> {
     let library = format!("uwbnav-recorder {}", env!("CARGO_PKG_VERSION"));
-    let mut writer = RecordingWriter::create(&cli.output, &library)?;
+    let mut writer = RecordingWriter::from_file(file, &cli.output, &library)?;
     add_channels(&mut writer)?;
     uwbnav_recording::scene::add_channels(&mut writer)?;
     writer.write_metadata("uwbnav", metadata(cli, lf)?)?;
@@ -373,8 +390,21 @@ fn run(cli: Cli) -> Result<bool> {
         ..Stats::default()
     };
     // a file that cannot even be created is a recording that failed at 0 s, not a pipeline
-    // that cannot start
-    let (tx, handle) = match open_writer(&cli, &lf) {
+    // that cannot start; a later part is always a new file
+    let existing = if cli.continuation {
+        Existing::Refuse
+    } else {
+        Existing::ReplaceOurs
+    };
+    let opened = match create_output(&cli.output, existing) {
+        Ok(file) => open_writer(file, &cli, &lf),
+        Err(e) => {
+            // what is at the path is not ours to remove
+            stats.not_created = true;
+            Err(e)
+        }
+    };
+    let (tx, handle) = match opened {
         Ok(writer) => {
             let (tx, rx) = bounded::<Msg>(CHANNEL);
             let scene = SceneWriter::new(&lf);
@@ -383,6 +413,11 @@ fn run(cli: Cli) -> Result<bool> {
                 .spawn(move || write_loop(writer, rx, scene))
                 .context("cannot start the writer thread")?;
             (Some(tx), Some(handle))
+        }
+        Err(e) if stats.not_created => {
+            stats.error = Some(format!("{e:#}"));
+            stats.stopped_at_s = Some(0.0);
+            (None, None)
         }
         Err(e) => {
             // the writer's error names the file and the OS error (its chain would repeat it)

@@ -39,7 +39,7 @@ pub use latency::{LatencyRecord, LatencyReport, LatencyTracker, Percentiles};
 
 pub use reader::{
     Damage, ReadError, RecordedChannel, RecordedMessage, Recording, RecoveryReport, Truncation,
-    read_bytes, read_file, recover,
+    read_bytes, read_file, recover, recover_with,
 };
 pub use writer::{RecordingWriter, WriteError};
 

@@ -910,9 +910,18 @@ pub enum RecoverError {
 
 /// Rebuild a complete, indexed recording at `output` from everything readable in `input`:
 /// every chunk whose records check, before and after any damage, and the metadata.
+/// The output is created new ([`RecordingWriter::create`]).
 pub fn recover(input: &Path, output: &Path) -> Result<RecoveryReport, RecoverError> {
+    recover_with(input, || RecordingWriter::create(output, "uwbnav recover"))
+}
+
+/// [`recover`] into the writer `create` makes, once `input` has been read.
+pub fn recover_with(
+    input: &Path,
+    create: impl FnOnce() -> Result<RecordingWriter, WriteError>,
+) -> Result<RecoveryReport, RecoverError> {
     let rec = read_file(input)?;
-    let mut w = RecordingWriter::create(output, "uwbnav recover")?;
+    let mut w = create()?;
     for (name, entries) in &rec.metadata {
         w.write_metadata(name, entries.clone())?;
     }

@@ -91,12 +91,22 @@ impl std::fmt::Debug for RecordingWriter {
 }
 
 impl RecordingWriter {
-    /// Create `path` (replacing it) and write the MCAP header.
+    /// Create `path`, a new file, and write the MCAP header. The file is created exclusively
+    /// (`O_CREAT | O_EXCL`): a path that exists, a symbolic link among them, is refused, never
+    /// written through or over. (The recorder, `uwbnav import` and `uwbnav recover` open their
+    /// file with `uwbnav_node::domain::create_output`, which also replaces a recording of the
+    /// user's at the path and names the owner of what it refuses, and hand it to
+    /// [`Self::from_file`].)
     pub fn create(path: &Path, library: &str) -> Result<Self, WriteError> {
-        let file = File::create(path).map_err(|source| WriteError::Create {
+        let file = File::create_new(path).map_err(|source| WriteError::Create {
             path: path.to_path_buf(),
             source,
         })?;
+        Self::from_file(file, path, library)
+    }
+
+    /// Write the MCAP header to `file`, a new empty file opened for writing at `path`.
+    pub fn from_file(file: File, path: &Path, library: &str) -> Result<Self, WriteError> {
         let writer = WriteOptions::new()
             .profile(PROFILE)
             .library(library)
