@@ -594,7 +594,12 @@ fn run(
             })?;
             if recorder_degraded {
                 // the file failed: the writer's own error, once; the mission goes on
-                let why = || recording_failure(&stats_path);
+                let why = || {
+                    recording_failure(
+                        &stats_path,
+                        obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
+                    )
+                };
                 session::recording_stopped("launch", "mission", why, &mut recording_error);
             }
             if sim_ready && restarted_sim {
@@ -632,7 +637,12 @@ fn run(
                         {
                             // its file failed and it said why: another one would fail too
                             p.retired = true;
-                            let why = || recording_failure(&stats_path);
+                            let why = || {
+                                recording_failure(
+                                    &stats_path,
+                                    obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
+                                )
+                            };
                             session::recording_stopped(
                                 "launch",
                                 "mission",
@@ -925,13 +935,14 @@ fn check_real_sources(lf: &LaunchFile, source: &str, time_scale: f64) -> Result<
 }
 
 /// `recording stopped at 3.1 s: <the writer's own error>`, from the recorder's account (which
-/// it writes at once when its file fails).
-pub(crate) fn recording_failure(stats: &Path) -> String {
+/// it writes at once when its file fails); at `now_s` when the account has no time (a
+/// restarted recorder whose part was refused before it received anything).
+pub(crate) fn recording_failure(stats: &Path, now_s: f64) -> String {
     let account = std::fs::read_to_string(stats)
         .ok()
         .and_then(|t| serde_json::from_str::<RecorderStats>(&t).ok());
     match account.and_then(|a| Some((a.error?, a.stopped_at_s))) {
-        Some((e, at)) => stopped_at(&e, at),
+        Some((e, at)) => stopped_at(&e, at.or(Some(now_s))),
         None => "recording stopped: the recorder failed without an account (see its messages \
                  above)"
             .into(),

@@ -371,7 +371,7 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
             last_progress = Instant::now();
         }
         if degraded {
-            let why = || crate::launch::recording_failure(&stats_path);
+            let why = || crate::launch::recording_failure(&stats_path, 0.0);
             session::recording_stopped("replay", "replay", why, &mut recording_error);
         }
         if done.is_some() && finished_at.is_none() {
@@ -412,7 +412,7 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
                 p.retired = true;
                 let why = || {
                     if p.exit == Some(i32::from(uwbnav_node::EXIT_RECORDING_FAILED)) {
-                        crate::launch::recording_failure(&stats_path)
+                        crate::launch::recording_failure(&stats_path, 0.0)
                     } else {
                         format!("recording stopped: the recorder {}", p.how_it_ended())
                     }

@@ -416,7 +416,8 @@ fn run(cli: Cli) -> Result<bool> {
         }
         Err(e) if stats.not_created => {
             stats.error = Some(format!("{e:#}"));
-            stats.stopped_at_s = Some(0.0);
+            // a later part's start is the launcher's to say (it knows the pipeline's time)
+            stats.stopped_at_s = (!cli.continuation).then_some(0.0);
             (None, None)
         }
         Err(e) => {
