@@ -767,23 +767,34 @@ pub struct LiveDomain {
     pub processes: Vec<String>,
 }
 
-/// The domains of this user that a pipeline runs in now: their lock is held open by a live
-/// process. Read only: nothing is locked, so a launch starting meanwhile is not disturbed.
+/// The domains of this user that a pipeline runs in now: their lock in `/dev/shm`, or the lock
+/// of their scratch directory (when the other is gone: removed by hand), is held open by a
+/// live process. Read only: nothing is locked, so a launch starting meanwhile is not
+/// disturbed.
 pub fn live_domains() -> Vec<LiveDomain> {
-    let mut out = Vec::new();
-    let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
-        return out;
-    };
-    for e in entries.flatten() {
+    let mut locks: Vec<(String, PathBuf)> = Vec::new();
+    for e in std::fs::read_dir(SHM_DIR).into_iter().flatten().flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        let Some(domain) = name
+        if let Some(domain) = name
             .strip_prefix("uwbnav-")
             .and_then(|n| n.strip_suffix(".lock"))
-        else {
-            continue;
-        };
-        let path = e.path();
-        if !std::fs::symlink_metadata(&path).is_ok_and(|m| m.uid() == euid() && m.is_file()) {
+        {
+            locks.push((domain.to_string(), e.path()));
+        }
+    }
+    if let Ok(runtime) = runtime_dir() {
+        for e in std::fs::read_dir(&runtime).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if check_domain(&name).is_ok() && e.file_type().is_ok_and(|t| t.is_dir()) {
+                locks.push((name, e.path().join(SCRATCH_LOCK)));
+            }
+        }
+    }
+    let mut out: Vec<LiveDomain> = Vec::new();
+    for (domain, path) in locks {
+        if out.iter().any(|l| l.domain == domain)
+            || !std::fs::symlink_metadata(&path).is_ok_and(|m| m.uid() == euid() && m.is_file())
+        {
             continue;
         }
         let processes = holders(&path);
@@ -799,7 +810,7 @@ pub fn live_domains() -> Vec<LiveDomain> {
                 .to_string()
         };
         out.push(LiveDomain {
-            domain: domain.to_string(),
+            domain,
             owner: format!("pid {} ({})", field("pid "), field("command ")),
             processes,
         });
