@@ -553,6 +553,10 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
         .find(|s| name_str(&s.name) == TOPIC_PLANNER_COMMAND)
         .unwrap();
     assert!(cmd.received >= 40 && cmd.missed_deadlines >= 1, "{cmd:?}");
+    // no launcher cleans this domain: its node counter would stay in /dev/shm
+    drop(health);
+    drop(ipc);
+    uwbnav_system_tests::remove_domain_files(&dom);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
