@@ -195,6 +195,10 @@ pub struct RecorderStats {
     /// Pipeline time of the last sample handed to the writer before it failed, s.
     #[serde(default)]
     pub stopped_at_s: Option<f64>,
+    /// The file was never created: what is at its path was refused (a symbolic link,
+    /// another user's file, an earlier part) and left as it was.
+    #[serde(default)]
+    pub not_created: bool,
 }
 
 /// A run of estimates flagged by the uwb deadline: when the estimator reported it.
@@ -431,7 +435,7 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
         (None, false) => Some(default_recording_path(&lf.name)),
     };
     if let Some(p) = &record {
-        session::create_parent_dir(p)?;
+        session::prepare_recording_path(p)?;
     }
 
     let live = live_address(args.live, &lf)?;
@@ -682,7 +686,12 @@ fn run(
             })?;
             if recorder_degraded {
                 // the file failed: the writer's own error, once; the mission goes on
-                let why = || recording_failure(&stats_path);
+                let why = || {
+                    recording_failure(
+                        &stats_path,
+                        obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
+                    )
+                };
                 session::recording_stopped("launch", "mission", why, &mut recording_error);
             }
             for name in &ready {
@@ -734,7 +743,12 @@ fn run(
                         {
                             // its file failed and it said why: another one would fail too
                             p.retired = true;
-                            let why = || recording_failure(&stats_path);
+                            let why = || {
+                                recording_failure(
+                                    &stats_path,
+                                    obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
+                                )
+                            };
                             session::recording_stopped(
                                 "launch",
                                 "mission",
@@ -916,13 +930,14 @@ fn run(
             obs.health.insert((name_str(&h.process), h.pid), h);
         })
     })?;
-    // no empty part is left behind: a part without a complete chunk holds nothing
-    parts.retain(|p| {
-        if p.exists() && uwbnav_recording::holds_nothing(p) {
-            let _ = std::fs::remove_file(p);
-        }
-        p.exists()
-    });
+    // no empty part is left behind: a part without a complete chunk holds nothing; a part
+    // whose path the recorder refused (what is there is not this recording's) is no part
+    let restarted = parts.len() > 1;
+    let refused = read_recorder_stats(&stats_path, Path::new(""))
+        .ok()
+        .filter(|s| s.not_created)
+        .map(|s| PathBuf::from(s.path));
+    parts.retain(|p| Some(p) != refused.as_ref() && session::keep_part(p));
     let stats =
         record.and_then(|path| final_account(&stats_path, path, "launch", &mut recording_error));
     if let Some(e) = failure {
@@ -940,9 +955,9 @@ fn run(
         &procs_left,
         stats,
     )?;
-    if parts.len() > 1 {
+    if restarted {
         // a restarted recorder: account for the parts together, the gap between them
-        // counted as lost
+        // counted as lost (the last recorder's account is of its part alone)
         summary.recorded = parts_account(&parts)?;
     }
     summary.recording = parts.first().map(|p| p.display().to_string());
@@ -1046,13 +1061,14 @@ fn check_real_sources(lf: &LaunchFile, source: &str, time_scale: f64) -> Result<
 }
 
 /// `recording stopped at 3.1 s: <the writer's own error>`, from the recorder's account (which
-/// it writes at once when its file fails).
-pub(crate) fn recording_failure(stats: &Path) -> String {
+/// it writes at once when its file fails); at `now_s` when the account has no time (a
+/// restarted recorder whose part was refused before it received anything).
+pub(crate) fn recording_failure(stats: &Path, now_s: f64) -> String {
     let account = std::fs::read_to_string(stats)
         .ok()
         .and_then(|t| serde_json::from_str::<RecorderStats>(&t).ok());
     match account.and_then(|a| Some((a.error?, a.stopped_at_s))) {
-        Some((e, at)) => stopped_at(&e, at),
+        Some((e, at)) => stopped_at(&e, at.or(Some(now_s))),
         None => "recording stopped: the recorder failed without an account (see its messages \
                  above)"
             .into(),
