@@ -24,12 +24,23 @@
 //! is refused before anything runs, naming the key and the bound: "x.toml: key
 //! `planner.v_max`: 1e308 is out of bounds: expected 0 < v_max ≤ 10 m/s". Identifiers
 //! (`seed`, `anchors[i].id`) have none. `anchors[i]` stands for every anchor,
+//! `fence.polygon[i]` for every vertex of the fence polygon,
 //! `pipeline.<process>` for every process section (`robot_sim`, `uwb_reader`,
 //! `encoder_reader`, `obf_estimator`, `apf_planner`, `recorder`). Then the values are checked
 //! against one another: anchors distinct and not collinear ([`AnchorSpread`]), a sweep of
 //! ranges within `rates.ts`, `gamma_min ≤ v_max · ts`, `sim_step` dividing the periods, the
-//! devices of real sources. The conditions of a Monte Carlo campaign are launch files too:
-//! its overrides have the same bounds.
+//! devices of real sources, a fence polygon simple and holding the start and the goal. The
+//! conditions of a Monte Carlo campaign are launch files too: its overrides have the same
+//! bounds.
+//!
+//! The fence (`[fence]`, [`FenceConfig`], on for every file unless `enabled = false`): the
+//! operating area is the convex hull of the anchors, the start and the goal grown by `margin`
+//! ([`DEFAULT_FENCE_MARGIN`], 3 m), or an explicit `polygon`; the planner holds the robot while
+//! its estimate is outside it, or while the estimator's χ² test of the range residuals over
+//! `window` epochs fails at `significance` ([`LaunchFile::fence`] builds the area,
+//! [`crate::geometry`] measures it). The start and the goal are in the default hull because
+//! the file says the robot is at one and must reach the other: the default mission
+//! (`hall-40m.toml`) and the paper's Fig. 4 start 7 m outside their anchors' hull.
 //!
 //! | key | bound | |
 //! | --- | --- | --- |
@@ -88,6 +99,11 @@
 //! | `pipeline.<process>.cpu` | 0 ≤ cpu ≤ 1023 | a CPU of the kernel's CPU set |
 //! | `pipeline.<process>.max_restarts` | 0 ≤ max_restarts ≤ 100 |  |
 //! | `pipeline.<process>.restart_backoff_ms` | 0 ≤ restart_backoff_ms ≤ 60000 ms |  |
+//! | `fence.margin` | 0 ≤ margin ≤ 1000 m | beyond the hull of the anchors, the start and the goal |
+//! | `fence.polygon[i].x` | -10000 ≤ x ≤ 10000 m |  |
+//! | `fence.polygon[i].y` | -10000 ≤ y ≤ 10000 m |  |
+//! | `fence.window` | 1 ≤ window ≤ 100 | epochs of the χ² test |
+//! | `fence.significance` | 1e-12 ≤ significance ≤ 0.1 | the χ² test's false-alarm probability per epoch |
 
 use std::fmt;
 use std::path::Path;
@@ -95,6 +111,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::MAX_ANCHORS;
+use crate::geometry::{self, Fence, Point};
 
 /// A launch-file problem: which file, which key, what is wrong.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -1058,6 +1075,77 @@ pub struct LaunchFile {
     /// The live view (`[live]`): off unless it names an address.
     #[serde(default)]
     pub live: LiveConfig,
+    /// The operating area and the plausibility test (`[fence]`): on by default.
+    #[serde(default)]
+    pub fence: FenceConfig,
+}
+
+/// One vertex of the fence polygon (`[fence] polygon = [{ x = .., y = .. }, ...]`), m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FenceVertex {
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+}
+
+/// The operating area and the plausibility test of the ranges (`[fence]`): the planner holds
+/// the robot (zero command, a named hold reason) while its estimate is outside the area or
+/// the ranges cannot explain it. On by default for every launch file.
+///
+/// The area is, by default, the convex hull of the anchors, the start and the goal grown by
+/// `margin` (a point is inside when it lies within `margin` of the hull); with `polygon`, that
+/// polygon exactly (any simple polygon, either orientation; it must contain the start and
+/// the goal). The plausibility test is a χ² test over the last `window` epochs of the
+/// estimator's normalised range residuals at significance `significance`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FenceConfig {
+    /// Hold the robot outside the area and on implausible estimates (the estimator flags
+    /// implausible estimates either way).
+    pub enabled: bool,
+    /// How far beyond the hull of the anchors, the start and the goal the default area
+    /// reaches, m (default [`DEFAULT_FENCE_MARGIN`]). Not with `polygon`.
+    pub margin: Option<f64>,
+    /// The area as a polygon, instead of the hull and its margin.
+    pub polygon: Option<Vec<FenceVertex>>,
+    /// Epochs (updates with ranges) whose residuals the χ² test sums.
+    pub window: u32,
+    /// The test's false-alarm probability per epoch: the estimate is implausible when the
+    /// window's sum exceeds the χ² quantile of this upper tail.
+    pub significance: f64,
+}
+
+/// The default `fence.margin`, m. The default mission, `launch/hall-40m.toml`, starts outside
+/// its anchors' hull and its TM path dips up to 1.5 m below the hull of the anchors, the start
+/// and the goal (its estimates up to 1.8 m), over 40 seeds of `uwbnav simulate`; 3 m keeps a
+/// metre beyond that. A real arena is better fenced by the polygon of its walls.
+pub const DEFAULT_FENCE_MARGIN: f64 = 3.0;
+
+/// The most vertices a fence polygon may have.
+pub const MAX_FENCE_VERTICES: usize = 256;
+
+/// The most epochs of the plausibility test's window (`fence.window`).
+pub const MAX_RESIDUAL_WINDOW: u32 = 100;
+
+impl Default for FenceConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            margin: None,
+            polygon: None,
+            window: 10,
+            significance: 1e-6,
+        }
+    }
+}
+
+impl FenceConfig {
+    /// The margin around the hull, m (`margin`, default [`DEFAULT_FENCE_MARGIN`]).
+    pub fn margin(&self) -> f64 {
+        self.margin.unwrap_or(DEFAULT_FENCE_MARGIN)
+    }
 }
 
 /// The live view (`[live]`): `uwbnav launch` starts the live-view process, which serves the
@@ -1129,6 +1217,8 @@ enum Values {
     Anchor(fn(&AnchorConfig) -> f64),
     /// One value per process section: `pipeline.<process>` stands for `pipeline.robot_sim`...
     Process(fn(&ProcessRtConfig) -> Option<f64>),
+    /// One value per fence vertex: `fence.polygon[i]` stands for `fence.polygon[0]`...
+    Vertex(fn(&FenceVertex) -> f64),
 }
 
 /// The physical bounds of one numeric launch-file key: what an indoor robot could ever
@@ -1175,6 +1265,7 @@ macro_rules! bounds {
     (@values one $get:expr) => { Values::One($get) };
     (@values anchor $get:expr) => { Values::Anchor($get) };
     (@values process $get:expr) => { Values::Process($get) };
+    (@values vertex $get:expr) => { Values::Vertex($get) };
 }
 
 impl Bound {
@@ -1242,6 +1333,20 @@ impl Bound {
                 .sections()
                 .into_iter()
                 .filter_map(|(name, rt)| get(rt).map(|v| (self.key.replace("<process>", name), v)))
+                .collect(),
+            Values::Vertex(get) => lf
+                .fence
+                .polygon
+                .iter()
+                .flatten()
+                .enumerate()
+                .map(|(i, p)| {
+                    (
+                        self.key
+                            .replace("fence.polygon[i]", &format!("fence.polygon[{i}]")),
+                        get(p),
+                    )
+                })
                 .collect(),
         }
     }
@@ -1344,6 +1449,14 @@ pub const BOUNDS: &[Bound] = bounds![
         process(|r| Some(r.max_restarts.into()));
     "pipeline.<process>.restart_backoff_ms": 0 <= v <= 60_000, "ms",
         process(|r| Some(r.restart_backoff_ms.into()));
+    "fence.margin":      0 <= v <= 1000, "m", one(|l| l.fence.margin),
+        "beyond the hull of the anchors, the start and the goal";
+    "fence.polygon[i].x": -10_000 <= v <= 10_000, "m", vertex(|p| p.x);
+    "fence.polygon[i].y": -10_000 <= v <= 10_000, "m", vertex(|p| p.y);
+    "fence.window":      1 <= v <= 100, "", one(|l| Some(l.fence.window.into())),
+        "epochs of the χ² test";
+    "fence.significance": 1e-12 <= v <= 0.1, "", one(|l| Some(l.fence.significance)),
+        "the χ² test's false-alarm probability per epoch";
 ];
 
 /// The bound of a key as written in [`BOUNDS`] (`anchors[i].x`, `pipeline.<process>.cpu`).
@@ -1526,6 +1639,7 @@ impl LaunchFile {
                     .into(),
             ));
         }
+        self.validate_fence(file)?;
         let pl = &self.pipeline;
         if !divides(pl.sim_step, self.rates.uwb_slot) || !divides(pl.sim_step, self.rates.ts) {
             return Err(bad(
@@ -1550,6 +1664,82 @@ impl LaunchFile {
             ));
         }
         self.validate_sources(file)
+    }
+
+    /// The `[fence]` polygon: a simple polygon of at most [`MAX_FENCE_VERTICES`] vertices that
+    /// holds the start and the goal, and not given together with a margin.
+    fn validate_fence(&self, file: &str) -> Result<(), ConfigError> {
+        let bad = |key: &str, message: String| ConfigError::Invalid {
+            file: file.to_string(),
+            key: key.to_string(),
+            message,
+        };
+        let Some(poly) = &self.fence.polygon else {
+            return Ok(());
+        };
+        if self.fence.margin.is_some() {
+            return Err(bad(
+                "fence.margin",
+                "the margin grows the default area (the hull of the anchors, the start and \
+                 the goal); a polygon is the area itself: give one of the two"
+                    .into(),
+            ));
+        }
+        if poly.len() > MAX_FENCE_VERTICES {
+            return Err(bad(
+                "fence.polygon",
+                format!(
+                    "{} vertices: at most {MAX_FENCE_VERTICES} are supported",
+                    poly.len()
+                ),
+            ));
+        }
+        let pts: Vec<Point> = poly.iter().map(|v| [v.x, v.y]).collect();
+        if let Err(e) = geometry::check_simple(&pts) {
+            return Err(bad(
+                "fence.polygon",
+                format!("not a simple polygon: {e} (vertices count from 0)"),
+            ));
+        }
+        for (what, p) in [
+            ("start", [self.start.x, self.start.y]),
+            ("goal", [self.goal.x, self.goal.y]),
+        ] {
+            if !geometry::contains(&pts, p) {
+                return Err(bad(
+                    "fence.polygon",
+                    format!(
+                        "the {what} ({}, {}) lies outside the polygon, {:.3} m from it: the \
+                         robot would be held there",
+                        p[0],
+                        p[1],
+                        geometry::distance_to_boundary(&pts, p)
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The operating area of a run ([`Fence`]): [`Fence::Off`] with `fence.enabled = false`,
+    /// the polygon when the file gives one, else the convex hull of the anchors, the start and
+    /// the goal grown by `fence.margin`.
+    pub fn fence(&self) -> Fence {
+        if !self.fence.enabled {
+            return Fence::Off;
+        }
+        match &self.fence.polygon {
+            Some(p) => Fence::Polygon(p.iter().map(|v| [v.x, v.y]).collect()),
+            None => {
+                let mut pts: Vec<Point> = self.anchors.iter().map(|a| [a.x, a.y]).collect();
+                pts.push([self.start.x, self.start.y]);
+                pts.push([self.goal.x, self.goal.y]);
+                Fence::Hull {
+                    hull: geometry::convex_hull(&pts),
+                    margin: self.fence.margin(),
+                }
+            }
+        }
     }
 
     /// The `[uwb]` and `[encoder]` sources: their devices and the wheel geometry they need.
@@ -2439,10 +2629,12 @@ mod tests {
     /// `pipeline.robot_sim.cpu` -> `pipeline.<process>.cpu`.
     fn template(path: &str) -> String {
         let mut t = path.to_string();
-        if let Some(rest) = t.strip_prefix("anchors[")
-            && let Some(end) = rest.find(']')
-        {
-            t = format!("anchors[i]{}", &rest[end + 1..]);
+        for list in ["anchors", "fence.polygon"] {
+            if let Some(rest) = t.strip_prefix(&format!("{list}["))
+                && let Some(end) = rest.find(']')
+            {
+                t = format!("{list}[i]{}", &rest[end + 1..]);
+            }
         }
         for (name, _) in PipelineConfig::default().sections() {
             t = t.replace(&format!("pipeline.{name}."), "pipeline.<process>.");
@@ -2473,17 +2665,25 @@ mod tests {
                 "device = \"a\"\nupdate_period = 0.1"
             )
         );
+        // the fence's margin and its polygon exclude each other: one file each
         [
-            "{ schedule = \"constant\", value = 30.0 }",
-            "{ schedule = \"exponential\", phi = 0.1, tau = 0.15 }",
-            "{ schedule = \"information\", zeta = 0.05 }",
+            (
+                "{ schedule = \"constant\", value = 30.0 }",
+                "[fence]\nmargin = 2.0\nwindow = 10\nsignificance = 1e-6\n",
+            ),
+            (
+                "{ schedule = \"exponential\", phi = 0.1, tau = 0.15 }",
+                "[fence]\npolygon = [{ x = -1.0, y = -1.0 }, { x = 11.0, y = -1.0 }, \
+                 { x = 11.0, y = 11.0 }, { x = -1.0, y = 11.0 }]\n",
+            ),
+            ("{ schedule = \"information\", zeta = 0.05 }", ""),
         ]
         .iter()
-        .map(|alpha| {
+        .map(|(alpha, fence)| {
             let text = base.replace(
                 "alpha = { schedule = \"exponential\", phi = 0.1, tau = 0.15 }",
                 &format!("alpha = {alpha}"),
-            );
+            ) + fence;
             let lf = LaunchFile::from_toml_str(&text, "full.toml").unwrap();
             toml::Value::try_from(&lf).unwrap()
         })
@@ -2712,6 +2912,130 @@ mod tests {
                 doc.contains(&row),
                 "the module documentation lacks the row\n{row}"
             );
+        }
+    }
+
+    /// GOOD with a `[fence]` section.
+    fn fenced(fence: &str) -> String {
+        format!("{GOOD}\n[fence]\n{fence}\n")
+    }
+
+    #[test]
+    fn the_fence_defaults_to_the_hull_of_anchors_start_and_goal_plus_a_margin() {
+        let lf = LaunchFile::from_toml_str(GOOD, "x.toml").unwrap();
+        assert!(lf.fence.enabled);
+        assert_eq!(
+            (lf.fence.window, lf.fence.significance),
+            (10, 1e-6),
+            "the χ² test's defaults"
+        );
+        let f = lf.fence();
+        assert_eq!(f.margin(), Some(DEFAULT_FENCE_MARGIN));
+        // GOOD: anchors (0, 0), (10, 0), (0, 10); the goal (9, 9) is outside their triangle,
+        // so it is a vertex of the hull
+        assert_eq!(f.vertices().len(), 4, "{f:?}");
+        assert!((f.clearance([9.0, 9.0]) - DEFAULT_FENCE_MARGIN).abs() < 1e-12);
+        assert!(f.contains([9.0 + 2.0, 9.0 + 2.0]));
+        assert!(!f.contains([-3.5, 5.0]));
+        let lf = LaunchFile::from_toml_str(&fenced("margin = 0.5"), "x.toml").unwrap();
+        assert!(!lf.fence().contains([-0.6, 5.0]));
+        let lf = LaunchFile::from_toml_str(&fenced("enabled = false"), "x.toml").unwrap();
+        assert_eq!(lf.fence(), Fence::Off);
+    }
+
+    #[test]
+    fn a_fence_polygon_is_the_area_and_bad_ones_name_the_key() {
+        let square = "polygon = [{ x = -1, y = -1 }, { x = 12, y = -1 }, { x = 12, y = 12 }, \
+                      { x = -1, y = 12 }]";
+        let lf = LaunchFile::from_toml_str(&fenced(square), "x.toml").unwrap();
+        let f = lf.fence();
+        assert_eq!(f.kind(), "polygon");
+        assert!((f.clearance([5.0, 5.0]) - 6.0).abs() < 1e-12);
+        assert!(!f.contains([12.5, 5.0]));
+        // either orientation
+        let cw = "polygon = [{ x = -1, y = -1 }, { x = -1, y = 12 }, { x = 12, y = 12 }, \
+                  { x = 12, y = -1 }]";
+        assert!(LaunchFile::from_toml_str(&fenced(cw), "x.toml").is_ok());
+        for (fence, key, want) in [
+            (
+                "polygon = [{ x = 0, y = 0 }, { x = 1, y = 0 }]",
+                "fence.polygon",
+                "at least 3",
+            ),
+            (
+                "polygon = [{ x = -1, y = -1 }, { x = 12, y = 12 }, { x = 12, y = -1 }, \
+                 { x = -1, y = 12 }]",
+                "fence.polygon",
+                "not simple",
+            ),
+            (
+                "polygon = [{ x = 0, y = 0 }, { x = 5, y = 5 }, { x = 12, y = 12 }]",
+                "fence.polygon",
+                "no area",
+            ),
+            (
+                "polygon = [{ x = 3, y = 3 }, { x = 12, y = 3 }, { x = 12, y = 12 }, \
+                 { x = 3, y = 12 }]",
+                "fence.polygon",
+                "the start (1, 1) lies outside the polygon, 2.828 m from it",
+            ),
+            (
+                "polygon = [{ x = 0, y = 0 }, { x = 8, y = 0 }, { x = 8, y = 8 }, { x = 0, y = 8 }]",
+                "fence.polygon",
+                "the goal (9, 9) lies outside the polygon, 1.414 m from it",
+            ),
+            (
+                &format!("margin = 1.0\n{square}"),
+                "fence.margin",
+                "give one of the two",
+            ),
+            (
+                "polygon = [{ x = 0, y = 0 }, { x = 5, y = 0 }, { x = nan, y = 5 }]",
+                "fence.polygon[2].x",
+                "not a number",
+            ),
+            ("window = 0", "fence.window", "1 ≤ window ≤ 100"),
+            ("significance = 0.5", "fence.significance", "≤ 0.1"),
+            ("margin = -1", "fence.margin", "0 ≤ margin"),
+            ("polygon = [{ x = 0, z = 0 }]", "fence.polygon[0]", "z"),
+            ("radius = 3", "fence", "radius"),
+        ] {
+            let e = err(&fenced(fence));
+            assert!(e.key().is_some_and(|k| k.starts_with(key)), "{fence}: {e}");
+            assert!(e.to_string().contains(want), "{fence}: {e}");
+        }
+        let many: Vec<String> = (0..=MAX_FENCE_VERTICES)
+            .map(|i| {
+                let a = i as f64 / (MAX_FENCE_VERTICES + 1) as f64 * std::f64::consts::TAU;
+                format!(
+                    "{{ x = {}, y = {} }}",
+                    5.0 + 20.0 * a.cos(),
+                    5.0 + 20.0 * a.sin()
+                )
+            })
+            .collect();
+        let e = err(&fenced(&format!("polygon = [{}]", many.join(", "))));
+        assert_eq!(e.key(), Some("fence.polygon"), "{e}");
+        assert!(e.to_string().contains("at most 256"), "{e}");
+        assert_eq!(
+            bound("fence.window").unwrap().max,
+            f64::from(MAX_RESIDUAL_WINDOW)
+        );
+    }
+
+    #[test]
+    fn every_shipped_launch_file_is_fenced_with_room_around_its_start_and_goal() {
+        for f in shipped("launch") {
+            let lf = LaunchFile::from_path(&f).unwrap();
+            let fence = lf.fence();
+            assert_eq!(fence.kind(), "hull+margin", "{}", f.display());
+            for p in [[lf.start.x, lf.start.y], [lf.goal.x, lf.goal.y]] {
+                assert!(
+                    fence.clearance(p) >= DEFAULT_FENCE_MARGIN - 1e-9,
+                    "{}: {p:?}",
+                    f.display()
+                );
+            }
         }
     }
 

@@ -9,11 +9,14 @@
 //!   file, the key and what was expected.
 //! - [`samples`]: the fixed-layout samples every pipeline process exchanges over iceoryx2
 //!   shared memory, their common header and their topic names.
+//! - [`geometry`]: the plane geometry of the operating area (convex hull, point in polygon,
+//!   distance to its edge) and the [`geometry::Fence`] a launch file's `[fence]` describes.
 //! - [`message`]: the [`message!`] macro that defines a sample together with the description
 //!   of its fields, from which the recording derives its schema.
 #![deny(unsafe_code)]
 
 pub mod config;
+pub mod geometry;
 pub mod message;
 pub mod samples;
 
