@@ -183,6 +183,11 @@ pub mod pose_flags {
     pub const DEGRADED: u32 = 1 << 9;
     /// The odometry stream missed its deadline: the odometry of this update is incomplete.
     pub const ODOMETRY_STALE: u32 = 1 << 10;
+    /// The ranges cannot explain the estimate: the χ² test of the normalised range residuals
+    /// over the last `fence.window` epochs fails at `fence.significance`
+    /// (`obf_estimator::plausibility`). Set on every estimate while the window fails, an
+    /// update without ranges to test included.
+    pub const IMPLAUSIBLE: u32 = 1 << 11;
 }
 
 crate::message! {
@@ -210,7 +215,9 @@ crate::message! {
         /// CLOCK_MONOTONIC at the acquisition of the oldest range used, ns (0 without ranges).
         #[msg("CLOCK_MONOTONIC at the acquisition of the oldest range used, ns (0 without ranges)")]
         pub oldest_origin_mono_ns: u64,
-        /// Estimator bits (0-7) and pipeline bits ([`pose_flags`]).
+        /// Estimator bits (0-7) and pipeline bits ([`pose_flags`]; the schema's comment,
+        /// kept as the committed recordings carry it, lists those up to 1024; 2048 is
+        /// implausible).
         #[msg("estimator bits 0-7; 256 uwb deadline, 512 degraded, 1024 odometry stale")]
         pub flags: u32,
         /// Ranges used by the update.
@@ -292,7 +299,9 @@ crate::message! {
         /// 3 reached, 4 step limit).
         #[msg("0 moving, 1 probing, 2 holding, 3 reached, 4 step limit")]
         pub status: u8,
-        /// Why the pipeline held, when it did ([`hold_reason`]); 0 otherwise.
+        /// Why the pipeline held, when it did ([`hold_reason`], named by
+        /// [`hold_reason::name`]); 0 otherwise. The schema's comment, kept as the committed
+        /// recordings carry it, lists 0 to 2 only.
         #[msg("why the pipeline held: 0 none, 1 estimate deadline, 2 degraded estimates")]
         pub hold_reason: u8,
         /// What made the planner publish ([`command_trigger`]).
@@ -334,6 +343,38 @@ pub mod hold_reason {
     pub const SHUTDOWN: u8 = 3;
     /// An emergency stop is engaged (`uwbnav estop`, until `uwbnav estop --release`).
     pub const ESTOP: u8 = 4;
+    /// The estimate is outside the operating area (`[fence]`); held until an estimate is
+    /// inside by three of its position standard deviations.
+    pub const FENCE: u8 = 5;
+    /// The ranges cannot explain the estimate (flagged [`super::pose_flags::IMPLAUSIBLE`]);
+    /// held until an estimate is not flagged.
+    pub const IMPLAUSIBLE: u8 = 6;
+
+    /// Every reason but [`NONE`], in the order of their values.
+    pub const ALL: [u8; 6] = [
+        ESTIMATE_DEADLINE,
+        DEGRADED,
+        SHUTDOWN,
+        ESTOP,
+        FENCE,
+        IMPLAUSIBLE,
+    ];
+
+    /// The reason's name, as summaries, the live view and `uwbnav` print it:
+    /// `estimate-deadline`, `degraded`, `shutdown`, `estop`, `fence`, `implausible` (`none`
+    /// for [`NONE`], `unknown` for a value no reason has).
+    pub fn name(reason: u8) -> &'static str {
+        match reason {
+            NONE => "none",
+            ESTIMATE_DEADLINE => "estimate-deadline",
+            DEGRADED => "degraded",
+            SHUTDOWN => "shutdown",
+            ESTOP => "estop",
+            FENCE => "fence",
+            IMPLAUSIBLE => "implausible",
+            _ => "unknown",
+        }
+    }
 }
 
 crate::message! {
@@ -568,6 +609,39 @@ mod tests {
         assert_eq!((size_of::<Health>(), align_of::<Health>()), (320, 8));
         assert_eq!((size_of::<Progress>(), align_of::<Progress>()), (104, 8));
         assert_eq!((size_of::<Control>(), align_of::<Control>()), (72, 8));
+    }
+
+    #[test]
+    fn every_hold_reason_has_its_own_name() {
+        let names: Vec<&str> = hold_reason::ALL
+            .iter()
+            .map(|&r| hold_reason::name(r))
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "estimate-deadline",
+                "degraded",
+                "shutdown",
+                "estop",
+                "fence",
+                "implausible"
+            ]
+        );
+        assert_eq!(hold_reason::name(hold_reason::NONE), "none");
+        assert_eq!(hold_reason::name(200), "unknown");
+        // the pipeline's flags sit above the estimator's bits, each its own bit
+        let bits = [
+            pose_flags::UWB_DEADLINE,
+            pose_flags::DEGRADED,
+            pose_flags::ODOMETRY_STALE,
+            pose_flags::IMPLAUSIBLE,
+        ];
+        for (i, b) in bits.iter().enumerate() {
+            assert_eq!(b & pose_flags::ESTIMATOR_MASK, 0);
+            assert_eq!(b.count_ones(), 1);
+            assert!(bits[..i].iter().all(|o| o & b == 0));
+        }
     }
 
     #[test]
