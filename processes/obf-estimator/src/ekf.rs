@@ -19,6 +19,10 @@
 //! updates equal one batch update for independent ranges, up to the relinearisation between
 //! them.
 //!
+//! [`Estimator::residual`] of an update is the sum of its used ranges' normalised innovations
+//! `νᵢ² / Sᵢ` (one degree of freedom each; [`crate::plausibility`]); while the filter
+//! initialises from fixes, that fix's residual.
+//!
 //! With `gate_sigma` a range whose normalised innovation exceeds the gate is skipped, but
 //! only when at least three ranges (and half of them) pass: otherwise the prediction is the
 //! likelier culprit and every range is taken, so the filter can never lock itself out.
@@ -44,6 +48,7 @@ use crate::estimate::{
 };
 use crate::motion::propagate;
 use crate::obf::chord_heading;
+use crate::plausibility::{Residual, fix_residual};
 use crate::ranges::{PlanarRange, PlanarSet, RangeSet, planar_into};
 use crate::wls::{FixError, PositionFix, wls_fix};
 
@@ -104,6 +109,8 @@ pub struct Ekf {
     model: Model,
     /// The epoch's valid ranges, in a set kept from epoch to epoch (see [`crate::Obf`]).
     valid: PlanarSet,
+    /// The residual of the latest update (its innovations, or its fix's residual).
+    residual: Residual,
 }
 
 impl Ekf {
@@ -115,6 +122,7 @@ impl Ekf {
             last: Estimate::none(),
             model: Self::initial_model(&params),
             valid: PlanarSet::new(),
+            residual: Residual::NONE,
         }
     }
 
@@ -141,14 +149,15 @@ impl Ekf {
 
 /// Sequential scalar range updates of the state `s` (covariance `p`, Joseph form); `model`
 /// gives a range's prediction and its Jacobian row at a state (`None`: undefined there, the
-/// tag on the anchor). Returns the ranges used and gated.
+/// tag on the anchor). Returns the ranges used and gated, and the residual of the used
+/// ranges' innovations, `Σ νᵢ² / Sᵢ` with one degree of freedom each.
 fn range_updates<const N: usize>(
     s: &mut SVector<f64, N>,
     p: &mut SMatrix<f64, N, N>,
     valid: &[PlanarRange],
     gate_sigma: Option<f64>,
     model: impl Fn(&SVector<f64, N>, &PlanarRange) -> Option<(f64, SMatrix<f64, 1, N>)>,
-) -> (u32, u32) {
+) -> (u32, u32, Residual) {
     // Gate only when most ranges agree with the prediction: when fewer than three (or
     // than half) would pass, the prediction is the likelier culprit, and gating would lock
     // the filter out of every measurement for good. Then every range is taken.
@@ -165,7 +174,7 @@ fn range_updates<const N: usize>(
             .count();
         pass >= 3 && 2 * pass >= valid.len()
     });
-    let (mut used, mut gated) = (0u32, 0u32);
+    let (mut used, mut gated, mut nis) = (0u32, 0u32, 0.0);
     for r in valid {
         let Some((h, hrow)) = model(s, r) else {
             continue; // on the anchor: the Jacobian is undefined
@@ -182,6 +191,7 @@ fn range_updates<const N: usize>(
             gated += 1;
             continue;
         }
+        nis += innov * innov / innov_var;
         let k = ph / innov_var;
         *s += k * innov;
         let ikh = SMatrix::<f64, N, N>::identity() - k * hrow;
@@ -189,7 +199,14 @@ fn range_updates<const N: usize>(
         used += 1;
     }
     *p = 0.5 * (*p + p.transpose());
-    (used, gated)
+    (
+        used,
+        gated,
+        Residual {
+            chi2: nis,
+            dof: used,
+        },
+    )
 }
 
 /// The estimate of a fix alone: position and Ξ, the heading unknown.
@@ -242,6 +259,8 @@ impl Ekf {
                 }
                 (Err(e), false) => return no_estimate(e, flags, valid),
             };
+            // every estimate from here on is this fix
+            self.residual = fix_residual(valid.as_slice(), fix.p);
             let Some((first, travel)) = *waiting else {
                 *waiting = Some((fix, Travel::default()));
                 return fix_estimate(&fix, flags, valid);
@@ -294,7 +313,7 @@ impl Ekf {
             self.params.omega_std,
         );
         let mut s = Vector3::new(pose.x, pose.y, pose.theta);
-        let (used, gated) = range_updates(
+        let (used, gated, residual) = range_updates(
             &mut s,
             &mut p,
             valid.as_slice(),
@@ -305,6 +324,7 @@ impl Ekf {
                 (h >= 1e-9).then(|| (h, RowVector3::new(dx / h, dy / h, 0.0)))
             },
         );
+        self.residual = residual;
         flags.insert(fix_flags(used, valid));
         flags.insert(self.params.heading_flag(p[(2, 2)]));
         if gated > 0 {
@@ -329,6 +349,7 @@ impl Ekf {
         if !self.last.is_valid() {
             return match wls_fix(valid.as_slice()) {
                 Ok(fix) => {
+                    self.residual = fix_residual(valid.as_slice(), fix.p);
                     *s = Vector4::new(fix.p.x, fix.p.y, 0.0, 0.0);
                     *p = Matrix4::zeros();
                     p.fixed_view_mut::<2, 2>(0, 0).copy_from(&fix.xi);
@@ -356,7 +377,7 @@ impl Ekf {
         *s = f * *s;
         *p = f * *p * f.transpose() + qm;
         let timed = self.params.align_tdma;
-        let (used, gated) =
+        let (used, gated, residual) =
             range_updates(s, p, valid.as_slice(), self.params.gate_sigma, |s, r| {
                 // the position when the range was taken
                 let age = if timed { r.age } else { 0.0 };
@@ -367,6 +388,7 @@ impl Ekf {
                     (h, RowVector4::new(ux, uy, -age * ux, -age * uy))
                 })
             });
+        self.residual = residual;
         flags.insert(fix_flags(used, valid));
         if gated > 0 {
             flags.insert(EstimateFlags::RANGES_GATED);
@@ -426,6 +448,7 @@ impl Estimator for Ekf {
         if self.valid.rejected > 0 {
             flags.insert(EstimateFlags::RANGES_REJECTED);
         }
+        self.residual = Residual::NONE;
         let est = if self.params.odometry {
             self.update_unicycle(odometry, flags)
         } else {
@@ -438,6 +461,7 @@ impl Estimator for Ekf {
     fn reset(&mut self) {
         self.last = Estimate::none();
         self.model = Self::initial_model(&self.params);
+        self.residual = Residual::NONE;
     }
 
     fn resume(&mut self, last: Estimate) {
@@ -447,6 +471,7 @@ impl Estimator for Ekf {
         let xi = last.cov.fixed_view::<2, 2>(0, 0).into_owned();
         let p = Vector2::new(last.pose.x, last.pose.y);
         self.last = last;
+        self.residual = Residual::NONE;
         self.model = if self.params.odometry {
             // a known heading: the filter goes on from the estimate; an unknown one: the
             // estimate's position is the first fix of the chord that initialises it
@@ -474,6 +499,12 @@ impl Estimator for Ekf {
 
     fn last(&self) -> Estimate {
         self.last
+    }
+
+    /// The innovations of the latest update's ranges, or, while the filter initialises from
+    /// fixes, that fix's residual.
+    fn residual(&self) -> Residual {
+        self.residual
     }
 }
 

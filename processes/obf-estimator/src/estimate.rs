@@ -4,6 +4,7 @@ use nalgebra::{Matrix2, Matrix3, Vector2};
 use unicycle::{Pose, Twist};
 use uwbnav_types::{HeadingMode, LaunchFile};
 
+use crate::plausibility::Residual;
 use crate::ranges::RangeSet;
 
 /// Status bits of an [`Estimate`]; they travel unchanged in the `PoseEstimate` sample.
@@ -245,4 +246,9 @@ pub trait Estimator {
     fn name(&self) -> &'static str;
     /// The latest estimate.
     fn last(&self) -> Estimate;
+    /// What the ranges of the latest update say of it: its squared normalised residuals and
+    /// their degrees of freedom ([`crate::plausibility`]); [`Residual::NONE`] when the update
+    /// tested nothing (no fix, dead reckoning). Computed on demand where it can be, so an
+    /// update that is not asked costs nothing more.
+    fn residual(&self) -> Residual;
 }

@@ -19,6 +19,9 @@
 //! - [`ranges`]: the fixed-capacity set of ranges one update consumes, and its validation.
 //! - [`epochs`]: the cutting of the range and odometry sample streams into epochs, shared by
 //!   the estimator process and `uwbnav evaluate`.
+//! - [`plausibility`]: can the ranges explain the estimate? Each update's normalised range
+//!   residuals ([`Estimator::residual`]) and a χ² test of them over a sliding window of
+//!   epochs, with the χ² quantile it needs.
 //!
 //! Both filters implement [`Estimator`], so every comparison can run either.
 #![forbid(unsafe_code)]
@@ -28,12 +31,14 @@ pub mod epochs;
 pub mod estimate;
 pub mod motion;
 pub mod obf;
+pub mod plausibility;
 pub mod ranges;
 pub mod wls;
 
 pub use ekf::Ekf;
 pub use estimate::{Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry};
 pub use obf::Obf;
+pub use plausibility::{Residual, ResidualTest};
 pub use ranges::{Range, RangeSet};
 pub use uwbnav_types::MAX_ANCHORS;
 pub use wls::{FixError, PositionFix};

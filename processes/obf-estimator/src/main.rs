@@ -20,6 +20,10 @@
 //! Without odometry (`estimator.odometry = "none"`: nothing publishes `odom/wheel`) a sweep is
 //! complete with its last range, and the odometry stream has no deadline.
 //!
+//! After every update the estimate's range residuals go into the library's χ² test over the
+//! last `fence.window` epochs ([`ResidualTest`], `obf_estimator::plausibility`); while it
+//! fails, the estimate is flagged `IMPLAUSIBLE` (the planner holds on it).
+//!
 //! It publishes the [`PoseEstimate`] (header: the epoch, the acquisition of the newest range
 //! used, that range's seq; body: the trigger and the last seq of each input received, which
 //! locate a deadline-triggered update in the input streams) and, after every wake-up that
@@ -52,7 +56,7 @@
 use anyhow::{Context, Result};
 use nalgebra::Matrix3;
 use obf_estimator::epochs::{EpochCollector, EpochInputs, Trigger};
-use obf_estimator::{Estimate, EstimateFlags};
+use obf_estimator::{Estimate, EstimateFlags, ResidualTest};
 use uwbnav_node::{
     FirstError, HealthReporter, NodeArgs, Output, Waker, Watch, Watermarks, deadline, mono_ns,
     run_result_text,
@@ -156,6 +160,8 @@ impl Skip {
 
 struct State {
     estimator: Box<dyn obf_estimator::Estimator + Send>,
+    /// The χ² test of the range residuals over the last `fence.window` epochs.
+    plausibility: ResidualTest,
     epochs: EpochCollector,
     out: Output<PoseEstimate>,
     updates: u64,
@@ -182,6 +188,8 @@ impl State {
         }
         self.epochs = EpochCollector::new(lf);
         let ends = (self.skip_range.after, self.skip_odometry.after);
+        // a restarted process's window starts empty (a lockstep replay of it too)
+        self.plausibility.reset();
         self.skip_range = Skip::from(from.map_or(NO_SEQ, |e| e.last_range_seq), announce);
         self.skip_odometry = Skip::from(from.map_or(NO_SEQ, |e| e.last_odometry_seq), announce);
         (self.skip_range.after, self.skip_odometry.after) = ends;
@@ -232,7 +240,10 @@ impl State {
     /// Run the estimator on an epoch's inputs and publish the estimate.
     fn publish(&mut self, inputs: EpochInputs) -> Result<()> {
         let est: Estimate = self.estimator.update(&inputs.ranges, inputs.odometry);
-        let flags = (est.flags.0 & pose_flags::ESTIMATOR_MASK) | inputs.pipeline_flags();
+        let mut flags = (est.flags.0 & pose_flags::ESTIMATOR_MASK) | inputs.pipeline_flags();
+        if self.plausibility.push(self.estimator.residual()) {
+            flags |= pose_flags::IMPLAUSIBLE;
+        }
         let epoch = inputs.epoch.unwrap_or(0) as u32;
         let origin = inputs.newest.map_or_else(mono_ns, |(o, _)| o);
         let cause = inputs.newest.map_or(
@@ -314,6 +325,7 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
     let mut progress = Watermarks::new(&ipc, ROLE)?;
     let mut st = State {
         estimator: obf_estimator::from_config(&lf),
+        plausibility: ResidualTest::from_config(&lf),
         epochs: EpochCollector::new(&lf),
         out: ipc.publisher(TOPIC_POSE_ESTIMATE)?,
         updates: 0,

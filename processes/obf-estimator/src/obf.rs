@@ -25,6 +25,9 @@
 //! Fewer than three valid ranges, or degenerate geometry: the pose is predicted with
 //! odometry and Γ inflated by the motion noise ([`crate::motion::propagate`]); the estimate is
 //! flagged [`EstimateFlags::DEAD_RECKONING`].
+//!
+//! [`Estimator::residual`] of a fix is the residual of the ranges it used (after the gate) at
+//! their least-squares position ([`crate::plausibility::fix_residual`]), computed when asked.
 
 use nalgebra::{Matrix2, RowVector2, Vector2};
 use unicycle::{Pose, wrap_angle};
@@ -35,6 +38,7 @@ use crate::estimate::{
     pose_covariance, sweep_for_update,
 };
 use crate::motion::propagate;
+use crate::plausibility::{Residual, fix_residual};
 use crate::ranges::{PlanarSet, RangeSet, planar_into};
 use crate::wls::{FixError, gated_wls_fix, wls_fix};
 
@@ -230,6 +234,16 @@ impl Estimator for Obf {
 
     fn last(&self) -> Estimate {
         self.last
+    }
+
+    /// The fix's residual: the ranges it used (after the gate), at their least-squares
+    /// position refined from the fix ([`fix_residual`]).
+    fn residual(&self) -> Residual {
+        if self.last.flags.contains(EstimateFlags::POSITION_FIX) {
+            fix_residual(self.valid.as_slice(), self.last.position())
+        } else {
+            Residual::NONE
+        }
     }
 }
 
