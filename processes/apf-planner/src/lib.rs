@@ -12,11 +12,15 @@
 //! - [`gamma`]: γ = argmin σθ²(γ) on `[γ_min, v_max Ts]` (eqs. 19-22), golden section.
 //! - [`planner`]: one step of the algorithm of Section III (steps 1-4) with goal tolerance,
 //!   step limit, heading probing and holding.
+//! - [`guard`]: the holds on the estimate itself, which the planner process applies before
+//!   planning: outside the operating area (`[fence]`), or flagged implausible.
 #![forbid(unsafe_code)]
 
 pub mod alpha;
 pub mod gamma;
+pub mod guard;
 pub mod planner;
 pub mod potential;
 
+pub use guard::Guard;
 pub use planner::{Command, PlanStatus, Planner, PlannerParams};

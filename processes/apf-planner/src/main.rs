@@ -8,6 +8,12 @@
 //! - **degraded estimates** (dead-reckoned for lack of ranges): it keeps planning on up to
 //!   `pipeline.max_degraded_estimates` in a row, then holds (reason `DEGRADED`) until a
 //!   normal estimate arrives;
+//! - **implausible estimates** (flagged `IMPLAUSIBLE` by the estimator: the ranges cannot
+//!   explain them): it holds (reason `IMPLAUSIBLE`) until an estimate is not flagged;
+//! - **outside the fence** (`[fence]`: the hull of the anchors, the start and the goal plus
+//!   a margin, or the launch file's polygon): it holds (reason `FENCE`) from the first
+//!   estimate outside until an estimate is inside by three of its position standard
+//!   deviations (the library's [`Guard`], which says why);
 //! - **goal reached**: it stops, and keeps commanding zero (status reached) from then on;
 //! - **emergency stop** ([`control_command::ESTOP`], from `uwbnav estop`): a zero command at
 //!   once (trigger `ESTOP`), then zero commands held with reason `ESTOP` for every estimate,
@@ -18,6 +24,8 @@
 //! - **it stops** (SIGTERM, its launcher died, an error) while the robot moves: its last act
 //!   is a zero command (status holding, reason and trigger `SHUTDOWN`).
 //!
+//! When several apply, the first of estop, degraded, implausible, fence names the hold.
+//!
 //! In lockstep replay (`--lockstep`) the wall-clock deadline is not acted on: the replayer
 //! sends a [`control_command::DEADLINE`] where the recorded run's deadline fired.
 //!
@@ -25,7 +33,7 @@
 //! the newest range used) so that `publish_mono_ns - origin_mono_ns` is the end-to-end latency.
 
 use anyhow::Result;
-use apf_planner::{Command, PlanStatus, Planner, PlannerParams};
+use apf_planner::{Command, Guard, PlanStatus, Planner, PlannerParams};
 use nalgebra::Matrix3;
 use obf_estimator::{Estimate, EstimateFlags};
 use unicycle::Pose;
@@ -91,6 +99,8 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
     } = flags;
     let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
     let mut planner = Planner::new(PlannerParams::from_config(&lf));
+    let mut guard = Guard::from_config(&lf);
+    let mut last_guarded = hold_reason::NONE;
     let max_degraded = lf.pipeline.max_degraded_estimates;
     let (est_listener, mut estimates) = ipc.subscriber::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
     let mut out = ipc.publisher::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
@@ -181,6 +191,28 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
                     } else {
                         degraded_in_row = 0;
                     }
+                    let est = estimate_of(s);
+                    // every estimate, so that the fence hold follows the estimates whatever
+                    // else holds
+                    let guarded = guard.check(&est, s.flags & pose_flags::IMPLAUSIBLE != 0);
+                    if guarded != last_guarded && reached.is_none() {
+                        // an event, not a line per estimate
+                        match guarded {
+                            hold_reason::NONE => tracing::info!(
+                                "{ROLE}: the estimate at ({:.2}, {:.2}) is usable again: planning",
+                                s.x,
+                                s.y
+                            ),
+                            r => tracing::warn!(
+                                "{ROLE}: holding ({}): estimate at ({:.2}, {:.2}), fence {}",
+                                hold_reason::name(r),
+                                s.x,
+                                s.y,
+                                guard.fence().describe()
+                            ),
+                        }
+                        last_guarded = guarded;
+                    }
                     let (cmd, hold) = if let Some(c) = reached {
                         (c, hold_reason::NONE)
                     } else if estopped {
@@ -193,8 +225,10 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
                             Command::stop(PlanStatus::Holding, planner.steps()),
                             hold_reason::DEGRADED,
                         )
+                    } else if guarded != hold_reason::NONE {
+                        (Command::stop(PlanStatus::Holding, planner.steps()), guarded)
                     } else {
-                        let c = planner.step(&estimate_of(s));
+                        let c = planner.step(&est);
                         if c.status == PlanStatus::Reached {
                             reached = Some(c);
                             tracing::info!("{ROLE}: goal reached at step {}", c.step);

@@ -267,15 +267,9 @@ fn status_name(s: u8) -> &'static str {
     }
 }
 
+/// The one naming of the reasons (`fence`, `implausible`, ...), as the summaries print them.
 fn hold_name(h: u8) -> &'static str {
-    match h {
-        hold_reason::NONE => "none",
-        hold_reason::ESTIMATE_DEADLINE => "estimate-deadline",
-        hold_reason::DEGRADED => "degraded",
-        hold_reason::SHUTDOWN => "shutdown",
-        hold_reason::ESTOP => "estop",
-        _ => "unknown",
-    }
+    hold_reason::name(h)
 }
 
 #[cfg(test)]
@@ -331,6 +325,13 @@ mod tests {
         assert_eq!(j["holds"], 1);
         assert_eq!(j["commands"], 2);
         assert_eq!(j["last_command"]["hold_reason"], "degraded");
+        b.observe(&AnySample::Command(cmd(hold_reason::FENCE)));
+        assert_eq!(b.json(&drops, 1)["last_command"]["hold_reason"], "fence");
+        b.observe(&AnySample::Command(cmd(hold_reason::IMPLAUSIBLE)));
+        assert_eq!(
+            b.json(&drops, 1)["last_command"]["hold_reason"],
+            "implausible"
+        );
         assert_eq!(j["processes"]["obf-estimator"]["state"], "running");
         assert_eq!(j["live_view"]["dropped"], 9);
         assert_eq!(j["live_view"]["clients"], 1);

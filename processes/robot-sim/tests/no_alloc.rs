@@ -1,6 +1,6 @@
 //! The per-step path allocates nothing: a counting global allocator watches the ObF and EKF
-//! updates, the planner step, and whole closed-loop runs (whose allocations must not grow
-//! with the number of steps).
+//! updates with their plausibility test, the fence test, the planner step, and whole
+//! closed-loop runs (whose allocations must not grow with the number of steps).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -8,7 +8,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use apf_planner::{Planner, PlannerParams};
 use nalgebra::Vector3;
-use obf_estimator::{Ekf, Estimator, EstimatorParams, Obf, Odometry, Range, RangeSet};
+use obf_estimator::{
+    Ekf, Estimator, EstimatorParams, Obf, Odometry, Range, RangeSet, ResidualTest,
+};
 use unicycle::Twist;
 use uwbnav_types::LaunchFile;
 
@@ -86,11 +88,17 @@ fn the_per_step_path_does_not_allocate() {
     let mut obf = Obf::new(params);
     let mut ekf = Ekf::new(params);
     let mut planner = Planner::new(PlannerParams::from_config(&lf));
+    // the estimator process's plausibility test and the planner process's fence test too
+    let mut test = ResidualTest::from_config(&lf);
+    let fence = lf.fence();
     let n = count(|| {
         for s in &sweeps {
             let e = obf.update(s, odo);
+            std::hint::black_box(test.push(obf.residual()));
+            std::hint::black_box(fence.clearance([e.pose.x, e.pose.y]));
             std::hint::black_box(planner.step(&e));
             std::hint::black_box(ekf.update(s, odo));
+            std::hint::black_box(test.push(ekf.residual()));
         }
     });
     assert_eq!(n, 0, "{n} heap allocations in 16 estimator + planner steps");
