@@ -227,6 +227,66 @@ pub struct EstopSummary {
     pub latched_at_end: bool,
 }
 
+/// The commands the pipeline held for one reason.
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct HoldCount {
+    /// Commands held with this reason.
+    pub commands: u64,
+    /// Runs of consecutive commands held with it (each a hold that began).
+    pub episodes: u64,
+    /// Pipeline time of the first such command, s (none when it never held).
+    pub first_at_s: Option<f64>,
+}
+
+/// The holds of a run per reason (every reason named by `hold_reason::name`, `fence` and
+/// `implausible` included, zero when it never held), from its commands in order.
+pub fn holds_of<'a>(
+    commands: impl IntoIterator<Item = &'a PlannerCommand>,
+) -> BTreeMap<String, HoldCount> {
+    let mut out: BTreeMap<String, HoldCount> = hold_reason::ALL
+        .iter()
+        .map(|&r| (hold_reason::name(r).to_string(), HoldCount::default()))
+        .collect();
+    let mut previous = hold_reason::NONE;
+    for c in commands {
+        if c.hold_reason != hold_reason::NONE {
+            let h = out
+                .entry(hold_reason::name(c.hold_reason).to_string())
+                .or_default();
+            h.commands += 1;
+            if c.hold_reason != previous {
+                h.episodes += 1;
+            }
+            h.first_at_s.get_or_insert(c.header.stamp_ns as f64 * 1e-9);
+        }
+        previous = c.hold_reason;
+    }
+    out
+}
+
+/// The operating area of a run and what the estimates did in it (`[fence]`).
+#[derive(Debug, Clone, Serialize)]
+pub struct FenceSummary {
+    /// `hull+margin` (the hull of the anchors, the start and the goal, grown by the margin),
+    /// `polygon` (the launch file's), or `off` (`enabled = false`: nothing holds).
+    pub area: String,
+    /// The margin around the hull, m (hull+margin only).
+    pub margin_m: Option<f64>,
+    /// The hull's or the polygon's vertices, m.
+    pub vertices: Vec<[f64; 2]>,
+    /// Estimates (with a position) outside the area.
+    pub estimates_outside: u64,
+    /// The smallest clearance of an estimate from the area's edge, m (negative: the farthest
+    /// an estimate was outside); none without a fence or an estimate.
+    pub min_clearance_m: Option<f64>,
+    /// Estimates flagged implausible (the ranges could not explain them).
+    pub implausible_estimates: u64,
+    /// Epochs of the χ² test's window.
+    pub window: u32,
+    /// Its false-alarm probability per epoch.
+    pub significance: f64,
+}
+
 /// The summary of a launch.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -257,8 +317,12 @@ pub struct Summary {
     /// Estimates published on a missed uwb deadline or an incomplete sweep.
     pub uwb_deadline_estimates: u64,
     /// Commands holding because of the pipeline (missed estimate deadline, degraded input,
-    /// emergency stop).
+    /// emergency stop, the fence, implausible estimates, shutdown).
     pub holding_commands: u64,
+    /// Those commands per reason: how many, in how many holds, the first when.
+    pub holds: BTreeMap<String, HoldCount>,
+    /// The operating area and the plausibility test (`[fence]`).
+    pub fence: FenceSummary,
     /// The emergency stops of the run (`uwbnav estop`).
     pub estop: EstopSummary,
     /// Hardware in the loop: the fake robot's safety score (none without `[hil]`).
@@ -1187,8 +1251,19 @@ fn summarise(
     let mut last_normal: Option<i64> = None;
     let mut in_run = false;
     let (mut degraded, mut uwb_deadline) = (0u64, 0u64);
+    let area = lf.fence();
+    let (mut outside, mut implausible, mut min_clearance) = (0u64, 0u64, None::<f64>);
     for e in &obs.estimates {
         let flags = EstimateFlags(e.flags & pose_flags::ESTIMATOR_MASK);
+        if e.flags & pose_flags::IMPLAUSIBLE != 0 {
+            implausible += 1;
+        }
+        if !flags.contains(EstimateFlags::NO_ESTIMATE) && area != uwbnav_types::geometry::Fence::Off
+        {
+            let c = area.clearance([e.x, e.y]);
+            outside += u64::from(c < 0.0);
+            min_clearance = Some(min_clearance.map_or(c, |m| m.min(c)));
+        }
         if e.flags & pose_flags::DEGRADED != 0 {
             degraded += 1;
         }
@@ -1304,6 +1379,17 @@ fn summarise(
         degraded_estimates: degraded,
         uwb_deadline_estimates: uwb_deadline,
         holding_commands: obs.holding,
+        holds: holds_of(&obs.command_list),
+        fence: FenceSummary {
+            area: area.kind().to_string(),
+            margin_m: area.margin(),
+            vertices: area.vertices().to_vec(),
+            estimates_outside: outside,
+            min_clearance_m: min_clearance,
+            implausible_estimates: implausible,
+            window: lf.fence.window,
+            significance: lf.fence.significance,
+        },
         estop: obs.estop,
         hil: None,
         detections,
@@ -1329,6 +1415,28 @@ fn summarise(
         live_error: None,
         latency_records: records,
     })
+}
+
+/// `holds           fence 40 commands in 1 hold (first at 8.2 s)   ...`, or `none`.
+pub(crate) fn print_holds(holds: &BTreeMap<String, HoldCount>) {
+    let held: Vec<String> = holds
+        .iter()
+        .filter(|(_, h)| h.commands > 0)
+        .map(|(reason, h)| {
+            format!(
+                "{reason} {} commands in {} hold{} (first at {:.1} s)",
+                h.commands,
+                h.episodes,
+                if h.episodes == 1 { "" } else { "s" },
+                h.first_at_s.unwrap_or(f64::NAN)
+            )
+        })
+        .collect();
+    if held.is_empty() {
+        println!("holds           none");
+    } else {
+        println!("holds           {}", held.join("   "));
+    }
 }
 
 fn print_summary(s: &Summary, source: &str) {
@@ -1387,6 +1495,31 @@ fn print_summary(s: &Summary, source: &str) {
     );
     for (k, v) in s.deadline_misses.iter().filter(|(_, v)| **v > 0) {
         println!("  {k:<38} {v}");
+    }
+    print_holds(&s.holds);
+    let f = &s.fence;
+    let area = match (f.area.as_str(), f.margin_m) {
+        ("hull+margin", Some(m)) => format!(
+            "the hull of the anchors, start and goal ({} points) + {m} m",
+            f.vertices.len()
+        ),
+        ("polygon", _) => format!("polygon of {} vertices", f.vertices.len()),
+        _ => "off (fence.enabled = false: nothing holds)".to_string(),
+    };
+    match f.min_clearance_m {
+        Some(c) if c < 0.0 => println!(
+            "fence           {area}: {} estimates OUTSIDE, the farthest {:.2} m; {} implausible",
+            f.estimates_outside, -c, f.implausible_estimates
+        ),
+        Some(c) => println!(
+            "fence           {area}: every estimate inside, {c:.2} m from the edge at the \
+             closest; {} implausible",
+            f.implausible_estimates
+        ),
+        None => println!(
+            "fence           {area}; {} implausible estimates",
+            f.implausible_estimates
+        ),
     }
     if s.estop.engaged > 0 {
         println!(

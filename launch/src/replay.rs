@@ -115,6 +115,9 @@ pub struct Summary {
     pub estimates: u64,
     /// Commands the planner published (likewise).
     pub commands: u64,
+    /// The commands it held, per reason (those this command saw: see `unobserved_outputs`),
+    /// as `uwbnav launch` counts them.
+    pub holds: BTreeMap<String, crate::launch::HoldCount>,
     /// Estimates and commands this command did not see itself (it was stalled longer than
     /// its queue covers): the latency figures leave them out, the counts above do not.
     pub unobserved_outputs: u64,
@@ -492,6 +495,10 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
         deadline_events_repeated: done.map_or(0, |d| d.outputs),
         estimates,
         commands,
+        holds: crate::launch::holds_of(seen.iter().filter_map(|s| match s {
+            AnySample::Command(c) => Some(c),
+            _ => None,
+        })),
         unobserved_outputs,
         real_time_s,
         inputs_per_s: inputs as f64 / real_time_s.max(1e-9),
@@ -549,6 +556,7 @@ fn print_summary(s: &Summary) {
         "outputs         {} estimates, {} commands",
         s.estimates, s.commands
     );
+    crate::launch::print_holds(&s.holds);
     let l = &s.latency.e2e_us;
     println!(
         "latency e2e     p50 {:.1} us  p90 {:.1}  p99 {:.1}  max {:.1}  (n = {})",
