@@ -7,6 +7,7 @@
 mod bad_input;
 mod diff_latency;
 mod faults;
+mod fence;
 mod hardening;
 mod live_view;
 mod montecarlo;
