@@ -11,7 +11,9 @@
 //! limit, when a process dies, or on Ctrl-C. It stops every process (SIGTERM, SIGKILL after
 //! 3 s; the recorder last, once it can have read everything), removes what the domain left
 //! in shared memory, and prints a summary (JSON with `--summary-json`) with the recorder's
-//! account of what it recorded and lost.
+//! account of what it recorded and lost, the holds per reason ([`holds_of`]: how many, when
+//! the first) and the operating area with how close to its edge the estimates came
+//! ([`FenceSummary`]).
 //!
 //! The launch owns its domain from before its first iceoryx2 port until its last process has
 //! exited ([`uwbnav_node::domain::DomainLock`]): a second launch or a replay into it is
@@ -234,7 +236,8 @@ pub struct HoldCount {
     pub commands: u64,
     /// Runs of consecutive commands held with it (each a hold that began).
     pub episodes: u64,
-    /// Pipeline time of the first such command, s (none when it never held).
+    /// Pipeline time of the first such command, s, as every time of the summary (simulated
+    /// time; CLOCK_MONOTONIC on real sensors); none when it never held.
     pub first_at_s: Option<f64>,
 }
 
@@ -1598,6 +1601,60 @@ fn print_summary(s: &Summary, source: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn command(stamp_ns: i64, hold: u8) -> PlannerCommand {
+        PlannerCommand {
+            header: Header {
+                stamp_ns,
+                ..Header::default()
+            },
+            v: 0.0,
+            omega: 0.0,
+            alpha: 0.0,
+            gamma: 0.0,
+            v_goal: 0.0,
+            v_tilde: 0.0,
+            grad: [0.0; 2],
+            step: 0,
+            status: 2,
+            hold_reason: hold,
+            trigger: command_trigger::ESTIMATE,
+            reserved: 0,
+        }
+    }
+
+    #[test]
+    fn holds_are_counted_per_reason_with_their_runs_and_the_first_time() {
+        let s = 1_000_000_000;
+        let cmds = [
+            command(s, hold_reason::NONE),
+            command(2 * s, hold_reason::FENCE),
+            command(3 * s, hold_reason::FENCE),
+            command(4 * s, hold_reason::IMPLAUSIBLE),
+            command(5 * s, hold_reason::FENCE),
+            command(6 * s, hold_reason::NONE),
+        ];
+        let h = holds_of(&cmds);
+        assert_eq!(
+            h["fence"],
+            HoldCount {
+                commands: 3,
+                episodes: 2,
+                first_at_s: Some(2.0)
+            }
+        );
+        assert_eq!(
+            h["implausible"],
+            HoldCount {
+                commands: 1,
+                episodes: 1,
+                first_at_s: Some(4.0)
+            }
+        );
+        // every reason is listed, zero when it never held
+        assert_eq!(h.len(), hold_reason::ALL.len());
+        assert_eq!(h["estop"], HoldCount::default());
+    }
 
     #[test]
     fn a_stopped_truth_is_a_gap_and_one_that_never_came_back_is_open() {
