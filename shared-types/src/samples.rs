@@ -537,7 +537,7 @@ crate::message! {
         #[msg("common header")]
         pub header: Header,
         /// [`control_command`].
-        #[msg("1 start, 2 deadline, 3 estop, 4 estop release, 5 resume, 6 skip, 7 end of input (5-7: lockstep replay)")]
+        #[msg("1 start, 2 deadline (lockstep replay)")]
         pub command: u32,
         /// Padding, zero.
         #[msg("padding, zero")]

@@ -296,10 +296,12 @@ fn every_process_of_the_robot_killed_once_and_the_robot_reaches_the_goal() {
         moved <= 0.05 + 0.045,
         "moved {moved} m during the e-stop: {h}"
     );
-    // the fake robot's restart is a stop of the truth, named; nothing else is
+    // the fake robot's restart stops the truth (named when longer than 0.25 s: a quick
+    // restart may be shorter); nothing else does
     let gaps = s["truth_gaps"].as_array().unwrap();
-    assert!(
-        !gaps.is_empty() && gaps.len() <= 2,
-        "the truth gaps: {gaps:?}: {s}"
-    );
+    assert!(gaps.len() <= 1, "the truth gaps: {gaps:?}: {s}");
+    for g in gaps {
+        let (from, to) = (g["from_s"].as_f64().unwrap(), g["to_s"].as_f64());
+        assert!(to.is_some_and(|t| t - from > 0.25), "{g}: {s}");
+    }
 }
