@@ -424,14 +424,21 @@ fn cpu_figures(procs: &[(String, f64)], run_s: f64) -> (f64, Vec<ProcessCpu>) {
 /// One measured run: its latency records, the CPU time of each process, its real time.
 type Run = (Vec<LatencyRecord>, Vec<(String, f64)>, f64);
 
-/// The pipeline through the launch machinery.
+/// Periods a pipeline round runs beyond its `cycles`: a command the planner holds at a missed
+/// deadline (the host paused a process) carries no latency, so a round runs long enough for
+/// `cycles` measured commands through a few such holds, and keeps the first `cycles`.
+fn spare_periods(cycles: u32) -> u32 {
+    cycles / 5 + 5
+}
+
+/// The pipeline through the launch machinery: the first `cycles` commands with a latency.
 fn pipeline(file: &Path, lf: &LaunchFile, k: f64, cycles: u32) -> Result<Run> {
     let args = crate::launch::Args {
         file: Some(file.to_path_buf()),
         time_scale: k,
         seed: None,
         // the first command comes one epoch in; a few more cover the start
-        duration: Some((f64::from(cycles) + 3.0) * lf.rates.ts),
+        duration: Some((f64::from(cycles + spare_periods(cycles)) + 3.0) * lf.rates.ts),
         domain: Some(format!("bench{}p", std::process::id())),
         summary_json: None,
         record: None,
@@ -450,7 +457,19 @@ fn pipeline(file: &Path, lf: &LaunchFile, k: f64, cycles: u32) -> Result<Run> {
         .iter()
         .map(|p| (p.name.clone(), p.cpu_run_s))
         .collect();
-    Ok((s.latency_records, procs, s.real_time_s))
+    let mut records = s.latency_records;
+    if records.len() < cycles as usize {
+        bail!(
+            "the benchmark's pipeline gave {} commands with a latency of the {cycles} asked for, \
+             in {} periods: the planner held the others at missed deadlines (is the host \
+             overloaded?)",
+            records.len(),
+            cycles + spare_periods(cycles) + 3
+        );
+    }
+    records.sort_by_key(|r| r.command_seq);
+    records.truncate(cycles as usize);
+    Ok((records, procs, s.real_time_s))
 }
 
 /// How long a chain may take beyond its nominal time before the benchmark gives up.
