@@ -167,6 +167,29 @@ pub fn scratch(name: &str) -> Scratch {
     Scratch::new("uwbnav-test", name)
 }
 
+/// The pid of the process `role` running in `domain` (its program's name ends with `/role`
+/// and it has `--domain domain`), the newest after a restart; read from `/proc`.
+pub fn pid_in_domain(role: &str, domain: &str) -> Option<i32> {
+    std::fs::read_dir("/proc")
+        .ok()?
+        .flatten()
+        .filter_map(|e| e.file_name().to_str()?.parse::<i32>().ok())
+        .filter(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
+                let args: Vec<String> = c
+                    .split(|&b| b == 0)
+                    .map(|a| String::from_utf8_lossy(a).into_owned())
+                    .collect();
+                args.first()
+                    .is_some_and(|a| a.ends_with(&format!("/{role}")))
+                    && args
+                        .windows(2)
+                        .any(|w| w[0] == "--domain" && w[1] == domain)
+            })
+        })
+        .max()
+}
+
 /// The files of a domain in shared memory and under iceoryx2's root (the user's private
 /// runtime directory), as the launchers see them: their names carry the domain's prefix.
 pub fn domain_files(domain: &str) -> Vec<String> {

@@ -12,25 +12,11 @@ use std::process::Command;
 use std::time::Duration;
 
 use uwbnav_recording::channels::{AnySample, samples};
-use uwbnav_system_tests::{Running, domain_files, goal_summary, scratch};
+use uwbnav_system_tests::{Running, domain_files, goal_summary, pid_in_domain, scratch};
 use uwbnav_types::samples::{name_str, pose_flags};
 
 fn domain(tag: &str) -> String {
     format!("f{}{tag}", std::process::id())
-}
-
-/// The pid of `role` in `domain` now (the newest, after a restart).
-fn pid_of(role: &str, domain: &str) -> Option<String> {
-    let o = Command::new("pgrep")
-        .args([
-            "-n",
-            "-f",
-            &format!("/{role} --launch .* --domain {domain} "),
-        ])
-        .output()
-        .unwrap();
-    let s = String::from_utf8_lossy(&o.stdout).trim().to_string();
-    (!s.is_empty()).then_some(s)
 }
 
 #[test]
@@ -39,14 +25,18 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
     let d = domain("k");
     let json = dir.join("s.json");
     let mut live = Running::recorded_launch(
-        &["--time-scale", "10", "--seed", "4", "--domain", &d],
+        &["--time-scale", "5", "--seed", "4", "--domain", &d],
         &dir.join("run.mcap"),
         &json,
     );
     live.wait_for("time started");
-    // one process every 0.2 s of real time (2 s simulated), the whole set, within the
-    // about 1 s the run takes at 10x (each fault holds the robot for a while, so it takes
-    // longer)
+    // one process every 0.2 s of real time (1 s simulated), the whole set, within the first
+    // 1.2 s of the about 6 s the run takes at 5x (each fault holds the robot for a while, so
+    // it takes longer). Not at 10x: a restart's real time (backoff, a fresh process, its
+    // iceoryx2 node; up to about 200 ms on a loaded machine) is then 2 s of the robot's
+    // time, a second's odometry lost per restart in a row, far harsher than a real robot's
+    // 0.2 s; the estimator then takes the motion as unknown, the robot wanders while its
+    // heading is found again, and the fence holds it (safe, but the goal is missed)
     // (the recorder first, so that the estimator's restart falls in the second part, which
     // is closed cleanly: the first part loses its last unflushed second)
     let order = [
@@ -59,7 +49,9 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
     ];
     for role in order {
         std::thread::sleep(Duration::from_millis(200));
-        let pid = pid_of(role, &d).unwrap_or_else(|| panic!("no {role} in {d}"));
+        let pid = pid_in_domain(role, &d)
+            .unwrap_or_else(|| panic!("no {role} in {d}"))
+            .to_string();
         let st = Command::new("kill").args(["-KILL", &pid]).status().unwrap();
         assert!(st.success(), "kill {role} {pid}");
     }
@@ -81,12 +73,12 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
     // nothing of the domain left in shared memory
     assert!(domain_files(&d).is_empty(), "{:?}", domain_files(&d));
     // the recording is in two parts; together they miss at most a second of real time
-    // (at 10x: 10 s of simulated truth at 200 Hz), plus the restart's backoff
+    // (at 5x: 5 s of simulated truth at 200 Hz), plus the restart's backoff
     let parts = s["recording_parts"].as_array().unwrap();
     assert_eq!(parts.len(), 2, "{s}");
     let lost_truth = s["recorded"]["sim/truth"]["lost"].as_u64().unwrap();
     assert!(
-        lost_truth <= 2_000 + 400,
+        lost_truth <= 1_000 + 400,
         "lost {lost_truth} truth samples: {s}"
     );
 
@@ -201,7 +193,11 @@ fn sigterm_ends_a_launch_as_ctrl_c_does_in_the_run_and_while_it_starts() {
         std::thread::sleep(Duration::from_millis(300));
         assert!(domain_files(&d).is_empty(), "{tag}: {:?}", domain_files(&d));
         for role in uwbnav_system_tests::SIMULATED_PIPELINE {
-            assert_eq!(pid_of(role, &d), None, "{tag}: {role} outlived the launch");
+            assert_eq!(
+                pid_in_domain(role, &d),
+                None,
+                "{tag}: {role} outlived the launch"
+            );
         }
     }
 }

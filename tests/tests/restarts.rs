@@ -14,8 +14,8 @@ use std::time::Duration;
 
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_system_tests::{
-    PipelineArgs, Running, lockstep_replay, project_root, read_json, run, scratch, show, stderr,
-    stdout, uwbnav,
+    PipelineArgs, Running, lockstep_replay, pid_in_domain, project_root, read_json, run, scratch,
+    show, stderr, stdout, uwbnav,
 };
 use uwbnav_types::samples::*;
 
@@ -23,30 +23,8 @@ fn domain(tag: &str) -> String {
     format!("r{}{tag}", std::process::id())
 }
 
-/// The pid of `role` in `domain` now (the newest, after a restart), from /proc.
-fn pid_of(role: &str, domain: &str) -> Option<i32> {
-    std::fs::read_dir("/proc")
-        .ok()?
-        .flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse::<i32>().ok())
-        .filter(|pid| {
-            std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
-                let args: Vec<String> = c
-                    .split(|&b| b == 0)
-                    .map(|a| String::from_utf8_lossy(a).into_owned())
-                    .collect();
-                args.first()
-                    .is_some_and(|a| a.ends_with(&format!("/{role}")))
-                    && args
-                        .windows(2)
-                        .any(|w| w[0] == "--domain" && w[1] == domain)
-            })
-        })
-        .max()
-}
-
 fn signal(role: &str, domain: &str, sig: nix::sys::signal::Signal) -> i32 {
-    let pid = pid_of(role, domain).unwrap_or_else(|| panic!("no {role} in {domain}"));
+    let pid = pid_in_domain(role, domain).unwrap_or_else(|| panic!("no {role} in {domain}"));
     nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), sig).unwrap();
     pid
 }

@@ -19,31 +19,13 @@ use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_system_tests::fake_serial::FakePort;
 use uwbnav_system_tests::{
-    PipelineArgs, binary, lockstep_replay, process_names, project_root, read_json, run, scratch,
-    show, stderr, stdout, uwbnav,
+    PipelineArgs, binary, lockstep_replay, pid_in_domain, process_names, project_root, read_json,
+    run, scratch, show, stderr, stdout, uwbnav,
 };
 use uwbnav_types::samples::*;
 
 /// What a host pause may add to a time bound here.
 const PAUSE_MS: f64 = 150.0;
-
-/// The newest process whose command line has all of `words` (from /proc: no procps needed).
-fn pid_of(words: &[&str]) -> Option<i32> {
-    std::fs::read_dir("/proc")
-        .ok()?
-        .flatten()
-        .filter_map(|e| e.file_name().to_str()?.parse::<i32>().ok())
-        .filter(|pid| {
-            std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
-                let args: Vec<String> = c
-                    .split(|&b| b == 0)
-                    .map(|a| String::from_utf8_lossy(a).into_owned())
-                    .collect();
-                words.iter().all(|w| args.iter().any(|a| a.ends_with(w)))
-            })
-        })
-        .max()
-}
 
 fn signal(pid: i32, sig: nix::sys::signal::Signal) {
     nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), sig).unwrap();
@@ -107,7 +89,7 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
     );
     // moving (the tag's stream starts a second after the open)
     std::thread::sleep(Duration::from_secs(4));
-    let planner = pid_of(&["apf-planner", &dom]).expect("an apf-planner");
+    let planner = pid_in_domain("apf-planner", &dom).expect("an apf-planner");
     signal(planner, nix::sys::signal::Signal::SIGSTOP);
     std::thread::sleep(Duration::from_millis(1500));
     signal(planner, nix::sys::signal::Signal::SIGCONT);
