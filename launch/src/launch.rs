@@ -303,6 +303,11 @@ pub struct Summary {
     pub time_scale: f64,
     /// Why the run ended: goal, step-limit, duration, interrupted, process-exited, stuck.
     pub ended: String,
+    /// What cut the run short, in words, when it ended `process-exited` (a process that
+    /// exited and was not restarted: `restart = "never"`, or its restarts used up) or
+    /// `stuck` (no ground truth); the launch then exits 2, after this summary.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cut_short: Option<String>,
     /// The planner reported the goal reached.
     pub goal_reached: bool,
     /// True distance from the goal when the planner reported it reached (or at the end), m.
@@ -454,6 +459,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
     print_summary(&summary, &source);
     if let Some(p) = &args.summary_json {
         session::write_json(p, &summary)?;
+    }
+    if let Some(why) = &summary.cut_short {
+        eprintln!("uwbnav launch: the run was cut short: {why}");
     }
     let recording_failed = summary.recording_error.is_some();
     let clean = session::exited_cleanly(&summary.processes, recording_failed);
@@ -663,6 +671,9 @@ fn run(
     let mut parts: Vec<PathBuf> = record.map(Path::to_path_buf).into_iter().collect();
     let mut ended: Option<String> = None;
     let mut failure: Option<anyhow::Error> = None;
+    // why the run ended early, when a process exited for good or the truth stopped: the run
+    // still ends with its summary (a launch's own error has none)
+    let mut cut_short: Option<String> = None;
     let mut recording_error: Option<String> = None;
     let mut last_truth_at = Instant::now();
     let mut last_status = Instant::now();
@@ -856,7 +867,7 @@ fn run(
                             );
                         } else {
                             ended = Some("process-exited".into());
-                            failure = Some(anyhow!(
+                            cut_short = Some(format!(
                                 "{} {how} during the run{}",
                                 p.role,
                                 if allowed {
@@ -924,7 +935,7 @@ fn run(
                 // on real sensors there is no truth; a silent device is reported, not fatal
                 if !real && last_truth_at.elapsed() > STUCK_TIMEOUT && ended.is_none() {
                     ended = Some("stuck".into());
-                    failure = Some(anyhow!("no ground truth for {STUCK_TIMEOUT:?}: stuck"));
+                    cut_short = Some(format!("no ground truth for {STUCK_TIMEOUT:?}: stuck"));
                 }
             }
             // pipeline time: simulated, or CLOCK_MONOTONIC since the start on real sensors
@@ -1032,18 +1043,18 @@ fn run(
     summary.recording_error = recording_error;
     summary.live = live.map(|a| a.to_string());
     summary.live_error = live_error;
+    summary.cut_short = cut_short;
     if lf.hil.is_some() {
-        summary.hil = Some(
-            std::fs::read_to_string(&hil_report)
-                .ok()
-                .and_then(|t| serde_json::from_str(&t).ok())
-                .ok_or_else(|| {
-                    anyhow!(
-                        "the fake robot left no score ({}): did it exit early?",
-                        hil_report.display()
-                    )
-                })?,
-        );
+        summary.hil = std::fs::read_to_string(&hil_report)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok());
+        // a fake robot that died for good leaves no score; the summary says why it ended
+        if summary.hil.is_none() && summary.cut_short.is_none() {
+            bail!(
+                "the fake robot left no score ({}): did it exit early?",
+                hil_report.display()
+            );
+        }
     }
     Ok(summary)
 }
@@ -1374,6 +1385,7 @@ fn summarise(
         time_scale,
         goal_reached: ended == "goal",
         ended,
+        cut_short: None,
         final_error_m,
         rmse_xy_m: rms(se_xy, n_xy),
         rmse_theta_rad: rms(se_th, n_th),

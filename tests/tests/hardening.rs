@@ -918,16 +918,28 @@ fn a_process_killed_with_restarts_disabled_ends_the_run_reported_killed_by_sigki
     let dir = scratch("hd-killuwb");
     let file = launch_file_with(&dir, "[pipeline.uwb_reader]\nrestart = \"never\"\n");
     let d = domain("kuwb");
+    let json = dir.join("s.json");
     let (_, (status, out, err)) = killing(
-        launch(&["--time-scale", "5", "--domain", &d, "--no-record"]).arg(&file),
+        launch(&["--time-scale", "5", "--domain", &d, "--no-record"])
+            .arg("--summary-json")
+            .arg(&json)
+            .arg(&file),
         "uwb-reader",
         Duration::from_millis(500),
     );
     let all = format!("{out}{err}");
     assert_eq!(status.code(), Some(2), "{all}");
     assert!(
-        err.contains("uwb-reader killed by SIGKILL during the run"),
+        err.contains("the run was cut short: uwb-reader killed by SIGKILL during the run"),
         "{all}"
+    );
+    // the run that was cut short still has its summary, printed and written
+    assert!(out.contains("process-exited"), "{all}");
+    let s = read_json(&json);
+    assert_eq!(s["ended"], "process-exited", "{s}");
+    assert_eq!(
+        s["cut_short"], "uwb-reader killed by SIGKILL during the run",
+        "{s}"
     );
     assert!(!all.contains("code -1"), "{all}");
     assert!(processes_of_domain(&d).is_empty());
