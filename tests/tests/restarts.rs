@@ -85,10 +85,15 @@ fn a_lockstep_replay_of_a_run_with_restarts_reproduces_it() {
         .position(|e| e.header.seq == resume.watermark)
         .unwrap_or_else(|| panic!("resumed from estimate {}: not recorded", resume.watermark));
     let (before, after) = (estimates[i], estimates[i + 1]);
+    // near where its predecessor was, given the time the restart took (the robot drives on
+    // at up to v_max = 1 m/s until the planner's deadline holds it; a loaded machine makes a
+    // restart 0.7 s of the robot's time at 4x); from x = 0 it would be 8 m off
     let jump = (after.x - before.x).hypot(after.y - before.y);
+    let dt_s = (after.header.stamp_ns - before.header.stamp_ns) as f64 * 1e-9;
     assert!(
-        jump < 0.5 && after.cov[0] < 1.0,
-        "the restarted estimator did not resume: {before:?} then {after:?}"
+        jump < 0.3 + 1.0 * dt_s && after.cov[0] < 1.0,
+        "the restarted estimator did not resume ({jump:.2} m in {dt_s:.2} s): {before:?} \
+         then {after:?}"
     );
     // stamps never go back, across the restart too
     assert!(
