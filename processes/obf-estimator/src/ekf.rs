@@ -304,7 +304,7 @@ impl Ekf {
                 ranges_rejected: valid.rejected,
             };
         }
-        let (pose, mut p) = propagate(
+        let (pose, p) = propagate(
             self.last.pose,
             self.last.cov,
             odometry.twist,
@@ -312,6 +312,8 @@ impl Ekf {
             self.params.v_std,
             self.params.omega_std,
         );
+        // and what the robot may have done while no odometry saw it
+        let mut p = p + self.params.unobserved_motion(odometry);
         let mut s = Vector3::new(pose.x, pose.y, pose.theta);
         let (used, gated, residual) = range_updates(
             &mut s,

@@ -31,6 +31,14 @@
 //! an epoch takes every sample up to its stamp and uses their `dt`-weighted mean twist over
 //! the sum of their intervals.
 //!
+//! Time no odometry sample covered is [`Odometry::unobserved`]: a sample whose interval
+//! starts more than [`ODOMETRY_GAP_NS`] after the previous sample's end (the samples between
+//! were lost: the encoder-reader restarted, the board did not answer, the queue overflowed),
+//! and, while the odometry is still missing, the time from the last sample's end beyond one
+//! more of its periods (its `dt`) to the epoch. Each lost stretch counts once, in the epoch that first
+//! knows of it; a resumed estimator counts the stretch from the estimate it resumed from
+//! ([`EpochCollector::resume_at`]).
+//!
 //! Without odometry (`estimator.odometry = "none"`) a sweep is complete when every slot holds
 //! a range, odometry samples are refused, and an epoch's [`Odometry`] is the zero twist over
 //! the time since the previous epoch (the estimators then know how much time passed, and
@@ -52,6 +60,10 @@ pub const NO_SEQ: u64 = uwbnav_types::samples::NO_SEQ;
 
 /// Odometry samples held while they wait for their epoch.
 const ODOMETRY_QUEUE: usize = 64;
+
+/// A stretch between odometry intervals up to this long is the clocks' rounding and jitter,
+/// not lost samples, ns.
+pub const ODOMETRY_GAP_NS: i64 = 1_000_000;
 
 /// Why an epoch is closed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -152,6 +164,11 @@ pub struct EpochCollector {
     uses_odometry: bool,
     /// The stamp of the previous epoch closed (`None` before the first).
     last_stamp_ns: Option<i64>,
+    /// Where the odometry taken so far ends, ns (`None`: none taken yet), and the interval of
+    /// its last sample: the next sample is expected to start there, within one period.
+    odo_end: Option<(i64, i64)>,
+    /// Of the stretch after `odo_end`, how much an epoch already counted as unobserved, ns.
+    odo_charged: i64,
 }
 
 impl EpochCollector {
@@ -180,7 +197,19 @@ impl EpochCollector {
             last_odo_seq: NO_SEQ,
             uses_odometry: lf.uses_odometry(),
             last_stamp_ns: None,
+            odo_end: None,
+            odo_charged: 0,
         }
+    }
+
+    /// A collector taking over from an estimate of pipeline time `stamp_ns` (a restarted
+    /// estimator resumes from it): the odometry is expected from that time on, and what
+    /// arrives later than one period after it was not seen (the predecessor's last samples
+    /// died with it).
+    pub fn resume_at(&mut self, stamp_ns: i64) {
+        self.last_stamp_ns = Some(stamp_ns);
+        self.odo_end = Some((stamp_ns, 0));
+        self.odo_charged = 0;
     }
 
     fn known(&self, id: u32) -> bool {
@@ -311,6 +340,7 @@ impl EpochCollector {
         let stamp = stamp.max(self.last_stamp_ns.unwrap_or(i64::MIN));
         // the odometry up to the stamp: mean twist over its intervals
         let (mut v_dt, mut w_dt, mut dt) = (0.0, 0.0, 0.0);
+        let mut unobserved_ns = 0i64;
         while let Some(o) = self.odometry.front() {
             if o.header.stamp_ns > stamp {
                 break;
@@ -318,7 +348,25 @@ impl EpochCollector {
             v_dt += o.v * o.dt;
             w_dt += o.omega * o.dt;
             dt += o.dt;
+            let period = (o.dt * 1e9).round() as i64;
+            if let Some((end, _)) = self.odo_end {
+                let gap = o.header.stamp_ns - period - end;
+                if gap > ODOMETRY_GAP_NS {
+                    unobserved_ns += (gap - self.odo_charged).max(0);
+                }
+            }
+            self.odo_end = Some((o.header.stamp_ns, period));
+            self.odo_charged = 0;
             self.odometry.pop_front();
+        }
+        // the odometry still missing at the epoch: beyond one period after its last sample
+        // (a sample of no interval, the first, tells no period: wait for the next)
+        if let Some((end, period)) = self.odo_end.filter(|&(_, period)| period > 0) {
+            let open = stamp - end - period;
+            if self.uses_odometry && open > ODOMETRY_GAP_NS && open > self.odo_charged {
+                unobserved_ns += open - self.odo_charged;
+                self.odo_charged = open;
+            }
         }
         let odometry = if !self.uses_odometry {
             // only the time that passed
@@ -330,7 +378,8 @@ impl EpochCollector {
             Odometry::new(Twist::new(v_dt / dt, w_dt / dt), dt)
         } else {
             Odometry::new(Twist::ZERO, 0.0)
-        };
+        }
+        .with_unobserved(unobserved_ns as f64 * 1e-9);
         self.last_stamp_ns = Some(stamp);
         let mut ranges = RangeSet::new();
         let (mut newest, mut oldest) = (None::<(u64, u64)>, None::<u64>);
@@ -625,5 +674,81 @@ mod tests {
         let e = c.close(Trigger::UwbDeadline);
         assert_eq!((e.epoch, e.fresh(), e.stamp_ns), (Some(4), 1, 500));
         assert_eq!(e.ranges.as_slice()[0].age, 150.0 * 1e-9);
+    }
+
+    const MS: i64 = 1_000_000;
+
+    /// Epochs of three ranges every 100 ms at +50 ms, odometry of 100 ms intervals ending at
+    /// every 100 ms, sample `k` (ending at `k` · 100 ms) delivered unless `lost(k)`. Each
+    /// epoch is closed complete, or at its odometry deadline. Returns each epoch's
+    /// unobserved time, s.
+    fn unobserved_of(
+        lost: impl Fn(i64) -> bool,
+        epochs: std::ops::Range<i64>,
+        resume: Option<i64>,
+    ) -> Vec<f64> {
+        let mut c = EpochCollector::new(&lf(""));
+        if let Some(t) = resume {
+            c.resume_at(t);
+        }
+        let (mut k, mut seq) = (epochs.start + 1, 0);
+        let mut out = Vec::new();
+        for e in epochs {
+            let t = e * 100 * MS + 50 * MS;
+            while k * 100 * MS <= t {
+                if !lost(k) {
+                    assert!(c.on_odometry(odo(seq, k * 100 * MS, 1.0, 0.1)));
+                }
+                (k, seq) = (k + 1, seq + 1);
+            }
+            for (slot, id) in [1, 2, 3].into_iter().enumerate() {
+                let r = UwbRange {
+                    epoch_ns: t,
+                    ..range(seq, id, e as u64, slot as u32, 3, t)
+                };
+                assert!(c.on_range(r).0);
+                seq += 1;
+            }
+            let inputs = c
+                .try_complete()
+                .unwrap_or_else(|| c.close(Trigger::OdometryDeadline));
+            out.push(inputs.odometry.unobserved);
+        }
+        out
+    }
+
+    #[test]
+    fn complete_odometry_leaves_nothing_unobserved() {
+        let u = unobserved_of(|_| false, 0..30, None);
+        assert!(u.iter().all(|&u| u == 0.0), "{u:?}");
+    }
+
+    #[test]
+    fn a_lost_stretch_of_odometry_is_unobserved_once_from_the_epoch_that_misses_it() {
+        // samples 6..=12 lost: the robot was not seen from 0.5 s to 1.2 s
+        let u = unobserved_of(|k| (6..=12).contains(&k), 0..30, None);
+        let total: f64 = u.iter().sum();
+        assert!((total - 0.7).abs() < 1e-9, "{total}: {u:?}");
+        // counted as soon as the odometry is one period late: the epoch at 0.65 s, when the
+        // sample ending at 0.6 s should have been in, and at each epoch after
+        assert!(u[..6].iter().all(|&u| u == 0.0), "{u:?}");
+        assert!(
+            (u[6] - 0.05).abs() < 1e-9 && (u[7] - 0.1).abs() < 1e-9,
+            "{u:?}"
+        );
+        assert!(u[14..].iter().all(|&u| u == 0.0), "{u:?}");
+        // a single lost sample is a stretch too
+        let u = unobserved_of(|k| k == 9, 0..30, None);
+        assert!((u.iter().sum::<f64>() - 0.1).abs() < 1e-9, "{u:?}");
+    }
+
+    #[test]
+    fn a_resumed_collector_counts_the_odometry_its_predecessor_died_with() {
+        // resumed from an estimate at 1.0 s; the first sample it gets ends at 1.6 s
+        let u = unobserved_of(|k| k < 16, 10..30, Some(1_000 * MS));
+        assert!((u.iter().sum::<f64>() - 0.5).abs() < 1e-9, "{u:?}");
+        // a resumed collector whose odometry goes on at once sees nothing lost
+        let u = unobserved_of(|_| false, 10..30, Some(1_000 * MS));
+        assert!(u.iter().all(|&u| u == 0.0), "{u:?}");
     }
 }

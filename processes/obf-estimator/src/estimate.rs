@@ -102,19 +102,34 @@ pub fn pose_covariance(xi: &Matrix2<f64>, cross: Vector2<f64>, var_theta: f64) -
     cov
 }
 
-/// Odometry over the interval since the previous update: mean twist over `dt` seconds.
+/// Odometry over the interval since the previous update: mean twist over `dt` seconds, and
+/// how long no odometry saw the robot.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Odometry {
     /// Mean measured twist.
     pub twist: Twist,
     /// Length of the interval, s (0 for the very first update).
     pub dt: f64,
+    /// Time since the previous update that no odometry sample covered, s: the encoders'
+    /// samples were lost (their reader restarted, the board did not answer). The robot may
+    /// have moved and turned then in any way its limits allow
+    /// ([`crate::motion::unobserved_motion`]); 0 when the odometry is complete.
+    pub unobserved: f64,
 }
 
 impl Odometry {
-    /// Odometry of `twist` held for `dt`.
+    /// Odometry of `twist` held for `dt`, complete.
     pub fn new(twist: Twist, dt: f64) -> Self {
-        Self { twist, dt }
+        Self {
+            twist,
+            dt,
+            unobserved: 0.0,
+        }
+    }
+
+    /// The same, with `unobserved` seconds that no odometry sample covered.
+    pub fn with_unobserved(self, unobserved: f64) -> Self {
+        Self { unobserved, ..self }
     }
 }
 
@@ -145,13 +160,20 @@ pub struct EstimatorParams {
     /// White-noise acceleration of the constant-velocity model, m/s²/√Hz (its spectral
     /// density is `accel_std²`).
     pub accel_std: f64,
+    /// The robot's largest speed, m/s (`planner.v_max`): bounds what it did while no
+    /// odometry saw it ([`Odometry::unobserved`]).
+    pub max_speed: f64,
+    /// The robot's largest turn rate, rad/s (`planner.omega_max`); see `max_speed`.
+    pub max_turn_rate: f64,
 }
 
 impl EstimatorParams {
     /// Parameters for odometry noise `(v_std, omega_std)` with every other field at its
     /// default: tag at height 0, ranges up to 200 m, fused heading, TDMA alignment on, no
-    /// outlier gate, wheel odometry (constant-velocity acceleration 1 m/s²/√Hz).
+    /// outlier gate, wheel odometry (constant-velocity acceleration 1 m/s²/√Hz), the
+    /// planner's default motion limits.
     pub fn new(v_std: f64, omega_std: f64) -> Self {
+        let limits = uwbnav_types::PlannerConfig::default();
         Self {
             v_std,
             omega_std,
@@ -163,7 +185,16 @@ impl EstimatorParams {
             gate_sigma: None,
             odometry: true,
             accel_std: 1.0,
+            max_speed: limits.v_max,
+            max_turn_rate: limits.omega_max,
         }
+    }
+
+    /// What the robot may have done while no odometry saw it over `odometry`'s interval
+    /// ([`crate::motion::unobserved_motion`] at this robot's limits); zero when the odometry
+    /// is complete.
+    pub fn unobserved_motion(&self, odometry: Odometry) -> Matrix3<f64> {
+        crate::motion::unobserved_motion(odometry.unobserved, self.max_speed, self.max_turn_rate)
     }
 
     /// [`EstimateFlags::HEADING_UNKNOWN`] when a heading variance exceeds the known limit.
@@ -188,6 +219,8 @@ impl EstimatorParams {
             gate_sigma: lf.estimator.gate_sigma,
             odometry: lf.uses_odometry(),
             accel_std: lf.estimator.accel_std,
+            max_speed: lf.planner.v_max,
+            max_turn_rate: lf.planner.omega_max,
         }
     }
 }

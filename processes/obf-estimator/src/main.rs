@@ -40,7 +40,9 @@
 //! from the last estimate its predecessor published (`--resume-estimate`, the sample as
 //! JSON), never from nothing: the filter continues from that estimate's state
 //! ([`obf_estimator::Estimator::resume`]) with a fresh epoch collector, and takes no input that
-//! estimate had already received. It says so in its first watermarks: [`PROGRESS_RESUME`]
+//! estimate had already received. The odometry published while no estimator ran is lost: the
+//! collector counts it from that estimate on as unobserved motion
+//! ([`EpochCollector::resume_at`]), so that the heading is trusted no more than it can be. It says so in its first watermarks: [`PROGRESS_RESUME`]
 //! (the estimate it resumed from), then, at the first sample of each input, the highest seq
 //! of that input it does not use ([`PROGRESS_SKIP_RANGE`], [`PROGRESS_SKIP_ODOMETRY`]: what
 //! its predecessor took, and what was published while no estimator ran). A lockstep replay
@@ -171,6 +173,9 @@ struct State {
     last_stamp: i64,
     skip_range: Skip,
     skip_odometry: Skip,
+    /// The odometry time lost in the stretch going on (epochs in a row with unobserved
+    /// time), s: told once the stretch ends.
+    unobserved_s: f64,
 }
 
 impl State {
@@ -187,6 +192,10 @@ impl State {
             None => self.estimator.reset(),
         }
         self.epochs = EpochCollector::new(lf);
+        if let Some(e) = &from {
+            // the odometry the predecessor had not taken died with it
+            self.epochs.resume_at(e.header.stamp_ns);
+        }
         let ends = (self.skip_range.after, self.skip_odometry.after);
         // a restarted process's window starts empty (a lockstep replay of it too)
         self.plausibility.reset();
@@ -240,6 +249,17 @@ impl State {
     /// Run the estimator on an epoch's inputs and publish the estimate.
     fn publish(&mut self, inputs: EpochInputs) -> Result<()> {
         let est: Estimate = self.estimator.update(&inputs.ranges, inputs.odometry);
+        match inputs.odometry.unobserved {
+            0.0 if self.unobserved_s > 0.0 => {
+                tracing::warn!(
+                    "{ROLE}: odometry lost for {:.2} s (no sample covered it): the motion \
+                     then taken as unknown within the robot's limits",
+                    self.unobserved_s
+                );
+                self.unobserved_s = 0.0;
+            }
+            u => self.unobserved_s += u,
+        }
         let mut flags = (est.flags.0 & pose_flags::ESTIMATOR_MASK) | inputs.pipeline_flags();
         if self.plausibility.push(self.estimator.residual()) {
             flags |= pose_flags::IMPLAUSIBLE;
@@ -333,6 +353,7 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
         last_stamp: i64::MIN,
         skip_range: Skip::NONE,
         skip_odometry: Skip::NONE,
+        unobserved_s: 0.0,
     };
     if flags.resumed {
         // announced before anything is taken: a lockstep replay repeats it at this point

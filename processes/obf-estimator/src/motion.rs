@@ -40,6 +40,23 @@ pub fn jacobians(pose: Pose, twist: Twist, dt: f64) -> (Matrix3<f64>, Matrix3x2<
     (f, g)
 }
 
+/// The covariance of the motion no odometry saw over `unobserved` seconds: the robot may
+/// have driven at any speed up to `max_speed` in any direction and turned at any rate up to
+/// `max_turn_rate`, each bound taken as one standard deviation. A wide prior on purpose:
+/// after a gap of the odometry the filter must not trust a heading it could not follow, or
+/// the fixes' chords (weak next to odometry) take tens of seconds to correct it, and the
+/// planner steers by a wrong heading meanwhile. After a second's gap at 3 rad/s the heading
+/// is unknown, and the next chords decide it.
+pub fn unobserved_motion(unobserved: f64, max_speed: f64, max_turn_rate: f64) -> Matrix3<f64> {
+    let u = unobserved.max(0.0);
+    let pos = (max_speed * u).powi(2);
+    Matrix3::from_diagonal(&nalgebra::Vector3::new(
+        pos,
+        pos,
+        (max_turn_rate * u).powi(2),
+    ))
+}
+
 /// Propagate pose and covariance one step with odometry noise `(v_std, omega_std)`.
 #[inline]
 pub fn propagate(

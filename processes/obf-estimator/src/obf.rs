@@ -20,7 +20,9 @@
 //! the ObF uses without odometry (`estimator.odometry = "none"`: it is given zero twists,
 //! and a prediction that never turns would hold the heading back). Fusion treats the
 //! successive chords as independent although they share a fix; that error is small and
-//! conservative in practice (the chords' errors are negatively correlated).
+//! conservative in practice (the chords' errors are negatively correlated). Fused, a chord
+//! across lost odometry ([`Odometry::unobserved`], whose possible turn the heading's variance
+//! takes in) is not taken: it spans motion nobody saw, and the robot may have stood.
 //!
 //! Fewer than three valid ranges, or degenerate geometry: the pose is predicted with
 //! odometry and Γ inflated by the motion noise ([`crate::motion::propagate`]); the estimate is
@@ -134,7 +136,19 @@ impl Estimator for Obf {
             Ok(fix) => {
                 flags.insert(EstimateFlags::POSITION_FIX);
                 let had = self.last.is_valid();
-                let chord = if had {
+                // without odometry there is no prediction to fuse the chord with
+                let mode = if self.params.odometry {
+                    self.params.heading
+                } else {
+                    HeadingMode::Chord
+                };
+                // Fused, no chord across lost odometry: nothing says how the robot moved
+                // then, and with the heading's variance grown by the turn it may have made,
+                // a chord of the fixes' noise (the robot may have stood) would pass for the
+                // heading. The heading follows the odometry until the next chord. (The
+                // paper's memoryless chord heading takes every chord.)
+                let seen = mode == HeadingMode::Chord || odometry.unobserved == 0.0;
+                let chord = if had && seen {
                     chord_heading(
                         self.last.position(),
                         &self.last.xi(),
@@ -147,15 +161,11 @@ impl Estimator for Obf {
                     None
                 };
                 let dt = odometry.dt;
-                let q_theta = (self.params.omega_std * dt).powi(2);
+                // the odometry's noise, and the turn it may have missed
+                let q_theta = (self.params.omega_std * dt).powi(2)
+                    + self.params.unobserved_motion(odometry)[(2, 2)];
                 let pred_theta = self.last.pose.theta + odometry.twist.omega * dt;
                 let pred_var = self.last.var_theta() + q_theta;
-                // without odometry there is no prediction to fuse the chord with
-                let mode = if self.params.odometry {
-                    self.params.heading
-                } else {
-                    HeadingMode::Chord
-                };
                 let (theta, var, cross) = match (had, chord, mode) {
                     (false, _, _) => (0.0, UNKNOWN_HEADING_VAR, Vector2::zeros()),
                     (true, Some(c), HeadingMode::Chord) => c,
@@ -193,6 +203,7 @@ impl Estimator for Obf {
                         self.params.v_std,
                         self.params.omega_std,
                     );
+                    let cov = cov + self.params.unobserved_motion(odometry);
                     pose.theta = wrap_angle(pose.theta);
                     flags.insert(EstimateFlags::DEAD_RECKONING);
                     flags.insert(self.params.heading_flag(cov[(2, 2)]));
@@ -423,6 +434,52 @@ mod tests {
         assert!(
             (cross - pred_cross).norm() < 0.1 * pred_cross.norm(),
             "{cross:?} vs {pred_cross:?}"
+        );
+    }
+
+    /// Heading error at the end of a drive whose odometry is lost for a second while the
+    /// robot turns by 1.2 rad, with the lost time told to the filter (`told`) or not.
+    fn heading_error_after_a_lost_turn(told: bool, seed: u64) -> f64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut f = Obf::new(EstimatorParams::new(0.05, 0.05));
+        let mut truth = Pose::new(2.0, 5.0, 0.0);
+        let straight = Twist::new(0.5, 0.0);
+        let turn = Twist::new(0.5, -1.2);
+        f.update(&sweep(truth, 0.1, &mut rng), Odometry::default());
+        let mut last = f.last();
+        for k in 0..60 {
+            let (tw, odo) = match k {
+                // 2 s straight, seen
+                0..20 => (straight, Odometry::new(straight, TS)),
+                // 1 s turning, unseen
+                20..30 if told => (turn, Odometry::new(Twist::ZERO, 0.0).with_unobserved(TS)),
+                20..30 => (turn, Odometry::new(Twist::ZERO, 0.0)),
+                // 3 s straight, seen again
+                _ => (straight, Odometry::new(straight, TS)),
+            };
+            truth = unicycle::step(truth, tw, TS);
+            last = f.update(&sweep(truth, 0.1, &mut rng), odo);
+        }
+        wrap_angle(last.pose.theta - truth.theta).abs()
+    }
+
+    #[test]
+    fn a_turn_no_odometry_saw_is_recovered_from_the_chords() {
+        // over 20 noisy drives (ranges σ = 0.1 m): told of the lost second, the filter lets
+        // the chords decide the heading again; not told, it keeps much of the heading of
+        // before the turn for the whole 3 s (the chords are weak next to odometry), which is
+        // what the estimator did before it counted lost odometry
+        let mean = |told| {
+            (0..20)
+                .map(|s| heading_error_after_a_lost_turn(told, s))
+                .sum::<f64>()
+                / 20.0
+        };
+        let (told, untold) = (mean(true), mean(false));
+        assert!(told < 0.25, "mean heading error {told} rad");
+        assert!(
+            untold > 0.45 && untold > 2.5 * told,
+            "mean heading error {untold} rad untold, {told} told"
         );
     }
 }
