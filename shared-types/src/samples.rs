@@ -181,7 +181,10 @@ pub mod pose_flags {
     pub const UWB_DEADLINE: u32 = 1 << 8;
     /// Fewer than three fresh ranges: the estimate was dead-reckoned (degraded).
     pub const DEGRADED: u32 = 1 << 9;
-    /// The odometry stream missed its deadline: the odometry of this update is incomplete.
+    /// The odometry of this update is incomplete: the odometry stream missed its deadline, or
+    /// some of the time since the previous update no odometry sample covered (samples lost:
+    /// the encoder-reader restarted, the board did not answer). The planner counts it as
+    /// degraded.
     pub const ODOMETRY_STALE: u32 = 1 << 10;
     /// The ranges cannot explain the estimate: the χ² test of the normalised range residuals
     /// over the last `fence.window` epochs fails at `fence.significance`

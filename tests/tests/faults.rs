@@ -32,11 +32,11 @@ fn every_process_killed_in_turn_is_restarted_and_the_run_reaches_the_goal() {
     live.wait_for("time started");
     // one process every 0.2 s of real time (1 s simulated), the whole set, within the first
     // 1.2 s of the about 6 s the run takes at 5x (each fault holds the robot for a while, so
-    // it takes longer). Not at 10x: a restart's real time (backoff, a fresh process, its
-    // iceoryx2 node; up to about 200 ms on a loaded machine) is then 2 s of the robot's
-    // time, a second's odometry lost per restart in a row, far harsher than a real robot's
-    // 0.2 s; the estimator then takes the motion as unknown, the robot wanders while its
-    // heading is found again, and the fence holds it (safe, but the goal is missed)
+    // it takes longer). At 5x rather than 10x: a restart's real time (backoff, a fresh
+    // process, its iceoryx2 node; up to about 200 ms on a loaded machine) is then 1 s of the
+    // robot's time rather than 2 s, nearer a real robot's 0.2 s. (Each lost stretch of
+    // odometry holds the robot, and makes its heading unknown until a driven chord finds it
+    // again: at 10x too, 30 runs in 30 under two CPU hogs reached the goal.)
     // (the recorder first, so that the estimator's restart falls in the second part, which
     // is closed cleanly: the first part loses its last unflushed second)
     let order = [

@@ -5,9 +5,11 @@
 //!
 //! - **the estimate stream misses its deadline** (nothing for Ts × tolerance): a zero-velocity
 //!   command, status holding, reason `ESTIMATE_DEADLINE`, once per missed deadline;
-//! - **degraded estimates** (dead-reckoned for lack of ranges): it keeps planning on up to
-//!   `pipeline.max_degraded_estimates` in a row, then holds (reason `DEGRADED`) until a
-//!   normal estimate arrives;
+//! - **degraded estimates** (dead-reckoned for lack of ranges, flagged `DEGRADED`, or updated
+//!   without the odometry of their whole interval, flagged `ODOMETRY_STALE`): it keeps
+//!   planning on up to `pipeline.max_degraded_estimates` in a row, then holds (reason
+//!   `DEGRADED`) until a normal estimate arrives. A robot whose encoders went unread stops
+//!   within a period or two, so the turn its estimator could not follow stays small;
 //! - **implausible estimates** (flagged `IMPLAUSIBLE` by the estimator: the ranges cannot
 //!   explain them): it holds (reason `IMPLAUSIBLE`) until an estimate is not flagged;
 //! - **outside the fence** (`[fence]`: the hull of the anchors, the start and the goal plus
@@ -186,7 +188,10 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
                     let h = s.header;
                     stamp = h.stamp_ns;
                     last_seq = h.seq;
-                    if s.flags & pose_flags::DEGRADED != 0 {
+                    // degraded: dead-reckoned for lack of ranges, or moved without the
+                    // odometry that saw it (the heading may have turned unseen: the robot
+                    // stops rather than keep turning blind)
+                    if s.flags & (pose_flags::DEGRADED | pose_flags::ODOMETRY_STALE) != 0 {
                         degraded_in_row += 1;
                     } else {
                         degraded_in_row = 0;

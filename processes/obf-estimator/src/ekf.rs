@@ -47,23 +47,16 @@ use crate::estimate::{
     pose_covariance, sweep_for_update,
 };
 use crate::motion::propagate;
-use crate::obf::chord_heading;
+use crate::motion::{STANDING_STILL, Travel};
+pub use crate::obf::INIT_HEADING_STD;
+use crate::obf::driven_chord;
 use crate::plausibility::{Residual, fix_residual};
 use crate::ranges::{PlanarRange, PlanarSet, RangeSet, planar_into};
 use crate::wls::{FixError, PositionFix, wls_fix};
 
-/// The unicycle filter initialises its heading from a chord once the distance driven between
-/// its two fixes makes the chord's heading standard deviation (`√tr(Ξ₁ + Ξ₂)` over the
-/// distance) smaller than this, rad.
-pub const INIT_HEADING_STD: f64 = 0.3;
-
 /// The constant-velocity filter's initial speed standard deviation per axis, m/s: a walking
 /// person or a small indoor robot, starting at an unknown speed.
 pub const INITIAL_SPEED_STD: f64 = 1.5;
-
-/// Odometry travel below which the robot is taken to stand still while the unicycle filter
-/// waits for a chord (its first fix is then replaced by the newest), m.
-const STANDING_STILL: f64 = 1e-3;
 
 /// The motion model and its state.
 #[derive(Debug, Clone, Copy)]
@@ -75,30 +68,6 @@ enum Model {
     },
     /// Constant velocity: state (x, y, vx, vy) and its covariance.
     ConstantVelocity { s: Vector4<f64>, p: Matrix4<f64> },
-}
-
-/// The odometry summed over several epochs: `∫v dt`, `∫ω dt` and the time.
-#[derive(Debug, Clone, Copy, Default)]
-struct Travel {
-    v_dt: f64,
-    w_dt: f64,
-    dt: f64,
-}
-
-impl Travel {
-    fn add(&mut self, o: Odometry) {
-        self.v_dt += o.twist.v * o.dt;
-        self.w_dt += o.twist.omega * o.dt;
-        self.dt += o.dt;
-    }
-    /// The mean twist over the whole interval.
-    fn odometry(&self) -> Odometry {
-        let dt = self.dt.max(f64::MIN_POSITIVE);
-        Odometry::new(
-            unicycle::Twist::new(self.v_dt / dt, self.w_dt / dt),
-            self.dt,
-        )
-    }
 }
 
 /// The EKF baseline.
@@ -270,28 +239,10 @@ impl Ekf {
                 *waiting = Some((fix, Travel::default()));
                 return fix_estimate(&fix, flags, valid);
             }
-            // Long enough by the odometry's distance, not by the measured chord: noise that
-            // lengthens a chord also turns it, and choosing the chords that look long would
-            // pick the wrong ones.
-            let spread = (first.xi + fix.xi).trace();
-            if spread >= (INIT_HEADING_STD * travel.v_dt).powi(2) {
+            let Some((theta, var, cross)) =
+                driven_chord(&first, &fix, &travel, self.params.omega_std)
+            else {
                 return fix_estimate(&fix, flags, valid);
-            }
-            let Some((theta, var, cross)) = chord_heading(
-                first.p,
-                &first.xi,
-                fix.p,
-                &fix.xi,
-                travel.odometry(),
-                self.params.omega_std,
-            ) else {
-                return fix_estimate(&fix, flags, valid);
-            };
-            // driving backwards, the chord points against the heading
-            let theta = if travel.v_dt < 0.0 {
-                wrap_angle(theta + std::f64::consts::PI)
-            } else {
-                theta
             };
             *waiting = None;
             flags.insert(EstimateFlags::POSITION_FIX);

@@ -36,7 +36,8 @@
 //! were lost: the encoder-reader restarted, the board did not answer, the queue overflowed),
 //! and, while the odometry is still missing, the time from the last sample's end beyond one
 //! more of its periods (its `dt`) to the epoch. Each lost stretch counts once, in the epoch that first
-//! knows of it; a resumed estimator counts the stretch from the estimate it resumed from
+//! knows of it, or piece by piece while it goes on (each epoch then also says how much of the
+//! stretch the earlier ones took: [`Odometry::unobserved_before`]); a resumed estimator counts the stretch from the estimate it resumed from
 //! ([`EpochCollector::resume_at`]).
 //!
 //! Without odometry (`estimator.odometry = "none"`) a sweep is complete when every slot holds
@@ -129,7 +130,7 @@ impl EpochInputs {
         if self.fresh() < 3 {
             flags |= pose_flags::DEGRADED;
         }
-        if self.trigger == Trigger::OdometryDeadline {
+        if self.trigger == Trigger::OdometryDeadline || self.odometry.unobserved > 0.0 {
             flags |= pose_flags::ODOMETRY_STALE;
         }
         flags
@@ -341,6 +342,8 @@ impl EpochCollector {
         // the odometry up to the stamp: mean twist over its intervals
         let (mut v_dt, mut w_dt, mut dt) = (0.0, 0.0, 0.0);
         let mut unobserved_ns = 0i64;
+        // of the stretch charged, what earlier epochs already took
+        let mut before_ns = 0i64;
         while let Some(o) = self.odometry.front() {
             if o.header.stamp_ns > stamp {
                 break;
@@ -351,8 +354,9 @@ impl EpochCollector {
             let period = (o.dt * 1e9).round() as i64;
             if let Some((end, _)) = self.odo_end {
                 let gap = o.header.stamp_ns - period - end;
-                if gap > ODOMETRY_GAP_NS {
-                    unobserved_ns += (gap - self.odo_charged).max(0);
+                if gap > ODOMETRY_GAP_NS && gap > self.odo_charged {
+                    unobserved_ns += gap - self.odo_charged;
+                    before_ns = self.odo_charged;
                 }
             }
             self.odo_end = Some((o.header.stamp_ns, period));
@@ -365,6 +369,7 @@ impl EpochCollector {
             let open = stamp - end - period;
             if self.uses_odometry && open > ODOMETRY_GAP_NS && open > self.odo_charged {
                 unobserved_ns += open - self.odo_charged;
+                before_ns = self.odo_charged;
                 self.odo_charged = open;
             }
         }
@@ -379,7 +384,7 @@ impl EpochCollector {
         } else {
             Odometry::new(Twist::ZERO, 0.0)
         }
-        .with_unobserved(unobserved_ns as f64 * 1e-9);
+        .with_unobserved(unobserved_ns as f64 * 1e-9, before_ns as f64 * 1e-9);
         self.last_stamp_ns = Some(stamp);
         let mut ranges = RangeSet::new();
         let (mut newest, mut oldest) = (None::<(u64, u64)>, None::<u64>);

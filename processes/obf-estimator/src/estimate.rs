@@ -115,6 +115,10 @@ pub struct Odometry {
     /// have moved and turned then in any way its limits allow
     /// ([`crate::motion::unobserved_motion`]); 0 when the odometry is complete.
     pub unobserved: f64,
+    /// Of the lost stretch `unobserved` belongs to, the time earlier updates already took, s:
+    /// a stretch that goes on over several epochs is charged piece by piece, and what the
+    /// robot may have done grows with the whole stretch, not with each piece apart.
+    pub unobserved_before: f64,
 }
 
 impl Odometry {
@@ -124,12 +128,18 @@ impl Odometry {
             twist,
             dt,
             unobserved: 0.0,
+            unobserved_before: 0.0,
         }
     }
 
-    /// The same, with `unobserved` seconds that no odometry sample covered.
-    pub fn with_unobserved(self, unobserved: f64) -> Self {
-        Self { unobserved, ..self }
+    /// The same, with `unobserved` seconds that no odometry sample covered, the end of a lost
+    /// stretch of which earlier updates took `before` seconds (0: the whole stretch).
+    pub fn with_unobserved(self, unobserved: f64, before: f64) -> Self {
+        Self {
+            unobserved,
+            unobserved_before: before,
+            ..self
+        }
     }
 }
 
@@ -194,7 +204,12 @@ impl EstimatorParams {
     /// ([`crate::motion::unobserved_motion`] at this robot's limits); zero when the odometry
     /// is complete.
     pub fn unobserved_motion(&self, odometry: Odometry) -> Matrix3<f64> {
-        crate::motion::unobserved_motion(odometry.unobserved, self.max_speed, self.max_turn_rate)
+        crate::motion::unobserved_motion(
+            odometry.unobserved,
+            odometry.unobserved_before,
+            self.max_speed,
+            self.max_turn_rate,
+        )
     }
 
     /// [`EstimateFlags::HEADING_UNKNOWN`] when a heading variance exceeds the known limit.

@@ -5,6 +5,40 @@
 use nalgebra::{Matrix2, Matrix3, Matrix3x2};
 use unicycle::{Pose, Twist, sinc};
 
+use crate::estimate::Odometry;
+
+/// Odometry travel below which the robot is taken to stand still while a filter waits for a
+/// chord long enough to tell its heading (the chord then starts at the newest fix), m.
+pub const STANDING_STILL: f64 = 1e-3;
+
+/// The odometry summed over several epochs: `∫v dt`, `∫ω dt` and the time. What a filter
+/// that waits for a long chord (the EKF's initialisation, the ObF's re-acquisition after lost
+/// odometry) knows of the motion since the chord's first fix.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Travel {
+    /// `∫v dt`, m (negative driving backwards).
+    pub v_dt: f64,
+    /// `∫ω dt`, rad.
+    pub w_dt: f64,
+    /// The time, s.
+    pub dt: f64,
+}
+
+impl Travel {
+    /// Add one epoch's odometry.
+    pub fn add(&mut self, o: Odometry) {
+        self.v_dt += o.twist.v * o.dt;
+        self.w_dt += o.twist.omega * o.dt;
+        self.dt += o.dt;
+    }
+
+    /// The mean twist over the whole interval.
+    pub fn odometry(&self) -> Odometry {
+        let dt = self.dt.max(f64::MIN_POSITIVE);
+        Odometry::new(Twist::new(self.v_dt / dt, self.w_dt / dt), self.dt)
+    }
+}
+
 /// Derivative of `sinc` (series below 1e-3).
 #[inline]
 pub fn dsinc(x: f64) -> f64 {
@@ -40,20 +74,30 @@ pub fn jacobians(pose: Pose, twist: Twist, dt: f64) -> (Matrix3<f64>, Matrix3x2<
     (f, g)
 }
 
-/// The covariance of the motion no odometry saw over `unobserved` seconds: the robot may
-/// have driven at any speed up to `max_speed` in any direction and turned at any rate up to
-/// `max_turn_rate`, each bound taken as one standard deviation. A wide prior on purpose:
-/// after a gap of the odometry the filter must not trust a heading it could not follow, or
-/// the fixes' chords (weak next to odometry) take tens of seconds to correct it, and the
-/// planner steers by a wrong heading meanwhile. After a second's gap at 3 rad/s the heading
-/// is unknown, and the next chords decide it.
-pub fn unobserved_motion(unobserved: f64, max_speed: f64, max_turn_rate: f64) -> Matrix3<f64> {
+/// The covariance of the motion no odometry saw over `unobserved` seconds, the end of a lost
+/// stretch of which `before` seconds were taken earlier: the robot may have driven at any
+/// speed up to `max_speed` in any direction and turned at any rate up to `max_turn_rate`, each
+/// bound taken as one standard deviation over the whole stretch (a drift held for the whole
+/// stretch, not noise that averages out), so this piece adds `bound² ((before + unobserved)² -
+/// before²)`. A wide prior on purpose: after a gap of the odometry the filter must not trust a
+/// heading it could not follow, or the fixes' chords (weak next to odometry) take tens of
+/// seconds to correct it, and the planner steers by a wrong heading meanwhile. After a
+/// third of a second's gap at 3 rad/s the heading is unknown.
+pub fn unobserved_motion(
+    unobserved: f64,
+    before: f64,
+    max_speed: f64,
+    max_turn_rate: f64,
+) -> Matrix3<f64> {
     let u = unobserved.max(0.0);
-    let pos = (max_speed * u).powi(2);
+    let b = before.max(0.0);
+    // (b + u)² - b², exactly 0 for u = 0
+    let grown = u * (2.0 * b + u);
+    let pos = max_speed * max_speed * grown;
     Matrix3::from_diagonal(&nalgebra::Vector3::new(
         pos,
         pos,
-        (max_turn_rate * u).powi(2),
+        max_turn_rate * max_turn_rate * grown,
     ))
 }
 

@@ -20,9 +20,15 @@
 //! the ObF uses without odometry (`estimator.odometry = "none"`: it is given zero twists,
 //! and a prediction that never turns would hold the heading back). Fusion treats the
 //! successive chords as independent although they share a fix; that error is small and
-//! conservative in practice (the chords' errors are negatively correlated). Fused, a chord
-//! across lost odometry ([`Odometry::unobserved`], whose possible turn the heading's variance
-//! takes in) is not taken: it spans motion nobody saw, and the robot may have stood.
+//! conservative in practice (the chords' errors are negatively correlated).
+//!
+//! Fused, after lost odometry ([`Odometry::unobserved`], whose possible turn the heading's
+//! variance takes in) the filter re-acquires its heading: it takes no chord of one epoch (a
+//! standing robot's chord of fix noise, fused with a heading made unknown, would claim a
+//! heading with a confidence the next chords cannot undo) until the chord from the first fix
+//! after the loss to a later one is long enough by the distance the odometry drove
+//! ([`INIT_HEADING_STD`], as the EKF initialises its heading); that chord is fused with the
+//! prediction and tracking resumes. Normal runs never enter it.
 //!
 //! Fewer than three valid ranges, or degenerate geometry: the pose is predicted with
 //! odometry and Γ inflated by the motion noise ([`crate::motion::propagate`]); the estimate is
@@ -39,13 +45,33 @@ use crate::estimate::{
     Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry, UNKNOWN_HEADING_VAR,
     pose_covariance, sweep_for_update,
 };
-use crate::motion::propagate;
+use crate::motion::{STANDING_STILL, Travel, propagate};
 use crate::plausibility::{Residual, fix_residual};
 use crate::ranges::{PlanarSet, RangeSet, planar_into};
-use crate::wls::{FixError, gated_wls_fix, wls_fix};
+use crate::wls::{FixError, PositionFix, gated_wls_fix, wls_fix};
 
 /// Smallest chord length squared that still says something about the heading, m².
 pub const MIN_CHORD_SQ: f64 = 1e-12;
+
+/// A heading found from one long chord (the EKF's initialisation, the fused ObF's
+/// re-acquisition after lost odometry) waits until the distance driven between its two fixes
+/// makes the chord's heading standard deviation (`√tr(Ξ₁ + Ξ₂)` over the distance) smaller
+/// than this, rad.
+pub const INIT_HEADING_STD: f64 = 0.3;
+
+/// How the fused ObF finds its heading.
+#[derive(Debug, Clone, Copy)]
+enum Heading {
+    /// Each epoch's chord fused with the heading the odometry predicts.
+    Tracking,
+    /// After lost odometry: no chord of one epoch is taken (with the heading's variance grown
+    /// by the turn nobody saw, a standing robot's chord of fix noise would pass for its
+    /// heading, with a confidence that the next chords can no longer undo). The heading
+    /// follows the odometry until the chord from the fix held here to a later one is long
+    /// enough by the distance the odometry drove ([`driven_chord`]); that chord is fused
+    /// with the prediction, and tracking resumes. `None`: no fix since the loss yet.
+    Reacquiring(Option<(PositionFix, Travel)>),
+}
 
 /// The ObF. Holds only the previous estimate (and a scratch set for the epoch's valid
 /// ranges, reused so that an epoch writes only the ranges it has): O(1) state, no allocation.
@@ -54,6 +80,7 @@ pub struct Obf {
     params: EstimatorParams,
     last: Estimate,
     valid: PlanarSet,
+    heading: Heading,
 }
 
 impl Obf {
@@ -63,6 +90,7 @@ impl Obf {
             params,
             last: Estimate::none(),
             valid: PlanarSet::new(),
+            heading: Heading::Tracking,
         }
     }
 
@@ -75,6 +103,7 @@ impl Obf {
             params,
             last,
             valid: PlanarSet::new(),
+            heading: Heading::Tracking,
         }
     }
 
@@ -105,6 +134,38 @@ pub fn chord_heading(
     let geo = (b * (xi_prev + xi) * b.transpose())[0] / (a2 * a2);
     let var = 1.25 * omega_std * omega_std * odometry.dt * odometry.dt + geo;
     let cross = -(xi * b.transpose()) / a2;
+    Some((theta, var, cross))
+}
+
+/// The heading from the chord of `first` to `fix` with the odometry `travel` driven between
+/// them (eq. 19 over the whole travel), once that distance makes the chord's heading standard
+/// deviation smaller than [`INIT_HEADING_STD`]; `None` before. Long enough by the odometry's
+/// distance, not by the measured chord: noise that lengthens a chord also turns it, and
+/// choosing the chords that look long would pick the wrong ones. Driving backwards, the
+/// chord points against the heading.
+pub(crate) fn driven_chord(
+    first: &PositionFix,
+    fix: &PositionFix,
+    travel: &Travel,
+    omega_std: f64,
+) -> Option<(f64, f64, Vector2<f64>)> {
+    let spread = (first.xi + fix.xi).trace();
+    if spread >= (INIT_HEADING_STD * travel.v_dt).powi(2) {
+        return None;
+    }
+    let (theta, var, cross) = chord_heading(
+        first.p,
+        &first.xi,
+        fix.p,
+        &fix.xi,
+        travel.odometry(),
+        omega_std,
+    )?;
+    let theta = if travel.v_dt < 0.0 {
+        wrap_angle(theta + std::f64::consts::PI)
+    } else {
+        theta
+    };
     Some((theta, var, cross))
 }
 
@@ -142,44 +203,72 @@ impl Estimator for Obf {
                 } else {
                     HeadingMode::Chord
                 };
-                // Fused, no chord across lost odometry: nothing says how the robot moved
-                // then, and with the heading's variance grown by the turn it may have made,
-                // a chord of the fixes' noise (the robot may have stood) would pass for the
-                // heading. The heading follows the odometry until the next chord. (The
-                // paper's memoryless chord heading takes every chord.)
-                let seen = mode == HeadingMode::Chord || odometry.unobserved == 0.0;
-                let chord = if had && seen {
-                    chord_heading(
-                        self.last.position(),
-                        &self.last.xi(),
-                        fix.p,
-                        &fix.xi,
-                        odometry,
-                        self.params.omega_std,
-                    )
-                } else {
-                    None
-                };
                 let dt = odometry.dt;
                 // the odometry's noise, and the turn it may have missed
                 let q_theta = (self.params.omega_std * dt).powi(2)
                     + self.params.unobserved_motion(odometry)[(2, 2)];
                 let pred_theta = self.last.pose.theta + odometry.twist.omega * dt;
                 let pred_var = self.last.var_theta() + q_theta;
-                let (theta, var, cross) = match (had, chord, mode) {
-                    (false, _, _) => (0.0, UNKNOWN_HEADING_VAR, Vector2::zeros()),
-                    (true, Some(c), HeadingMode::Chord) => c,
-                    (true, Some((tc, rc, cc)), HeadingMode::Fused) => {
+                let fused = had && mode == HeadingMode::Fused;
+                if fused && odometry.unobserved > 0.0 {
+                    // what the heading was is no longer known well: find it again
+                    self.heading = Heading::Reacquiring(None);
+                }
+                let (theta, var, cross) = match (&mut self.heading, fused) {
+                    (Heading::Reacquiring(from), true) => {
+                        let long = from.as_mut().and_then(|(first, travel)| {
+                            travel.add(odometry);
+                            driven_chord(first, &fix, travel, self.params.omega_std)
+                        });
                         let pv = pred_var.min(UNKNOWN_HEADING_VAR);
-                        let k = pv / (pv + rc);
-                        let theta = wrap_angle(pred_theta + k * wrap_angle(tc - pred_theta));
-                        ((theta), (1.0 - k) * pv, k * cc)
+                        match long {
+                            Some((tc, rc, cc)) => {
+                                self.heading = Heading::Tracking;
+                                let k = pv / (pv + rc);
+                                let theta =
+                                    wrap_angle(pred_theta + k * wrap_angle(tc - pred_theta));
+                                (theta, (1.0 - k) * pv, k * cc)
+                            }
+                            None => {
+                                // standing (or only turning), or the first fix since the
+                                // loss: the chord starts here
+                                if from.is_none_or(|(_, t)| t.v_dt.abs() < STANDING_STILL) {
+                                    *from = Some((fix, Travel::default()));
+                                }
+                                (wrap_angle(pred_theta), pv, Vector2::zeros())
+                            }
+                        }
                     }
-                    (true, None, _) => (
-                        wrap_angle(pred_theta),
-                        pred_var.min(UNKNOWN_HEADING_VAR),
-                        Vector2::zeros(),
-                    ),
+                    _ => {
+                        let chord = if had {
+                            chord_heading(
+                                self.last.position(),
+                                &self.last.xi(),
+                                fix.p,
+                                &fix.xi,
+                                odometry,
+                                self.params.omega_std,
+                            )
+                        } else {
+                            None
+                        };
+                        match (had, chord, mode) {
+                            (false, _, _) => (0.0, UNKNOWN_HEADING_VAR, Vector2::zeros()),
+                            (true, Some(c), HeadingMode::Chord) => c,
+                            (true, Some((tc, rc, cc)), HeadingMode::Fused) => {
+                                let pv = pred_var.min(UNKNOWN_HEADING_VAR);
+                                let k = pv / (pv + rc);
+                                let theta =
+                                    wrap_angle(pred_theta + k * wrap_angle(tc - pred_theta));
+                                ((theta), (1.0 - k) * pv, k * cc)
+                            }
+                            (true, None, _) => (
+                                wrap_angle(pred_theta),
+                                pred_var.min(UNKNOWN_HEADING_VAR),
+                                Vector2::zeros(),
+                            ),
+                        }
+                    }
                 };
                 flags.insert(self.params.heading_flag(var));
                 Estimate {
@@ -195,6 +284,16 @@ impl Estimator for Obf {
                     flags.insert(EstimateFlags::DEGENERATE_GEOMETRY);
                 }
                 if self.last.is_valid() {
+                    if self.params.odometry && self.params.heading == HeadingMode::Fused {
+                        match &mut self.heading {
+                            _ if odometry.unobserved > 0.0 => {
+                                self.heading = Heading::Reacquiring(None);
+                            }
+                            // the chord's travel goes on through the epochs without a fix
+                            Heading::Reacquiring(Some((_, travel))) => travel.add(odometry),
+                            _ => {}
+                        }
+                    }
                     let (mut pose, cov) = propagate(
                         self.last.pose,
                         self.last.cov,
@@ -228,9 +327,11 @@ impl Estimator for Obf {
 
     fn reset(&mut self) {
         self.last = Estimate::none();
+        self.heading = Heading::Tracking;
     }
 
     fn resume(&mut self, last: Estimate) {
+        self.heading = Heading::Tracking;
         // the ObF's state is its last estimate (eqs. 11-13 need nothing else)
         self.last = if last.is_valid() {
             last
@@ -452,7 +553,10 @@ mod tests {
                 // 2 s straight, seen
                 0..20 => (straight, Odometry::new(straight, TS)),
                 // 1 s turning, unseen
-                20..30 if told => (turn, Odometry::new(Twist::ZERO, 0.0).with_unobserved(TS)),
+                20..30 if told => (
+                    turn,
+                    Odometry::new(Twist::ZERO, 0.0).with_unobserved(TS, (k - 20) as f64 * TS),
+                ),
                 20..30 => (turn, Odometry::new(Twist::ZERO, 0.0)),
                 // 3 s straight, seen again
                 _ => (straight, Odometry::new(straight, TS)),
@@ -481,5 +585,54 @@ mod tests {
             untold > 0.45 && untold > 2.5 * told,
             "mean heading error {untold} rad untold, {told} told"
         );
+    }
+
+    /// A robot turns about (π rad) while its odometry is lost for a second, stands 3 s (its
+    /// fixes scatter by σ = 0.2 m ranges), then drives 3 m the way it faces now. Returns
+    /// whether a heading was claimed known while it stood, and the final heading error.
+    fn standing_after_a_lost_turn(seed: u64) -> (bool, f64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut f = Obf::new(EstimatorParams::new(0.05, 0.05));
+        let mut truth = Pose::new(3.0, 5.0, 0.0);
+        let ahead = Twist::new(1.0, 0.0);
+        let about = Twist::new(0.1, std::f64::consts::PI);
+        f.update(&sweep(truth, 0.2, &mut rng), Odometry::default());
+        let mut claimed = false;
+        let mut last = f.last();
+        for k in 0..90 {
+            let (tw, odo) = match k {
+                0..20 => (ahead, Odometry::new(ahead, TS)),
+                20..30 => (
+                    about,
+                    Odometry::new(Twist::ZERO, 0.0).with_unobserved(TS, (k - 20) as f64 * TS),
+                ),
+                30..60 => (Twist::ZERO, Odometry::new(Twist::ZERO, TS)),
+                _ => (ahead, Odometry::new(ahead, TS)),
+            };
+            truth = unicycle::step(truth, tw, TS);
+            last = f.update(&sweep(truth, 0.2, &mut rng), odo);
+            if (30..60).contains(&k) && !last.flags.contains(EstimateFlags::HEADING_UNKNOWN) {
+                claimed = true;
+            }
+        }
+        (claimed, wrap_angle(last.pose.theta - truth.theta).abs())
+    }
+
+    #[test]
+    fn a_standing_robot_s_fix_noise_does_not_settle_a_heading_lost_with_the_odometry() {
+        // each chord of a standing robot is fix noise, some of it as long as a real step:
+        // fused one epoch at a time with a heading made unknown by the lost turn, one such
+        // chord claimed a heading (σθ 0.09 rad in the kill-all run) that the later chords of
+        // the drive could not undo. Re-acquired from one chord the odometry drove, the heading
+        // stays unknown while the robot stands and is right after the drive.
+        let mut errors = Vec::new();
+        for seed in 0..20 {
+            let (claimed, err) = standing_after_a_lost_turn(seed);
+            assert!(!claimed, "seed {seed}: a heading claimed while standing");
+            errors.push(err);
+        }
+        let worst = errors.iter().cloned().fold(0.0, f64::max);
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        assert!(mean < 0.2 && worst < 0.6, "heading errors {errors:?}");
     }
 }
