@@ -1549,6 +1549,7 @@ fn print_summary(s: &Summary, source: &str) {
             }
         );
     }
+    let ms_2 = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2} ms"));
     if let Some(h) = &s.hil {
         let num = |k: &str| h.get(k).and_then(|v| v.as_f64());
         let ms = |k: &str| num(k).map_or("-".to_string(), |v| format!("{v:.0} ms"));
@@ -1560,6 +1561,17 @@ fn print_summary(s: &Summary, source: &str) {
             ms("estop_to_zero_ms"),
             num("moved_during_estop_m").map_or("-".to_string(), |v| format!("{v:.3} m"))
         );
+        if let Some(w) = h.get("line_to_motor_ms").filter(|w| !w.is_null()) {
+            let f = |k: &str| w.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+            println!(
+                "  tag line to motor command  p50 {:.2} ms   p99 {:.2} ms   n {}   \
+                 (the serial links alone: {})",
+                f("p50"),
+                f("p99"),
+                f("n"),
+                ms_2(num("serial_floor_ms"))
+            );
+        }
     }
     match &s.recording {
         Some(r) => {

@@ -166,6 +166,20 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
         "{hil:#}"
     );
     assert_eq!(f("estops"), 1.0, "{hil:#}");
+    // the tag lines are timed to the wheels, next to the serial links' floor (figures, not
+    // timings: those are the robot-realtime bench's); the driver's resync CR at the port's
+    // open is counted apart, so a run without faults counts no invalid command
+    let l2m = &hil["line_to_motor_ms"];
+    let (p50, p99) = (l2m["p50"].as_f64().unwrap(), l2m["p99"].as_f64().unwrap());
+    assert!(
+        l2m["n"].as_u64().unwrap() >= 50 && 0.0 < p50 && p50 <= p99 && f("serial_floor_ms") > 0.0,
+        "{hil:#}"
+    );
+    assert_eq!(
+        (f("invalid_commands"), f("resyncs") >= 1.0),
+        (0.0, true),
+        "{hil:#}"
+    );
     // the watchdog trip is counted in the driver's health
     assert!(
         s["deadline_misses"]["motor-driver:planner/command"]

@@ -11,7 +11,8 @@
 //! the driver reads agree to the tick. The tag ranges the true position with the launch file's
 //! noise. [`Score`] measures what a safety review asks of the run: how long the wheels turned
 //! without a fresh command, how fast an emergency stop stopped them and how far the robot
-//! moved while stopped.
+//! moved while stopped; [`WireLatency`] how long a tag line took to reach the wheels, next to
+//! what the serial links alone take.
 
 use serde::Serialize;
 use unicycle::{Pose, Twist};
@@ -120,14 +121,23 @@ pub struct HilReport {
     pub frames: u64,
     /// `e` readings the board answered.
     pub encoder_reads: u64,
-    /// Commands the board answered `Invalid Command`.
+    /// Commands the board answered `Invalid Command` for an unknown letter.
     pub invalid_commands: u64,
+    /// Bare CRs the board received: the motor-driver's resync after opening the port (one
+    /// per open), answered `Invalid Command` by the firmware but not an invalid command.
+    pub resyncs: u64,
     /// Times the board's own auto-stop fired (2 s without `m`).
     pub auto_stops: u64,
     /// `lec` lines the tag printed.
     pub lec_lines: u64,
     /// Path length the robot travelled, m.
     pub travelled_m: f64,
+    /// From the last byte of a tag line to the last byte of the first `m` command after it
+    /// within one period, ms ([`WireLatency`]; none when no line reached the wheels).
+    pub line_to_motor_ms: Option<Millis>,
+    /// The serial links' own floor of `line_to_motor_ms`: the bytes of the `m` command and of
+    /// the `e` exchanges in between at the board's baud rate, the median over the samples, ms.
+    pub serial_floor_ms: Option<f64>,
 }
 
 /// The safety score of a run, from the wheels' state and the pipeline's commands and stops.
@@ -224,6 +234,109 @@ impl Score {
     }
 }
 
+/// Bits a byte takes on the wire: 8N1 (a start bit, 8 data bits, a stop bit).
+pub const BITS_PER_BYTE: f64 = 10.0;
+
+/// Wire-to-wire latency of a HIL run, on the fake robot's one clock: from the last byte of
+/// each tag line the fake tag writes to the last byte of the first `m` command the fake board
+/// receives after it within one period (`hil.line_to_motor_ms`), and for each such pair the
+/// serial links' own floor (`hil.serial_floor_ms`): the bytes the motor board's link carried
+/// in between (the `e` exchanges the driver made, their replies) and the `m` command itself,
+/// at the link's baud rate. A line with no `m` within the period is not a sample (the robot
+/// held, or stood at the goal). Pure: the process passes the times.
+#[derive(Debug, Clone, Default)]
+pub struct WireLatency {
+    period_ns: u64,
+    baud: f64,
+    /// The line waiting for its `m`: when its last byte was written, and the bytes the board's
+    /// link carried since.
+    pending: Option<(u64, u64)>,
+    /// `(latency, floor)` of each line that reached the wheels, ms.
+    samples: Vec<(f64, f64)>,
+}
+
+/// Percentiles of a set of times, ms.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Millis {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// How many.
+    pub n: u64,
+}
+
+impl WireLatency {
+    /// For lines every `period_ns` and a motor board link at `baud`.
+    pub fn new(period_ns: u64, baud: u32) -> Self {
+        Self {
+            period_ns,
+            baud: f64::from(baud.max(1)),
+            pending: None,
+            samples: Vec::with_capacity(4096),
+        }
+    }
+
+    /// The last byte of a tag line was written at `at_ns`.
+    pub fn line(&mut self, at_ns: u64) {
+        self.pending = Some((at_ns, 0));
+    }
+
+    /// The board's link carried `received` bytes from the host, read at `at_ns`, and
+    /// `answered` bytes back; `motor_command` when the bytes received ended an `m` command.
+    pub fn board_bytes(
+        &mut self,
+        at_ns: u64,
+        received: usize,
+        answered: usize,
+        motor_command: bool,
+    ) {
+        let Some((line_ns, bytes)) = self.pending else {
+            return;
+        };
+        let took = at_ns.saturating_sub(line_ns);
+        if took > self.period_ns {
+            self.pending = None;
+            return;
+        }
+        if motor_command {
+            // the `m`'s own bytes, not its reply (which follows the last byte)
+            let floor = (bytes + received as u64) as f64 * BITS_PER_BYTE / self.baud * 1e3;
+            self.samples.push((took as f64 * 1e-6, floor));
+            self.pending = None;
+        } else {
+            self.pending = Some((line_ns, bytes + (received + answered) as u64));
+        }
+    }
+
+    /// Line to motor command: percentiles over the lines that reached the wheels (none: no
+    /// line did).
+    pub fn line_to_motor(&self) -> Option<Millis> {
+        let mut v: Vec<f64> = self.samples.iter().map(|s| s.0).collect();
+        percentiles(&mut v)
+    }
+
+    /// The serial links' floor of those samples, their median, ms.
+    pub fn serial_floor_ms(&self) -> Option<f64> {
+        let mut v: Vec<f64> = self.samples.iter().map(|s| s.1).collect();
+        percentiles(&mut v).map(|p| p.p50)
+    }
+}
+
+/// Nearest-rank percentiles (none of nothing).
+fn percentiles(v: &mut [f64]) -> Option<Millis> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+    Some(Millis {
+        p50: at(0.5),
+        p99: at(0.99),
+        n: v.len() as u64,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -296,6 +409,38 @@ mod tests {
             s.estop_to_zero_ms(),
             Some(0.0),
             "at rest before the request"
+        );
+    }
+
+    #[test]
+    fn a_line_is_timed_to_the_first_motor_command_within_a_period_with_its_serial_floor() {
+        // 57600 baud: 5760 bytes/s, 0.1736 ms a byte
+        let mut w = WireLatency::new(100 * MS, 57_600);
+        assert_eq!(w.line_to_motor(), None);
+        w.line(1_000 * MS);
+        // an `e` exchange (2 bytes in, 14 out), then an `m` of 10 bytes 6 ms after the line
+        w.board_bytes(1_002 * MS, 2, 14, false);
+        w.board_bytes(1_006 * MS, 10, 4, true);
+        // a second `m` is not the line's
+        w.board_bytes(1_030 * MS, 10, 4, true);
+        // a line whose `m` comes too late is no sample
+        w.line(1_100 * MS);
+        w.board_bytes(1_250 * MS, 10, 4, true);
+        // nor one with none at all, overtaken by the next line
+        w.line(1_300 * MS);
+        w.line(1_400 * MS);
+        w.board_bytes(1_401 * MS, 12, 4, true);
+        let l = w.line_to_motor().expect("samples");
+        assert_eq!(l.n, 2);
+        assert!(
+            (l.p50 - 1.0).abs() < 1e-9 && (l.p99 - 6.0).abs() < 1e-9,
+            "{l:?}"
+        );
+        // floors: 26 bytes and 12 bytes at 10 bits each; the median of two is the lower
+        let floor = w.serial_floor_ms().expect("floor");
+        assert!(
+            (floor - 12.0 * 10.0 / 57_600.0 * 1e3).abs() < 1e-9,
+            "{floor}"
         );
     }
 }

@@ -14,8 +14,10 @@
 //! - publishes the truth (`sim/truth`, one sample per PID frame, CLOCK_MONOTONIC stamps), so
 //!   that the launch summary scores the run like a simulated one;
 //! - scores the run's safety ([`fake_robot::Score`]) from the wheels it turns, the planner's
-//!   commands and the emergency stops it observes, and writes the score as JSON to `--report`
-//!   when it stops (the launcher puts it in the summary as `hil`).
+//!   commands and the emergency stops it observes, times each tag line to the motor command
+//!   that follows it ([`fake_robot::WireLatency`], on its one clock: the last byte written,
+//!   the last byte read), and writes the score as JSON to `--report` when it stops (the
+//!   launcher puts it in the summary as `hil`).
 //!
 //! Its only inputs from the pipeline are bytes on the two ports; the topics it reads are for
 //! the score alone.
@@ -33,7 +35,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
-use fake_robot::{HilReport, Physics, Score, TagShell};
+use fake_robot::{HilReport, Physics, Score, TagShell, WireLatency};
 use nix::fcntl::{FcntlArg, OFlag, fcntl};
 use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
 use rand::RngExt;
@@ -175,6 +177,7 @@ fn run(cli: Cli) -> Result<()> {
     }
     let mut shell = TagShell::default();
     let mut score = Score::new(t0);
+    let mut wire = WireLatency::new((lf.rates.ts * 1e9) as u64, base_cfg.baud);
     let mut rng = robot_sim::rng::run_rng(lf.seed, RNG_STREAM);
     let range_std = lf.noise.range_std;
     let period_ns = (lf.uwb_update_period() * 1e9) as u64;
@@ -238,7 +241,10 @@ fn run(cli: Cli) -> Result<()> {
                     break;
                 }
                 replies.clear();
+                let motor_before = fw.stats().motor_commands;
                 fw.receive(&buf[..n], ms(now), &mut replies, |f| frames.push(f));
+                let motor = fw.stats().motor_commands > motor_before;
+                wire.board_bytes(mono_ns(), n, replies.len(), motor);
                 board_pty.write(&replies);
                 apply(&mut frames, &mut physics, started)?;
                 score.wheels(now, fw.moving(), physics.travelled);
@@ -285,6 +291,7 @@ fn run(cli: Cli) -> Result<()> {
                         quality: 80,
                     };
                     tag_pty.write(format_lec(&anchors, Some(pos)).as_bytes());
+                    wire.line(mono_ns());
                     lec_lines += 1;
                 }
             }
@@ -307,9 +314,12 @@ fn run(cli: Cli) -> Result<()> {
         frames: stats.frames,
         encoder_reads: stats.encoder_reads,
         invalid_commands: stats.invalid,
+        resyncs: stats.bare_crs,
         auto_stops: stats.auto_stops,
         lec_lines,
         travelled_m: physics.travelled,
+        line_to_motor_ms: wire.line_to_motor(),
+        serial_floor_ms: wire.serial_floor_ms(),
     };
     tracing::info!("{ROLE}: {report:?}");
     if let Some(path) = &cli.report {

@@ -20,6 +20,13 @@
 //!    wheels by one factor, keeping the curvature) and ramped at `max_wheel_accel`
 //!    ([`WheelLimiter`]).
 //!
+//! The planner's status is not a rule: a **probing** command (status 1: the heading is unknown,
+//! so the planner drives straight ahead by its longest step to make it observable) is driven
+//! like any moving command, within the limits and under the watchdog, since probing is how
+//! the estimator finds the heading again; a holding command is rule 4 by its hold reason; a
+//! command at the goal or the step limit is a zero command. The process logs when the planner
+//! starts and stops probing.
+//!
 //! Every stop is immediate ([`WheelLimiter::halt`]), never a ramp: the firmware's `m 0 0`
 //! cuts the PWM at once, and a ramp would break the stop-time targets. Speeds back from zero
 //! ramp as usual.

@@ -9,13 +9,21 @@
 //! (`sensor_protocols::rosarduino`, which cites the firmware's source): `m <left> <right>` in
 //! encoder ticks per PID frame, `e` for the counters.
 //!
-//! Each PID frame (33 ms) it asks the safety layer what to drive and sends `m` when the ticks
-//! per frame change, and at least once a second otherwise (the firmware stops on its own 2 s
+//! On each fresh planner command, and each PID frame (33 ms), it asks the safety layer what to
+//! drive; it sends `m` on every fresh command (the command reaches the wheels at once, even as
+//! the same ticks), when the ticks per frame change, and at least once a second otherwise (the firmware stops on its own 2 s
 //! after the last `m`: the keep-alive keeps a standing command alive, the watchdog here is what
 //! stops the robot). A stop (watchdog, hold, degraded estimate, emergency stop) is sent the
 //! moment it is decided. With `[encoder] source = "base"` (the encoders are on this board, and
-//! a port has one owner) it also sends `e` every Ts and publishes the mean twist since the
-//! previous reading as `odom/wheel`, stamped with the reply's arrival (CLOCK_MONOTONIC).
+//! a port has one owner) it also reads the counters (`e`) and publishes the mean twist since
+//! the previous reading as `odom/wheel`, stamped with the reply's arrival (CLOCK_MONOTONIC).
+//! It reads them the moment a new tag sweep is published on `uwb/range` (the first range of a
+//! new epoch wakes it), so that the estimator, which estimates an epoch once the odometry has
+//! reached the sweep's time, has it one `e` exchange after the tag's line rather than up to a
+//! period later; and every 1.5 Ts without a sweep (the tag silent, or a simulated uwb source),
+//! so that the odometry never stops. Measured on `launch/robot-hil.toml` (the figures are in
+//! processes/README.md): reading every Ts out of step with the tag put most of a period
+//! between a line and the estimate.
 //!
 //! **Emergency stop**: a [`control_command::ESTOP`] on the control topic (`uwbnav estop`) stops
 //! the wheels at once (`m 0 0`, before anything else is read) and latches; the driver
@@ -51,6 +59,8 @@ mod board;
 use board::{Board, Failed};
 
 pub(crate) const ROLE: &str = "motor-driver";
+/// `PlannerCommand::status` of a probing command (`apf_planner::PlanStatus::Probing`).
+const PROBING: u8 = 1;
 /// Resend a standing `m` this often (the firmware stops 2 s after the last one).
 const KEEPALIVE_NS: u64 = 1_000_000_000;
 
@@ -161,6 +171,13 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     let (cmd_listener, mut commands) = ipc.subscriber::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
     let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
     let mut estimates = ipc.poller::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
+    // the tag's sweeps, to read the counters right after each (with the encoders here)
+    let (uwb_listener, mut sweeps) = if odometry {
+        let (l, s) = ipc.subscriber::<UwbRange>(TOPIC_UWB_RANGE)?;
+        (Some(l), Some(s))
+    } else {
+        (None, None)
+    };
     let mut odom_out = if odometry {
         Some(ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?)
     } else {
@@ -185,9 +202,18 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
         uwbnav_node::attach(&waitset, &ctl_listener)?,
         uwbnav_node::attach(&waitset, &cmd_listener)?,
     ];
+    let _sweep_guard = match &uwb_listener {
+        Some(listener) => Some(uwbnav_node::attach(&waitset, listener)?),
+        None => None,
+    };
     let frame = Duration::from_millis(u64::from(rosarduino::PID_INTERVAL_MS));
     let _tick = uwbnav_node::attach_interval(&waitset, frame)?;
     let ts_ns = (lf.rates.ts * 1e9) as u64;
+    // without a sweep, a reading this long after the previous one (within the estimator's
+    // odometry deadline, 1.5 Ts by default; beyond the tag's period and its jitter)
+    let fallback_ns = ts_ns + ts_ns / 5;
+    let mut last_epoch: Option<u64> = None;
+    let mut probing = false;
     let mut odometer = base.odometer();
     let mut started = false;
     let mut next_odometry_ns = 0u64;
@@ -229,8 +255,22 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                     );
                 }
             }
-            let mut refused = 0;
+            let (mut refused, mut fresh) = (0, false);
             commands.drain(&cmd_listener, |c| {
+                fresh = true;
+                // probing is driven as moving (the library's documentation says why): said
+                let now_probing = c.status == PROBING;
+                if now_probing != probing {
+                    probing = now_probing;
+                    if probing {
+                        tracing::info!(
+                            "{ROLE}: the planner probes (its heading is unknown: straight ahead \
+                             to observe it); driven as any command, within the limits"
+                        );
+                    } else {
+                        tracing::info!("{ROLE}: the planner stopped probing");
+                    }
+                }
                 let hold = c.hold_reason != hold_reason::NONE;
                 if let Err(e) = safety.command(c.v, c.omega, hold, c.header.publish_mono_ns) {
                     tracing::warn!("{ROLE}: {e}");
@@ -239,6 +279,15 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
             })?;
             for _ in 0..refused {
                 commands.reject();
+            }
+            let mut new_sweep = false;
+            if let (Some(listener), Some(input)) = (&uwb_listener, sweeps.as_mut()) {
+                input.drain(listener, |r| {
+                    if last_epoch.is_none_or(|e| r.epoch > e) {
+                        last_epoch = Some(r.epoch);
+                        new_sweep = true;
+                    }
+                })?;
             }
             estimates.poll(|e| {
                 let degraded = e.flags & pose_flags::DEGRADED != 0;
@@ -261,20 +310,18 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
             }
             let cmd = base.set_speeds(speeds, max_speed);
             let stopping = cmd == Command::STOP && wheels.sent != Some(Command::STOP);
-            wheels.send(cmd, now, stopping);
+            // a fresh planner command goes to the board at once, even as the same ticks: what
+            // the tag measured reaches the wheels one `m` after the planner decided
+            wheels.send(cmd, now, stopping || fresh);
             if let Some(seq) = acked {
                 // the estop's acknowledgement: the board has been told (and answered)
                 progress.publish(TOPIC_CONTROL, seq, 0, stamp)?;
             }
             if let Some(out) = odom_out.as_mut()
                 && started
-                && now >= next_odometry_ns
+                && (new_sweep || now >= next_odometry_ns)
             {
-                next_odometry_ns = if next_odometry_ns == 0 || now - next_odometry_ns > ts_ns {
-                    now + ts_ns
-                } else {
-                    next_odometry_ns + ts_ns
-                };
+                next_odometry_ns = now + fallback_ns;
                 if wheels.board.reopened {
                     odometer.reset();
                 }

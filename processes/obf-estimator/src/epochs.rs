@@ -34,8 +34,8 @@
 //! Time no odometry sample covered is [`Odometry::unobserved`]: a sample whose interval
 //! starts more than [`ODOMETRY_GAP_NS`] after the previous sample's end (the samples between
 //! were lost: the encoder-reader restarted, the board did not answer, the queue overflowed),
-//! and, while the odometry is still missing, the time from the last sample's end beyond one
-//! more of its periods (its `dt`) to the epoch. Each lost stretch counts once, in the epoch that first
+//! and, while the odometry is still missing (no later sample in) and overdue by half a period,
+//! the time from the last sample's end beyond one more of its periods (its `dt`) to the epoch. Each lost stretch counts once, in the epoch that first
 //! knows of it, or piece by piece while it goes on (each epoch then also says how much of the
 //! stretch the earlier ones took: [`Odometry::unobserved_before`]); a resumed estimator counts the stretch from the estimate it resumed from
 //! ([`EpochCollector::resume_at`]).
@@ -363,11 +363,19 @@ impl EpochCollector {
             self.odo_charged = 0;
             self.odometry.pop_front();
         }
-        // the odometry still missing at the epoch: beyond one period after its last sample
-        // (a sample of no interval, the first, tells no period: wait for the next)
+        // the odometry still missing at the epoch: beyond one period after its last sample,
+        // once it is half a period overdue (the odometry deadline's default tolerance: a
+        // sample merely late, as a board read just after the tag's line is, is not lost), and
+        // only while no later sample is in (it covers the time from that end on; a gap before
+        // it is counted when it is taken). A sample of no interval, the first, tells no
+        // period: wait for the next.
         if let Some((end, period)) = self.odo_end.filter(|&(_, period)| period > 0) {
             let open = stamp - end - period;
-            if self.uses_odometry && open > ODOMETRY_GAP_NS && open > self.odo_charged {
+            if self.uses_odometry
+                && self.odo_stamp <= stamp
+                && open > ODOMETRY_GAP_NS.max(period / 2)
+                && open > self.odo_charged
+            {
                 unobserved_ns += open - self.odo_charged;
                 before_ns = self.odo_charged;
                 self.odo_charged = open;
@@ -734,11 +742,12 @@ mod tests {
         let u = unobserved_of(|k| (6..=12).contains(&k), 0..30, None);
         let total: f64 = u.iter().sum();
         assert!((total - 0.7).abs() < 1e-9, "{total}: {u:?}");
-        // counted as soon as the odometry is one period late: the epoch at 0.65 s, when the
-        // sample ending at 0.6 s should have been in, and at each epoch after
-        assert!(u[..6].iter().all(|&u| u == 0.0), "{u:?}");
+        // counted once the odometry is overdue by half a period beyond its period: not at
+        // the epoch at 0.65 s (the sample ending at 0.6 s is 50 ms late), from the one at
+        // 0.75 s on (all of the time beyond the last sample's period), and at each epoch after
+        assert!(u[..7].iter().all(|&u| u == 0.0), "{u:?}");
         assert!(
-            (u[6] - 0.05).abs() < 1e-9 && (u[7] - 0.1).abs() < 1e-9,
+            (u[7] - 0.15).abs() < 1e-9 && (u[8] - 0.1).abs() < 1e-9,
             "{u:?}"
         );
         assert!(u[14..].iter().all(|&u| u == 0.0), "{u:?}");

@@ -111,8 +111,13 @@ pub struct FirmwareStats {
     pub encoder_reads: u64,
     /// `r` commands run.
     pub resets: u64,
-    /// Commands answered `Invalid Command` (unknown letter, bare CR).
+    /// Commands answered `Invalid Command` for an unknown letter (a bare CR is not one:
+    /// `bare_crs`).
     pub invalid: u64,
+    /// Bare CRs (no byte since the previous CR): the firmware runs the letter NUL and answers
+    /// `Invalid Command`, but a host sends one on purpose after opening the port
+    /// (`rosarduino::RESYNC`, as diffdrive_arduino does), so they are counted apart.
+    pub bare_crs: u64,
     /// Arguments longer than the firmware's 15-byte buffers (truncated here; memory corrupted
     /// on a real board).
     pub overflows: u64,
@@ -165,6 +170,8 @@ impl Arg {
 /// `resetCommand()`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 struct Parser {
+    /// A byte other than CR came since the last CR (a bare CR is a host's resync).
+    seen: bool,
     letter: u8,
     /// 0: the letter, 1: the first argument, 2: the second.
     field: usize,
@@ -347,6 +354,9 @@ impl Firmware {
     /// One byte through `loop()`'s parser.
     fn byte(&mut self, b: u8, now_ms: u32, replies: &mut Vec<u8>) {
         let p = &mut self.parser;
+        if b != b'\r' {
+            p.seen = true;
+        }
         match (b, p.field) {
             (b'\r', _) => {
                 self.run(now_ms, replies);
@@ -405,6 +415,11 @@ impl Firmware {
             b'u' => reply(replies, OK),
             b'b' => {
                 let _ = write!(replies, "{BAUD}\r\n");
+            }
+            _ if !p.seen => {
+                // the firmware runs the letter NUL; a host sends it on purpose
+                self.stats.bare_crs += 1;
+                reply(replies, INVALID_COMMAND.as_bytes());
             }
             _ => {
                 self.stats.invalid += 1;
@@ -553,7 +568,8 @@ mod tests {
             Command::ReadEncoders.parse_reply(&got[0]),
             Ok(Reply::Invalid)
         );
-        assert_eq!(fw.stats().invalid, 1);
+        // counted apart from the invalid commands
+        assert_eq!((fw.stats().invalid, fw.stats().bare_crs), (0, 1));
     }
 
     #[test]
@@ -581,13 +597,13 @@ mod tests {
         // ... and an LF alone runs nothing; then the letter is LF: Invalid Command
         assert!(send(&mut fw, b"\n", 0).is_empty());
         assert_eq!(send(&mut fw, b"\r", 0), [INVALID_COMMAND]);
-        // a bare CR runs the letter NUL
+        // a bare CR runs the letter NUL (a resync: counted apart)
         assert_eq!(send(&mut fw, b"\r", 0), [INVALID_COMMAND]);
         // unknown letters, and the pin commands this emulator does not emulate
         for c in [b"z\r", b"a\r", b"p\r", b"\0\r"] {
             assert_eq!(send(&mut fw, c, 0), [INVALID_COMMAND]);
         }
-        assert_eq!(fw.stats().invalid, 6);
+        assert_eq!((fw.stats().invalid, fw.stats().bare_crs), (5, 1));
         // arguments of a command that takes none are ignored
         assert_eq!(send(&mut fw, b"e 5 6\r", 0), ["0 0"]);
         assert_eq!(send(&mut fw, b"b 1\r", 0), ["57600"]);
