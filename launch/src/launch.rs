@@ -797,6 +797,10 @@ fn run(
                         break;
                     }
                     if p.restart_at.is_none() && !p.retired && p.poll_exit()? {
+                        if p.role == "fake-robot" {
+                            // its links, before anyone reopens them (a restart makes new ones)
+                            remove_pty_links(lf, domain);
+                        }
                         let rt = lf.pipeline.rt(p.role).unwrap_or_default();
                         let code = p.exit.unwrap_or(-1);
                         let how = p.how_it_ended();
@@ -1008,6 +1012,7 @@ fn run(
             obs.health.insert((name_str(&h.process), h.pid), h);
         })
     })?;
+    remove_pty_links(lf, domain);
     // no empty part is left behind: a part without a complete chunk holds nothing; a part
     // whose path the recorder refused (what is there is not this recording's) is no part
     let restarted = parts.len() > 1;
@@ -1060,6 +1065,33 @@ fn run(
 }
 
 /// The length of the path through the truth samples `(t, x, y, θ)`, m.
+/// The fake robot's pseudo-terminal links (`[robot.base] device`, `[uwb] device` of a `[hil]`
+/// launch file, `{run_dir}` resolved for `domain`): removed when the fake robot has died (it
+/// removes them itself when it exits; a SIGKILL leaves them) and at the end of the run, so that
+/// no reader reopens a dead link whose `/dev/pts` number another terminal may have taken
+/// meanwhile, and nothing is left outside the run's directory. Only a symbolic link to
+/// `/dev/pts/` is removed, never a device or a file.
+fn remove_pty_links(lf: &LaunchFile, domain: &str) {
+    if lf.hil.is_none() {
+        return;
+    }
+    let mut lf = lf.clone();
+    if uwbnav_node::resolve_devices(&mut lf, domain).is_err() {
+        return;
+    }
+    let paths = [
+        lf.robot.base.as_ref().map(|b| b.device.clone()),
+        lf.uwb.device.clone(),
+    ];
+    for path in paths.into_iter().flatten() {
+        let path = Path::new(&path);
+        let is_link = std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink());
+        if is_link && std::fs::read_link(path).is_ok_and(|t| t.starts_with("/dev/pts/")) {
+            let _ = std::fs::remove_file(path);
+        }
+    }
+}
+
 fn path_length(truth: &[(i64, f64, f64, f64)]) -> f64 {
     truth
         .windows(2)

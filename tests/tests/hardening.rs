@@ -945,6 +945,49 @@ fn a_process_killed_with_restarts_disabled_ends_the_run_reported_killed_by_sigki
     assert!(processes_of_domain(&d).is_empty());
 }
 
+/// The fake robot's pseudo-terminal links do not outlive it. Its devices outside the run's
+/// directory here (where nothing else would remove them), SIGKILLed with restarts disabled:
+/// the run is cut short, and neither link is left pointing at a `/dev/pts` that another
+/// terminal may take next.
+#[test]
+fn a_sigkilled_fake_robot_leaves_no_pseudo_terminal_link_behind() {
+    let dir = scratch("hd-ptylinks");
+    let (base, tag) = (dir.join("base"), dir.join("tag"));
+    let text = std::fs::read_to_string(project_root().join("launch/robot-hil.toml"))
+        .unwrap()
+        .replace("{run_dir}/base", &base.display().to_string())
+        .replace("{run_dir}/tag", &tag.display().to_string());
+    assert!(
+        text.contains(&format!("device = \"{}\"", base.display())),
+        "{text}"
+    );
+    let file = dir.join("hil.toml");
+    std::fs::write(
+        &file,
+        format!("{text}\n[pipeline.fake_robot]\nrestart = \"never\"\n"),
+    )
+    .unwrap();
+    let d = domain("kpty");
+    let (_, (status, out, err)) = killing(
+        launch(&["--domain", &d, "--no-record"]).arg(&file),
+        "fake-robot",
+        Duration::from_millis(1500),
+    );
+    let all = format!("{out}{err}");
+    assert_eq!(status.code(), Some(2), "{all}");
+    assert!(err.contains("fake-robot killed by SIGKILL"), "{all}");
+    for link in [&base, &tag] {
+        assert!(
+            std::fs::symlink_metadata(link).is_err(),
+            "{} left behind: {:?}\n{all}",
+            link.display(),
+            std::fs::read_link(link)
+        );
+    }
+    assert!(processes_of_domain(&d).is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 // ---------------------------------------------------------------------------------------
 // 6. Restarts are visible in the data.
 

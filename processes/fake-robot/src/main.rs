@@ -24,7 +24,9 @@
 //!
 //! **Restart** (`--resume`, from the launcher's supervision): the robot's hardware powered up
 //! again. The robot is where the last truth had it, the truth goes on at once, the
-//! pseudo-terminals are created anew at the same paths (the readers reopen them), and the
+//! pseudo-terminals are created anew at the same paths (the readers reopen them; the launcher
+//! removed the dead process's links, which a SIGKILL leaves, as soon as it saw it die, and
+//! removes them again at the end of the run), and the
 //! board starts as after a reset (counters at `counter_start`, wheels stopped, the tag's
 //! shell not streaming until the reader starts it again).
 
