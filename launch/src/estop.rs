@@ -13,8 +13,11 @@
 //! topic, and the planner's commands with their trigger and hold reason) and in the launch
 //! summary (`estop`).
 //!
-//! A sample lives in its publisher's shared memory, so the command stays [`LINGER`] after
-//! the acknowledgements: every observer that polls (the launcher, the recorder) reads it.
+//! A sample lives in its publisher's shared memory: once this command exits, a subscriber that
+//! had not read it never will. So it also waits for the observers that must see the stop (each
+//! acknowledges with the same watermark once it has read it): the launcher (the summary counts
+//! it), the recorder (it is in the recording) and a HIL fake robot (its score times it), and
+//! lets go of the sample the moment the last of them has it, never on a guess.
 //!
 //! Exit codes: 0 acknowledged (by the motor-driver, or by the planner in a pipeline without
 //! one: a simulation), 1 not acknowledged within `--timeout`, 2 no such pipeline or a usage
@@ -28,8 +31,13 @@ use uwbnav_node::domain::{LiveDomain, live_domains};
 use uwbnav_node::{Ipc, check_domain, mono_ns};
 use uwbnav_types::samples::*;
 
-/// How long the request stays published after its acknowledgements.
-const LINGER: Duration = Duration::from_millis(250);
+/// The observers that must read a stop before its sample may go, besides the motor-driver
+/// and the planner that act on it: the name each acknowledges under, and what it does with it.
+const OBSERVERS: [(&str, &str); 3] = [
+    ("launcher", "the summary"),
+    ("recorder", "the recording"),
+    ("fake-robot", "the HIL score"),
+];
 
 /// Emergency stop: stop the robot's wheels at once and hold them until released.
 ///
@@ -96,6 +104,19 @@ pub fn main(args: Args) -> Result<ExitCode> {
     // launcher's roles say it is there (and it starts latched, or is told again once ready)
     let has = |name: &str| running(name) || live.roles.iter().any(|r| r == name);
     let (driver, planner) = (has("motor-driver"), has("apf-planner"));
+    // the launcher owns the domain's lock (a replay's owner observes nothing)
+    let launched = live.owner.split_whitespace().any(|w| w == "launch");
+    let observers: Vec<(&str, &str)> = OBSERVERS
+        .into_iter()
+        .filter(|(name, _)| {
+            if *name == "launcher" {
+                launched
+            } else {
+                has(name)
+            }
+        })
+        .collect();
+    let mut seen: Vec<Option<f64>> = vec![None; observers.len()];
     let restarting = driver && !running("motor-driver");
     let ipc = Ipc::new(&live.domain, "estop")?;
     let mut progress = ipc.poller::<Progress>(TOPIC_PROGRESS)?;
@@ -116,24 +137,29 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let timeout = Duration::from_secs_f64(args.timeout);
     let (mut driver_ms, mut planner_ms) = (None, None);
     while t0.elapsed() < timeout
-        && (driver && driver_ms.is_none() || planner && planner_ms.is_none())
+        && (driver && driver_ms.is_none()
+            || planner && planner_ms.is_none()
+            || seen.iter().any(Option::is_none))
     {
         progress.poll(|p| {
             if name_str(&p.input) != TOPIC_CONTROL || p.header.publish_mono_ns < sent {
                 return;
             }
             let ms = (p.header.publish_mono_ns - sent) as f64 * 1e-6;
-            match name_str(&p.process).as_str() {
+            let who = name_str(&p.process);
+            match who.as_str() {
                 "motor-driver" => driver_ms = driver_ms.or(Some(ms)),
                 "apf-planner" => planner_ms = planner_ms.or(Some(ms)),
-                _ => {}
+                _ => {
+                    if let Some(i) = observers.iter().position(|(n, _)| *n == who) {
+                        seen[i] = seen[i].or(Some(ms));
+                    }
+                }
             }
         })?;
         std::thread::sleep(Duration::from_millis(1));
     }
-    // a sample lives in its publisher's shared memory: stay, so that every observer that
-    // polls (the launcher, the recorder, a HIL fake robot; every few ms) reads it too
-    std::thread::sleep(LINGER);
+    // every observer has it (or the time is up): the sample may go
     drop(control);
     let domain = &live.domain;
     let mut lines = Vec::new();
@@ -166,6 +192,24 @@ pub fn main(args: Args) -> Result<ExitCode> {
             args.timeout
         )),
         (false, _) => {}
+    }
+    let (had, missed): (Vec<_>, Vec<_>) =
+        observers.iter().zip(&seen).partition(|(_, s)| s.is_some());
+    if !had.is_empty() {
+        let slowest = had.iter().filter_map(|(_, s)| **s).fold(0.0, f64::max);
+        lines.push(format!(
+            "seen by {} ({slowest:.1} ms)",
+            had.iter()
+                .map(|((n, _), _)| *n)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    for ((name, what), _) in &missed {
+        lines.push(format!(
+            "NOT seen by the {name} within {:.1} s: it may be missing from {what}",
+            args.timeout
+        ));
     }
     let ok = if driver {
         driver_ms.is_some()

@@ -558,6 +558,8 @@ fn run(
     let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
     // the emergency stops (`uwbnav estop` publishes on the control topic too)
     let mut controls = ipc.poller::<Control>(TOPIC_CONTROL)?;
+    // that the launcher has seen each stop and release (`uwbnav estop` waits for it)
+    let mut acks = uwbnav_node::Watermarks::new(&ipc, "launcher")?;
     let mut estopped = false;
 
     eprintln!(
@@ -703,20 +705,33 @@ fn run(
                 )
             })?;
             let mut estop_now = false;
-            controls.poll(|c| match c.command {
-                control_command::ESTOP if !estopped => {
-                    estopped = true;
-                    estop_now = true;
-                    obs.estop.engaged += 1;
-                    eprintln!("\nuwbnav launch: EMERGENCY STOP engaged (uwbnav estop)");
+            let mut seen_stop = None;
+            controls.poll(|c| {
+                if matches!(
+                    c.command,
+                    control_command::ESTOP | control_command::ESTOP_RELEASE
+                ) {
+                    seen_stop = Some(c.header.seq);
                 }
-                control_command::ESTOP_RELEASE if estopped => {
-                    estopped = false;
-                    obs.estop.released += 1;
-                    eprintln!("\nuwbnav launch: emergency stop released");
+                match c.command {
+                    control_command::ESTOP if !estopped => {
+                        estopped = true;
+                        estop_now = true;
+                        obs.estop.engaged += 1;
+                        eprintln!("\nuwbnav launch: EMERGENCY STOP engaged (uwbnav estop)");
+                    }
+                    control_command::ESTOP_RELEASE if estopped => {
+                        estopped = false;
+                        obs.estop.released += 1;
+                        eprintln!("\nuwbnav launch: emergency stop released");
+                    }
+                    _ => {}
                 }
-                _ => {}
             })?;
+            if let Some(seq) = seen_stop {
+                // counted: `uwbnav estop` may let go of its sample
+                acks.publish(TOPIC_CONTROL, seq, 0, 0)?;
+            }
             ests.poll(|e| {
                 obs.est_by_seq.insert(e.header.seq, e);
                 obs.estimates.push(e);

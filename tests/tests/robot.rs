@@ -100,6 +100,8 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
         stdout(&o).contains("emergency stop acknowledged")
             && stdout(&o).contains("motor-driver stopped the wheels")
             && stdout(&o).contains("apf-planner holds, reason estop")
+            // and it let go of its sample once every observer had it
+            && stdout(&o).contains("seen by launcher, recorder, fake-robot")
             && stdout(&o).contains(&format!("uwbnav estop --release --domain {dom}")),
         "{}",
         show(&o)

@@ -149,6 +149,8 @@ fn run(cli: Cli) -> Result<()> {
     let mut commands = ipc.poller::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
     let mut control = ipc.poller::<Control>(TOPIC_CONTROL)?;
     let mut health = HealthReporter::new(&ipc, ROLE)?;
+    // that the score has seen each stop and release (`uwbnav estop` waits for it)
+    let mut acks = uwbnav_node::Watermarks::new(&ipc, ROLE)?;
     health.publish(health_state::READY, 0, &[])?;
 
     let t0 = mono_ns();
@@ -229,12 +231,22 @@ fn run(cli: Cli) -> Result<()> {
             // what the pipeline did, for the score: before the board's bytes, so that the
             // command (or the stop) behind an `m` is known when the `m` is
             commands.poll(|c| score.command(c.header.publish_mono_ns))?;
+            let mut seen_stop = None;
             control.poll(|c| match c.command {
                 control_command::START => started = true,
-                control_command::ESTOP => score.estop(c.header.publish_mono_ns, physics.travelled),
-                control_command::ESTOP_RELEASE => score.release(),
+                control_command::ESTOP => {
+                    score.estop(c.header.publish_mono_ns, physics.travelled);
+                    seen_stop = Some(c.header.seq);
+                }
+                control_command::ESTOP_RELEASE => {
+                    score.release();
+                    seen_stop = Some(c.header.seq);
+                }
                 _ => {}
             })?;
+            if let Some(seq) = seen_stop {
+                acks.publish(TOPIC_CONTROL, seq, 0, stamp)?;
+            }
             let now = mono_ns();
             // the board: bytes in, replies out; frames due run first
             loop {

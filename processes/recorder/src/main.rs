@@ -238,8 +238,17 @@ impl ReceiveSide {
         self.inputs.poll(&mut self.batch)?;
         // one receipt time per batch: its samples arrived between two polls
         let received = wall_ns();
+        let mut stop_seen = None;
         for s in self.batch.drain(..) {
             self.gaps.observe(&s);
+            if let AnySample::Control(c) = &s
+                && matches!(
+                    c.command,
+                    control_command::ESTOP | control_command::ESTOP_RELEASE
+                )
+            {
+                stop_seen = Some(c.header.seq);
+            }
             if let AnySample::Truth(t) = &s {
                 self.stamp = self.stamp.max(t.header.stamp_ns);
             }
@@ -261,6 +270,11 @@ impl ReceiveSide {
                     self.tx = None;
                 }
             }
+        }
+        if let Some(seq) = stop_seen {
+            // an emergency stop or its release is in the recording's queue: `uwbnav estop`
+            // may let go of its sample
+            self.watermarks.publish(TOPIC_CONTROL, seq, 0, self.stamp)?;
         }
         self.announce(false)
     }
