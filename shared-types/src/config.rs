@@ -92,6 +92,7 @@
 //! | `motor.max_wheel_speed` | 0 < max_wheel_speed ≤ 10 m/s |  |
 //! | `motor.max_wheel_accel` | 0 < max_wheel_accel ≤ 1000 m/s² |  |
 //! | `hil.counter_start` | -2.147483648e9 ≤ counter_start ≤ 2.147483647e9 | the firmware's 32-bit counters |
+//! | `hil.usb_latency_ms` | 0 ≤ usb_latency_ms ≤ 255 ms | an FTDI chip's latency timer goes to 255 ms |
 //! | `pipeline.deadline_tolerance` | 1 ≤ deadline_tolerance ≤ 1000 | below 1 all deadlines miss |
 //! | `pipeline.max_degraded_estimates` | 0 ≤ max_degraded_estimates ≤ 10000 |  |
 //! | `pipeline.sim_step` | 1e-5 ≤ sim_step ≤ 1 s | also divides `ts` and `uwb_slot` |
@@ -693,12 +694,20 @@ pub struct HilConfig {
     /// The fake board's encoder counters at power-on (a board that has run a while; near
     /// `i32::MAX` they wrap during the run, as the firmware's `long` counters do).
     pub counter_start: i64,
+    /// The fake devices' bytes take their time on the wire, both ways, at their baud rates
+    /// (8N1), as a UART's do (off: a pseudo-terminal carries them at once).
+    pub baud_pacing: bool,
+    /// The USB-serial adapters' latency timer, ms (0: none): what a device sends reaches the
+    /// host this long after the first byte its adapter holds (an FTDI chip's default: 16 ms).
+    pub usb_latency_ms: f64,
 }
 
 impl Default for HilConfig {
     fn default() -> Self {
         Self {
             counter_start: i64::from(i32::MAX) - 20_000,
+            baud_pacing: false,
+            usb_latency_ms: 0.0,
         }
     }
 }
@@ -1435,6 +1444,8 @@ pub const BOUNDS: &[Bound] = bounds![
     "motor.max_wheel_accel": 0 < v <= 1000, "m/s²", one(|l| Some(l.motor.max_wheel_accel));
     "hil.counter_start": -2_147_483_648 <= v <= 2_147_483_647, "",
         one(|l| l.hil.map(|h| h.counter_start as f64)), "the firmware's 32-bit counters";
+    "hil.usb_latency_ms": 0 <= v <= 255, "ms",
+        one(|l| l.hil.map(|h| h.usb_latency_ms)), "an FTDI chip's latency timer goes to 255 ms";
     "pipeline.deadline_tolerance": 1 <= v <= 1000, "",
         one(|l| Some(l.pipeline.deadline_tolerance)),
         "a deadline shorter than the period always misses";
@@ -2469,6 +2480,11 @@ mod tests {
         assert_eq!(e.key(), Some("hil"), "{e}");
         let e = err(&with_base("[hil]\ncounter_start = 2147483648\n"));
         assert_eq!(e.key(), Some("hil.counter_start"), "{e}");
+        // the unkind devices: off by default
+        let h = lf.hil.unwrap();
+        assert_eq!((h.baud_pacing, h.usb_latency_ms), (false, 0.0));
+        let e = err(&with_base("[hil]\nusb_latency_ms = 300\n"));
+        assert_eq!(e.key(), Some("hil.usb_latency_ms"), "{e}");
         // {run_dir} stands for the run's private directory
         let mut lf = LaunchFile::from_toml_str(
             &with_base("[hil]\n").replace("/dev/ttyUSB1", "{run_dir}/base"),

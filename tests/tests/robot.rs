@@ -263,6 +263,47 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The links as unkind as real ones (`[hil] baud_pacing`, `usb_latency_ms` at an FTDI chip's
+/// default): the mission still reaches its goal, and a tag line never reaches the wheels
+/// faster than the serial links carry it, nor faster than the tag's adapter hands it over.
+#[test]
+fn a_hil_mission_over_paced_links_behind_usb_adapters_reaches_the_goal_no_faster_than_the_wire() {
+    let dir = scratch("hil-paced");
+    let text = std::fs::read_to_string(project_root().join("launch/robot-hil.toml")).unwrap();
+    let file = dir.join("paced.toml");
+    std::fs::write(
+        &file,
+        text.replace(
+            "\n[hil]\n",
+            "\n[hil]\nbaud_pacing = true\nusb_latency_ms = 16\n",
+        ),
+    )
+    .unwrap();
+    let sum = dir.join("s.json");
+    let dom = format!("rb{}w", std::process::id());
+    let o = run(uwbnav()
+        .arg("launch")
+        .arg(&file)
+        .args(["--domain", &dom, "--no-record"])
+        .summary_json(&sum));
+    assert!(o.status.success(), "{}", show(&o));
+    assert!(
+        stdout(&o).contains("tag line to motor command"),
+        "{}",
+        show(&o)
+    );
+    let s = read_json(&sum);
+    assert_eq!(s["goal_reached"], Value::Bool(true), "{s:#}");
+    let hil = &s["hil"];
+    let (p50, floor) = (
+        hil["line_to_motor_ms"]["p50"].as_f64().unwrap(),
+        hil["serial_floor_ms"].as_f64().unwrap(),
+    );
+    assert!(p50 >= floor && p50 >= 16.0, "{hil:#}");
+    assert_eq!(hil["invalid_commands"].as_u64(), Some(0), "{hil:#}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn estop_names_what_it_cannot_stop_and_explains_itself() {
     let o = run(uwbnav().args(["estop", "--domain", "nosuchpipeline"]));

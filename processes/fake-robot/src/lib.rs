@@ -337,6 +337,105 @@ fn percentiles(v: &mut [f64]) -> Option<Millis> {
     })
 }
 
+/// The payload of one full-speed USB packet of an FTDI adapter (64 bytes, 2 of them status):
+/// a full one goes to the host at once, whatever the latency timer.
+pub const USB_PACKET_BYTES: usize = 62;
+
+/// One direction of a serial link as the fake robot plays it (`[hil] baud_pacing`,
+/// `[hil] usb_latency_ms`). Paced, the bytes take their time on the wire one after another at
+/// the baud rate (8N1: [`BITS_PER_BYTE`] a byte); toward the host, a USB-serial adapter holds
+/// what it received until its latency timer expires (counted from the first byte it holds, as
+/// an FTDI chip's does: 16 ms by default) or it holds a full USB packet
+/// ([`USB_PACKET_BYTES`]), then hands all of it over. Neither: every byte is
+/// there at once, as a pseudo-terminal carries it. Pure: the process passes the times and
+/// moves the bytes.
+#[derive(Debug, Clone, Default)]
+pub struct SerialWire {
+    byte_ns: u64,
+    usb_latency_ns: u64,
+    /// When the wire is free again.
+    busy_until: u64,
+    /// The adapter's pending hand-over, while it holds bytes, and how many it holds.
+    flush_at: Option<u64>,
+    held: usize,
+    /// Bytes in flight, each with the time the far end has it.
+    queue: std::collections::VecDeque<(u64, u8)>,
+}
+
+impl SerialWire {
+    /// A link at `baud`, paced or not, with an adapter latency of `usb_latency_ns` at the far
+    /// end (0: none; give it only for the direction toward the host).
+    pub fn new(baud: u32, paced: bool, usb_latency_ns: u64) -> Self {
+        let byte_ns = if paced {
+            (BITS_PER_BYTE * 1e9 / f64::from(baud.max(1))).round() as u64
+        } else {
+            0
+        };
+        Self {
+            byte_ns,
+            usb_latency_ns,
+            busy_until: 0,
+            flush_at: None,
+            held: 0,
+            queue: std::collections::VecDeque::with_capacity(4096),
+        }
+    }
+
+    /// Put `bytes` on the wire at `now_ns`. Returns when the last of them has left the
+    /// sender's UART (before any adapter latency), or `now_ns` for none.
+    pub fn send(&mut self, now_ns: u64, bytes: &[u8]) -> u64 {
+        let mut t = now_ns.max(self.busy_until);
+        for &b in bytes {
+            t += self.byte_ns;
+            if self.usb_latency_ns == 0 {
+                self.queue.push_back((t, b));
+                continue;
+            }
+            match self.flush_at {
+                Some(f) if f >= t => self.held += 1,
+                _ => {
+                    self.flush_at = Some(t + self.usb_latency_ns);
+                    self.held = 1;
+                }
+            }
+            self.queue.push_back((self.flush_at.unwrap_or(t), b));
+            if self.held == USB_PACKET_BYTES {
+                // a full packet: the adapter sends it now, and its timer starts anew
+                let n = self.queue.len();
+                for e in self.queue.range_mut(n - USB_PACKET_BYTES..) {
+                    e.0 = t;
+                }
+                self.flush_at = None;
+                self.held = 0;
+            }
+        }
+        if !bytes.is_empty() {
+            self.busy_until = t;
+        }
+        t
+    }
+
+    /// Append the bytes the far end has by `now_ns` to `out`, in order. Returns the time the
+    /// last of them arrived (none: nothing yet).
+    pub fn deliver(&mut self, now_ns: u64, out: &mut Vec<u8>) -> Option<u64> {
+        let mut last = None;
+        while let Some(&(due, b)) = self.queue.front() {
+            if due > now_ns {
+                break;
+            }
+            out.push(b);
+            last = Some(due);
+            self.queue.pop_front();
+        }
+        last
+    }
+
+    /// When the next byte in flight arrives (none: nothing in flight).
+    pub fn next_due(&self) -> Option<u64> {
+        self.queue.front().map(|&(due, _)| due)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -442,5 +541,44 @@ mod tests {
             (floor - 12.0 * 10.0 / 57_600.0 * 1e3).abs() < 1e-9,
             "{floor}"
         );
+    }
+
+    #[test]
+    fn a_paced_wire_takes_ten_bits_a_byte_and_an_adapter_holds_them_for_its_latency() {
+        let mut out = Vec::new();
+        // unpaced: at once
+        let mut w = SerialWire::new(57_600, false, 0);
+        assert_eq!(w.send(5 * MS, b"e\r"), 5 * MS);
+        assert_eq!(w.deliver(5 * MS, &mut out), Some(5 * MS));
+        assert_eq!((out.as_slice(), w.next_due()), (&b"e\r"[..], None));
+        // 115200 baud: 86.8 us a byte; a second send waits for the wire to be free
+        let mut w = SerialWire::new(115_200, true, 0);
+        let byte = 86_806;
+        assert_eq!(w.send(0, b"abc"), 3 * byte);
+        assert_eq!(w.send(byte, b"d"), 4 * byte);
+        out.clear();
+        assert_eq!(w.deliver(2 * byte, &mut out), Some(2 * byte));
+        assert_eq!(out, b"ab");
+        assert_eq!(w.next_due(), Some(3 * byte));
+        assert_eq!(w.deliver(10 * byte, &mut out), Some(4 * byte));
+        assert_eq!(out, b"abcd");
+        // an adapter's 16 ms timer: the line's bytes reach the host together, 16 ms after
+        // the first; bytes after that hand-over start the next one
+        let mut w = SerialWire::new(115_200, true, 16 * MS);
+        let end = w.send(0, &[b'x'; 40]);
+        assert_eq!(end, 40 * byte);
+        out.clear();
+        assert_eq!(w.deliver(16 * MS + byte - 1, &mut out), None);
+        assert_eq!(w.deliver(16 * MS + byte, &mut out), Some(16 * MS + byte));
+        assert_eq!(out.len(), 40);
+        w.send(20 * MS, b"y");
+        assert_eq!(w.next_due(), Some(20 * MS + byte + 16 * MS));
+        // a full packet goes at once: 62 bytes as the 62nd arrives, the rest on the timer
+        let mut w = SerialWire::new(115_200, true, 16 * MS);
+        w.send(0, &[b'z'; 70]);
+        out.clear();
+        assert_eq!(w.deliver(62 * byte, &mut out), Some(62 * byte));
+        assert_eq!(out.len(), USB_PACKET_BYTES);
+        assert_eq!(w.next_due(), Some(63 * byte + 16 * MS));
     }
 }

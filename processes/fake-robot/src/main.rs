@@ -37,9 +37,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Parser;
-use fake_robot::{HilReport, Physics, Score, TagShell, WireLatency};
+use fake_robot::{HilReport, Physics, Score, SerialWire, TagShell, WireLatency};
 use nix::fcntl::{FcntlArg, OFlag, fcntl};
-use nix::poll::{PollFd, PollFlags, PollTimeout, poll};
+use nix::poll::{PollFd, PollFlags, ppoll};
+use nix::sys::time::TimeSpec;
 use rand::RngExt;
 use rand_distr::StandardNormal;
 use sensor_protocols::dwm1001::{LecAnchor, LecPosition, format_lec};
@@ -182,6 +183,16 @@ fn run(cli: Cli) -> Result<()> {
     let mut shell = TagShell::default();
     let mut score = Score::new(t0);
     let mut wire = WireLatency::new((lf.rates.ts * 1e9) as u64, base_cfg.baud);
+    // the four directions of the two serial links: paced at their baud rates with
+    // `baud_pacing`, and toward the host behind the adapters' latency timer
+    let usb_ns = (hil.usb_latency_ms * 1e6) as u64;
+    let paced = hil.baud_pacing;
+    let mut board_rx = SerialWire::new(base_cfg.baud, paced, 0);
+    let mut board_tx = SerialWire::new(base_cfg.baud, paced, usb_ns);
+    let mut tag_rx = SerialWire::new(lf.uwb.baud, paced, 0);
+    let mut tag_tx = SerialWire::new(lf.uwb.baud, paced, usb_ns);
+    let mut arrived = Vec::with_capacity(512);
+    let mut leaving = Vec::with_capacity(512);
     let mut rng = robot_sim::rng::run_rng(lf.seed, RNG_STREAM);
     let range_std = lf.noise.range_std;
     let period_ns = (lf.uwb_update_period() * 1e9) as u64;
@@ -219,15 +230,20 @@ fn run(cli: Cli) -> Result<()> {
     let result = (|| -> Result<()> {
         while uwbnav_node::sleep(&ipc, std::time::Duration::ZERO) {
             let now = mono_ns();
-            // wait for the host's bytes, the next frame or the next lec line (at most 5 ms)
+            // wait for the host's bytes, the next frame, the next lec line or the next byte
+            // through a wire (at most 5 ms)
             let next_frame = t0 + u64::from(fw.next_frame_ms()) * 1_000_000;
-            let until = next_frame.min(next_lec).min(now + 5_000_000);
-            let wait_ms = until.saturating_sub(now).div_ceil(1_000_000).min(5) as u16;
+            let until = [&board_rx, &board_tx, &tag_rx, &tag_tx]
+                .iter()
+                .filter_map(|w| w.next_due())
+                .fold(next_frame.min(next_lec).min(now + 5_000_000), u64::min);
+            let wait =
+                TimeSpec::from_duration(std::time::Duration::from_nanos(until.saturating_sub(now)));
             let mut fds = [
                 PollFd::new(board_pty.master.as_fd(), PollFlags::POLLIN),
                 PollFd::new(tag_pty.master.as_fd(), PollFlags::POLLIN),
             ];
-            let _ = poll(&mut fds, PollTimeout::from(wait_ms));
+            let _ = ppoll(&mut fds, Some(wait), None);
             // what the pipeline did, for the score: before the board's bytes, so that the
             // command (or the stop) behind an `m` is known when the `m` is
             commands.poll(|c| score.command(c.header.publish_mono_ns))?;
@@ -248,20 +264,30 @@ fn run(cli: Cli) -> Result<()> {
                 acks.publish(TOPIC_CONTROL, seq, 0, stamp)?;
             }
             let now = mono_ns();
-            // the board: bytes in, replies out; frames due run first
+            // the board: the host's bytes onto the wire, those that arrived to the firmware,
+            // its replies onto the wire back, those that arrived to the host; frames due run
+            // first
             loop {
                 let n = board_pty.read(&mut buf);
                 if n == 0 {
                     break;
                 }
+                board_rx.send(now, &buf[..n]);
+            }
+            arrived.clear();
+            if let Some(at) = board_rx.deliver(now, &mut arrived) {
                 replies.clear();
                 let motor_before = fw.stats().motor_commands;
-                fw.receive(&buf[..n], ms(now), &mut replies, |f| frames.push(f));
+                fw.receive(&arrived, ms(now), &mut replies, |f| frames.push(f));
                 let motor = fw.stats().motor_commands > motor_before;
-                wire.board_bytes(mono_ns(), n, replies.len(), motor);
-                board_pty.write(&replies);
+                wire.board_bytes(at, arrived.len(), replies.len(), motor);
+                board_tx.send(now, &replies);
                 apply(&mut frames, &mut physics, started)?;
                 score.wheels(now, fw.moving(), physics.travelled);
+            }
+            leaving.clear();
+            if board_tx.deliver(now, &mut leaving).is_some() {
+                board_pty.write(&leaving);
             }
             fw.advance(ms(now), |f| frames.push(f));
             apply(&mut frames, &mut physics, started)?;
@@ -272,9 +298,13 @@ fn run(cli: Cli) -> Result<()> {
                 if n == 0 {
                     break;
                 }
+                tag_rx.send(now, &buf[..n]);
+            }
+            arrived.clear();
+            if tag_rx.deliver(now, &mut arrived).is_some() {
                 replies.clear();
-                shell.receive(&buf[..n], &mut replies);
-                tag_pty.write(&replies);
+                shell.receive(&arrived, &mut replies);
+                tag_tx.send(now, &replies);
             }
             if now >= next_lec {
                 next_lec = if now - next_lec > period_ns {
@@ -304,10 +334,16 @@ fn run(cli: Cli) -> Result<()> {
                         position: [p.x, p.y, lf.robot.tag_height],
                         quality: 80,
                     };
-                    tag_pty.write(format_lec(&anchors, Some(pos)).as_bytes());
-                    wire.line(mono_ns());
+                    // the line's last byte leaves the tag's UART (the host has it once its
+                    // adapter hands it over)
+                    let end = tag_tx.send(now, format_lec(&anchors, Some(pos)).as_bytes());
+                    wire.line(end);
                     lec_lines += 1;
                 }
+            }
+            leaving.clear();
+            if tag_tx.deliver(now, &mut leaving).is_some() {
+                tag_pty.write(&leaving);
             }
             if now >= next_health {
                 next_health = now + 1_000_000_000;
