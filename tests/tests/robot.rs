@@ -445,6 +445,9 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
     let t0 = Instant::now();
     let t0_mono = uwbnav_node::mono_ns();
     let mut m_commands: Vec<(f64, i64, i64)> = Vec::new();
+    // the `m` commands the board answered `OK`, and the driver's count of those it sent
+    let answered = std::cell::Cell::new(0u64);
+    let sent = std::cell::Cell::new(0u64);
     let mut serve = |port: &mut FakePort,
                      fw: &mut Firmware,
                      mode: Board,
@@ -456,6 +459,7 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
                 .poll(|h| {
                     if name_str(&h.process) == "motor-driver" {
                         streams = Some(h.streams);
+                        sent.set(h.cycles);
                     }
                 })
                 .unwrap();
@@ -470,6 +474,9 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
                 let v: Vec<i64> = args.split(' ').map(|a| a.parse().unwrap()).collect();
                 assert_eq!(v.len(), 2, "{text:?}");
                 m_commands.push((t0.elapsed().as_secs_f64(), v[0], v[1]));
+            }
+            if mode == Board::Good && cmd.starts_with(b"m ") {
+                answered.set(answered.get() + 1);
             }
             match mode {
                 Board::Good => port.write(&reply),
@@ -554,12 +561,16 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
             let mut reply = Vec::new();
             fw.receive(&cmd, t0.elapsed().as_millis() as u32, &mut reply, |_| {});
             port.write(&reply);
+            if cmd.starts_with(b"m ") {
+                answered.set(answered.get() + 1);
+            }
             last = Some(cmd);
         }
         health
             .poll(|h| {
                 if name_str(&h.process) == "motor-driver" {
                     streams = Some(h.streams);
+                    sent.set(h.cycles);
                 }
             })
             .unwrap();
@@ -592,6 +603,15 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
         .find(|s| name_str(&s.name) == TOPIC_PLANNER_COMMAND)
         .unwrap();
     assert!(cmd.received >= 40 && cmd.missed_deadlines >= 1, "{cmd:?}");
+    // a command counts as sent once the board answered it: those written to a board that
+    // sent garbage, cut its line or was silent are not
+    assert!(
+        0 < sent.get() && sent.get() <= answered.get(),
+        "{} sent, {} answered OK, {} written",
+        sent.get(),
+        answered.get(),
+        m_commands.len()
+    );
     // no launcher cleans this domain: its node counter would stay in /dev/shm
     drop(health);
     drop(ipc);

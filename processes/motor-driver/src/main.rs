@@ -39,7 +39,7 @@
 //!
 //! Health streams: `planner/command` (`received`, `rejected` non-finite commands,
 //! `missed_deadlines` watchdog trips), `base` (see [`board::Board::stream`]), and
-//! `estimate/pose` (`received`). `cycles` counts `m` commands sent.
+//! `estimate/pose` (`received`). `cycles` counts the `m` commands the board acknowledged.
 
 use std::time::Duration;
 
@@ -70,6 +70,8 @@ struct Wheels {
     /// The last `m` the board acknowledged (none: unknown, resend).
     sent: Option<Command>,
     sent_at_ns: u64,
+    /// `m` commands the board acknowledged (`OK`): one written that the board did not answer
+    /// (it is resetting, gone, or garbled the reply) is not sent, and is written again.
     commands_sent: u64,
 }
 
@@ -86,11 +88,10 @@ impl Wheels {
         if !force && !due && self.sent == Some(cmd) {
             return true;
         }
-        if self.board.is_open() {
-            self.commands_sent += 1;
-        }
         match self.board.transact(&cmd) {
             Ok(Reply::Ok) => {
+                // sent once the board has answered it, not when written
+                self.commands_sent += 1;
                 self.sent = Some(cmd);
                 self.sent_at_ns = now_ns;
                 true
