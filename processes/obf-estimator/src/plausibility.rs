@@ -27,10 +27,11 @@
 //! [`MAX_WINDOW`] entries, the quantiles of every possible sum of degrees of freedom are
 //! computed once, when the test is made.
 
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::Vector2;
 
 use crate::MAX_ANCHORS;
 use crate::ranges::PlanarRange;
+use crate::wls::range_normal_equations;
 
 /// The most epochs a window holds (the launch file's bound of `fence.window`).
 pub const MAX_WINDOW: usize = uwbnav_types::config::MAX_RESIDUAL_WINDOW as usize;
@@ -65,18 +66,7 @@ pub fn fix_residual(ranges: &[PlanarRange], p0: Vector2<f64>) -> Residual {
     }
     let mut p = p0;
     for _ in 0..REFINE_ITERATIONS {
-        let mut jtj = Matrix2::zeros();
-        let mut jtr = Vector2::zeros();
-        for r in ranges {
-            let d = p - r.anchor;
-            let dist = d.norm();
-            if dist < 1e-9 {
-                continue; // on the anchor: its direction is undefined
-            }
-            let (u, w) = (d / dist, 1.0 / r.variance);
-            jtj += (w * u) * u.transpose();
-            jtr += (w * (r.range - dist)) * u;
-        }
+        let (jtj, jtr) = range_normal_equations(ranges, p, |r| 1.0 / r.variance);
         let Some(inv) = jtj.try_inverse() else {
             break;
         };

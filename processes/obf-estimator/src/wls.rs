@@ -218,18 +218,8 @@ pub fn gn_fix(ranges: &[PlanarRange]) -> Result<PositionFix, FixError> {
     let mut p = start.p;
     let mut jtj = Matrix2::zeros();
     for _ in 0..GN_MAX_ITERATIONS {
-        jtj = Matrix2::zeros();
-        let mut jtr = Vector2::zeros();
-        for r in ranges {
-            let d = p - r.anchor;
-            let n = d.norm();
-            if n < 1e-9 {
-                continue; // on the anchor: its direction is undefined
-            }
-            let u = d / n;
-            jtj += u * u.transpose();
-            jtr += (r.range - n) * u;
-        }
+        let (m, jtr) = range_normal_equations(ranges, p, |_| 1.0);
+        jtj = m;
         let step = solve(jtj, 2.0 * jtr, Vector2::zeros())?.p;
         p += step;
         if !p.iter().all(|c| c.is_finite()) {
@@ -241,6 +231,31 @@ pub fn gn_fix(ranges: &[PlanarRange]) -> Result<PositionFix, FixError> {
     }
     let xi = solve(jtj, Vector2::zeros(), Vector2::zeros())?.xi * mean_var;
     Ok(PositionFix { p, xi })
+}
+
+/// The Gauss-Newton normal equations of the ranges at `p`: `(JᵀWJ, JᵀW r)` with `J` the unit
+/// vectors from the anchors, `r` the range residuals and `W` the weight of each range (a
+/// range on its anchor, whose direction is undefined, is left out). Shared by [`gn_fix`]
+/// (unweighted) and the residual test's refinement
+/// ([`crate::plausibility::fix_residual`], weighted by the inverse variances).
+pub fn range_normal_equations(
+    ranges: &[PlanarRange],
+    p: Vector2<f64>,
+    weight: impl Fn(&PlanarRange) -> f64,
+) -> (Matrix2<f64>, Vector2<f64>) {
+    let mut jtj = Matrix2::zeros();
+    let mut jtr = Vector2::zeros();
+    for r in ranges {
+        let d = p - r.anchor;
+        let dist = d.norm();
+        if dist < 1e-9 {
+            continue; // on the anchor: its direction is undefined
+        }
+        let (u, w) = (d / dist, weight(r));
+        jtj += (w * u) * u.transpose();
+        jtr += (w * (r.range - dist)) * u;
+    }
+    (jtj, jtr)
 }
 
 /// Ξ of eq. (9) that a fix taken at position `p` would have: the ranges are the noise-free
