@@ -93,6 +93,8 @@
 //! | `motor.max_wheel_accel` | 0 < max_wheel_accel ≤ 1000 m/s² |  |
 //! | `hil.counter_start` | -2.147483648e9 ≤ counter_start ≤ 2.147483647e9 | the firmware's 32-bit counters |
 //! | `hil.usb_latency_ms` | 0 ≤ usb_latency_ms ≤ 255 ms | an FTDI chip's latency timer goes to 255 ms |
+//! | `hil.motor_time_constant` | 0 ≤ motor_time_constant ≤ 10 s | 0: the ideal PID |
+//! | `hil.slip` | 0 ≤ slip ≤ 0.5 | the share of the counted motion the ground loses |
 //! | `pipeline.deadline_tolerance` | 1 ≤ deadline_tolerance ≤ 1000 | below 1 all deadlines miss |
 //! | `pipeline.max_degraded_estimates` | 0 ≤ max_degraded_estimates ≤ 10000 |  |
 //! | `pipeline.sim_step` | 1e-5 ≤ sim_step ≤ 1 s | also divides `ts` and `uwb_slot` |
@@ -700,6 +702,13 @@ pub struct HilConfig {
     /// The USB-serial adapters' latency timer, ms (0: none): what a device sends reaches the
     /// host this long after the first byte its adapter holds (an FTDI chip's default: 16 ms).
     pub usb_latency_ms: f64,
+    /// The wheels' time constant behind the firmware's PID, s (0: the ideal PID, each wheel
+    /// exactly at its target): first-order dynamics up to the full-PWM speed
+    /// (`robot.max_wheel_speed`), coasting down when stopped.
+    pub motor_time_constant: f64,
+    /// The wheels slip (0: never): the ground moves `1 - slip` of what the encoders count,
+    /// with noise of `slip` times each frame's motion.
+    pub slip: f64,
 }
 
 impl Default for HilConfig {
@@ -708,6 +717,8 @@ impl Default for HilConfig {
             counter_start: i64::from(i32::MAX) - 20_000,
             baud_pacing: false,
             usb_latency_ms: 0.0,
+            motor_time_constant: 0.0,
+            slip: 0.0,
         }
     }
 }
@@ -1446,6 +1457,10 @@ pub const BOUNDS: &[Bound] = bounds![
         one(|l| l.hil.map(|h| h.counter_start as f64)), "the firmware's 32-bit counters";
     "hil.usb_latency_ms": 0 <= v <= 255, "ms",
         one(|l| l.hil.map(|h| h.usb_latency_ms)), "an FTDI chip's latency timer goes to 255 ms";
+    "hil.motor_time_constant": 0 <= v <= 10, "s", one(|l| l.hil.map(|h| h.motor_time_constant)),
+        "0: the ideal PID";
+    "hil.slip": 0 <= v <= 0.5, "", one(|l| l.hil.map(|h| h.slip)),
+        "the share of the counted motion the ground loses";
     "pipeline.deadline_tolerance": 1 <= v <= 1000, "",
         one(|l| Some(l.pipeline.deadline_tolerance)),
         "a deadline shorter than the period always misses";
@@ -2483,6 +2498,9 @@ mod tests {
         // the unkind devices: off by default
         let h = lf.hil.unwrap();
         assert_eq!((h.baud_pacing, h.usb_latency_ms), (false, 0.0));
+        assert_eq!((h.motor_time_constant, h.slip), (0.0, 0.0));
+        let e = err(&with_base("[hil]\nslip = 0.6\n"));
+        assert_eq!(e.key(), Some("hil.slip"), "{e}");
         let e = err(&with_base("[hil]\nusb_latency_ms = 300\n"));
         assert_eq!(e.key(), Some("hil.usb_latency_ms"), "{e}");
         // {run_dir} stands for the run's private directory

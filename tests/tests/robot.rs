@@ -263,11 +263,13 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The links as unkind as real ones (`[hil] baud_pacing`, `usb_latency_ms` at an FTDI chip's
-/// default): the mission still reaches its goal, and a tag line never reaches the wheels
-/// faster than the serial links carry it, nor faster than the tag's adapter hands it over.
+/// The devices as unkind as real ones (`[hil] baud_pacing`, `usb_latency_ms` at an FTDI
+/// chip's default, wheels of 0.1 s behind the PID that slip by 5 %): the mission still
+/// reaches its goal as well as the ideal one (RMSE within 1.5x of the simulated twin), and a
+/// tag line never reaches the wheels faster than the serial links carry it, nor faster than
+/// the tag's adapter hands it over.
 #[test]
-fn a_hil_mission_over_paced_links_behind_usb_adapters_reaches_the_goal_no_faster_than_the_wire() {
+fn a_hil_mission_over_paced_links_and_slipping_wheels_reaches_the_goal_no_faster_than_the_wire() {
     let dir = scratch("hil-paced");
     let text = std::fs::read_to_string(project_root().join("launch/robot-hil.toml")).unwrap();
     let file = dir.join("paced.toml");
@@ -275,7 +277,7 @@ fn a_hil_mission_over_paced_links_behind_usb_adapters_reaches_the_goal_no_faster
         &file,
         text.replace(
             "\n[hil]\n",
-            "\n[hil]\nbaud_pacing = true\nusb_latency_ms = 16\n",
+            "\n[hil]\nbaud_pacing = true\nusb_latency_ms = 16\nmotor_time_constant = 0.1\nslip = 0.05\n",
         ),
     )
     .unwrap();
@@ -301,6 +303,23 @@ fn a_hil_mission_over_paced_links_behind_usb_adapters_reaches_the_goal_no_faster
     );
     assert!(p50 >= floor && p50 >= 16.0, "{hil:#}");
     assert_eq!(hil["invalid_commands"].as_u64(), Some(0), "{hil:#}");
+    let mut sim = Vec::new();
+    let twin = simulated_twin(&dir);
+    for seed in ["1", "2", "3"] {
+        let o = run(uwbnav()
+            .arg("simulate")
+            .arg(&twin)
+            .args(["--seed", seed, "--json"]));
+        assert!(o.status.success(), "{}", show(&o));
+        let j: Value = serde_json::from_str(&stdout(&o)).unwrap();
+        sim.push(j["rmse_xy_m"].as_f64().unwrap());
+    }
+    let sim_rmse = sim.iter().sum::<f64>() / sim.len() as f64;
+    let rmse = s["rmse_xy_m"].as_f64().unwrap();
+    assert!(
+        rmse <= 1.5 * sim_rmse,
+        "RMSE {rmse} against {sim_rmse} simulated"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

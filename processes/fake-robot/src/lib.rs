@@ -48,8 +48,27 @@ impl Physics {
     /// One PID frame of `dt` seconds in which the wheels turned these ticks: the unicycle
     /// integrated exactly over it (constant wheel speeds within a frame).
     pub fn frame(&mut self, left_ticks: i32, right_ticks: i32, dt: f64) {
-        let dl = f64::from(left_ticks) * self.metres_per_tick;
-        let dr = f64::from(right_ticks) * self.metres_per_tick;
+        self.frame_slipping(left_ticks, right_ticks, dt, 0.0, (0.0, 0.0));
+    }
+
+    /// The same, with wheels that slip (`[hil] slip`): each wheel's ground motion is its ticks'
+    /// distance scaled by `1 - slip`, plus `slip` times that distance times `noise` (standard
+    /// normal draws, one per wheel), so the encoders overstate the motion by `slip` on average
+    /// and its turns by as much, frame by frame differently. `slip = 0` is [`Physics::frame`].
+    pub fn frame_slipping(
+        &mut self,
+        left_ticks: i32,
+        right_ticks: i32,
+        dt: f64,
+        slip: f64,
+        noise: (f64, f64),
+    ) {
+        let ground = |ticks: i32, n: f64| {
+            let d = f64::from(ticks) * self.metres_per_tick;
+            d * (1.0 - slip) + slip * d.abs() * n
+        };
+        let dl = ground(left_ticks, noise.0);
+        let dr = ground(right_ticks, noise.1);
         self.dt = dt;
         if dt <= 0.0 {
             self.twist = Twist::ZERO;
@@ -454,6 +473,28 @@ mod tests {
         // 20 mm of differential over a 0.2 m base: 0.1 rad
         assert!((p.pose.theta - 0.1).abs() < 1e-12);
         assert!((p.travelled - 0.01).abs() < 1e-12);
+    }
+
+    #[test]
+    fn slipping_wheels_move_the_ground_less_than_their_ticks_say() {
+        let mut exact = Physics::new(Pose::new(0.0, 0.0, 0.0), 0.001, 0.2);
+        let mut slipping = exact;
+        for _ in 0..100 {
+            exact.frame(10, 10, 0.033);
+            slipping.frame_slipping(10, 10, 0.033, 0.1, (0.0, 0.0));
+        }
+        assert!((exact.pose.x - 1.0).abs() < 1e-9);
+        assert!((slipping.pose.x - 0.9).abs() < 1e-9, "{:?}", slipping.pose);
+        // noise on one wheel turns the robot
+        let mut p = Physics::new(Pose::new(0.0, 0.0, 0.0), 0.001, 0.2);
+        p.frame_slipping(10, 10, 0.033, 0.1, (1.0, -1.0));
+        // left 10 mm * 0.9 + 1 mm, right 9 mm - 1 mm: 2 mm of differential over 0.2 m
+        assert!((p.pose.theta + 0.01).abs() < 1e-12, "{:?}", p.pose);
+        // slip 0 is the exact frame, bit for bit
+        let (mut a, mut b) = (exact, exact);
+        a.frame(-7, 13, 0.033);
+        b.frame_slipping(-7, 13, 0.033, 0.0, (0.0, 0.0));
+        assert_eq!(a, b);
     }
 
     #[test]

@@ -54,6 +54,8 @@ use uwbnav_types::samples::*;
 const ROLE: &str = "fake-robot";
 /// The tag's random stream (the simulated sensors use 1 and 2).
 const RNG_STREAM: u64 = 11;
+/// The slipping wheels' random stream.
+const SLIP_RNG_STREAM: u64 = 12;
 
 /// The robot of a hardware-in-the-loop run: a ROSArduinoBridge board and a DWM1001 tag on
 /// pseudo-terminals, and the physics between them.
@@ -158,7 +160,12 @@ fn run(cli: Cli) -> Result<()> {
     let ms = |now: u64| ((now - t0) / 1_000_000) as u32;
     // within i32 (validated): the firmware's `long` counters
     let start = hil.counter_start as i32;
-    let mut fw = Firmware::new(0, (start, start));
+    // the wheels behind the PID: ideal, or first order up to the full-PWM speed
+    let max_ticks = (lf.robot.max_wheel_speed / geometry.metres_per_tick() * rosarduino::PID_FRAME)
+        .round()
+        .clamp(1.0, f64::from(i32::MAX)) as i32;
+    let mut fw =
+        Firmware::new(0, (start, start)).with_motor_dynamics(hil.motor_time_constant, max_ticks);
     let pose = cli.resume.map_or_else(
         || Pose::new(lf.start.x, lf.start.y, lf.start.theta),
         |r| Pose::new(r.x, r.y, r.theta),
@@ -194,6 +201,8 @@ fn run(cli: Cli) -> Result<()> {
     let mut arrived = Vec::with_capacity(512);
     let mut leaving = Vec::with_capacity(512);
     let mut rng = robot_sim::rng::run_rng(lf.seed, RNG_STREAM);
+    let mut slip_rng = robot_sim::rng::run_rng(lf.seed, SLIP_RNG_STREAM);
+    let slip = hil.slip;
     let range_std = lf.noise.range_std;
     let period_ns = (lf.uwb_update_period() * 1e9) as u64;
     let mut next_lec = t0 + period_ns;
@@ -209,7 +218,15 @@ fn run(cli: Cli) -> Result<()> {
     // the PID frames run: the robot moves, the truth is published
     let mut apply = |frames: &mut Vec<Frame>, physics: &mut Physics, started: bool| -> Result<()> {
         for f in frames.drain(..) {
-            physics.frame(f.left_ticks, f.right_ticks, frame_dt);
+            if slip > 0.0 {
+                let noise = (
+                    slip_rng.sample(StandardNormal),
+                    slip_rng.sample(StandardNormal),
+                );
+                physics.frame_slipping(f.left_ticks, f.right_ticks, frame_dt, slip, noise);
+            } else {
+                physics.frame(f.left_ticks, f.right_ticks, frame_dt);
+            }
             if started {
                 let at = t0 + u64::from(f.at_ms) * 1_000_000;
                 let p = physics.pose;
@@ -283,7 +300,7 @@ fn run(cli: Cli) -> Result<()> {
                 wire.board_bytes(at, arrived.len(), replies.len(), motor);
                 board_tx.send(now, &replies);
                 apply(&mut frames, &mut physics, started)?;
-                score.wheels(now, fw.moving(), physics.travelled);
+                score.wheels(now, fw.turning(), physics.travelled);
             }
             leaving.clear();
             if board_tx.deliver(now, &mut leaving).is_some() {
@@ -291,7 +308,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             fw.advance(ms(now), |f| frames.push(f));
             apply(&mut frames, &mut physics, started)?;
-            score.wheels(now, fw.moving(), physics.travelled);
+            score.wheels(now, fw.turning(), physics.travelled);
             // the tag: its shell, then a lec line when one is due
             loop {
                 let n = tag_pty.read(&mut buf);

@@ -56,7 +56,9 @@
 //!   in the same millisecond as the auto-stop still moves the wheels.
 //!
 //! # Simplified
-//! - **Ideal PID**: during a PID frame in which the firmware is `moving`, each wheel turns
+//! - **Ideal PID** (unless [`Firmware::with_motor_dynamics`]: then each wheel follows its
+//!   target as a first-order system up to its full-PWM speed, and coasts down when stopped):
+//!   during a PID frame in which the firmware is `moving`, each wheel turns
 //!   exactly its target ticks per frame, and the counters advance by those ticks (wrapping at
 //!   the 32 bits of a `long`). No acceleration, no saturation at `MAX_PWM`, no load; the gains
 //!   `u` sets are acknowledged and not used. `m 0 0` and the auto-stop take effect at once: no
@@ -196,6 +198,9 @@ pub struct Firmware {
     pwm_remainder: (i64, i64),
     /// Ticks per frame at ±`MAX_PWM`.
     raw_pwm_ticks: i32,
+    /// The wheels' first-order dynamics behind the PID ([`Firmware::with_motor_dynamics`]);
+    /// none: the ideal PID.
+    motors: Option<Motors>,
     parser: Parser,
     stats: FirmwareStats,
 }
@@ -218,6 +223,7 @@ impl Firmware {
             pwm: (0, 0),
             pwm_remainder: (0, 0),
             raw_pwm_ticks: 0,
+            motors: None,
             parser: Parser::default(),
             stats: FirmwareStats::default(),
         }
@@ -230,6 +236,35 @@ impl Firmware {
     pub fn with_raw_pwm_response(mut self, ticks_per_frame_at_max_pwm: i32) -> Self {
         self.raw_pwm_ticks = ticks_per_frame_at_max_pwm.max(-i32::MAX);
         self
+    }
+
+    /// The same board, with wheels that follow their targets as first-order systems of
+    /// `time_constant_s` behind the PID (each frame closes `1 - e^(-T/τ)` of the gap, T the
+    /// 33 ms frame), up to `max_ticks_per_frame` (the motors at full PWM), and that coast down
+    /// the same way when stopped (`m 0 0`, the auto-stop) rather than stop at once. Integer
+    /// arithmetic (micro-ticks), so the board stays exact and comparable. Raw PWM (`o`) is
+    /// not affected. A time constant of 0 leaves the ideal PID.
+    pub fn with_motor_dynamics(mut self, time_constant_s: f64, max_ticks_per_frame: i32) -> Self {
+        if time_constant_s > 0.0 && time_constant_s.is_finite() {
+            let t = f64::from(PID_INTERVAL_MS) * 1e-3;
+            self.motors = Some(Motors {
+                alpha_ppm: ((1.0 - (-t / time_constant_s).exp()) * 1e6).round() as i64,
+                max_micro: i64::from(max_ticks_per_frame.max(1)) * MICRO,
+                speed: (0, 0),
+                carry: (0, 0),
+            });
+        }
+        self
+    }
+
+    /// Whether a wheel turns: the PID drives them, or, with motor dynamics, one still coasts
+    /// at half a tick per frame or more.
+    pub fn turning(&self) -> bool {
+        self.moving
+            || self.pwm != (0, 0)
+            || self
+                .motors
+                .is_some_and(|m| m.speed.0.abs() >= MICRO / 2 || m.speed.1.abs() >= MICRO / 2)
     }
 
     /// Bytes from the host received at `now_ms`: runs every command they complete and
@@ -309,7 +344,14 @@ impl Firmware {
 
     fn run_frame(&mut self, frame: &mut impl FnMut(Frame)) {
         let at_ms = self.next_frame_ms();
-        let (left, right) = if self.moving {
+        let raw = !self.moving && self.pwm != (0, 0);
+        let (left, right) = if let Some(m) = self.motors.as_mut().filter(|_| !raw) {
+            let target = if self.moving { self.targets } else { (0, 0) };
+            (
+                m.wheel(target.0, |m| (&mut m.speed.0, &mut m.carry.0)),
+                m.wheel(target.1, |m| (&mut m.speed.1, &mut m.carry.1)),
+            )
+        } else if self.moving {
             self.targets
         } else {
             (
@@ -437,6 +479,37 @@ fn reply(replies: &mut Vec<u8>, line: &[u8]) {
 
 /// The whole ticks a wheel turns in one frame at `pwm`, `full` ticks per frame at `MAX_PWM`,
 /// carrying the fraction (in 1/`MAX_PWM` ticks) in `remainder`.
+/// Micro-ticks in a tick (the motor dynamics' fixed point).
+const MICRO: i64 = 1_000_000;
+
+/// First-order wheel dynamics behind the PID, in micro-ticks per frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Motors {
+    /// The share of the gap to the target closed each frame, parts per million.
+    alpha_ppm: i64,
+    /// The speed at full PWM.
+    max_micro: i64,
+    speed: (i64, i64),
+    /// The fractions of a tick not yet turned.
+    carry: (i64, i64),
+}
+
+impl Motors {
+    /// One frame of one wheel toward `target` ticks per frame: the ticks it turned.
+    fn wheel(&mut self, target: i32, side: impl Fn(&mut Self) -> (&mut i64, &mut i64)) -> i32 {
+        let (alpha, max) = (self.alpha_ppm, self.max_micro);
+        let (speed, carry) = side(self);
+        let goal = (i64::from(target) * MICRO).clamp(-max, max);
+        let step = i128::from(goal - *speed) * i128::from(alpha) / i128::from(MICRO);
+        *speed = (*speed + step as i64).clamp(-max, max);
+        let acc = *carry + *speed;
+        let ticks = acc / MICRO;
+        *carry = acc - ticks * MICRO;
+        // |speed| <= max_micro, from an i32 tick count
+        ticks as i32
+    }
+}
+
 fn raw_ticks(pwm: i32, full: i32, remainder: &mut i64) -> i32 {
     let acc = *remainder + i64::from(pwm) * i64::from(full);
     let ticks = acc / i64::from(MAX_PWM);
@@ -570,6 +643,57 @@ mod tests {
         );
         // counted apart from the invalid commands
         assert_eq!((fw.stats().invalid, fw.stats().bare_crs), (0, 1));
+    }
+
+    /// Ticks of the left wheel in each of `frames` frames from `t_ms` on.
+    fn left_ticks(fw: &mut Firmware, t_ms: &mut u32, frames: usize) -> Vec<i32> {
+        let mut ticks = Vec::new();
+        while ticks.len() < frames {
+            *t_ms += 1;
+            fw.advance(*t_ms, |f| ticks.push(f.left_ticks));
+        }
+        ticks
+    }
+
+    #[test]
+    fn with_motor_dynamics_the_wheels_lag_their_targets_saturate_and_coast_down() {
+        // τ = 0.1 s: each 33 ms frame closes 1 - e^-0.33 = 28.1 % of the gap
+        let alpha: f64 = 1.0 - (-0.033f64 / 0.1).exp();
+        let mut fw = Firmware::new(0, (0, 0)).with_motor_dynamics(0.1, 40);
+        let mut t = 0;
+        send(&mut fw, b"m 20 20\r", t);
+        let ticks = left_ticks(&mut fw, &mut t, 30);
+        // first order: after n frames the wheel has turned 20 (n - (1 - a)/a (1 - (1 - a)^n))
+        for n in [1usize, 3, 10, 30] {
+            let turned: i32 = ticks[..n].iter().sum();
+            let n_f = n as f64;
+            let expect = 20.0 * (n_f - (1.0 - alpha) / alpha * (1.0 - (1.0 - alpha).powf(n_f)));
+            assert!(
+                (f64::from(turned) - expect).abs() <= 1.0,
+                "{n}: {turned} vs {expect}"
+            );
+        }
+        assert_eq!(*ticks.last().unwrap(), 20, "{ticks:?}");
+        // the full-PWM speed caps it
+        send(&mut fw, b"m 100 100\r", t);
+        let fast = left_ticks(&mut fw, &mut t, 30);
+        assert!(fast.iter().all(|&k| k <= 40) && fast[29] == 40, "{fast:?}");
+        // a stop cuts the PWM: the wheel coasts down, and turns no more after a while
+        send(&mut fw, b"m 0 0\r", t);
+        assert!(fw.turning());
+        let coast = left_ticks(&mut fw, &mut t, 40);
+        // (29, 21, 14, ...: the carried fractions of a tick make it not quite monotone)
+        assert!(
+            coast[0] > 20 && coast[10..].iter().sum::<i32>() <= 5,
+            "{coast:?}"
+        );
+        assert_eq!(coast[39], 0, "{coast:?}");
+        assert!(!fw.turning());
+        // without dynamics nothing changed: the targets at once, and an instant stop
+        let mut ideal = Firmware::new(0, (0, 0)).with_motor_dynamics(0.0, 40);
+        let mut t = 0;
+        send(&mut ideal, b"m 20 20\r", t);
+        assert_eq!(left_ticks(&mut ideal, &mut t, 3), [20, 20, 20]);
     }
 
     #[test]
