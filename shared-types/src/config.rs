@@ -95,6 +95,7 @@
 //! | `hil.usb_latency_ms` | 0 ≤ usb_latency_ms ≤ 255 ms | an FTDI chip's latency timer goes to 255 ms |
 //! | `hil.motor_time_constant` | 0 ≤ motor_time_constant ≤ 10 s | 0: the ideal PID |
 //! | `hil.slip` | 0 ≤ slip ≤ 0.5 | the share of the counted motion the ground loses |
+//! | `hil.torn_reads` | 0 ≤ torn_reads ≤ 1 | a probability per `e` reply |
 //! | `pipeline.deadline_tolerance` | 1 ≤ deadline_tolerance ≤ 1000 | below 1 all deadlines miss |
 //! | `pipeline.max_degraded_estimates` | 0 ≤ max_degraded_estimates ≤ 10000 |  |
 //! | `pipeline.sim_step` | 1e-5 ≤ sim_step ≤ 1 s | also divides `ts` and `uwb_slot` |
@@ -709,6 +710,9 @@ pub struct HilConfig {
     /// The wheels slip (0: never): the ground moves `1 - slip` of what the encoders count,
     /// with noise of `slip` times each frame's motion.
     pub slip: f64,
+    /// The probability that an `e` reply is torn (0: never): one byte of one counter is the
+    /// previous read's, as when the encoder interrupt updates it while it is copied.
+    pub torn_reads: f64,
 }
 
 impl Default for HilConfig {
@@ -719,6 +723,7 @@ impl Default for HilConfig {
             usb_latency_ms: 0.0,
             motor_time_constant: 0.0,
             slip: 0.0,
+            torn_reads: 0.0,
         }
     }
 }
@@ -1461,6 +1466,8 @@ pub const BOUNDS: &[Bound] = bounds![
         "0: the ideal PID";
     "hil.slip": 0 <= v <= 0.5, "", one(|l| l.hil.map(|h| h.slip)),
         "the share of the counted motion the ground loses";
+    "hil.torn_reads": 0 <= v <= 1, "", one(|l| l.hil.map(|h| h.torn_reads)),
+        "a probability per `e` reply";
     "pipeline.deadline_tolerance": 1 <= v <= 1000, "",
         one(|l| Some(l.pipeline.deadline_tolerance)),
         "a deadline shorter than the period always misses";

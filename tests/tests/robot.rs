@@ -264,7 +264,8 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
 }
 
 /// The devices as unkind as real ones (`[hil] baud_pacing`, `usb_latency_ms` at an FTDI
-/// chip's default, wheels of 0.1 s behind the PID that slip by 5 %): the mission still
+/// chip's default, wheels of 0.1 s behind the PID that slip by 5 %, a tenth of the counter
+/// reads torn): the mission still
 /// reaches its goal as well as the ideal one (RMSE within 1.5x of the simulated twin), and a
 /// tag line never reaches the wheels faster than the serial links carry it, nor faster than
 /// the tag's adapter hands it over.
@@ -277,7 +278,7 @@ fn a_hil_mission_over_paced_links_and_slipping_wheels_reaches_the_goal_no_faster
         &file,
         text.replace(
             "\n[hil]\n",
-            "\n[hil]\nbaud_pacing = true\nusb_latency_ms = 16\nmotor_time_constant = 0.1\nslip = 0.05\n",
+            "\n[hil]\nbaud_pacing = true\nusb_latency_ms = 16\nmotor_time_constant = 0.1\nslip = 0.05\ntorn_reads = 0.1\n",
         ),
     )
     .unwrap();
@@ -303,6 +304,16 @@ fn a_hil_mission_over_paced_links_and_slipping_wheels_reaches_the_goal_no_faster
     );
     assert!(p50 >= floor && p50 >= 16.0, "{hil:#}");
     assert_eq!(hil["invalid_commands"].as_u64(), Some(0), "{hil:#}");
+    // the board tore some of its counter reads; the driver caught them (those of a torn
+    // high byte always, of a low byte when its two reads were close enough in time)
+    let torn = hil["torn_reads"].as_u64().unwrap();
+    let rejected = s["rejected_samples"]["motor-driver:base"]
+        .as_u64()
+        .unwrap_or(0);
+    assert!(
+        torn >= 3 && rejected >= 1 && rejected <= torn,
+        "{torn} torn, {rejected} rejected"
+    );
     let mut sim = Vec::new();
     let twin = simulated_twin(&dir);
     for seed in ["1", "2", "3"] {

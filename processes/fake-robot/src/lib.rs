@@ -145,6 +145,8 @@ pub struct HilReport {
     /// Bare CRs the board received: the motor-driver's resync after opening the port (one
     /// per open), answered `Invalid Command` by the firmware but not an invalid command.
     pub resyncs: u64,
+    /// `e` replies the board tore (`[hil] torn_reads`): the driver must reject them.
+    pub torn_reads: u64,
     /// Times the board's own auto-stop fired (2 s without `m`).
     pub auto_stops: u64,
     /// `lec` lines the tag printed.

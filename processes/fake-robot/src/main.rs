@@ -56,6 +56,8 @@ const ROLE: &str = "fake-robot";
 const RNG_STREAM: u64 = 11;
 /// The slipping wheels' random stream.
 const SLIP_RNG_STREAM: u64 = 12;
+/// Mixed into the launch seed for the board's torn reads.
+const TEAR_SEED: u64 = 0x7ea2_0000_0000_0013;
 
 /// The robot of a hardware-in-the-loop run: a ROSArduinoBridge board and a DWM1001 tag on
 /// pseudo-terminals, and the physics between them.
@@ -164,8 +166,9 @@ fn run(cli: Cli) -> Result<()> {
     let max_ticks = (lf.robot.max_wheel_speed / geometry.metres_per_tick() * rosarduino::PID_FRAME)
         .round()
         .clamp(1.0, f64::from(i32::MAX)) as i32;
-    let mut fw =
-        Firmware::new(0, (start, start)).with_motor_dynamics(hil.motor_time_constant, max_ticks);
+    let mut fw = Firmware::new(0, (start, start))
+        .with_motor_dynamics(hil.motor_time_constant, max_ticks)
+        .with_torn_reads(hil.torn_reads, lf.seed ^ TEAR_SEED);
     let pose = cli.resume.map_or_else(
         || Pose::new(lf.start.x, lf.start.y, lf.start.theta),
         |r| Pose::new(r.x, r.y, r.theta),
@@ -382,6 +385,7 @@ fn run(cli: Cli) -> Result<()> {
         encoder_reads: stats.encoder_reads,
         invalid_commands: stats.invalid,
         resyncs: stats.bare_crs,
+        torn_reads: stats.torn_reads,
         auto_stops: stats.auto_stops,
         lec_lines,
         travelled_m: physics.travelled,

@@ -15,8 +15,10 @@
 //! after the last `m`: the keep-alive keeps a standing command alive, the watchdog here is what
 //! stops the robot). A stop (watchdog, hold, degraded estimate, emergency stop) is sent the
 //! moment it is decided. With `[encoder] source = "base"` (the encoders are on this board, and
-//! a port has one owner) it also reads the counters (`e`) and publishes the mean twist since
-//! the previous reading as `odom/wheel`, stamped with the reply's arrival (CLOCK_MONOTONIC).
+//! a port has one owner) it also reads the counters (`e`, twice: two replies that agree, so
+//! that a torn read is never integrated; see `read_counters`) and publishes the mean twist
+//! since the previous reading as `odom/wheel`, stamped with the reply's arrival
+//! (CLOCK_MONOTONIC).
 //! It reads them the moment a new tag sweep is published on `uwb/range` (the first range of a
 //! new epoch wakes it), so that the estimator, which estimates an epoch once the odometry has
 //! reached the sweep's time, has it one `e` exchange after the tag's line rather than up to a
@@ -131,6 +133,47 @@ impl Drop for Wheels {
     }
 }
 
+/// The counters (left, right) and when their reply arrived, read until a reply agrees with
+/// an earlier one of the same exchange, within what the wheels can turn between them at
+/// `max_ticks_per_ns` (plus two ticks): a torn read, one byte of a counter from an earlier read (the board's
+/// encoder interrupt updated the `long` while its four bytes were copied), is rejected and
+/// counted in the `base` stream's `rejected`, never integrated. At most three reads; `None`
+/// when no two agree or the board does not answer.
+fn read_counters(board: &mut Board, max_ticks_per_ns: f64) -> Option<(i32, i32, u64)> {
+    let mut earlier: [Option<(i32, i32, u64)>; 2] = [None; 2];
+    for k in 0..3 {
+        let (left, right) = match board.transact(&Command::ReadEncoders) {
+            Ok(Reply::Encoders { left, right }) => (left, right),
+            Ok(other) => {
+                tracing::debug!("{ROLE}: `e` answered {other:?}");
+                return None;
+            }
+            Err(e) => {
+                tracing::debug!("{ROLE}: `e`: {e:?}");
+                return None;
+            }
+        };
+        let at = mono_ns();
+        let agrees = |&(l, r, t): &(i32, i32, u64)| {
+            let bound = (max_ticks_per_ns * at.saturating_sub(t) as f64).ceil() + 2.0;
+            let apart = |a: i32, b: i32| f64::from(a.wrapping_sub(b)).abs();
+            apart(left, l) <= bound && apart(right, r) <= bound
+        };
+        if earlier.iter().flatten().any(agrees) {
+            return Some((left, right, at));
+        }
+        if k > 0 {
+            // this reply or an earlier one is torn
+            board.stream.rejected += 1;
+            tracing::debug!("{ROLE}: encoder reads disagree ({left} {right}): read again");
+        }
+        if k < 2 {
+            earlier[k] = Some((left, right, at));
+        }
+    }
+    None
+}
+
 fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<()> {
     let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
     if node.time_scale != 1.0 {
@@ -216,6 +259,11 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     let mut last_epoch: Option<u64> = None;
     let mut probing = false;
     let mut odometer = base.odometer();
+    // two reads agree within what the wheels can turn between them at the robot's top speed
+    // (not at the speed sent: wheels behind a PID lag it, and coast down after a stop). A
+    // torn high byte is always caught; a torn low byte (up to 255 ticks) when the two reads
+    // are closer in time than the wheels take to turn it (26 ms at 1.5 m/s here)
+    let max_ticks_per_ns = geometry.max_wheel_speed / geometry.metres_per_tick() * 1e-9;
     let mut started = false;
     let mut next_odometry_ns = 0u64;
     let mut next_health_ns = mono_ns() + 1_000_000_000;
@@ -326,9 +374,8 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                 if wheels.board.reopened {
                     odometer.reset();
                 }
-                match wheels.board.transact(&Command::ReadEncoders) {
-                    Ok(Reply::Encoders { left, right }) => {
-                        let arrival = mono_ns();
+                match read_counters(&mut wheels.board, max_ticks_per_ns) {
+                    Some((left, right, arrival)) => {
                         let sample =
                             rosarduino::encoder_sample(left, right, (arrival / 1_000) as u32);
                         match odometer.update(sample) {
@@ -348,8 +395,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                             }
                         }
                     }
-                    Ok(other) => tracing::debug!("{ROLE}: `e` answered {other:?}"),
-                    Err(e) => tracing::debug!("{ROLE}: `e`: {e:?}"),
+                    None => {}
                 }
             }
             if now >= next_health_ns {

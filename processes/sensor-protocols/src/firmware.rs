@@ -128,6 +128,9 @@ pub struct FirmwareStats {
     pub auto_stops: u64,
     /// PID frames run, moving or not.
     pub frames: u64,
+    /// `e` replies torn ([`Firmware::with_torn_reads`]): a byte of one counter from the
+    /// previous read (counted when it changed the reply).
+    pub torn_reads: u64,
 }
 
 /// What one PID frame did.
@@ -201,6 +204,8 @@ pub struct Firmware {
     /// The wheels' first-order dynamics behind the PID ([`Firmware::with_motor_dynamics`]);
     /// none: the ideal PID.
     motors: Option<Motors>,
+    /// Torn counter reads ([`Firmware::with_torn_reads`]); none: never.
+    tearing: Option<Tearing>,
     parser: Parser,
     stats: FirmwareStats,
 }
@@ -224,6 +229,7 @@ impl Firmware {
             pwm_remainder: (0, 0),
             raw_pwm_ticks: 0,
             motors: None,
+            tearing: None,
             parser: Parser::default(),
             stats: FirmwareStats::default(),
         }
@@ -252,6 +258,22 @@ impl Firmware {
                 max_micro: i64::from(max_ticks_per_frame.max(1)) * MICRO,
                 speed: (0, 0),
                 carry: (0, 0),
+            });
+        }
+        self
+    }
+
+    /// The same board, whose `e` replies are torn with `probability`: one byte of one counter
+    /// is the previous read's, as when the encoder interrupt updates a `long` while the main
+    /// loop copies its four bytes (an AVR reads them one at a time). Which reads, counters and
+    /// bytes are torn follows from `seed` (a board is deterministic). 0: never.
+    pub fn with_torn_reads(mut self, probability: f64, seed: u64) -> Self {
+        if probability > 0.0 {
+            self.tearing = Some(Tearing {
+                ppm: (probability.min(1.0) * 1e6).round() as u64,
+                // xorshift needs a state other than 0
+                state: seed | 1,
+                previous: self.counts,
             });
         }
         self
@@ -436,7 +458,28 @@ impl Firmware {
             }
             b'e' => {
                 self.stats.encoder_reads += 1;
-                let (left, right) = self.counts;
+                let (mut left, mut right) = self.counts;
+                if let Some(t) = self.tearing.as_mut() {
+                    let draw = t.next();
+                    if draw % 1_000_000 < t.ppm {
+                        // an interrupt updated the counter while its 4 bytes were read: one
+                        // byte of one counter is the previous read's
+                        let byte = ((draw >> 20) % 4) as u32;
+                        let mask = 0xffu32 << (8 * byte);
+                        let torn = |now: i32, before: i32| {
+                            ((now as u32 & !mask) | (before as u32 & mask)) as i32
+                        };
+                        if (draw >> 24) & 1 == 0 {
+                            left = torn(left, t.previous.0);
+                        } else {
+                            right = torn(right, t.previous.1);
+                        }
+                        if (left, right) != self.counts {
+                            self.stats.torn_reads += 1;
+                        }
+                    }
+                    t.previous = self.counts;
+                }
                 // writing to a Vec cannot fail
                 let _ = write!(replies, "{left} {right}\r\n");
             }
@@ -479,6 +522,25 @@ fn reply(replies: &mut Vec<u8>, line: &[u8]) {
 
 /// The whole ticks a wheel turns in one frame at `pwm`, `full` ticks per frame at `MAX_PWM`,
 /// carrying the fraction (in 1/`MAX_PWM` ticks) in `remainder`.
+/// Torn reads: their probability, a xorshift64 stream, the counters of the previous read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Tearing {
+    ppm: u64,
+    state: u64,
+    previous: (i32, i32),
+}
+
+impl Tearing {
+    fn next(&mut self) -> u64 {
+        let mut x = self.state;
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        self.state = x;
+        x
+    }
+}
+
 /// Micro-ticks in a tick (the motor dynamics' fixed point).
 const MICRO: i64 = 1_000_000;
 
@@ -694,6 +756,44 @@ mod tests {
         let mut t = 0;
         send(&mut ideal, b"m 20 20\r", t);
         assert_eq!(left_ticks(&mut ideal, &mut t, 3), [20, 20, 20]);
+    }
+
+    #[test]
+    fn a_torn_read_has_one_byte_of_one_counter_from_the_previous_read() {
+        let mut fw = Firmware::new(0, (0x0001_00f0, 5)).with_torn_reads(1.0, 42);
+        let mut t = 0;
+        send(&mut fw, b"m 20 0\r", t);
+        let mut torn = 0;
+        let mut before = fw.counts();
+        for _ in 0..200 {
+            left_ticks(&mut fw, &mut t, 1);
+            let now = fw.counts();
+            let got = send(&mut fw, b"e\r", t);
+            let v: Vec<i64> = got[0].split(' ').map(|x| x.parse().unwrap()).collect();
+            let (l, r) = (v[0] as i32, v[1] as i32);
+            // each counter is the current one, or it with one byte of the previous read
+            for (got, now, was) in [(l, now.0, before.0), (r, now.1, before.1)] {
+                let diff = (got ^ now) as u32;
+                let ok = diff == 0
+                    || (0..4).any(|b| {
+                        let m = 0xffu32 << (8 * b);
+                        diff & !m == 0 && (got as u32 & m) == (was as u32 & m)
+                    });
+                assert!(ok, "{got:#x} from {now:#x} (previous {was:#x})");
+            }
+            if (l, r) != now {
+                torn += 1;
+            }
+            before = now;
+        }
+        assert_eq!(fw.stats().torn_reads, torn);
+        // the right counter does not move and the left one's high bytes rarely do: only
+        // some tears show (a quarter of half of them, about)
+        assert!(torn > 5, "{torn}");
+        // probability 0: never
+        let mut fw = Firmware::new(0, (7, 7)).with_torn_reads(0.0, 42);
+        assert_eq!(send(&mut fw, b"e\r", 0), ["7 7"]);
+        assert_eq!(fw.stats().torn_reads, 0);
     }
 
     #[test]
