@@ -374,28 +374,26 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                 if wheels.board.reopened {
                     odometer.reset();
                 }
-                match read_counters(&mut wheels.board, max_ticks_per_ns) {
-                    Some((left, right, arrival)) => {
-                        let sample =
-                            rosarduino::encoder_sample(left, right, (arrival / 1_000) as u32);
-                        match odometer.update(sample) {
-                            Ok(Some(r)) => {
-                                stamp = arrival as i64;
-                                out.publish(stamp, arrival, 0, |header| WheelOdometry {
-                                    header,
-                                    v: r.v,
-                                    omega: r.omega,
-                                    dt: r.dt,
-                                })?;
-                            }
-                            Ok(None) => {}
-                            Err(e) => {
-                                wheels.board.stream.rejected += 1;
-                                tracing::debug!("{ROLE}: encoder reading rejected: {e}");
-                            }
+                if let Some((left, right, arrival)) =
+                    read_counters(&mut wheels.board, max_ticks_per_ns)
+                {
+                    let sample = rosarduino::encoder_sample(left, right, (arrival / 1_000) as u32);
+                    match odometer.update(sample) {
+                        Ok(Some(r)) => {
+                            stamp = arrival as i64;
+                            out.publish(stamp, arrival, 0, |header| WheelOdometry {
+                                header,
+                                v: r.v,
+                                omega: r.omega,
+                                dt: r.dt,
+                            })?;
+                        }
+                        Ok(None) => {}
+                        Err(e) => {
+                            wheels.board.stream.rejected += 1;
+                            tracing::debug!("{ROLE}: encoder reading rejected: {e}");
                         }
                     }
-                    None => {}
                 }
             }
             if now >= next_health_ns {
