@@ -558,6 +558,7 @@ fn run(
     let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
     // the emergency stops (`uwbnav estop` publishes on the control topic too)
     let mut controls = ipc.poller::<Control>(TOPIC_CONTROL)?;
+    let links = pty_links(lf, domain);
     // that the launcher has seen each stop and release (`uwbnav estop` waits for it)
     let mut acks = uwbnav_node::Watermarks::new(&ipc, "launcher")?;
     let mut estopped = false;
@@ -814,7 +815,7 @@ fn run(
                     if p.restart_at.is_none() && !p.retired && p.poll_exit()? {
                         if p.role == "fake-robot" {
                             // its links, before anyone reopens them (a restart makes new ones)
-                            remove_pty_links(lf, domain);
+                            remove_pty_links(&links);
                         }
                         let rt = lf.pipeline.rt(p.role).unwrap_or_default();
                         let code = p.exit.unwrap_or(-1);
@@ -1027,7 +1028,7 @@ fn run(
             obs.health.insert((name_str(&h.process), h.pid), h);
         })
     })?;
-    remove_pty_links(lf, domain);
+    remove_pty_links(&links);
     // no empty part is left behind: a part without a complete chunk holds nothing; a part
     // whose path the recorder refused (what is there is not this recording's) is no part
     let restarted = parts.len() > 1;
@@ -1080,26 +1081,27 @@ fn run(
 }
 
 /// The length of the path through the truth samples `(t, x, y, θ)`, m.
-/// The fake robot's pseudo-terminal links (`[robot.base] device`, `[uwb] device` of a `[hil]`
-/// launch file, `{run_dir}` resolved for `domain`): removed when the fake robot has died (it
-/// removes them itself when it exits; a SIGKILL leaves them) and at the end of the run, so that
-/// no reader reopens a dead link whose `/dev/pts` number another terminal may have taken
-/// meanwhile, and nothing is left outside the run's directory. Only a symbolic link to
-/// `/dev/pts/` is removed, never a device or a file.
-fn remove_pty_links(lf: &LaunchFile, domain: &str) {
-    if lf.hil.is_none() {
-        return;
-    }
+/// The fake robot's pseudo-terminal links: `[robot.base] device` and `[uwb] device` of a
+/// `[hil]` launch file, `{run_dir}` resolved for `domain` (none without `[hil]`).
+fn pty_links(lf: &LaunchFile, domain: &str) -> Vec<PathBuf> {
     let mut lf = lf.clone();
-    if uwbnav_node::resolve_devices(&mut lf, domain).is_err() {
-        return;
+    if lf.hil.is_none() || uwbnav_node::resolve_devices(&mut lf, domain).is_err() {
+        return Vec::new();
     }
-    let paths = [
-        lf.robot.base.as_ref().map(|b| b.device.clone()),
-        lf.uwb.device.clone(),
-    ];
-    for path in paths.into_iter().flatten() {
-        let path = Path::new(&path);
+    [lf.robot.base.map(|b| b.device), lf.uwb.device]
+        .into_iter()
+        .flatten()
+        .map(PathBuf::from)
+        .collect()
+}
+
+/// Remove the fake robot's pseudo-terminal links ([`pty_links`]): when the fake robot has
+/// died (it removes them itself when it exits; a SIGKILL leaves them) and at the end of the
+/// run, so that no reader reopens a dead link whose `/dev/pts` number another terminal may
+/// have taken meanwhile, and nothing is left outside the run's directory. Only a symbolic
+/// link to `/dev/pts/` is removed, never a device or a file.
+fn remove_pty_links(links: &[PathBuf]) {
+    for path in links {
         let is_link = std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink());
         if is_link && std::fs::read_link(path).is_ok_and(|t| t.starts_with("/dev/pts/")) {
             let _ = std::fs::remove_file(path);

@@ -63,6 +63,23 @@ fn simulated_twin(dir: &Path) -> std::path::PathBuf {
     p
 }
 
+/// The position RMSE of the HIL mission's simulated twin, the mean over three seeds of
+/// `uwbnav simulate`, and each seed's.
+fn simulated_rmse(dir: &Path) -> (f64, Vec<f64>) {
+    let twin = simulated_twin(dir);
+    let mut sim = Vec::new();
+    for seed in ["1", "2", "3"] {
+        let o = run(uwbnav()
+            .arg("simulate")
+            .arg(&twin)
+            .args(["--seed", seed, "--json"]));
+        assert!(o.status.success(), "{}", show(&o));
+        let j: Value = serde_json::from_str(&stdout(&o)).unwrap();
+        sim.push(j["rmse_xy_m"].as_f64().unwrap());
+    }
+    (sim.iter().sum::<f64>() / sim.len() as f64, sim)
+}
+
 #[test]
 fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_estop_and_replays() {
     let dir = scratch("hil");
@@ -200,18 +217,7 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
     assert_eq!(e["latched_at_end"], Value::Bool(false));
 
     // the estimate is as good as in simulation (the same scenario, three seeds)
-    let twin = simulated_twin(&dir);
-    let mut sim = Vec::new();
-    for seed in ["1", "2", "3"] {
-        let o = run(uwbnav()
-            .arg("simulate")
-            .arg(&twin)
-            .args(["--seed", seed, "--json"]));
-        assert!(o.status.success(), "{}", show(&o));
-        let j: Value = serde_json::from_str(&stdout(&o)).unwrap();
-        sim.push(j["rmse_xy_m"].as_f64().unwrap());
-    }
-    let sim_rmse = sim.iter().sum::<f64>() / sim.len() as f64;
+    let (sim_rmse, sim) = simulated_rmse(&dir);
     let hil_rmse = s["rmse_xy_m"].as_f64().unwrap();
     assert!(
         hil_rmse <= 1.5 * sim_rmse,
@@ -314,18 +320,7 @@ fn a_hil_mission_over_paced_links_and_slipping_wheels_reaches_the_goal_no_faster
         torn >= 3 && rejected >= 1 && rejected <= torn,
         "{torn} torn, {rejected} rejected"
     );
-    let mut sim = Vec::new();
-    let twin = simulated_twin(&dir);
-    for seed in ["1", "2", "3"] {
-        let o = run(uwbnav()
-            .arg("simulate")
-            .arg(&twin)
-            .args(["--seed", seed, "--json"]));
-        assert!(o.status.success(), "{}", show(&o));
-        let j: Value = serde_json::from_str(&stdout(&o)).unwrap();
-        sim.push(j["rmse_xy_m"].as_f64().unwrap());
-    }
-    let sim_rmse = sim.iter().sum::<f64>() / sim.len() as f64;
+    let (sim_rmse, _) = simulated_rmse(&dir);
     let rmse = s["rmse_xy_m"].as_f64().unwrap();
     assert!(
         rmse <= 1.5 * sim_rmse,

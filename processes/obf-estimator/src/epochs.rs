@@ -35,10 +35,11 @@
 //! starts more than [`ODOMETRY_GAP_NS`] after the previous sample's end (the samples between
 //! were lost: the encoder-reader restarted, the board did not answer, the queue overflowed),
 //! and, while the odometry is still missing (no later sample in) and overdue by half a period,
-//! the time from the last sample's end beyond one more of its periods (its `dt`) to the epoch. Each lost stretch counts once, in the epoch that first
-//! knows of it, or piece by piece while it goes on (each epoch then also says how much of the
-//! stretch the earlier ones took: [`Odometry::unobserved_before`]); a resumed estimator counts the stretch from the estimate it resumed from
-//! ([`EpochCollector::resume_at`]).
+//! the time from the last sample's end beyond one more of its periods (its `dt`) to the
+//! epoch. Each lost stretch counts once, in the epoch that first knows of it, or piece by
+//! piece while it goes on (each epoch then also says how much of the stretch the earlier ones
+//! took: [`Odometry::unobserved_before`]); a resumed estimator counts the stretch from the
+//! estimate it resumed from ([`EpochCollector::resume_at`]).
 //!
 //! Without odometry (`estimator.odometry = "none"`) a sweep is complete when every slot holds
 //! a range, odometry samples are refused, and an epoch's [`Odometry`] is the zero twist over

@@ -42,7 +42,8 @@
 //! ([`obf_estimator::Estimator::resume`]) with a fresh epoch collector, and takes no input that
 //! estimate had already received. The odometry published while no estimator ran is lost: the
 //! collector counts it from that estimate on as unobserved motion
-//! ([`EpochCollector::resume_at`]), so that the heading is trusted no more than it can be. It says so in its first watermarks: [`PROGRESS_RESUME`]
+//! ([`EpochCollector::resume_at`]), so that the heading is trusted no more than it can be.
+//! It says so in its first watermarks: [`PROGRESS_RESUME`]
 //! (the estimate it resumed from), then, at the first sample of each input, the highest seq
 //! of that input it does not use ([`PROGRESS_SKIP_RANGE`], [`PROGRESS_SKIP_ODOMETRY`]: what
 //! its predecessor took, and what was published while no estimator ran). A lockstep replay

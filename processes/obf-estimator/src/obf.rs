@@ -73,8 +73,9 @@ enum Heading {
     Reacquiring(Option<(PositionFix, Travel)>),
 }
 
-/// The ObF. Holds only the previous estimate (and a scratch set for the epoch's valid
-/// ranges, reused so that an epoch writes only the ranges it has): O(1) state, no allocation.
+/// The ObF. Holds only the previous estimate, how it finds its heading (after lost odometry:
+/// the fix its re-acquisition chord starts from) and a scratch set for the epoch's valid
+/// ranges, reused so that an epoch writes only the ranges it has: O(1) state, no allocation.
 #[derive(Debug, Clone)]
 pub struct Obf {
     params: EstimatorParams,
@@ -169,6 +170,19 @@ pub(crate) fn driven_chord(
     Some((theta, var, cross))
 }
 
+/// The predicted heading `pred_theta` (variance `pred_var`, capped at the unknown heading's)
+/// fused on the circle by inverse variance with a chord's `(θ, σθ², cross term)`.
+fn fuse(
+    pred_theta: f64,
+    pred_var: f64,
+    (tc, rc, cc): (f64, f64, Vector2<f64>),
+) -> (f64, f64, Vector2<f64>) {
+    let pv = pred_var.min(UNKNOWN_HEADING_VAR);
+    let k = pv / (pv + rc);
+    let theta = wrap_angle(pred_theta + k * wrap_angle(tc - pred_theta));
+    (theta, (1.0 - k) * pv, k * cc)
+}
+
 impl Estimator for Obf {
     fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
         let aligned = sweep_for_update(&self.params, &self.last, ranges, odometry);
@@ -193,16 +207,16 @@ impl Estimator for Obf {
         };
         // the ranges the fix used
         let valid = &self.valid;
+        // without odometry there is no prediction to fuse the chord with
+        let mode = if self.params.odometry {
+            self.params.heading
+        } else {
+            HeadingMode::Chord
+        };
         let est = match fix {
             Ok(fix) => {
                 flags.insert(EstimateFlags::POSITION_FIX);
                 let had = self.last.is_valid();
-                // without odometry there is no prediction to fuse the chord with
-                let mode = if self.params.odometry {
-                    self.params.heading
-                } else {
-                    HeadingMode::Chord
-                };
                 let dt = odometry.dt;
                 // the odometry's noise, and the turn it may have missed
                 let q_theta = (self.params.omega_std * dt).powi(2)
@@ -220,14 +234,10 @@ impl Estimator for Obf {
                             travel.add(odometry);
                             driven_chord(first, &fix, travel, self.params.omega_std)
                         });
-                        let pv = pred_var.min(UNKNOWN_HEADING_VAR);
                         match long {
-                            Some((tc, rc, cc)) => {
+                            Some(chord) => {
                                 self.heading = Heading::Tracking;
-                                let k = pv / (pv + rc);
-                                let theta =
-                                    wrap_angle(pred_theta + k * wrap_angle(tc - pred_theta));
-                                (theta, (1.0 - k) * pv, k * cc)
+                                fuse(pred_theta, pred_var, chord)
                             }
                             None => {
                                 // standing (or only turning), or the first fix since the
@@ -235,7 +245,11 @@ impl Estimator for Obf {
                                 if from.is_none_or(|(_, t)| t.v_dt.abs() < STANDING_STILL) {
                                     *from = Some((fix, Travel::default()));
                                 }
-                                (wrap_angle(pred_theta), pv, Vector2::zeros())
+                                (
+                                    wrap_angle(pred_theta),
+                                    pred_var.min(UNKNOWN_HEADING_VAR),
+                                    Vector2::zeros(),
+                                )
                             }
                         }
                     }
@@ -255,12 +269,8 @@ impl Estimator for Obf {
                         match (had, chord, mode) {
                             (false, _, _) => (0.0, UNKNOWN_HEADING_VAR, Vector2::zeros()),
                             (true, Some(c), HeadingMode::Chord) => c,
-                            (true, Some((tc, rc, cc)), HeadingMode::Fused) => {
-                                let pv = pred_var.min(UNKNOWN_HEADING_VAR);
-                                let k = pv / (pv + rc);
-                                let theta =
-                                    wrap_angle(pred_theta + k * wrap_angle(tc - pred_theta));
-                                ((theta), (1.0 - k) * pv, k * cc)
+                            (true, Some(chord), HeadingMode::Fused) => {
+                                fuse(pred_theta, pred_var, chord)
                             }
                             (true, None, _) => (
                                 wrap_angle(pred_theta),
@@ -284,7 +294,7 @@ impl Estimator for Obf {
                     flags.insert(EstimateFlags::DEGENERATE_GEOMETRY);
                 }
                 if self.last.is_valid() {
-                    if self.params.odometry && self.params.heading == HeadingMode::Fused {
+                    if mode == HeadingMode::Fused {
                         match &mut self.heading {
                             _ if odometry.unobserved > 0.0 => {
                                 self.heading = Heading::Reacquiring(None);
