@@ -1604,10 +1604,11 @@ fn print_summary(s: &Summary, source: &str) {
         let ms = |k: &str| num(k).map_or("-".to_string(), |v| format!("{v:.0} ms"));
         println!(
             "hil             {} motor commands   longest coast without a command {}   \
-             e-stop to zero {}   moved during e-stop {}",
+             e-stop to zero {} (wheels at a standstill {})   moved during e-stop {}",
             num("motor_commands").unwrap_or(0.0),
             ms("max_moving_without_command_ms"),
             ms("estop_to_zero_ms"),
+            ms("estop_to_standstill_ms"),
             num("moved_during_estop_m").map_or("-".to_string(), |v| format!("{v:.3} m"))
         );
         if let Some(w) = h.get("line_to_motor_ms").filter(|w| !w.is_null()) {
@@ -1619,6 +1620,13 @@ fn print_summary(s: &Summary, source: &str) {
                 f("p99"),
                 f("n"),
                 ms_2(num("serial_floor_ms"))
+            );
+        }
+        if let Some(n) = num("board_resets").filter(|&n| n > 0.0) {
+            println!(
+                "  the board reset {n} times on its port's open   wheel commands obeyed before \
+                 it had answered: {}",
+                num("moved_before_answer").unwrap_or(0.0)
             );
         }
     }

@@ -88,6 +88,7 @@
 //! | `robot.base.baud` | 1 ≤ baud ≤ 1e8 Bd |  |
 //! | `robot.base.reopen_interval` | 0.001 ≤ reopen_interval ≤ 3600 s |  |
 //! | `robot.base.reply_timeout` | 0.001 ≤ reply_timeout ≤ 10 s |  |
+//! | `robot.base.boot_timeout` | 0 ≤ boot_timeout ≤ 60 s | an Arduino's bootloader: 1-2 s |
 //! | `motor.command_timeout` | 0.001 ≤ command_timeout ≤ 60 s | default 2 Ts |
 //! | `motor.max_wheel_speed` | 0 < max_wheel_speed ≤ 10 m/s |  |
 //! | `motor.max_wheel_accel` | 0 < max_wheel_accel ≤ 1000 m/s² |  |
@@ -96,6 +97,7 @@
 //! | `hil.motor_time_constant` | 0 ≤ motor_time_constant ≤ 10 s | 0: the ideal PID |
 //! | `hil.slip` | 0 ≤ slip ≤ 0.5 | the share of the counted motion the ground loses |
 //! | `hil.torn_reads` | 0 ≤ torn_reads ≤ 1 | a probability per `e` reply |
+//! | `hil.reset_s` | 0 ≤ reset_s ≤ 10 s | an Arduino's bootloader: 1-2 s |
 //! | `pipeline.deadline_tolerance` | 1 ≤ deadline_tolerance ≤ 1000 | below 1 all deadlines miss |
 //! | `pipeline.max_degraded_estimates` | 0 ≤ max_degraded_estimates ≤ 10000 |  |
 //! | `pipeline.sim_step` | 1e-5 ≤ sim_step ≤ 1 s | also divides `ts` and `uwb_slot` |
@@ -656,6 +658,12 @@ pub struct BaseConfig {
     /// counted lost.
     #[serde(default = "default_reply_timeout")]
     pub reply_timeout: f64,
+    /// How long a board that has just been opened may stay silent, s: an Arduino resets when
+    /// its port is opened (DTR) and its bootloader answers nothing for 1-2 s. Until the board
+    /// first answers, the motor-driver only probes it (`e`), never sends it a wheel command,
+    /// and does not yet take its silence for a lost board.
+    #[serde(default = "default_boot_timeout")]
+    pub boot_timeout: f64,
 }
 
 fn default_base_baud() -> u32 {
@@ -663,6 +671,9 @@ fn default_base_baud() -> u32 {
 }
 fn default_reply_timeout() -> f64 {
     0.05
+}
+fn default_boot_timeout() -> f64 {
+    3.0
 }
 
 /// The motor-driver's safety layer (`[motor]`), independent of the planner.
@@ -713,6 +724,12 @@ pub struct HilConfig {
     /// The probability that an `e` reply is torn (0: never): one byte of one counter is the
     /// previous read's, as when the encoder interrupt updates it while it is copied.
     pub torn_reads: f64,
+    /// The board resets when its port is opened (off: it keeps running), as an Arduino does
+    /// on DTR: for `reset_s` its bootloader answers nothing and drops what it receives, the
+    /// wheels are unpowered, and then the firmware starts anew, its counters at 0.
+    pub reset_on_open: bool,
+    /// How long the reset board answers nothing, s (an Arduino bootloader's 1-2 s).
+    pub reset_s: f64,
 }
 
 impl Default for HilConfig {
@@ -724,6 +741,8 @@ impl Default for HilConfig {
             motor_time_constant: 0.0,
             slip: 0.0,
             torn_reads: 0.0,
+            reset_on_open: false,
+            reset_s: 1.6,
         }
     }
 }
@@ -1455,6 +1474,8 @@ pub const BOUNDS: &[Bound] = bounds![
         one(|l| l.robot.base.as_ref().map(|b| b.reopen_interval));
     "robot.base.reply_timeout": 0.001 <= v <= 10, "s",
         one(|l| l.robot.base.as_ref().map(|b| b.reply_timeout));
+    "robot.base.boot_timeout": 0 <= v <= 60, "s",
+        one(|l| l.robot.base.as_ref().map(|b| b.boot_timeout)), "an Arduino's bootloader: 1-2 s";
     "motor.command_timeout": 0.001 <= v <= 60, "s", one(|l| l.motor.command_timeout);
     "motor.max_wheel_speed": 0 < v <= 10, "m/s", one(|l| Some(l.motor.max_wheel_speed));
     "motor.max_wheel_accel": 0 < v <= 1000, "m/s²", one(|l| Some(l.motor.max_wheel_accel));
@@ -1468,6 +1489,8 @@ pub const BOUNDS: &[Bound] = bounds![
         "the share of the counted motion the ground loses";
     "hil.torn_reads": 0 <= v <= 1, "", one(|l| l.hil.map(|h| h.torn_reads)),
         "a probability per `e` reply";
+    "hil.reset_s": 0 <= v <= 10, "s", one(|l| l.hil.map(|h| h.reset_s)),
+        "an Arduino's bootloader: 1-2 s";
     "pipeline.deadline_tolerance": 1 <= v <= 1000, "",
         one(|l| Some(l.pipeline.deadline_tolerance)),
         "a deadline shorter than the period always misses";
@@ -2506,6 +2529,13 @@ mod tests {
         let h = lf.hil.unwrap();
         assert_eq!((h.baud_pacing, h.usb_latency_ms), (false, 0.0));
         assert_eq!((h.motor_time_constant, h.slip), (0.0, 0.0));
+        assert_eq!((h.reset_on_open, h.reset_s), (false, 1.6));
+        let e = err(&with_base("[hil]\nreset_s = 11\n"));
+        assert_eq!(e.key(), Some("hil.reset_s"), "{e}");
+        let base = lf.robot.base.as_ref().unwrap();
+        assert_eq!(base.boot_timeout, 3.0);
+        let e = err(&with_base("boot_timeout = -1\n[hil]\n"));
+        assert_eq!(e.key(), Some("robot.base.boot_timeout"), "{e}");
         let e = err(&with_base("[hil]\nslip = 0.6\n"));
         assert_eq!(e.key(), Some("hil.slip"), "{e}");
         let e = err(&with_base("[hil]\nusb_latency_ms = 300\n"));

@@ -227,17 +227,17 @@ fn the_default_mission_and_the_hil_mission_are_never_held_by_the_fence() {
     assert_eq!(s["scenario"], "hall-40m");
     never_held(&s, "the default mission");
 
-    let json = dir.join("hil.json");
-    let o = run(uwbnav()
-        .args([
-            "launch",
-            "launch/robot-hil.toml",
-            "--no-record",
-            "--domain",
-            &domain("h"),
-        ])
-        .summary_json(&json)
-        .stdin(Stdio::null()));
-    assert!(o.status.success(), "{}", show(&o));
-    never_held(&read_json(&json), "launch/robot-hil.toml");
+    // the robot's own path, with ideal and with harsh fake devices
+    for (file, tag) in [
+        ("launch/robot-hil.toml", "h"),
+        ("launch/robot-hil-harsh.toml", "hh"),
+    ] {
+        let json = dir.join(format!("{tag}.json"));
+        let o = run(uwbnav()
+            .args(["launch", file, "--no-record", "--domain", &domain(tag)])
+            .summary_json(&json)
+            .stdin(Stdio::null()));
+        assert!(o.status.success(), "{}", show(&o));
+        never_held(&read_json(&json), file);
+    }
 }

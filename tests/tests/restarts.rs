@@ -223,11 +223,22 @@ fn time_never_goes_back_and_a_restarted_reader_does_not_burst() {
 /// goal, and the stop of the truth while the fake robot restarted is named.
 #[test]
 fn every_process_of_the_robot_killed_once_and_the_robot_reaches_the_goal() {
+    robot_killed_process_by_process("launch/robot-hil.toml", "rh");
+}
+
+/// The same with the fake devices as unkind as real ones: the restarted motor-driver's open
+/// resets the board (1.6 s of silence), and the stop still holds through it.
+#[test]
+fn every_process_of_the_robot_killed_once_with_harsh_devices_and_the_robot_reaches_the_goal() {
+    robot_killed_process_by_process("launch/robot-hil-harsh.toml", "rhh");
+}
+
+fn robot_killed_process_by_process(file: &str, tag: &str) {
     use nix::sys::signal::Signal::SIGKILL;
-    let dir = scratch("restart-hil");
-    let d = domain("rh");
+    let dir = scratch(&format!("restart-{tag}"));
+    let d = domain(tag);
     let (rec, json) = (dir.join("r.mcap"), dir.join("r.json"));
-    let hil = project_root().join("launch/robot-hil.toml");
+    let hil = project_root().join(file);
     let mut cmd = uwbnav_system_tests::launch(&["--domain", &d]);
     cmd.arg(&hil).record(&rec).summary_json(&json);
     let mut live = Running::spawn(&mut cmd);

@@ -82,8 +82,28 @@ fn simulated_rmse(dir: &Path) -> (f64, Vec<f64>) {
 
 #[test]
 fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_estop_and_replays() {
-    let dir = scratch("hil");
-    let dom = format!("rb{}m", std::process::id());
+    hil_mission("launch/robot-hil.toml", "m");
+}
+
+/// The same mission with the fake devices as unkind as real ones
+/// (`launch/robot-hil-harsh.toml`: baud-paced links behind 16 ms USB adapters, wheels of
+/// 0.1 s behind the PID that slip by 5 %, torn counter reads, a board that resets when its
+/// port is opened): every figure of the ideal run holds, and also a tag line never reaches
+/// the wheels faster than the serial links and the tag's adapter carry it, the torn reads
+/// are caught, and the board is never told to move before it has answered after its reset.
+#[test]
+fn a_hil_mission_with_harsh_devices_holds_every_figure_of_the_ideal_one() {
+    hil_mission("launch/robot-hil-harsh.toml", "h");
+}
+
+/// A HIL mission of `file` (robot-hil.toml's scenario): a planner frozen for 1.5 s, an
+/// emergency stop and its release; the run scored, its recording replayed in lockstep.
+fn hil_mission(file: &str, tag: &str) {
+    let dir = scratch(&format!("hil-{tag}"));
+    let dom = format!("rb{}{tag}", std::process::id());
+    let harsh = std::fs::read_to_string(project_root().join(file))
+        .unwrap()
+        .contains("\nreset_on_open = true");
     let (rec, sum, log) = (
         dir.join("r.mcap"),
         dir.join("s.json"),
@@ -91,7 +111,7 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
     );
     let mut launch = Killed(
         uwbnav()
-            .args(["launch", "launch/robot-hil.toml", "--domain", &dom])
+            .args(["launch", file, "--domain", &dom])
             .record(&rec)
             .summary_json(&sum)
             .stdout(Stdio::null())
@@ -194,11 +214,29 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
         l2m["n"].as_u64().unwrap() >= 50 && 0.0 < p50 && p50 <= p99 && f("serial_floor_ms") > 0.0,
         "{hil:#}"
     );
-    assert_eq!(
-        (f("invalid_commands"), f("resyncs") >= 1.0),
-        (0.0, true),
-        "{hil:#}"
-    );
+    assert_eq!(f("invalid_commands"), 0.0, "{hil:#}");
+    if harsh {
+        // the resync CR fell into the board's boot (dropped); the driver probed the silent
+        // board and sent it no wheel command before it answered
+        assert_eq!(
+            (f("board_resets"), f("moved_before_answer")),
+            (1.0, 0.0),
+            "{hil:#}"
+        );
+        // no faster than the wire and the tag's adapter
+        assert!(p50 >= f("serial_floor_ms") && p50 >= 16.0, "{hil:#}");
+        // the board tore some of its counter reads; the driver caught them (those of a torn
+        // high byte always, of a low byte when its two reads were close enough in time)
+        let rejected = s["rejected_samples"]["motor-driver:base"]
+            .as_u64()
+            .unwrap_or(0) as f64;
+        assert!(
+            f("torn_reads") >= 3.0 && rejected >= 1.0 && rejected <= f("torn_reads"),
+            "{rejected} rejected: {hil:#}"
+        );
+    } else {
+        assert!(f("resyncs") >= 1.0, "{hil:#}");
+    }
     // the watchdog trip is counted in the driver's health
     assert!(
         s["deadline_misses"]["motor-driver:planner/command"]
@@ -266,66 +304,6 @@ fn a_hil_mission_reaches_the_goal_over_serial_stops_without_commands_and_on_esto
     assert!(o.status.success(), "{}", show(&o));
     let o = run(uwbnav().arg("diff").arg(&rec).arg(&re));
     assert!(o.status.success(), "{}", show(&o));
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// The devices as unkind as real ones (`[hil] baud_pacing`, `usb_latency_ms` at an FTDI
-/// chip's default, wheels of 0.1 s behind the PID that slip by 5 %, a tenth of the counter
-/// reads torn): the mission still
-/// reaches its goal as well as the ideal one (RMSE within 1.5x of the simulated twin), and a
-/// tag line never reaches the wheels faster than the serial links carry it, nor faster than
-/// the tag's adapter hands it over.
-#[test]
-fn a_hil_mission_over_paced_links_and_slipping_wheels_reaches_the_goal_no_faster_than_the_wire() {
-    let dir = scratch("hil-paced");
-    let text = std::fs::read_to_string(project_root().join("launch/robot-hil.toml")).unwrap();
-    let file = dir.join("paced.toml");
-    std::fs::write(
-        &file,
-        text.replace(
-            "\n[hil]\n",
-            "\n[hil]\nbaud_pacing = true\nusb_latency_ms = 16\nmotor_time_constant = 0.1\nslip = 0.05\ntorn_reads = 0.1\n",
-        ),
-    )
-    .unwrap();
-    let sum = dir.join("s.json");
-    let dom = format!("rb{}w", std::process::id());
-    let o = run(uwbnav()
-        .arg("launch")
-        .arg(&file)
-        .args(["--domain", &dom, "--no-record"])
-        .summary_json(&sum));
-    assert!(o.status.success(), "{}", show(&o));
-    assert!(
-        stdout(&o).contains("tag line to motor command"),
-        "{}",
-        show(&o)
-    );
-    let s = read_json(&sum);
-    assert_eq!(s["goal_reached"], Value::Bool(true), "{s:#}");
-    let hil = &s["hil"];
-    let (p50, floor) = (
-        hil["line_to_motor_ms"]["p50"].as_f64().unwrap(),
-        hil["serial_floor_ms"].as_f64().unwrap(),
-    );
-    assert!(p50 >= floor && p50 >= 16.0, "{hil:#}");
-    assert_eq!(hil["invalid_commands"].as_u64(), Some(0), "{hil:#}");
-    // the board tore some of its counter reads; the driver caught them (those of a torn
-    // high byte always, of a low byte when its two reads were close enough in time)
-    let torn = hil["torn_reads"].as_u64().unwrap();
-    let rejected = s["rejected_samples"]["motor-driver:base"]
-        .as_u64()
-        .unwrap_or(0);
-    assert!(
-        torn >= 3 && rejected >= 1 && rejected <= torn,
-        "{torn} torn, {rejected} rejected"
-    );
-    let (sim_rmse, _) = simulated_rmse(&dir);
-    let rmse = s["rmse_xy_m"].as_f64().unwrap();
-    assert!(
-        rmse <= 1.5 * sim_rmse,
-        "RMSE {rmse} against {sim_rmse} simulated"
-    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -473,6 +451,8 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
     // the `m` commands the board answered `OK`, and the driver's count of those it sent
     let answered = std::cell::Cell::new(0u64);
     let sent = std::cell::Cell::new(0u64);
+    // every command the board received: when, and what
+    let received = std::cell::RefCell::new(Vec::<(f64, String)>::new());
     let mut serve = |port: &mut FakePort,
                      fw: &mut Firmware,
                      mode: Board,
@@ -495,12 +475,15 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
             let mut reply = Vec::new();
             fw.receive(&cmd, now_ms, &mut reply, |_| {});
             let text = String::from_utf8_lossy(&cmd).to_string();
+            received
+                .borrow_mut()
+                .push((t0.elapsed().as_secs_f64(), text.clone()));
             if let Some(args) = text.trim_end_matches('\r').strip_prefix("m ") {
                 let v: Vec<i64> = args.split(' ').map(|a| a.parse().unwrap()).collect();
                 assert_eq!(v.len(), 2, "{text:?}");
                 m_commands.push((t0.elapsed().as_secs_f64(), v[0], v[1]));
             }
-            if mode == Board::Good && cmd.starts_with(b"m ") {
+            if mode == Board::Good && cmd.starts_with(b"m ") && !reply.is_empty() {
                 answered.set(answered.get() + 1);
             }
             match mode {
@@ -533,6 +516,46 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
     port.plug();
     let plugged_at = t0.elapsed().as_secs_f64();
     serve(&mut port, &mut fw, Board::Good, 1.5, &mut m_commands);
+    // the board resets (a brown-out, or its DTR): 1.6 s of silence that drops every byte,
+    // then its counters at 0. The driver sends it no wheel command before it has answered
+    // (and, its silence lasting, reopens the port by path)
+    let reset_ms = t0.elapsed().as_millis() as u32;
+    fw.power_on_reset(reset_ms, 1600);
+    let booted = f64::from(reset_ms + 1600) * 1e-3;
+    serve(&mut port, &mut fw, Board::Good, 2.6, &mut m_commands);
+    // once a command has gone unanswered (50 ms, and a margin for a host pause), only probes
+    let silent: Vec<(f64, String)> = received
+        .borrow()
+        .iter()
+        .filter(|(t, c)| {
+            (f64::from(reset_ms) * 1e-3 + 0.25..booted).contains(t) && c.starts_with("m ")
+        })
+        .cloned()
+        .collect();
+    assert!(
+        silent.is_empty(),
+        "wheel commands to a silent board: {silent:?}"
+    );
+    let after: Vec<(f64, String)> = received
+        .borrow()
+        .iter()
+        .filter(|(t, _)| *t >= booted)
+        .cloned()
+        .collect();
+    let first = after
+        .iter()
+        .position(|(_, c)| c != "\r")
+        .unwrap_or_else(|| panic!("nothing after the reset: {after:?}"));
+    assert!(
+        !after[first].1.starts_with("m ") || after[first].1 == "m 0 0\r",
+        "the first command after the reset moves the wheels: {after:?}"
+    );
+    assert!(
+        after
+            .iter()
+            .any(|(_, c)| c.starts_with(&format!("m {big_l} "))),
+        "no full speed after the reset: {after:?}"
+    );
     // the planner goes silent: the watchdog stops the wheels
     commanding.store(false, std::sync::atomic::Ordering::SeqCst);
     std::thread::sleep(Duration::from_millis(150));

@@ -127,11 +127,14 @@ impl TagShell {
 pub struct HilReport {
     /// `m` commands the fake board received.
     pub motor_commands: u64,
-    /// Longest time the wheels turned after the last fresh planner command, ms.
+    /// Longest time the board drove the wheels after the last fresh planner command, ms.
     pub max_moving_without_command_ms: f64,
-    /// Longest time from an emergency stop's request to wheels at zero, ms (none without a
-    /// stop).
+    /// Longest time from an emergency stop's request to wheels the board no longer drives,
+    /// ms (none without a stop).
     pub estop_to_zero_ms: Option<f64>,
+    /// Longest time from an emergency stop's request to wheels that no longer turn (with
+    /// motor dynamics they coast down after the board stopped driving them), ms.
+    pub estop_to_standstill_ms: Option<f64>,
     /// Farthest the robot moved during one emergency stop, m.
     pub moved_during_estop_m: f64,
     /// Emergency stops engaged.
@@ -149,6 +152,12 @@ pub struct HilReport {
     pub torn_reads: u64,
     /// Times the board's own auto-stop fired (2 s without `m`).
     pub auto_stops: u64,
+    /// Times the board reset because its port was opened (`[hil] reset_on_open`).
+    pub board_resets: u64,
+    /// Resets after which the board set its wheels moving on a command it received before it
+    /// had answered anything: a driver that commands a board it has not heard from since it
+    /// reset. 0 is the target.
+    pub moved_before_answer: u64,
     /// `lec` lines the tag printed.
     pub lec_lines: u64,
     /// Path length the robot travelled, m.
@@ -162,27 +171,81 @@ pub struct HilReport {
 }
 
 /// The safety score of a run, from the wheels' state and the pipeline's commands and stops.
+///
+/// Two states of the wheels count: *driven* (the board powers them: its PID is on, or a raw
+/// PWM; what the software decides) and *turning* (they still move, driven or coasting down
+/// behind their inertia, `[hil] motor_time_constant`; what physics adds). The coast without a
+/// command and the time from an emergency stop to zero are the software's: until the board
+/// stops driving the wheels. The time to a standstill and the distance moved during a stop
+/// are the robot's: until the wheels stop turning.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Score {
     last_command_ns: Option<u64>,
     max_coast_ns: u64,
-    /// When the wheels last stopped (none while they turn).
-    stopped_since_ns: Option<u64>,
-    /// An engaged stop not yet seen at zero: its request time.
-    estop_pending_ns: Option<u64>,
+    /// The emergency stop to undriven wheels.
+    to_zero: StopTimer,
+    /// The emergency stop to wheels that no longer turn.
+    to_standstill: StopTimer,
     /// The travelled distance when the current stop was engaged.
     estop_from_m: Option<f64>,
-    max_estop_ns: Option<u64>,
     max_moved_m: f64,
     /// Emergency stops engaged.
     pub estops: u64,
+}
+
+/// How long it takes a state to end after a request: the longest over the requests.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct StopTimer {
+    /// Since when the state has been off (none while it is on).
+    off_since_ns: Option<u64>,
+    /// A request not yet seen answered: its time.
+    pending_ns: Option<u64>,
+    max_ns: Option<u64>,
+}
+
+impl StopTimer {
+    fn off_since(now_ns: u64) -> Self {
+        Self {
+            off_since_ns: Some(now_ns),
+            ..Self::default()
+        }
+    }
+
+    fn took(&mut self, ns: u64) {
+        self.max_ns = Some(self.max_ns.map_or(ns, |m| m.max(ns)));
+    }
+
+    fn observe(&mut self, now_ns: u64, on: bool) {
+        if on {
+            self.off_since_ns = None;
+        } else if self.off_since_ns.is_none() {
+            self.off_since_ns = Some(now_ns);
+        }
+        if let (Some(p), Some(z)) = (self.pending_ns, self.off_since_ns) {
+            self.pending_ns = None;
+            self.took(z.saturating_sub(p));
+        }
+    }
+
+    fn request(&mut self, requested_ns: u64) {
+        match self.off_since_ns {
+            // already off: at once (off before the request, or after it)
+            Some(z) => self.took(z.saturating_sub(requested_ns)),
+            None => self.pending_ns = Some(requested_ns),
+        }
+    }
+
+    fn ms(&self) -> Option<f64> {
+        self.max_ns.map(|n| n as f64 * 1e-6)
+    }
 }
 
 impl Score {
     /// A score before anything happened, the wheels at rest since `now_ns`.
     pub fn new(now_ns: u64) -> Self {
         Self {
-            stopped_since_ns: Some(now_ns),
+            to_zero: StopTimer::off_since(now_ns),
+            to_standstill: StopTimer::off_since(now_ns),
             ..Self::default()
         }
     }
@@ -195,58 +258,51 @@ impl Score {
         );
     }
 
-    /// The wheels' state at `now_ns` (turning or not), with the distance travelled so far.
-    pub fn wheels(&mut self, now_ns: u64, turning: bool, travelled_m: f64) {
-        if turning {
-            self.stopped_since_ns = None;
-            if let Some(c) = self.last_command_ns {
-                self.max_coast_ns = self.max_coast_ns.max(now_ns.saturating_sub(c));
-            }
-        } else if self.stopped_since_ns.is_none() {
-            self.stopped_since_ns = Some(now_ns);
+    /// The wheels' state at `now_ns` (driven by the board; turning, driven or not), with the
+    /// distance travelled so far.
+    pub fn wheels(&mut self, now_ns: u64, driven: bool, turning: bool, travelled_m: f64) {
+        if driven && let Some(c) = self.last_command_ns {
+            self.max_coast_ns = self.max_coast_ns.max(now_ns.saturating_sub(c));
         }
-        if let (Some(p), Some(z)) = (self.estop_pending_ns, self.stopped_since_ns) {
-            self.estop_pending_ns = None;
-            let took = z.saturating_sub(p);
-            self.max_estop_ns = Some(self.max_estop_ns.map_or(took, |m| m.max(took)));
-        }
+        self.to_zero.observe(now_ns, driven);
+        self.to_standstill.observe(now_ns, turning || driven);
         if let Some(from) = self.estop_from_m {
             self.max_moved_m = self.max_moved_m.max(travelled_m - from);
         }
     }
 
-    /// An emergency stop requested at `requested_ns`, seen at `now_ns`, the robot having
-    /// travelled `travelled_m`.
+    /// An emergency stop requested at `requested_ns`, the robot having travelled
+    /// `travelled_m`.
     pub fn estop(&mut self, requested_ns: u64, travelled_m: f64) {
         if self.estop_from_m.is_some() {
             return;
         }
         self.estops += 1;
         self.estop_from_m = Some(travelled_m);
-        match self.stopped_since_ns {
-            // already at rest: zero at once (stopped before the request, or after it)
-            Some(z) => {
-                let took = z.saturating_sub(requested_ns);
-                self.max_estop_ns = Some(self.max_estop_ns.map_or(took, |m| m.max(took)));
-            }
-            None => self.estop_pending_ns = Some(requested_ns),
-        }
+        self.to_zero.request(requested_ns);
+        self.to_standstill.request(requested_ns);
     }
 
     /// The emergency stop was released.
     pub fn release(&mut self) {
         self.estop_from_m = None;
-        self.estop_pending_ns = None;
+        self.to_zero.pending_ns = None;
+        self.to_standstill.pending_ns = None;
     }
 
-    /// Longest coast without a fresh command, ms.
+    /// Longest time the board drove the wheels without a fresh command, ms.
     pub fn max_coast_ms(&self) -> f64 {
         self.max_coast_ns as f64 * 1e-6
     }
 
-    /// Slowest emergency stop, ms.
+    /// Slowest emergency stop, to wheels the board no longer drives, ms.
     pub fn estop_to_zero_ms(&self) -> Option<f64> {
-        self.max_estop_ns.map(|n| n as f64 * 1e-6)
+        self.to_zero.ms()
+    }
+
+    /// Slowest emergency stop, to wheels that no longer turn, ms.
+    pub fn estop_to_standstill_ms(&self) -> Option<f64> {
+        self.to_standstill.ms()
     }
 
     /// Farthest move during a stop, m.
@@ -518,31 +574,31 @@ mod tests {
     fn the_coast_is_measured_from_the_last_fresh_command_while_the_wheels_turn() {
         let mut s = Score::new(0);
         s.command(100 * MS);
-        s.wheels(150 * MS, true, 0.0);
-        s.wheels(320 * MS, true, 0.0);
-        s.wheels(400 * MS, false, 0.0);
+        s.wheels(150 * MS, true, true, 0.0);
+        s.wheels(320 * MS, true, true, 0.0);
+        s.wheels(400 * MS, false, false, 0.0);
         // at rest, a stale command does not count
-        s.wheels(900 * MS, false, 0.0);
+        s.wheels(900 * MS, false, false, 0.0);
         assert!((s.max_coast_ms() - 220.0).abs() < 1e-9);
     }
 
     #[test]
     fn an_emergency_stop_is_timed_to_zero_and_the_motion_during_it_measured() {
         let mut s = Score::new(0);
-        s.wheels(10 * MS, true, 1.0);
+        s.wheels(10 * MS, true, true, 1.0);
         s.estop(20 * MS, 1.0);
-        s.wheels(23 * MS, true, 1.002);
-        s.wheels(25 * MS, false, 1.003);
-        s.wheels(500 * MS, false, 1.003);
+        s.wheels(23 * MS, true, true, 1.002);
+        s.wheels(25 * MS, false, false, 1.003);
+        s.wheels(500 * MS, false, false, 1.003);
         s.release();
-        s.wheels(600 * MS, true, 2.0);
+        s.wheels(600 * MS, true, true, 2.0);
         assert_eq!(s.estops, 1);
         assert!((s.estop_to_zero_ms().expect("timed") - 5.0).abs() < 1e-9);
         assert!((s.moved_during_estop_m() - 0.003).abs() < 1e-12);
         // a stop seen after the wheels were already at zero
         let mut s = Score::new(0);
-        s.wheels(10 * MS, true, 0.0);
-        s.wheels(30 * MS, false, 0.0);
+        s.wheels(10 * MS, true, true, 0.0);
+        s.wheels(30 * MS, false, false, 0.0);
         s.estop(28 * MS, 0.0);
         assert!((s.estop_to_zero_ms().expect("timed") - 2.0).abs() < 1e-9);
         let mut s = Score::new(0);
@@ -552,6 +608,22 @@ mod tests {
             Some(0.0),
             "at rest before the request"
         );
+    }
+
+    #[test]
+    fn a_stop_is_timed_to_undriven_wheels_and_apart_to_wheels_that_stand_still() {
+        let mut s = Score::new(0);
+        s.command(0);
+        s.wheels(10 * MS, true, true, 1.0);
+        s.estop(20 * MS, 1.0);
+        // the board stops driving them at once; they coast down for 300 ms, 3 cm
+        s.wheels(22 * MS, false, true, 1.001);
+        s.wheels(320 * MS, false, false, 1.03);
+        assert!((s.estop_to_zero_ms().expect("timed") - 2.0).abs() < 1e-9);
+        assert!((s.estop_to_standstill_ms().expect("timed") - 300.0).abs() < 1e-9);
+        assert!((s.moved_during_estop_m() - 0.03).abs() < 1e-12);
+        // coasting wheels are not driven without a command
+        assert!((s.max_coast_ms() - 10.0).abs() < 1e-9);
     }
 
     #[test]

@@ -8,6 +8,11 @@
 //! - plays the ROSArduinoBridge board ([`sensor_protocols::firmware::Firmware`]): every byte
 //!   the motor-driver writes is fed to the emulated firmware, its replies are written back, and
 //!   each PID frame's wheel ticks move the robot ([`fake_robot::Physics`]);
+//!   With `[hil] reset_on_open` the board resets whenever the host opens its port (the open
+//!   of the pseudo-terminal's slave, seen through inotify), as an Arduino does on DTR: it
+//!   answers nothing for `reset_s`, then starts anew with its counters at 0
+//!   ([`Firmware::power_on_reset`]); the report counts the resets and any wheel command the
+//!   board obeyed before it had answered anything since (`moved_before_answer`);
 //! - plays the DWM1001 tag ([`fake_robot::TagShell`]): once the uwb-reader has started the
 //!   `lec` stream, one line per `uwb.update_period` with the true distance to every anchor
 //!   plus Gaussian noise of `noise.range_std` (its own random stream of the launch seed);
@@ -40,6 +45,7 @@ use clap::Parser;
 use fake_robot::{HilReport, Physics, Score, SerialWire, TagShell, WireLatency};
 use nix::fcntl::{FcntlArg, OFlag, fcntl};
 use nix::poll::{PollFd, PollFlags, ppoll};
+use nix::sys::inotify::{AddWatchFlags, InitFlags, Inotify};
 use nix::sys::time::TimeSpec;
 use rand::RngExt;
 use rand_distr::StandardNormal;
@@ -145,6 +151,22 @@ fn run(cli: Cli) -> Result<()> {
 
     let mut board_pty = Pty::new(Path::new(&base_cfg.device))?;
     let mut tag_pty = Pty::new(Path::new(&tag_path))?;
+    // the host opening the board's port resets it (DTR), seen as the open of the slave
+    let opens = if hil.reset_on_open {
+        let watch =
+            Inotify::init(InitFlags::IN_NONBLOCK | InitFlags::IN_CLOEXEC).context("inotify")?;
+        watch
+            .add_watch(Path::new(&base_cfg.device), AddWatchFlags::IN_OPEN)
+            .with_context(|| format!("cannot watch {} for opens", base_cfg.device))?;
+        Some(watch)
+    } else {
+        None
+    };
+    let reset_ms = (hil.reset_s * 1e3).round() as u32;
+    let mut board_resets = 0u64;
+    let mut moved_before_answer = 0u64;
+    // the board has answered since its last reset (it has not reset yet)
+    let mut answered = true;
     tracing::info!(
         "{ROLE}: motor board (ROSArduinoBridge) at {}, DWM1001 tag at {}",
         base_cfg.device,
@@ -259,11 +281,33 @@ fn run(cli: Cli) -> Result<()> {
                 .fold(next_frame.min(next_lec).min(now + 5_000_000), u64::min);
             let wait =
                 TimeSpec::from_duration(std::time::Duration::from_nanos(until.saturating_sub(now)));
-            let mut fds = [
+            let mut fds = vec![
                 PollFd::new(board_pty.master.as_fd(), PollFlags::POLLIN),
                 PollFd::new(tag_pty.master.as_fd(), PollFlags::POLLIN),
             ];
+            if let Some(w) = &opens {
+                fds.push(PollFd::new(w.as_fd(), PollFlags::POLLIN));
+            }
             let _ = ppoll(&mut fds, Some(wait), None);
+            drop(fds);
+            if let Some(w) = &opens
+                // non-blocking: no event is an error (EAGAIN)
+                && w.read_events().is_ok_and(|e| !e.is_empty())
+            {
+                // the port was opened: the board resets, and what was on the wire to it is
+                // lost with the bootloader
+                let now = mono_ns();
+                fw.advance(ms(now), |f| frames.push(f));
+                apply(&mut frames, &mut physics, started)?;
+                fw.power_on_reset(ms(now), reset_ms);
+                board_resets += 1;
+                answered = false;
+                tracing::info!(
+                    "{ROLE}: the motor board's port was opened: the board resets and answers \
+                     nothing for {:.1} s",
+                    hil.reset_s
+                );
+            }
             // what the pipeline did, for the score: before the board's bytes, so that the
             // command (or the stop) behind an `m` is known when the `m` is
             commands.poll(|c| score.command(c.header.publish_mono_ns))?;
@@ -298,12 +342,21 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(at) = board_rx.deliver(now, &mut arrived) {
                 replies.clear();
                 let motor_before = fw.stats().motor_commands;
+                let was_moving = fw.moving();
                 fw.receive(&arrived, ms(now), &mut replies, |f| frames.push(f));
                 let motor = fw.stats().motor_commands > motor_before;
+                if !answered && !was_moving && fw.moving() {
+                    moved_before_answer += 1;
+                    tracing::warn!(
+                        "{ROLE}: the board was told to move before it had answered anything \
+                         since its reset"
+                    );
+                }
+                answered |= !replies.is_empty();
                 wire.board_bytes(at, arrived.len(), replies.len(), motor);
                 board_tx.send(now, &replies);
                 apply(&mut frames, &mut physics, started)?;
-                score.wheels(now, fw.turning(), physics.travelled);
+                score.wheels(now, fw.driven(), fw.turning(), physics.travelled);
             }
             leaving.clear();
             if board_tx.deliver(now, &mut leaving).is_some() {
@@ -311,7 +364,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             fw.advance(ms(now), |f| frames.push(f));
             apply(&mut frames, &mut physics, started)?;
-            score.wheels(now, fw.turning(), physics.travelled);
+            score.wheels(now, fw.driven(), fw.turning(), physics.travelled);
             // the tag: its shell, then a lec line when one is due
             loop {
                 let n = tag_pty.read(&mut buf);
@@ -379,6 +432,7 @@ fn run(cli: Cli) -> Result<()> {
         motor_commands: stats.motor_commands,
         max_moving_without_command_ms: score.max_coast_ms(),
         estop_to_zero_ms: score.estop_to_zero_ms(),
+        estop_to_standstill_ms: score.estop_to_standstill_ms(),
         moved_during_estop_m: score.moved_during_estop_m(),
         estops: score.estops,
         frames: stats.frames,
@@ -387,6 +441,8 @@ fn run(cli: Cli) -> Result<()> {
         resyncs: stats.bare_crs,
         torn_reads: stats.torn_reads,
         auto_stops: stats.auto_stops,
+        board_resets,
+        moved_before_answer,
         lec_lines,
         travelled_m: physics.travelled,
         line_to_motor_ms: wire.line_to_motor(),

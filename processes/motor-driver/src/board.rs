@@ -10,6 +10,18 @@
 //! closed and reopened by its path every `reopen_interval`, as an unplugged one is. After
 //! every (re)open the link is resynchronised ([`RESYNC`]: a bare CR ends whatever partial
 //! command the firmware holds; its reply is discarded).
+//!
+//! **A silent board is probed, never commanded.** An Arduino resets when its port is opened
+//! (DTR) and answers nothing while its bootloader runs (1-2 s); a board may also reset on its
+//! own (a brown-out) and come back with its counters at 0. So a board that has not answered
+//! since the port was opened, or since a command went unanswered, is *silent*:
+//! [`Board::answering`] probes it with `e` (at most every [`PROBE_INTERVAL`], so that a
+//! booting board does not hold the driver up every frame), and the driver sends it no wheel
+//! command until it has answered. While a freshly opened board is silent for less than
+//! `boot_timeout`, its silence is its boot, not a loss: unanswered probes are not counted
+//! lost and do not close the port (which would reset it again). Each time the board may have
+//! reset (a (re)open, an answer after a silence) [`Board::epoch`] moves on: the driver then
+//! forgets what it sent and restarts its odometry from the board's counters.
 
 use std::time::{Duration, Instant};
 
@@ -22,6 +34,9 @@ use crate::ROLE;
 
 /// Unanswered commands in a row after which the board is taken for gone and reopened.
 pub const UNANSWERED_LIMIT: u32 = 3;
+
+/// How often a silent board is probed.
+pub const PROBE_INTERVAL: Duration = Duration::from_millis(100);
 
 /// Why a transaction brought no reply.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,31 +53,116 @@ pub enum Failed {
 pub struct Board {
     dev: SerialDevice,
     reply_timeout: Duration,
+    boot_timeout: Duration,
     unanswered_in_row: u32,
+    /// When the port was last (re)opened.
+    opened_at: Instant,
+    /// The board has not answered since the port was (re)opened.
+    booting: bool,
+    /// The board has not answered since the port was (re)opened or a command went
+    /// unanswered, and since when.
+    silent_since: Option<Instant>,
+    next_probe: Instant,
+    epoch: u64,
     /// The `base` health stream: `received` good replies, `rejected` bad lines, `lost`
     /// unanswered commands, `missed_deadlines` times the board was lost or gone silent.
     pub stream: StreamHealth,
-    /// Set when the port was (re)opened since the caller last looked: the board may have
-    /// reset (its counters restart, its targets are zero), so the caller forgets what it
-    /// sent and read.
-    pub reopened: bool,
 }
 
 impl Board {
-    /// The board behind an opened device.
-    pub fn new(dev: SerialDevice, reply_timeout: Duration) -> Self {
+    /// The board behind an opened device: a board that may be booting for `boot_timeout`.
+    pub fn new(dev: SerialDevice, reply_timeout: Duration, boot_timeout: Duration) -> Self {
+        let now = Instant::now();
         let mut b = Self {
             dev,
             reply_timeout,
+            boot_timeout,
             unanswered_in_row: 0,
+            opened_at: now,
+            booting: true,
+            silent_since: Some(now),
+            next_probe: now,
+            epoch: 0,
             stream: StreamHealth {
                 name: fixed_name("base"),
                 ..StreamHealth::default()
             },
-            reopened: true,
         };
         b.resync();
         b
+    }
+
+    /// Moves on each time the board may have reset (a (re)open of the port, an answer after
+    /// a silence): what was sent to it and read from it before is not what it holds.
+    pub fn epoch(&self) -> u64 {
+        self.epoch
+    }
+
+    /// Whether the board answers. A silent one (see the module documentation) is probed with
+    /// `e` when a probe is due, and answers when that probe brought a line back.
+    pub fn answering(&mut self) -> bool {
+        if self.silent_since.is_none() {
+            return true;
+        }
+        let now = Instant::now();
+        if !self.dev.is_open() || now < self.next_probe {
+            return false;
+        }
+        self.next_probe = now + PROBE_INTERVAL;
+        // any line is an answer (`transact` keeps the account)
+        let _ = self.transact(&Command::ReadEncoders);
+        self.silent_since.is_none()
+    }
+
+    /// The port was (re)opened: a board that may be booting.
+    fn opened(&mut self) {
+        let now = Instant::now();
+        self.opened_at = now;
+        self.booting = true;
+        self.silent_since = Some(now);
+        self.next_probe = now;
+        self.epoch += 1;
+        self.unanswered_in_row = 0;
+    }
+
+    /// A line came back: the board answers.
+    fn answered(&mut self) {
+        self.unanswered_in_row = 0;
+        let Some(since) = self.silent_since.take() else {
+            return;
+        };
+        let silent = since.elapsed().as_secs_f64();
+        if self.booting {
+            self.booting = false;
+            if silent > 2.0 * self.reply_timeout.as_secs_f64() {
+                tracing::info!(
+                    "{ROLE}: motor board {} answered {silent:.2} s after its port was opened \
+                     (it reset on the open, as an Arduino does on DTR)",
+                    self.dev.path()
+                );
+            }
+        } else {
+            self.epoch += 1;
+            tracing::warn!(
+                "{ROLE}: motor board {} answers again after {silent:.2} s of silence: it may \
+                 have reset; its commands are sent anew and the odometry restarts from its \
+                 counters",
+                self.dev.path()
+            );
+        }
+    }
+
+    /// A command went unanswered: the board is silent (from now, unless it already was).
+    fn unanswered(&mut self) {
+        if self.silent_since.is_none() {
+            self.silent_since = Some(Instant::now());
+            self.next_probe = Instant::now();
+        }
+    }
+
+    /// Booting: silent since the port was opened, for less than `boot_timeout`.
+    fn in_boot(&self) -> bool {
+        self.booting && self.opened_at.elapsed() < self.boot_timeout
     }
 
     /// The device's path.
@@ -88,7 +188,8 @@ impl Board {
         self.stream.missed_deadlines += 1;
     }
 
-    /// End any partial command the firmware holds and drop its answer.
+    /// End any partial command the firmware holds and drop its answer (which, when it
+    /// comes, says the board answers).
     fn resync(&mut self) {
         if let Some(ReadEvent::Lost(why)) = self.dev.write(RESYNC) {
             self.lost(&why);
@@ -96,9 +197,11 @@ impl Board {
         }
         let until = Instant::now() + self.reply_timeout;
         let mut buf = [0u8; 128];
+        let mut framer = LineFramer::new();
+        let mut line = false;
         while let Some(left) = until.checked_duration_since(Instant::now()) {
             match self.dev.read(&mut buf, left) {
-                ReadEvent::Data(_) => {}
+                ReadEvent::Data(n) => framer.push(&buf[..n], |_| line = true),
                 ReadEvent::Idle => break,
                 ReadEvent::Lost(why) => {
                     self.lost(&why);
@@ -108,6 +211,9 @@ impl Board {
             }
         }
         self.dev.discard_input();
+        if line {
+            self.answered();
+        }
     }
 
     /// While the port is closed: try to reopen it (when an attempt is due, waiting at most
@@ -119,8 +225,7 @@ impl Board {
         let mut buf = [0u8; 1];
         if let ReadEvent::Reopened = self.dev.read(&mut buf, wait) {
             tracing::warn!("{ROLE}: motor board {} reopened", self.dev.path());
-            self.unanswered_in_row = 0;
-            self.reopened = true;
+            self.opened();
             self.resync();
         }
         self.dev.is_open()
@@ -168,6 +273,7 @@ impl Board {
         if line.is_none() && (got_bytes || thrown > 0) {
             // bytes but no line: a cut or overlong line, garbage without a line end
             self.stream.rejected += 1;
+            // bytes came back: not an unanswered command
             self.unanswered_in_row = 0;
             return Err(Failed::Bad(
                 ReplyError::Malformed,
@@ -178,15 +284,17 @@ impl Board {
         match line {
             Some(Ok(reply)) => {
                 self.stream.received += 1;
-                self.unanswered_in_row = 0;
+                self.answered();
                 Ok(reply)
             }
             Some(Err((e, text))) => {
                 self.stream.rejected += 1;
-                self.unanswered_in_row = 0;
+                self.answered();
                 Err(Failed::Bad(e, text))
             }
+            None if self.in_boot() => Err(Failed::Timeout),
             None => {
+                self.unanswered();
                 self.stream.lost += 1;
                 self.unanswered_in_row += 1;
                 if self.unanswered_in_row >= UNANSWERED_LIMIT {

@@ -71,6 +71,8 @@ struct Wheels {
     board: Board,
     /// The last `m` the board acknowledged (none: unknown, resend).
     sent: Option<Command>,
+    /// The board's epoch `sent` belongs to ([`Board::epoch`]).
+    epoch: u64,
     sent_at_ns: u64,
     /// `m` commands the board acknowledged (`OK`): one written that the board did not answer
     /// (it is resetting, gone, or garbled the reply) is not sent, and is written again.
@@ -79,11 +81,17 @@ struct Wheels {
 
 impl Wheels {
     /// Send `cmd` if it differs from what the board has, or the keep-alive is due (or
-    /// `force`). False when the board did not acknowledge it.
+    /// `force`). False when the board did not acknowledge it, or is silent (it has not
+    /// answered since its port was opened or a command went unanswered: it may be resetting,
+    /// and nothing is sent to it but a probe until it answers).
     fn send(&mut self, cmd: Command, now_ns: u64, force: bool) -> bool {
-        if self.board.reopened {
+        if !self.board.answering() {
+            self.sent = None;
+            return false;
+        }
+        if self.board.epoch() != self.epoch {
             // the board may have reset: what it holds is unknown
-            self.board.reopened = false;
+            self.epoch = self.board.epoch();
             self.sent = None;
         }
         let due = now_ns.saturating_sub(self.sent_at_ns) >= KEEPALIVE_NS;
@@ -140,6 +148,9 @@ impl Drop for Wheels {
 /// counted in the `base` stream's `rejected`, never integrated. At most three reads; `None`
 /// when no two agree or the board does not answer.
 fn read_counters(board: &mut Board, max_ticks_per_ns: f64) -> Option<(i32, i32, u64)> {
+    if !board.answering() {
+        return None;
+    }
     let mut earlier: [Option<(i32, i32, u64)>; 2] = [None; 2];
     for k in 0..3 {
         let (left, right) = match board.transact(&Command::ReadEncoders) {
@@ -203,12 +214,28 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     let reopen = Duration::from_secs_f64(base_cfg.reopen_interval);
     let dev = SerialDevice::open(&base_cfg.device, base_cfg.baud, reopen)
         .with_context(|| format!("{ROLE}: robot.base.device = {:?}", base_cfg.device))?;
+    let boot = Duration::from_secs_f64(base_cfg.boot_timeout);
     let mut wheels = Wheels {
-        board: Board::new(dev, Duration::from_secs_f64(base_cfg.reply_timeout)),
+        board: Board::new(dev, Duration::from_secs_f64(base_cfg.reply_timeout), boot),
         sent: None,
+        epoch: 0,
         sent_at_ns: 0,
         commands_sent: 0,
     };
+    // ready once the board answers: a board that resets when its port is opened (an
+    // Arduino) is silent while it boots, and is stopped then
+    let opened = std::time::Instant::now();
+    while !wheels.board.answering() && opened.elapsed() < boot && wheels.board.is_open() {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    if !wheels.board.answering() {
+        tracing::warn!(
+            "{ROLE}: the motor board {} has not answered within boot_timeout = {} s; it is \
+             probed until it does, and sent no wheel command before",
+            wheels.board.path(),
+            base_cfg.boot_timeout
+        );
+    }
     // stopped from the first byte on, whatever the board was doing
     wheels.send(Command::STOP, mono_ns(), true);
 
@@ -259,6 +286,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     let mut last_epoch: Option<u64> = None;
     let mut probing = false;
     let mut odometer = base.odometer();
+    let mut odometer_epoch = wheels.board.epoch();
     // two reads agree within what the wheels can turn between them at the robot's top speed
     // (not at the speed sent: wheels behind a PID lag it, and coast down after a stop). A
     // torn high byte is always caught; a torn low byte (up to 255 ticks) when the two reads
@@ -371,12 +399,13 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                 && (new_sweep || now >= next_odometry_ns)
             {
                 next_odometry_ns = now + fallback_ns;
-                if wheels.board.reopened {
+                let counters = read_counters(&mut wheels.board, max_ticks_per_ns);
+                if wheels.board.epoch() != odometer_epoch {
+                    // the board may have reset (its counters restarted): from these on
+                    odometer_epoch = wheels.board.epoch();
                     odometer.reset();
                 }
-                if let Some((left, right, arrival)) =
-                    read_counters(&mut wheels.board, max_ticks_per_ns)
-                {
+                if let Some((left, right, arrival)) = counters {
                     let sample = rosarduino::encoder_sample(left, right, (arrival / 1_000) as u32);
                     match odometer.update(sample) {
                         Ok(Some(r)) => {

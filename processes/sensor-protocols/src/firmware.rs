@@ -85,10 +85,13 @@
 //!   dropped (the command runs with the first 15) and the argument is counted in
 //!   [`FirmwareStats::overflows`]: a host that makes it non-zero has a bug a real board would
 //!   punish unpredictably.
-//! - **Not emulated**: the DTR auto-reset when the port is opened (the counters persist; a
-//!   new [`Firmware`] is a reset board), the bootloader's second of silence, torn reads of the
-//!   counters by an interrupt landing mid-read, the serial line's speed (a reply is there at
-//!   once, not 57 600 baud later) and the 64-byte receive buffer. The pin, analog, ping and
+//! - **The DTR auto-reset** ([`Firmware::power_on_reset`], when the caller sees the port
+//!   opened): the bootloader's silence, then a fresh firmware with its counters at 0. The
+//!   bootloader's own protocol (STK500) is not emulated: every byte it receives is dropped.
+//! - **Torn reads** ([`Firmware::with_torn_reads`]): one byte of one counter from the
+//!   previous read, as an interrupt landing mid-copy leaves it.
+//! - **Not emulated**: the serial line's speed (a reply is there at once, not 57 600 baud
+//!   later: the fake robot's wire paces the bytes) and the 64-byte receive buffer. The pin, analog, ping and
 //!   servo commands (`a`, `c`, `d`, `p`, `s`, `t`, `w`, `x`) are answered
 //!   [`INVALID_COMMAND`] here, where a real board reads or writes a pin; `u`'s argument is
 //!   not split (its gains are unused).
@@ -131,6 +134,11 @@ pub struct FirmwareStats {
     /// `e` replies torn ([`Firmware::with_torn_reads`]): a byte of one counter from the
     /// previous read (counted when it changed the reply).
     pub torn_reads: u64,
+    /// Power-on resets ([`Firmware::power_on_reset`]: the DTR auto-reset when the port is
+    /// opened).
+    pub power_on_resets: u64,
+    /// Bytes received while the bootloader ran after a reset, dropped unanswered.
+    pub dropped_while_booting: u64,
 }
 
 /// What one PID frame did.
@@ -206,6 +214,8 @@ pub struct Firmware {
     motors: Option<Motors>,
     /// Torn counter reads ([`Firmware::with_torn_reads`]); none: never.
     tearing: Option<Tearing>,
+    /// After a power-on reset, until when the bootloader runs (none: the firmware runs).
+    booting_until: Option<u32>,
     parser: Parser,
     stats: FirmwareStats,
 }
@@ -230,6 +240,7 @@ impl Firmware {
             raw_pwm_ticks: 0,
             motors: None,
             tearing: None,
+            booting_until: None,
             parser: Parser::default(),
             stats: FirmwareStats::default(),
         }
@@ -279,6 +290,37 @@ impl Firmware {
         self
     }
 
+    /// A power-on reset at `now_ms`, as the DTR line resets an Arduino when the host opens its
+    /// port: for `boot_ms` the bootloader runs, drops every byte it receives and answers
+    /// nothing, the motors are unpowered (the wheels coast down with motor dynamics, and stop
+    /// at once without), and the counters stand still; then the firmware starts anew as
+    /// [`Firmware::new`] would at that time, its counters at 0, stopped. The board's build
+    /// ([`with_motor_dynamics`](Self::with_motor_dynamics), [`with_raw_pwm_response`](Self::with_raw_pwm_response),
+    /// [`with_torn_reads`](Self::with_torn_reads)), the wheels' physical speeds and the
+    /// statistics are kept. The PID frames keep their cadence through the boot (so that the
+    /// caller's physics goes on), moving nothing but coasting wheels.
+    pub fn power_on_reset(&mut self, now_ms: u32, boot_ms: u32) {
+        self.advance(now_ms, |_| {});
+        self.stats.power_on_resets += 1;
+        self.moving = false;
+        self.targets = (0, 0);
+        self.set_pwm((0, 0));
+        self.counts = (0, 0);
+        if let Some(t) = self.tearing.as_mut() {
+            t.previous = (0, 0);
+        }
+        self.parser = Parser::default();
+        let start = now_ms.wrapping_add(boot_ms);
+        self.last_motor_command = start;
+        self.booting_until = (boot_ms > 0).then_some(start);
+    }
+
+    /// Whether the bootloader runs at `now_ms` (after a [`power_on_reset`](Self::power_on_reset)).
+    pub fn booting(&self, now_ms: u32) -> bool {
+        self.booting_until
+            .is_some_and(|until| (now_ms.wrapping_sub(until) as i32) < 0)
+    }
+
     /// Whether a wheel turns: the PID drives them, or, with motor dynamics, one still coasts
     /// at half a tick per frame or more.
     pub fn turning(&self) -> bool {
@@ -301,6 +343,11 @@ impl Firmware {
         frame: impl FnMut(Frame),
     ) {
         self.advance(now_ms, frame);
+        if self.booting(now_ms) {
+            self.stats.dropped_while_booting += bytes.len() as u64;
+            return;
+        }
+        self.booting_until = None;
         for &b in bytes {
             self.byte(b, now_ms, replies);
         }
@@ -359,8 +406,10 @@ impl Firmware {
         self.next_pid.wrapping_add(1)
     }
 
-    /// Whether the auto-stop has something to stop.
-    fn driven(&self) -> bool {
+    /// Whether the board drives the wheels: the PID is on (`moving`) or a raw PWM is applied.
+    /// A stop (`m 0 0`, the auto-stop, a reset) ends it at once; wheels with motor dynamics
+    /// then still coast ([`turning`](Self::turning)).
+    pub fn driven(&self) -> bool {
         self.moving || self.pwm != (0, 0)
     }
 
@@ -381,10 +430,12 @@ impl Firmware {
                 raw_ticks(self.pwm.1, self.raw_pwm_ticks, &mut self.pwm_remainder.1),
             )
         };
-        self.counts = (
-            self.counts.0.wrapping_add(left),
-            self.counts.1.wrapping_add(right),
-        );
+        if !self.booting(at_ms) {
+            self.counts = (
+                self.counts.0.wrapping_add(left),
+                self.counts.1.wrapping_add(right),
+            );
+        }
         self.next_pid = self.next_pid.wrapping_add(PID_INTERVAL_MS);
         self.stats.frames += 1;
         frame(Frame {
@@ -1025,6 +1076,35 @@ mod tests {
         assert!(!fw.moving());
         assert_eq!(fw.stats().auto_stops, 1);
         assert_eq!(fw.stats().resets, 1);
+    }
+
+    #[test]
+    fn a_power_on_reset_drops_everything_while_booting_then_starts_anew_at_zero() {
+        let mut fw = Firmware::new(0, (5000, -5000)).with_motor_dynamics(0.1, 100);
+        send(&mut fw, b"m 20 20\r", 0);
+        frames(&mut fw, 1000);
+        assert!(fw.turning());
+        fw.power_on_reset(1000, 1600);
+        assert!(fw.booting(1000) && fw.booting(2599) && !fw.booting(2600));
+        assert!(!fw.moving(), "the motors are unpowered");
+        // the bootloader drops a command and answers nothing, whole or in parts
+        assert!(send(&mut fw, b"m 9", 1100).is_empty());
+        assert!(send(&mut fw, b"9 99\re\r", 1200).is_empty());
+        assert_eq!(fw.stats().dropped_while_booting, 10);
+        // the wheels coast down while the counters stand still
+        let coast = frames(&mut fw, 2599);
+        assert!(coast.first().is_some_and(|f| f.left_ticks > 0), "{coast:?}");
+        assert!(coast.last().is_some_and(|f| f.left_ticks == 0), "{coast:?}");
+        assert_eq!(fw.counts(), (0, 0));
+        // then the firmware runs, its counters from 0 and its parser empty
+        assert_eq!(send(&mut fw, b"e\r", 2600), ["0 0"]);
+        assert_eq!(send(&mut fw, b"m 3 3\r", 2600), ["OK"]);
+        frames(&mut fw, 4000);
+        assert!(fw.counts().0 > 0);
+        let s = fw.stats();
+        assert_eq!((s.power_on_resets, s.invalid, s.motor_commands), (1, 0, 2));
+        // no frame lost its cadence through the boot
+        assert_eq!(s.frames, (4000 - 34) / 33 + 1);
     }
 
     #[test]
