@@ -1624,8 +1624,8 @@ fn print_summary(s: &Summary, source: &str) {
         }
         if let Some(n) = num("board_resets").filter(|&n| n > 0.0) {
             println!(
-                "  the board reset {n} times on its port's open   wheel commands obeyed before \
-                 it had answered: {}",
+                "  board resets on the port's open {n}   wheel commands obeyed before it had \
+                 answered since: {}",
                 num("moved_before_answer").unwrap_or(0.0)
             );
         }

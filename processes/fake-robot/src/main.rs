@@ -300,6 +300,8 @@ fn run(cli: Cli) -> Result<()> {
                 fw.advance(ms(now), |f| frames.push(f));
                 apply(&mut frames, &mut physics, started)?;
                 fw.power_on_reset(ms(now), reset_ms);
+                // the board's UART stops mid-reply: what it had not yet sent is lost
+                board_tx = SerialWire::new(base_cfg.baud, paced, usb_ns);
                 board_resets += 1;
                 answered = false;
                 tracing::info!(

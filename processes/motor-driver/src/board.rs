@@ -26,7 +26,7 @@
 use std::time::{Duration, Instant};
 
 use sensor_protocols::framer::LineFramer;
-use sensor_protocols::rosarduino::{Command, RESYNC, Reply, ReplyError};
+use sensor_protocols::rosarduino::{Command, INVALID_COMMAND, RESYNC, Reply, ReplyError};
 use uwbnav_node::serial::{ReadEvent, SerialDevice};
 use uwbnav_types::samples::{StreamHealth, fixed_name};
 
@@ -189,8 +189,10 @@ impl Board {
     }
 
     /// End any partial command the firmware holds and drop its answer (which, when it
-    /// comes, says the board answers).
+    /// comes, says the board answers: the firmware's `Invalid Command` to a bare CR; a stale
+    /// line from before the open is not an answer).
     fn resync(&mut self) {
+        self.dev.discard_input();
         if let Some(ReadEvent::Lost(why)) = self.dev.write(RESYNC) {
             self.lost(&why);
             return;
@@ -201,7 +203,7 @@ impl Board {
         let mut line = false;
         while let Some(left) = until.checked_duration_since(Instant::now()) {
             match self.dev.read(&mut buf, left) {
-                ReadEvent::Data(n) => framer.push(&buf[..n], |_| line = true),
+                ReadEvent::Data(n) => framer.push(&buf[..n], |l| line |= l == INVALID_COMMAND),
                 ReadEvent::Idle => break,
                 ReadEvent::Lost(why) => {
                     self.lost(&why);
@@ -288,8 +290,10 @@ impl Board {
                 Ok(reply)
             }
             Some(Err((e, text))) => {
+                // a line, but not the reply: bytes come back (not unanswered), yet a silent
+                // board has not answered (it may be a stale line from before a reset)
                 self.stream.rejected += 1;
-                self.answered();
+                self.unanswered_in_row = 0;
                 Err(Failed::Bad(e, text))
             }
             None if self.in_boot() => Err(Failed::Timeout),

@@ -27,6 +27,12 @@
 //! processes/README.md): reading every Ts out of step with the tag put most of a period
 //! between a line and the estimate.
 //!
+//! **A board that resets** (an Arduino does when its port is opened, on DTR): the link
+//! ([`board::Board`]) takes a board that has not answered since the open, or since a command
+//! went unanswered, for silent, probes it with `e` every 100 ms, and the driver sends it no
+//! wheel command until it has answered; each time the board may have reset, what was sent is
+//! forgotten (the next command is sent anew) and the odometry restarts from its counters.
+//!
 //! **Emergency stop**: a [`control_command::ESTOP`] on the control topic (`uwbnav estop`) stops
 //! the wheels at once (`m 0 0`, before anything else is read) and latches; the driver
 //! acknowledges with a progress watermark on the control topic once the board has answered.
@@ -222,20 +228,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
         sent_at_ns: 0,
         commands_sent: 0,
     };
-    // ready once the board answers: a board that resets when its port is opened (an
-    // Arduino) is silent while it boots, and is stopped then
     let opened = std::time::Instant::now();
-    while !wheels.board.answering() && opened.elapsed() < boot && wheels.board.is_open() {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    if !wheels.board.answering() {
-        tracing::warn!(
-            "{ROLE}: the motor board {} has not answered within boot_timeout = {} s; it is \
-             probed until it does, and sent no wheel command before",
-            wheels.board.path(),
-            base_cfg.boot_timeout
-        );
-    }
     // stopped from the first byte on, whatever the board was doing
     wheels.send(Command::STOP, mono_ns(), true);
 
@@ -262,11 +255,15 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
         [c, w.board.stream, *e]
     };
     type Input = StreamHealth;
+    // ready: the ports are there. A board that resets when its port is opened (an Arduino)
+    // is silent while it boots, and stopped; the loop probes it, and says so once it answers
+    // or boot_timeout is up
     health.publish(
         health_state::READY,
         0,
         &streams(&commands.health, &estimates.health, &wheels, 0),
     )?;
+    let mut booted = false;
 
     let waitset = uwbnav_node::waitset()?;
     let _guards = [
@@ -423,6 +420,20 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                             tracing::debug!("{ROLE}: encoder reading rejected: {e}");
                         }
                     }
+                }
+            }
+            if !booted {
+                let answers = wheels.board.answering();
+                if answers || opened.elapsed() >= boot {
+                    if !answers {
+                        tracing::warn!(
+                            "{ROLE}: the motor board {} has not answered within boot_timeout = \
+                             {} s; it is probed until it does, and sent no wheel command before",
+                            wheels.board.path(),
+                            base_cfg.boot_timeout
+                        );
+                    }
+                    booted = true;
                 }
             }
             if now >= next_health_ns {
