@@ -520,7 +520,7 @@ fn the_motor_driver_never_sends_a_wrong_speed_whatever_the_board_does() {
     // then its counters at 0. The driver sends it no wheel command before it has answered
     // (and, its silence lasting, reopens the port by path)
     let reset_ms = t0.elapsed().as_millis() as u32;
-    fw.power_on_reset(reset_ms, 1600);
+    fw.power_on_reset(reset_ms, 1600, |_| {});
     let booted = f64::from(reset_ms + 1600) * 1e-3;
     serve(&mut port, &mut fw, Board::Good, 2.6, &mut m_commands);
     // once a command has gone unanswered (50 ms, and a margin for a host pause), only probes

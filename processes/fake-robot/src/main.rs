@@ -281,25 +281,26 @@ fn run(cli: Cli) -> Result<()> {
                 .fold(next_frame.min(next_lec).min(now + 5_000_000), u64::min);
             let wait =
                 TimeSpec::from_duration(std::time::Duration::from_nanos(until.saturating_sub(now)));
-            let mut fds = vec![
-                PollFd::new(board_pty.master.as_fd(), PollFlags::POLLIN),
+            let board_fd = board_pty.master.as_fd();
+            let mut fds = [
+                PollFd::new(board_fd, PollFlags::POLLIN),
                 PollFd::new(tag_pty.master.as_fd(), PollFlags::POLLIN),
+                // the port's opens (without them, the board's fd once more: never polled)
+                PollFd::new(
+                    opens.as_ref().map_or(board_fd, |w| w.as_fd()),
+                    PollFlags::POLLIN,
+                ),
             ];
-            if let Some(w) = &opens {
-                fds.push(PollFd::new(w.as_fd(), PollFlags::POLLIN));
-            }
-            let _ = ppoll(&mut fds, Some(wait), None);
-            drop(fds);
+            let n = if opens.is_some() { 3 } else { 2 };
+            let _ = ppoll(&mut fds[..n], Some(wait), None);
             if let Some(w) = &opens
                 // non-blocking: no event is an error (EAGAIN)
                 && w.read_events().is_ok_and(|e| !e.is_empty())
             {
                 // the port was opened: the board resets, and what was on the wire to it is
                 // lost with the bootloader
-                let now = mono_ns();
-                fw.advance(ms(now), |f| frames.push(f));
+                fw.power_on_reset(ms(mono_ns()), reset_ms, |f| frames.push(f));
                 apply(&mut frames, &mut physics, started)?;
-                fw.power_on_reset(ms(now), reset_ms);
                 // the board's UART stops mid-reply: what it had not yet sent is lost
                 board_tx = SerialWire::new(base_cfg.baud, paced, usb_ns);
                 board_resets += 1;

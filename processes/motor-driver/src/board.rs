@@ -298,6 +298,16 @@ impl Board {
             }
             None if self.in_boot() => Err(Failed::Timeout),
             None => {
+                if self.booting {
+                    // the boot is over: from now on a silent board, whose silence counts
+                    self.booting = false;
+                    tracing::warn!(
+                        "{ROLE}: the motor board {} has not answered within boot_timeout = \
+                         {:.1} s; it is probed until it does, and sent no wheel command before",
+                        self.dev.path(),
+                        self.boot_timeout.as_secs_f64()
+                    );
+                }
                 self.unanswered();
                 self.stream.lost += 1;
                 self.unanswered_in_row += 1;

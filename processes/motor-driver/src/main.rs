@@ -228,7 +228,6 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
         sent_at_ns: 0,
         commands_sent: 0,
     };
-    let opened = std::time::Instant::now();
     // stopped from the first byte on, whatever the board was doing
     wheels.send(Command::STOP, mono_ns(), true);
 
@@ -256,14 +255,13 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     };
     type Input = StreamHealth;
     // ready: the ports are there. A board that resets when its port is opened (an Arduino)
-    // is silent while it boots, and stopped; the loop probes it, and says so once it answers
-    // or boot_timeout is up
+    // is silent while it boots, and stopped; the loop probes it (the link says when it
+    // answers, or that it did not within boot_timeout)
     health.publish(
         health_state::READY,
         0,
         &streams(&commands.health, &estimates.health, &wheels, 0),
     )?;
-    let mut booted = false;
 
     let waitset = uwbnav_node::waitset()?;
     let _guards = [
@@ -420,20 +418,6 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                             tracing::debug!("{ROLE}: encoder reading rejected: {e}");
                         }
                     }
-                }
-            }
-            if !booted {
-                let answers = wheels.board.answering();
-                if answers || opened.elapsed() >= boot {
-                    if !answers {
-                        tracing::warn!(
-                            "{ROLE}: the motor board {} has not answered within boot_timeout = \
-                             {} s; it is probed until it does, and sent no wheel command before",
-                            wheels.board.path(),
-                            base_cfg.boot_timeout
-                        );
-                    }
-                    booted = true;
                 }
             }
             if now >= next_health_ns {

@@ -298,9 +298,11 @@ impl Firmware {
     /// ([`with_motor_dynamics`](Self::with_motor_dynamics), [`with_raw_pwm_response`](Self::with_raw_pwm_response),
     /// [`with_torn_reads`](Self::with_torn_reads)), the wheels' physical speeds and the
     /// statistics are kept. The PID frames keep their cadence through the boot (so that the
-    /// caller's physics goes on), moving nothing but coasting wheels.
-    pub fn power_on_reset(&mut self, now_ms: u32, boot_ms: u32) {
-        self.advance(now_ms, |_| {});
+    /// caller's physics goes on), moving nothing but coasting wheels. Runs
+    /// [`advance(now_ms)`](Self::advance) first, as [`receive`](Self::receive) does (`frame`
+    /// is called for the frames due until then, which count on the board before its reset).
+    pub fn power_on_reset(&mut self, now_ms: u32, boot_ms: u32, frame: impl FnMut(Frame)) {
+        self.advance(now_ms, frame);
         self.stats.power_on_resets += 1;
         self.moving = false;
         self.targets = (0, 0);
@@ -1082,9 +1084,12 @@ mod tests {
     fn a_power_on_reset_drops_everything_while_booting_then_starts_anew_at_zero() {
         let mut fw = Firmware::new(0, (5000, -5000)).with_motor_dynamics(0.1, 100);
         send(&mut fw, b"m 20 20\r", 0);
-        frames(&mut fw, 1000);
+        frames(&mut fw, 990);
         assert!(fw.turning());
-        fw.power_on_reset(1000, 1600);
+        let mut before = Vec::new();
+        fw.power_on_reset(1000, 1600, |f| before.push(f));
+        // the frame due at 991 ran before the reset, and counted
+        assert_eq!(before.len(), 1);
         assert!(fw.booting(1000) && fw.booting(2599) && !fw.booting(2600));
         assert!(!fw.moving(), "the motors are unpowered");
         // the bootloader drops a command and answers nothing, whole or in parts
