@@ -573,7 +573,8 @@ pub mod control_command {
     /// (what the restarted estimator of the recorded run never received).
     pub const SKIP: u32 = 6;
     /// Lockstep replay: take no sample of the stream `input` after the header's `cause_seq`
-    /// (the recorded estimator's last watermark on it: it was stopped before it took more).
+    /// (the recorded estimator's or planner's last watermark on it: it was stopped before it
+    /// took more).
     pub const END_OF_INPUT: u32 = 7;
 }
 

@@ -132,10 +132,15 @@ fn watch(
     while Instant::now() < end {
         let m = match ws.read() {
             Ok(m) => m,
+            // A read timeout, or a signal: a socket with SO_RCVTIMEO returns EINTR after the
+            // process is stopped and resumed even without a handler (signal(7)), and tungstenite
+            // keeps a partial frame in its buffer, so reading again is safe.
             Err(tungstenite::Error::Io(e))
                 if matches!(
                     e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted
                 ) =>
             {
                 continue;

@@ -444,29 +444,15 @@ fn streams_with_garbage_and_partial_lines_become_ranges_odometry_and_estimates_a
     let again = r.rec.with_file_name("replay.mcap");
     let o = run(lockstep_replay(&r.rec, &domain("streamsr")).record(&again));
     assert!(o.status.success(), "{}", show(&o));
-    // identical, except that the replay may act on one last input more: a device reader
-    // publishes until it is stopped, and a sample it published as the launch ended can
-    // reach the recorder after the estimator has stopped (the replay then gives one
-    // estimate, and one command, more at the end; never a different one)
+    // identical: the replay's processes take no input the recorded ones had no time to
+    // take while the launch stopped (a reader's last range, the estimator's last estimate
+    // after the planner had gone)
     let d = run(uwbnav().arg("diff").arg(&r.rec).arg(&again).arg("--json"));
     let j: Value =
         serde_json::from_str(&stdout(&d)).unwrap_or_else(|e| panic!("{e}: {}", show(&d)));
     for t in j["topics"].as_array().unwrap() {
         let topic = t["topic"].as_str().unwrap();
-        assert_eq!(t["differing_messages"], 0, "{topic}: {t}");
-        assert_eq!(t["only_in_a"], 0, "{topic}: {t}");
-        if matches!(topic, "estimate/pose" | "planner/command") {
-            let extra = t["only_in_b"].as_u64().unwrap();
-            assert!(extra <= 1, "{topic}: {t}");
-            if extra == 1 {
-                assert_eq!(
-                    t["first_only_in_b"], t["count_a"],
-                    "{topic}: not at the end: {t}"
-                );
-            }
-        } else {
-            assert_eq!(t["identical"], true, "{topic}: {t}");
-        }
+        assert_eq!(t["identical"], true, "{topic}: {t}");
     }
 }
 

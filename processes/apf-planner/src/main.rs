@@ -29,7 +29,9 @@
 //! When several apply, the first of estop, degraded, implausible, fence names the hold.
 //!
 //! In lockstep replay (`--lockstep`) the wall-clock deadline is not acted on: the replayer
-//! sends a [`control_command::DEADLINE`] where the recorded run's deadline fired.
+//! sends a [`control_command::DEADLINE`] where the recorded run's deadline fired, and a
+//! [`control_command::END_OF_INPUT`] when the recorded planner stopped before the recorded
+//! estimator's last estimate (both got SIGTERM at once): estimates after it are not taken.
 //!
 //! The command's header carries the estimate's stamp and `origin_mono_ns` (the acquisition of
 //! the newest range used) so that `publish_mono_ns - origin_mono_ns` is the end-to-end latency.
@@ -133,6 +135,8 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
     // the last command published set the wheels moving
     let mut moving = false;
     let mut estopped = estop_latched;
+    // a lockstep replay's end of the estimates the recorded planner took (END_OF_INPUT)
+    let mut end_after: Option<u64> = None;
     let result = waker.run(|id| {
         let r = (|| -> Result<()> {
             let mut missed = !lockstep && id.has_missed_deadline(g_est);
@@ -149,6 +153,12 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
                         && name_str(&c.input) == TOPIC_POSE_ESTIMATE
                     {
                         missed = true;
+                    }
+                    if lockstep
+                        && c.command == control_command::END_OF_INPUT
+                        && name_str(&c.input) == TOPIC_POSE_ESTIMATE
+                    {
+                        end_after = Some(c.header.cause_seq);
                     }
                     let engage = match c.command {
                         control_command::ESTOP => true,
@@ -186,6 +196,11 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
                 estimates.drain(&est_listener, |e| buf.push(e))?;
                 for s in buf.iter() {
                     let h = s.header;
+                    if end_after.is_some_and(|end| h.seq > end) {
+                        // processed, by not taking it: the recorded planner had stopped
+                        progress.publish(TOPIC_POSE_ESTIMATE, h.seq, out.next_seq(), h.stamp_ns)?;
+                        continue;
+                    }
                     stamp = h.stamp_ns;
                     last_seq = h.seq;
                     // degraded: dead-reckoned for lack of ranges, or moved without the

@@ -26,7 +26,9 @@
 //! ([`control_command::RESUME`], [`control_command::SKIP`], where the recording's
 //! `resume`/`skip:*` watermarks say), and ends the estimator's inputs where the recorded
 //! estimator's last watermarks do ([`control_command::END_OF_INPUT`]: the readers publish a
-//! last sample or two while the pipeline stops, which the recorded estimator never took).
+//! last sample or two while the pipeline stops, which the recorded estimator never took),
+//! and the planner's where the recorded planner's do (the estimator may publish a last
+//! estimate after the planner, stopped at the same time, has gone).
 //! What it cannot repeat (a restarted planner; a restart of an older uwbnav that announced
 //! nothing) it names at the start, and it exits with [`uwbnav_node::EXIT_NOT_REPRODUCED`],
 //! as it does when recorded events were never reached.
@@ -608,14 +610,21 @@ fn run(cli: Cli) -> Result<bool> {
     );
 
     if cli.lockstep && !cli.looped {
-        // the recorded run's last inputs that its estimator had no time to take (the readers
-        // publish while the pipeline stops): the replay's does not take them either
-        for topic in [TOPIC_UWB_RANGE, TOPIC_WHEEL_ODOMETRY] {
+        // the recorded run's last samples that a process had no time to take (the readers
+        // publish while the pipeline stops, and the estimator may publish an estimate the
+        // planner, stopped with it, never received): the replay's processes do not take
+        // them either
+        let ends = [
+            ("obf-estimator", TOPIC_UWB_RANGE),
+            ("obf-estimator", TOPIC_WHEEL_ODOMETRY),
+            ("apf-planner", TOPIC_POSE_ESTIMATE),
+        ];
+        for (process, topic) in ends {
             let took = all
                 .iter()
                 .filter_map(|s| match s {
                     AnySample::Progress(p)
-                        if name_str(&p.process) == "obf-estimator"
+                        if name_str(&p.process) == process
                             && name_str(&p.input) == topic
                             && p.watermark != NO_SEQ =>
                     {
@@ -624,7 +633,7 @@ fn run(cli: Cli) -> Result<bool> {
                     _ => None,
                 })
                 .max();
-            let last = inputs
+            let last = all
                 .iter()
                 .filter(|s| s.topic() == topic)
                 .map(|s| s.header().seq)
@@ -633,21 +642,13 @@ fn run(cli: Cli) -> Result<bool> {
                 && last > took
             {
                 tracing::info!(
-                    "{ROLE}: the recorded estimator stopped after {topic} {took} (of {last}): \
+                    "{ROLE}: the recorded {process} stopped after {topic} {took} (of {last}): \
                      the replay's takes no more"
                 );
                 let what = format!("the end of {topic} at {took}");
                 let end = control_command::END_OF_INPUT;
                 if stopped(send_control(
-                    &ipc,
-                    &mut pipe,
-                    &mut out,
-                    "obf-estimator",
-                    end,
-                    topic,
-                    took,
-                    0,
-                    &what,
+                    &ipc, &mut pipe, &mut out, process, end, topic, took, 0, &what,
                 ))? {
                     health.finish(0, &[]);
                     return Ok(true);
