@@ -639,9 +639,10 @@ fn malformed_launch_files_name_the_key_and_what_is_expected() {
             "ts = \"fast\" ",
             &["rates.ts", "line 29", "expected f64"],
         ),
-        // out of range
+        // out of range (a tag of its own: the tag names the scratch directory and the domain,
+        // and the bounds test has its "range")
         (
-            "range",
+            "negative",
             "range_std = 0.05",
             "range_std = -0.05",
             &[

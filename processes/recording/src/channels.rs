@@ -785,11 +785,19 @@ mod tests {
         }
         let (n, text) = latency_schema();
         ours.push((TOPIC_LATENCY, n, text));
+        // the scene for Foxglove (recordings made since the live view)
+        let (n, text) = crate::scene::scene_update_schema();
+        ours.push((crate::scene::TOPIC_SCENE, n, text));
+        let (n, text) = crate::scene::pose_in_frame_schema();
+        ours.push((crate::scene::TOPIC_POSE, n, text));
         for f in &files {
             let rec = crate::read_file(f).unwrap();
             assert!(rec.damage.is_empty() && rec.truncation.is_none(), "{f:?}");
             for ch in &rec.channels {
-                let (_, name, text) = ours.iter().find(|(t, ..)| *t == ch.topic).unwrap();
+                let (_, name, text) = ours
+                    .iter()
+                    .find(|(t, ..)| *t == ch.topic)
+                    .unwrap_or_else(|| panic!("{f:?}: a channel {} of no known schema", ch.topic));
                 assert_eq!(ch.schema_name, *name, "{f:?} {}", ch.topic);
                 // as text, so that a difference reads as one
                 assert_eq!(

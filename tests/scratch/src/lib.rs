@@ -5,10 +5,17 @@
 //! directory. A [`Scratch`] is removed when it is dropped, unless the thread is panicking:
 //! a failed test keeps its files for the engineer to look at and prints where they are.
 //! Each directory is `<tmp>/<prefix>-<pid>-<name>`: unique per test process and test, so
-//! the tests of one binary run in parallel without meeting.
+//! the tests of one binary run in parallel without meeting. Two live scratch directories of
+//! one process never share a path: a name already in use gets `-2`, `-3`… (two tests that
+//! chose the same name would otherwise remove each other's files).
 
+use std::collections::BTreeSet;
 use std::ops::Deref;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// The paths of this process's live scratch directories.
+static IN_USE: Mutex<BTreeSet<PathBuf>> = Mutex::new(BTreeSet::new());
 
 /// A fresh directory, removed on drop (kept, its path printed, when the test fails).
 #[derive(Debug)]
@@ -17,9 +24,25 @@ pub struct Scratch {
 }
 
 impl Scratch {
-    /// `<tmp>/<prefix>-<pid>-<name>`, emptied if a run of the same pid left it, and created.
+    /// `<tmp>/<prefix>-<pid>-<name>` (with `-2`, `-3`… while that path is in use in this
+    /// process), emptied if a run of the same pid left it, and created.
     pub fn new(prefix: &str, name: &str) -> Self {
-        let path = std::env::temp_dir().join(format!("{prefix}-{}-{name}", std::process::id()));
+        let base = std::env::temp_dir().join(format!("{prefix}-{}-{name}", std::process::id()));
+        let path = {
+            let mut in_use = IN_USE.lock().unwrap_or_else(|e| e.into_inner());
+            let path = (1..)
+                .map(|k| {
+                    if k == 1 {
+                        base.clone()
+                    } else {
+                        PathBuf::from(format!("{}-{k}", base.display()))
+                    }
+                })
+                .find(|p| !in_use.contains(p))
+                .unwrap_or(base);
+            in_use.insert(path.clone());
+            path
+        };
         let _ = std::fs::remove_dir_all(&path);
         std::fs::create_dir_all(&path)
             .unwrap_or_else(|e| panic!("cannot create {}: {e}", path.display()));
@@ -61,12 +84,31 @@ impl Drop for Scratch {
         } else {
             let _ = std::fs::remove_dir_all(&self.path);
         }
+        IN_USE
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .remove(&self.path);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn two_live_scratch_directories_of_one_name_do_not_meet() {
+        let a = Scratch::new("uwbnav-scratch", "twice");
+        let b = Scratch::new("uwbnav-scratch", "twice");
+        assert_ne!(a.path(), b.path());
+        std::fs::write(a.join("f"), "a").expect("write");
+        let (pa, pb) = (a.path().to_path_buf(), b.path().to_path_buf());
+        drop(b);
+        assert!(!pb.exists() && pa.join("f").exists());
+        drop(a);
+        // the name is free again
+        let c = Scratch::new("uwbnav-scratch", "twice");
+        assert_eq!(c.path(), pa);
+    }
 
     #[test]
     fn a_passing_test_leaves_nothing() {
