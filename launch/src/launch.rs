@@ -78,12 +78,17 @@ pub const ROLES: [&str; 5] = [
 ];
 
 /// The processes of a run on real sensors (no simulated robot), in start order: the fake
-/// robot of a hardware-in-the-loop run first, the encoder-reader only for an encoder board of
-/// its own, the motor-driver only with a motor board.
+/// robot of a hardware-in-the-loop run first, the ROS 2 bridge of a ROS 2 robot, the
+/// encoder-reader only for an encoder board of its own, the motor-driver only with a motor
+/// board.
 pub fn real_roles(lf: &LaunchFile) -> Vec<&'static str> {
     let mut v = Vec::new();
     if lf.hil.is_some() {
         v.push("fake-robot");
+    }
+    if lf.ros2.is_some() {
+        // first: it brings the simulator's truth the simulated tag ranges from
+        v.push("ros2-bridge");
     }
     v.push("uwb-reader");
     if lf.encoder.source == EncoderSource::Serial {
@@ -100,6 +105,8 @@ pub fn real_roles(lf: &LaunchFile) -> Vec<&'static str> {
 fn publisher_of(lf: &LaunchFile, topic: &'static str) -> &'static str {
     match topic {
         TOPIC_GROUND_TRUTH if lf.hil.is_some() => "fake-robot",
+        TOPIC_GROUND_TRUTH if lf.ros2.is_some() => "ros2-bridge",
+        TOPIC_WHEEL_ODOMETRY if lf.encoder.source == EncoderSource::Ros2 => "ros2-bridge",
         TOPIC_GROUND_TRUTH => "robot-sim",
         TOPIC_WHEEL_ODOMETRY if lf.encoder.source == EncoderSource::Base => "motor-driver",
         TOPIC_WHEEL_ODOMETRY => "encoder-reader",

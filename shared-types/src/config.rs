@@ -699,6 +699,86 @@ impl Default for MotorConfig {
     }
 }
 
+/// The type of the wheel commands on ROS 2 (`[ros2] cmd_vel_type`). A subscriber of the other
+/// type silently never connects: nav2 on Jazzy takes `twist`, ros2_control's
+/// diff_drive_controller on Jazzy takes `twist-stamped`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum CmdVelType {
+    /// `geometry_msgs/Twist`.
+    #[default]
+    Twist,
+    /// `geometry_msgs/TwistStamped` (stamped in ROS time, frame `base_frame`).
+    TwistStamped,
+}
+
+/// A ROS 2 robot (`[ros2]`): the ros2-bridge process, the only one that speaks DDS, publishes
+/// the estimate, `map -> odom` and the wheel commands on ROS 2 and brings the robot's
+/// odometry (and, from a simulator, the ground truth) into the pipeline. Topic names are
+/// ROS 2 names (absolute, or relative to `namespace`); the QoS is rclcpp's default
+/// (reliable, volatile, keep last `depth`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Ros2Config {
+    /// The bridge's node name.
+    pub node: String,
+    /// Its namespace.
+    pub namespace: String,
+    /// The estimate (`geometry_msgs/PoseWithCovarianceStamped`, in `map_frame`).
+    pub pose_topic: String,
+    /// The transforms (`tf2_msgs/TFMessage`): `map_frame -> odom_frame`.
+    pub tf_topic: String,
+    /// The wheel commands.
+    pub cmd_vel_topic: String,
+    /// The robot's odometry (`nav_msgs/Odometry`, `odom_frame -> base_frame`).
+    pub odom_topic: String,
+    /// A simulator's ground truth (`nav_msgs/Odometry`, `map_frame -> base_frame`).
+    pub ground_truth_topic: String,
+    /// Take the simulator's ground truth as the pipeline's `sim/truth` (simulation only: the
+    /// simulated tag ranges from it, the summary scores against it).
+    pub ground_truth: bool,
+    /// The map frame.
+    pub map_frame: String,
+    /// The odometry frame.
+    pub odom_frame: String,
+    /// The robot's base frame.
+    pub base_frame: String,
+    /// `twist` or `twist-stamped`.
+    pub cmd_vel_type: CmdVelType,
+    /// Publish `map -> odom` on `tf_topic` (off: robot_localization owns it).
+    pub publish_tf: bool,
+    /// The history depth of every topic but `/tf`.
+    pub depth: u32,
+    /// The history depth of `/tf`.
+    pub tf_depth: u32,
+    /// Refuse odometry and truth stamped farther than this from ROS time now, s (0: any stamp,
+    /// for a simulator on its own clock).
+    pub max_stamp_skew: f64,
+}
+
+impl Default for Ros2Config {
+    fn default() -> Self {
+        Self {
+            node: "ros2_bridge".into(),
+            namespace: "/uwbnav".into(),
+            pose_topic: "/uwbnav/pose".into(),
+            tf_topic: "/tf".into(),
+            cmd_vel_topic: "/cmd_vel".into(),
+            odom_topic: "/odom".into(),
+            ground_truth_topic: "/ground_truth".into(),
+            ground_truth: false,
+            map_frame: "map".into(),
+            odom_frame: "odom".into(),
+            base_frame: "base_link".into(),
+            cmd_vel_type: CmdVelType::Twist,
+            publish_tf: true,
+            depth: 10,
+            tf_depth: 100,
+            max_stamp_skew: 1.0,
+        }
+    }
+}
+
 /// Hardware in the loop (`[hil]`): `uwbnav launch` starts the fake-robot process first; it
 /// owns the physics and creates pseudo-terminals at the devices of `[uwb]` and
 /// `[robot.base]`, behind which it plays the DWM1001 tag and the ROSArduinoBridge board.
@@ -835,6 +915,9 @@ pub enum EncoderSource {
     /// The motor board's own encoder counters (`[robot.base]`): the motor-driver, which owns
     /// that port, publishes the odometry; no encoder-reader runs.
     Base,
+    /// A ROS 2 robot's own odometry (`[ros2]`, its `/odom`): the ros2-bridge publishes it; no
+    /// encoder-reader runs.
+    Ros2,
 }
 
 /// The odometry source of the pipeline's encoder-reader.
@@ -1113,6 +1196,9 @@ pub struct LaunchFile {
     /// Hardware in the loop: a fake robot behind the devices (absent: real devices).
     #[serde(default)]
     pub hil: Option<HilConfig>,
+    /// A ROS 2 robot, through the ros2-bridge (absent: none).
+    #[serde(default)]
+    pub ros2: Option<Ros2Config>,
     /// The process pipeline of `uwbnav launch`.
     #[serde(default)]
     pub pipeline: PipelineConfig,
@@ -1862,7 +1948,41 @@ impl LaunchFile {
         }
         let uwb_sim = u.source == UwbSource::Sim;
         let enc_sim = e.source == EncoderSource::Sim;
-        if uwb_sim != enc_sim {
+        if let Some(r) = &self.ros2 {
+            if e.source != EncoderSource::Ros2 {
+                return Err(bad(
+                    "encoder.source",
+                    "a ROS 2 robot's odometry comes through the bridge: \"ros2\"".into(),
+                ));
+            }
+            if self.robot.base.is_some() || self.hil.is_some() {
+                let key = if self.hil.is_some() {
+                    "hil"
+                } else {
+                    "robot.base"
+                };
+                return Err(bad(
+                    key,
+                    "a ROS 2 robot's wheels are driven through the bridge ([ros2]): no motor \
+                     board, no fake robot"
+                        .into(),
+                ));
+            }
+            if uwb_sim && !r.ground_truth {
+                return Err(bad(
+                    "ros2.ground_truth",
+                    "the simulated tag ranges from the simulator's ground truth: set it true, \
+                     or use a real tag ([uwb] source = \"dwm1001\")"
+                        .into(),
+                ));
+            }
+        } else if e.source == EncoderSource::Ros2 {
+            return Err(bad(
+                "encoder.source",
+                "\"ros2\" takes the odometry of a ROS 2 robot: it needs [ros2]".into(),
+            ));
+        }
+        if uwb_sim != enc_sim && self.ros2.is_none() {
             let key = if uwb_sim {
                 "uwb.source"
             } else {

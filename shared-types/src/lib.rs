@@ -27,9 +27,10 @@ pub mod samples;
 pub const MAX_ANCHORS: usize = 16;
 
 pub use config::{
-    AlphaInfoCovariance, AlphaSchedule, AnchorConfig, BaseConfig, BaseProtocol, ConfigError,
-    EncoderConfig, EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig, HeadingMode,
-    HilConfig, LaunchFile, LiveConfig, MotorConfig, NoiseConfig, OdometryUse, PipelineConfig,
-    PlannerConfig, Potential, ProcessRtConfig, RangingMode, RatesConfig, RobotConfig, StartConfig,
-    TmRangeVariance, UnknownAnchors, UwbConfig, UwbSource, WakeStrategy, parse_live_address,
+    AlphaInfoCovariance, AlphaSchedule, AnchorConfig, BaseConfig, BaseProtocol, CmdVelType,
+    ConfigError, EncoderConfig, EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig,
+    HeadingMode, HilConfig, LaunchFile, LiveConfig, MotorConfig, NoiseConfig, OdometryUse,
+    PipelineConfig, PlannerConfig, Potential, ProcessRtConfig, RangingMode, RatesConfig,
+    RobotConfig, Ros2Config, StartConfig, TmRangeVariance, UnknownAnchors, UwbConfig, UwbSource,
+    WakeStrategy, parse_live_address,
 };

@@ -57,6 +57,10 @@ fn run(node: NodeArgs) -> Result<()> {
             "encoder.source = \"base\": the motor-driver owns the motor board and publishes \
              the odometry; no encoder-reader runs with this launch file"
         ),
+        EncoderSource::Ros2 => anyhow::bail!(
+            "encoder.source = \"ros2\": the ros2-bridge brings the ROS 2 robot's odometry; no \
+             encoder-reader runs with this launch file"
+        ),
     }
 }
 

@@ -1,0 +1,545 @@
+//! `ros2-bridge`: a ROS 2 robot in the pipeline, over DDS in pure Rust.
+//!
+//! Why a process of its own: it is the only process that links DDS (ros2-client on RustDDS),
+//! so no real-time process runs DDS's threads; and it stands where the motor-driver stands on
+//! a robot of uwbnav's own: between the planner and the wheels, behind the same safety layer
+//! (`motor_driver::Safety`, one implementation): no command yet, the watchdog, a planner
+//! hold, a degraded estimate and `uwbnav estop` all give an immediate zero on `/cmd_vel`, and
+//! every exit but SIGKILL publishes a zero (a ROS 2 base holds a command only so long).
+//!
+//! What it publishes on ROS 2 (rclcpp's default QoS: reliable, volatile, keep last
+//! `[ros2] depth`, `/tf` keep last `tf_depth`), and what it takes:
+//! - each estimate as `geometry_msgs/PoseWithCovarianceStamped` on `pose_topic` in
+//!   `map_frame`, stamped in ROS time (the UNIX epoch), the covariance of (x, y, yaw) at ROS's
+//!   indices ([`ros2_bridge::pose_message`]);
+//! - with it, `map_frame -> odom_frame` on `tf_topic` (REP-105), from the estimate and the
+//!   robot's odometry at the estimate's time (`publish_tf = false`: robot_localization owns
+//!   it);
+//! - the safety layer's command on `cmd_vel_topic` as `Twist` or `TwistStamped`, on every
+//!   fresh planner command, at once on a stop, and every 100 ms otherwise;
+//! - `nav_msgs/Odometry` on `odom_topic` (best-effort reader: it matches reliable and
+//!   best-effort writers) becomes the pipeline's `odom/wheel` once a period
+//!   ([`ros2_bridge::OdomInput`], which refuses what must never become odometry);
+//! - with `ground_truth = true` (a simulator), `nav_msgs/Odometry` on `ground_truth_topic`
+//!   becomes `sim/truth`, which the simulated tag ranges and the summary scores.
+//!
+//! ROS 2's own discovery settings are honoured as ROS 2 users set them: `ROS_DOMAIN_ID`, and
+//! `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` (Jazzy) or `ROS_LOCALHOST_ONLY=1` (Humble) for
+//! discovery on the host only. The node (`[ros2] node` in `namespace`) is in the graph
+//! (`ros_discovery_info`), so `ros2 node list` on the robot shows it.
+
+use std::net::{IpAddr, Ipv4Addr};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context as _, Result, anyhow, bail};
+use motor_driver::{Safety, SafetyParams};
+use ros2_bridge::{OdomInput, OdomSample, map_to_odom, pose_message, twist_of};
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
+};
+use ros2_msgs::{
+    Header, Odometry, PoseWithCovarianceStamped, RosMessage, TfMessage, Time, TransformStamped,
+    Twist, TwistStamped,
+};
+use uwbnav_node::{
+    EstopLatched, FirstError, HealthReporter, NodeArgs, Watermarks, mono_ns, run_result_text,
+};
+use uwbnav_types::samples::*;
+use uwbnav_types::{CmdVelType, Ros2Config};
+
+const ROLE: &str = "ros2-bridge";
+/// Resend a standing command this often (a ROS 2 base holds one for about half a second).
+const KEEPALIVE_NS: u64 = 100_000_000;
+/// The DDS side's poll of its readers.
+const TICK: Duration = Duration::from_millis(10);
+
+/// ROS time now: ns since the UNIX epoch.
+fn ros_now_ns() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64)
+}
+
+/// The ROS 2 discovery settings of the environment: the domain id, and discovery on this
+/// host only.
+fn ros_env() -> Result<(u16, bool)> {
+    let domain = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.trim().is_empty() => s
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or_else(|| anyhow!("ROS_DOMAIN_ID={s:?}: expected a domain id, 0 to 232"))?,
+        _ => 0,
+    };
+    let localhost = match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref() {
+        Ok("LOCALHOST") => true,
+        Ok(_) => false,
+        Err(_) => std::env::var("ROS_LOCALHOST_ONLY").as_deref() == Ok("1"),
+    };
+    Ok((domain, localhost))
+}
+
+/// The wheel commands' publisher, of the launch file's type.
+enum CmdVel {
+    Twist(Publisher<Twist>),
+    Stamped(Publisher<TwistStamped>, String),
+}
+
+impl CmdVel {
+    /// Publish (v, ω); never blocks (a full send window drops the command: false).
+    fn publish(&self, v: f64, omega: f64) -> Result<bool> {
+        let twist = twist_of(v, omega);
+        let r = match self {
+            Self::Twist(p) => p.publish(twist).map_err(|e| e.to_string()),
+            Self::Stamped(p, frame) => p
+                .publish(TwistStamped {
+                    header: Header {
+                        stamp: Time::from_ns(ros_now_ns()),
+                        frame_id: frame.clone(),
+                    },
+                    twist,
+                })
+                .map_err(|e| e.to_string()),
+        };
+        match r {
+            Ok(()) => Ok(true),
+            Err(e) if e.contains("WouldBlock") || e.contains("would block") => Ok(false),
+            Err(e) => bail!("cmd_vel: {e}"),
+        }
+    }
+}
+
+fn qos(depth: u32) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast {
+            depth: depth as usize,
+        })
+}
+
+fn reader_qos(depth: u32) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_best_effort()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast {
+            depth: depth as usize,
+        })
+}
+
+fn ros_name(name: &str) -> Result<Name> {
+    Name::parse(name).map_err(|e| anyhow!("ROS 2 name {name:?}: {e}"))
+}
+
+fn type_of<M: RosMessage>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+/// The ROS 2 side: the participant, the node and its endpoints.
+struct Ros2 {
+    _ctx: Context,
+    _node: Node,
+    pose: Publisher<PoseWithCovarianceStamped>,
+    tf: Option<Publisher<TfMessage>>,
+    cmd: CmdVel,
+    odom: Subscription<Odometry>,
+    truth: Option<Subscription<Odometry>>,
+}
+
+impl Ros2 {
+    fn new(r: &Ros2Config) -> Result<Self> {
+        let (domain, localhost) = ros_env()?;
+        let mut dpb = DomainParticipantBuilder::new(domain);
+        if localhost {
+            dpb = dpb.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+        }
+        let dp = dpb
+            .build()
+            .map_err(|e| anyhow!("cannot create the DDS participant: {e:?}"))?;
+        tracing::info!(
+            "{ROLE}: DDS domain {domain}, participant {}{}",
+            dp.participant_id(),
+            if localhost {
+                ", discovery on this host only"
+            } else {
+                ""
+            }
+        );
+        let ctx = Context::from_domain_participant(dp)
+            .map_err(|e| anyhow!("cannot create the ROS 2 context: {e:?}"))?;
+        let mut node = ctx
+            .new_node(
+                NodeName::new(&r.namespace, &r.node)
+                    .map_err(|e| anyhow!("[ros2] node {:?} in {:?}: {e}", r.node, r.namespace))?,
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
+        let dds = |e: ros2_client::CreateError| anyhow!("{e:?}");
+        let topic = |node: &mut Node, name: &str, ty: MessageTypeName, q: &QosProfile| {
+            let n = ros_name(name)?;
+            node.create_topic(&n, ty, q)
+                .map_err(|e| anyhow!("topic {name}: {e:?}"))
+        };
+        let t = topic(
+            &mut node,
+            &r.pose_topic,
+            type_of::<PoseWithCovarianceStamped>(),
+            &qos(r.depth),
+        )?;
+        let pose = node.create_publisher(&t, None).map_err(dds)?;
+        let tf = if r.publish_tf {
+            let t = topic(
+                &mut node,
+                &r.tf_topic,
+                type_of::<TfMessage>(),
+                &qos(r.tf_depth),
+            )?;
+            Some(node.create_publisher(&t, None).map_err(dds)?)
+        } else {
+            None
+        };
+        let cmd = match r.cmd_vel_type {
+            CmdVelType::Twist => {
+                let t = topic(
+                    &mut node,
+                    &r.cmd_vel_topic,
+                    type_of::<Twist>(),
+                    &qos(r.depth),
+                )?;
+                CmdVel::Twist(node.create_publisher(&t, None).map_err(dds)?)
+            }
+            CmdVelType::TwistStamped => {
+                let t = topic(
+                    &mut node,
+                    &r.cmd_vel_topic,
+                    type_of::<TwistStamped>(),
+                    &qos(r.depth),
+                )?;
+                CmdVel::Stamped(
+                    node.create_publisher(&t, None).map_err(dds)?,
+                    r.base_frame.clone(),
+                )
+            }
+        };
+        let t = topic(
+            &mut node,
+            &r.odom_topic,
+            type_of::<Odometry>(),
+            &reader_qos(r.depth),
+        )?;
+        let odom = node.create_subscription(&t, None).map_err(dds)?;
+        let truth = if r.ground_truth {
+            let t = topic(
+                &mut node,
+                &r.ground_truth_topic,
+                type_of::<Odometry>(),
+                &reader_qos(r.depth),
+            )?;
+            Some(node.create_subscription(&t, None).map_err(dds)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            _ctx: ctx,
+            _node: node,
+            pose,
+            tf,
+            cmd,
+            odom,
+            truth,
+        })
+    }
+}
+
+/// `nav_msgs/Odometry` as the bridge reads it.
+fn odom_sample(m: &Odometry) -> OdomSample {
+    let p = &m.pose.pose;
+    OdomSample {
+        stamp_ns: m.header.stamp.as_ns(),
+        frame_id: m.header.frame_id.clone(),
+        child_frame_id: m.child_frame_id.clone(),
+        pose: (p.position.x, p.position.y, p.orientation.yaw()),
+        twist: (m.twist.twist.linear.x, m.twist.twist.angular.z),
+    }
+}
+
+fn stream(name: &str) -> StreamHealth {
+    StreamHealth {
+        name: fixed_name(name),
+        ..StreamHealth::default()
+    }
+}
+
+fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<()> {
+    let (lf, ipc) = uwbnav_node::start(ROLE, &node)?;
+    if node.time_scale != 1.0 {
+        bail!(
+            "a ROS 2 robot runs in real time, not at --time-scale {}",
+            node.time_scale
+        );
+    }
+    let r = lf
+        .ros2
+        .clone()
+        .ok_or_else(|| anyhow!("the launch file has no [ros2]: no ROS 2 robot to bridge"))?;
+    let wheel_base = lf
+        .robot
+        .wheel_base
+        .ok_or_else(|| anyhow!("[ros2] needs robot.wheel_base (the safety layer's wheels)"))?;
+    let mut safety = Safety::new(SafetyParams {
+        command_timeout_ns: (lf.command_timeout() * 1e9) as u64,
+        max_wheel_speed: lf.motor.max_wheel_speed,
+        max_wheel_accel: lf.motor.max_wheel_accel,
+        wheel_base,
+    })?;
+    if estop_latched {
+        safety.estop(true, mono_ns());
+        tracing::warn!("{ROLE}: starting with the emergency stop engaged");
+    }
+    let ros = Ros2::new(&r).context("ROS 2")?;
+    let skew = (r.max_stamp_skew > 0.0).then_some(r.max_stamp_skew);
+    let mut odom = OdomInput::new(
+        &r.odom_frame,
+        &r.base_frame,
+        lf.robot.max_wheel_speed,
+        wheel_base,
+        skew,
+    );
+    let mut truth_in = OdomInput::new(
+        &r.map_frame,
+        &r.base_frame,
+        lf.robot.max_wheel_speed,
+        wheel_base,
+        skew,
+    );
+
+    let (cmd_listener, mut commands) = ipc.subscriber::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
+    let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
+    let (est_listener, mut estimates) = ipc.subscriber::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
+    let mut odom_out = ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+    let mut truth_out = if r.ground_truth {
+        Some(ipc.publisher::<GroundTruth>(TOPIC_GROUND_TRUTH)?)
+    } else {
+        None
+    };
+    let mut progress = Watermarks::new(&ipc, ROLE)?;
+    let mut health = HealthReporter::new(&ipc, ROLE)?;
+    let (mut odom_h, mut truth_h, mut pose_h, mut cmd_h) = (
+        stream("odom"),
+        stream("ground_truth"),
+        stream("pose"),
+        stream("cmd_vel"),
+    );
+    let streams = |c: &StreamHealth, e: &StreamHealth, o, t, p, v| [*c, *e, o, t, p, v];
+    health.publish(
+        health_state::READY,
+        0,
+        &streams(
+            &commands.health,
+            &estimates.health,
+            odom_h,
+            truth_h,
+            pose_h,
+            cmd_h,
+        ),
+    )?;
+    let waitset = uwbnav_node::waitset()?;
+    let _guards = [
+        uwbnav_node::attach(&waitset, &ctl_listener)?,
+        uwbnav_node::attach(&waitset, &cmd_listener)?,
+        uwbnav_node::attach(&waitset, &est_listener)?,
+    ];
+    let _tick = uwbnav_node::attach_interval(&waitset, TICK)?;
+    let ts_ns = (lf.rates.ts * 1e9) as u64;
+    // the mono time of ROS time: ROS stamps to the pipeline's clock and back
+    let offset = || ros_now_ns() - mono_ns() as i64;
+    let mut next_odom_ns = mono_ns() + ts_ns;
+    let mut next_health_ns = mono_ns() + 1_000_000_000;
+    let mut last_sent: Option<((f64, f64), u64)> = None;
+    let mut last_truth: Option<i64> = None;
+    let mut stamp = 0i64;
+    let mut err = FirstError::default();
+    let result = uwbnav_node::wait_loop(&waitset, |_id| {
+        let r = (|| -> Result<()> {
+            let mut acked = None;
+            let mut changes = Vec::new();
+            control.drain(&ctl_listener, |c| match c.command {
+                control_command::ESTOP | control_command::ESTOP_RELEASE => {
+                    changes.push(c.command == control_command::ESTOP);
+                    acked = Some(c.header.seq);
+                }
+                _ => {}
+            })?;
+            let mut fresh = false;
+            let mut refused = 0;
+            commands.drain(&cmd_listener, |c| {
+                fresh = true;
+                let hold = c.hold_reason != hold_reason::NONE;
+                if safety
+                    .command(c.v, c.omega, hold, c.header.publish_mono_ns)
+                    .is_err()
+                {
+                    refused += 1;
+                }
+            })?;
+            for _ in 0..refused {
+                commands.reject();
+            }
+            for engage in changes {
+                safety.estop(engage, mono_ns());
+            }
+            let off = offset();
+            let mut poses = Vec::new();
+            estimates.drain(&est_listener, |e| {
+                safety.estimate(e.flags & pose_flags::DEGRADED != 0);
+                poses.push(e.clone());
+            })?;
+            for e in &poses {
+                let ros_stamp = e.header.stamp_ns + off;
+                let m = pose_message(
+                    (e.x, e.y, e.theta),
+                    &e.cov,
+                    Time::from_ns(ros_stamp),
+                    &r.map_frame,
+                );
+                if ros.pose.publish(m).is_ok() {
+                    pose_h.received += 1;
+                } else {
+                    pose_h.lost += 1;
+                }
+                if let (Some(tf), Some(o)) = (&ros.tf, odom.pose_at(ros_stamp)) {
+                    let t = TransformStamped {
+                        header: Header {
+                            stamp: Time::from_ns(ros_stamp),
+                            frame_id: r.map_frame.clone(),
+                        },
+                        child_frame_id: r.odom_frame.clone(),
+                        transform: map_to_odom((e.x, e.y, e.theta), o),
+                    };
+                    let _ = tf.publish(TfMessage {
+                        transforms: vec![t],
+                    });
+                }
+            }
+            // the wheels: what the safety layer drives, published at once when fresh or a
+            // stop, and kept alive
+            let now = mono_ns();
+            let (speeds, _why) = safety.drive(now);
+            let (v, omega) = (
+                0.5 * (speeds.left + speeds.right),
+                (speeds.right - speeds.left) / wheel_base,
+            );
+            let stopping =
+                (v, omega) == (0.0, 0.0) && last_sent.is_some_and(|(c, _)| c != (0.0, 0.0));
+            let due = last_sent.is_none_or(|(_, t)| now.saturating_sub(t) >= KEEPALIVE_NS);
+            if fresh || stopping || due {
+                if ros.cmd.publish(v, omega)? {
+                    cmd_h.received += 1;
+                } else {
+                    cmd_h.lost += 1;
+                }
+                last_sent = Some(((v, omega), now));
+            }
+            if let Some(seq) = acked {
+                progress.publish(TOPIC_CONTROL, seq, 0, stamp)?;
+            }
+            // the ROS 2 side's odometry and truth
+            let ros_now = ros_now_ns();
+            while let Ok(Some((m, _))) = ros.odom.take() {
+                match odom.take(&odom_sample(&m), ros_now) {
+                    Ok(()) => odom_h.received += 1,
+                    Err(e) => {
+                        odom_h.rejected += 1;
+                        tracing::debug!("{ROLE}: {}: refused: {e}", r.odom_topic);
+                    }
+                }
+            }
+            if let (Some(sub), Some(out)) = (&ros.truth, truth_out.as_mut()) {
+                while let Ok(Some((m, _))) = sub.take() {
+                    let s = odom_sample(&m);
+                    match truth_in.take(&s, ros_now) {
+                        Ok(()) => {
+                            truth_h.received += 1;
+                            let at = (s.stamp_ns - off).max(0);
+                            let dt = last_truth.map_or(0.0, |t| (s.stamp_ns - t) as f64 * 1e-9);
+                            last_truth = Some(s.stamp_ns);
+                            out.publish(at, at as u64, 0, |header| GroundTruth {
+                                header,
+                                x: s.pose.0,
+                                y: s.pose.1,
+                                theta: s.pose.2,
+                                v: s.twist.0,
+                                omega: s.twist.1,
+                                dt,
+                            })?;
+                        }
+                        Err(e) => {
+                            truth_h.rejected += 1;
+                            tracing::debug!("{ROLE}: {}: refused: {e}", r.ground_truth_topic);
+                        }
+                    }
+                }
+            }
+            if now >= next_odom_ns {
+                next_odom_ns = now + ts_ns;
+                if let (Some((v, omega, dt)), Some((t, _))) = (odom.period(), odom.latest_pose()) {
+                    stamp = (t - off).max(0);
+                    odom_out.publish(stamp, now, 0, |header| WheelOdometry {
+                        header,
+                        v,
+                        omega,
+                        dt,
+                    })?;
+                }
+            }
+            if now >= next_health_ns {
+                next_health_ns = now + 1_000_000_000;
+                health.cycles = cmd_h.received;
+                let mut c = commands.health;
+                c.missed_deadlines = safety.watchdog_trips;
+                health.publish(
+                    health_state::RUNNING,
+                    stamp,
+                    &streams(&c, &estimates.health, odom_h, truth_h, pose_h, cmd_h),
+                )?;
+            }
+            Ok(())
+        })();
+        err.check(r)
+    })?;
+    tracing::info!("{ROLE}: {}", run_result_text(&result));
+    // every exit but SIGKILL: the robot stops (a reliable writer repairs what is lost; the
+    // participant must live long enough for it)
+    for _ in 0..5 {
+        let _ = ros.cmd.publish(0.0, 0.0);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    health.cycles = cmd_h.received;
+    health.finish(
+        stamp,
+        &streams(
+            &commands.health,
+            &estimates.health,
+            odom_h,
+            truth_h,
+            pose_h,
+            cmd_h,
+        ),
+    );
+    err.into_result()
+}
+
+fn main() -> std::process::ExitCode {
+    uwbnav_node::run_process(
+        ROLE,
+        "The ROS 2 bridge (a ROS 2 robot's odometry in, the estimate and the wheel commands out)",
+        run,
+    )
+}

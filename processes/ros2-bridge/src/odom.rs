@@ -1,0 +1,275 @@
+//! The robot's own odometry (`nav_msgs/Odometry` on `/odom`) as the pipeline's wheel odometry.
+//!
+//! A ROS 2 base publishes its odometry at its own rate (often 20-100 Hz), each message the
+//! pose of `base_link` in `odom` and the measured twist in `base_link`. The estimator wants
+//! one `odom/wheel` a period: the mean (v, ω) over the period, and its length. [`OdomInput`]
+//! takes each message, refuses what must never become odometry, and accumulates the twists
+//! of the accepted ones over the intervals between their stamps (the twist a message carries
+//! is taken over the interval that ends at it). [`OdomInput::period`] gives the period's mean
+//! and starts the next.
+
+use std::collections::VecDeque;
+use std::fmt;
+
+/// Poses kept for [`OdomInput::pose_at`]: two seconds at 50 Hz.
+const RECENT: usize = 100;
+
+/// One `nav_msgs/Odometry`, as far as the bridge uses it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OdomSample {
+    /// Its header's stamp, ns since the UNIX epoch (ROS time).
+    pub stamp_ns: i64,
+    /// Its header's frame (the odometry frame).
+    pub frame_id: String,
+    /// Its moving frame (the robot's base).
+    pub child_frame_id: String,
+    /// The base's pose in the odometry frame: x, y (m), yaw (rad).
+    pub pose: (f64, f64, f64),
+    /// The measured forward speed, m/s, and turn rate, rad/s.
+    pub twist: (f64, f64),
+}
+
+/// Why a message was refused.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OdomRefused {
+    /// A field is NaN or infinite.
+    NotFinite,
+    /// Its twist implies a wheel faster than `robot.max_wheel_speed`, m/s.
+    TooFast(f64),
+    /// Its frames are not the launch file's: (frame_id, child_frame_id).
+    WrongFrame(String, String),
+    /// Its stamp is not after the last accepted one.
+    Backwards,
+    /// Its stamp lies this far from ROS time now, s.
+    FarFromNow(f64),
+    /// It came less than [`MIN_INTERVAL_NS`] after the last accepted one: a burst.
+    Burst,
+}
+
+impl fmt::Display for OdomRefused {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NotFinite => write!(f, "a NaN or infinite field"),
+            Self::TooFast(s) => write!(f, "a wheel at {s:.2} m/s, beyond robot.max_wheel_speed"),
+            Self::WrongFrame(a, b) => write!(f, "frames {a:?} -> {b:?}, not the launch file's"),
+            Self::Backwards => write!(f, "a stamp not after the previous one"),
+            Self::FarFromNow(s) => write!(f, "a stamp {s:.2} s away from ROS time now"),
+            Self::Burst => write!(f, "less than 1 ms after the previous one (a burst)"),
+        }
+    }
+}
+
+/// Odometry faster than 1 kHz is a burst (no base publishes so fast).
+pub const MIN_INTERVAL_NS: i64 = 1_000_000;
+
+/// The odometry input: validation and the period's mean.
+#[derive(Debug, Clone)]
+pub struct OdomInput {
+    odom_frame: String,
+    base_frame: String,
+    max_wheel_speed: f64,
+    half_base: f64,
+    max_skew_ns: Option<i64>,
+    last_stamp_ns: Option<i64>,
+    latest_pose: Option<(i64, (f64, f64, f64))>,
+    recent: VecDeque<(i64, (f64, f64, f64))>,
+    v_dt: f64,
+    omega_dt: f64,
+    dt: f64,
+}
+
+impl OdomInput {
+    /// For messages in `odom_frame` of `base_frame`, wheels `wheel_base` apart turning at
+    /// most `max_wheel_speed`, stamped within `max_skew_s` of ROS time now (none: any stamp,
+    /// for a simulator's time).
+    pub fn new(
+        odom_frame: &str,
+        base_frame: &str,
+        max_wheel_speed: f64,
+        wheel_base: f64,
+        max_skew_s: Option<f64>,
+    ) -> Self {
+        Self {
+            odom_frame: odom_frame.to_string(),
+            base_frame: base_frame.to_string(),
+            max_wheel_speed,
+            half_base: 0.5 * wheel_base,
+            max_skew_ns: max_skew_s.map(|s| (s * 1e9) as i64),
+            last_stamp_ns: None,
+            latest_pose: None,
+            recent: VecDeque::with_capacity(RECENT),
+            v_dt: 0.0,
+            omega_dt: 0.0,
+            dt: 0.0,
+        }
+    }
+
+    /// Take one message, received when ROS time was `now_ns`.
+    pub fn take(&mut self, s: &OdomSample, now_ns: i64) -> Result<(), OdomRefused> {
+        let (x, y, yaw) = s.pose;
+        let (v, omega) = s.twist;
+        if ![x, y, yaw, v, omega].iter().all(|f| f.is_finite()) {
+            return Err(OdomRefused::NotFinite);
+        }
+        let wheel = v.abs() + omega.abs() * self.half_base;
+        if wheel > self.max_wheel_speed {
+            return Err(OdomRefused::TooFast(wheel));
+        }
+        if s.frame_id != self.odom_frame || s.child_frame_id != self.base_frame {
+            return Err(OdomRefused::WrongFrame(
+                s.frame_id.clone(),
+                s.child_frame_id.clone(),
+            ));
+        }
+        if let Some(max) = self.max_skew_ns {
+            let skew = s.stamp_ns.saturating_sub(now_ns);
+            if skew.abs() > max {
+                return Err(OdomRefused::FarFromNow(skew as f64 * 1e-9));
+            }
+        }
+        if let Some(last) = self.last_stamp_ns {
+            let gap = s.stamp_ns.saturating_sub(last);
+            if gap <= 0 {
+                return Err(OdomRefused::Backwards);
+            }
+            if gap < MIN_INTERVAL_NS {
+                return Err(OdomRefused::Burst);
+            }
+            let dt = gap as f64 * 1e-9;
+            self.v_dt += v * dt;
+            self.omega_dt += omega * dt;
+            self.dt += dt;
+        }
+        self.last_stamp_ns = Some(s.stamp_ns);
+        self.latest_pose = Some((s.stamp_ns, s.pose));
+        if self.recent.len() == RECENT {
+            self.recent.pop_front();
+        }
+        self.recent.push_back((s.stamp_ns, s.pose));
+        Ok(())
+    }
+
+    /// The mean (v, ω) and the length of the time the accepted messages covered since the
+    /// last call, and start anew; none when they covered nothing.
+    pub fn period(&mut self) -> Option<(f64, f64, f64)> {
+        let out = (self.dt > 0.0).then(|| (self.v_dt / self.dt, self.omega_dt / self.dt, self.dt));
+        self.v_dt = 0.0;
+        self.omega_dt = 0.0;
+        self.dt = 0.0;
+        out
+    }
+
+    /// The newest accepted pose in the odometry frame, with its stamp.
+    pub fn latest_pose(&self) -> Option<(i64, (f64, f64, f64))> {
+        self.latest_pose
+    }
+
+    /// The accepted pose stamped nearest to `stamp_ns` among the recent ones (none yet).
+    pub fn pose_at(&self, stamp_ns: i64) -> Option<(f64, f64, f64)> {
+        self.recent
+            .iter()
+            .min_by_key(|(t, _)| t.abs_diff(stamp_ns))
+            .map(|&(_, p)| p)
+    }
+
+    /// Forget the last stamp (the publisher vanished and came back: no interval spans the
+    /// gap).
+    pub fn restart(&mut self) {
+        self.last_stamp_ns = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: i64 = 1_000_000;
+
+    fn sample(t_ms: i64, v: f64, omega: f64) -> OdomSample {
+        OdomSample {
+            stamp_ns: 1_766_545_200_000 * MS + t_ms * MS,
+            frame_id: "odom".into(),
+            child_frame_id: "base_link".into(),
+            pose: (0.1 * t_ms as f64, 0.0, 0.0),
+            twist: (v, omega),
+        }
+    }
+
+    fn input() -> OdomInput {
+        OdomInput::new("odom", "base_link", 1.5, 0.2, Some(1.0))
+    }
+
+    #[test]
+    fn a_period_is_the_interval_weighted_mean_of_the_twists() {
+        let mut o = input();
+        let now = sample(0, 0.0, 0.0).stamp_ns;
+        o.take(&sample(0, 9.0 / 10.0, 0.0), now).unwrap();
+        // 20 ms at 0.2 m/s, then 60 ms at 0.6 m/s and 1 rad/s
+        o.take(&sample(20, 0.2, 0.0), now).unwrap();
+        o.take(&sample(80, 0.6, 1.0), now).unwrap();
+        let (v, w, dt) = o.period().unwrap();
+        assert!((dt - 0.08).abs() < 1e-12);
+        assert!((v - (0.2 * 0.02 + 0.6 * 0.06) / 0.08).abs() < 1e-12, "{v}");
+        assert!((w - 0.06 / 0.08).abs() < 1e-12, "{w}");
+        assert_eq!(o.period(), None, "nothing since");
+        o.take(&sample(100, 0.1, 0.0), now).unwrap();
+        assert!((o.period().unwrap().2 - 0.02).abs() < 1e-12);
+        assert_eq!(o.latest_pose().unwrap().1, (10.0, 0.0, 0.0));
+        // the pose nearest in time
+        let at = |t_ms: i64| o.pose_at(sample(t_ms, 0.0, 0.0).stamp_ns).unwrap().0;
+        assert_eq!((at(-50), at(12), at(75), at(1000)), (0.0, 2.0, 8.0, 10.0));
+    }
+
+    #[test]
+    fn bad_messages_are_refused_and_never_counted() {
+        let mut o = input();
+        let now = sample(0, 0.0, 0.0).stamp_ns;
+        o.take(&sample(0, 0.1, 0.0), now).unwrap();
+        let mut nan = sample(10, f64::NAN, 0.0);
+        assert_eq!(o.take(&nan, now), Err(OdomRefused::NotFinite));
+        nan.twist = (0.1, 0.0);
+        nan.pose.2 = f64::INFINITY;
+        assert_eq!(o.take(&nan, now), Err(OdomRefused::NotFinite));
+        // 1.4 m/s and 2 rad/s on a 0.2 m base: a wheel at 1.6 m/s
+        assert!(
+            matches!(o.take(&sample(10, 1.4, 2.0), now), Err(OdomRefused::TooFast(s)) if (s - 1.6).abs() < 1e-12)
+        );
+        let mut wrong = sample(10, 0.1, 0.0);
+        wrong.frame_id = "map".into();
+        assert!(matches!(
+            o.take(&wrong, now),
+            Err(OdomRefused::WrongFrame(..))
+        ));
+        assert_eq!(
+            o.take(&sample(0, 0.1, 0.0), now),
+            Err(OdomRefused::Backwards)
+        );
+        assert_eq!(
+            o.take(&sample(-5, 0.1, 0.0), now),
+            Err(OdomRefused::Backwards)
+        );
+        assert!(
+            matches!(o.take(&sample(5000, 0.1, 0.0), now), Err(OdomRefused::FarFromNow(s)) if (s - 5.0).abs() < 1e-9)
+        );
+        let mut burst = sample(0, 0.1, 0.0);
+        burst.stamp_ns += MS / 2;
+        assert_eq!(o.take(&burst, now), Err(OdomRefused::Burst));
+        // none of them moved the odometry
+        assert_eq!(o.period(), None);
+        o.take(&sample(50, 0.3, 0.0), now).unwrap();
+        let (v, _, dt) = o.period().unwrap();
+        assert!((v - 0.3).abs() < 1e-12 && (dt - 0.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_simulator_s_time_is_taken_without_a_skew_bound_and_a_restart_spans_no_gap() {
+        let mut o = OdomInput::new("odom", "base_link", 1.5, 0.2, None);
+        let mut s = sample(0, 0.1, 0.0);
+        s.stamp_ns = 12 * MS;
+        o.take(&s, 1_766_545_200_000 * MS).unwrap();
+        o.restart();
+        s.stamp_ns = 2_000 * MS;
+        o.take(&s, 1_766_545_200_000 * MS).unwrap();
+        assert_eq!(o.period(), None, "no interval across the restart");
+    }
+}
