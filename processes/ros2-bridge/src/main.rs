@@ -398,7 +398,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
             let mut poses = Vec::new();
             estimates.drain(&est_listener, |e| {
                 safety.estimate(e.flags & pose_flags::DEGRADED != 0);
-                poses.push(e.clone());
+                poses.push(e);
             })?;
             for e in &poses {
                 let ros_stamp = e.header.stamp_ns + off;
