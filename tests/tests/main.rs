@@ -17,5 +17,6 @@ mod record_replay;
 mod recording_tools;
 mod restarts;
 mod robot;
+mod ros2;
 mod simulate;
 mod tdma_alignment;

@@ -1,0 +1,189 @@
+//! A ROS 2 robot as its user meets it: `uwbnav launch launch/ros2-sim.toml` drives a robot
+//! that belongs to the ROS 2 side, played by `tests/ros2_peer.py` (a unicycle and its
+//! simulator in plain Cyclone DDS, ROS 2 Jazzy's wire), through the ros2-bridge.
+//!
+//! Network rule: every DDS participant runs in a private network namespace that holds only
+//! loopback (`unshare --net`; multicast discovery also gets `lo`'s multicast flag and route),
+//! so nothing is sent to any address but loopback. The peer needs the `cyclonedds` wheel in
+//! `${UWBNAV_ROS2_VENV:-~/.cache/uwbnav-ros2-venv}` (`tests/setup.sh` makes it).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use serde_json::Value;
+use uwbnav_system_tests::{binary, project_root, read_json, run, scratch, show};
+
+/// How the two sides discover each other.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Discovery {
+    /// ROS 2's default: multicast (on `lo` here).
+    Multicast,
+    /// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`: unicast to this host only, no multicast.
+    Localhost,
+}
+
+fn venv_python() -> PathBuf {
+    let venv = std::env::var_os("UWBNAV_ROS2_VENV").map_or_else(
+        || {
+            PathBuf::from(std::env::var_os("HOME").unwrap_or_default())
+                .join(".cache/uwbnav-ros2-venv")
+        },
+        PathBuf::from,
+    );
+    venv.join("bin/python")
+}
+
+/// Cyclone DDS on `lo` by unicast only, its peers the participants of this host.
+const UNICAST_XML: &str = r#"<CycloneDDS xmlns="https://cdds.io/config"><Domain Id="any">
+  <General><Interfaces><NetworkInterface name="lo"/></Interfaces><AllowMulticast>false</AllowMulticast></General>
+  <Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>32</MaxAutoParticipantIndex>
+    <Peers><Peer address="localhost"/></Peers></Discovery>
+</Domain></CycloneDDS>"#;
+
+/// One mission of `launch/ros2-sim.toml` against the peer, in a namespace of its own: the
+/// launch's summary and the peer's report.
+fn mission(dir: &Path, discovery: Discovery, peer_args: &str, tag: &str) -> (Value, Value) {
+    let py = venv_python();
+    assert!(
+        py.exists(),
+        "{}: no cyclonedds venv (tests/setup.sh makes it)",
+        py.display()
+    );
+    let (summary, report, xml) = (
+        dir.join(format!("{tag}.summary.json")),
+        dir.join(format!("{tag}.peer.json")),
+        dir.join("unicast.xml"),
+    );
+    std::fs::write(&xml, UNICAST_XML).unwrap();
+    let (net, env) = match discovery {
+        Discovery::Multicast => (
+            "ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo",
+            String::new(),
+        ),
+        Discovery::Localhost => (
+            "true",
+            format!(
+                "export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST CYCLONEDDS_URI=file://{}",
+                xml.display()
+            ),
+        ),
+    };
+    let script = format!(
+        "set -u; ip link set lo up; {net}
+         [ \"$(ip -o link | wc -l)\" = 1 ] || {{ echo 'the namespace holds more than lo'; exit 99; }}
+         {env}
+         {py} {peer} -2.0 -1.5 0.0 {report} {peer_args} > {dir}/{tag}.peer.out 2>&1 &
+         peer=$!
+         sleep 1.5
+         timeout 120 {uwbnav} launch launch/ros2-sim.toml --no-record --domain r2{pid}{tag} \
+           --summary-json {summary} > {dir}/{tag}.launch.out 2>&1
+         code=$?
+         sleep 0.5; kill -TERM $peer; wait $peer
+         exit $code",
+        py = py.display(),
+        peer = project_root().join("tests/ros2_peer.py").display(),
+        report = report.display(),
+        dir = dir.display(),
+        uwbnav = binary("uwbnav").display(),
+        pid = std::process::id(),
+        summary = summary.display(),
+    );
+    let o = run(Command::new("unshare")
+        .args(["--net", "--fork", "bash", "-c", &script])
+        .current_dir(project_root()));
+    let launch_out =
+        std::fs::read_to_string(dir.join(format!("{tag}.launch.out"))).unwrap_or_default();
+    assert!(o.status.success(), "{}\n{launch_out}", show(&o));
+    (read_json(&summary), read_json(&report))
+}
+
+/// What every mission must show, by the ROS 2 side's own account.
+fn reached(s: &Value, p: &Value, what: &str) {
+    assert_eq!(s["goal_reached"], true, "{what}: {s:#}");
+    let names: Vec<&str> = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|q| q["name"].as_str())
+        .collect();
+    assert!(names.contains(&"ros2-bridge"), "{what}: {names:?}");
+    for n in ["robot-sim", "encoder-reader", "fake-robot"] {
+        assert!(!names.contains(&n), "{what}: {n} ran: {names:?}");
+    }
+    // the ROS 2 robot is at the goal by its own truth
+    let f = p["final_pose"].as_array().unwrap();
+    let (x, y) = (f[0].as_f64().unwrap(), f[1].as_f64().unwrap());
+    let d = (x - 2.0).hypot(y - 0.5);
+    assert!(
+        d <= 0.25 + 0.2,
+        "{what}: the robot ended {d:.2} m from the goal: {p}"
+    );
+    assert!(p["cmd_vel_moving"].as_u64().unwrap() >= 20, "{what}: {p}");
+    let last: Vec<f64> = p["last_cmd_vel"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        last.iter().all(|v| *v == 0.0),
+        "{what}: the last /cmd_vel {last:?}"
+    );
+    assert!(p["poses"].as_u64().unwrap() >= 50, "{what}: {p}");
+    assert_eq!(p["pose_frames"], serde_json::json!(["map"]), "{what}");
+    let e: Vec<f64> = p["pose_errors_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let mean = e.iter().sum::<f64>() / e.len().max(1) as f64;
+    assert!(
+        mean < 0.3,
+        "{what}: the poses are {mean:.3} m from the truth on average"
+    );
+    assert!(
+        p["tf_pairs"]
+            .as_array()
+            .unwrap()
+            .contains(&serde_json::json!(["map", "odom"])),
+        "{what}: {p}"
+    );
+    assert!(
+        p["nodes"]
+            .as_array()
+            .unwrap()
+            .contains(&serde_json::json!("/uwbnav/ros2_bridge")),
+        "{what}: {p}"
+    );
+}
+
+#[test]
+fn a_ros2_robot_reaches_the_goal_in_both_discovery_modes() {
+    let dir = scratch("ros2-modes");
+    for (mode, tag) in [(Discovery::Multicast, "m"), (Discovery::Localhost, "u")] {
+        let (s, p) = mission(&dir, mode, "", tag);
+        reached(&s, &p, &format!("{mode:?}"));
+    }
+}
+
+/// The ROS 2 side stops publishing `/odom` for a second: the pipeline holds (a degraded
+/// estimate) and `/cmd_vel` is zero while it lasts, then the mission goes on to the goal.
+#[test]
+fn a_stale_odom_holds_the_robot_at_zero_then_it_recovers() {
+    let dir = scratch("ros2-stale");
+    let (s, p) = mission(&dir, Discovery::Multicast, "--stale-odom-at 6", "s");
+    reached(&s, &p, "stale odom");
+    let during = p["cmd_vel_while_stale"].as_array().unwrap();
+    assert!(!during.is_empty(), "no /cmd_vel while /odom was stale: {p}");
+    for c in during {
+        assert!(
+            c.as_array()
+                .unwrap()
+                .iter()
+                .all(|v| v.as_f64() == Some(0.0)),
+            "a moving /cmd_vel while /odom was stale: {c}: {p}"
+        );
+    }
+    assert!(s["holds"].to_string().contains("degraded"), "{s:#}");
+}
