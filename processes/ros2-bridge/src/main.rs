@@ -18,10 +18,20 @@
 //! - the safety layer's command on `cmd_vel_topic` as `Twist` or `TwistStamped`, on every
 //!   fresh planner command, at once on a stop, and every 100 ms otherwise;
 //! - `nav_msgs/Odometry` on `odom_topic` (best-effort reader: it matches reliable and
-//!   best-effort writers) becomes the pipeline's `odom/wheel` once a period
-//!   ([`ros2_bridge::OdomInput`], which refuses what must never become odometry);
+//!   best-effort writers) becomes the pipeline's `odom/wheel`, one sample per accepted
+//!   message, its twist over the interval since the one before
+//!   ([`ros2_bridge::OdomInput`], which refuses what must never become odometry): the
+//!   estimator closes a sweep as soon as the odometry has passed its epoch, so the base's
+//!   own rate, not a period, sets how long it waits;
 //! - with `ground_truth = true` (a simulator), `nav_msgs/Odometry` on `ground_truth_topic`
-//!   becomes `sim/truth`, which the simulated tag ranges and the summary scores.
+//!   becomes `sim/truth` at the simulated tag's slot instants ([`ros2_bridge::TruthAtSlots`]:
+//!   the newest truth moved along by its twist to the slot), which the simulated tag ranges
+//!   and the summary scores.
+//!
+//! ROS time (the UNIX epoch) and the pipeline's clock (CLOCK_MONOTONIC) are one offset apart,
+//! taken at the start and taken anew, with a warning, when the wall clock steps by more than
+//! [`CLOCK_STEP_NS`] (NTP's slewing stays inside it): a steady offset keeps the odometry's
+//! intervals end to end.
 //!
 //! ROS 2's own discovery settings are honoured as ROS 2 users set them: `ROS_DOMAIN_ID`, and
 //! `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` (Jazzy) or `ROS_LOCALHOST_ONLY=1` (Humble) for
@@ -33,7 +43,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context as _, Result, anyhow, bail};
 use motor_driver::{Safety, SafetyParams};
-use ros2_bridge::{OdomInput, OdomSample, map_to_odom, pose_message, twist_of};
+use ros2_bridge::{OdomInput, OdomSample, TruthAtSlots, map_to_odom, pose_message, twist_of};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
@@ -44,6 +54,7 @@ use ros2_msgs::{
     Header, Odometry, PoseWithCovarianceStamped, RosMessage, TfMessage, Time, TransformStamped,
     Twist, TwistStamped,
 };
+use unicycle::{Pose, Twist as Twist2};
 use uwbnav_node::{
     EstopLatched, FirstError, HealthReporter, NodeArgs, Watermarks, mono_ns, run_result_text,
 };
@@ -53,8 +64,10 @@ use uwbnav_types::{CmdVelType, Ros2Config};
 const ROLE: &str = "ros2-bridge";
 /// Resend a standing command this often (a ROS 2 base holds one for about half a second).
 const KEEPALIVE_NS: u64 = 100_000_000;
-/// The DDS side's poll of its readers.
-const TICK: Duration = Duration::from_millis(10);
+/// The DDS side's poll of its readers (the truth's slots are 25 ms apart).
+const TICK: Duration = Duration::from_millis(5);
+/// A change of the ROS-time offset beyond this is a step of the wall clock, ns.
+const CLOCK_STEP_NS: i64 = 5_000_000;
 
 /// ROS time now: ns since the UNIX epoch.
 fn ros_now_ns() -> i64 {
@@ -356,13 +369,12 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
         uwbnav_node::attach(&waitset, &est_listener)?,
     ];
     let _tick = uwbnav_node::attach_interval(&waitset, TICK)?;
-    let ts_ns = (lf.rates.ts * 1e9) as u64;
     // the mono time of ROS time: ROS stamps to the pipeline's clock and back
     let offset = || ros_now_ns() - mono_ns() as i64;
-    let mut next_odom_ns = mono_ns() + ts_ns;
+    let mut off = offset();
+    let mut truth_at = TruthAtSlots::new(lf.rates.ts, lf.rates.uwb_slot, lf.anchors.len());
     let mut next_health_ns = mono_ns() + 1_000_000_000;
     let mut last_sent: Option<((f64, f64), u64)> = None;
-    let mut last_truth: Option<i64> = None;
     let mut stamp = 0i64;
     let mut err = FirstError::default();
     let result = uwbnav_node::wait_loop(&waitset, |_id| {
@@ -394,7 +406,14 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
             for engage in changes {
                 safety.estop(engage, mono_ns());
             }
-            let off = offset();
+            let now_off = offset();
+            if (now_off - off).abs() > CLOCK_STEP_NS {
+                tracing::warn!(
+                    "{ROLE}: the wall clock stepped by {:.1} ms: ROS stamps follow it",
+                    (now_off - off) as f64 * 1e-6
+                );
+                off = now_off;
+            }
             let mut poses = Vec::new();
             estimates.drain(&est_listener, |e| {
                 safety.estimate(e.flags & pose_flags::DEGRADED != 0);
@@ -453,7 +472,20 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
             let ros_now = ros_now_ns();
             while let Ok(Some((m, _))) = ros.odom.take() {
                 match odom.take(&odom_sample(&m), ros_now) {
-                    Ok(()) => odom_h.received += 1,
+                    Ok(()) => {
+                        odom_h.received += 1;
+                        if let (Some((v, omega, dt)), Some((t, _))) =
+                            (odom.period(), odom.latest_pose())
+                        {
+                            stamp = (t - off).max(0);
+                            odom_out.publish(stamp, mono_ns(), 0, |header| WheelOdometry {
+                                header,
+                                v,
+                                omega,
+                                dt,
+                            })?;
+                        }
+                    }
                     Err(e) => {
                         odom_h.rejected += 1;
                         tracing::debug!("{ROLE}: {}: refused: {e}", r.odom_topic);
@@ -466,18 +498,12 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                     match truth_in.take(&s, ros_now) {
                         Ok(()) => {
                             truth_h.received += 1;
-                            let at = (s.stamp_ns - off).max(0);
-                            let dt = last_truth.map_or(0.0, |t| (s.stamp_ns - t) as f64 * 1e-9);
-                            last_truth = Some(s.stamp_ns);
-                            out.publish(at, at as u64, 0, |header| GroundTruth {
-                                header,
-                                x: s.pose.0,
-                                y: s.pose.1,
-                                theta: s.pose.2,
-                                v: s.twist.0,
-                                omega: s.twist.1,
-                                dt,
-                            })?;
+                            let (x, y, theta) = s.pose;
+                            truth_at.take(
+                                s.stamp_ns - off,
+                                Pose::new(x, y, theta),
+                                Twist2::new(s.twist.0, s.twist.1),
+                            );
                         }
                         Err(e) => {
                             truth_h.rejected += 1;
@@ -485,16 +511,16 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                         }
                     }
                 }
-            }
-            if now >= next_odom_ns {
-                next_odom_ns = now + ts_ns;
-                if let (Some((v, omega, dt)), Some((t, _))) = (odom.period(), odom.latest_pose()) {
-                    stamp = (t - off).max(0);
-                    odom_out.publish(stamp, now, 0, |header| WheelOdometry {
+                if let Some(t) = truth_at.due(mono_ns() as i64) {
+                    let at = t.at_ns.max(0);
+                    out.publish(at, at as u64, 0, |header| GroundTruth {
                         header,
-                        v,
-                        omega,
-                        dt,
+                        x: t.pose.x,
+                        y: t.pose.y,
+                        theta: t.pose.theta,
+                        v: t.twist.v,
+                        omega: t.twist.omega,
+                        dt: t.dt,
                     })?;
                 }
             }
