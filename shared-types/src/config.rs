@@ -98,6 +98,9 @@
 //! | `hil.slip` | 0 ≤ slip ≤ 0.5 | the share of the counted motion the ground loses |
 //! | `hil.torn_reads` | 0 ≤ torn_reads ≤ 1 | a probability per `e` reply |
 //! | `hil.reset_s` | 0 ≤ reset_s ≤ 10 s | an Arduino's bootloader: 1-2 s |
+//! | `ros2.depth` | 1 ≤ depth ≤ 10000 | rclcpp's default: 10 |
+//! | `ros2.tf_depth` | 1 ≤ tf_depth ≤ 10000 | tf2's default: 100 |
+//! | `ros2.max_stamp_skew` | 0 ≤ max_stamp_skew ≤ 3600 s | 0: any stamp (a simulator on its own clock) |
 //! | `pipeline.deadline_tolerance` | 1 ≤ deadline_tolerance ≤ 1000 | below 1 all deadlines miss |
 //! | `pipeline.max_degraded_estimates` | 0 ≤ max_degraded_estimates ≤ 10000 |  |
 //! | `pipeline.sim_step` | 1e-5 ≤ sim_step ≤ 1 s | also divides `ts` and `uwb_slot` |
@@ -1577,6 +1580,12 @@ pub const BOUNDS: &[Bound] = bounds![
         "a probability per `e` reply";
     "hil.reset_s": 0 <= v <= 10, "s", one(|l| l.hil.map(|h| h.reset_s)),
         "an Arduino's bootloader: 1-2 s";
+    "ros2.depth": 1 <= v <= 10_000, "", one(|l| l.ros2.as_ref().map(|r| r.depth.into())),
+        "rclcpp's default: 10";
+    "ros2.tf_depth": 1 <= v <= 10_000, "", one(|l| l.ros2.as_ref().map(|r| r.tf_depth.into())),
+        "tf2's default: 100";
+    "ros2.max_stamp_skew": 0 <= v <= 3600, "s", one(|l| l.ros2.as_ref().map(|r| r.max_stamp_skew)),
+        "0: any stamp (a simulator on its own clock)";
     "pipeline.deadline_tolerance": 1 <= v <= 1000, "",
         one(|l| Some(l.pipeline.deadline_tolerance)),
         "a deadline shorter than the period always misses";
@@ -1965,6 +1974,14 @@ impl LaunchFile {
                     key,
                     "a ROS 2 robot's wheels are driven through the bridge ([ros2]): no motor \
                      board, no fake robot"
+                        .into(),
+                ));
+            }
+            if self.robot.wheel_base.is_none() {
+                return Err(bad(
+                    "robot.wheel_base",
+                    "a ROS 2 robot's commands pass the safety layer, which limits each wheel: \
+                     give the distance between the wheels"
                         .into(),
                 ));
             }
@@ -2573,6 +2590,62 @@ mod tests {
     }
 
     #[test]
+    fn a_ros2_robot_is_checked_naming_the_key() {
+        let path = shipped("launch")
+            .into_iter()
+            .find(|p| p.ends_with("ros2-sim.toml"))
+            .expect("launch/ros2-sim.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lf = LaunchFile::from_toml_str(&text, "ros2-sim.toml").unwrap();
+        let r = lf.ros2.as_ref().unwrap();
+        assert_eq!(
+            (r.node.as_str(), r.namespace.as_str(), r.cmd_vel_type),
+            ("ros2_bridge", "/uwbnav", CmdVelType::Twist)
+        );
+        assert_eq!((r.depth, r.tf_depth, r.publish_tf), (10, 100, true));
+        let key = |from: &str, to: &str| {
+            assert!(text.contains(from), "{from}");
+            err(&text.replacen(from, to, 1)).key().map(str::to_string)
+        };
+        let no_truth = "ground_truth = false ";
+        let cases = [
+            // the odometry of a ROS 2 robot comes through the bridge
+            ("source = \"ros2\"", "source = \"sim\"", "encoder.source"),
+            // the safety layer needs the wheels
+            ("wheel_base = 0.3 ", "", "robot.wheel_base"),
+            // a simulated tag needs the simulator's truth
+            ("ground_truth = true ", no_truth, "ros2.ground_truth"),
+            (
+                "[ros2]\n",
+                "[ros2]\ncmd_vel_type = \"twist_stamped\"\n",
+                "ros2.cmd_vel_type",
+            ),
+            ("[ros2]\n", "[ros2]\ndepth = 0\n", "ros2.depth"),
+            ("[ros2]\n", "[ros2]\ntf_depth = 100000\n", "ros2.tf_depth"),
+            (
+                "max_stamp_skew = 1.0",
+                "max_stamp_skew = -1.0",
+                "ros2.max_stamp_skew",
+            ),
+            ("[ros2]\n", "[ros2]\ntopic = \"/x\"\n", "ros2.topic"),
+        ];
+        for (from, to, want) in cases {
+            assert_eq!(key(from, to).as_deref(), Some(want), "{from} -> {to}");
+        }
+        // "ros2" odometry without a ROS 2 robot
+        let e = err(&format!(
+            "{GOOD}[robot]\nwheel_base = 0.3\n[encoder]\nsource = \"ros2\"\n"
+        ));
+        assert_eq!(e.key(), Some("encoder.source"), "{e}");
+        // a ROS 2 robot has no motor board of uwbnav's own
+        let e = err(&text.replace(
+            "[ros2]\n",
+            "[robot.base]\nprotocol = \"rosarduinobridge\"\ndevice = \"/dev/x\"\n[ros2]\n",
+        ));
+        assert_eq!(e.key(), Some("robot.base"), "{e}");
+    }
+
+    #[test]
     fn a_motor_board_owns_its_port_and_drives_real_wheels_only() {
         let lf = LaunchFile::from_toml_str(&with_base(""), "x.toml").unwrap();
         let b = lf.robot.base.as_ref().unwrap();
@@ -2878,6 +2951,13 @@ mod tests {
             let lf = LaunchFile::from_toml_str(&text, "full.toml").unwrap();
             toml::Value::try_from(&lf).unwrap()
         })
+        // a ROS 2 robot excludes a motor board: the shipped file of one, its [ros2] in full
+        .chain(std::iter::once({
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch/ros2-sim.toml");
+            let text = std::fs::read_to_string(path).unwrap();
+            let lf = LaunchFile::from_toml_str(&text, "ros2-sim.toml").unwrap();
+            toml::Value::try_from(&lf).unwrap()
+        }))
         .collect()
     }
 
