@@ -197,7 +197,9 @@ def main():
     cmd, cmd_at = (0.0, 0.0), None
     report = {"cmd_vel": 0, "cmd_vel_moving": 0, "last_cmd_vel": None, "poses": 0,
               "pose_frames": [], "pose_errors_m": [], "tf_pairs": [], "nodes": [],
-              "cmd_vel_while_stale": [], "odom_published": 0}
+              "cmd_vel_while_stale": [], "odom_published": 0,
+              # every /cmd_vel as [UNIX time received, linear.x, angular.z]
+              "cmd_vel_log": []}
     history = []  # (unix time, x, y)
     t0 = time.time()
     dt = 0.02
@@ -210,6 +212,7 @@ def main():
             c = (m.linear.x, m.linear.y, m.linear.z, m.angular.x, m.angular.y, m.angular.z)
             cmd, cmd_at = (m.linear.x, m.angular.z), now
             report["cmd_vel"] += 1
+            report["cmd_vel_log"].append([now, m.linear.x, m.angular.z])
             report["last_cmd_vel"] = list(c)
             if any(abs(v) > 1e-9 for v in c):
                 report["cmd_vel_moving"] += 1

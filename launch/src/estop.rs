@@ -3,12 +3,13 @@
 //!
 //! It joins the pipeline's domain as one more iceoryx2 node, publishes a
 //! [`control_command::ESTOP`] (or, with `--release`, [`control_command::ESTOP_RELEASE`]) on
-//! the control topic and waits for the acknowledgements: the motor-driver's (it has sent
-//! `m 0 0` and the board has answered; one being restarted, which the launcher's roles in the
-//! domain lock name, acknowledges once it is back) and the planner's (it holds, reason "estop"). Both are
-//! a progress watermark on the control topic published after the request. The stop is latched
-//! in the motor-driver: it refuses motion until a release, whoever sent the stop, and a
-//! motor-driver or planner restarted meanwhile starts latched (the launcher knows). The
+//! the control topic and waits for the acknowledgements: the wheels' driver's (the
+//! motor-driver has sent `m 0 0` and the board has answered; on a ROS 2 robot the ros2-bridge
+//! has published a zero on `/cmd_vel`; one being restarted, which the launcher's roles in the
+//! domain lock name, acknowledges once it is back) and the planner's (it holds, reason
+//! "estop"). Both are a progress watermark on the control topic published after the request.
+//! The stop is latched in the driver: it refuses motion until a release, whoever sent the
+//! stop, and a driver or planner restarted meanwhile starts latched (the launcher knows). The
 //! estimator keeps estimating. The stop and its release are in the recording (the control
 //! topic, and the planner's commands with their trigger and hold reason) and in the launch
 //! summary (`estop`).
@@ -19,7 +20,7 @@
 //! it), the recorder (it is in the recording) and a HIL fake robot (its score times it), and
 //! lets go of the sample the moment the last of them has it, never on a guess.
 //!
-//! Exit codes: 0 acknowledged (by the motor-driver, or by the planner in a pipeline without
+//! Exit codes: 0 acknowledged (by the wheels' driver, or by the planner in a pipeline without
 //! one: a simulation), 1 not acknowledged within `--timeout`, 2 no such pipeline or a usage
 //! error.
 
@@ -103,7 +104,13 @@ pub fn main(args: Args) -> Result<ExitCode> {
     // a process of the pipeline that is being restarted holds nothing for a moment: the
     // launcher's roles say it is there (and it starts latched, or is told again once ready)
     let has = |name: &str| running(name) || live.roles.iter().any(|r| r == name);
-    let (driver, planner) = (has("motor-driver"), has("apf-planner"));
+    // the process that drives the wheels: the motor-driver, or the ros2-bridge of a ROS 2
+    // robot (it zeroes /cmd_vel)
+    let wheels = crate::procs::WHEEL_DRIVERS
+        .into_iter()
+        .find(|r| has(r))
+        .unwrap_or("motor-driver");
+    let (driver, planner) = (has(wheels), has("apf-planner"));
     // the launcher owns the domain's lock (a replay's owner observes nothing)
     let launched = live.owner.split_whitespace().any(|w| w == "launch");
     let observers: Vec<(&str, &str)> = OBSERVERS
@@ -117,7 +124,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         })
         .collect();
     let mut seen: Vec<Option<f64>> = vec![None; observers.len()];
-    let restarting = driver && !running("motor-driver");
+    let restarting = driver && !running(wheels);
     let ipc = Ipc::new(&live.domain, "estop")?;
     let mut progress = ipc.poller::<Progress>(TOPIC_PROGRESS)?;
     let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
@@ -148,7 +155,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
             let ms = (p.header.publish_mono_ns - sent) as f64 * 1e-6;
             let who = name_str(&p.process);
             match who.as_str() {
-                "motor-driver" => driver_ms = driver_ms.or(Some(ms)),
+                w if w == wheels => driver_ms = driver_ms.or(Some(ms)),
                 "apf-planner" => planner_ms = planner_ms.or(Some(ms)),
                 _ => {
                     if let Some(i) = observers.iter().position(|(n, _)| *n == who) {
@@ -165,14 +172,19 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let mut lines = Vec::new();
     match (driver, driver_ms) {
         (true, Some(ms)) if args.release => {
-            lines.push(format!("motor-driver released the wheels ({ms:.1} ms)"))
+            lines.push(format!("{wheels} released the wheels ({ms:.1} ms)"))
         }
         (true, Some(ms)) => lines.push(format!(
-            "motor-driver{} stopped the wheels {ms:.1} ms after the request and refuses motion",
-            if restarting { " (restarting)" } else { "" }
+            "{wheels}{} stopped the wheels{} {ms:.1} ms after the request and refuses motion",
+            if restarting { " (restarting)" } else { "" },
+            if wheels == "ros2-bridge" {
+                " (a zero on /cmd_vel)"
+            } else {
+                ""
+            }
         )),
         (true, None) => lines.push(format!(
-            "motor-driver did NOT acknowledge within {:.1} s{}",
+            "{wheels} did NOT acknowledge within {:.1} s{}",
             args.timeout,
             if restarting {
                 " (it is being restarted: it starts with the stop latched)"

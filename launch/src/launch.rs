@@ -63,7 +63,7 @@ use uwbnav_types::samples::*;
 use uwbnav_types::{EncoderSource, LaunchFile};
 
 pub use crate::procs::ProcessReport;
-use crate::procs::{self, Proc};
+use crate::procs::{self, Proc, WHEEL_DRIVERS};
 use crate::scenario;
 use crate::session::{self, LIVE_VIEW, NodeArgs, Session};
 
@@ -767,7 +767,7 @@ fn run(
             if estop_now {
                 // a motor-driver waiting for its restart is what stops the wheels now (the
                 // board runs on until then): restart it at once, latched
-                for p in procs.iter_mut().filter(|p| p.role == "motor-driver") {
+                for p in procs.iter_mut().filter(|p| WHEEL_DRIVERS.contains(&p.role)) {
                     if p.restart_at.is_some() {
                         p.restart_at = Some(Instant::now());
                     }
@@ -804,7 +804,7 @@ fn run(
                 // during an emergency stop is told again, in case the stop came while it
                 // was starting (the launcher passed --estop-latched if it came before)
                 procs::send_start(&mut control)?;
-                if estopped && matches!(role, "motor-driver" | "apf-planner") {
+                if estopped && (role == "apf-planner" || WHEEL_DRIVERS.contains(&role)) {
                     procs::send_control(&mut control, control_command::ESTOP)?;
                 }
             }
@@ -940,7 +940,7 @@ fn run(
                                     spec.args.push(serde_json::to_string(e)?);
                                 }
                             }
-                            "motor-driver" | "apf-planner" if estopped => {
+                            r if estopped && (r == "apf-planner" || WHEEL_DRIVERS.contains(&r)) => {
                                 // a stop is latched across a restart
                                 spec.args.push("--estop-latched".into());
                             }

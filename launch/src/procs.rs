@@ -495,3 +495,8 @@ pub fn start_connected(
 /// The processes that start alone, in this order, before the others: the recorder and the
 /// fake robot of a hardware-in-the-loop run. They are also stopped last.
 pub const STARTS_ALONE: [&str; 2] = ["recorder", "fake-robot"];
+
+/// The processes that drive real wheels: a stop is theirs to acknowledge, and latched across
+/// their restarts (the motor-driver on a board of uwbnav's own, the ros2-bridge on a ROS 2
+/// robot's `/cmd_vel`; a pipeline has one at most).
+pub const WHEEL_DRIVERS: [&str; 2] = ["motor-driver", "ros2-bridge"];

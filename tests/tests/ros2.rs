@@ -43,6 +43,19 @@ const UNICAST_XML: &str = r#"<CycloneDDS xmlns="https://cdds.io/config"><Domain 
 /// One mission of `launch/ros2-sim.toml` against the peer, in a namespace of its own: the
 /// launch's summary and the peer's report.
 fn mission(dir: &Path, discovery: Discovery, peer_args: &str, tag: &str) -> (Value, Value) {
+    mission_with(dir, discovery, peer_args, tag, |_| {})
+}
+
+/// [`mission`], running `during` (given the pipeline's domain) on this thread while the
+/// launch runs: iceoryx2 is shared memory, so `uwbnav estop` reaches the pipeline from outside
+/// its network namespace.
+fn mission_with(
+    dir: &Path,
+    discovery: Discovery,
+    peer_args: &str,
+    tag: &str,
+    during: impl FnOnce(&str),
+) -> (Value, Value) {
     let py = venv_python();
     assert!(
         py.exists(),
@@ -55,6 +68,7 @@ fn mission(dir: &Path, discovery: Discovery, peer_args: &str, tag: &str) -> (Val
         dir.join("unicast.xml"),
     );
     std::fs::write(&xml, UNICAST_XML).unwrap();
+    let domain = format!("r2{}{tag}", std::process::id());
     let (net, env) = match discovery {
         Discovery::Multicast => (
             "ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo",
@@ -75,7 +89,7 @@ fn mission(dir: &Path, discovery: Discovery, peer_args: &str, tag: &str) -> (Val
          {py} {peer} -2.0 -1.5 0.0 {report} {peer_args} > {dir}/{tag}.peer.out 2>&1 &
          peer=$!
          sleep 1.5
-         timeout 120 {uwbnav} launch launch/ros2-sim.toml --no-record --domain r2{pid}{tag} \
+         timeout 120 {uwbnav} launch launch/ros2-sim.toml --no-record --domain {domain} \
            --summary-json {summary} > {dir}/{tag}.launch.out 2>&1
          code=$?
          sleep 0.5; kill -TERM $peer; wait $peer
@@ -85,12 +99,17 @@ fn mission(dir: &Path, discovery: Discovery, peer_args: &str, tag: &str) -> (Val
         report = report.display(),
         dir = dir.display(),
         uwbnav = binary("uwbnav").display(),
-        pid = std::process::id(),
         summary = summary.display(),
     );
-    let o = run(Command::new("unshare")
+    let child = Command::new("unshare")
         .args(["--net", "--fork", "bash", "-c", &script])
-        .current_dir(project_root()));
+        .current_dir(project_root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    during(&domain);
+    let o = child.wait_with_output().unwrap();
     let launch_out =
         std::fs::read_to_string(dir.join(format!("{tag}.launch.out"))).unwrap_or_default();
     assert!(o.status.success(), "{}\n{launch_out}", show(&o));
@@ -186,4 +205,80 @@ fn a_stale_odom_holds_the_robot_at_zero_then_it_recovers() {
         );
     }
     assert!(s["holds"].to_string().contains("degraded"), "{s:#}");
+}
+
+/// `uwbnav estop` on a ROS 2 robot: the bridge acknowledges with a zero on `/cmd_vel`, nothing
+/// but zeros reach the robot while the stop holds, and after the release it goes on to the
+/// goal.
+#[test]
+fn an_estop_zeroes_cmd_vel_until_it_is_released() {
+    let dir = scratch("ros2-estop");
+    let mut times = (0.0, 0.0);
+    let mut outs = Vec::new();
+    let (s, p) = mission_with(&dir, Discovery::Multicast, "", "e", |domain| {
+        let unix = || {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap()
+                .as_secs_f64()
+        };
+        // the peer starts 1.5 s before the launch; the robot moves from about 3 s on
+        std::thread::sleep(std::time::Duration::from_secs(6));
+        let o = run(uwbnav_system_tests::uwbnav().args(["estop", "--domain", domain]));
+        times.0 = unix();
+        outs.push(o);
+        std::thread::sleep(std::time::Duration::from_secs(2));
+        times.1 = unix();
+        outs.push(run(uwbnav_system_tests::uwbnav().args([
+            "estop",
+            "--release",
+            "--domain",
+            domain,
+        ])));
+    });
+    let (engage, release) = (&outs[0], &outs[1]);
+    assert_eq!(engage.status.code(), Some(0), "{}", show(engage));
+    let text = uwbnav_system_tests::stdout(engage);
+    assert!(
+        text.contains("ros2-bridge stopped the wheels (a zero on /cmd_vel)")
+            && text.contains("apf-planner holds, reason estop"),
+        "{text}"
+    );
+    assert_eq!(release.status.code(), Some(0), "{}", show(release));
+    assert!(
+        uwbnav_system_tests::stdout(release).contains("ros2-bridge released the wheels"),
+        "{}",
+        show(release)
+    );
+    reached(&s, &p, "estop");
+    let log = p["cmd_vel_log"].as_array().unwrap();
+    let during: Vec<&Value> = log
+        .iter()
+        .filter(|c| {
+            let t = c[0].as_f64().unwrap();
+            // from the acknowledgement (the zero was published before it) to the release
+            t > times.0 + 0.05 && t < times.1
+        })
+        .collect();
+    assert!(
+        during.len() >= 10,
+        "{} /cmd_vel during the stop: {p}",
+        during.len()
+    );
+    for c in &during {
+        assert!(
+            c[1].as_f64() == Some(0.0) && c[2].as_f64() == Some(0.0),
+            "a moving /cmd_vel during the stop: {c}"
+        );
+    }
+    let moving_before = log
+        .iter()
+        .any(|c| c[0].as_f64().unwrap() < times.0 - 0.5 && c[1].as_f64() != Some(0.0));
+    assert!(moving_before, "the robot never moved before the stop");
+    let e = &s["estop"];
+    assert_eq!(
+        (e["engaged"].as_u64(), e["released"].as_u64()),
+        (Some(1), Some(1)),
+        "{e}"
+    );
 }
