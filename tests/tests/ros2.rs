@@ -7,6 +7,8 @@
 //! so nothing is sent to any address but loopback. The peer needs the `cyclonedds` wheel in
 //! `${UWBNAV_ROS2_VENV:-~/.cache/uwbnav-ros2-venv}` (`tests/setup.sh` makes it).
 
+#![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
