@@ -13,7 +13,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use serde_json::Value;
-use uwbnav_system_tests::{binary, project_root, read_json, run, scratch, show};
+use uwbnav_system_tests::{
+    binary, lockstep_replay, project_root, read_json, run, scratch, show, stdout, uwbnav,
+};
 
 /// How the two sides discover each other.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -91,7 +93,7 @@ fn mission_with(
          {py} {peer} -2.0 -1.5 0.0 {report} {peer_args} > {dir}/{tag}.peer.out 2>&1 &
          peer=$!
          sleep 1.5
-         timeout 120 {uwbnav} launch launch/ros2-sim.toml --no-record --domain {domain} \
+         timeout 120 {uwbnav} launch launch/ros2-sim.toml --record {dir}/{tag}.mcap --domain {domain} \
            --summary-json {summary} > {dir}/{tag}.launch.out 2>&1
          code=$?
          sleep 0.5; kill -TERM $peer; wait $peer
@@ -186,6 +188,33 @@ fn a_ros2_robot_reaches_the_goal_in_both_discovery_modes() {
         let (s, p) = mission(&dir, mode, "", tag);
         reached(&s, &p, &format!("{mode:?}"));
     }
+    // what the bridge brought in (the robot's odometry, the simulator's truth) is recorded
+    // like any input, and the recording replays in lockstep bit-identically, without DDS
+    let rec = dir.join("m.mcap");
+    let again = dir.join("m-replay.mcap");
+    let o = run(
+        lockstep_replay(&rec, &format!("r2rp{}", std::process::id()))
+            .arg("--record")
+            .arg(&again),
+    );
+    assert!(o.status.success(), "{}", show(&o));
+    let d = run(uwbnav().arg("diff").arg(&rec).arg(&again));
+    assert!(d.status.success(), "{}", show(&d));
+    let info = run(uwbnav().arg("info").arg(&rec));
+    let text = stdout(&info);
+    for topic in [
+        "odom/wheel",
+        "sim/truth",
+        "estimate/pose",
+        "planner/command",
+    ] {
+        let line = text
+            .lines()
+            .find(|l| l.trim_start().starts_with(topic))
+            .unwrap_or_else(|| panic!("no {topic} in: {text}"));
+        let n: u64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
+        assert!(n > 50, "{line}");
+    }
 }
 
 /// The ROS 2 side stops publishing `/odom` for a second: the pipeline holds (a degraded
@@ -226,12 +255,12 @@ fn an_estop_zeroes_cmd_vel_until_it_is_released() {
         };
         // the peer starts 1.5 s before the launch; the robot moves from about 3 s on
         std::thread::sleep(std::time::Duration::from_secs(6));
-        let o = run(uwbnav_system_tests::uwbnav().args(["estop", "--domain", domain]));
+        let o = run(uwbnav().args(["estop", "--domain", domain]));
         times.0 = unix();
         outs.push(o);
         std::thread::sleep(std::time::Duration::from_secs(2));
         times.1 = unix();
-        outs.push(run(uwbnav_system_tests::uwbnav().args([
+        outs.push(run(uwbnav().args([
             "estop",
             "--release",
             "--domain",
@@ -240,7 +269,7 @@ fn an_estop_zeroes_cmd_vel_until_it_is_released() {
     });
     let (engage, release) = (&outs[0], &outs[1]);
     assert_eq!(engage.status.code(), Some(0), "{}", show(engage));
-    let text = uwbnav_system_tests::stdout(engage);
+    let text = stdout(engage);
     assert!(
         text.contains("ros2-bridge stopped the wheels (a zero on /cmd_vel)")
             && text.contains("apf-planner holds, reason estop"),
@@ -248,7 +277,7 @@ fn an_estop_zeroes_cmd_vel_until_it_is_released() {
     );
     assert_eq!(release.status.code(), Some(0), "{}", show(release));
     assert!(
-        uwbnav_system_tests::stdout(release).contains("ros2-bridge released the wheels"),
+        stdout(release).contains("ros2-bridge released the wheels"),
         "{}",
         show(release)
     );
