@@ -410,11 +410,16 @@ crate::message! {
     }
 }
 
-/// Most input streams one process monitors.
-pub const MAX_STREAMS: usize = 4;
+/// Most streams one process accounts for: the ros2-bridge's six (the planner's commands, the
+/// estimates, and the ROS 2 side's odometry, truth, pose and wheel commands). More is a
+/// layout change: recordings of the older layout stay readable (the recording crate's
+/// `legacy` module).
+pub const MAX_STREAMS: usize = 6;
 
 crate::message! {
-    /// Counters of one input stream of a process.
+    /// Counters of one stream of a process: an input's samples, or an output the process
+    /// hands to another system (the ros2-bridge's ROS 2 topics: `received` its messages
+    /// sent, `lost` those dropped).
     #[repr(C)]
     #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
     #[type_name("uwbnav::StreamHealth")]
@@ -610,7 +615,7 @@ mod tests {
             (size_of::<StreamHealth>(), align_of::<StreamHealth>()),
             (56, 8)
         );
-        assert_eq!((size_of::<Health>(), align_of::<Health>()), (320, 8));
+        assert_eq!((size_of::<Health>(), align_of::<Health>()), (432, 8));
         assert_eq!((size_of::<Progress>(), align_of::<Progress>()), (104, 8));
         assert_eq!((size_of::<Control>(), align_of::<Control>()), (72, 8));
     }

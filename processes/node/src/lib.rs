@@ -823,8 +823,15 @@ impl HealthReporter {
         })
     }
 
-    /// Publish the counters of `streams` with `state` ([`health_state`]).
+    /// Publish the counters of `streams` with `state` ([`health_state`]); more than
+    /// [`MAX_STREAMS`] is a programming error.
     pub fn publish(&mut self, state: u32, stamp_ns: i64, streams: &[StreamHealth]) -> Result<()> {
+        anyhow::ensure!(
+            streams.len() <= MAX_STREAMS,
+            "{}: {} streams, a health sample holds {MAX_STREAMS}",
+            self.role,
+            streams.len()
+        );
         let mut arr = [StreamHealth::default(); MAX_STREAMS];
         let n = streams.len().min(MAX_STREAMS);
         arr[..n].copy_from_slice(&streams[..n]);

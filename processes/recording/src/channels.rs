@@ -95,6 +95,11 @@ impl Recorded for LatencyRecord {
 macro_rules! exact_channels {
     ($($(#[doc = $doc:literal])* $variant:ident($ty:ident) on $topic:ident,)*) => {
         /// Any IPC sample, as recorded on its exact channel.
+        ///
+        /// By value, as the samples are (fixed layouts, `Copy`): the health sample is the
+        /// largest (432 bytes, six streams), and a box per sample would cost an allocation
+        /// each to save memory only while a whole recording is held.
+        #[allow(clippy::large_enum_variant)]
         #[derive(Debug, Clone, Copy, PartialEq)]
         pub enum AnySample {
             $($(#[doc = $doc])* $variant($ty),)*
@@ -423,7 +428,18 @@ pub fn decode(channel: &RecordedChannel, data: &[u8]) -> Result<Option<AnySample
         return Ok(None);
     };
     check_channel(channel, expected)?;
+    if topic == TOPIC_HEALTH && is_health_v1(channel) {
+        let h: crate::legacy::HealthV1 = cdr(topic, data)?;
+        return Ok(Some(AnySample::Health(h.into())));
+    }
     AnySample::from_cdr(topic, data)
+}
+
+/// A `sys/health` channel of the older layout (four streams: [`crate::legacy`]).
+pub fn is_health_v1(channel: &RecordedChannel) -> bool {
+    channel.topic == TOPIC_HEALTH
+        && std::str::from_utf8(&channel.schema)
+            .is_ok_and(|s| s.contains(crate::legacy::HEALTH_V1_MARK))
 }
 
 /// Decode a `sys/latency` message (`Ok(None)` for every other channel).
@@ -799,6 +815,14 @@ mod tests {
                     .find(|(t, ..)| *t == ch.topic)
                     .unwrap_or_else(|| panic!("{f:?}: a channel {} of no known schema", ch.topic));
                 assert_eq!(ch.schema_name, *name, "{f:?} {}", ch.topic);
+                // a recording of the older health (four streams) carries its schema
+                let text = if is_health_v1(ch) {
+                    let n = uwbnav_types::samples::MAX_STREAMS;
+                    let now = format!("uwbnav_msgs/StreamHealth[{n}] streams");
+                    text.replace(&now, crate::legacy::HEALTH_V1_MARK)
+                } else {
+                    text.clone()
+                };
                 // as text, so that a difference reads as one
                 assert_eq!(
                     std::str::from_utf8(&ch.schema),
@@ -812,7 +836,13 @@ mod tests {
             for m in &rec.messages {
                 let ch = &rec.channels[m.channel];
                 if let Some(s) = decode(ch, &m.data).unwrap() {
-                    assert_eq!(s.encode().unwrap(), m.data, "{f:?} {}", ch.topic);
+                    let bytes = match s {
+                        AnySample::Health(h) if is_health_v1(ch) => {
+                            ros2::encode(&crate::legacy::HealthV1::of(&h).unwrap()).unwrap()
+                        }
+                        _ => s.encode().unwrap(),
+                    };
+                    assert_eq!(bytes, m.data, "{f:?} {}", ch.topic);
                     rebuilt.extend(mirror(&s).unwrap());
                     counts[0] += 1;
                 } else if let Some(l) = decode_latency(ch, &m.data).unwrap() {

@@ -26,6 +26,7 @@
 pub mod channels;
 pub mod gaps;
 pub mod latency;
+pub mod legacy;
 pub mod reader;
 pub mod ros2;
 pub mod scene;
