@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The ROS 2 side of uwbnav's ROS 2 bridge tests: a robot and its simulator in plain Cyclone DDS.
 
-  ros2_peer.py START_X START_Y START_THETA REPORT.json [--stale-odom-at S] [--seconds S]
+  ros2_peer.py START_X START_Y START_THETA REPORT.json [--stale-odom-at S] [--seconds S] [--teleop]
 
 It speaks ROS 2 Jazzy's wire as rmw_cyclonedds does (topics `rt/<name>`, types
 `<pkg>::msg::dds_::<Type>_`, XCDR1, reliable, volatile, keep last): a unicycle that obeys
@@ -9,6 +9,7 @@ geometry_msgs/Twist on /cmd_vel (the newest command, held at most 0.5 s, as a ba
 timeout does), and publishes at 50 Hz /odom (nav_msgs/Odometry odom -> base_link, its
 twist the commanded one) and /ground_truth (nav_msgs/Odometry map -> base_link, the true
 pose). With --stale-odom-at S it stops publishing /odom for one second from S seconds on.
+With --teleop it also has a writer on /cmd_vel, as a teleop node would (it sends nothing).
 It records what the bridge publishes (/uwbnav/pose, /tf, /cmd_vel, and the nodes of
 ros_discovery_info) and writes REPORT.json on SIGTERM or after --seconds.
 Run it only inside a network namespace that holds nothing but loopback: DDS discovery
@@ -175,13 +176,17 @@ def main():
     a.add_argument("theta", type=float)
     a.add_argument("report")
     a.add_argument("--stale-odom-at", type=float, default=None)
+    a.add_argument("--teleop", action="store_true")
     a.add_argument("--seconds", type=float, default=120.0)
     args = a.parse_args()
 
     dp = DomainParticipant(0)
     w_odom = DataWriter(dp, Topic(dp, "rt/odom", Odometry), qos=qos(10))
     w_truth = DataWriter(dp, Topic(dp, "rt/ground_truth", Odometry), qos=qos(10))
-    r_cmd = DataReader(dp, Topic(dp, "rt/cmd_vel", Twist), qos=qos(10))
+    t_cmd = Topic(dp, "rt/cmd_vel", Twist)
+    r_cmd = DataReader(dp, t_cmd, qos=qos(10))
+    # a teleop's writer: in the graph, silent
+    w_teleop = DataWriter(dp, t_cmd, qos=qos(10)) if args.teleop else None
     r_pose = DataReader(dp, Topic(dp, "rt/uwbnav/pose", PoseWithCovarianceStamped), qos=qos(10))
     r_tf = DataReader(dp, Topic(dp, "rt/tf", TFMessage), qos=qos(100))
     r_graph = DataReader(

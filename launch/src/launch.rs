@@ -236,6 +236,61 @@ pub struct EstopSummary {
     pub latched_at_end: bool,
 }
 
+/// What went between the pipeline and a ROS 2 robot (the ros2-bridge's health, summed over
+/// its incarnations).
+#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
+pub struct Ros2Summary {
+    /// `/odom` messages taken as odometry.
+    pub odom_received: u64,
+    /// `/odom` messages refused (NaN, too fast, wrong frames, stamps going back or far from
+    /// now, bursts).
+    pub odom_rejected: u64,
+    /// Ground-truth messages taken (a simulator).
+    pub ground_truth_received: u64,
+    /// Ground-truth messages refused.
+    pub ground_truth_rejected: u64,
+    /// Estimates published on the pose topic.
+    pub pose_sent: u64,
+    /// Estimates a full send window dropped.
+    pub pose_dropped: u64,
+    /// Wheel commands published on `/cmd_vel`.
+    pub cmd_vel_sent: u64,
+    /// Wheel commands a full send window dropped.
+    pub cmd_vel_dropped: u64,
+}
+
+impl Ros2Summary {
+    /// From the bridge's streams (`odom`, `ground_truth`, `pose`, `cmd_vel`) in its health
+    /// samples, the last of each incarnation.
+    fn of<'a>(healths: impl Iterator<Item = &'a Health>) -> Self {
+        let mut r = Self::default();
+        for h in healths {
+            for st in &h.streams[..(h.n_streams as usize).min(MAX_STREAMS)] {
+                match name_str(&st.name).as_str() {
+                    "odom" => {
+                        r.odom_received += st.received;
+                        r.odom_rejected += st.rejected;
+                    }
+                    "ground_truth" => {
+                        r.ground_truth_received += st.received;
+                        r.ground_truth_rejected += st.rejected;
+                    }
+                    "pose" => {
+                        r.pose_sent += st.received;
+                        r.pose_dropped += st.lost;
+                    }
+                    "cmd_vel" => {
+                        r.cmd_vel_sent += st.received;
+                        r.cmd_vel_dropped += st.lost;
+                    }
+                    _ => {}
+                }
+            }
+        }
+        r
+    }
+}
+
 /// The commands the pipeline held for one reason.
 #[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
 pub struct HoldCount {
@@ -342,6 +397,8 @@ pub struct Summary {
     pub estop: EstopSummary,
     /// Hardware in the loop: the fake robot's safety score (none without `[hil]`).
     pub hil: Option<serde_json::Value>,
+    /// A ROS 2 robot: what went through the ros2-bridge (none without `[ros2]`).
+    pub ros2: Option<Ros2Summary>,
     /// When the estimator reported missing ranges.
     pub detections: Vec<Detection>,
     /// Where the truth stopped (its publisher died or hung) for longer than
@@ -1463,6 +1520,14 @@ fn summarise(
         },
         estop: obs.estop,
         hil: None,
+        ros2: lf.ros2.as_ref().map(|_| {
+            Ros2Summary::of(
+                obs.health
+                    .iter()
+                    .filter(|((name, _), _)| name == "ros2-bridge")
+                    .map(|(_, h)| h),
+            )
+        }),
         detections,
         truth_gaps,
         unscored_estimates: unscored,
@@ -1603,6 +1668,20 @@ fn print_summary(s: &Summary, source: &str) {
             } else {
                 ""
             }
+        );
+    }
+    if let Some(r) = &s.ros2 {
+        println!(
+            "ros2            /odom {} taken, {} refused   ground truth {} taken, {} refused   \
+             pose {} sent, {} dropped   /cmd_vel {} sent, {} dropped",
+            r.odom_received,
+            r.odom_rejected,
+            r.ground_truth_received,
+            r.ground_truth_rejected,
+            r.pose_sent,
+            r.pose_dropped,
+            r.cmd_vel_sent,
+            r.cmd_vel_dropped
         );
     }
     let ms_2 = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2} ms"));

@@ -117,6 +117,10 @@ fn mission_with(
     let launch_out =
         std::fs::read_to_string(dir.join(format!("{tag}.launch.out"))).unwrap_or_default();
     assert!(o.status.success(), "{}\n{launch_out}", show(&o));
+    if !peer_args.contains("--teleop") {
+        // the bridge's own writer on /cmd_vel is not another node's
+        assert!(!launch_out.contains("other writer(s)"), "{launch_out}");
+    }
     (read_json(&summary), read_json(&report))
 }
 
@@ -153,6 +157,37 @@ fn reached(s: &Value, p: &Value, what: &str) {
         "{what}: the last /cmd_vel {last:?}"
     );
     assert!(p["poses"].as_u64().unwrap() >= 50, "{what}: {p}");
+    // the bridge's own account, in the summary: at least what the ROS 2 side received (a
+    // bridge killed with SIGKILL takes the counts since its last health sample with it: up
+    // to a second's)
+    let r = &s["ros2"];
+    let n = |k: &str| {
+        r[k].as_u64()
+            .unwrap_or_else(|| panic!("{what}: no ros2.{k}: {s:#}"))
+    };
+    let restarted = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|q| q["name"] == "ros2-bridge" && q["restarts"].as_u64() > Some(0));
+    let slack = if restarted { 25 } else { 0 };
+    assert!(
+        n("pose_sent") + slack >= p["poses"].as_u64().unwrap(),
+        "{what}: {r} {p}"
+    );
+    assert!(
+        n("cmd_vel_sent") + slack >= p["cmd_vel"].as_u64().unwrap(),
+        "{what}: {r} {p}"
+    );
+    assert!(
+        n("odom_received") >= 100 && n("ground_truth_received") >= 100,
+        "{what}: {r}"
+    );
+    assert_eq!(
+        (n("pose_dropped"), n("cmd_vel_dropped")),
+        (0, 0),
+        "{what}: {r}"
+    );
     assert_eq!(p["pose_frames"], serde_json::json!(["map"]), "{what}");
     let e: Vec<f64> = p["pose_errors_m"]
         .as_array()
@@ -246,7 +281,7 @@ fn an_estop_zeroes_cmd_vel_until_it_is_released() {
     let dir = scratch("ros2-estop");
     let mut times = (0.0, 0.0);
     let mut outs = Vec::new();
-    let (s, p) = mission_with(&dir, Discovery::Multicast, "", "e", |domain| {
+    let (s, p) = mission_with(&dir, Discovery::Multicast, "--teleop", "e", |domain| {
         let unix = || {
             std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
@@ -312,4 +347,83 @@ fn an_estop_zeroes_cmd_vel_until_it_is_released() {
         (Some(1), Some(1)),
         "{e}"
     );
+    // the peer's silent teleop writer on /cmd_vel: reported once
+    let out = std::fs::read_to_string(dir.join("e.launch.out")).unwrap();
+    let said = out.matches("other writer(s) on /cmd_vel").count();
+    assert_eq!(said, 1, "{out}");
+}
+
+/// The ros2-bridge killed with SIGKILL mid-mission (no last zero is possible): `/cmd_vel`
+/// stops, the ROS 2 base's own timeout stops the robot, the launcher restarts the bridge and
+/// the robot goes on to the goal; the summary counts both incarnations.
+#[test]
+fn a_killed_bridge_is_restarted_and_the_mission_goes_on() {
+    let dir = scratch("ros2-kill");
+    let mut killed_at = 0.0;
+    let (s, p) = mission_with(&dir, Discovery::Multicast, "", "k", |domain| {
+        std::thread::sleep(std::time::Duration::from_secs(6));
+        let pid = uwbnav_system_tests::pid_in_domain("ros2-bridge", domain)
+            .unwrap_or_else(|| panic!("no ros2-bridge in {domain}"));
+        nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(pid),
+            nix::sys::signal::Signal::SIGKILL,
+        )
+        .unwrap();
+        killed_at = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap()
+            .as_secs_f64();
+    });
+    reached(&s, &p, "bridge killed");
+    let bridge = s["processes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|q| q["name"] == "ros2-bridge")
+        .unwrap();
+    assert_eq!(bridge["restarts"], 1, "{bridge}");
+    // nothing reached the robot for a while after the kill, then the new bridge drove it
+    let log = p["cmd_vel_log"].as_array().unwrap();
+    let t = |c: &Value| c[0].as_f64().unwrap();
+    let next = log
+        .iter()
+        .find(|c| t(c) > killed_at)
+        .unwrap_or_else(|| panic!("no /cmd_vel after the kill: {p}"));
+    assert!(
+        t(next) - killed_at > 0.05,
+        "a /cmd_vel {next} right after the kill"
+    );
+    assert!(
+        log.iter()
+            .any(|c| t(c) > killed_at && c[1].as_f64() != Some(0.0)),
+        "the restarted bridge never moved the robot"
+    );
+    // both incarnations' counts: more than the restarted bridge sent alone
+    let sent = s["ros2"]["cmd_vel_sent"].as_u64().unwrap();
+    let after = log.iter().filter(|c| t(c) > killed_at).count() as u64;
+    assert!(
+        sent > after + 20,
+        "{sent} sent, {after} after the kill: {s:#}"
+    );
+}
+
+/// `launch/ros2-robot.toml` on a computer without its tag: refused before anything starts,
+/// naming the key and the device (in a namespace of its own all the same: no DDS participant
+/// ever runs outside one).
+#[test]
+fn the_ros2_robot_launch_file_fails_naming_the_missing_tag() {
+    let o = run(Command::new("unshare")
+        .args(["--net", "--fork"])
+        .arg(binary("uwbnav"))
+        .args(["launch", "launch/ros2-robot.toml", "--no-record"])
+        .current_dir(project_root()));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    let e = uwbnav_system_tests::stderr(&o);
+    assert!(
+        e.contains(
+            "launch/ros2-robot.toml: key `uwb.device`: the serial device /dev/ttyACM0 does not exist"
+        ),
+        "{e}"
+    );
+    assert!(!e.contains("panicked"), "{e}");
 }

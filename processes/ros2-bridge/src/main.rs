@@ -44,7 +44,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use anyhow::{Context as _, Result, anyhow, bail};
 use motor_driver::{Safety, SafetyParams};
 use ros2_bridge::{OdomInput, OdomSample, TruthAtSlots, map_to_odom, pose_message, twist_of};
-use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::dds::rustdds::{DomainParticipantBuilder, GUID, RTPSEntity};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
@@ -154,7 +154,12 @@ fn type_of<M: RosMessage>() -> MessageTypeName {
 
 /// The ROS 2 side: the participant, the node and its endpoints.
 struct Ros2 {
-    _ctx: Context,
+    ctx: Context,
+    /// The participant's own GUID (its writers, which share its prefix, are not another
+    /// node's).
+    own: GUID,
+    /// The DDS topic of the wheel commands (`rt/cmd_vel`).
+    cmd_dds_topic: String,
     _node: Node,
     pose: Publisher<PoseWithCovarianceStamped>,
     tf: Option<Publisher<TfMessage>>,
@@ -258,8 +263,11 @@ impl Ros2 {
         } else {
             None
         };
+        let own = ctx.domain_participant().guid();
         Ok(Self {
-            _ctx: ctx,
+            ctx,
+            own,
+            cmd_dds_topic: format!("rt{}", r.cmd_vel_topic),
             _node: node,
             pose,
             tf,
@@ -267,6 +275,22 @@ impl Ros2 {
             odom,
             truth,
         })
+    }
+}
+
+impl Ros2 {
+    /// The writers of other participants on the wheel commands' topic (a teleop, a second
+    /// planner), from the discovery database.
+    fn other_cmd_vel_writers(&self) -> usize {
+        self.ctx
+            .domain_participant()
+            .discovered_writers()
+            .into_iter()
+            .filter(|w| {
+                w.publication_topic_data.topic_name == self.cmd_dds_topic
+                    && w.writer_proxy.remote_writer_guid.prefix != self.own.prefix
+            })
+            .count()
     }
 }
 
@@ -376,6 +400,8 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     let mut next_health_ns = mono_ns() + 1_000_000_000;
     let mut last_sent: Option<((f64, f64), u64)> = None;
     let mut stamp = 0i64;
+    let mut teleop_reported = false;
+    let mut silences = 0u64;
     let mut err = FirstError::default();
     let result = uwbnav_node::wait_loop(&waitset, |_id| {
         let r = (|| -> Result<()> {
@@ -492,6 +518,15 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                     }
                 }
             }
+            if odom.silences() > silences {
+                silences = odom.silences();
+                tracing::warn!(
+                    "{ROLE}: {} was silent for more than {} ms: the silence is not taken as \
+                     motion (the estimator counts it as unobserved)",
+                    r.odom_topic,
+                    ros2_bridge::odom::MAX_INTERVAL_NS / 1_000_000
+                );
+            }
             if let (Some(sub), Some(out)) = (&ros.truth, truth_out.as_mut()) {
                 while let Ok(Some((m, _))) = sub.take() {
                     let s = odom_sample(&m);
@@ -526,6 +561,17 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
             }
             if now >= next_health_ns {
                 next_health_ns = now + 1_000_000_000;
+                // another node commanding the same base: both reach the wheels, and only
+                // the bridge's pass the safety layer; said once
+                let others = ros.other_cmd_vel_writers();
+                if others > 0 && !teleop_reported {
+                    teleop_reported = true;
+                    tracing::warn!(
+                        "{ROLE}: {others} other writer(s) on {} (a teleop, another planner?): \
+                         their commands reach the base too, past uwbnav's safety layer",
+                        r.cmd_vel_topic
+                    );
+                }
                 health.cycles = cmd_h.received;
                 let mut c = commands.health;
                 c.missed_deadlines = safety.watchdog_trips;
@@ -543,21 +589,20 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     // every exit but SIGKILL: the robot stops (a reliable writer repairs what is lost; the
     // participant must live long enough for it)
     for _ in 0..5 {
-        let _ = ros.cmd.publish(0.0, 0.0);
+        match ros.cmd.publish(0.0, 0.0) {
+            Ok(true) => cmd_h.received += 1,
+            Ok(false) => cmd_h.lost += 1,
+            Err(e) => tracing::warn!("{ROLE}: the last zero on /cmd_vel: {e:#}"),
+        }
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(300));
     health.cycles = cmd_h.received;
+    let mut c = commands.health;
+    c.missed_deadlines = safety.watchdog_trips;
     health.finish(
         stamp,
-        &streams(
-            &commands.health,
-            &estimates.health,
-            odom_h,
-            truth_h,
-            pose_h,
-            cmd_h,
-        ),
+        &streams(&c, &estimates.health, odom_h, truth_h, pose_h, cmd_h),
     );
     err.into_result()
 }

@@ -62,6 +62,10 @@ impl fmt::Display for OdomRefused {
 /// Odometry faster than 1 kHz is a burst (no base publishes so fast).
 pub const MIN_INTERVAL_NS: i64 = 1_000_000;
 
+/// A longer silence between two messages is a publisher that vanished (or stalled) and came
+/// back: the interval is not taken as measured, ns (a base publishes at 10 Hz or faster).
+pub const MAX_INTERVAL_NS: i64 = 500_000_000;
+
 /// The odometry input: validation and the period's mean.
 #[derive(Debug, Clone)]
 pub struct OdomInput {
@@ -73,6 +77,7 @@ pub struct OdomInput {
     last_stamp_ns: Option<i64>,
     latest_pose: Option<(i64, (f64, f64, f64))>,
     recent: VecDeque<(i64, (f64, f64, f64))>,
+    silences: u64,
     v_dt: f64,
     omega_dt: f64,
     dt: f64,
@@ -98,6 +103,7 @@ impl OdomInput {
             last_stamp_ns: None,
             latest_pose: None,
             recent: VecDeque::with_capacity(RECENT),
+            silences: 0,
             v_dt: 0.0,
             omega_dt: 0.0,
             dt: 0.0,
@@ -135,10 +141,16 @@ impl OdomInput {
             if gap < MIN_INTERVAL_NS {
                 return Err(OdomRefused::Burst);
             }
-            let dt = gap as f64 * 1e-9;
-            self.v_dt += v * dt;
-            self.omega_dt += omega * dt;
-            self.dt += dt;
+            // after a silence the message is a new start: its twist says nothing of the
+            // whole gap (the estimator sees the gap as unobserved motion)
+            if gap <= MAX_INTERVAL_NS {
+                let dt = gap as f64 * 1e-9;
+                self.v_dt += v * dt;
+                self.omega_dt += omega * dt;
+                self.dt += dt;
+            } else {
+                self.silences += 1;
+            }
         }
         self.last_stamp_ns = Some(s.stamp_ns);
         self.latest_pose = Some((s.stamp_ns, s.pose));
@@ -172,10 +184,10 @@ impl OdomInput {
             .map(|&(_, p)| p)
     }
 
-    /// Forget the last stamp (the publisher vanished and came back: no interval spans the
-    /// gap).
-    pub fn restart(&mut self) {
-        self.last_stamp_ns = None;
+    /// The silences longer than [`MAX_INTERVAL_NS`] so far (a publisher that vanished and
+    /// came back), none of which was taken as motion.
+    pub fn silences(&self) -> u64 {
+        self.silences
     }
 }
 
@@ -262,14 +274,26 @@ mod tests {
     }
 
     #[test]
-    fn a_simulator_s_time_is_taken_without_a_skew_bound_and_a_restart_spans_no_gap() {
+    fn a_simulator_s_time_is_taken_without_a_skew_bound_and_a_silence_spans_no_interval() {
         let mut o = OdomInput::new("odom", "base_link", 1.5, 0.2, None);
         let mut s = sample(0, 0.1, 0.0);
         s.stamp_ns = 12 * MS;
         o.take(&s, 1_766_545_200_000 * MS).unwrap();
-        o.restart();
+        // the publisher was gone for two seconds: its first message back is a new start
         s.stamp_ns = 2_000 * MS;
+        s.twist = (0.5, 0.0);
         o.take(&s, 1_766_545_200_000 * MS).unwrap();
-        assert_eq!(o.period(), None, "no interval across the restart");
+        assert_eq!(o.period(), None, "no interval across the silence");
+        assert_eq!(o.silences(), 1);
+        // and the intervals after it are taken
+        s.stamp_ns = 2_020 * MS;
+        o.take(&s, 1_766_545_200_000 * MS).unwrap();
+        let (v, _, dt) = o.period().unwrap();
+        assert!((v - 0.5).abs() < 1e-12 && (dt - 0.02).abs() < 1e-12);
+        // 500 ms is still an interval
+        s.stamp_ns = 2_520 * MS;
+        o.take(&s, 1_766_545_200_000 * MS).unwrap();
+        assert!((o.period().unwrap().2 - 0.5).abs() < 1e-12);
+        assert_eq!(o.silences(), 1);
     }
 }
