@@ -759,6 +759,53 @@ pub struct Ros2Config {
     pub max_stamp_skew: f64,
 }
 
+/// The kinds of name `[ros2]` holds, and ROS 2's rules for each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RosName {
+    /// An absolute topic: `/` then tokens joined by `/` (the bridge's namespace would
+    /// otherwise be put before a relative one).
+    Topic,
+    /// `/`, or an absolute name as a topic.
+    Namespace,
+    /// One token.
+    Node,
+    /// A tf2 frame id: no whitespace, no leading `/` (tf2 refuses it).
+    Frame,
+}
+
+impl RosName {
+    /// Letters, digits and `_`, not starting with a digit: ROS 2's token.
+    fn token(t: &str) -> Result<(), String> {
+        match t.chars().next() {
+            None => Err("an empty part (two '/' in a row, or one at the end)".into()),
+            Some(c) if c.is_ascii_digit() => Err(format!("the part {t:?} starts with a digit")),
+            _ if !t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') => Err(format!(
+                "the part {t:?} has a character other than letters, digits and '_'"
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    fn check(self, name: &str) -> Result<(), String> {
+        match self {
+            Self::Node => Self::token(name),
+            Self::Namespace if name == "/" => Ok(()),
+            Self::Topic | Self::Namespace => match name.strip_prefix('/') {
+                None => Err("not an absolute name: it must start with '/'".into()),
+                Some(rest) => rest.split('/').try_for_each(Self::token),
+            },
+            Self::Frame if name.is_empty() => Err("empty".into()),
+            Self::Frame if name.starts_with('/') => {
+                Err("a frame id starts without '/' (tf2 refuses it)".into())
+            }
+            Self::Frame if name.chars().any(char::is_whitespace) => {
+                Err("a frame id has no whitespace".into())
+            }
+            Self::Frame => Ok(()),
+        }
+    }
+}
+
 impl Default for Ros2Config {
     fn default() -> Self {
         Self {
@@ -1958,6 +2005,28 @@ impl LaunchFile {
         let uwb_sim = u.source == UwbSource::Sim;
         let enc_sim = e.source == EncoderSource::Sim;
         if let Some(r) = &self.ros2 {
+            // a name ROS 2 refuses would fail only when the bridge starts, far from the key
+            let names = [
+                ("ros2.pose_topic", &r.pose_topic, RosName::Topic),
+                ("ros2.tf_topic", &r.tf_topic, RosName::Topic),
+                ("ros2.cmd_vel_topic", &r.cmd_vel_topic, RosName::Topic),
+                ("ros2.odom_topic", &r.odom_topic, RosName::Topic),
+                (
+                    "ros2.ground_truth_topic",
+                    &r.ground_truth_topic,
+                    RosName::Topic,
+                ),
+                ("ros2.namespace", &r.namespace, RosName::Namespace),
+                ("ros2.node", &r.node, RosName::Node),
+                ("ros2.map_frame", &r.map_frame, RosName::Frame),
+                ("ros2.odom_frame", &r.odom_frame, RosName::Frame),
+                ("ros2.base_frame", &r.base_frame, RosName::Frame),
+            ];
+            for (key, name, kind) in names {
+                if let Err(why) = kind.check(name) {
+                    return Err(bad(key, format!("{name:?}: {why}")));
+                }
+            }
             if e.source != EncoderSource::Ros2 {
                 return Err(bad(
                     "encoder.source",
@@ -2628,10 +2697,59 @@ mod tests {
                 "ros2.max_stamp_skew",
             ),
             ("[ros2]\n", "[ros2]\ntopic = \"/x\"\n", "ros2.topic"),
+            (
+                "[ros2]\n",
+                "[ros2]\ncmd_vel_topic = \"cmd_vel\"\n",
+                "ros2.cmd_vel_topic",
+            ),
+            (
+                "[ros2]\n",
+                "[ros2]\nodom_topic = \"/base//odom\"\n",
+                "ros2.odom_topic",
+            ),
+            (
+                "[ros2]\n",
+                "[ros2]\npose_topic = \"/uwbnav/pose/\"\n",
+                "ros2.pose_topic",
+            ),
+            (
+                "[ros2]\n",
+                "[ros2]\ntf_topic = \"/tf-static\"\n",
+                "ros2.tf_topic",
+            ),
+            (
+                "[ros2]\n",
+                "[ros2]\nground_truth_topic = \"/2d/truth\"\n",
+                "ros2.ground_truth_topic",
+            ),
+            (
+                "[ros2]\n",
+                "[ros2]\nnamespace = \"uwbnav\"\n",
+                "ros2.namespace",
+            ),
+            ("[ros2]\n", "[ros2]\nnode = \"ros2 bridge\"\n", "ros2.node"),
+            (
+                "[ros2]\n",
+                "[ros2]\nmap_frame = \"/map\"\n",
+                "ros2.map_frame",
+            ),
+            ("[ros2]\n", "[ros2]\nbase_frame = \"\"\n", "ros2.base_frame"),
         ];
         for (from, to, want) in cases {
             assert_eq!(key(from, to).as_deref(), Some(want), "{from} -> {to}");
         }
+        // names ROS 2 takes
+        for (kind, name) in [
+            (RosName::Topic, "/a/b_2/c"),
+            (RosName::Namespace, "/"),
+            (RosName::Namespace, "/robot1"),
+            (RosName::Node, "_bridge2"),
+            (RosName::Frame, "robot1/base_link"),
+        ] {
+            assert_eq!(kind.check(name), Ok(()), "{kind:?} {name}");
+        }
+        let e = key("[ros2]\n", "[ros2]\nnode = \"2bridge\"\n");
+        assert_eq!(e.as_deref(), Some("ros2.node"));
         // "ros2" odometry without a ROS 2 robot
         let e = err(&format!(
             "{GOOD}[robot]\nwheel_base = 0.3\n[encoder]\nsource = \"ros2\"\n"
