@@ -267,19 +267,19 @@ impl Ros2Summary {
         for h in healths {
             for st in &h.streams[..(h.n_streams as usize).min(MAX_STREAMS)] {
                 match name_str(&st.name).as_str() {
-                    "odom" => {
+                    ros2_stream::ODOM => {
                         r.odom_received += st.received;
                         r.odom_rejected += st.rejected;
                     }
-                    "ground_truth" => {
+                    ros2_stream::GROUND_TRUTH => {
                         r.ground_truth_received += st.received;
                         r.ground_truth_rejected += st.rejected;
                     }
-                    "pose" => {
+                    ros2_stream::POSE => {
                         r.pose_sent += st.received;
                         r.pose_dropped += st.lost;
                     }
-                    "cmd_vel" => {
+                    ros2_stream::CMD_VEL => {
                         r.cmd_vel_sent += st.received;
                         r.cmd_vel_dropped += st.lost;
                     }
@@ -822,8 +822,8 @@ fn run(
                 }
             })?;
             if estop_now {
-                // a motor-driver waiting for its restart is what stops the wheels now (the
-                // board runs on until then): restart it at once, latched
+                // a wheels' driver waiting for its restart is what stops the wheels now (the
+                // board, or the ROS 2 base, runs on until then): restart it at once, latched
                 for p in procs.iter_mut().filter(|p| WHEEL_DRIVERS.contains(&p.role)) {
                     if p.restart_at.is_some() {
                         p.restart_at = Some(Instant::now());
@@ -861,7 +861,7 @@ fn run(
                 // during an emergency stop is told again, in case the stop came while it
                 // was starting (the launcher passed --estop-latched if it came before)
                 procs::send_start(&mut control)?;
-                if estopped && (role == "apf-planner" || WHEEL_DRIVERS.contains(&role)) {
+                if estopped && procs::latches_estop(role) {
                     procs::send_control(&mut control, control_command::ESTOP)?;
                 }
             }
@@ -997,7 +997,7 @@ fn run(
                                     spec.args.push(serde_json::to_string(e)?);
                                 }
                             }
-                            r if estopped && (r == "apf-planner" || WHEEL_DRIVERS.contains(&r)) => {
+                            r if estopped && procs::latches_estop(r) => {
                                 // a stop is latched across a restart
                                 spec.args.push("--estop-latched".into());
                             }

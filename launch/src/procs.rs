@@ -500,3 +500,9 @@ pub const STARTS_ALONE: [&str; 2] = ["recorder", "fake-robot"];
 /// their restarts (the motor-driver on a board of uwbnav's own, the ros2-bridge on a ROS 2
 /// robot's `/cmd_vel`; a pipeline has one at most).
 pub const WHEEL_DRIVERS: [&str; 2] = ["motor-driver", "ros2-bridge"];
+
+/// A process that holds an emergency stop, latched across its restarts: the planner and the
+/// wheels' drivers.
+pub fn latches_estop(role: &str) -> bool {
+    role == "apf-planner" || WHEEL_DRIVERS.contains(&role)
+}

@@ -479,6 +479,20 @@ crate::message! {
     }
 }
 
+/// The names of the ros2-bridge's ROS 2 streams in its health (the launch summary's `ros2`
+/// section adds them up): `received` and `rejected` for what it takes, `received` (sent) and
+/// `lost` (dropped) for what it publishes.
+pub mod ros2_stream {
+    /// The robot's odometry (`/odom`).
+    pub const ODOM: &str = "odom";
+    /// A simulator's ground truth.
+    pub const GROUND_TRUTH: &str = "ground_truth";
+    /// The estimate (`/uwbnav/pose`).
+    pub const POSE: &str = "pose";
+    /// The wheel commands (`/cmd_vel`).
+    pub const CMD_VEL: &str = "cmd_vel";
+}
+
 /// Values of [`Health::state`].
 pub mod health_state {
     /// Every port is created: the process can start.

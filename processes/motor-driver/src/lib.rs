@@ -46,6 +46,18 @@ pub struct SafetyParams {
     pub wheel_base: f64,
 }
 
+impl SafetyParams {
+    /// The launch file's `[motor]` limits and command timeout, for wheels `wheel_base` apart.
+    pub fn of_launch_file(lf: &uwbnav_types::LaunchFile, wheel_base: f64) -> Self {
+        Self {
+            command_timeout_ns: (lf.command_timeout() * 1e9) as u64,
+            max_wheel_speed: lf.motor.max_wheel_speed,
+            max_wheel_accel: lf.motor.max_wheel_accel,
+            wheel_base,
+        }
+    }
+}
+
 /// Why the wheels are driven as they are.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Drive {

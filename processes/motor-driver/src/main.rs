@@ -206,12 +206,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     let geometry = WheelGeometry::of_launch_file(&lf, rosarduino::COUNTER_BITS)?;
     let base = Base::new(geometry);
     let max_speed = lf.motor.max_wheel_speed;
-    let mut safety = Safety::new(SafetyParams {
-        command_timeout_ns: (lf.command_timeout() * 1e9) as u64,
-        max_wheel_speed: max_speed,
-        max_wheel_accel: lf.motor.max_wheel_accel,
-        wheel_base: geometry.wheel_base,
-    })?;
+    let mut safety = Safety::new(SafetyParams::of_launch_file(&lf, geometry.wheel_base))?;
     if estop_latched {
         safety.estop(true, mono_ns());
         tracing::warn!("{ROLE}: starting with the emergency stop engaged");

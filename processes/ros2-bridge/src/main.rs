@@ -44,16 +44,17 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use anyhow::{Context as _, Result, anyhow, bail};
 use motor_driver::{Safety, SafetyParams};
 use ros2_bridge::{OdomInput, OdomSample, TruthAtSlots, map_to_odom, pose_message, twist_of};
-use ros2_client::dds::rustdds::{DomainParticipantBuilder, GUID, RTPSEntity};
+use ros2_client::dds::rustdds::{DomainParticipantBuilder, GUID, RTPSEntity, Topic};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
-    Subscription,
+    Subscription, WriteError,
 };
 use ros2_msgs::{
     Header, Odometry, PoseWithCovarianceStamped, RosMessage, TfMessage, Time, TransformStamped,
     Twist, TwistStamped,
 };
+use serde::Serialize;
 use unicycle::{Pose, Twist as Twist2};
 use uwbnav_node::{
     EstopLatched, FirstError, HealthReporter, NodeArgs, Watermarks, mono_ns, run_result_text,
@@ -106,23 +107,25 @@ impl CmdVel {
     /// Publish (v, ω); never blocks (a full send window drops the command: false).
     fn publish(&self, v: f64, omega: f64) -> Result<bool> {
         let twist = twist_of(v, omega);
-        let r = match self {
-            Self::Twist(p) => p.publish(twist).map_err(|e| e.to_string()),
-            Self::Stamped(p, frame) => p
-                .publish(TwistStamped {
-                    header: Header {
-                        stamp: Time::from_ns(ros_now_ns()),
-                        frame_id: frame.clone(),
-                    },
-                    twist,
-                })
-                .map_err(|e| e.to_string()),
-        };
-        match r {
-            Ok(()) => Ok(true),
-            Err(e) if e.contains("WouldBlock") || e.contains("would block") => Ok(false),
-            Err(e) => bail!("cmd_vel: {e}"),
+        match self {
+            Self::Twist(p) => sent(p.publish(twist)),
+            Self::Stamped(p, frame) => sent(p.publish(TwistStamped {
+                header: Header {
+                    stamp: Time::from_ns(ros_now_ns()),
+                    frame_id: frame.clone(),
+                },
+                twist,
+            })),
         }
+    }
+}
+
+/// A publication's outcome: sent (true), dropped by a full send window (false), or an error.
+fn sent<M>(r: Result<(), WriteError<M>>) -> Result<bool> {
+    match r {
+        Ok(()) => Ok(true),
+        Err(WriteError::WouldBlock { .. }) => Ok(false),
+        Err(e) => bail!("{e}"),
     }
 }
 
@@ -150,6 +153,34 @@ fn ros_name(name: &str) -> Result<Name> {
 
 fn type_of<M: RosMessage>() -> MessageTypeName {
     MessageTypeName::new(M::PACKAGE, M::NAME)
+}
+
+/// The topic `name` of the message `M`.
+fn topic<M: RosMessage>(node: &Node, name: &str, q: &QosProfile) -> Result<Topic> {
+    node.create_topic(&ros_name(name)?, type_of::<M>(), q)
+        .map_err(|e| anyhow!("topic {name}: {e:?}"))
+}
+
+/// A writer of rclcpp's default QoS, keep last `depth`.
+fn publisher<M: RosMessage + Serialize>(
+    node: &mut Node,
+    name: &str,
+    depth: u32,
+) -> Result<Publisher<M>> {
+    let t = topic::<M>(node, name, &qos(depth))?;
+    node.create_publisher(&t, None)
+        .map_err(|e| anyhow!("publisher {name}: {e:?}"))
+}
+
+/// A best-effort reader (it matches reliable and best-effort writers), keep last `depth`.
+fn subscription<M: RosMessage + 'static>(
+    node: &mut Node,
+    name: &str,
+    depth: u32,
+) -> Result<Subscription<M>> {
+    let t = topic::<M>(node, name, &reader_qos(depth))?;
+    node.create_subscription(&t, None)
+        .map_err(|e| anyhow!("subscription {name}: {e:?}"))
 }
 
 /// The ROS 2 side: the participant, the node and its endpoints.
@@ -198,68 +229,22 @@ impl Ros2 {
                     .start_parameter_services(false),
             )
             .map_err(|e| anyhow!("cannot create the ROS 2 node: {e:?}"))?;
-        let dds = |e: ros2_client::CreateError| anyhow!("{e:?}");
-        let topic = |node: &mut Node, name: &str, ty: MessageTypeName, q: &QosProfile| {
-            let n = ros_name(name)?;
-            node.create_topic(&n, ty, q)
-                .map_err(|e| anyhow!("topic {name}: {e:?}"))
-        };
-        let t = topic(
-            &mut node,
-            &r.pose_topic,
-            type_of::<PoseWithCovarianceStamped>(),
-            &qos(r.depth),
-        )?;
-        let pose = node.create_publisher(&t, None).map_err(dds)?;
+        let pose = publisher(&mut node, &r.pose_topic, r.depth)?;
         let tf = if r.publish_tf {
-            let t = topic(
-                &mut node,
-                &r.tf_topic,
-                type_of::<TfMessage>(),
-                &qos(r.tf_depth),
-            )?;
-            Some(node.create_publisher(&t, None).map_err(dds)?)
+            Some(publisher(&mut node, &r.tf_topic, r.tf_depth)?)
         } else {
             None
         };
         let cmd = match r.cmd_vel_type {
-            CmdVelType::Twist => {
-                let t = topic(
-                    &mut node,
-                    &r.cmd_vel_topic,
-                    type_of::<Twist>(),
-                    &qos(r.depth),
-                )?;
-                CmdVel::Twist(node.create_publisher(&t, None).map_err(dds)?)
-            }
-            CmdVelType::TwistStamped => {
-                let t = topic(
-                    &mut node,
-                    &r.cmd_vel_topic,
-                    type_of::<TwistStamped>(),
-                    &qos(r.depth),
-                )?;
-                CmdVel::Stamped(
-                    node.create_publisher(&t, None).map_err(dds)?,
-                    r.base_frame.clone(),
-                )
-            }
+            CmdVelType::Twist => CmdVel::Twist(publisher(&mut node, &r.cmd_vel_topic, r.depth)?),
+            CmdVelType::TwistStamped => CmdVel::Stamped(
+                publisher(&mut node, &r.cmd_vel_topic, r.depth)?,
+                r.base_frame.clone(),
+            ),
         };
-        let t = topic(
-            &mut node,
-            &r.odom_topic,
-            type_of::<Odometry>(),
-            &reader_qos(r.depth),
-        )?;
-        let odom = node.create_subscription(&t, None).map_err(dds)?;
+        let odom = subscription(&mut node, &r.odom_topic, r.depth)?;
         let truth = if r.ground_truth {
-            let t = topic(
-                &mut node,
-                &r.ground_truth_topic,
-                type_of::<Odometry>(),
-                &reader_qos(r.depth),
-            )?;
-            Some(node.create_subscription(&t, None).map_err(dds)?)
+            Some(subscription(&mut node, &r.ground_truth_topic, r.depth)?)
         } else {
             None
         };
@@ -306,6 +291,19 @@ fn odom_sample(m: &Odometry) -> OdomSample {
     }
 }
 
+/// The bridge's six streams as its health reports them: the planner's commands (the
+/// watchdog's trips as their missed deadlines, as the motor-driver counts them), the
+/// estimates, then the ROS 2 side's odometry, truth, pose and wheel commands.
+fn streams(
+    mut commands: StreamHealth,
+    watchdog_trips: u64,
+    estimates: StreamHealth,
+    [odom, truth, pose, cmd_vel]: [StreamHealth; 4],
+) -> [StreamHealth; 6] {
+    commands.missed_deadlines = watchdog_trips;
+    [commands, estimates, odom, truth, pose, cmd_vel]
+}
+
 fn stream(name: &str) -> StreamHealth {
     StreamHealth {
         name: fixed_name(name),
@@ -329,12 +327,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
         .robot
         .wheel_base
         .ok_or_else(|| anyhow!("[ros2] needs robot.wheel_base (the safety layer's wheels)"))?;
-    let mut safety = Safety::new(SafetyParams {
-        command_timeout_ns: (lf.command_timeout() * 1e9) as u64,
-        max_wheel_speed: lf.motor.max_wheel_speed,
-        max_wheel_accel: lf.motor.max_wheel_accel,
-        wheel_base,
-    })?;
+    let mut safety = Safety::new(SafetyParams::of_launch_file(&lf, wheel_base))?;
     if estop_latched {
         safety.estop(true, mono_ns());
         tracing::warn!("{ROLE}: starting with the emergency stop engaged");
@@ -368,22 +361,19 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     let mut progress = Watermarks::new(&ipc, ROLE)?;
     let mut health = HealthReporter::new(&ipc, ROLE)?;
     let (mut odom_h, mut truth_h, mut pose_h, mut cmd_h) = (
-        stream("odom"),
-        stream("ground_truth"),
-        stream("pose"),
-        stream("cmd_vel"),
+        stream(ros2_stream::ODOM),
+        stream(ros2_stream::GROUND_TRUTH),
+        stream(ros2_stream::POSE),
+        stream(ros2_stream::CMD_VEL),
     );
-    let streams = |c: &StreamHealth, e: &StreamHealth, o, t, p, v| [*c, *e, o, t, p, v];
     health.publish(
         health_state::READY,
         0,
         &streams(
-            &commands.health,
-            &estimates.health,
-            odom_h,
-            truth_h,
-            pose_h,
-            cmd_h,
+            commands.health,
+            0,
+            estimates.health,
+            [odom_h, truth_h, pose_h, cmd_h],
         ),
     )?;
     let waitset = uwbnav_node::waitset()?;
@@ -402,6 +392,8 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     let mut stamp = 0i64;
     let mut teleop_reported = false;
     let mut silences = 0u64;
+    // the estimates of one wake, taken out of the subscriber before they are published
+    let mut poses: Vec<PoseEstimate> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut err = FirstError::default();
     let result = uwbnav_node::wait_loop(&waitset, |_id| {
         let r = (|| -> Result<()> {
@@ -440,7 +432,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                 );
                 off = now_off;
             }
-            let mut poses = Vec::new();
+            poses.clear();
             estimates.drain(&est_listener, |e| {
                 safety.estimate(e.flags & pose_flags::DEGRADED != 0);
                 poses.push(e);
@@ -573,12 +565,15 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                     );
                 }
                 health.cycles = cmd_h.received;
-                let mut c = commands.health;
-                c.missed_deadlines = safety.watchdog_trips;
                 health.publish(
                     health_state::RUNNING,
                     stamp,
-                    &streams(&c, &estimates.health, odom_h, truth_h, pose_h, cmd_h),
+                    &streams(
+                        commands.health,
+                        safety.watchdog_trips,
+                        estimates.health,
+                        [odom_h, truth_h, pose_h, cmd_h],
+                    ),
                 )?;
             }
             Ok(())
@@ -598,11 +593,14 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     }
     std::thread::sleep(Duration::from_millis(300));
     health.cycles = cmd_h.received;
-    let mut c = commands.health;
-    c.missed_deadlines = safety.watchdog_trips;
     health.finish(
         stamp,
-        &streams(&c, &estimates.health, odom_h, truth_h, pose_h, cmd_h),
+        &streams(
+            commands.health,
+            safety.watchdog_trips,
+            estimates.health,
+            [odom_h, truth_h, pose_h, cmd_h],
+        ),
     );
     err.into_result()
 }
