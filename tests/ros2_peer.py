@@ -2,8 +2,10 @@
 """The ROS 2 side of uwbnav's ROS 2 bridge tests: a robot and its simulator in plain Cyclone DDS.
 
   ros2_peer.py START_X START_Y START_THETA REPORT.json [--stale-odom-at S] [--seconds S] [--teleop]
+              [--gid-length 16|24]
 
-It speaks ROS 2 Jazzy's wire as rmw_cyclonedds does (topics `rt/<name>`, types
+It speaks ROS 2 Jazzy's wire as rmw_cyclonedds does (Humble's with --gid-length 24: the graph's
+GIDs are 24 bytes there) (topics `rt/<name>`, types
 `<pkg>::msg::dds_::<Type>_`, XCDR1, reliable, volatile, keep last): a unicycle that obeys
 geometry_msgs/Twist on /cmd_vel (the newest command, held at most 0.5 s, as a base driver's
 timeout does), and publishes at 50 Hz /odom (nav_msgs/Odometry odom -> base_link, its
@@ -52,25 +54,30 @@ from make_golden import (  # noqa: E402
 )
 
 
-@dataclass
-class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
-    data: array[uint8, 16] = field(default_factory=lambda: [0] * 16)
+def graph_types(gid_length):
+    """rmw_dds_common's graph messages (`ros_discovery_info`) with GIDs of `gid_length` bytes:
+    16 since Iron (uint8[16]), 24 in Humble (char[24]); an entry of the other length does not
+    decode."""
 
+    @dataclass
+    class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+        data: array[uint8, gid_length] = field(default_factory=lambda: [0] * gid_length)
 
-@dataclass
-class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
-    node_namespace: str = ""
-    node_name: str = ""
-    reader_gid_seq: sequence[Gid] = field(default_factory=list)
-    writer_gid_seq: sequence[Gid] = field(default_factory=list)
+    @dataclass
+    class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+        node_namespace: str = ""
+        node_name: str = ""
+        reader_gid_seq: sequence[Gid] = field(default_factory=list)
+        writer_gid_seq: sequence[Gid] = field(default_factory=list)
 
+    @dataclass
+    class ParticipantEntitiesInfo(
+        IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"
+    ):
+        gid: Gid = field(default_factory=Gid)
+        node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)
 
-@dataclass
-class ParticipantEntitiesInfo(
-    IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"
-):
-    gid: Gid = field(default_factory=Gid)
-    node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)
+    return ParticipantEntitiesInfo
 
 
 def qos(depth, transient=False):
@@ -106,7 +113,10 @@ def main():
     a.add_argument("--stale-odom-at", type=float, default=None)
     a.add_argument("--teleop", action="store_true")
     a.add_argument("--seconds", type=float, default=120.0)
+    a.add_argument("--gid-length", type=int, choices=(16, 24), default=16,
+                   help="the graph's GID length: 16 (Jazzy, Iron, Kilted) or 24 (Humble)")
     args = a.parse_args()
+    ParticipantEntitiesInfo = graph_types(args.gid_length)
 
     dp = DomainParticipant(0)
     w_odom = DataWriter(dp, Topic(dp, "rt/odom", Odometry), qos=qos(10))

@@ -60,7 +60,7 @@ use uwbnav_recording::channels::AnySample;
 use uwbnav_recording::latency::{LatencyReport, LatencyTracker, Percentiles};
 use uwbnav_types::config::RestartPolicy;
 use uwbnav_types::samples::*;
-use uwbnav_types::{EncoderSource, LaunchFile};
+use uwbnav_types::{EncoderSource, LaunchFile, RosDistro};
 
 pub use crate::procs::ProcessReport;
 use crate::procs::{self, Proc, WHEEL_DRIVERS};
@@ -76,6 +76,28 @@ pub const ROLES: [&str; 5] = [
     "obf-estimator",
     "apf-planner",
 ];
+
+/// The ros2-bridge binary for the robot's ROS 2 distribution, when it is not `ros2-bridge`
+/// itself: Humble's is built apart (ros2-client fixes the graph's GID length when it is
+/// compiled), so a missing one is named with the command that builds it.
+fn ros2_bridge_program(lf: &LaunchFile, dir: &Path) -> Result<Option<PathBuf>> {
+    let distro = lf.ros2.as_ref().map(|r| r.distro).unwrap_or_default();
+    if distro == RosDistro::Jazzy {
+        return Ok(None);
+    }
+    let exe = dir.join(distro.bridge_binary());
+    if !exe.exists() {
+        bail!(
+            "[ros2] distro = \"{}\" runs {}, which is not built: build it with `cargo build \
+             --release -p ros2-bridge --no-default-features --features {}` (one build of the \
+             workspace unifies ros2-client's features, and Jazzy's 16-byte GIDs would win)",
+            distro.name(),
+            exe.display(),
+            distro.name()
+        );
+    }
+    Ok(Some(exe))
+}
 
 /// The processes of a run on real sensors (no simulated robot), in start order: the fake
 /// robot of a hardware-in-the-loop run first, the ROS 2 bridge of a ROS 2 robot, the
@@ -653,7 +675,11 @@ fn run(
         } else {
             Vec::new()
         };
-        specs.push(nodes.spec(role, extra));
+        let mut spec = nodes.spec(role, extra);
+        if role == "ros2-bridge" {
+            spec.program = ros2_bridge_program(lf, dir)?;
+        }
+        specs.push(spec);
     }
     if let Some(addr) = live {
         if let Some(w) = session::live_view_exposure(addr) {

@@ -715,6 +715,50 @@ pub enum CmdVelType {
     TwistStamped,
 }
 
+/// The ROS 2 distribution of the robot (`[ros2] distro`), as far as the wire tells them apart:
+/// the length of the GIDs in the graph's `ros_discovery_info`, 16 bytes since Iron, 24 in
+/// Humble. A node of the other length is missing from `ros2 node list` (its entry does not
+/// decode); the topics flow either way. ros2-client fixes the length when it is compiled, so
+/// each distribution has its own binary: `ros2-bridge` (Jazzy, also Iron and Kilted) and
+/// `ros2-bridge-humble`, built apart (`processes/ros2-bridge/README.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RosDistro {
+    /// Jazzy, and Iron, Kilted and Rolling (their names are taken for it): 16-byte GIDs.
+    #[default]
+    #[serde(alias = "iron", alias = "kilted", alias = "rolling")]
+    Jazzy,
+    /// Humble (and Galactic, by name): 24-byte GIDs.
+    #[serde(alias = "galactic")]
+    Humble,
+}
+
+impl RosDistro {
+    /// The length of a GID in `ros_discovery_info`, bytes.
+    pub fn gid_length(self) -> usize {
+        match self {
+            Self::Jazzy => 16,
+            Self::Humble => 24,
+        }
+    }
+
+    /// The ros2-bridge binary that speaks this distribution's graph.
+    pub fn bridge_binary(self) -> &'static str {
+        match self {
+            Self::Jazzy => "ros2-bridge",
+            Self::Humble => "ros2-bridge-humble",
+        }
+    }
+
+    /// Its name as ROS 2 spells it (`ROS_DISTRO`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Jazzy => "jazzy",
+            Self::Humble => "humble",
+        }
+    }
+}
+
 /// A ROS 2 robot (`[ros2]`): the ros2-bridge process, the only one that speaks DDS, publishes
 /// the estimate, `map -> odom` and the wheel commands on ROS 2 and brings the robot's
 /// odometry (and, from a simulator, the ground truth) into the pipeline. Topic names are
@@ -723,6 +767,9 @@ pub enum CmdVelType {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Ros2Config {
+    /// The robot's ROS 2 distribution: `jazzy` (`iron`, `kilted` and `rolling` are taken for
+    /// it) or `humble` (`galactic` too).
+    pub distro: RosDistro,
     /// The bridge's node name.
     pub node: String,
     /// Its namespace.
@@ -809,6 +856,7 @@ impl RosName {
 impl Default for Ros2Config {
     fn default() -> Self {
         Self {
+            distro: RosDistro::Jazzy,
             node: "ros2_bridge".into(),
             namespace: "/uwbnav".into(),
             pose_topic: "/uwbnav/pose".into(),
@@ -2690,6 +2738,8 @@ mod tests {
                 "ros2.cmd_vel_type",
             ),
             ("[ros2]\n", "[ros2]\ndepth = 0\n", "ros2.depth"),
+            // ROS 1 is not ROS 2
+            ("[ros2]\n", "[ros2]\ndistro = \"noetic\"\n", "ros2.distro"),
             ("[ros2]\n", "[ros2]\ntf_depth = 100000\n", "ros2.tf_depth"),
             (
                 "max_stamp_skew = 1.0",

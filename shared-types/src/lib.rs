@@ -31,6 +31,6 @@ pub use config::{
     ConfigError, EncoderConfig, EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig,
     HeadingMode, HilConfig, LaunchFile, LiveConfig, MotorConfig, NoiseConfig, OdometryUse,
     PipelineConfig, PlannerConfig, Potential, ProcessRtConfig, RangingMode, RatesConfig,
-    RobotConfig, Ros2Config, StartConfig, TmRangeVariance, UnknownAnchors, UwbConfig, UwbSource,
-    WakeStrategy, parse_live_address,
+    RobotConfig, Ros2Config, RosDistro, StartConfig, TmRangeVariance, UnknownAnchors, UwbConfig,
+    UwbSource, WakeStrategy, parse_live_address,
 };

@@ -24,6 +24,8 @@ enum Discovery {
     Multicast,
     /// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`: unicast to this host only, no multicast.
     Localhost,
+    /// `ROS_LOCALHOST_ONLY=1`, Humble's spelling of [`Discovery::Localhost`].
+    LocalhostOnly,
 }
 
 fn venv_python() -> PathBuf {
@@ -50,10 +52,25 @@ fn mission(dir: &Path, discovery: Discovery, peer_args: &str, tag: &str) -> (Val
     mission_with(dir, discovery, peer_args, tag, |_| {})
 }
 
+/// The launch file of the missions.
+const ROS2_SIM: &str = "launch/ros2-sim.toml";
+
 /// [`mission`], running `during` (given the pipeline's domain) on this thread while the
 /// launch runs: iceoryx2 is shared memory, so `uwbnav estop` reaches the pipeline from outside
 /// its network namespace.
 fn mission_with(
+    dir: &Path,
+    discovery: Discovery,
+    peer_args: &str,
+    tag: &str,
+    during: impl FnOnce(&str),
+) -> (Value, Value) {
+    mission_of(Path::new(ROS2_SIM), dir, discovery, peer_args, tag, during)
+}
+
+/// [`mission_with`] of the launch file `launch_file`.
+fn mission_of(
+    launch_file: &Path,
     dir: &Path,
     discovery: Discovery,
     peer_args: &str,
@@ -85,6 +102,13 @@ fn mission_with(
                 xml.display()
             ),
         ),
+        Discovery::LocalhostOnly => (
+            "true",
+            format!(
+                "export ROS_LOCALHOST_ONLY=1 CYCLONEDDS_URI=file://{}",
+                xml.display()
+            ),
+        ),
     };
     let script = format!(
         "set -u; ip link set lo up; {net}
@@ -93,7 +117,7 @@ fn mission_with(
          {py} {peer} -2.0 -1.5 0.0 {report} {peer_args} > {dir}/{tag}.peer.out 2>&1 &
          peer=$!
          sleep 1.5
-         timeout 120 {uwbnav} launch launch/ros2-sim.toml --record {dir}/{tag}.mcap --domain {domain} \
+         timeout 120 {uwbnav} launch {launch_file} --record {dir}/{tag}.mcap --domain {domain} \
            --summary-json {summary} > {dir}/{tag}.launch.out 2>&1
          code=$?
          sleep 0.5; kill -TERM $peer; wait $peer
@@ -104,6 +128,7 @@ fn mission_with(
         dir = dir.display(),
         uwbnav = binary("uwbnav").display(),
         summary = summary.display(),
+        launch_file = launch_file.display(),
     );
     let child = Command::new("unshare")
         .args(["--net", "--fork", "bash", "-c", &script])
@@ -426,4 +451,45 @@ fn the_ros2_robot_launch_file_fails_naming_the_missing_tag() {
         "{e}"
     );
     assert!(!e.contains("panicked"), "{e}");
+}
+
+/// A Humble robot: `[ros2] distro = "humble"` runs `ros2-bridge-humble`, whose graph entry
+/// carries Humble's 24-byte GIDs: a ROS 2 side that decodes `ros_discovery_info` as Humble does
+/// (`--gid-length 24`) lists the bridge's node, discovered with Humble's
+/// `ROS_LOCALHOST_ONLY=1`; and the mission reaches the goal as on Jazzy. The Jazzy bridge asked
+/// to speak Humble refuses, naming the binary that does.
+#[test]
+fn a_humble_robot_lists_the_bridge_and_reaches_the_goal() {
+    let dir = scratch("ros2-humble");
+    let text = std::fs::read_to_string(project_root().join(ROS2_SIM)).unwrap();
+    assert!(text.contains("\n[ros2]\n"), "{text}");
+    let humble = dir.join("ros2-humble.toml");
+    std::fs::write(
+        &humble,
+        text.replacen("\n[ros2]\n", "\n[ros2]\ndistro = \"humble\"\n", 1),
+    )
+    .unwrap();
+    let (s, p) = mission_of(
+        &humble,
+        &dir,
+        Discovery::LocalhostOnly,
+        "--gid-length 24",
+        "h",
+        |_| {},
+    );
+    reached(&s, &p, "humble");
+    // the Jazzy binary, run by hand for a Humble launch file, says which binary speaks it
+    let o = run(Command::new("unshare")
+        .args(["--net", "--fork"])
+        .arg(binary("ros2-bridge"))
+        .arg("--launch")
+        .arg(&humble)
+        .args(["--domain", &format!("r2hj{}", std::process::id())])
+        .current_dir(project_root()));
+    assert!(!o.status.success(), "{}", show(&o));
+    let e = uwbnav_system_tests::stderr(&o);
+    assert!(
+        e.contains("needs 24-byte GIDs") && e.contains("ros2-bridge-humble"),
+        "{e}"
+    );
 }

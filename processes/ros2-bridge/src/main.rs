@@ -60,7 +60,7 @@ use uwbnav_node::{
     EstopLatched, FirstError, HealthReporter, NodeArgs, Watermarks, mono_ns, run_result_text,
 };
 use uwbnav_types::samples::*;
-use uwbnav_types::{CmdVelType, Ros2Config};
+use uwbnav_types::{CmdVelType, Ros2Config, RosDistro};
 
 const ROLE: &str = "ros2-bridge";
 /// Resend a standing command this often (a ROS 2 base holds one for about half a second).
@@ -95,6 +95,36 @@ fn ros_env() -> Result<(u16, bool)> {
         Err(_) => std::env::var("ROS_LOCALHOST_ONLY").as_deref() == Ok("1"),
     };
     Ok((domain, localhost))
+}
+
+/// This binary speaks `distro`'s graph (its GIDs' length), or the launch file asked for the
+/// other binary; a `ROS_DISTRO` of the other length is warned about (the bridge would be
+/// missing from that robot's `ros2 node list`).
+fn check_distro(distro: RosDistro) -> Result<()> {
+    let built = ros2_client::gid::GID_LENGTH;
+    if distro.gid_length() != built {
+        bail!(
+            "[ros2] distro = \"{}\" needs {}-byte GIDs in the ROS 2 graph, and this binary \
+             writes {built}: the launcher runs {} for it",
+            distro.name(),
+            distro.gid_length(),
+            distro.bridge_binary()
+        );
+    }
+    let env = std::env::var("ROS_DISTRO").unwrap_or_default();
+    let named = match env.trim() {
+        "humble" | "galactic" | "foxy" => Some(RosDistro::Humble),
+        "iron" | "jazzy" | "kilted" | "rolling" => Some(RosDistro::Jazzy),
+        _ => None,
+    };
+    if named.is_some_and(|n| n.gid_length() != built) {
+        tracing::warn!(
+            "ROS_DISTRO={env}, but [ros2] distro = \"{}\" ({built}-byte GIDs): that robot's \
+             `ros2 node list` will not show the bridge (the topics flow); set [ros2] distro",
+            distro.name()
+        );
+    }
+    Ok(())
 }
 
 /// The wheel commands' publisher, of the launch file's type.
@@ -323,6 +353,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
         .ros2
         .clone()
         .ok_or_else(|| anyhow!("the launch file has no [ros2]: no ROS 2 robot to bridge"))?;
+    check_distro(r.distro)?;
     let wheel_base = lf
         .robot
         .wheel_base
@@ -605,7 +636,8 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     err.into_result()
 }
 
-fn main() -> std::process::ExitCode {
+/// The process (also `ros2-bridge-humble`'s, built from this file with the `humble` feature).
+pub fn main() -> std::process::ExitCode {
     uwbnav_node::run_process(
         ROLE,
         "The ROS 2 bridge (a ROS 2 robot's odometry in, the estimate and the wheel commands out)",
