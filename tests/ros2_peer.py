@@ -26,19 +26,18 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl.types import array, sequence, uint8
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-from cyclonedds.util import duration
 
 # the ROS 2 messages, defined once: the classes the golden CDR files of processes/ros2-msgs are
 # made from (so the peer speaks exactly the bytes the bridge's messages are tested against)
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent / "processes/ros2-msgs/golden"))
 from make_golden import (  # noqa: E402
+    rmw_qos,
     Header,
     Odometry,
     Point,
@@ -80,21 +79,6 @@ def graph_types(gid_length):
     return ParticipantEntitiesInfo
 
 
-def qos(depth, transient=False):
-    """The QoS rmw_cyclonedds gives an rclcpp endpoint of the default profile (keep last
-    `depth`, reliable, volatile): writers that never dispose, an infinite lease, XCDR1 data and
-    the type hash in USER_DATA (a zero hash: no type description is published)."""
-    return Qos(
-        Policy.History.KeepLast(depth),
-        Policy.Reliability.Reliable(max_blocking_time=duration(infinite=True)),
-        Policy.Durability.TransientLocal if transient else Policy.Durability.Volatile,
-        Policy.WriterDataLifecycle(autodispose=False),
-        Policy.Liveliness.Automatic(lease_duration=duration(infinite=True)),
-        Policy.DataRepresentation(use_cdrv0_representation=True),
-        Policy.Userdata(data=b"typehash=RIHS01_" + b"0" * 64 + b";"),
-    )
-
-
 def stamp():
     t = time.time()
     return Time(int(t), int((t % 1) * 1e9))
@@ -119,16 +103,16 @@ def main():
     ParticipantEntitiesInfo = graph_types(args.gid_length)
 
     dp = DomainParticipant(0)
-    w_odom = DataWriter(dp, Topic(dp, "rt/odom", Odometry), qos=qos(10))
-    w_truth = DataWriter(dp, Topic(dp, "rt/ground_truth", Odometry), qos=qos(10))
+    w_odom = DataWriter(dp, Topic(dp, "rt/odom", Odometry), qos=rmw_qos(10))
+    w_truth = DataWriter(dp, Topic(dp, "rt/ground_truth", Odometry), qos=rmw_qos(10))
     t_cmd = Topic(dp, "rt/cmd_vel", Twist)
-    r_cmd = DataReader(dp, t_cmd, qos=qos(10))
+    r_cmd = DataReader(dp, t_cmd, qos=rmw_qos(10))
     # a teleop's writer: in the graph, silent
-    _teleop = DataWriter(dp, t_cmd, qos=qos(10)) if args.teleop else None
-    r_pose = DataReader(dp, Topic(dp, "rt/uwbnav/pose", PoseWithCovarianceStamped), qos=qos(10))
-    r_tf = DataReader(dp, Topic(dp, "rt/tf", TFMessage), qos=qos(100))
+    _teleop = DataWriter(dp, t_cmd, qos=rmw_qos(10)) if args.teleop else None
+    r_pose = DataReader(dp, Topic(dp, "rt/uwbnav/pose", PoseWithCovarianceStamped), qos=rmw_qos(10))
+    r_tf = DataReader(dp, Topic(dp, "rt/tf", TFMessage), qos=rmw_qos(100))
     r_graph = DataReader(
-        dp, Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo), qos=qos(1, transient=True)
+        dp, Topic(dp, "ros_discovery_info", ParticipantEntitiesInfo), qos=rmw_qos(1, transient=True)
     )
 
     stop = {"now": False}

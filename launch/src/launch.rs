@@ -80,7 +80,7 @@ pub const ROLES: [&str; 5] = [
 /// The ros2-bridge binary for the robot's ROS 2 distribution, when it is not `ros2-bridge`
 /// itself: Humble's is built apart (ros2-client fixes the graph's GID length when it is
 /// compiled), so a missing one is named with the command that builds it.
-fn ros2_bridge_program(lf: &LaunchFile, dir: &Path) -> Result<Option<PathBuf>> {
+pub(crate) fn ros2_bridge_program(lf: &LaunchFile, dir: &Path) -> Result<Option<PathBuf>> {
     let distro = lf.ros2.as_ref().map(|r| r.distro).unwrap_or_default();
     if distro == RosDistro::Jazzy {
         return Ok(None);

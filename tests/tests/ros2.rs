@@ -493,3 +493,74 @@ fn a_humble_robot_lists_the_bridge_and_reaches_the_goal() {
         "{e}"
     );
 }
+
+/// `uwbnav bench ros2` as a user runs it: the bridge's latency (estimate → `/uwbnav/pose`,
+/// command → `/cmd_vel`) against Cyclone DDS's own between two processes, the bridge's CPU
+/// and memory; every figure there and consistent with the others. No figure is held to a
+/// target here (a benchmark's figures go in the notes; this machine's host pauses it).
+#[test]
+fn bench_ros2_measures_the_bridge_against_cyclone_dds() {
+    let o = run(uwbnav()
+        .args(["bench", "ros2", "--cycles", "30", "--rounds", "1", "--json"])
+        .current_dir(project_root()));
+    assert!(o.status.success(), "{}", show(&o));
+    let j: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let f = |k: &str| j[k].as_f64().unwrap_or_else(|| panic!("no {k}: {j:#}"));
+    let lost = j["lost"].as_u64().unwrap();
+    assert!(lost <= 3, "{j:#}");
+    for path in [
+        "pose_bridge_us",
+        "pose_baseline_us",
+        "cmd_vel_bridge_us",
+        "cmd_vel_baseline_us",
+    ] {
+        let p = &j[path];
+        let (p50, p99, n) = (
+            p["p50"].as_f64().unwrap(),
+            p["p99"].as_f64().unwrap(),
+            p["count"].as_u64().unwrap(),
+        );
+        assert!(n + lost >= 30 && n <= 30, "{path}: {j:#}");
+        assert!(p50 > 0.0 && p50 <= p99, "{path}: {j:#}");
+    }
+    let r = f("ratio_pose_p50");
+    let want = j["pose_bridge_us"]["p50"].as_f64().unwrap()
+        / j["pose_baseline_us"]["p50"].as_f64().unwrap();
+    assert!((r - want).abs() < 1e-9, "{j:#}");
+    assert_eq!(
+        j["latency_within_2x"].as_bool(),
+        Some(r <= 2.0 && f("ratio_cmd_vel_p50") <= 2.0),
+        "{j:#}"
+    );
+    // the real bridge process ran: its CPU and memory were read from /proc
+    assert!(
+        f("bridge_cpu_pct") > 0.0 && f("bridge_cpu_pct") < 100.0,
+        "{j:#}"
+    );
+    assert!(f("bridge_rss_peak_mb") > 1.0, "{j:#}");
+    assert_eq!(j["cycles"], 30);
+}
+
+/// `uwbnav bench ros2` refuses what it cannot measure, naming it (exit 2).
+#[test]
+fn bench_ros2_refuses_bad_input_naming_it() {
+    for (args, says) in [
+        (
+            &["--rounds", "0"][..],
+            "bad --cycles 300 / --rounds 0: at least 5 cycles per round",
+        ),
+        (&["launch/hall-40m.toml"][..], "no [ros2]"),
+        (
+            &["--python", "/nonexistent/python"][..],
+            "/nonexistent/python: no Python with the cyclonedds wheel",
+        ),
+    ] {
+        let o = run(uwbnav()
+            .args(["bench", "ros2"])
+            .args(args)
+            .current_dir(project_root()));
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", show(&o));
+        let e = uwbnav_system_tests::stderr(&o);
+        assert!(e.contains(says), "{args:?}: {e}");
+    }
+}

@@ -21,6 +21,7 @@
 //! pauses it at times, so the tails are not.
 
 pub mod chain;
+pub mod ros2;
 
 use std::collections::BTreeMap;
 use std::os::unix::net::UnixDatagram;
@@ -57,6 +58,9 @@ enum Command {
     /// End-to-end latency and CPU cost of the pipeline against a bare iceoryx2 chain and the
     /// same chain over Unix sockets, measured in one run.
     Latency(LatencyArgs),
+    /// The ros2-bridge's added latency (estimate → /uwbnav/pose, command → /cmd_vel), CPU and
+    /// memory, against Cyclone DDS's own latency between two processes, in one run.
+    Ros2(ros2::Ros2Args),
     /// One process of the baseline chains (started by `bench latency`).
     #[command(hide = true)]
     Chain(chain::ChainArgs),
@@ -97,6 +101,7 @@ pub struct LatencyArgs {
 pub fn main(args: Args) -> Result<ExitCode> {
     match args.command {
         Command::Latency(a) => latency(a),
+        Command::Ros2(a) => ros2::main(a),
         Command::Chain(a) => chain::main(a),
     }
 }

@@ -28,6 +28,11 @@
 //!   the newest truth moved along by its twist to the slot), which the simulated tag ranges
 //!   and the summary scores.
 //!
+//! One thread does it all, woken by what it has to act on: the pipeline's commands,
+//! estimates and controls (iceoryx2 events), the DDS readers' news (their mio readiness,
+//! [`DdsReadiness`], in the same WaitSet), and a tick for what time alone brings (the
+//! watchdog, the keep-alive, a simulator's truth slots). A wake-up reads only what woke it.
+//!
 //! ROS time (the UNIX epoch) and the pipeline's clock (CLOCK_MONOTONIC) are one offset apart,
 //! taken at the start and taken anew, with a warning, when the wall clock steps by more than
 //! [`CLOCK_STEP_NS`] (NTP's slewing stays inside it): a steady offset keeps the odometry's
@@ -56,6 +61,9 @@ use ros2_msgs::{
 };
 use serde::Serialize;
 use unicycle::{Pose, Twist as Twist2};
+use uwbnav_node::iceoryx2::prelude::{
+    FileDescriptor, FileDescriptorBased, SynchronousMultiplexing,
+};
 use uwbnav_node::{
     EstopLatched, FirstError, HealthReporter, NodeArgs, Watermarks, mono_ns, run_result_text,
 };
@@ -65,8 +73,12 @@ use uwbnav_types::{CmdVelType, Ros2Config, RosDistro};
 const ROLE: &str = "ros2-bridge";
 /// Resend a standing command this often (a ROS 2 base holds one for about half a second).
 const KEEPALIVE_NS: u64 = 100_000_000;
-/// The DDS side's poll of its readers (the truth's slots are 25 ms apart).
-const TICK: Duration = Duration::from_millis(5);
+/// The wake-up without an event, with a simulator's truth: its slots (25 ms apart) are
+/// published on time.
+const TICK_TRUTH: Duration = Duration::from_millis(5);
+/// The wake-up without an event otherwise: the watchdog's and the keep-alive's resolution
+/// (a motor board's PID frame is 33 ms).
+const TICK: Duration = Duration::from_millis(20);
 /// A change of the ROS-time offset beyond this is a step of the wall clock, ns.
 const CLOCK_STEP_NS: i64 = 5_000_000;
 
@@ -126,6 +138,59 @@ fn check_distro(distro: RosDistro) -> Result<()> {
     }
     Ok(())
 }
+
+/// The DDS readers' readiness as a file descriptor the process's WaitSet waits on: a mio
+/// poll with the readers registered (edge-triggered), whose epoll descriptor is readable
+/// while one of them has news. So `/odom` and `/ground_truth` wake the bridge the moment they
+/// arrive, and a wake-up without news reads no DDS reader.
+struct DdsReadiness {
+    poll: std::cell::RefCell<mio::Poll>,
+    events: std::cell::RefCell<mio::Events>,
+    fd: FileDescriptor,
+}
+
+impl DdsReadiness {
+    fn new(readers: &mut [&mut dyn mio::event::Source]) -> Result<Self> {
+        let poll = mio::Poll::new().context("cannot create a mio poll")?;
+        for (i, r) in readers.iter_mut().enumerate() {
+            poll.registry()
+                .register(*r, mio::Token(i), mio::Interest::READABLE)
+                .context("cannot register a DDS reader")?;
+        }
+        let fd = FileDescriptor::non_owning_new(std::os::fd::AsRawFd::as_raw_fd(&poll))
+            .ok_or_else(|| anyhow!("the mio poll has no valid descriptor"))?;
+        Ok(Self {
+            poll: poll.into(),
+            events: mio::Events::with_capacity(8).into(),
+            fd,
+        })
+    }
+
+    /// Take the readiness: the descriptor is quiet again until a reader has news (the readers
+    /// are read after this, so news arriving meanwhile wakes again).
+    fn clear(&self) {
+        let _ = self
+            .poll
+            .borrow_mut()
+            .poll(&mut self.events.borrow_mut(), Some(Duration::ZERO));
+    }
+}
+
+impl std::fmt::Debug for DdsReadiness {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DdsReadiness")
+            .field("fd", &self.fd)
+            .finish()
+    }
+}
+
+impl FileDescriptorBased for DdsReadiness {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.fd
+    }
+}
+
+impl SynchronousMultiplexing for DdsReadiness {}
 
 /// The wheel commands' publisher, of the launch file's type.
 enum CmdVel {
@@ -215,18 +280,20 @@ fn subscription<M: RosMessage + 'static>(
 
 /// The ROS 2 side: the participant, the node and its endpoints.
 struct Ros2 {
+    // the endpoints first, then the node, the context last: fields drop in this order, and
+    // an endpoint dropped after the participant's event loop has gone logs an error
+    pose: Publisher<PoseWithCovarianceStamped>,
+    tf: Option<Publisher<TfMessage>>,
+    cmd: CmdVel,
+    odom: Subscription<Odometry>,
+    truth: Option<Subscription<Odometry>>,
+    _node: Node,
     ctx: Context,
     /// The participant's own GUID (its writers, which share its prefix, are not another
     /// node's).
     own: GUID,
     /// The DDS topic of the wheel commands (`rt/cmd_vel`).
     cmd_dds_topic: String,
-    _node: Node,
-    pose: Publisher<PoseWithCovarianceStamped>,
-    tf: Option<Publisher<TfMessage>>,
-    cmd: CmdVel,
-    odom: Subscription<Odometry>,
-    truth: Option<Subscription<Odometry>>,
 }
 
 impl Ros2 {
@@ -280,15 +347,15 @@ impl Ros2 {
         };
         let own = ctx.domain_participant().guid();
         Ok(Self {
-            ctx,
-            own,
-            cmd_dds_topic: format!("rt{}", r.cmd_vel_topic),
-            _node: node,
             pose,
             tf,
             cmd,
             odom,
             truth,
+            _node: node,
+            ctx,
+            own,
+            cmd_dds_topic: format!("rt{}", r.cmd_vel_topic),
         })
     }
 }
@@ -363,7 +430,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
         safety.estop(true, mono_ns());
         tracing::warn!("{ROLE}: starting with the emergency stop engaged");
     }
-    let ros = Ros2::new(&r).context("ROS 2")?;
+    let mut ros = Ros2::new(&r).context("ROS 2")?;
     let skew = (r.max_stamp_skew > 0.0).then_some(r.max_stamp_skew);
     let mut odom = OdomInput::new(
         &r.odom_frame,
@@ -413,7 +480,16 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
         uwbnav_node::attach(&waitset, &cmd_listener)?,
         uwbnav_node::attach(&waitset, &est_listener)?,
     ];
-    let _tick = uwbnav_node::attach_interval(&waitset, TICK)?;
+    let mut readers: Vec<&mut dyn mio::event::Source> = vec![&mut ros.odom];
+    if let Some(t) = ros.truth.as_mut() {
+        readers.push(t);
+    }
+    let dds = DdsReadiness::new(&mut readers)?;
+    let g_dds = waitset
+        .attach_notification(&dds)
+        .map_err(|e| anyhow!("cannot wait on the DDS readers: {e:?}"))?;
+    let tick = if r.ground_truth { TICK_TRUTH } else { TICK };
+    let _tick = uwbnav_node::attach_interval(&waitset, tick)?;
     // the mono time of ROS time: ROS stamps to the pipeline's clock and back
     let offset = || ros_now_ns() - mono_ns() as i64;
     let mut off = offset();
@@ -426,29 +502,35 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     // the estimates of one wake, taken out of the subscriber before they are published
     let mut poses: Vec<PoseEstimate> = Vec::with_capacity(uwbnav_node::BUFFER);
     let mut err = FirstError::default();
-    let result = uwbnav_node::wait_loop(&waitset, |_id| {
+    let result = uwbnav_node::wait_loop(&waitset, |id| {
         let r = (|| -> Result<()> {
+            // what woke it: only those inputs are read (a wake-up reads no quiet input)
+            let [g_ctl, g_cmd, g_est] = &_guards;
             let mut acked = None;
             let mut changes = Vec::new();
-            control.drain(&ctl_listener, |c| match c.command {
-                control_command::ESTOP | control_command::ESTOP_RELEASE => {
-                    changes.push(c.command == control_command::ESTOP);
-                    acked = Some(c.header.seq);
-                }
-                _ => {}
-            })?;
+            if id.has_event_from(g_ctl) {
+                control.drain(&ctl_listener, |c| match c.command {
+                    control_command::ESTOP | control_command::ESTOP_RELEASE => {
+                        changes.push(c.command == control_command::ESTOP);
+                        acked = Some(c.header.seq);
+                    }
+                    _ => {}
+                })?;
+            }
             let mut fresh = false;
             let mut refused = 0;
-            commands.drain(&cmd_listener, |c| {
-                fresh = true;
-                let hold = c.hold_reason != hold_reason::NONE;
-                if safety
-                    .command(c.v, c.omega, hold, c.header.publish_mono_ns)
-                    .is_err()
-                {
-                    refused += 1;
-                }
-            })?;
+            if id.has_event_from(g_cmd) {
+                commands.drain(&cmd_listener, |c| {
+                    fresh = true;
+                    let hold = c.hold_reason != hold_reason::NONE;
+                    if safety
+                        .command(c.v, c.omega, hold, c.header.publish_mono_ns)
+                        .is_err()
+                    {
+                        refused += 1;
+                    }
+                })?;
+            }
             for _ in 0..refused {
                 commands.reject();
             }
@@ -464,10 +546,12 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                 off = now_off;
             }
             poses.clear();
-            estimates.drain(&est_listener, |e| {
-                safety.estimate(e.flags & pose_flags::DEGRADED != 0);
-                poses.push(e);
-            })?;
+            if id.has_event_from(g_est) {
+                estimates.drain(&est_listener, |e| {
+                    safety.estimate(e.flags & pose_flags::DEGRADED != 0);
+                    poses.push(e);
+                })?;
+            }
             for e in &poses {
                 let ros_stamp = e.header.stamp_ns + off;
                 let m = pose_message(
@@ -517,9 +601,14 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
             if let Some(seq) = acked {
                 progress.publish(TOPIC_CONTROL, seq, 0, stamp)?;
             }
-            // the ROS 2 side's odometry and truth
+            // the ROS 2 side's odometry and truth, when a reader has news (and once a second
+            // all the same: a missed edge delays a message by a second, never loses it)
             let ros_now = ros_now_ns();
-            while let Ok(Some((m, _))) = ros.odom.take() {
+            let dds_news = id.has_event_from(&g_dds) || now >= next_health_ns;
+            if dds_news {
+                dds.clear();
+            }
+            while let Some((m, _)) = dds_news.then(|| ros.odom.take().ok().flatten()).flatten() {
                 match odom.take(&odom_sample(&m), ros_now) {
                     Ok(()) => {
                         odom_h.received += 1;
@@ -551,7 +640,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                 );
             }
             if let (Some(sub), Some(out)) = (&ros.truth, truth_out.as_mut()) {
-                while let Ok(Some((m, _))) = sub.take() {
+                while let Some((m, _)) = dds_news.then(|| sub.take().ok().flatten()).flatten() {
                     let s = odom_sample(&m);
                     match truth_in.take(&s, ros_now) {
                         Ok(()) => {

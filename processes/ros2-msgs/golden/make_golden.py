@@ -9,13 +9,18 @@ so that the padding before the next double shows, negative numbers, a non-trivia
 and is written as `<name>.cdr`: the 4-byte encapsulation header and the XCDR1 payload, exactly
 what a ROS 2 node on rmw_cyclonedds sends. `src/golden.rs` builds the same values in Rust and
 compares the bytes. Rerun this only when a message is added; commit what it writes.
+
+The ROS 2 programs in Python (tests/ros2_peer.py, the ros2 benchmark's peer) import the message
+classes and `rmw_qos` from here: one definition of the wire they speak.
 """
 import os
 import sys
 from dataclasses import dataclass, field
 
+from cyclonedds.core import Policy, Qos
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl.types import array, float64, int32, sequence, uint32
+from cyclonedds.util import duration
 
 
 
@@ -121,6 +126,21 @@ class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformS
 @dataclass
 class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
     transforms: sequence[TransformStamped] = field(default_factory=list)
+
+
+def rmw_qos(depth, transient=False):
+    """The QoS rmw_cyclonedds gives an rclcpp endpoint of the default profile (keep last
+    `depth`, reliable, volatile): writers that never dispose, an infinite lease, XCDR1 data and
+    the type hash in USER_DATA (a zero hash: no type description is published)."""
+    return Qos(
+        Policy.History.KeepLast(depth),
+        Policy.Reliability.Reliable(max_blocking_time=duration(infinite=True)),
+        Policy.Durability.TransientLocal if transient else Policy.Durability.Volatile,
+        Policy.WriterDataLifecycle(autodispose=False),
+        Policy.Liveliness.Automatic(lease_duration=duration(infinite=True)),
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+        Policy.Userdata(data=b"typehash=RIHS01_" + b"0" * 64 + b";"),
+    )
 
 
 # the values: src/golden.rs builds the same ones
