@@ -7,7 +7,7 @@
 //! lands at the right indices, that `map -> odom` composes the estimate with the robot's own
 //! odometry correctly, that a NaN, an impossible speed, a wrong frame, a stamp going back or
 //! a burst never becomes odometry. [`OdomInput`] takes `nav_msgs/Odometry` samples and gives
-//! the pipeline's wheel odometry; [`TruthAtSlots`] gives a simulator's ground truth at the
+//! the pipeline's wheel odometry, cut at the tag's epochs by [`EpochCuts`]; [`TruthAtSlots`] gives a simulator's ground truth at the
 //! simulated tag's slots; [`pose_message`] and [`map_to_odom`] build what ROS 2 receives.
 
 pub mod convert;
@@ -15,5 +15,5 @@ pub mod odom;
 pub mod truth;
 
 pub use convert::{map_to_odom, pose_message, twist_of, yaw_of};
-pub use odom::{OdomInput, OdomRefused, OdomSample};
+pub use odom::{EpochCuts, OdomInput, OdomRefused, OdomSample};
 pub use truth::{TruthAt, TruthAtSlots, slot_at_or_before};

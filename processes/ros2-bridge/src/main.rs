@@ -18,11 +18,13 @@
 //! - the safety layer's command on `cmd_vel_topic` as `Twist` or `TwistStamped`, on every
 //!   fresh planner command, at once on a stop, and every 100 ms otherwise;
 //! - `nav_msgs/Odometry` on `odom_topic` (best-effort reader: it matches reliable and
-//!   best-effort writers) becomes the pipeline's `odom/wheel`, one sample per accepted
-//!   message, its twist over the interval since the one before
-//!   ([`ros2_bridge::OdomInput`], which refuses what must never become odometry): the
-//!   estimator closes a sweep as soon as the odometry has passed its epoch, so the base's
-//!   own rate, not a period, sets how long it waits;
+//!   best-effort writers) becomes the pipeline's `odom/wheel` at Ts, as the encoder-reader
+//!   gives it: the mean twist over each period that ends at an epoch of the tag's sweeps
+//!   (`uwb/range`'s `epoch_ns`), cut as soon as a message past the epoch has come
+//!   ([`ros2_bridge::OdomInput`], which refuses what must never become odometry, and
+//!   [`ros2_bridge::EpochCuts`]; every Ts on its own without sweeps): the estimator closes a
+//!   sweep once the odometry has reached its epoch, so no sweep waits for more than the next
+//!   `/odom` message;
 //! - with `ground_truth = true` (a simulator), `nav_msgs/Odometry` on `ground_truth_topic`
 //!   becomes `sim/truth` at the simulated tag's slot instants ([`ros2_bridge::TruthAtSlots`]:
 //!   the newest truth moved along by its twist to the slot), which the simulated tag ranges
@@ -48,7 +50,9 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context as _, Result, anyhow, bail};
 use motor_driver::{Safety, SafetyParams};
-use ros2_bridge::{OdomInput, OdomSample, TruthAtSlots, map_to_odom, pose_message, twist_of};
+use ros2_bridge::{
+    EpochCuts, OdomInput, OdomSample, TruthAtSlots, map_to_odom, pose_message, twist_of,
+};
 use ros2_client::dds::rustdds::{DomainParticipantBuilder, GUID, RTPSEntity, Topic};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
@@ -451,6 +455,9 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
     let (ctl_listener, mut control) = ipc.subscriber::<Control>(TOPIC_CONTROL)?;
     let (est_listener, mut estimates) = ipc.subscriber::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
     let mut odom_out = ipc.publisher::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+    // the tag's sweeps: where the odometry's periods end (read at every wake; they wake none)
+    let mut sweeps = ipc.poller::<UwbRange>(TOPIC_UWB_RANGE)?;
+    let mut cuts = EpochCuts::new(uwbnav_node::s_to_ns(lf.rates.ts));
     let mut truth_out = if r.ground_truth {
         Some(ipc.publisher::<GroundTruth>(TOPIC_GROUND_TRUTH)?)
     } else {
@@ -610,23 +617,26 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
             }
             while let Some((m, _)) = dds_news.then(|| ros.odom.take().ok().flatten()).flatten() {
                 match odom.take(&odom_sample(&m), ros_now) {
-                    Ok(()) => {
-                        odom_h.received += 1;
-                        if let (Some((v, omega, dt)), Some((t, _))) =
-                            (odom.period(), odom.latest_pose())
-                        {
-                            stamp = (t - off).max(0);
-                            odom_out.publish(stamp, mono_ns(), 0, |header| WheelOdometry {
-                                header,
-                                v,
-                                omega,
-                                dt,
-                            })?;
-                        }
-                    }
+                    Ok(()) => odom_h.received += 1,
                     Err(e) => {
                         odom_h.rejected += 1;
                         tracing::debug!("{ROLE}: {}: refused: {e}", r.odom_topic);
+                    }
+                }
+            }
+            // the odometry cut at the tag's epochs: one odom/wheel a period, as the
+            // encoder-reader gives it, each at its sweep's epoch once /odom is past it
+            sweeps.poll(|r| cuts.epoch(r.epoch_ns))?;
+            if let Some((t, _)) = odom.latest_pose() {
+                while let Some(e) = cuts.due(t - off) {
+                    if let Some((v, omega, dt)) = odom.period_to(e + off) {
+                        stamp = e.max(0);
+                        odom_out.publish(stamp, mono_ns(), 0, |header| WheelOdometry {
+                            header,
+                            v,
+                            omega,
+                            dt,
+                        })?;
                     }
                 }
             }

@@ -2,17 +2,28 @@
 //!
 //! A ROS 2 base publishes its odometry at its own rate (often 20-100 Hz), each message the
 //! pose of `base_link` in `odom` and the measured twist in `base_link`. The estimator wants
-//! one `odom/wheel` a period: the mean (v, ω) over the period, and its length. [`OdomInput`]
-//! takes each message, refuses what must never become odometry, and accumulates the twists
-//! of the accepted ones over the intervals between their stamps (the twist a message carries
-//! is taken over the interval that ends at it). [`OdomInput::period`] gives the period's mean
-//! and starts the next.
+//! one `odom/wheel` a period, as the encoder-reader gives it: the mean (v, ω) over the period
+//! that ends at the tag's epoch, and its length. [`OdomInput`] takes each message, refuses what
+//! must never become odometry, and keeps the twists of the accepted ones over the intervals
+//! between their stamps (the twist a message carries is taken over the interval that ends at
+//! it). [`OdomInput::period_to`] gives the mean up to an instant, splitting the interval that
+//! holds it, and keeps the rest for the next period. [`EpochCuts`] says when: at each epoch of
+//! the tag's sweeps once the odometry has reached it (the estimator closes a sweep as soon as
+//! it has odometry to its epoch, so no sweep waits for more than the message past it), and
+//! every Ts on its own when no sweep comes.
 
 use std::collections::VecDeque;
 use std::fmt;
 
 /// Poses kept for [`OdomInput::pose_at`]: two seconds at 50 Hz.
 const RECENT: usize = 100;
+/// Intervals kept until a period takes them: five seconds at 50 Hz (periods are Ts long; the
+/// oldest go first, and the period then covers less time than it spans).
+const SEGMENTS: usize = 256;
+
+/// One interval between two accepted messages and the twist the later one carried: start,
+/// end (ROS time, ns), v, ω.
+type Segment = (i64, i64, f64, f64);
 
 /// One `nav_msgs/Odometry`, as far as the bridge uses it.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,9 +89,7 @@ pub struct OdomInput {
     latest_pose: Option<(i64, (f64, f64, f64))>,
     recent: VecDeque<(i64, (f64, f64, f64))>,
     silences: u64,
-    v_dt: f64,
-    omega_dt: f64,
-    dt: f64,
+    segments: VecDeque<Segment>,
 }
 
 impl OdomInput {
@@ -104,9 +113,7 @@ impl OdomInput {
             latest_pose: None,
             recent: VecDeque::with_capacity(RECENT),
             silences: 0,
-            v_dt: 0.0,
-            omega_dt: 0.0,
-            dt: 0.0,
+            segments: VecDeque::with_capacity(SEGMENTS),
         }
     }
 
@@ -144,10 +151,10 @@ impl OdomInput {
             // after a silence the message is a new start: its twist says nothing of the
             // whole gap (the estimator sees the gap as unobserved motion)
             if gap <= MAX_INTERVAL_NS {
-                let dt = gap as f64 * 1e-9;
-                self.v_dt += v * dt;
-                self.omega_dt += omega * dt;
-                self.dt += dt;
+                if self.segments.len() == SEGMENTS {
+                    self.segments.pop_front();
+                }
+                self.segments.push_back((last, s.stamp_ns, v, omega));
             } else {
                 self.silences += 1;
             }
@@ -161,14 +168,33 @@ impl OdomInput {
         Ok(())
     }
 
-    /// The mean (v, ω) and the length of the time the accepted messages covered since the
-    /// last call, and start anew; none when they covered nothing.
+    /// The mean (v, ω) and the length (s) of the time the accepted messages covered up to
+    /// `until_ns` (ROS time) since the last period, the interval holding `until_ns` split
+    /// there (its rest starts the next period); none when they covered nothing.
+    pub fn period_to(&mut self, until_ns: i64) -> Option<(f64, f64, f64)> {
+        let (mut v_dt, mut omega_dt, mut dt) = (0.0, 0.0, 0.0);
+        while let Some(seg) = self.segments.front_mut() {
+            let (t0, t1, v, omega) = *seg;
+            if t0 >= until_ns {
+                break;
+            }
+            let end = t1.min(until_ns);
+            let d = (end - t0) as f64 * 1e-9;
+            v_dt += v * d;
+            omega_dt += omega * d;
+            dt += d;
+            if t1 > until_ns {
+                seg.0 = until_ns;
+                break;
+            }
+            self.segments.pop_front();
+        }
+        (dt > 0.0).then(|| (v_dt / dt, omega_dt / dt, dt))
+    }
+
+    /// [`OdomInput::period_to`] the newest message: everything taken so far.
     pub fn period(&mut self) -> Option<(f64, f64, f64)> {
-        let out = (self.dt > 0.0).then(|| (self.v_dt / self.dt, self.omega_dt / self.dt, self.dt));
-        self.v_dt = 0.0;
-        self.omega_dt = 0.0;
-        self.dt = 0.0;
-        out
+        self.period_to(i64::MAX)
     }
 
     /// The newest accepted pose in the odometry frame, with its stamp.
@@ -188,6 +214,69 @@ impl OdomInput {
     /// came back), none of which was taken as motion.
     pub fn silences(&self) -> u64 {
         self.silences
+    }
+}
+
+/// Epochs kept until the odometry reaches them (a second of sweeps at Ts = 0.1 s).
+const KNOWN: usize = 10;
+
+/// When the odometry is cut into periods: at the tag's epochs (pipeline time, ns), each once
+/// the odometry has reached it; without sweeps, every Ts after the last cut once the odometry
+/// is a fifth of a period past it (a silent tag, or none yet: the estimator then dead-reckons
+/// on the odometry alone).
+#[derive(Debug, Clone)]
+pub struct EpochCuts {
+    ts_ns: i64,
+    /// The last cut, or where the odometry started (no cut yet).
+    last: Option<i64>,
+    /// Epochs announced by the tag's sweeps after the last cut, ascending.
+    known: VecDeque<i64>,
+}
+
+impl EpochCuts {
+    /// For sweeps `ts_ns` apart.
+    pub fn new(ts_ns: i64) -> Self {
+        Self {
+            ts_ns: ts_ns.max(1),
+            last: None,
+            known: VecDeque::with_capacity(KNOWN),
+        }
+    }
+
+    /// A sweep's epoch (each range carries its sweep's: the first range announces it a
+    /// sweep early).
+    pub fn epoch(&mut self, epoch_ns: i64) {
+        if self.last.is_some_and(|l| epoch_ns <= l) || self.known.contains(&epoch_ns) {
+            return;
+        }
+        if self.known.len() == KNOWN {
+            self.known.pop_front();
+        }
+        let at = self.known.partition_point(|&e| e < epoch_ns);
+        self.known.insert(at, epoch_ns);
+    }
+
+    /// The next cut now that the odometry reaches `odom_to_ns` (pipeline time), if one is
+    /// due; call until none.
+    pub fn due(&mut self, odom_to_ns: i64) -> Option<i64> {
+        let Some(last) = self.last else {
+            // the odometry's start: the first period begins there
+            self.last = Some(odom_to_ns);
+            return None;
+        };
+        let cut = match self.known.front() {
+            Some(&e) if e <= odom_to_ns => {
+                self.known.pop_front();
+                e
+            }
+            // a sweep is announced and not reached yet: wait for it, unless it is more
+            // than a period and a fifth away from the last cut
+            Some(&e) if e <= last + self.ts_ns + self.ts_ns / 5 => return None,
+            _ if odom_to_ns >= last + self.ts_ns + self.ts_ns / 5 => last + self.ts_ns,
+            _ => return None,
+        };
+        self.last = Some(cut);
+        Some(cut)
     }
 }
 
@@ -230,6 +319,105 @@ mod tests {
         // the pose nearest in time
         let at = |t_ms: i64| o.pose_at(sample(t_ms, 0.0, 0.0).stamp_ns).unwrap().0;
         assert_eq!((at(-50), at(12), at(75), at(1000)), (0.0, 2.0, 8.0, 10.0));
+    }
+
+    #[test]
+    fn a_period_ends_at_the_cut_and_the_interval_holding_it_is_split() {
+        let mut o = input();
+        let now = sample(0, 0.0, 0.0).stamp_ns;
+        let t = |ms: i64| sample(ms, 0.0, 0.0).stamp_ns;
+        o.take(&sample(0, 0.0, 0.0), now).unwrap();
+        o.take(&sample(40, 0.2, 0.0), now).unwrap();
+        o.take(&sample(80, 0.6, 0.5), now).unwrap();
+        o.take(&sample(120, 0.4, 0.0), now).unwrap();
+        // a cut at 100 ms: 40 ms at 0.2, 40 ms at 0.6, 20 ms of the 0.4 interval
+        let (v, w, dt) = o.period_to(t(100)).unwrap();
+        assert!((dt - 0.1).abs() < 1e-12, "{dt}");
+        assert!(
+            (v - (0.2 * 0.04 + 0.6 * 0.04 + 0.4 * 0.02) / 0.1).abs() < 1e-12,
+            "{v}"
+        );
+        assert!((w - 0.5 * 0.04 / 0.1).abs() < 1e-12, "{w}");
+        // the rest of it is the next period's
+        let (v, _, dt) = o.period_to(t(200)).unwrap();
+        assert!(
+            (dt - 0.02).abs() < 1e-12 && (v - 0.4).abs() < 1e-12,
+            "{v} {dt}"
+        );
+        assert_eq!(o.period_to(t(300)), None, "nothing since");
+        // a cut before anything new covers nothing and keeps it
+        o.take(&sample(140, 0.1, 0.0), now).unwrap();
+        assert_eq!(o.period_to(t(120)), None);
+        assert!((o.period().unwrap().2 - 0.02).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cutting_anywhere_keeps_every_metre_and_radian() {
+        // 50 Hz odometry with a changing twist, cut every 100 ms at odd offsets and once
+        // within an interval twice: the periods add up to the messages' own motion
+        for offset_ms in [0, 3, 17, 20, 33] {
+            let mut o = input();
+            let now = sample(0, 0.0, 0.0).stamp_ns;
+            let (mut dist, mut turn) = (0.0, 0.0);
+            for k in 0..=50 {
+                let (v, w) = (0.01 * k as f64, 0.3 - 0.01 * k as f64);
+                o.take(&sample(20 * k, v, w), now).unwrap();
+                if k > 0 {
+                    dist += v * 0.02;
+                    turn += w * 0.02;
+                }
+            }
+            let (mut d, mut t, mut covered) = (0.0, 0.0, 0.0);
+            let cuts = (0..12)
+                .map(|c| 100 * c + offset_ms)
+                .chain([1_000 + offset_ms + 1, 2_000]);
+            for c in cuts {
+                if let Some((v, w, dt)) = o.period_to(sample(c, 0.0, 0.0).stamp_ns) {
+                    d += v * dt;
+                    t += w * dt;
+                    covered += dt;
+                }
+            }
+            assert!((d - dist).abs() < 1e-12, "{offset_ms}: {d} {dist}");
+            assert!((t - turn).abs() < 1e-12, "{offset_ms}: {t} {turn}");
+            assert!((covered - 1.0).abs() < 1e-12, "{offset_ms}: {covered}");
+        }
+    }
+
+    #[test]
+    fn the_odometry_is_cut_at_the_tag_s_epochs_once_it_reaches_them() {
+        let ms = MS;
+        let mut c = EpochCuts::new(100 * ms);
+        // the odometry starts at 30 ms; the sweep of epoch 100 ms is announced (by each of
+        // its ranges) before the odometry reaches it
+        assert_eq!(c.due(30 * ms), None);
+        for _ in 0..4 {
+            c.epoch(100 * ms);
+        }
+        assert_eq!(c.due(90 * ms), None);
+        assert_eq!(c.due(110 * ms), Some(100 * ms));
+        assert_eq!(c.due(110 * ms), None);
+        // an epoch already cut, or before, is not cut again
+        c.epoch(100 * ms);
+        c.epoch(50 * ms);
+        assert_eq!(c.due(190 * ms), None);
+        // the next sweep announced late, once the odometry is past it: cut at once
+        c.epoch(203 * ms);
+        assert_eq!(c.due(215 * ms), Some(203 * ms));
+        // no sweep: every Ts, once the odometry is a fifth of a period past
+        assert_eq!(c.due(310 * ms), None);
+        assert_eq!(c.due(325 * ms), Some(303 * ms));
+        // the odometry jumped (a stall): the periods it passed, one call each
+        assert_eq!(c.due(650 * ms), Some(403 * ms));
+        assert_eq!(c.due(650 * ms), Some(503 * ms));
+        assert_eq!(c.due(650 * ms), Some(603 * ms));
+        assert_eq!(c.due(650 * ms), None);
+        // sweeps back, announced out of order: cut in order
+        c.epoch(803 * ms);
+        c.epoch(703 * ms);
+        assert_eq!(c.due(810 * ms), Some(703 * ms));
+        assert_eq!(c.due(810 * ms), Some(803 * ms));
+        assert_eq!(c.due(810 * ms), None);
     }
 
     #[test]
