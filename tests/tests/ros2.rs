@@ -564,3 +564,45 @@ fn bench_ros2_refuses_bad_input_naming_it() {
         assert!(e.contains(says), "{args:?}: {e}");
     }
 }
+
+/// A Humble launch file on a computer where only the workspace was built: the launcher refuses
+/// it before anything starts, naming the missing `ros2-bridge-humble` and the command that
+/// builds it (exit 2). The `uwbnav` run is a copy in a directory of its own, where no Humble
+/// bridge lies (the launcher looks for the process binaries next to itself).
+#[test]
+fn a_humble_launch_without_the_humble_bridge_names_its_build_command() {
+    let dir = scratch("ros2-humble-missing");
+    let text = std::fs::read_to_string(project_root().join(ROS2_SIM)).unwrap();
+    let humble = dir.join("ros2-humble.toml");
+    std::fs::write(
+        &humble,
+        text.replacen("\n[ros2]\n", "\n[ros2]\ndistro = \"humble\"\n", 1),
+    )
+    .unwrap();
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    std::fs::copy(binary("uwbnav"), bin.join("uwbnav")).unwrap();
+    let o = run(Command::new("unshare")
+        .args(["--net", "--fork"])
+        .arg(bin.join("uwbnav"))
+        .arg("launch")
+        .arg(&humble)
+        .args([
+            "--no-record",
+            "--domain",
+            &format!("r2hm{}", std::process::id()),
+        ])
+        .current_dir(project_root()));
+    assert_eq!(o.status.code(), Some(2), "{}", show(&o));
+    let e = uwbnav_system_tests::stderr(&o);
+    assert!(
+        e.contains(&format!(
+            "[ros2] distro = \"humble\" runs {}, which is not built: build it with `cargo build \
+             --release -p ros2-bridge --no-default-features --features humble`",
+            bin.join("ros2-bridge-humble").display()
+        )),
+        "{e}"
+    );
+    // nothing was started
+    assert!(!e.contains(" pid "), "{e}");
+}
