@@ -722,18 +722,39 @@ pub enum CmdVelType {
 /// each distribution has its own binary: `ros2-bridge` (Jazzy, also Iron and Kilted) and
 /// `ros2-bridge-humble`, built apart (`processes/ros2-bridge/README.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "kebab-case")]
+#[serde(rename_all = "kebab-case", try_from = "String")]
 pub enum RosDistro {
     /// Jazzy, and Iron, Kilted and Rolling (their names are taken for it): 16-byte GIDs.
     #[default]
-    #[serde(alias = "iron", alias = "kilted", alias = "rolling")]
     Jazzy,
     /// Humble (and Galactic, by name): 24-byte GIDs.
-    #[serde(alias = "galactic")]
     Humble,
 }
 
+impl TryFrom<String> for RosDistro {
+    type Error = String;
+
+    fn try_from(name: String) -> Result<Self, String> {
+        Self::from_name(&name).ok_or_else(|| {
+            format!(
+                "unknown ROS 2 distribution {name:?}: jazzy (iron, kilted and rolling are taken \
+                 for it) or humble (galactic too)"
+            )
+        })
+    }
+}
+
 impl RosDistro {
+    /// The distribution a ROS 2 distribution's name (as `ROS_DISTRO` spells it) stands for
+    /// on the wire; none for a name of neither length.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name.trim() {
+            "jazzy" | "iron" | "kilted" | "rolling" => Some(Self::Jazzy),
+            "humble" | "galactic" => Some(Self::Humble),
+            _ => None,
+        }
+    }
+
     /// The length of a GID in `ros_discovery_info`, bytes.
     pub fn gid_length(self) -> usize {
         match self {
@@ -2704,6 +2725,27 @@ mod tests {
             "{GOOD}{}\n[robot.base]\nprotocol = \"rosarduinobridge\"\ndevice = \"/dev/ttyUSB1\"\n{extra}",
             ROBOT.replace("source = \"serial\"", "source = \"base\"")
         )
+    }
+
+    #[test]
+    fn a_ros2_distribution_is_taken_by_its_wire() {
+        for (name, d) in [
+            ("jazzy", RosDistro::Jazzy),
+            ("iron", RosDistro::Jazzy),
+            ("kilted", RosDistro::Jazzy),
+            ("rolling", RosDistro::Jazzy),
+            ("humble", RosDistro::Humble),
+            ("galactic", RosDistro::Humble),
+        ] {
+            assert_eq!(RosDistro::from_name(name), Some(d), "{name}");
+            assert_eq!(RosDistro::try_from(name.to_string()), Ok(d), "{name}");
+        }
+        assert_eq!(RosDistro::from_name("noetic"), None);
+        // written back by its own name
+        assert_eq!(
+            RosDistro::from_name(RosDistro::Humble.name()),
+            Some(RosDistro::Humble)
+        );
     }
 
     #[test]

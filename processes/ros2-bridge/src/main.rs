@@ -128,12 +128,7 @@ fn check_distro(distro: RosDistro) -> Result<()> {
         );
     }
     let env = std::env::var("ROS_DISTRO").unwrap_or_default();
-    let named = match env.trim() {
-        "humble" | "galactic" | "foxy" => Some(RosDistro::Humble),
-        "iron" | "jazzy" | "kilted" | "rolling" => Some(RosDistro::Jazzy),
-        _ => None,
-    };
-    if named.is_some_and(|n| n.gid_length() != built) {
+    if RosDistro::from_name(&env).is_some_and(|n| n.gid_length() != built) {
         tracing::warn!(
             "ROS_DISTRO={env}, but [ros2] distro = \"{}\" ({built}-byte GIDs): that robot's \
              `ros2 node list` will not show the bridge (the topics flow); set [ros2] distro",
@@ -615,7 +610,15 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
             if dds_news {
                 dds.clear();
             }
-            while let Some((m, _)) = dds_news.then(|| ros.odom.take().ok().flatten()).flatten() {
+            // the next message of a reader, when there is news (a reader's error ends it)
+            let next = |sub: &Subscription<Odometry>| {
+                if dds_news {
+                    sub.take().ok().flatten()
+                } else {
+                    None
+                }
+            };
+            while let Some((m, _)) = next(&ros.odom) {
                 match odom.take(&odom_sample(&m), ros_now) {
                     Ok(()) => odom_h.received += 1,
                     Err(e) => {
@@ -650,7 +653,7 @@ fn run(node: NodeArgs, EstopLatched { estop_latched }: EstopLatched) -> Result<(
                 );
             }
             if let (Some(sub), Some(out)) = (&ros.truth, truth_out.as_mut()) {
-                while let Some((m, _)) = dds_news.then(|| sub.take().ok().flatten()).flatten() {
+                while let Some((m, _)) = next(sub) {
                     let s = odom_sample(&m);
                     match truth_in.take(&s, ros_now) {
                         Ok(()) => {
