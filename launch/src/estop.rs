@@ -28,8 +28,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Result, bail};
-use uwbnav_node::domain::{LiveDomain, live_domains};
-use uwbnav_node::{Ipc, check_domain, mono_ns};
+use uwbnav_node::{Ipc, mono_ns};
 use uwbnav_types::samples::*;
 
 /// The observers that must read a stop before its sample may go, besides the motor-driver
@@ -61,32 +60,6 @@ pub struct Args {
     pub timeout: f64,
 }
 
-/// The live pipeline `domain` names, or the only one running.
-fn pipeline(domain: Option<&str>) -> Result<LiveDomain> {
-    let live = live_domains();
-    match domain {
-        Some(d) => {
-            check_domain(d)?;
-            match live.into_iter().find(|l| l.domain == d) {
-                Some(l) => Ok(l),
-                None => bail!("no pipeline runs in domain {d} (of this user)"),
-            }
-        }
-        None => match live.len() {
-            0 => bail!("no pipeline is running (of this user): nothing to stop"),
-            1 => Ok(live.into_iter().next().expect("one")),
-            _ => bail!(
-                "{} pipelines are running: say which with --domain ({})",
-                live.len(),
-                live.iter()
-                    .map(|l| format!("{}: {}", l.domain, l.owner))
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            ),
-        },
-    }
-}
-
 /// Run the command.
 pub fn main(args: Args) -> Result<ExitCode> {
     if !(args.timeout.is_finite() && args.timeout > 0.0 && args.timeout <= 60.0) {
@@ -95,7 +68,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
             args.timeout
         );
     }
-    let live = pipeline(args.domain.as_deref())?;
+    let live = crate::observe::find_pipeline(args.domain.as_deref(), "nothing to stop")?;
     let running = |name: &str| {
         live.processes
             .iter()
@@ -125,7 +98,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         .collect();
     let mut seen: Vec<Option<f64>> = vec![None; observers.len()];
     let restarting = driver && !running(wheels);
-    let ipc = Ipc::new(&live.domain, "estop")?;
+    let ipc = Ipc::join(&live, "estop")?;
     let mut progress = ipc.poller::<Progress>(TOPIC_PROGRESS)?;
     let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
     let (command, what) = if args.release {

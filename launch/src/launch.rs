@@ -1039,6 +1039,7 @@ fn run(
                             _ => {}
                         }
                         p.respawn(dir, &spec, "launch")?;
+                        session.note_restart(p.role)?;
                         restarted.insert(p.role);
                     }
                 }
@@ -1111,13 +1112,16 @@ fn run(
         }
     }
     // stop the pipeline, still collecting its last health samples, and the recorder last,
-    // once every sample it could receive was published
+    // once every sample it could receive was published; the observers of the run (`uwbnav
+    // top`, `uwbnav topic`) detach first, so that what is left in shared memory is the run's
+    session.note_ending()?;
     let mut procs_left = procs;
     procs::stop_in_order(&mut procs_left, || {
         health.poll(|h| {
             obs.health.insert((name_str(&h.process), h.pid), h);
         })
     })?;
+    procs::wait_for_observers(&ipc);
     remove_pty_links(&links);
     // no empty part is left behind: a part without a complete chunk holds nothing; a part
     // whose path the recorder refused (what is there is not this recording's) is no part

@@ -45,6 +45,7 @@ macro_rules! eprintln {
 mod bench;
 mod damage;
 mod diff;
+mod doctor;
 mod estop;
 mod evaluate;
 mod headings;
@@ -53,6 +54,7 @@ mod info;
 mod latency;
 mod launch;
 mod montecarlo;
+mod observe;
 mod plot;
 mod procs;
 mod recover;
@@ -60,6 +62,8 @@ mod replay;
 mod scenario;
 mod session;
 mod simulate;
+mod top;
+mod topic;
 
 use std::process::ExitCode;
 
@@ -84,8 +88,8 @@ enum Command {
     Launch(launch::Args),
     /// Run one closed-loop simulation in process and print its summary.
     Simulate(simulate::Args),
-    // the long help of info, recover, diff, latency and estop is their Args' documentation (with
-    // their exit codes)
+    // the long help of info, recover, diff, latency, estop, doctor, topic and top is their
+    // Args' documentation (with their exit codes)
     Info(info::Args),
     /// Replay a recording into the estimator and planner (rate or lockstep mode).
     Replay(replay::Args),
@@ -107,6 +111,9 @@ enum Command {
     /// Benchmarks: `uwbnav bench latency` measures the pipeline against its floors.
     Bench(bench::Args),
     Estop(estop::Args),
+    Doctor(doctor::Args),
+    Topic(topic::Args),
+    Top(top::Args),
 }
 
 impl Command {
@@ -147,6 +154,9 @@ fn main() -> ExitCode {
         Command::Fig4Headings(args) => headings::main(args),
         Command::Bench(args) => bench::main(args),
         Command::Estop(args) => estop::main(args),
+        Command::Doctor(args) => doctor::main(args),
+        Command::Topic(args) => topic::main(args),
+        Command::Top(args) => top::main(args),
     };
     let code = match result {
         Ok(code) => code,

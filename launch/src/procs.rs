@@ -348,6 +348,35 @@ pub fn stop_all(procs: &mut [Proc]) {
     }
 }
 
+/// How long the end of a run waits for its observers to detach ([`wait_for_observers`]).
+pub const OBSERVERS_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// Wait until the observers of the domain (`uwbnav top`, `uwbnav topic`: they detach when the
+/// lock says the run is ending, within 100 ms) are gone, at most [`OBSERVERS_TIMEOUT`], so
+/// that the shared memory the run then removes is its own and the summary's leftover files
+/// are the run's. One still attached after it is named; the run ends all the same.
+pub fn wait_for_observers(ipc: &Ipc) {
+    let t0 = Instant::now();
+    loop {
+        match ipc.live_observers() {
+            Ok(0) => return,
+            Ok(n) if t0.elapsed() > OBSERVERS_TIMEOUT => {
+                eprintln!(
+                    "uwbnav: {n} observer(s) of domain {} did not detach within \
+                     {OBSERVERS_TIMEOUT:?}",
+                    ipc.domain()
+                );
+                return;
+            }
+            Ok(_) => std::thread::sleep(Duration::from_millis(5)),
+            Err(e) => {
+                eprintln!("uwbnav: {e:#}");
+                return;
+            }
+        }
+    }
+}
+
 /// Stop a run's processes in the order that loses nothing: every process but the recorder
 /// first (SIGTERM; `observe` runs meanwhile, to collect their last samples), then the
 /// recorder, which reads what they published last before it closes its file. SIGKILL for

@@ -436,6 +436,8 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
         }
     }
     let real_time_s = finished_at.unwrap_or_else(|| started.elapsed().as_secs_f64());
+    // the observers of the replay detach first (see `uwbnav launch`)
+    session.note_ending()?;
     procs::stop_in_order(&mut procs, || {
         observe(
             &mut seen,
@@ -446,6 +448,7 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
         )
         .map(|_| ())
     })?;
+    procs::wait_for_observers(&ipc);
     let interrupted = failure
         .as_ref()
         .is_some_and(|e| e.to_string() == "interrupted");

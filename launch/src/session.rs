@@ -18,7 +18,7 @@
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
 use uwbnav_node::domain::{self, DomainLock};
 use uwbnav_node::{Ipc, check_domain};
@@ -44,11 +44,14 @@ impl Session {
         let domain =
             domain.map_or_else(|| format!("{prefix}{}", std::process::id()), str::to_owned);
         check_domain(&domain)?;
-        let exe = std::env::current_exe().context("cannot find the uwbnav executable")?;
-        let bin_dir = exe
-            .parent()
-            .map(Path::to_path_buf)
-            .ok_or_else(|| anyhow!("the uwbnav executable has no directory"))?;
+        // where they are; without them, next to uwbnav, where starting one names its path
+        let bin_dir = match process_bin_dir() {
+            Ok(d) => d,
+            Err(_) => std::env::current_exe()
+                .ok()
+                .and_then(|e| e.parent().map(Path::to_path_buf))
+                .ok_or_else(|| anyhow!("cannot find the uwbnav executable's directory"))?,
+        };
         let lock = DomainLock::acquire(&domain, &command_line())?;
         // before the first segment: a write to one that tmpfs has no room for is a SIGBUS
         if let Err(e) = domain::check_shm_room(Path::new(domain::SHM_DIR), domain::SHM_NEED_BYTES) {
@@ -79,7 +82,7 @@ impl Session {
         &self.scratch
     }
 
-    /// Where the process binaries are: next to the running `uwbnav`.
+    /// Where the process binaries are ([`process_bin_dir`]).
     pub fn bin_dir(&self) -> &Path {
         &self.bin_dir
     }
@@ -89,6 +92,23 @@ impl Session {
     pub fn note_roles(&self, roles: &[&str]) -> Result<()> {
         match &self.lock {
             Some(lock) => lock.note_roles(roles),
+            None => Ok(()),
+        }
+    }
+
+    /// Note in its lock that the launcher restarted `role` ([`DomainLock::note_restart`]).
+    pub fn note_restart(&self, role: &str) -> Result<()> {
+        match &self.lock {
+            Some(lock) => lock.note_restart(role),
+            None => Ok(()),
+        }
+    }
+
+    /// Note in its lock that the run is ending ([`DomainLock::note_ending`]): its observers
+    /// detach.
+    pub fn note_ending(&self) -> Result<()> {
+        match &self.lock {
+            Some(lock) => lock.note_ending(),
             None => Ok(()),
         }
     }
@@ -126,6 +146,43 @@ impl Drop for Session {
     fn drop(&mut self) {
         self.tear_down();
     }
+}
+
+/// The binary every pipeline has, by which [`bin_dir_of`] knows a directory of process
+/// binaries.
+const MARKER_BINARY: &str = "obf-estimator";
+
+/// Where the process binaries of the running `uwbnav` are ([`bin_dir_of`]).
+pub fn process_bin_dir() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot find the uwbnav executable")?;
+    bin_dir_of(&exe)
+}
+
+/// Where the process binaries of the `uwbnav` at `exe` are: next to it, as cargo builds
+/// them (`target/release/`), or in `../lib/uwbnav/` from its directory, as the Debian
+/// package installs them (`/usr/bin/uwbnav`, `/usr/lib/uwbnav/`). Neither holding the
+/// estimator is refused, naming both.
+pub fn bin_dir_of(exe: &Path) -> Result<PathBuf> {
+    let next_to = exe
+        .parent()
+        .map(Path::to_path_buf)
+        .ok_or_else(|| anyhow!("the uwbnav executable has no directory"))?;
+    let packaged = next_to.parent().map_or_else(
+        || PathBuf::from("/usr/lib/uwbnav"),
+        |d| d.join("lib/uwbnav"),
+    );
+    for dir in [&next_to, &packaged] {
+        if dir.join(MARKER_BINARY).is_file() {
+            return Ok(dir.clone());
+        }
+    }
+    bail!(
+        "the process binaries of {} are not installed: {MARKER_BINARY} is neither in {} nor in \
+         {} (build them with `cargo build --release --workspace`)",
+        exe.display(),
+        next_to.display(),
+        packaged.display()
+    )
 }
 
 /// This command's line, for the domain lock (who owns a domain).
@@ -335,6 +392,22 @@ mod tests {
                 &["--listen".to_string(), "127.0.0.1:8765".into()][..]
             )
         );
+    }
+
+    #[test]
+    fn the_process_binaries_are_found_next_to_uwbnav_or_where_the_package_puts_them() {
+        let root = std::env::temp_dir().join(format!("uwbnav-bindir-{}", std::process::id()));
+        let (bin, lib) = (root.join("usr/bin"), root.join("usr/lib/uwbnav"));
+        std::fs::create_dir_all(&bin).unwrap();
+        std::fs::create_dir_all(&lib).unwrap();
+        let exe = bin.join("uwbnav");
+        let e = bin_dir_of(&exe).expect_err("no estimator anywhere");
+        assert!(format!("{e:#}").contains("usr/lib/uwbnav"), "{e:#}");
+        std::fs::write(lib.join(MARKER_BINARY), "").unwrap();
+        assert_eq!(bin_dir_of(&exe).unwrap(), lib);
+        std::fs::write(bin.join(MARKER_BINARY), "").unwrap();
+        assert_eq!(bin_dir_of(&exe).unwrap(), bin);
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]

@@ -11,6 +11,7 @@ pub mod recordings;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::sync::Mutex;
 use std::sync::mpsc::Receiver;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -353,5 +354,85 @@ impl Drop for Running {
             let _ = self.child.kill();
             let _ = self.child.wait();
         }
+    }
+}
+
+/// Stop a test that needs root with a message that says so.
+pub fn need_root() {
+    assert!(
+        nix::unistd::geteuid().is_root(),
+        "this test needs root (a throw-away user, a tmpfs): run the tests as root, as CI does"
+    );
+}
+
+/// `useradd`/`userdel` lock /etc/passwd: one at a time across the tests.
+static USERS: Mutex<()> = Mutex::new(());
+
+/// A local user that exists while the value lives (`userdel` on drop, even after a failure).
+pub struct TempUser {
+    /// The user's name.
+    pub name: String,
+    /// Its uid.
+    pub uid: u32,
+}
+
+impl TempUser {
+    /// Make the user `uwbhd<pid><tag>` (no home, no login shell).
+    pub fn new(tag: &str) -> Self {
+        need_root();
+        let name = format!("uwbhd{}{tag}", std::process::id());
+        let _g = USERS.lock().unwrap_or_else(|e| e.into_inner());
+        let mut last = String::new();
+        for _ in 0..20 {
+            let o = Command::new("useradd")
+                .args(["-M", "-s", "/usr/sbin/nologin", &name])
+                .output()
+                .expect("useradd runs");
+            if o.status.success() {
+                let uid = nix::unistd::User::from_name(&name)
+                    .expect("the user database reads")
+                    .unwrap_or_else(|| panic!("useradd made no {name}"))
+                    .uid
+                    .as_raw();
+                return TempUser { name, uid };
+            }
+            last = show(&o);
+            // another program may hold /etc/passwd's lock for a moment
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        panic!("cannot make the user {name}: {last}");
+    }
+
+    /// Run `script` as this user (`su -s /bin/sh`); asserts it succeeded.
+    pub fn sh(&self, script: &str) {
+        let o = run(Command::new("su").args(["-s", "/bin/sh", &self.name, "-c", script]));
+        assert!(
+            o.status.success(),
+            "as {}: {script}: {}",
+            self.name,
+            show(&o)
+        );
+    }
+
+    /// How `uwbnav` names this user in its messages.
+    pub fn described(&self) -> String {
+        format!("belongs to {} (uid {})", self.name, self.uid)
+    }
+}
+
+impl Drop for TempUser {
+    fn drop(&mut self) {
+        let _g = USERS.lock().unwrap_or_else(|e| e.into_inner());
+        for _ in 0..20 {
+            let ok = Command::new("userdel")
+                .arg(&self.name)
+                .status()
+                .is_ok_and(|s| s.success());
+            if ok {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        eprintln!("warning: could not remove the user {}", self.name);
     }
 }

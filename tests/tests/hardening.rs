@@ -18,14 +18,13 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Output, Stdio};
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use uwbnav_recording::channels::{AnySample, samples};
 use uwbnav_system_tests::{
-    PipelineArgs, Running, goal_summary, launch, lockstep_replay, project_root, read_json, run,
-    scratch, show, stderr, stdout, summary_process, uwbnav,
+    PipelineArgs, Running, TempUser, goal_summary, launch, lockstep_replay, need_root,
+    project_root, read_json, run, scratch, show, stderr, stdout, summary_process, uwbnav,
 };
 use uwbnav_types::samples::name_str;
 
@@ -34,13 +33,6 @@ const RECORDING_INCOMPLETE: i32 = 3;
 
 fn domain(tag: &str) -> String {
     format!("hd{}{tag}", std::process::id())
-}
-
-fn need_root() {
-    assert!(
-        nix::unistd::geteuid().is_root(),
-        "this test needs root (a throw-away user, a tmpfs): run the tests as root, as CI does"
-    );
 }
 
 /// `cmd` with the runtime directory left to its default (root: `/run/uwbnav`), whatever the
@@ -61,75 +53,6 @@ const ROOT_RUNTIME: &str = "/run/uwbnav";
 
 // ---------------------------------------------------------------------------------------
 // Guards: a throw-away user, a small tmpfs, files another user planted.
-
-/// `useradd`/`userdel` lock /etc/passwd: one at a time across the tests of this file.
-static USERS: Mutex<()> = Mutex::new(());
-
-/// A local user that exists while the value lives (`userdel` on drop, even after a failure).
-struct TempUser {
-    name: String,
-    uid: u32,
-}
-
-impl TempUser {
-    fn new(tag: &str) -> Self {
-        need_root();
-        let name = format!("uwbhd{}{tag}", std::process::id());
-        let _g = USERS.lock().unwrap_or_else(|e| e.into_inner());
-        let mut last = String::new();
-        for _ in 0..20 {
-            let o = Command::new("useradd")
-                .args(["-M", "-s", "/usr/sbin/nologin", &name])
-                .output()
-                .unwrap();
-            if o.status.success() {
-                let uid = nix::unistd::User::from_name(&name)
-                    .unwrap()
-                    .unwrap_or_else(|| panic!("useradd made no {name}"))
-                    .uid
-                    .as_raw();
-                return TempUser { name, uid };
-            }
-            last = show(&o);
-            // another program may hold /etc/passwd's lock for a moment
-            std::thread::sleep(Duration::from_millis(100));
-        }
-        panic!("cannot make the user {name}: {last}");
-    }
-
-    /// Run `script` as this user (`su -s /bin/sh`); asserts it succeeded.
-    fn sh(&self, script: &str) {
-        let o = run(Command::new("su").args(["-s", "/bin/sh", &self.name, "-c", script]));
-        assert!(
-            o.status.success(),
-            "as {}: {script}: {}",
-            self.name,
-            show(&o)
-        );
-    }
-
-    /// How `uwbnav` names this user in its messages.
-    fn described(&self) -> String {
-        format!("belongs to {} (uid {})", self.name, self.uid)
-    }
-}
-
-impl Drop for TempUser {
-    fn drop(&mut self) {
-        let _g = USERS.lock().unwrap_or_else(|e| e.into_inner());
-        for _ in 0..20 {
-            let ok = Command::new("userdel")
-                .arg(&self.name)
-                .status()
-                .is_ok_and(|s| s.success());
-            if ok {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-        eprintln!("warning: could not remove the user {}", self.name);
-    }
-}
 
 /// Paths removed on drop (what a test's other user planted outside the test's scratch).
 struct Planted(Vec<PathBuf>);

@@ -11,6 +11,7 @@ mod fence;
 mod hardening;
 mod live_view;
 mod montecarlo;
+mod operate;
 mod pipeline;
 mod real_sensors;
 mod record_replay;

@@ -581,7 +581,9 @@ fn a_humble_launch_without_the_humble_bridge_names_its_build_command() {
     .unwrap();
     let bin = dir.join("bin");
     std::fs::create_dir_all(&bin).unwrap();
-    std::fs::copy(binary("uwbnav"), bin.join("uwbnav")).unwrap();
+    for b in ["uwbnav", "obf-estimator"] {
+        std::fs::copy(binary(b), bin.join(b)).unwrap();
+    }
     let o = run(Command::new("unshare")
         .args(["--net", "--fork"])
         .arg(bin.join("uwbnav"))

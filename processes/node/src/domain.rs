@@ -413,6 +413,14 @@ impl DomainLock {
         match scratch {
             Ok(s) => {
                 lock.scratch = Some(s);
+                // where the pipeline's iceoryx2 files are, for a command that joins it from
+                // another environment ([`LiveDomain::runtime`])
+                let note =
+                    runtime_dir().and_then(|r| lock.note(&format!("runtime {}", r.display())));
+                if let Err(e) = note {
+                    lock.release();
+                    return Err(e);
+                }
                 Ok(lock)
             }
             Err(e) => {
@@ -479,8 +487,26 @@ impl DomainLock {
     /// estop`) knows a process that is being restarted, and is absent for a moment, belongs
     /// to it.
     pub fn note_roles(&self, roles: &[&str]) -> Result<()> {
+        self.note(&format!("roles {}", roles.join(" ")))
+    }
+
+    /// Say in the locks that the launcher restarted `role` (a `restart` line per restart),
+    /// for the commands that look into a running pipeline (`uwbnav top`).
+    pub fn note_restart(&self, role: &str) -> Result<()> {
+        self.note(&format!("restart {role}"))
+    }
+
+    /// Say in the locks that the run is ending (an `ending` line, before the launcher stops
+    /// its processes): an observer of the domain ([`LiveDomain::ending`]) detaches then, so
+    /// that the run's shared memory is the run's alone when the launcher removes it.
+    pub fn note_ending(&self) -> Result<()> {
+        self.note(LINE_ENDING)
+    }
+
+    /// Append `line` to both locks.
+    fn note(&self, line: &str) -> Result<()> {
         use std::io::{Seek, SeekFrom};
-        let line = format!("roles {}\n", roles.join(" "));
+        let line = format!("{line}\n");
         let files = std::iter::once((&self.file, self.path.as_path()))
             .chain(self.scratch.as_ref().map(|(d, f)| (f, d.as_path())));
         for (file, path) in files {
@@ -786,6 +812,49 @@ pub struct LiveDomain {
     /// The roles the pipeline runs, as its launcher noted them ([`DomainLock::note_roles`]):
     /// a process being restarted is among them though it holds nothing for a moment.
     pub roles: Vec<String>,
+    /// How many times the launcher restarted each role ([`DomainLock::note_restart`]).
+    pub restarts: std::collections::BTreeMap<String, u32>,
+    /// The run is ending ([`DomainLock::note_ending`]): observers detach.
+    pub ending: bool,
+    /// The lock the domain was found by.
+    pub lock: PathBuf,
+    /// The runtime directory of the pipeline, as its lock names it (`None` for a lock that
+    /// does not: the user's own runtime directory).
+    pub runtime: Option<PathBuf>,
+}
+
+/// The lock line of [`DomainLock::note_ending`].
+const LINE_ENDING: &str = "ending";
+
+impl LiveDomain {
+    /// Read the lock again: whether the run is ending or its pipeline is gone (the lock is
+    /// held by no process any more).
+    pub fn ended(&self) -> bool {
+        let text = std::fs::read_to_string(&self.lock).unwrap_or_default();
+        text.lines().any(|l| l == LINE_ENDING) || holders(&self.lock).is_empty()
+    }
+
+    /// The restarts noted in the lock now.
+    pub fn restarts_now(&self) -> std::collections::BTreeMap<String, u32> {
+        restarts_of(&std::fs::read_to_string(&self.lock).unwrap_or_default())
+    }
+}
+
+/// The `restart ROLE` lines of a lock, counted per role.
+fn restarts_of(text: &str) -> std::collections::BTreeMap<String, u32> {
+    let mut out = std::collections::BTreeMap::new();
+    for role in text.lines().filter_map(|l| l.strip_prefix("restart ")) {
+        *out.entry(role.trim().to_string()).or_insert(0) += 1;
+    }
+    out
+}
+
+/// Who owns `domain`'s lock in `/dev/shm` when it is not this user: a domain of another
+/// user, which this user's commands neither see nor may join.
+pub fn foreign_owner(domain: &str) -> Option<String> {
+    let path = Path::new(SHM_DIR).join(format!("uwbnav-{domain}.lock"));
+    let m = std::fs::symlink_metadata(path).ok()?;
+    (m.uid() != euid()).then(|| user_name(m.uid()))
 }
 
 /// The domains of this user that a pipeline runs in now: their lock in `/dev/shm`, or the lock
@@ -840,6 +909,13 @@ pub fn live_domains() -> Vec<LiveDomain> {
             owner: format!("pid {} ({})", field("pid "), field("command ")),
             processes,
             roles,
+            restarts: restarts_of(&text),
+            ending: text.lines().any(|l| l == LINE_ENDING),
+            runtime: text
+                .lines()
+                .find_map(|l| l.strip_prefix("runtime "))
+                .map(PathBuf::from),
+            lock: path,
         });
     }
     out.sort_by(|a, b| a.domain.cmp(&b.domain));
@@ -1097,6 +1173,36 @@ mod tests {
         assert!(!locks.join(format!("uwbnav-{dead}.lock")).exists());
         assert!(held.path().exists(), "a live domain's lock is kept");
         held.release();
+    }
+
+    #[test]
+    fn the_lock_tells_an_observer_the_restarts_and_the_end_of_the_run() {
+        let locks = Scratch::private("notes");
+        let d = format!("notes{}", std::process::id());
+        let lock = DomainLock::acquire_in(&locks, &d, "uwbnav launch").expect("lock");
+        lock.note_roles(&["obf-estimator", "apf-planner"])
+            .expect("roles");
+        let live = LiveDomain {
+            domain: d.clone(),
+            owner: String::new(),
+            processes: Vec::new(),
+            roles: Vec::new(),
+            restarts: Default::default(),
+            ending: false,
+            lock: lock.path().to_path_buf(),
+            runtime: None,
+        };
+        assert!(live.restarts_now().is_empty());
+        assert!(!live.ended(), "this process holds the lock");
+        lock.note_restart("apf-planner").expect("restart");
+        lock.note_restart("apf-planner").expect("restart");
+        lock.note_restart("obf-estimator").expect("restart");
+        let r = live.restarts_now();
+        assert_eq!((r["apf-planner"], r["obf-estimator"], r.len()), (2, 1, 2));
+        lock.note_ending().expect("ending");
+        assert!(live.ended(), "the ending line ends it");
+        lock.release();
+        assert!(live.ended(), "a lock held by no one ends it");
     }
 
     #[test]

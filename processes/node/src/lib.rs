@@ -36,6 +36,7 @@ use std::rc::Rc;
 use std::time::Duration;
 
 use anyhow::{Context, Result, anyhow, bail};
+use iceoryx2::node::NodeView;
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -63,6 +64,11 @@ pub const RECORDER_BUFFER: usize = 256;
 pub const MAX_PUBLISHERS: usize = 8;
 /// Most subscribers of one service (the consumers and the launcher).
 pub const MAX_SUBSCRIBERS: usize = 8;
+/// Subscriber slots of a service an observer ([`Ipc::observer`]) leaves free for the
+/// pipeline: a process being restarted takes its slot again.
+pub const OBSERVER_RESERVE: usize = 2;
+/// The first part of an observer's node name ([`Ipc::observer`]).
+pub const OBSERVER_PREFIX: &str = "observer-";
 /// Most nodes that may open one service.
 pub const MAX_NODES: usize = 16;
 
@@ -411,11 +417,32 @@ impl Ipc {
     /// ([`domain::tighten_domain`]: the node counter iceoryx2 creates writable by everyone).
     pub fn new(domain: &str, role: &str) -> Result<Self> {
         check_domain(domain)?;
+        // the user's private directory, not the world-shared /tmp/iceoryx2/
+        Self::with_root(domain, role, domain::iceoryx2_root()?)
+    }
+
+    /// The node of `role` in the running pipeline `live` (a command joining it: `uwbnav
+    /// estop`, `uwbnav top`): in the runtime directory the pipeline's lock names, which is
+    /// another than this command's own when the two were started with different
+    /// environments (a systemd service's `UWBNAV_RUNTIME_DIR`, a login shell's).
+    pub fn join(live: &domain::LiveDomain, role: &str) -> Result<Self> {
+        check_domain(&live.domain)?;
+        let root = match &live.runtime {
+            Some(runtime) => {
+                let root = runtime.join("iceoryx2");
+                domain::private_dir(&root)?;
+                root
+            }
+            None => domain::iceoryx2_root()?,
+        };
+        Self::with_root(&live.domain, role, root)
+    }
+
+    /// The node of `role` in `domain` with iceoryx2's files under `root`.
+    fn with_root(domain: &str, role: &str, root: PathBuf) -> Result<Self> {
         let mut config = Config::default();
         config.global.prefix = FileName::new(domain_prefix(domain).as_bytes())
             .map_err(|e| anyhow!("domain prefix for `{domain}`: {e:?}"))?;
-        // the user's private directory, not the world-shared /tmp/iceoryx2/
-        let root = domain::iceoryx2_root()?;
         let root_text = format!("{}/", root.display());
         let root_path = iceoryx2::prelude::Path::new(root_text.as_bytes())
             .map_err(|e| anyhow!("iceoryx2 root {root_text}: {e:?}"))?;
@@ -478,6 +505,25 @@ impl Ipc {
         PubSubFactory<ipc::Service, T, ()>,
         EventFactory<ipc::Service>,
     )> {
+        self.open_services(topic, true)?
+            .ok_or_else(|| anyhow!("the service of {topic} was not created"))
+    }
+
+    /// [`Self::services`], created if missing (`create`), else opened only: `None` when the
+    /// domain has no such service.
+    #[allow(clippy::type_complexity)]
+    fn open_services<T: Sample>(
+        &self,
+        topic: &str,
+        create: bool,
+    ) -> Result<
+        Option<(
+            PubSubFactory<ipc::Service, T, ()>,
+            EventFactory<ipc::Service>,
+        )>,
+    > {
+        use iceoryx2::service::builder::event::EventOpenError;
+        use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
         let name = format!("uwbnav/{}/{topic}", self.domain);
         let service_name: ServiceName = name
             .as_str()
@@ -493,19 +539,33 @@ impl Ipc {
             .history_size(0)
             .subscriber_max_buffer_size(RECORDER_BUFFER)
             .subscriber_max_borrowed_samples(2)
-            .enable_safe_overflow(true)
-            .open_or_create()
-            .map_err(|e| anyhow!("cannot open the service {name}: {e:?}"))?;
+            .enable_safe_overflow(true);
+        let pubsub = if create {
+            pubsub.open_or_create().map_err(|e| format!("{e:?}"))
+        } else {
+            match pubsub.open() {
+                Err(PublishSubscribeOpenError::DoesNotExist) => return Ok(None),
+                r => r.map_err(|e| format!("{e:?}")),
+            }
+        }
+        .map_err(|e| anyhow!("cannot open the service {name}: {e}"))?;
         let event = self
             .node
             .service_builder(&service_name)
             .event()
             .max_notifiers(MAX_PUBLISHERS)
             .max_listeners(MAX_SUBSCRIBERS)
-            .max_nodes(MAX_NODES)
-            .open_or_create()
-            .map_err(|e| anyhow!("cannot open the event service {name}: {e:?}"))?;
-        Ok((pubsub, event))
+            .max_nodes(MAX_NODES);
+        let event = if create {
+            event.open_or_create().map_err(|e| format!("{e:?}"))
+        } else {
+            match event.open() {
+                Err(EventOpenError::DoesNotExist) => return Ok(None),
+                r => r.map_err(|e| format!("{e:?}")),
+            }
+        }
+        .map_err(|e| anyhow!("cannot open the event service {name}: {e}"))?;
+        Ok(Some((pubsub, event)))
     }
 
     /// A publisher of `topic`.
@@ -539,6 +599,63 @@ impl Ipc {
     pub fn deep_poller<T: Sample>(&self, topic: &str) -> Result<Input<T>> {
         let (ps, ev) = self.services::<T>(topic)?;
         Self::input(topic, ps, ev, RECORDER_BUFFER)
+    }
+
+    /// A subscriber of `topic` for a command that looks into a running pipeline (`uwbnav
+    /// topic`, `uwbnav top`), a pure observer: the service is opened, never created (`None`
+    /// when the pipeline has no such topic); it has no listener, so no publisher notifies it;
+    /// the service's safe overflow means a publisher never waits for it; and it is refused
+    /// when it would leave fewer than [`OBSERVER_RESERVE`] subscriber slots free, the slots a
+    /// process of the pipeline being restarted takes again. The node of an observer is named
+    /// with [`OBSERVER_PREFIX`], so that the launcher knows it is none of its processes.
+    pub fn observer<T: Sample>(&self, topic: &str) -> Result<Option<Input<T>>> {
+        let Some((ps, ev)) = self.open_services::<T>(topic, false)? else {
+            return Ok(None);
+        };
+        let taken = ps.dynamic_config().number_of_subscribers();
+        if taken + 1 + OBSERVER_RESERVE > MAX_SUBSCRIBERS {
+            bail!(
+                "{topic} has {taken} of its {MAX_SUBSCRIBERS} subscribers: an observer would \
+                 leave fewer than the {OBSERVER_RESERVE} a restarted process of the pipeline \
+                 needs; close another `uwbnav topic` or `uwbnav top` of this domain"
+            );
+        }
+        Self::input(topic, ps, ev, BUFFER).map(Some)
+    }
+
+    /// The domain has `topic` (its service exists); opened, never created.
+    pub fn has_topic(&self, topic: &str) -> bool {
+        use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError;
+        let Ok(service_name) = ServiceName::new(&format!("uwbnav/{}/{topic}", self.domain)) else {
+            return false;
+        };
+        // the type is not checked: any open error but "does not exist" means the service is there
+        !matches!(
+            self.node
+                .service_builder(&service_name)
+                .publish_subscribe::<[u8; 1]>()
+                .open(),
+            Err(PublishSubscribeOpenError::DoesNotExist)
+        )
+    }
+
+    /// The live observers of the domain ([`Self::observer`]): nodes named with
+    /// [`OBSERVER_PREFIX`] whose process is alive.
+    pub fn live_observers(&self) -> Result<usize> {
+        let mut n = 0;
+        Node::<ipc::Service>::list(self.node.config(), |state| {
+            if let NodeState::Alive(view) = &state
+                && view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str().starts_with(OBSERVER_PREFIX))
+            {
+                n += 1;
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| anyhow!("cannot list the nodes of domain {}: {e:?}", self.domain))?;
+        Ok(n)
     }
 
     /// A subscriber of `topic`, and the listener that wakes its WaitSet.
@@ -741,6 +858,12 @@ impl<T: Sample> Input<T> {
     /// Samples are waiting in the queue (a look into shared memory, no system call).
     pub fn has_samples(&self) -> bool {
         self.subscriber.has_samples().unwrap_or(false)
+    }
+
+    /// The service's publishers and subscribers now (this one among them).
+    pub fn ports(&self) -> (usize, usize) {
+        let d = self._ps.dynamic_config();
+        (d.number_of_publishers(), d.number_of_subscribers())
     }
 
     /// What a [`Waker`] polls and reads of this input.
