@@ -24,9 +24,13 @@ fn domain(tag: &str) -> String {
     format!("op{}{tag}", std::process::id())
 }
 
-/// `uwbnav ARGS --domain D`, run to its end.
+/// `uwbnav ARGS --domain D`, run to its end, in the user's own runtime directory (a
+/// terminal's, whatever the launch's was).
 fn observe(args: &[&str], d: &str) -> std::process::Output {
-    run(uwbnav().args(args).args(["--domain", d]))
+    run(uwbnav()
+        .args(args)
+        .args(["--domain", d])
+        .env_remove("UWBNAV_RUNTIME_DIR"))
 }
 
 /// The robot launch file with its two serial devices at `uwb` and `base`.
@@ -184,9 +188,14 @@ fn topic_and_top_agree_with_the_runs_summary() {
     let d = domain("agree");
     let dir = scratch("operate-agree");
     let json = dir.join("s.json");
-    // 2x: a 15 s mission; the planner is killed once, so top has a restart to show
+    // 2x: a 15 s mission; the planner is killed once, so top has a restart to show. Its
+    // runtime directory is another than the observers' (a service's is), which find it in
+    // the domain's lock (short: iceoryx2's socket paths must fit in 108 bytes)
+    let runtime = uwbnav_system_tests::Scratch::new("uwbrt", "agree");
     let mut l = Running::spawn(
-        launch(&["--time-scale", "2", "--domain", &d, "--no-record"]).summary_json(&json),
+        launch(&["--time-scale", "2", "--domain", &d, "--no-record"])
+            .summary_json(&json)
+            .env("UWBNAV_RUNTIME_DIR", runtime.join("rt")),
     );
     l.pid_of("apf-planner");
     std::thread::sleep(Duration::from_millis(500));
