@@ -3,9 +3,12 @@
 # mode (the README's first command; then checks that its run step compiles nothing more), runs
 # every test of the workspace against those binaries, then decodes every recording (the
 # committed ones, a fresh launch's, a synthetic one with every channel, the imported TU Chemnitz
-# dataset) with the real Python MCAP readers. Reads nothing outside the repository. Needs the
+# dataset) with the real Python MCAP readers; then, as root, the Debian package (installed,
+# run as its user, removed: tests/package.sh) and the arm64 package under qemu-user
+# (tests/arm64.sh). Reads nothing outside the repository. Needs the
 # Rust toolchain and Python 3 with venv/pip (PyPI the first time);
-# tests/setup.sh installs the Debian packages the tests need (a font, stress-ng).
+# tests/setup.sh installs the Debian packages the tests need (a font, stress-ng, the package
+# tests' tools: the cross compiler, qemu-user).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tests/setup.sh
@@ -52,3 +55,24 @@ tuc=recordings/tuc-indoor-uwb
 ./target/release/uwbnav import --format tuc --input "$tuc/Indoor_UWB_Input.txt" --truth "$tuc/Indoor_UWB_GT.txt" -o "$t/tuc.mcap" >/dev/null
 bash tests/check_recordings.sh recordings/*.mcap "$t/fresh.mcap" "$t/synthetic.mcap" "$t/tuc.mcap"
 failed=0 passed=$((passed + 1))
+# the Debian package on this machine, then the arm64 package under qemu-user (both need root:
+# a stage that cannot run here says why and counts as ignored; UWBNAV_SKIP_ARM64=1 leaves out
+# the arm64 stage, its cross-build the longest part)
+for stage in package arm64; do
+  echo "== tests/$stage.sh"
+  if [ "$stage" = arm64 ] && [ "${UWBNAV_SKIP_ARM64:-0}" = 1 ]; then
+    echo "tests/arm64.sh: skipped (UWBNAV_SKIP_ARM64=1)"
+    ignored=$((ignored + 1))
+    continue
+  fi
+  failed=1 # until it has passed
+  rc=0
+  bash "tests/$stage.sh" || rc=$?
+  failed=0
+  if [ "$rc" -eq 77 ]; then
+    ignored=$((ignored + 1))
+    continue
+  fi
+  [ "$rc" -eq 0 ] || { failed=1; exit "$rc"; }
+  passed=$((passed + 1))
+done

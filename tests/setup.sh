@@ -3,7 +3,13 @@
 # (Debian packages; run as root, or with sudo available):
 #   - fonts-dejavu-core: a TrueType font for the plots (plotters, ab_glyph), unless UWBNAV_FONT
 #     names one;
-#   - stress-ng: the load test (tests/tests/load.rs) keeps every core busy with it.
+#   - stress-ng: the load test (tests/tests/load.rs) keeps every core busy with it;
+#   - adduser, systemd (systemd-analyze), file: the Debian package's test (tests/package.sh)
+#     installs the package, verifies its unit and looks at its binaries;
+#   - on amd64, for the arm64 test (tests/arm64.sh): gcc-aarch64-linux-gnu,
+#     binutils-aarch64-linux-gnu and libc6-dev-arm64-cross (the cross build), qemu-user and
+#     qemu-user-binfmt (running arm64 binaries here), and rustup's aarch64-unknown-linux-gnu
+#     target;
 # and, from PyPI, a venv at ${UWBNAV_ROS2_VENV:-~/.cache/uwbnav-ros2-venv} with Cyclone DDS's
 # Python binding (cyclonedds 11.0.1, the DDS of ROS 2's rmw_cyclonedds): the ROS 2 robot the
 # bridge's tests drive (tests/ros2_peer.py) and the messages' golden files are made with it.
@@ -21,6 +27,22 @@ if [ ! -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] && [ -z "${UWBNAV_FO
   need+=(fonts-dejavu-core)
 fi
 command -v stress-ng >/dev/null || need+=(stress-ng)
+command -v adduser >/dev/null || need+=(adduser)
+command -v systemd-analyze >/dev/null || need+=(systemd)
+command -v file >/dev/null || need+=(file)
+arm64=""
+[ "$(dpkg --print-architecture 2>/dev/null)" = amd64 ] && arm64=yes
+if [ -n "$arm64" ]; then
+  command -v aarch64-linux-gnu-gcc >/dev/null || need+=(gcc-aarch64-linux-gnu)
+  command -v aarch64-linux-gnu-strip >/dev/null || need+=(binutils-aarch64-linux-gnu)
+  [ -f /usr/aarch64-linux-gnu/include/stdio.h ] || need+=(libc6-dev-arm64-cross)
+  command -v qemu-aarch64 >/dev/null || need+=(qemu-user)
+  [ -f /usr/lib/binfmt.d/qemu-aarch64.conf ] || need+=(qemu-user-binfmt)
+  if command -v rustup >/dev/null && ! rustup target list --installed | grep -qx aarch64-unknown-linux-gnu; then
+    echo "== rustup target add aarch64-unknown-linux-gnu (the arm64 test's cross build)"
+    rustup target add aarch64-unknown-linux-gnu >/dev/null
+  fi
+fi
 [ ${#need[@]} -eq 0 ] && exit 0
 echo "== installing ${need[*]} (Debian packages the tests need)"
 sudo=""
