@@ -827,11 +827,19 @@ pub struct LiveDomain {
 const LINE_ENDING: &str = "ending";
 
 impl LiveDomain {
-    /// Read the lock again: whether the run is ending or its pipeline is gone (the lock is
-    /// held by no process any more).
+    /// Read the lock again: whether the run is ending, or over (the lock is gone, or the
+    /// launcher it names has exited: its processes follow it). Cheap enough to ask every few
+    /// milliseconds: one small file and one kill(pid, 0), never a walk of `/proc`.
     pub fn ended(&self) -> bool {
         let text = std::fs::read_to_string(&self.lock).unwrap_or_default();
-        text.lines().any(|l| l == LINE_ENDING) || holders(&self.lock).is_empty()
+        if text.lines().any(|l| l == LINE_ENDING) {
+            return true;
+        }
+        let owner = text
+            .lines()
+            .find_map(|l| l.strip_prefix("pid "))
+            .and_then(|p| p.trim().parse::<i32>().ok());
+        !owner.is_some_and(pid_alive)
     }
 
     /// The restarts noted in the lock now.
@@ -1193,7 +1201,7 @@ mod tests {
             runtime: None,
         };
         assert!(live.restarts_now().is_empty());
-        assert!(!live.ended(), "this process holds the lock");
+        assert!(!live.ended(), "the lock names this process");
         lock.note_restart("apf-planner").expect("restart");
         lock.note_restart("apf-planner").expect("restart");
         lock.note_restart("obf-estimator").expect("restart");
@@ -1202,7 +1210,11 @@ mod tests {
         lock.note_ending().expect("ending");
         assert!(live.ended(), "the ending line ends it");
         lock.release();
-        assert!(live.ended(), "a lock held by no one ends it");
+        assert!(live.ended(), "a lock removed ends it");
+        // a lock whose launcher has exited
+        std::fs::write(&live.lock, "pid 2147483646\n").expect("a dead owner's lock");
+        assert!(live.ended(), "a dead launcher ends it");
+        std::fs::remove_file(&live.lock).expect("remove");
     }
 
     #[test]
