@@ -26,7 +26,8 @@
 //! schema's comment): the recording crate derives the schema from that description, so a
 //! field added here is in the schema with nothing else to edit.
 
-use iceoryx2::prelude::*;
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
 use crate::MAX_ANCHORS;

@@ -14,6 +14,7 @@
 //!   step limit, heading probing and holding.
 //! - [`guard`]: the holds on the estimate itself, which the planner process applies before
 //!   planning: outside the operating area (`[fence]`), or flagged implausible.
+//! - [`wire`]: the `PlannerCommand` sample of a [`Command`] and back.
 #![forbid(unsafe_code)]
 
 pub mod alpha;
@@ -21,6 +22,7 @@ pub mod gamma;
 pub mod guard;
 pub mod planner;
 pub mod potential;
+pub mod wire;
 
 pub use guard::Guard;
 pub use planner::{Command, PlanStatus, Planner, PlannerParams};

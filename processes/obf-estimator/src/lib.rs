@@ -23,6 +23,8 @@
 //!   residuals ([`Estimator::residual`]) and a χ² test of them over a sliding window of
 //!   epochs, with the χ² quantile it needs.
 //!
+//! - [`wire`]: the `PoseEstimate` sample of an [`Estimate`] and back.
+//!
 //! Both filters implement [`Estimator`], so every comparison can run either.
 #![forbid(unsafe_code)]
 
@@ -33,6 +35,7 @@ pub mod motion;
 pub mod obf;
 pub mod plausibility;
 pub mod ranges;
+pub mod wire;
 pub mod wls;
 
 pub use ekf::Ekf;

@@ -57,9 +57,8 @@
 //! estimate's stamp is never earlier than the previous one's.
 
 use anyhow::{Context, Result};
-use nalgebra::Matrix3;
 use obf_estimator::epochs::{EpochCollector, EpochInputs, Trigger};
-use obf_estimator::{Estimate, EstimateFlags, ResidualTest};
+use obf_estimator::{Estimate, ResidualTest, wire};
 use uwbnav_node::{
     FirstError, HealthReporter, NodeArgs, Output, Waker, Watch, Watermarks, deadline, mono_ns,
     run_result_text,
@@ -82,18 +81,6 @@ struct Flags {
     /// The last estimate the previous incarnation published, as JSON: resume from it.
     #[arg(long, value_name = "JSON", requires = "resumed")]
     resume_estimate: Option<String>,
-}
-
-/// The library's estimate that a published one describes (the inverse of
-/// [`State::publish`]): a resumed filter starts from exactly what was published.
-fn estimate_of(e: &PoseEstimate) -> Estimate {
-    Estimate {
-        pose: unicycle::Pose::new(e.x, e.y, e.theta),
-        cov: Matrix3::from_row_slice(&e.cov),
-        flags: EstimateFlags(e.flags & pose_flags::ESTIMATOR_MASK),
-        ranges_used: e.ranges_used,
-        ranges_rejected: e.ranges_rejected,
-    }
 }
 
 /// The higher of two seqs, [`NO_SEQ`] being "none".
@@ -189,7 +176,7 @@ impl State {
         announce: bool,
     ) {
         match &from {
-            Some(e) => self.estimator.resume(estimate_of(e)),
+            Some(e) => self.estimator.resume(wire::estimate_of(e)),
             None => self.estimator.reset(),
         }
         self.epochs = EpochCollector::new(lf);
@@ -275,43 +262,22 @@ impl State {
             },
             |(_, seq)| seq,
         );
-        let c = est.cov;
-        let cov = [
-            c[(0, 0)],
-            c[(0, 1)],
-            c[(0, 2)],
-            c[(1, 0)],
-            c[(1, 1)],
-            c[(1, 2)],
-            c[(2, 0)],
-            c[(2, 1)],
-            c[(2, 2)],
-        ];
-        let finite = est.pose.x.is_finite()
-            && est.pose.y.is_finite()
-            && est.pose.theta.is_finite()
-            && cov.iter().all(|v| v.is_finite());
         let trigger = inputs.trigger;
         let stamp = inputs.stamp_ns.max(self.last_stamp);
-        if finite {
+        let fields = wire::sample_of(&est, Header::default());
+        if wire::is_finite(&fields) {
             self.last_stamp = stamp;
             let mut sent = None;
             self.out.publish(stamp, origin, cause, |header| {
                 let e = PoseEstimate {
                     header,
-                    x: est.pose.x,
-                    y: est.pose.y,
-                    theta: est.pose.theta,
-                    cov,
                     oldest_origin_mono_ns: inputs.oldest_origin_mono_ns.unwrap_or(0),
                     flags,
-                    ranges_used: est.ranges_used,
-                    ranges_rejected: est.ranges_rejected,
                     epoch,
                     trigger: trigger.code(),
-                    reserved: 0,
                     last_range_seq: inputs.last_range_seq,
                     last_odometry_seq: inputs.last_odometry_seq,
+                    ..fields
                 };
                 sent = Some(e);
                 e

@@ -37,10 +37,8 @@
 //! the newest range used) so that `publish_mono_ns - origin_mono_ns` is the end-to-end latency.
 
 use anyhow::Result;
-use apf_planner::{Command, Guard, PlanStatus, Planner, PlannerParams};
-use nalgebra::Matrix3;
-use obf_estimator::{Estimate, EstimateFlags};
-use unicycle::Pose;
+use apf_planner::{Command, Guard, PlanStatus, Planner, PlannerParams, wire};
+use obf_estimator::wire::estimate_of;
 use uwbnav_node::{
     EstopLatched, FirstError, HealthReporter, Lockstep, NodeArgs, Output, Waker, Watch, Watermarks,
     deadline, mono_ns, run_result_text,
@@ -58,17 +56,6 @@ struct Flags {
     estop: EstopLatched,
 }
 
-/// The library's estimate from the sample.
-fn estimate_of(s: &PoseEstimate) -> Estimate {
-    Estimate {
-        pose: Pose::new(s.x, s.y, s.theta),
-        cov: Matrix3::from_row_slice(&s.cov),
-        flags: EstimateFlags(s.flags & pose_flags::ESTIMATOR_MASK),
-        ranges_used: s.ranges_used,
-        ranges_rejected: s.ranges_rejected,
-    }
-}
-
 fn publish(
     out: &mut Output<PlannerCommand>,
     c: &Command,
@@ -78,21 +65,8 @@ fn publish(
     origin: u64,
     cause: u64,
 ) -> Result<u64> {
-    let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
-    out.publish(stamp, origin, cause, |header| PlannerCommand {
-        header,
-        v: finite(c.twist.v),
-        omega: finite(c.twist.omega),
-        alpha: finite(c.alpha),
-        gamma: finite(c.gamma),
-        v_goal: finite(c.v_goal),
-        v_tilde: finite(c.v_tilde),
-        grad: [finite(c.grad.x), finite(c.grad.y)],
-        step: c.step,
-        status: c.status as u8,
-        hold_reason: hold,
-        trigger,
-        reserved: 0,
+    out.publish(stamp, origin, cause, |header| {
+        wire::sample_of(c, header, hold, trigger)
     })
 }
 
