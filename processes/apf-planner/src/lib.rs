@@ -14,15 +14,20 @@
 //!   step limit, heading probing and holding.
 //! - [`guard`]: the holds on the estimate itself, which the planner process applies before
 //!   planning: outside the operating area (`[fence]`), or flagged implausible.
+//! - [`node`]: the planner process's decisions around a step (deadline, degraded streak,
+//!   guard, goal reached, emergency stop, shutdown), so that every rule has a unit test and
+//!   the process is only its shell.
 //! - [`wire`]: the `PlannerCommand` sample of a [`Command`] and back.
 #![forbid(unsafe_code)]
 
 pub mod alpha;
 pub mod gamma;
 pub mod guard;
+pub mod node;
 pub mod planner;
 pub mod potential;
 pub mod wire;
 
 pub use guard::Guard;
+pub use node::{ControlEffect, Decision, PlannerNode, Publish};
 pub use planner::{Command, PlanStatus, Planner, PlannerParams};
