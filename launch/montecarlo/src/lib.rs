@@ -5,7 +5,8 @@
 //! test), and the `uwbnav montecarlo` command is only its shell (files, progress bar, plots).
 //!
 //! - [`campaign`]: campaign files (a base launch file, overrides, axes) and their conditions.
-//! - [`engine`]: one run's outcome, and a campaign's runs over crossbeam worker threads,
+//! - [`run`]: one run's outcome, what the scalar loop and the lane loop produce.
+//! - [`engine`]: one run, and a campaign's runs over crossbeam worker threads,
 //!   deterministic whatever the thread count or sharding.
 //! - [`lanes`]: the closed loop of several runs at once in SIMD lanes, bit for bit the
 //!   scalar loop. The crate's only unsafe code is there: the AVX2 intrinsics of
@@ -22,7 +23,9 @@ pub mod engine;
 pub mod graph;
 pub mod lanes;
 pub mod rows;
+pub mod run;
 pub mod stats;
 
 pub use campaign::{Analysis, Campaign, CampaignError};
-pub use engine::{RunOptions, RunResult, Shard, run_campaign, simulate};
+pub use engine::{RunOptions, Shard, run_campaign, simulate};
+pub use run::RunResult;

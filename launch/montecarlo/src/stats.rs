@@ -5,7 +5,7 @@
 //! gives the very same `f64` values: `merge` recomputes `summary.json` from the rows and gets
 //! what the unsharded run computed.
 
-use crate::engine::RunResult;
+use crate::run::RunResult;
 
 /// Statistics over the runs of one condition.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -43,13 +43,14 @@ use nalgebra::{Vector3, Vector4};
 use unicycle::{Pose, wrap_angle};
 
 use crate::estimate::{
-    Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry, UNKNOWN_HEADING_VAR,
-    pose_covariance, sweep_for_update,
+    Estimate, EstimateFlags, Estimator, EstimatorParams, UNKNOWN_HEADING_VAR, pose_covariance,
+    sweep_for_update,
 };
 use crate::motion::propagate;
 use crate::motion::{STANDING_STILL, Travel};
 pub use crate::obf::INIT_HEADING_STD;
 use crate::obf::driven_chord;
+use crate::odometry::Odometry;
 use crate::plausibility::{Residual, fix_residual};
 use crate::ranges::{PlanarRange, PlanarSet, RangeSet, planar_into};
 use crate::wls::{FixError, PositionFix, wls_fix};

@@ -54,7 +54,7 @@ use unicycle::Twist;
 use uwbnav_types::samples::{UwbRange, WheelOdometry, estimate_trigger, pose_flags};
 use uwbnav_types::{LaunchFile, MAX_ANCHORS, UnknownAnchors};
 
-use crate::estimate::Odometry;
+use crate::odometry::Odometry;
 use crate::ranges::{Range, RangeSet};
 
 /// "No sample received yet" in the seq fields (the samples' `NO_SEQ`).

@@ -17,6 +17,7 @@
 //! - [`wls`] also has unweighted least squares by Gauss-Newton ([`wls::gn_fix`]), the
 //!   baseline a user computes.
 //! - [`ranges`]: the fixed-capacity set of ranges one update consumes, and its validation.
+//! - [`odometry`]: the odometry one update consumes (mean twist, time no sample covered).
 //! - [`epochs`]: the cutting of the range and odometry sample streams into epochs, shared by
 //!   the estimator process and `uwbnav evaluate`.
 //! - [`plausibility`]: can the ranges explain the estimate? Each update's normalised range
@@ -33,14 +34,16 @@ pub mod epochs;
 pub mod estimate;
 pub mod motion;
 pub mod obf;
+pub mod odometry;
 pub mod plausibility;
 pub mod ranges;
 pub mod wire;
 pub mod wls;
 
 pub use ekf::Ekf;
-pub use estimate::{Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry};
+pub use estimate::{Estimate, EstimateFlags, Estimator, EstimatorParams};
 pub use obf::Obf;
+pub use odometry::Odometry;
 pub use plausibility::{Residual, ResidualTest};
 pub use ranges::{Range, RangeSet};
 pub use uwbnav_types::MAX_ANCHORS;

@@ -5,7 +5,7 @@
 use nalgebra::{Matrix2, Matrix3, Matrix3x2};
 use unicycle::{Pose, Twist, sinc};
 
-use crate::estimate::Odometry;
+use crate::odometry::Odometry;
 
 /// Odometry travel below which the robot is taken to stand still while a filter waits for a
 /// chord long enough to tell its heading (the chord then starts at the newest fix), m.

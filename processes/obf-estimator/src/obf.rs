@@ -42,10 +42,11 @@ use unicycle::{Pose, wrap_angle};
 use uwbnav_types::HeadingMode;
 
 use crate::estimate::{
-    Estimate, EstimateFlags, Estimator, EstimatorParams, Odometry, UNKNOWN_HEADING_VAR,
-    pose_covariance, sweep_for_update,
+    Estimate, EstimateFlags, Estimator, EstimatorParams, UNKNOWN_HEADING_VAR, pose_covariance,
+    sweep_for_update,
 };
 use crate::motion::{STANDING_STILL, Travel, propagate};
+use crate::odometry::Odometry;
 use crate::plausibility::{Residual, fix_residual};
 use crate::ranges::{PlanarSet, RangeSet, planar_into};
 use crate::wls::{FixError, PositionFix, gated_wls_fix, wls_fix};

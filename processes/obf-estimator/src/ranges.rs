@@ -20,7 +20,7 @@ use nalgebra::{Vector2, Vector3};
 use unicycle::displacement;
 
 use crate::MAX_ANCHORS;
-use crate::estimate::Odometry;
+use crate::odometry::Odometry;
 
 /// One anchor range.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

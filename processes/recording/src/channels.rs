@@ -38,7 +38,7 @@ use uwbnav_types::samples::{
 };
 
 use crate::MESSAGE_ENCODING;
-pub use crate::latency::LatencyRecord;
+pub use crate::latency_record::LatencyRecord;
 use crate::reader::{RecordedChannel, Recording};
 use crate::ros2::{self, CdrError};
 use crate::writer::{RecordingWriter, WriteError};

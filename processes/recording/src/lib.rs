@@ -26,6 +26,7 @@
 pub mod channels;
 pub mod gaps;
 pub mod latency;
+mod latency_record;
 pub mod legacy;
 pub mod reader;
 pub mod ros2;

@@ -17,14 +17,11 @@ use apf_planner::{Command, PlanStatus, Planner, PlannerParams};
 use obf_estimator::{
     Ekf, Estimate, EstimateFlags, Estimator, EstimatorParams, Obf, Odometry, Range, RangeSet,
 };
-use rand::RngExt;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::Serialize;
 use unicycle::{Pose, Twist, wrap_angle};
 use uwbnav_types::{EstimatorKind, LaunchFile, RangingMode};
 
-use crate::rng::run_rng;
+use crate::rng::{Noise, run_rng};
 use crate::sensors::Sensors;
 
 /// Everything known about one step of a run.
@@ -79,77 +76,6 @@ pub struct RunSummary {
     pub probing_steps: u32,
     /// Final true pose.
     pub final_pose: [f64; 3],
-}
-
-/// Where a run's random numbers come from, in the order the loop draws them: per step one
-/// normal per anchor (plus, with NLOS outliers on, the uniforms of [`Sensors::range`]), then
-/// two normals for the odometry.
-pub trait Noise {
-    /// A standard normal sample.
-    fn normal(&mut self) -> f64;
-    /// A uniform sample in `[0, 1)`.
-    fn uniform(&mut self) -> f64;
-}
-
-impl Noise for ChaCha8Rng {
-    #[inline]
-    fn normal(&mut self) -> f64 {
-        self.sample(StandardNormal)
-    }
-    #[inline]
-    fn uniform(&mut self) -> f64 {
-        self.random::<f64>()
-    }
-}
-
-/// The first normals of a run's stream, drawn beforehand, then the stream itself: the same
-/// numbers in the same order as drawing from the stream, so a run fed from a tape is the
-/// run fed from its stream, bit for bit. A campaign's conditions share their streams
-/// (common random numbers), so their runs can share the tapes: the normals of a stream are
-/// then drawn once for many conditions instead of once per run. Only for runs that draw
-/// nothing but normals (no NLOS outliers): a uniform comes from the stream after the tape.
-#[derive(Debug)]
-pub struct NoiseTape<'a> {
-    normals: &'a [f64],
-    next: usize,
-    rest: ChaCha8Rng,
-}
-
-impl<'a> NoiseTape<'a> {
-    /// Draw the first `normals.len()` normals of `rng` into `normals`; returns `rng` after
-    /// them, for [`NoiseTape::new`].
-    pub fn record(mut rng: ChaCha8Rng, normals: &mut [f64]) -> ChaCha8Rng {
-        for n in normals.iter_mut() {
-            *n = rng.sample(StandardNormal);
-        }
-        rng
-    }
-
-    /// A tape of `normals` recorded from a stream, `rest` that stream after them.
-    pub fn new(normals: &'a [f64], rest: ChaCha8Rng) -> Self {
-        Self {
-            normals,
-            next: 0,
-            rest,
-        }
-    }
-}
-
-impl Noise for NoiseTape<'_> {
-    #[inline]
-    fn normal(&mut self) -> f64 {
-        match self.normals.get(self.next) {
-            Some(&n) => {
-                self.next += 1;
-                n
-            }
-            None => self.rest.sample(StandardNormal),
-        }
-    }
-    #[inline]
-    fn uniform(&mut self) -> f64 {
-        self.rest.random::<f64>()
-    }
 }
 
 /// The estimator of a run, without a box: both kinds, dispatched by a match.
@@ -255,7 +181,8 @@ impl ClosedLoop {
         (self.sensors.anchors().len() + 2) * epochs
     }
 
-    /// The run draws nothing but normals: it can be fed from a [`NoiseTape`].
+    /// The run draws nothing but normals: it can be fed from a
+    /// [`NoiseTape`](crate::rng::NoiseTape).
     pub fn draws_only_normals(&self) -> bool {
         self.sensors.nlos_probability <= 0.0
     }
@@ -443,6 +370,7 @@ pub fn run_summary(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rng::NoiseTape;
 
     fn lf(extra: &str) -> LaunchFile {
         LaunchFile::from_toml_str(

@@ -15,4 +15,5 @@ pub mod closed_loop;
 pub mod rng;
 pub mod sensors;
 
-pub use closed_loop::{ClosedLoop, Noise, NoiseTape, RunSummary, StepRecord, run, run_summary};
+pub use closed_loop::{ClosedLoop, RunSummary, StepRecord, run, run_summary};
+pub use rng::{Noise, NoiseTape};

@@ -11,7 +11,7 @@ use rand_distr::StandardNormal;
 use unicycle::{Pose, Twist};
 use uwbnav_types::{LaunchFile, MAX_ANCHORS};
 
-use crate::closed_loop::Noise;
+use crate::rng::Noise;
 
 /// One anchor as the simulator sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]

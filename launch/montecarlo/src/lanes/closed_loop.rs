@@ -41,7 +41,7 @@ use uwbnav_types::{
 
 use super::math::{atan2, sin_cos, sinc, wrap_angle};
 use super::simd::{Lanes, Mask, ScalarOps};
-use crate::engine::RunResult;
+use crate::run::RunResult;
 
 /// One anchor as the sensors and the estimator see it.
 #[derive(Debug, Clone, Copy, Default)]

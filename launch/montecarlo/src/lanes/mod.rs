@@ -29,7 +29,7 @@ mod simd;
 
 pub use closed_loop::LaneLoop;
 
-use crate::engine::RunResult;
+use crate::run::RunResult;
 
 /// How many runs step together.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -7,7 +7,8 @@ use robot_sim::{ClosedLoop, NoiseTape};
 use uwbnav_types::LaunchFile;
 
 use super::{LaneLoop, Width, simulate};
-use crate::engine::{RunResult, simulate_with};
+use crate::engine::simulate_with;
+use crate::run::RunResult;
 
 /// A random condition the lane loop takes: 3 to 6 anchors (some above the tag plane, some
 /// biased), any start, goal and noise (up to ranges so poor that the fix degenerates or the
