@@ -1,5 +1,5 @@
 //! `uwbnav fig4-headings`: the final headings of the paper's Fig. 4, TM against GM, from
-//! fixed-length runs (issue 18).
+//! fixed-length runs.
 //!
 //! The paper's Fig. 4 shows TM and GM paths that end with headings 0.7 and -2.79 rad. With a
 //! goal stop, both runs end as soon as they reach the goal, so their final headings are those

@@ -1,4 +1,4 @@
-//! The fence (`[fence]`, issue #29 item 2) as a user meets it through `uwbnav launch`: an
+//! The fence (`[fence]`) as a user meets it through `uwbnav launch`: an
 //! estimate outside the operating area holds the robot with reason `fence`, ranges that
 //! cannot explain the estimate hold it with reason `implausible`, the summary says which and
 //! when, and the shipped missions (the default one, the hardware-in-the-loop one) are never

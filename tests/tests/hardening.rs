@@ -1,4 +1,4 @@
-//! Issue 15, "safe on a shared robot computer", as its harshest user tries it: a second
+//! "Safe on a shared robot computer", as its harshest user tries it: a second
 //! launch or a replay aimed at a live domain, another local user planting files and links,
 //! a full disk under `--record`, a SIGKILLed launcher, a SIGKILLed child, a restart in the
 //! middle of a recording that is then replayed. Every test runs the real `uwbnav` binary.
@@ -1188,7 +1188,7 @@ fn a_descriptor_another_user_opened_of_the_node_counter_cannot_harm_the_pipeline
 }
 
 // ---------------------------------------------------------------------------------------
-// 5. Issue 29, item 4: files no fault and no other user can turn against the run.
+// 5. Files no fault and no other user can turn against the run.
 
 /// A sticky directory anyone may write into (as `/tmp`), in a directory others may enter.
 fn sticky_dir(dir: &Path) -> PathBuf {

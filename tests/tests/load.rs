@@ -4,7 +4,7 @@
 //! recording say.
 //!
 //! The test asserts that nothing crashes and nothing is lost, not that no deadline is missed:
-//! this VM's host pauses it for up to ~150 ms at times, and a miss then is the truth. It
+//! a virtual machine's host pauses it for up to ~150 ms at times, and a miss then is the truth. It
 //! prints the misses (`cargo test --release --test load -- --nocapture`).
 
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message

@@ -264,7 +264,7 @@ fn every_shipped_campaign_runs_and_writes_its_summary_and_plots() {
     }
 }
 
-/// Issue #21: the lane loop gives the scalar loop's results bit for bit, so every shipped
+/// The lane loop gives the scalar loop's results bit for bit, so every shipped
 /// campaign writes the same bytes whatever the lane width, and meta.json says which ran.
 #[test]
 fn every_shipped_campaign_writes_the_same_bytes_at_every_lane_width() {
@@ -385,7 +385,7 @@ fn tm_vs_gm_result_is_reproduced_or_reported_as_not_reproduced() {
     }
 }
 
-/// Fig. 4's final headings from fixed-length runs (issue 18): both runs go the full
+/// Fig. 4's final headings from fixed-length runs: both runs go the full
 /// `max_steps` past the goal, their paths agree up to it, and the report says how far apart
 /// the headings end.
 #[test]

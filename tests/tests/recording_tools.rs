@@ -219,7 +219,7 @@ fn a_flipped_byte_in_a_chunks_length_field_loses_no_chunk() {
     );
     assert!(content(&read_file(&out).unwrap().messages) == original);
     // the length and the records: that chunk is lost, the seven after it are found again
-    // (on main, the reading stopped there: 2 of 10 chunks kept)
+    // (a reader that stops at the first bad chunk keeps 2 of the 10)
     let bad = d.join("len-and-records.mcap");
     write_flipped(
         &f,

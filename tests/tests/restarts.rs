@@ -1,4 +1,4 @@
-//! Issue 29, "any process can die and the robot stays safe", as the harshest user of a robot
+//! "Any process can die and the robot stays safe", as the harshest user of a robot
 //! computer meets it: every process of the hardware-in-the-loop set killed once in a run, an
 //! emergency stop during the motor-driver's restart, a lockstep replay of a run with
 //! restarts, a simulator stopped with SIGSTOP, a reader restarted mid-run. Every test runs

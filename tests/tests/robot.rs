@@ -1,4 +1,4 @@
-//! Issue 16, "drive a real robot", as its user meets it: the robot's process set on a fake
+//! "Drive a real robot", as its user meets it: the robot's process set on a fake
 //! robot behind pseudo-terminals (hardware in the loop), a planner frozen mid-mission, an
 //! emergency stop from another terminal, the run's recording replayed; and the motor-driver
 //! alone against a motor board that misbehaves (garbage, cut lines, silence, an unplug).

@@ -515,7 +515,7 @@ fn tdma_alignment(c: &Campaign, rows: &[Row]) -> Vec<Claim> {
 /// every anchor, with the launch file's `noise.range_std`) over the grid of spacing `step`
 /// that covers `area = [x0, y0, x1, y1]`, m. A position RMSE along any path inside the area
 /// from such fixes cannot fall below the smallest, and two paths' RMSEs can differ at most by
-/// the ratio of the two (Table II's bound, issue 18). `None` where a grid point has no Ξ.
+/// the ratio of the two (Table II's bound). `None` where a grid point has no Ξ.
 pub fn fix_std_range(
     lf: &uwbnav_types::LaunchFile,
     area: [f64; 4],
@@ -708,7 +708,7 @@ mod tests {
         }
     }
 
-    /// Table II's bound from Ξ over the Section V arena (issue 18): with σ = 0.067 m and the
+    /// Table II's bound from Ξ over the Section V arena: with σ = 0.067 m and the
     /// ObF fix, `sqrt(Tr Ξ)` over the 6 m arena stays above the paper's 0.039-0.048 m at
     /// 0.4 m/s for both layouts of experiment-sim.toml, and is what launch/README.md states.
     #[test]

@@ -611,7 +611,7 @@ fn print_report(r: &Ros2Report) {
         verdict(r.rss_below_40_mb),
         r.lost
     );
-    println!("(the host pauses this VM at times: the medians are the figures; the tails are not)");
+    println!("(a virtual machine's host pauses it at times: the medians are the figures; the tails are not)");
 }
 
 #[cfg(test)]

@@ -649,7 +649,7 @@ mod tests {
         assert!((alpha * 2.0 * (pstar - g) + gt).norm() < 1e-9);
     }
 
-    /// The structural fact behind Fig. 4 (issue 18): with a constant α the TM descent
+    /// The structural fact behind Fig. 4: with a constant α the TM descent
     /// direction always points at p* (`∇V_tot = (2α + 4(m-1))(p - p*)`), so the closed-loop
     /// TM path with exact estimates is a straight line from the start to p*, for α from 1/30
     /// to 30, on two layouts, in both readings of σρ².

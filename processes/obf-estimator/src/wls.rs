@@ -586,8 +586,8 @@ mod tests {
 
     /// The closed form takes the first range as its reference, so one long range there moves
     /// every row, and the fix depends on which anchor comes first; Gauss-Newton minimises a
-    /// sum that has no order (the held-out run of issue 19 whose first anchor read 0.66 m
-    /// long: closed form 0.545 m, Gauss-Newton 0.267 m).
+    /// sum that has no order (a held-out run of the TU Chemnitz set whose first anchor read
+    /// 0.66 m long: closed form 0.545 m, Gauss-Newton 0.267 m).
     #[test]
     fn gauss_newton_does_not_depend_on_the_reference_anchor() {
         let p = Vector2::new(2.0, 3.0);
