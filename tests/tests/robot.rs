@@ -6,7 +6,7 @@
 //!
 //! Timing: this machine's host may pause it for up to ~150 ms. The bounds below are the
 //! issue's targets plus that allowance; the figures measured are printed (and quoted in the
-//! notes); `uwbnav` figures against the bare targets are in processes/README.md.
+//! notes); `uwbnav` figures against the bare targets are in tests/README.md.
 
 #![allow(clippy::unwrap_used)] // a test: a missing key is a failure with its message
 

@@ -22,9 +22,9 @@
 //! It reads them the moment a new tag sweep is published on `uwb/range` (the first range of a
 //! new epoch wakes it), so that the estimator, which estimates an epoch once the odometry has
 //! reached the sweep's time, has it one `e` exchange after the tag's line rather than up to a
-//! period later; and every 1.5 Ts without a sweep (the tag silent, or a simulated uwb source),
+//! period later; and 1.2 Ts after the previous reading without a sweep (the tag silent, or a simulated uwb source),
 //! so that the odometry never stops. Measured on `launch/robot-hil.toml` (the figures are in
-//! processes/README.md): reading every Ts out of step with the tag put most of a period
+//! tests/README.md): reading every Ts out of step with the tag put most of a period
 //! between a line and the estimate.
 //!
 //! **A board that resets** (an Arduino does when its port is opened, on DTR): the link
