@@ -60,6 +60,8 @@
 //!   through a symlink. A recording, each of its parts, is created exclusively
 //!   ([`create_output`]): never through a symbolic link, never over another user's file,
 //!   a later part never over any file; a recording of the user's at the path is replaced.
+//! - A domain's name is checked ([`check_domain`]) before it becomes part of file names, and
+//!   its files in shared memory start with its prefix ([`domain_prefix`]).
 
 use std::fs::File;
 use std::io::Write;
@@ -70,7 +72,28 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow, bail};
 use nix::fcntl::{FcntlArg, FdFlag, FlockArg, OFlag};
 
-use crate::{check_domain, domain_prefix};
+use crate::clock::mono_ns;
+
+/// A domain name must be short and made of `[A-Za-z0-9_-]` (it becomes part of file names).
+pub fn check_domain(domain: &str) -> Result<()> {
+    if domain.is_empty()
+        || domain.len() > 40
+        || !domain
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+    {
+        bail!(
+            "bad --domain `{domain}`: use 1 to 40 letters, digits, `-` or `_` (it names \
+             shared-memory files)"
+        );
+    }
+    Ok(())
+}
+
+/// The iceoryx2 file prefix of a domain: its shared-memory files start with it.
+pub fn domain_prefix(domain: &str) -> String {
+    format!("uwbnav_{domain}_")
+}
 
 /// The environment variable that names the runtime directory (set by the launchers for
 /// every process they start).
@@ -728,7 +751,7 @@ fn remove_scratch_dir(dir: &Path) -> bool {
         "{TOMBSTONE}{}-{}-{}",
         name.to_string_lossy(),
         std::process::id(),
-        crate::mono_ns()
+        mono_ns()
     ));
     std::fs::rename(dir, &tomb).is_ok() && std::fs::remove_dir_all(&tomb).is_ok()
 }
@@ -773,7 +796,7 @@ fn replace_owner_only(path: &Path) -> Result<()> {
         let tmp = dir.join(format!(
             ".{name}.{}.{attempt}.{}",
             std::process::id(),
-            crate::mono_ns()
+            mono_ns()
         ));
         let f = std::fs::OpenOptions::new()
             .write(true)
@@ -1040,6 +1063,14 @@ fn holders(path: &Path) -> Vec<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn domains_are_checked() {
+        assert!(check_domain("bars123_a-b").is_ok());
+        for bad in ["", "a/b", "a b", "..", &"x".repeat(41)] {
+            assert!(check_domain(bad).is_err(), "{bad}");
+        }
+    }
 
     fn temp(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("uwbnav-domain-{}-{name}", std::process::id()));

@@ -17,7 +17,11 @@ use anyhow::Result;
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::{GroundTruth, TOPIC_GROUND_TRUTH, health_state};
 
-use crate::{FirstError, HealthReporter, Ipc, Waker, Watch, deadline, run_result_text};
+use crate::clock::deadline;
+use crate::health::HealthReporter;
+use crate::ipc::Ipc;
+use crate::waitset::{FirstError, run_result_text};
+use crate::wake::{Waker, Watch, wake_strategy};
 
 /// What a reader made of one truth sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,13 +45,13 @@ pub fn run_on_truth(
     let mut health = HealthReporter::new(ipc, role)?;
     health.publish(health_state::READY, 0, &[truth.health])?;
 
-    let waitset = crate::waitset()?;
+    let waitset = crate::waitset::waitset()?;
     let truth_deadline = deadline(
         lf.rates.uwb_slot,
         lf.pipeline.deadline_tolerance,
         time_scale,
     );
-    let mut waker = Waker::new(&waitset, crate::wake_strategy(lf, role));
+    let mut waker = Waker::new(&waitset, wake_strategy(lf, role));
     let slot_real = Duration::from_secs_f64(lf.rates.uwb_slot / time_scale);
     let g_truth = waker.attach(
         &truth_listener,

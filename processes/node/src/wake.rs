@@ -32,8 +32,6 @@
 //! polls. The arithmetic ([`Deadline`], [`Interval`], [`next_due`]) is pure and tested without
 //! IPC; [`Waker::run`] is the imperative loop around it.
 
-use std::cell::Cell;
-use std::rc::Rc;
 use std::time::Duration;
 
 use anyhow::{Result, bail};
@@ -42,7 +40,11 @@ use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 pub use uwbnav_types::WakeStrategy;
 
-use crate::{Input, Ipc, Sample, mono_ns};
+use uwbnav_types::LaunchFile;
+
+use crate::clock::mono_ns;
+use crate::ipc::{Input, Ipc, Sample};
+pub use crate::probe::Probe;
 
 /// Predictive: how long before a sample is due the process starts polling. It covers the
 /// lateness of the timed wake-up itself (tens of µs on a VM) and the jitter of the arrivals.
@@ -53,6 +55,12 @@ pub const PREDICT_WINDOW: Duration = Duration::from_micros(250);
 /// While polling, how often the WaitSet is polled too (without blocking): for the
 /// notifications of inputs that are not polled in shared memory, and for a termination request.
 pub const POLL_EVERY: Duration = Duration::from_micros(50);
+
+/// The wake strategy of `role` in the launch file (`[pipeline.<role>] wake`; event for a role
+/// the file has no section for).
+pub fn wake_strategy(lf: &LaunchFile, role: &str) -> WakeStrategy {
+    lf.pipeline.rt(role).unwrap_or_default().wake
+}
 
 /// Make this thread's timed sleeps end on time: timer slack 1 ns instead of 50 µs (once per
 /// process; a warning when the system refuses, and the sleeps are then up to 50 µs late).
@@ -197,52 +205,6 @@ impl Interval {
         } else {
             false
         }
-    }
-}
-
-/// What an [`Input`] shares with its [`Waker`]: its counters, updated as it receives.
-#[derive(Debug, Default)]
-pub(crate) struct Shared {
-    /// Samples received.
-    pub received: Cell<u64>,
-    /// `publish_mono_ns` of the last sample received.
-    pub last_publish_ns: Cell<u64>,
-    /// The [`Waker`] consumes the notifications ([`Input::drain`] leaves them).
-    pub lazy_notifications: Cell<bool>,
-}
-
-/// A cheap look into an input's queue in shared memory (no system call).
-pub(crate) trait Pending {
-    fn pending(&self) -> bool;
-}
-
-/// What the [`Waker`] keeps of an input: a look into its queue and its counters.
-#[derive(Clone)]
-pub struct Probe {
-    pub(crate) queue: Rc<dyn Pending>,
-    pub(crate) shared: Rc<Shared>,
-}
-
-impl Probe {
-    /// Samples are waiting in the queue.
-    pub fn pending(&self) -> bool {
-        self.queue.pending()
-    }
-    /// Samples received so far by the input.
-    pub fn received(&self) -> u64 {
-        self.shared.received.get()
-    }
-    /// `publish_mono_ns` of the input's last sample (0 before the first).
-    pub fn last_publish_ns(&self) -> u64 {
-        self.shared.last_publish_ns.get()
-    }
-}
-
-impl std::fmt::Debug for Probe {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Probe")
-            .field("received", &self.received())
-            .finish()
     }
 }
 
@@ -722,7 +684,7 @@ pub fn sleep_until(ipc: &Ipc, strategy: WakeStrategy, target_ns: u64) -> bool {
         precise_timers();
     }
     let sleep_ns = (target_ns - now).saturating_sub(lead);
-    if sleep_ns > 0 && !crate::sleep(ipc, Duration::from_nanos(sleep_ns)) {
+    if sleep_ns > 0 && !crate::waitset::sleep(ipc, Duration::from_nanos(sleep_ns)) {
         return false;
     }
     let every = POLL_EVERY.as_nanos() as u64;
@@ -733,7 +695,7 @@ pub fn sleep_until(ipc: &Ipc, strategy: WakeStrategy, target_ns: u64) -> bool {
             return true;
         }
         if now >= next_check {
-            if !crate::sleep(ipc, Duration::ZERO) {
+            if !crate::waitset::sleep(ipc, Duration::ZERO) {
                 return false;
             }
             next_check = now.saturating_add(every);
