@@ -49,21 +49,26 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use apf_planner::PlanStatus;
 use obf_estimator::EstimateFlags;
 use serde::Serialize;
+use uwbnav_node::iceoryx2::port::listener::Listener;
 use uwbnav_node::iceoryx2::prelude::*;
 use uwbnav_node::iceoryx2::waitset::WaitSetRunResult;
-use uwbnav_node::{check_time_scale, mono_ns};
+use uwbnav_node::{Input, Ipc, Output, check_time_scale, mono_ns};
 use uwbnav_recording::channels::AnySample;
 use uwbnav_recording::latency::{LatencyReport, LatencyTracker, Percentiles};
 use uwbnav_types::config::RestartPolicy;
 use uwbnav_types::samples::*;
 use uwbnav_types::{EncoderSource, LaunchFile, RosDistro};
 
-pub use crate::procs::ProcessReport;
-use crate::procs::{self, Proc, WHEEL_DRIVERS};
+use crate::account::{
+    EXIT_RECORDING_INCOMPLETE, RecorderStats, TopicRecord, final_account, parts_account,
+    read_recorder_stats, recording_failure,
+};
+use crate::holds::{HoldCount, holds_of, print_holds};
+use crate::procs::{self, Proc, ProcessReport, Spec, WHEEL_DRIVERS};
 use crate::scenario;
 use crate::session::{self, LIVE_VIEW, NodeArgs, Session};
 
@@ -199,39 +204,6 @@ pub fn live_address(
     }
 }
 
-/// What the recorder recorded of one topic.
-#[derive(Debug, Clone, Default, Serialize, serde::Deserialize, PartialEq, Eq)]
-pub struct TopicRecord {
-    /// Samples written to the file.
-    pub recorded: u64,
-    /// Samples missing (gaps in the seq of a publisher).
-    pub lost: u64,
-}
-
-/// The recorder's account of a run (its `--stats` file).
-#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
-pub struct RecorderStats {
-    /// The file written.
-    pub path: String,
-    /// Per topic.
-    pub topics: BTreeMap<String, TopicRecord>,
-    /// Times the hand-over channel to the writer thread was full (the receive thread then
-    /// waited for the writer).
-    pub channel_full: u64,
-    /// Messages written, derived ones (sys/latency, the ROS mirrors) included.
-    pub messages: u64,
-    /// Why the recording stopped early (the writer's own error), when it did.
-    #[serde(default)]
-    pub error: Option<String>,
-    /// Pipeline time of the last sample handed to the writer before it failed, s.
-    #[serde(default)]
-    pub stopped_at_s: Option<f64>,
-    /// The file was never created: what is at its path was refused (a symbolic link,
-    /// another user's file, an earlier part) and left as it was.
-    #[serde(default)]
-    pub not_created: bool,
-}
-
 /// A run of estimates flagged by the uwb deadline: when the estimator reported it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Detection {
@@ -311,44 +283,6 @@ impl Ros2Summary {
         }
         r
     }
-}
-
-/// The commands the pipeline held for one reason.
-#[derive(Debug, Clone, Copy, Default, Serialize, PartialEq)]
-pub struct HoldCount {
-    /// Commands held with this reason.
-    pub commands: u64,
-    /// Runs of consecutive commands held with it (each a hold that began).
-    pub episodes: u64,
-    /// Pipeline time of the first such command, s, as every time of the summary (simulated
-    /// time; CLOCK_MONOTONIC on real sensors); none when it never held.
-    pub first_at_s: Option<f64>,
-}
-
-/// The holds of a run per reason (every reason named by `hold_reason::name`, `fence` and
-/// `implausible` included, zero when it never held), from its commands in order.
-pub fn holds_of<'a>(
-    commands: impl IntoIterator<Item = &'a PlannerCommand>,
-) -> BTreeMap<String, HoldCount> {
-    let mut out: BTreeMap<String, HoldCount> = hold_reason::ALL
-        .iter()
-        .map(|&r| (hold_reason::name(r).to_string(), HoldCount::default()))
-        .collect();
-    let mut previous = hold_reason::NONE;
-    for c in commands {
-        if c.hold_reason != hold_reason::NONE {
-            let h = out
-                .entry(hold_reason::name(c.hold_reason).to_string())
-                .or_default();
-            h.commands += 1;
-            if c.hold_reason != previous {
-                h.episodes += 1;
-            }
-            h.first_at_s.get_or_insert(c.header.stamp_ns as f64 * 1e-9);
-        }
-        previous = c.hold_reason;
-    }
-    out
 }
 
 /// The operating area of a run and what the estimates did in it (`[fence]`).
@@ -567,9 +501,6 @@ pub fn main(args: Args) -> Result<ExitCode> {
     })
 }
 
-/// Exit code of a launch or a replay that did its job but whose recording is incomplete.
-pub const EXIT_RECORDING_INCOMPLETE: u8 = 3;
-
 /// Run a launch and return its summary (not printed) and where its launch file came from;
 /// `uwbnav bench latency` measures the pipeline through this too.
 pub fn execute(args: &Args) -> Result<(Summary, String)> {
@@ -600,55 +531,281 @@ pub fn execute(args: &Args) -> Result<(Summary, String)> {
     }
 
     let live = live_address(args.live, &lf)?;
-    let result = run(
+    let result = run(&Launch {
         args,
         live,
-        &lf,
-        &source,
+        lf: &lf,
+        source: &source,
         seed,
         duration,
-        &launch_file,
-        record.as_deref(),
-        &session,
-    );
+        launch_file: &launch_file,
+        record: record.as_deref(),
+        session: &session,
+    });
     let leftover = session.close();
     let mut summary = result?;
     summary.leftover_files = leftover;
     Ok((summary, source))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run(
-    args: &Args,
+/// A launch as [`execute`] has read and checked it: what every step of [`run`] reads.
+struct Launch<'a> {
+    args: &'a Args,
     live: Option<std::net::SocketAddr>,
-    lf: &LaunchFile,
-    source: &str,
+    lf: &'a LaunchFile,
+    source: &'a str,
     seed: u64,
     duration: f64,
-    launch_file: &Path,
-    record: Option<&Path>,
-    session: &Session,
-) -> Result<Summary> {
-    let (domain, scratch, dir) = (session.domain(), session.scratch(), session.bin_dir());
-    let ipc = session.ipc("launcher")?;
-    // create every service of the domain before any process opens it, and subscribe
-    // only the commands and the health wake the launcher: the pipeline's own hops notify no
-    // listener of the launcher (each listener costs the publisher a datagram per sample)
-    let mut truth = ipc.poller::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
-    let mut ranges = ipc.poller::<UwbRange>(TOPIC_UWB_RANGE)?;
-    let mut odo = ipc.poller::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
-    let mut ests = ipc.poller::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
-    let mut prog = ipc.poller::<Progress>(TOPIC_PROGRESS)?;
-    let (l_cmd, mut cmds) = ipc.subscriber::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
-    let (l_health, mut health) = ipc.subscriber::<Health>(TOPIC_HEALTH)?;
-    let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
-    // the emergency stops (`uwbnav estop` publishes on the control topic too)
-    let mut controls = ipc.poller::<Control>(TOPIC_CONTROL)?;
-    let links = pty_links(lf, domain);
-    // that the launcher has seen each stop and release (`uwbnav estop` waits for it)
-    let mut acks = uwbnav_node::Watermarks::new(&ipc, "launcher")?;
-    let mut estopped = false;
+    launch_file: &'a Path,
+    record: Option<&'a Path>,
+    session: &'a Session,
+}
 
+/// Run a launch in its steps: [`observe`] the topics, [`plan`] the processes, [`start`]
+/// them, [`Supervisor::supervise`] the run until it ends, and [`finish`] it.
+fn run(launch: &Launch) -> Result<Summary> {
+    let ipc = launch.session.ipc("launcher")?;
+    let (mut watch, listeners) = observe(&ipc)?;
+    let plan = plan(launch)?;
+    let mut obs = Observed::default();
+
+    let t0 = Instant::now();
+    let mut procs = match start(launch, &plan, &ipc, &mut watch, &listeners, &mut obs, t0)? {
+        Started::Running(procs) => procs,
+        Started::Interrupted(procs) => {
+            // SIGINT or SIGTERM before the start: nothing moved, the processes are stopped;
+            // the run is summarised as interrupted, like one interrupted later
+            eprintln!("uwbnav launch: interrupted while the processes were starting: stopped");
+            return finish_before_start(launch, &plan, &obs, &procs, t0);
+        }
+    };
+    let (sup, real_time_s) = Supervisor::new(launch, &plan, &ipc)
+        .supervise(&mut watch, &listeners, &mut obs, &mut procs)?;
+    finish(
+        launch,
+        &plan,
+        &ipc,
+        &mut watch,
+        obs,
+        procs,
+        sup,
+        real_time_s,
+    )
+}
+
+/// The topics the launcher watches and the ports it steers the run through.
+struct Watch {
+    truth: Input<GroundTruth>,
+    ranges: Input<UwbRange>,
+    odo: Input<WheelOdometry>,
+    ests: Input<PoseEstimate>,
+    prog: Input<Progress>,
+    cmds: Input<PlannerCommand>,
+    health: Input<Health>,
+    control: Output<Control>,
+    /// The emergency stops (`uwbnav estop` publishes on the control topic too).
+    controls: Input<Control>,
+    /// That the launcher has seen each stop and release (`uwbnav estop` waits for it).
+    acks: uwbnav_node::Watermarks,
+}
+
+/// The listeners that wake the launcher: the planner's commands and the health topic.
+struct Listeners {
+    cmd: Listener<ipc::Service>,
+    health: Listener<ipc::Service>,
+}
+
+/// Observe: create every service of the domain before any process opens it, and subscribe
+/// only the commands and the health wake the launcher: the pipeline's own hops notify no
+/// listener of the launcher (each listener costs the publisher a datagram per sample).
+fn observe(ipc: &Ipc) -> Result<(Watch, Listeners)> {
+    let truth = ipc.poller::<GroundTruth>(TOPIC_GROUND_TRUTH)?;
+    let ranges = ipc.poller::<UwbRange>(TOPIC_UWB_RANGE)?;
+    let odo = ipc.poller::<WheelOdometry>(TOPIC_WHEEL_ODOMETRY)?;
+    let ests = ipc.poller::<PoseEstimate>(TOPIC_POSE_ESTIMATE)?;
+    let prog = ipc.poller::<Progress>(TOPIC_PROGRESS)?;
+    let (l_cmd, cmds) = ipc.subscriber::<PlannerCommand>(TOPIC_PLANNER_COMMAND)?;
+    let (l_health, health) = ipc.subscriber::<Health>(TOPIC_HEALTH)?;
+    let control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
+    let controls = ipc.poller::<Control>(TOPIC_CONTROL)?;
+    let acks = uwbnav_node::Watermarks::new(ipc, "launcher")?;
+    Ok((
+        Watch {
+            truth,
+            ranges,
+            odo,
+            ests,
+            prog,
+            cmds,
+            health,
+            control,
+            controls,
+            acks,
+        },
+        Listeners {
+            cmd: l_cmd,
+            health: l_health,
+        },
+    ))
+}
+
+impl Watch {
+    /// Take the new truth samples; whether there was one.
+    fn observe_truth(&mut self, lf: &LaunchFile, obs: &mut Observed) -> Result<bool> {
+        let n_truth = obs.truth.len();
+        self.truth.poll(|t| {
+            obs.truth.push((t.header.stamp_ns, t.x, t.y, t.theta));
+            obs.saw(
+                TOPIC_GROUND_TRUTH,
+                publisher_of(lf, TOPIC_GROUND_TRUTH),
+                t.header.seq,
+            );
+        })?;
+        Ok(obs.truth.len() > n_truth)
+    }
+
+    /// Take the new ranges and odometry.
+    fn observe_sensors(&mut self, lf: &LaunchFile, obs: &mut Observed) -> Result<()> {
+        self.ranges.poll(|r| {
+            obs.ranges.insert(r.header.seq, r);
+            obs.saw(TOPIC_UWB_RANGE, "uwb-reader", r.header.seq);
+        })?;
+        self.odo.poll(|o| {
+            obs.saw(
+                TOPIC_WHEEL_ODOMETRY,
+                publisher_of(lf, TOPIC_WHEEL_ODOMETRY),
+                o.header.seq,
+            )
+        })?;
+        Ok(())
+    }
+
+    /// Follow the emergency stops on the control topic and acknowledge each; whether a stop
+    /// was engaged now.
+    fn observe_estops(&mut self, obs: &mut Observed, estopped: &mut bool) -> Result<bool> {
+        let mut estop_now = false;
+        let mut seen_stop = None;
+        self.controls.poll(|c| {
+            if matches!(
+                c.command,
+                control_command::ESTOP | control_command::ESTOP_RELEASE
+            ) {
+                seen_stop = Some(c.header.seq);
+            }
+            match c.command {
+                control_command::ESTOP if !*estopped => {
+                    *estopped = true;
+                    estop_now = true;
+                    obs.estop.engaged += 1;
+                    eprintln!("\nuwbnav launch: EMERGENCY STOP engaged (uwbnav estop)");
+                }
+                control_command::ESTOP_RELEASE if *estopped => {
+                    *estopped = false;
+                    obs.estop.released += 1;
+                    eprintln!("\nuwbnav launch: emergency stop released");
+                }
+                _ => {}
+            }
+        })?;
+        if let Some(seq) = seen_stop {
+            // counted: `uwbnav estop` may let go of its sample
+            self.acks.publish(TOPIC_CONTROL, seq, 0, 0)?;
+        }
+        Ok(estop_now)
+    }
+
+    /// Take the new estimates and planner commands.
+    fn observe_outputs(
+        &mut self,
+        l_cmd: &Listener<ipc::Service>,
+        obs: &mut Observed,
+    ) -> Result<()> {
+        self.ests.poll(|e| {
+            obs.est_by_seq.insert(e.header.seq, e);
+            obs.estimates.push(e);
+            obs.saw(TOPIC_POSE_ESTIMATE, "obf-estimator", e.header.seq);
+        })?;
+        self.cmds.drain(l_cmd, |c| {
+            obs.saw(TOPIC_PLANNER_COMMAND, "apf-planner", c.header.seq);
+            obs.commands += 1;
+            obs.command_list.push(c);
+            if c.hold_reason != hold_reason::NONE {
+                obs.holding += 1;
+            }
+            if c.hold_reason == hold_reason::ESTOP {
+                obs.estop.holding_commands += 1;
+            }
+            obs.last_step = c.step;
+            match PlanStatus::from_u8(c.status) {
+                Some(PlanStatus::Reached) if obs.reached_at.is_none() => {
+                    obs.reached_at = Some(c.header.stamp_ns);
+                }
+                Some(PlanStatus::StepLimit) => obs.step_limit = true,
+                _ => {}
+            }
+        })?;
+        Ok(())
+    }
+
+    /// Take the new health samples: the processes that said they are ready, and whether the
+    /// recorder said its file failed.
+    fn observe_health(
+        &mut self,
+        l_health: &Listener<ipc::Service>,
+        obs: &mut Observed,
+    ) -> Result<(Vec<String>, bool)> {
+        let mut ready: Vec<String> = Vec::new();
+        let mut recorder_degraded = false;
+        self.health.drain(l_health, |h| {
+            obs.health_pids.insert(h.pid);
+            let name = name_str(&h.process);
+            if h.state == health_state::READY {
+                ready.push(name.clone());
+            }
+            recorder_degraded |= h.state == health_state::DEGRADED && name == "recorder";
+            obs.saw(TOPIC_HEALTH, &name, h.header.seq);
+            obs.health.insert((name, h.pid), h);
+        })?;
+        Ok((ready, recorder_degraded))
+    }
+
+    /// Take the new progress watermarks (for the seqs of a restart).
+    fn observe_progress(&mut self, obs: &mut Observed) -> Result<()> {
+        self.prog
+            .poll(|p| obs.saw(TOPIC_PROGRESS, &name_str(&p.process), p.header.seq))
+    }
+}
+
+/// What a launch runs and where its processes report.
+struct Plan {
+    /// The processes, in start order.
+    specs: Vec<Spec>,
+    /// The recorder's account (its `--stats` file).
+    stats_path: PathBuf,
+    /// The fake robot's safety score (its `--report` file).
+    hil_report: PathBuf,
+    /// The fake robot's pseudo-terminal links ([`pty_links`]).
+    links: Vec<PathBuf>,
+    /// On real sensors: no simulated robot, no truth.
+    real: bool,
+}
+
+/// Plan: choose the processes of the launch file (the recorder first, the live view last)
+/// with their command lines, and tell the domain's lock their roles.
+fn plan(launch: &Launch) -> Result<Plan> {
+    let Launch {
+        args,
+        live,
+        lf,
+        source,
+        seed,
+        launch_file,
+        record,
+        session,
+        ..
+    } = *launch;
+    let (domain, scratch, dir) = (session.domain(), session.scratch(), session.bin_dir());
+    let links = pty_links(lf, domain);
     eprintln!(
         "uwbnav launch: {} ({source}), domain {domain}, seed {seed}, time scale {}",
         lf.name, args.time_scale
@@ -688,451 +845,543 @@ fn run(
         specs.push(nodes.live_view(addr));
     }
     session.note_roles(&specs.iter().map(|s| s.role).collect::<Vec<_>>())?;
-    let mut live_error: Option<String> = None;
-    let n_procs = specs.len();
-    let mut obs = Observed::default();
+    Ok(Plan {
+        specs,
+        stats_path,
+        hil_report,
+        links,
+        real,
+    })
+}
 
-    let t0 = Instant::now();
-    let started =
-        procs::start_connected(&ipc, &l_health, &mut health, dir, &specs, "launch", |h| {
+/// How the start of the processes ended.
+enum Started {
+    /// Every process connected and the start signal was sent.
+    Running(Vec<Proc>),
+    /// SIGINT or SIGTERM came first: the processes started so far, all stopped.
+    Interrupted(Vec<Proc>),
+}
+
+/// Start the processes, each connected (its first health sample) before the next where it
+/// must be, and then send the start signal: simulated time starts.
+fn start(
+    launch: &Launch,
+    plan: &Plan,
+    ipc: &Ipc,
+    watch: &mut Watch,
+    listeners: &Listeners,
+    obs: &mut Observed,
+    t0: Instant,
+) -> Result<Started> {
+    let dir = launch.session.bin_dir();
+    let started = procs::start_connected(
+        ipc,
+        &listeners.health,
+        &mut watch.health,
+        dir,
+        &plan.specs,
+        "launch",
+        |h| {
             obs.health_pids.insert(h.pid);
             // a process restarted before its next health sample continues from this one
             obs.saw(TOPIC_HEALTH, &name_str(&h.process), h.header.seq);
-        });
+        },
+    );
     let mut procs = match started.map_err(|e| e.downcast::<procs::StartInterrupted>()) {
         Ok(procs) => procs,
-        Err(Ok(procs::StartInterrupted { procs })) => {
-            // SIGINT or SIGTERM before the start: nothing moved, the processes are stopped;
-            // the run is summarised as interrupted, like one interrupted later
-            eprintln!("uwbnav launch: interrupted while the processes were starting: stopped");
-            let mut recording_error = None;
-            let stats =
-                record.and_then(|p| final_account(&stats_path, p, "launch", &mut recording_error));
-            if let Some(p) = record
-                && p.exists()
-                && uwbnav_recording::holds_nothing(p)
-            {
-                let _ = std::fs::remove_file(p);
-            }
-            let real_time_s = t0.elapsed().as_secs_f64();
-            let mut summary = summarise(
-                lf,
-                seed,
-                domain,
-                args.time_scale,
-                "interrupted".into(),
-                real_time_s,
-                &obs,
-                &procs,
-                stats,
-            )?;
-            summary.recording_error = recording_error;
-            summary.hil = std::fs::read_to_string(&hil_report)
-                .ok()
-                .and_then(|t| serde_json::from_str(&t).ok());
-            return Ok(summary);
-        }
+        Err(Ok(procs::StartInterrupted { procs })) => return Ok(Started::Interrupted(procs)),
         Err(Err(e)) => return Err(e),
     };
-    procs::send_start(&mut control)?;
+    procs::send_start(&mut watch.control)?;
     for p in procs.iter_mut() {
         p.mark_start();
     }
     eprintln!(
         "uwbnav launch: all {} processes connected after {:.0} ms: time started",
-        n_procs,
+        plan.specs.len(),
         t0.elapsed().as_secs_f64() * 1e3
     );
-    let started = Instant::now();
-    let started_mono = mono_ns();
-    let tty = std::io::stderr().is_terminal();
-    let duration_ns = uwbnav_node::s_to_ns(duration);
+    Ok(Started::Running(procs))
+}
 
-    let waitset = uwbnav_node::waitset()?;
-    // woken by the planner's commands (the end of every cycle) and the health topic; the
-    // other topics are drained at those wake-ups and on a 5 ms tick, so that observing does
-    // not add wake-ups to the CPUs the pipeline runs on
-    let _g = [
-        uwbnav_node::attach(&waitset, &l_cmd)?,
-        uwbnav_node::attach(&waitset, &l_health)?,
-    ];
-    let g_tick = uwbnav_node::attach_interval(&waitset, Duration::from_millis(5))?;
-    let mut ticks = 0u64;
-    // restarted processes not yet ready: each is sent the start signal (and a latched
-    // emergency stop) once it is
-    let mut restarted: BTreeSet<&'static str> = BTreeSet::new();
-    let mut parts: Vec<PathBuf> = record.map(Path::to_path_buf).into_iter().collect();
-    let mut ended: Option<String> = None;
-    let mut failure: Option<anyhow::Error> = None;
-    // why the run ended early, when a process exited for good or the truth stopped: the run
-    // still ends with its summary (a launch's own error has none)
-    let mut cut_short: Option<String> = None;
-    let mut recording_error: Option<String> = None;
-    let mut last_truth_at = Instant::now();
-    let mut last_status = Instant::now();
-    let run_result = uwbnav_node::wait_loop(&waitset, |id| {
-        let r = (|| -> Result<()> {
-            let n_truth = obs.truth.len();
-            truth.poll(|t| {
-                obs.truth.push((t.header.stamp_ns, t.x, t.y, t.theta));
-                obs.saw(
-                    TOPIC_GROUND_TRUTH,
-                    publisher_of(lf, TOPIC_GROUND_TRUTH),
-                    t.header.seq,
-                );
-            })?;
-            if obs.truth.len() > n_truth {
-                last_truth_at = Instant::now();
-            }
-            ranges.poll(|r| {
-                obs.ranges.insert(r.header.seq, r);
-                obs.saw(TOPIC_UWB_RANGE, "uwb-reader", r.header.seq);
-            })?;
-            odo.poll(|o| {
-                obs.saw(
-                    TOPIC_WHEEL_ODOMETRY,
-                    publisher_of(lf, TOPIC_WHEEL_ODOMETRY),
-                    o.header.seq,
-                )
-            })?;
-            let mut estop_now = false;
-            let mut seen_stop = None;
-            controls.poll(|c| {
-                if matches!(
-                    c.command,
-                    control_command::ESTOP | control_command::ESTOP_RELEASE
-                ) {
-                    seen_stop = Some(c.header.seq);
-                }
-                match c.command {
-                    control_command::ESTOP if !estopped => {
-                        estopped = true;
-                        estop_now = true;
-                        obs.estop.engaged += 1;
-                        eprintln!("\nuwbnav launch: EMERGENCY STOP engaged (uwbnav estop)");
-                    }
-                    control_command::ESTOP_RELEASE if estopped => {
-                        estopped = false;
-                        obs.estop.released += 1;
-                        eprintln!("\nuwbnav launch: emergency stop released");
-                    }
-                    _ => {}
-                }
-            })?;
-            if let Some(seq) = seen_stop {
-                // counted: `uwbnav estop` may let go of its sample
-                acks.publish(TOPIC_CONTROL, seq, 0, 0)?;
-            }
-            ests.poll(|e| {
-                obs.est_by_seq.insert(e.header.seq, e);
-                obs.estimates.push(e);
-                obs.saw(TOPIC_POSE_ESTIMATE, "obf-estimator", e.header.seq);
-            })?;
-            cmds.drain(&l_cmd, |c| {
-                obs.saw(TOPIC_PLANNER_COMMAND, "apf-planner", c.header.seq);
-                obs.commands += 1;
-                obs.command_list.push(c);
-                if c.hold_reason != hold_reason::NONE {
-                    obs.holding += 1;
-                }
-                if c.hold_reason == hold_reason::ESTOP {
-                    obs.estop.holding_commands += 1;
-                }
-                obs.last_step = c.step;
-                match PlanStatus::from_u8(c.status) {
-                    Some(PlanStatus::Reached) if obs.reached_at.is_none() => {
-                        obs.reached_at = Some(c.header.stamp_ns);
-                    }
-                    Some(PlanStatus::StepLimit) => obs.step_limit = true,
-                    _ => {}
-                }
-            })?;
-            if estop_now {
-                // a wheels' driver waiting for its restart is what stops the wheels now (the
-                // board, or the ROS 2 base, runs on until then): restart it at once, latched
-                for p in procs.iter_mut().filter(|p| WHEEL_DRIVERS.contains(&p.role)) {
-                    if p.restart_at.is_some() {
-                        p.restart_at = Some(Instant::now());
-                    }
-                }
-            }
-            let mut ready: Vec<String> = Vec::new();
-            let mut recorder_degraded = false;
-            health.drain(&l_health, |h| {
-                obs.health_pids.insert(h.pid);
-                let name = name_str(&h.process);
-                if h.state == health_state::READY {
-                    ready.push(name.clone());
-                }
-                recorder_degraded |= h.state == health_state::DEGRADED && name == "recorder";
-                obs.saw(TOPIC_HEALTH, &name, h.header.seq);
-                obs.health.insert((name, h.pid), h);
-            })?;
-            if recorder_degraded {
-                // the file failed: the writer's own error, once; the mission goes on
-                let why = || {
-                    recording_failure(
-                        &stats_path,
-                        obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
-                    )
-                };
-                session::recording_stopped("launch", "mission", why, &mut recording_error);
-            }
-            for name in &ready {
-                let Some(role) = restarted.take(name.as_str()) else {
-                    continue;
-                };
-                // a restarted process waits for the start signal, like the first (robot-sim
-                // starts its time on it, a motor-driver its encoder polling); one restarted
-                // during an emergency stop is told again, in case the stop came while it
-                // was starting (the launcher passed --estop-latched if it came before)
-                procs::send_start(&mut control)?;
-                if estopped && procs::latches_estop(role) {
-                    procs::send_control(&mut control, control_command::ESTOP)?;
-                }
-            }
-            prog.poll(|p| obs.saw(TOPIC_PROGRESS, &name_str(&p.process), p.header.seq))?;
-            if id.has_event_from(&g_tick) {
+/// The summary of a launch interrupted while its processes were starting: nothing moved.
+fn finish_before_start(
+    launch: &Launch,
+    plan: &Plan,
+    obs: &Observed,
+    procs: &[Proc],
+    t0: Instant,
+) -> Result<Summary> {
+    let Launch {
+        args,
+        lf,
+        seed,
+        record,
+        session,
+        ..
+    } = *launch;
+    let mut recording_error = None;
+    let stats =
+        record.and_then(|p| final_account(&plan.stats_path, p, "launch", &mut recording_error));
+    if let Some(p) = record
+        && p.exists()
+        && uwbnav_recording::holds_nothing(p)
+    {
+        let _ = std::fs::remove_file(p);
+    }
+    let real_time_s = t0.elapsed().as_secs_f64();
+    let mut summary = summarise(
+        lf,
+        seed,
+        session.domain(),
+        args.time_scale,
+        "interrupted".into(),
+        real_time_s,
+        obs,
+        procs,
+        stats,
+    )?;
+    summary.recording_error = recording_error;
+    summary.hil = std::fs::read_to_string(&plan.hil_report)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    Ok(summary)
+}
+
+/// Supervise: the loop of a running launch, woken by the planner's commands, the health
+/// topic and a 5 ms tick. It takes what the topics carry, follows the emergency stops,
+/// restarts the processes that exit (as their restart policy says), and ends the run on the
+/// goal, the step limit, the duration, a process that exited for good, a stuck run, or
+/// SIGINT/SIGTERM.
+struct Supervisor<'a> {
+    launch: &'a Launch<'a>,
+    plan: &'a Plan,
+    ipc: &'a Ipc,
+    /// The start signal.
+    started: Instant,
+    /// CLOCK_MONOTONIC at the start signal, ns.
+    started_mono: u64,
+    /// `--duration`, ns.
+    duration_ns: i64,
+    /// Standard error is a terminal: a status line.
+    tty: bool,
+    /// An emergency stop is engaged.
+    estopped: bool,
+    /// Restarted processes not yet ready: each is sent the start signal (and a latched
+    /// emergency stop) once it is.
+    restarted: BTreeSet<&'static str>,
+    /// The recording's parts (a restarted recorder writes a new one).
+    parts: Vec<PathBuf>,
+    /// Why the run ended, once it has.
+    ended: Option<String>,
+    /// The launch's own error, when it has one.
+    failure: Option<anyhow::Error>,
+    /// Why the run ended early, when a process exited for good or the truth stopped: the run
+    /// still ends with its summary (a launch's own error has none).
+    cut_short: Option<String>,
+    /// Why the recording is incomplete, when it is.
+    recording_error: Option<String>,
+    /// Why the live view stopped, when it did.
+    live_error: Option<String>,
+    /// When the last truth sample came.
+    last_truth_at: Instant,
+    /// When the status line was last written.
+    last_status: Instant,
+}
+
+impl<'a> Supervisor<'a> {
+    /// The supervisor of a launch whose processes have just been sent the start signal.
+    fn new(launch: &'a Launch<'a>, plan: &'a Plan, ipc: &'a Ipc) -> Self {
+        Self {
+            launch,
+            plan,
+            ipc,
+            started: Instant::now(),
+            started_mono: mono_ns(),
+            duration_ns: uwbnav_node::s_to_ns(launch.duration),
+            tty: std::io::stderr().is_terminal(),
+            estopped: false,
+            restarted: BTreeSet::new(),
+            parts: launch.record.map(Path::to_path_buf).into_iter().collect(),
+            ended: None,
+            failure: None,
+            cut_short: None,
+            recording_error: None,
+            live_error: None,
+            last_truth_at: Instant::now(),
+            last_status: Instant::now(),
+        }
+    }
+
+    /// Run the loop until the run ends; how it ended, and the real time from the start
+    /// signal to the end, s.
+    fn supervise(
+        mut self,
+        watch: &mut Watch,
+        listeners: &Listeners,
+        obs: &mut Observed,
+        procs: &mut [Proc],
+    ) -> Result<(Self, f64)> {
+        let waitset = uwbnav_node::waitset()?;
+        // woken by the planner's commands (the end of every cycle) and the health topic; the
+        // other topics are drained at those wake-ups and on a 5 ms tick, so that observing
+        // does not add wake-ups to the CPUs the pipeline runs on
+        let _g = [
+            uwbnav_node::attach(&waitset, &listeners.cmd)?,
+            uwbnav_node::attach(&waitset, &listeners.health)?,
+        ];
+        let g_tick = uwbnav_node::attach_interval(&waitset, Duration::from_millis(5))?;
+        let mut ticks = 0u64;
+        self.last_truth_at = Instant::now();
+        self.last_status = Instant::now();
+        let run_result = uwbnav_node::wait_loop(&waitset, |id| {
+            let tick = id.has_event_from(&g_tick);
+            if tick {
                 ticks += 1;
             }
-            if id.has_event_from(&g_tick) {
-                // supervision: every 5 ms, so that a process is restarted within its backoff
-                // plus a few ms
-                for (i, p) in procs.iter_mut().enumerate() {
-                    if ended.is_some() {
-                        break;
-                    }
-                    if p.restart_at.is_none() && !p.retired && p.poll_exit()? {
-                        if p.role == "fake-robot" {
-                            // its links, before anyone reopens them (a restart makes new ones)
-                            remove_pty_links(&links);
-                        }
-                        let rt = lf.pipeline.rt(p.role).unwrap_or_default();
-                        let code = p.exit.unwrap_or(-1);
-                        let how = p.how_it_ended();
-                        let allowed = match rt.restart {
-                            RestartPolicy::Never => false,
-                            RestartPolicy::OnFailure => code != 0,
-                            RestartPolicy::Always => true,
-                        };
-                        if uwbnav_node::termination_requested() {
-                            // Ctrl-C on a terminal reaches the whole process group: a process
-                            // that left on it before this launcher acted on the signal is the
-                            // interruption, not a failure
-                            ended = Some("interrupted".into());
-                            break;
-                        } else if p.role == LIVE_VIEW {
-                            // a viewer that dies never stops the robot, nor is it restarted
-                            // (a port another process took would fail again)
-                            p.retired = true;
-                            live_error.get_or_insert(session::live_view_ended("launch", &how));
-                        } else if p.role == "recorder"
-                            && code == i32::from(uwbnav_node::EXIT_RECORDING_FAILED)
-                        {
-                            // its file failed and it said why: another one would fail too
-                            p.retired = true;
-                            let why = || {
-                                recording_failure(
-                                    &stats_path,
-                                    obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
-                                )
-                            };
-                            session::recording_stopped(
-                                "launch",
-                                "mission",
-                                why,
-                                &mut recording_error,
-                            );
-                        } else if allowed && p.restarts < rt.max_restarts {
-                            let backoff =
-                                (u64::from(rt.restart_backoff_ms) << p.restarts.min(5)).min(2000);
-                            p.restart_at = Some(Instant::now() + Duration::from_millis(backoff));
-                            eprintln!(
-                                "uwbnav launch: {} (pid {}) {how}: restart {} of at most {} in \
-                                 {backoff} ms",
-                                p.role,
-                                p.pid,
-                                p.restarts + 1,
-                                rt.max_restarts
-                            );
-                        } else if p.role == "recorder" {
-                            // a recorder that keeps dying never stops the robot
-                            p.retired = true;
-                            let why = || {
-                                format!(
-                                    "recording stopped at {:.1} s: the recorder {how}{}",
-                                    obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
-                                    if allowed {
-                                        format!(" (after {} restarts)", p.restarts)
-                                    } else {
-                                        String::new()
-                                    }
-                                )
-                            };
-                            session::recording_stopped(
-                                "launch",
-                                "mission",
-                                why,
-                                &mut recording_error,
-                            );
-                        } else {
-                            ended = Some("process-exited".into());
-                            cut_short = Some(format!(
-                                "{} {how} during the run{}",
-                                p.role,
-                                if allowed {
-                                    format!(" (after {} restarts)", p.restarts)
-                                } else {
-                                    String::new()
-                                }
-                            ));
-                        }
-                    }
-                    if p.restart_at.is_some_and(|at| Instant::now() >= at) {
-                        match ipc.clean_dead_nodes() {
-                            Ok(n) if n > 0 => {
-                                eprintln!("uwbnav launch: cleaned {n} dead iceoryx2 node(s)")
-                            }
-                            Ok(_) => {}
-                            Err(e) => eprintln!("uwbnav launch: {e:#}"),
-                        }
-                        let mut spec = specs[i].clone();
-                        // its publishers continue their seqs: a restart is no new publisher
-                        for ((topic, role), seq) in &obs.last_seq {
-                            if role == p.role {
-                                spec.args.push("--seq-start".into());
-                                spec.args.push(format!("{topic}={}", seq + 1));
-                            }
-                        }
-                        match p.role {
-                            "robot-sim" | "fake-robot" => {
-                                if let Some(&(t, x, y, th)) = obs.truth.last() {
-                                    spec.args.push("--resume".into());
-                                    spec.args.push(format!("{t},{x},{y},{th}"));
-                                    if p.role == "fake-robot" {
-                                        spec.args.push("--resume-travelled".into());
-                                        spec.args.push(path_length(&obs.truth).to_string());
-                                    }
-                                }
-                            }
-                            "obf-estimator" => {
-                                // from the last estimate the pipeline saw, never from nothing
-                                spec.args.push("--resumed".into());
-                                if let Some(e) = obs.estimates.last() {
-                                    spec.args.push("--resume-estimate".into());
-                                    spec.args.push(serde_json::to_string(e)?);
-                                }
-                            }
-                            r if estopped && procs::latches_estop(r) => {
-                                // a stop is latched across a restart
-                                spec.args.push("--estop-latched".into());
-                            }
-                            "recorder" => {
-                                let part = recording_part(
-                                    record.unwrap_or(Path::new("run.mcap")),
-                                    parts.len() + 1,
-                                );
-                                set_arg(&mut spec.args, "--output", &part.display().to_string());
-                                spec.args.push("--continuation".into());
-                                parts.push(part);
-                            }
-                            _ => {}
-                        }
-                        p.respawn(dir, &spec, "launch")?;
-                        session.note_restart(p.role)?;
-                        restarted.insert(p.role);
-                    }
+            match self.wake(watch, listeners, obs, procs, tick) {
+                Err(e) => {
+                    self.failure = Some(e);
+                    self.ended = Some("error".into());
+                    CallbackProgression::Stop
                 }
-                // on real sensors there is no truth; a silent device is reported, not fatal
-                if !real && last_truth_at.elapsed() > STUCK_TIMEOUT && ended.is_none() {
-                    ended = Some("stuck".into());
-                    cut_short = Some(format!("no ground truth for {STUCK_TIMEOUT:?}: stuck"));
-                }
+                Ok(()) if self.ended.is_some() => CallbackProgression::Stop,
+                Ok(()) => CallbackProgression::Continue,
             }
-            // pipeline time: simulated, or CLOCK_MONOTONIC since the start on real sensors
-            let t_ns = if real {
-                mono_ns().saturating_sub(started_mono) as i64
-            } else {
-                obs.truth.last().map_or(0, |t| t.0)
-            };
-            if ended.is_none() {
-                if obs.reached_at.is_some() {
-                    ended = Some("goal".into());
-                } else if obs.step_limit {
-                    ended = Some("step-limit".into());
-                } else if t_ns >= duration_ns {
-                    ended = Some("duration".into());
-                }
+        });
+        if self.tty {
+            eprintln!();
+        }
+        let real_time_s = self.started.elapsed().as_secs_f64();
+        for p in procs.iter_mut() {
+            p.mark_end();
+        }
+        match run_result {
+            Ok(WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest) => {
+                self.ended = Some("interrupted".into());
             }
-            if tty && last_status.elapsed() > Duration::from_millis(200) {
-                last_status = Instant::now();
-                let misses: u64 = obs
-                    .health
-                    .values()
-                    .flat_map(|h| h.streams[..h.n_streams as usize].iter())
-                    .map(|s| s.missed_deadlines)
-                    .sum();
-                let (x, y) = obs.truth.last().map_or((0.0, 0.0), |t| (t.1, t.2));
-                eprint!(
-                    "\r  t {:6.2} s  step {:4}  pose ({x:6.2}, {y:6.2})  to goal {:5.2} m  \
-                     estimates {:4}  misses {:3}  ",
-                    t_ns as f64 * 1e-9,
-                    obs.last_step,
-                    (x - lf.goal.x).hypot(y - lf.goal.y),
-                    obs.estimates.len(),
-                    misses
-                );
-            }
-            Ok(())
-        })();
-        match r {
+            Ok(_) => {}
             Err(e) => {
-                failure = Some(e);
-                ended = Some("error".into());
-                CallbackProgression::Stop
+                self.failure = Some(e);
             }
-            Ok(()) if ended.is_some() => CallbackProgression::Stop,
-            Ok(()) => CallbackProgression::Continue,
         }
-    });
-    if tty {
-        eprintln!();
+        Ok((self, real_time_s))
     }
-    let real_time_s = started.elapsed().as_secs_f64();
-    for p in procs.iter_mut() {
-        p.mark_end();
-    }
-    match run_result {
-        Ok(WaitSetRunResult::Interrupt | WaitSetRunResult::TerminationRequest) => {
-            ended = Some("interrupted".into());
+
+    /// One wake-up: take what the topics carry, act on it, supervise the processes on the
+    /// tick, and end the run when it is over.
+    fn wake(
+        &mut self,
+        watch: &mut Watch,
+        listeners: &Listeners,
+        obs: &mut Observed,
+        procs: &mut [Proc],
+        tick: bool,
+    ) -> Result<()> {
+        let lf = self.launch.lf;
+        if watch.observe_truth(lf, obs)? {
+            self.last_truth_at = Instant::now();
         }
-        Ok(_) => {}
-        Err(e) => {
-            failure = Some(e);
+        watch.observe_sensors(lf, obs)?;
+        let estop_now = watch.observe_estops(obs, &mut self.estopped)?;
+        watch.observe_outputs(&listeners.cmd, obs)?;
+        if estop_now {
+            // a wheels' driver waiting for its restart is what stops the wheels now (the
+            // board, or the ROS 2 base, runs on until then): restart it at once, latched
+            for p in procs.iter_mut().filter(|p| WHEEL_DRIVERS.contains(&p.role)) {
+                if p.restart_at.is_some() {
+                    p.restart_at = Some(Instant::now());
+                }
+            }
         }
+        let (ready, recorder_degraded) = watch.observe_health(&listeners.health, obs)?;
+        if recorder_degraded {
+            // the file failed: the writer's own error, once; the mission goes on
+            let why = || {
+                recording_failure(
+                    &self.plan.stats_path,
+                    obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
+                )
+            };
+            session::recording_stopped("launch", "mission", why, &mut self.recording_error);
+        }
+        for name in &ready {
+            let Some(role) = self.restarted.take(name.as_str()) else {
+                continue;
+            };
+            // a restarted process waits for the start signal, like the first (robot-sim
+            // starts its time on it, a motor-driver its encoder polling); one restarted
+            // during an emergency stop is told again, in case the stop came while it
+            // was starting (the launcher passed --estop-latched if it came before)
+            procs::send_start(&mut watch.control)?;
+            if self.estopped && procs::latches_estop(role) {
+                procs::send_control(&mut watch.control, control_command::ESTOP)?;
+            }
+        }
+        watch.observe_progress(obs)?;
+        if tick {
+            // supervision: every 5 ms, so that a process is restarted within its backoff
+            // plus a few ms
+            self.supervise_processes(obs, procs)?;
+        }
+        // pipeline time: simulated, or CLOCK_MONOTONIC since the start on real sensors
+        let t_ns = if self.plan.real {
+            mono_ns().saturating_sub(self.started_mono) as i64
+        } else {
+            obs.truth.last().map_or(0, |t| t.0)
+        };
+        if self.ended.is_none() {
+            if obs.reached_at.is_some() {
+                self.ended = Some("goal".into());
+            } else if obs.step_limit {
+                self.ended = Some("step-limit".into());
+            } else if t_ns >= self.duration_ns {
+                self.ended = Some("duration".into());
+            }
+        }
+        if self.tty && self.last_status.elapsed() > Duration::from_millis(200) {
+            self.last_status = Instant::now();
+            self.status_line(obs, t_ns);
+        }
+        Ok(())
     }
-    // stop the pipeline, still collecting its last health samples, and the recorder last,
-    // once every sample it could receive was published; the observers of the run (`uwbnav
-    // top`, `uwbnav topic`) detach first, so that what is left in shared memory is the run's
+
+    /// The processes that exited, and the restarts due; a run without truth is stuck.
+    fn supervise_processes(&mut self, obs: &Observed, procs: &mut [Proc]) -> Result<()> {
+        let plan = self.plan;
+        for (i, p) in procs.iter_mut().enumerate() {
+            if self.ended.is_some() {
+                break;
+            }
+            if p.restart_at.is_none() && !p.retired && p.poll_exit()? && !self.exited(obs, p) {
+                break;
+            }
+            if p.restart_at.is_some_and(|at| Instant::now() >= at) {
+                self.restart(obs, p, &plan.specs[i])?;
+            }
+        }
+        // on real sensors there is no truth; a silent device is reported, not fatal
+        if !plan.real && self.last_truth_at.elapsed() > STUCK_TIMEOUT && self.ended.is_none() {
+            self.ended = Some("stuck".into());
+            self.cut_short = Some(format!("no ground truth for {STUCK_TIMEOUT:?}: stuck"));
+        }
+        Ok(())
+    }
+
+    /// `p` has exited: restart it later (after its backoff), retire it, or end the run, as
+    /// its restart policy and its role say. False when the exit is the run's interruption
+    /// (then no other process is looked at).
+    fn exited(&mut self, obs: &Observed, p: &mut Proc) -> bool {
+        if p.role == "fake-robot" {
+            // its links, before anyone reopens them (a restart makes new ones)
+            remove_pty_links(&self.plan.links);
+        }
+        let rt = self.launch.lf.pipeline.rt(p.role).unwrap_or_default();
+        let code = p.exit.unwrap_or(-1);
+        let how = p.how_it_ended();
+        let allowed = match rt.restart {
+            RestartPolicy::Never => false,
+            RestartPolicy::OnFailure => code != 0,
+            RestartPolicy::Always => true,
+        };
+        if uwbnav_node::termination_requested() {
+            // Ctrl-C on a terminal reaches the whole process group: a process
+            // that left on it before this launcher acted on the signal is the
+            // interruption, not a failure
+            self.ended = Some("interrupted".into());
+            return false;
+        } else if p.role == LIVE_VIEW {
+            // a viewer that dies never stops the robot, nor is it restarted
+            // (a port another process took would fail again)
+            p.retired = true;
+            self.live_error
+                .get_or_insert(session::live_view_ended("launch", &how));
+        } else if p.role == "recorder" && code == i32::from(uwbnav_node::EXIT_RECORDING_FAILED) {
+            // its file failed and it said why: another one would fail too
+            p.retired = true;
+            let why = || {
+                recording_failure(
+                    &self.plan.stats_path,
+                    obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
+                )
+            };
+            session::recording_stopped("launch", "mission", why, &mut self.recording_error);
+        } else if allowed && p.restarts < rt.max_restarts {
+            let backoff = (u64::from(rt.restart_backoff_ms) << p.restarts.min(5)).min(2000);
+            p.restart_at = Some(Instant::now() + Duration::from_millis(backoff));
+            eprintln!(
+                "uwbnav launch: {} (pid {}) {how}: restart {} of at most {} in \
+                 {backoff} ms",
+                p.role,
+                p.pid,
+                p.restarts + 1,
+                rt.max_restarts
+            );
+        } else if p.role == "recorder" {
+            // a recorder that keeps dying never stops the robot
+            p.retired = true;
+            let why = || {
+                format!(
+                    "recording stopped at {:.1} s: the recorder {how}{}",
+                    obs.truth.last().map_or(0.0, |t| t.0 as f64 * 1e-9),
+                    if allowed {
+                        format!(" (after {} restarts)", p.restarts)
+                    } else {
+                        String::new()
+                    }
+                )
+            };
+            session::recording_stopped("launch", "mission", why, &mut self.recording_error);
+        } else {
+            self.ended = Some("process-exited".into());
+            self.cut_short = Some(format!(
+                "{} {how} during the run{}",
+                p.role,
+                if allowed {
+                    format!(" (after {} restarts)", p.restarts)
+                } else {
+                    String::new()
+                }
+            ));
+        }
+        true
+    }
+
+    /// Start `p` again from `spec`, continuing where its predecessor stopped: its
+    /// publishers' seqs, the robot's truth, the last estimate, a latched emergency stop, the
+    /// recording's next part.
+    fn restart(&mut self, obs: &Observed, p: &mut Proc, spec: &Spec) -> Result<()> {
+        match self.ipc.clean_dead_nodes() {
+            Ok(n) if n > 0 => {
+                eprintln!("uwbnav launch: cleaned {n} dead iceoryx2 node(s)")
+            }
+            Ok(_) => {}
+            Err(e) => eprintln!("uwbnav launch: {e:#}"),
+        }
+        let mut spec = spec.clone();
+        // its publishers continue their seqs: a restart is no new publisher
+        for ((topic, role), seq) in &obs.last_seq {
+            if role == p.role {
+                spec.args.push("--seq-start".into());
+                spec.args.push(format!("{topic}={}", seq + 1));
+            }
+        }
+        match p.role {
+            "robot-sim" | "fake-robot" => {
+                if let Some(&(t, x, y, th)) = obs.truth.last() {
+                    spec.args.push("--resume".into());
+                    spec.args.push(format!("{t},{x},{y},{th}"));
+                    if p.role == "fake-robot" {
+                        spec.args.push("--resume-travelled".into());
+                        spec.args.push(path_length(&obs.truth).to_string());
+                    }
+                }
+            }
+            "obf-estimator" => {
+                // from the last estimate the pipeline saw, never from nothing
+                spec.args.push("--resumed".into());
+                if let Some(e) = obs.estimates.last() {
+                    spec.args.push("--resume-estimate".into());
+                    spec.args.push(serde_json::to_string(e)?);
+                }
+            }
+            r if self.estopped && procs::latches_estop(r) => {
+                // a stop is latched across a restart
+                spec.args.push("--estop-latched".into());
+            }
+            "recorder" => {
+                let part = recording_part(
+                    self.launch.record.unwrap_or(Path::new("run.mcap")),
+                    self.parts.len() + 1,
+                );
+                set_arg(&mut spec.args, "--output", &part.display().to_string());
+                spec.args.push("--continuation".into());
+                self.parts.push(part);
+            }
+            _ => {}
+        }
+        p.respawn(self.launch.session.bin_dir(), &spec, "launch")?;
+        self.launch.session.note_restart(p.role)?;
+        self.restarted.insert(p.role);
+        Ok(())
+    }
+
+    /// The status line on a terminal: time, step, pose, distance to the goal, estimates,
+    /// deadline misses.
+    fn status_line(&self, obs: &Observed, t_ns: i64) {
+        let lf = self.launch.lf;
+        let misses: u64 = obs
+            .health
+            .values()
+            .flat_map(|h| h.streams[..h.n_streams as usize].iter())
+            .map(|s| s.missed_deadlines)
+            .sum();
+        let (x, y) = obs.truth.last().map_or((0.0, 0.0), |t| (t.1, t.2));
+        eprint!(
+            "\r  t {:6.2} s  step {:4}  pose ({x:6.2}, {y:6.2})  to goal {:5.2} m  \
+             estimates {:4}  misses {:3}  ",
+            t_ns as f64 * 1e-9,
+            obs.last_step,
+            (x - lf.goal.x).hypot(y - lf.goal.y),
+            obs.estimates.len(),
+            misses
+        );
+    }
+}
+
+/// Finish: stop the pipeline, still collecting its last health samples, and the recorder
+/// last, once every sample it could receive was published; the observers of the run
+/// (`uwbnav top`, `uwbnav topic`) detach first, so that what is left in shared memory is the
+/// run's. Then the recorder's account and the summary.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    launch: &Launch,
+    plan: &Plan,
+    ipc: &Ipc,
+    watch: &mut Watch,
+    mut obs: Observed,
+    procs: Vec<Proc>,
+    sup: Supervisor,
+    real_time_s: f64,
+) -> Result<Summary> {
+    let Launch {
+        args,
+        live,
+        lf,
+        seed,
+        record,
+        session,
+        ..
+    } = *launch;
+    let Supervisor {
+        estopped,
+        mut parts,
+        ended,
+        failure,
+        cut_short,
+        mut recording_error,
+        live_error,
+        ..
+    } = sup;
     session.note_ending()?;
     let mut procs_left = procs;
     procs::stop_in_order(&mut procs_left, || {
-        health.poll(|h| {
+        watch.health.poll(|h| {
             obs.health.insert((name_str(&h.process), h.pid), h);
         })
     })?;
-    procs::wait_for_observers(&ipc);
-    remove_pty_links(&links);
+    procs::wait_for_observers(ipc);
+    remove_pty_links(&plan.links);
     // no empty part is left behind: a part without a complete chunk holds nothing; a part
     // whose path the recorder refused (what is there is not this recording's) is no part
     let restarted = parts.len() > 1;
-    let refused = read_recorder_stats(&stats_path, Path::new(""))
+    let refused = read_recorder_stats(&plan.stats_path, Path::new(""))
         .ok()
         .filter(|s| s.not_created)
         .map(|s| PathBuf::from(s.path));
     parts.retain(|p| Some(p) != refused.as_ref() && session::keep_part(p));
-    let stats =
-        record.and_then(|path| final_account(&stats_path, path, "launch", &mut recording_error));
+    let stats = record
+        .and_then(|path| final_account(&plan.stats_path, path, "launch", &mut recording_error));
     if let Some(e) = failure {
         return Err(e);
     }
@@ -1140,7 +1389,7 @@ fn run(
     let mut summary = summarise(
         lf,
         seed,
-        domain,
+        session.domain(),
         args.time_scale,
         ended.unwrap_or_else(|| "interrupted".into()),
         real_time_s,
@@ -1160,21 +1409,20 @@ fn run(
     summary.live_error = live_error;
     summary.cut_short = cut_short;
     if lf.hil.is_some() {
-        summary.hil = std::fs::read_to_string(&hil_report)
+        summary.hil = std::fs::read_to_string(&plan.hil_report)
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok());
         // a fake robot that died for good leaves no score; the summary says why it ended
         if summary.hil.is_none() && summary.cut_short.is_none() {
             bail!(
                 "the fake robot left no score ({}): did it exit early?",
-                hil_report.display()
+                plan.hil_report.display()
             );
         }
     }
     Ok(summary)
 }
 
-/// The length of the path through the truth samples `(t, x, y, θ)`, m.
 /// The fake robot's pseudo-terminal links: `[robot.base] device` and `[uwb] device` of a
 /// `[hil]` launch file, `{run_dir}` resolved for `domain` (none without `[hil]`).
 fn pty_links(lf: &LaunchFile, domain: &str) -> Vec<PathBuf> {
@@ -1203,31 +1451,12 @@ fn remove_pty_links(links: &[PathBuf]) {
     }
 }
 
+/// The length of the path through the truth samples `(t, x, y, θ)`, m.
 fn path_length(truth: &[(i64, f64, f64, f64)]) -> f64 {
     truth
         .windows(2)
         .map(|w| (w[1].1 - w[0].1).hypot(w[1].2 - w[0].2))
         .sum()
-}
-
-/// What the parts of a recording hold together, per topic: recorded, and lost (seq gaps,
-/// those between the parts included).
-fn parts_account(parts: &[PathBuf]) -> Result<BTreeMap<String, TopicRecord>> {
-    let mut gaps = uwbnav_recording::gaps::SeqGaps::new(true);
-    let mut out: BTreeMap<String, TopicRecord> = BTreeMap::new();
-    for part in parts {
-        let rec = uwbnav_recording::read_file(part)?;
-        for s in uwbnav_recording::channels::samples(&rec)
-            .with_context(|| format!("cannot decode {}", part.display()))?
-        {
-            gaps.observe(&s);
-            out.entry(s.topic().to_string()).or_default().recorded += 1;
-        }
-    }
-    for (topic, t) in out.iter_mut() {
-        t.lost = gaps.lost(topic);
-    }
-    Ok(out)
 }
 
 /// Part `n` (from 1) of a recording: the path itself, then `<stem>-part<n>.mcap` beside it
@@ -1279,63 +1508,6 @@ fn check_real_sources(lf: &LaunchFile, source: &str, time_scale: f64) -> Result<
         }
     }
     Ok(())
-}
-
-/// `recording stopped at 3.1 s: <the writer's own error>`, from the recorder's account (which
-/// it writes at once when its file fails); at `now_s` when the account has no time (a
-/// restarted recorder whose part was refused before it received anything).
-pub(crate) fn recording_failure(stats: &Path, now_s: f64) -> String {
-    let account = std::fs::read_to_string(stats)
-        .ok()
-        .and_then(|t| serde_json::from_str::<RecorderStats>(&t).ok());
-    match account.and_then(|a| Some((a.error?, a.stopped_at_s))) {
-        Some((e, at)) => stopped_at(&e, at.or(Some(now_s))),
-        None => "recording stopped: the recorder failed without an account (see its messages \
-                 above)"
-            .into(),
-    }
-}
-
-/// `recording stopped at 3.1 s: <error>`.
-fn stopped_at(error: &str, at_s: Option<f64>) -> String {
-    format!("recording stopped at {:.1} s: {error}", at_s.unwrap_or(0.0))
-}
-
-/// The recorder's account at the end of a run (None when it left none), and in
-/// `recording_error` why the recording is incomplete, when it is: the writer's error in the
-/// account, or the missing account. Says so once, as `uwbnav <who>`, unless the run already
-/// knew.
-pub(crate) fn final_account(
-    stats: &Path,
-    recording: &Path,
-    who: &str,
-    recording_error: &mut Option<String>,
-) -> Option<RecorderStats> {
-    let (account, error) = match read_recorder_stats(stats, recording) {
-        Ok(s) => {
-            let e = s.error.as_deref().map(|e| stopped_at(e, s.stopped_at_s));
-            (Some(s), e)
-        }
-        Err(e) => (None, Some(format!("{e:#}"))),
-    };
-    if let Some(e) = error
-        && recording_error.is_none()
-    {
-        eprintln!("uwbnav {who}: {e}");
-        *recording_error = Some(e);
-    }
-    account
-}
-
-/// The recorder's account of the run, written when it exits.
-fn read_recorder_stats(stats: &Path, recording: &Path) -> Result<RecorderStats> {
-    let text = std::fs::read_to_string(stats).with_context(|| {
-        format!(
-            "the recorder left no account of {} (did it fail? see its messages above)",
-            recording.display()
-        )
-    })?;
-    serde_json::from_str(&text).with_context(|| format!("cannot parse {}", stats.display()))
 }
 
 /// `runs/<scenario>-<UTC date>-<UTC time>.mcap` (relative to the working directory).
@@ -1583,28 +1755,6 @@ fn summarise(
     })
 }
 
-/// `holds           fence 40 commands in 1 hold (first at 8.2 s)   ...`, or `none`.
-pub(crate) fn print_holds(holds: &BTreeMap<String, HoldCount>) {
-    let held: Vec<String> = holds
-        .iter()
-        .filter(|(_, h)| h.commands > 0)
-        .map(|(reason, h)| {
-            format!(
-                "{reason} {} commands in {} hold{} (first at {:.1} s)",
-                h.commands,
-                h.episodes,
-                if h.episodes == 1 { "" } else { "s" },
-                h.first_at_s.unwrap_or(f64::NAN)
-            )
-        })
-        .collect();
-    if held.is_empty() {
-        println!("holds           none");
-    } else {
-        println!("holds           {}", held.join("   "));
-    }
-}
-
 fn print_summary(s: &Summary, source: &str) {
     println!("scenario        {} ({source})", s.scenario);
     println!(
@@ -1798,60 +1948,6 @@ fn print_summary(s: &Summary, source: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn command(stamp_ns: i64, hold: u8) -> PlannerCommand {
-        PlannerCommand {
-            header: Header {
-                stamp_ns,
-                ..Header::default()
-            },
-            v: 0.0,
-            omega: 0.0,
-            alpha: 0.0,
-            gamma: 0.0,
-            v_goal: 0.0,
-            v_tilde: 0.0,
-            grad: [0.0; 2],
-            step: 0,
-            status: 2,
-            hold_reason: hold,
-            trigger: command_trigger::ESTIMATE,
-            reserved: 0,
-        }
-    }
-
-    #[test]
-    fn holds_are_counted_per_reason_with_their_runs_and_the_first_time() {
-        let s = 1_000_000_000;
-        let cmds = [
-            command(s, hold_reason::NONE),
-            command(2 * s, hold_reason::FENCE),
-            command(3 * s, hold_reason::FENCE),
-            command(4 * s, hold_reason::IMPLAUSIBLE),
-            command(5 * s, hold_reason::FENCE),
-            command(6 * s, hold_reason::NONE),
-        ];
-        let h = holds_of(&cmds);
-        assert_eq!(
-            h["fence"],
-            HoldCount {
-                commands: 3,
-                episodes: 2,
-                first_at_s: Some(2.0)
-            }
-        );
-        assert_eq!(
-            h["implausible"],
-            HoldCount {
-                commands: 1,
-                episodes: 1,
-                first_at_s: Some(4.0)
-            }
-        );
-        // every reason is listed, zero when it never held
-        assert_eq!(h.len(), hold_reason::ALL.len());
-        assert_eq!(h["estop"], HoldCount::default());
-    }
 
     #[test]
     fn a_stopped_truth_is_a_gap_and_one_that_never_came_back_is_open() {

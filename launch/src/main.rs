@@ -42,6 +42,7 @@ macro_rules! eprintln {
     };
 }
 
+mod account;
 mod bench;
 mod damage;
 mod diff;
@@ -49,6 +50,7 @@ mod doctor;
 mod estop;
 mod evaluate;
 mod headings;
+mod holds;
 mod import;
 mod info;
 mod latency;

@@ -33,8 +33,9 @@ use uwbnav_recording::latency::{LatencyReport, LatencyTracker};
 use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::*;
 
-use crate::launch::{ProcessReport, RecorderStats, TopicRecord};
-use crate::procs::{self, Spec};
+use crate::account::{RecorderStats, TopicRecord};
+use crate::holds::HoldCount;
+use crate::procs::{self, ProcessReport, Spec};
 use crate::session::{self, LIVE_VIEW, NodeArgs, Session};
 
 /// Without progress from the replay for this long (real time) it is declared stuck.
@@ -117,7 +118,7 @@ pub struct Summary {
     pub commands: u64,
     /// The commands it held, per reason (those this command saw: see `unobserved_outputs`),
     /// as `uwbnav launch` counts them.
-    pub holds: BTreeMap<String, crate::launch::HoldCount>,
+    pub holds: BTreeMap<String, HoldCount>,
     /// Estimates and commands this command did not see itself (it was stalled longer than
     /// its queue covers): the latency figures leave them out, the counts above do not.
     pub unobserved_outputs: u64,
@@ -245,7 +246,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         ExitCode::from(2)
     } else if recording_failed {
         eprintln!("uwbnav replay: the replay ran to its end; the recording is incomplete");
-        ExitCode::from(crate::launch::EXIT_RECORDING_INCOMPLETE)
+        ExitCode::from(crate::account::EXIT_RECORDING_INCOMPLETE)
     } else {
         ExitCode::SUCCESS
     })
@@ -374,7 +375,7 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
             last_progress = Instant::now();
         }
         if degraded {
-            let why = || crate::launch::recording_failure(&stats_path, 0.0);
+            let why = || crate::account::recording_failure(&stats_path, 0.0);
             session::recording_stopped("replay", "replay", why, &mut recording_error);
         }
         if done.is_some() && finished_at.is_none() {
@@ -415,7 +416,7 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
                 p.retired = true;
                 let why = || {
                     if p.exit == Some(i32::from(uwbnav_node::EXIT_RECORDING_FAILED)) {
-                        crate::launch::recording_failure(&stats_path, 0.0)
+                        crate::account::recording_failure(&stats_path, 0.0)
                     } else {
                         format!("recording stopped: the recorder {}", p.how_it_ended())
                     }
@@ -466,10 +467,9 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
             args.file.display()
         );
     }
-    let stats: Option<RecorderStats> = args
-        .record
-        .as_deref()
-        .and_then(|p| crate::launch::final_account(&stats_path, p, "replay", &mut recording_error));
+    let stats: Option<RecorderStats> = args.record.as_deref().and_then(|p| {
+        crate::account::final_account(&stats_path, p, "replay", &mut recording_error)
+    });
     if let Some(p) = &args.record {
         // an empty file is removed; what the recorder refused at the path is left alone
         session::keep_part(p);
@@ -498,7 +498,7 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
         deadline_events_repeated: done.map_or(0, |d| d.outputs),
         estimates,
         commands,
-        holds: crate::launch::holds_of(seen.iter().filter_map(|s| match s {
+        holds: crate::holds::holds_of(seen.iter().filter_map(|s| match s {
             AnySample::Command(c) => Some(c),
             _ => None,
         })),
@@ -559,7 +559,7 @@ fn print_summary(s: &Summary) {
         "outputs         {} estimates, {} commands",
         s.estimates, s.commands
     );
-    crate::launch::print_holds(&s.holds);
+    crate::holds::print_holds(&s.holds);
     let l = &s.latency.e2e_us;
     println!(
         "latency e2e     p50 {:.1} us  p90 {:.1}  p99 {:.1}  max {:.1}  (n = {})",
