@@ -117,7 +117,7 @@ pub struct PlannerConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum TmRangeVariance {
-    /// `Ṽ_TM = Tr(N)/σρ²`, eqs. (17)-(18) (the project's reading until issue 18).
+    /// `Ṽ_TM = Tr(N)/σρ²`, eqs. (17)-(18) as printed (the default).
     #[default]
     Dropped,
     /// `Ṽ_TM = Tr(N)`, in m⁴ (σρ², m², times squared distances), with the scenario's
