@@ -698,18 +698,9 @@ mod tests {
                 cause_seq: 1,
             },
             x,
-            y: 0.0,
-            theta: 0.0,
-            cov: [0.0; 9],
             oldest_origin_mono_ns: 4,
-            flags: 0,
             ranges_used: 3,
-            ranges_rejected: 0,
-            epoch: 0,
-            trigger: 0,
-            reserved: 0,
-            last_range_seq: 0,
-            last_odometry_seq: 0,
+            ..Default::default()
         })
     }
 

@@ -106,7 +106,7 @@ impl Observer {
 
     /// A subscriber of `topic` (its name), or an error naming the topics of the domain.
     pub fn subscribe(&self, topic: &str) -> Result<AnyInput> {
-        let Some(known) = TOPICS.iter().copied().find(|t| *t == topic) else {
+        let Some(known) = ALL_TOPICS.iter().copied().find(|t| *t == topic) else {
             bail!(
                 "unknown topic `{topic}`: the topics of domain {} are {}",
                 self.live.domain,
@@ -125,16 +125,13 @@ impl Observer {
 
     /// The topics the domain has now (their services exist).
     pub fn live_topics(&self) -> Vec<&'static str> {
-        TOPICS
+        ALL_TOPICS
             .iter()
             .copied()
             .filter(|t| self.ipc.has_topic(t))
             .collect()
     }
 }
-
-/// Every topic a domain can have, in pipeline order.
-pub const TOPICS: [&str; ALL_TOPICS.len()] = ALL_TOPICS;
 
 /// The schema (type) of a topic's samples: `uwbnav_msgs/msg/PoseEstimate`.
 pub fn type_of(topic: &str) -> &'static str {
@@ -301,7 +298,7 @@ mod tests {
 
     #[test]
     fn every_topic_has_its_type() {
-        for t in TOPICS {
+        for t in ALL_TOPICS {
             assert!(type_of(t).starts_with("uwbnav_msgs/msg/"), "{t}");
         }
         assert_eq!(type_of(TOPIC_POSE_ESTIMATE), "uwbnav_msgs/msg/PoseEstimate");

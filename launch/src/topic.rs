@@ -297,32 +297,14 @@ mod tests {
     use uwbnav_types::samples::{Header, PoseEstimate};
 
     fn estimate(seq: u64, publish_ms: u64) -> AnySample {
-        let mut e = zero_estimate();
-        e.header = Header {
-            seq,
-            publish_mono_ns: publish_ms * 1_000_000,
-            ..Header::default()
-        };
-        AnySample::Estimate(e)
-    }
-
-    fn zero_estimate() -> PoseEstimate {
-        PoseEstimate {
-            header: Header::default(),
-            x: 0.0,
-            y: 0.0,
-            theta: 0.0,
-            cov: [0.0; 9],
-            oldest_origin_mono_ns: 0,
-            flags: 0,
-            ranges_used: 0,
-            ranges_rejected: 0,
-            epoch: 0,
-            trigger: 0,
-            reserved: 0,
-            last_range_seq: 0,
-            last_odometry_seq: 0,
-        }
+        AnySample::Estimate(PoseEstimate {
+            header: Header {
+                seq,
+                publish_mono_ns: publish_ms * 1_000_000,
+                ..Header::default()
+            },
+            ..Default::default()
+        })
     }
 
     #[test]

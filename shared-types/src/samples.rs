@@ -116,7 +116,7 @@ pub mod range_quality {
 crate::message! {
     /// One UWB range: one anchor, one slot.
     #[repr(C)]
-    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
     #[type_name("uwbnav::UwbRange")]
     pub struct UwbRange {
         /// Common header; `stamp_ns` is when the range was taken.
@@ -155,7 +155,7 @@ crate::message! {
 crate::message! {
     /// Wheel odometry over one period: the mean measured twist over `dt`.
     #[repr(C)]
-    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
     #[type_name("uwbnav::WheelOdometry")]
     pub struct WheelOdometry {
         /// Common header; `stamp_ns` is the end of the interval.
@@ -197,7 +197,7 @@ pub mod pose_flags {
 crate::message! {
     /// The pose estimate of one epoch with its covariance Γ.
     #[repr(C)]
-    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
     #[type_name("uwbnav::PoseEstimate")]
     pub struct PoseEstimate {
         /// Common header; `stamp_ns` is the epoch; `origin_mono_ns` the acquisition of the newest
@@ -268,7 +268,7 @@ pub mod estimate_trigger {
 crate::message! {
     /// The planner's command for the next period.
     #[repr(C)]
-    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
     #[type_name("uwbnav::PlannerCommand")]
     pub struct PlannerCommand {
         /// Common header; `stamp_ns` and `origin_mono_ns` are the estimate's; `cause_seq` is the
@@ -384,7 +384,7 @@ pub mod hold_reason {
 crate::message! {
     /// The true state of the simulated robot (simulation only).
     #[repr(C)]
-    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
     #[type_name("uwbnav::GroundTruth")]
     pub struct GroundTruth {
         /// Common header; `stamp_ns` is simulated time; `cause_seq` the seq of the command in force.
@@ -446,7 +446,7 @@ crate::message! {
 crate::message! {
     /// A process's health: its input streams and its own cycle overruns.
     #[repr(C)]
-    #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
     #[type_name("uwbnav::Health")]
     pub struct Health {
         /// Common header; `stamp_ns` is the latest pipeline time the process knows.
@@ -510,7 +510,7 @@ pub mod health_state {
 crate::message! {
     /// A progress watermark: the highest input `seq` a process has fully processed.
     #[repr(C)]
-    #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
     #[type_name("uwbnav::Progress")]
     pub struct Progress {
         /// Common header.
@@ -553,7 +553,7 @@ pub const PROGRESS_SKIP_ODOMETRY: &str = "skip:odom/wheel";
 crate::message! {
     /// The launcher's (or the replayer's) control signal.
     #[repr(C)]
-    #[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend, Serialize, Deserialize)]
     #[type_name("uwbnav::Control")]
     pub struct Control {
         /// Common header.

@@ -31,7 +31,10 @@
 //! cuts the PWM at once, and a ramp would break the stop-time targets. Speeds back from zero
 //! ramp as usual.
 
-use sensor_protocols::rosarduino::{LimitError, WheelLimiter, WheelSpeeds};
+pub mod limiter;
+
+pub use limiter::{LimitError, WheelLimiter};
+use sensor_protocols::rosarduino::WheelSpeeds;
 
 /// The safety layer's settings.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -30,6 +30,7 @@
 //! Python `mcap-ros2-support` reader.
 
 use serde::{Serialize, de::DeserializeOwned};
+use uwbnav_scene::{FRAME_BASE, FRAME_MAP};
 use uwbnav_types::message::Message;
 use uwbnav_types::samples::{
     Control, GroundTruth, Header, Health, PlannerCommand, PoseEstimate, Progress, TOPIC_CONTROL,
@@ -62,11 +63,6 @@ const MIRRORS: [(&str, StandardSchema); 3] = [
     (TOPIC_ROS_COMMAND, ros2::twist_stamped_schema),
     (TOPIC_ROS_TRUTH, ros2::pose_stamped_schema),
 ];
-
-/// Frame of the estimate and the truth mirrors.
-pub const FRAME_MAP: &str = "map";
-/// Frame of the command mirror.
-pub const FRAME_BASE_LINK: &str = "base_link";
 
 /// The recorder's latency records ([`LatencyRecord`], `uwbnav_msgs/msg/Latency`).
 pub const TOPIC_LATENCY: &str = "sys/latency";
@@ -307,7 +303,7 @@ pub fn estimate_mirror(e: &PoseEstimate) -> ros2::PoseWithCovarianceStamped {
 /// The `ros/planner/command` mirror of a command: linear x = v, angular z = ω.
 pub fn command_mirror(c: &PlannerCommand) -> ros2::TwistStamped {
     ros2::TwistStamped {
-        header: ros_header(c.header.stamp_ns, FRAME_BASE_LINK),
+        header: ros_header(c.header.stamp_ns, FRAME_BASE),
         twist: ros2::Twist {
             linear: ros2::Vector3 {
                 x: c.v,

@@ -500,11 +500,6 @@ impl SceneModel {
         &self.last_sweep
     }
 
-    /// The estimate's path.
-    pub fn estimate_path(&self) -> &BoundedPath {
-        &self.est_path
-    }
-
     /// The truth's path.
     pub fn truth_path(&self) -> &BoundedPath {
         &self.truth_path
