@@ -64,6 +64,7 @@ mod replay;
 mod scenario;
 mod session;
 mod simulate;
+mod summary;
 mod top;
 mod topic;
 

@@ -36,7 +36,7 @@ use uwbnav_types::samples::*;
 use crate::account::{RecorderStats, TopicRecord};
 use crate::holds::HoldCount;
 use crate::procs::{self, ProcessReport, Spec};
-use crate::session::{self, LIVE_VIEW, NodeArgs, Session};
+use crate::session::{self, LIVE_VIEW, NodeCommandLine, Session};
 
 /// Without progress from the replay for this long (real time) it is declared stuck.
 const STUCK_TIMEOUT: Duration = Duration::from_secs(30);
@@ -264,7 +264,7 @@ fn run(args: &Args, launch_file: &Path, time_scale: f64, session: &Session) -> R
     let (l_prog, mut prog) = ipc.subscriber::<Progress>(TOPIC_PROGRESS)?;
     let mut control = ipc.publisher::<Control>(TOPIC_CONTROL)?;
 
-    let nodes = NodeArgs::new(launch_file, domain, time_scale);
+    let nodes = NodeCommandLine::new(launch_file, domain, time_scale);
     let lockstep: &[&str] = if args.lockstep { &["--lockstep"] } else { &[] };
     let stats_path = scratch.join("recorder-stats.json");
     let mut specs = Vec::new();

@@ -11,7 +11,7 @@
 //! still holds them: then the next run's sweep does, once they are free).
 //! [`Session`] is that life cycle: opened before anything else, closed after the last process
 //! has exited, and dropped on an early error with the same clean-up, so that no error path
-//! leaves a lock or a scratch directory behind. [`NodeArgs`] builds the command lines of the
+//! leaves a lock or a scratch directory behind. [`NodeCommandLine`] builds the command lines of the
 //! processes every run starts the same way (a node, the recorder, the live view), so that a
 //! launch and a replay cannot start them differently.
 
@@ -194,12 +194,12 @@ pub fn command_line() -> String {
 /// in a simulated run, the seed: what [`uwbnav_node::NodeArgs`] parses on the other side),
 /// and the specs of the processes built from them.
 #[derive(Debug, Clone)]
-pub struct NodeArgs(Vec<String>);
+pub struct NodeCommandLine(Vec<String>);
 
-impl NodeArgs {
+impl NodeCommandLine {
     /// `--launch FILE --domain NAME --time-scale K`.
     pub fn new(launch_file: &Path, domain: &str, time_scale: f64) -> Self {
-        NodeArgs(vec![
+        NodeCommandLine(vec![
             "--launch".into(),
             launch_file.display().to_string(),
             "--domain".into(),
@@ -354,7 +354,7 @@ mod tests {
 
     #[test]
     fn node_args_put_the_common_arguments_first() {
-        let n = NodeArgs::new(Path::new("/x/l.toml"), "d1", 2.5).with_seed(7);
+        let n = NodeCommandLine::new(Path::new("/x/l.toml"), "d1", 2.5).with_seed(7);
         let s = n.spec("uwb-reader", ["--lockstep"]);
         assert_eq!(s.role, "uwb-reader");
         assert_eq!(

@@ -132,7 +132,7 @@ pub fn chain_args(
         .map(String::from)
         .collect();
     // the same common arguments as a node of a launch
-    v.extend_from_slice(crate::session::NodeArgs::new(launch, domain, time_scale).args());
+    v.extend_from_slice(crate::session::NodeCommandLine::new(launch, domain, time_scale).args());
     v.extend(["--socket-dir".into(), socket_dir.display().to_string()]);
     v
 }
