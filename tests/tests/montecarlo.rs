@@ -357,10 +357,14 @@ fn plot_field_and_trajectory_write_png_and_svg() {
     assert!(stderr(&o).contains("x_m"), "{}", stderr(&o));
 }
 
-/// Fig. 5's claim at low noise: TM the lower position RMSE, GM the lower heading RMSE. Either
-/// our reproduction shows it, or launch/README.md says plainly that it does not.
+/// Fig. 5's claim at low noise (TM the lower position RMSE, GM the lower heading RMSE) is not
+/// what our reproduction gives, and launch/README.md says why: with the paper's α = 30 the
+/// goal term dominates the gradient, TM and GM steer along practically the same line, and
+/// their RMSEs agree within 2 % in every noise condition (1.3 % at most, 200 runs), so neither is consistently lower.
+/// The test asserts that outcome, so a change that makes the claim hold (or the two potentials
+/// part) fails here until the README says what then holds.
 #[test]
-fn tm_vs_gm_result_is_reproduced_or_reported_as_not_reproduced() {
+fn tm_vs_gm_agree_within_two_percent_and_the_readme_says_the_claim_does_not_hold() {
     let d = scratch("mc-tmgm");
     let out = d.join("o");
     mc(&[
@@ -373,16 +377,31 @@ fn tm_vs_gm_result_is_reproduced_or_reported_as_not_reproduced() {
     ]);
     let s = read_json(&out.join("summary.json"));
     let claims = s["claims"].as_array().unwrap();
-    let pos = claims[0]["holds"].as_bool().unwrap();
-    let head = claims[1]["holds"].as_bool().unwrap();
-    if !(pos && head) {
-        let readme = std::fs::read_to_string(project_root().join("launch/README.md")).unwrap();
-        assert!(
-            readme.contains("Fig. 5: our reproduction disagrees"),
-            "the TM-vs-GM claim does not hold (position {pos}, heading {head}) and launch/README.md \
-             does not say so: {claims:?}"
-        );
+    let holds: Vec<bool> = claims.iter().map(|c| c["holds"].as_bool().unwrap()).collect();
+    assert_eq!(
+        holds[..2],
+        [false, false],
+        "the TM-vs-GM claim now holds: update launch/README.md's \"Fig. 5\" finding: {claims:?}"
+    );
+    let table = std::fs::read_to_string(out.join("table.csv")).unwrap();
+    let mut rows = 0;
+    for line in table.lines().skip(1) {
+        let v: Vec<f64> = line.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+        let (tm_xy, gm_xy, tm_th, gm_th) = (v[0], v[1], v[2], v[3]);
+        for (what, tm, gm) in [("position", tm_xy, gm_xy), ("heading", tm_th, gm_th)] {
+            assert!(
+                (tm - gm).abs() <= 0.02 * tm.max(gm),
+                "{what} RMSE of TM {tm} and GM {gm} differ by more than 2 %: {line}"
+            );
+        }
+        rows += 1;
     }
+    assert_eq!(rows, 15, "one row per noise condition: {table}");
+    let readme = std::fs::read_to_string(project_root().join("launch/README.md")).unwrap();
+    assert!(
+        readme.contains("Fig. 5: our reproduction disagrees"),
+        "launch/README.md no longer says that the TM-vs-GM claim does not hold"
+    );
 }
 
 /// Fig. 4's final headings from fixed-length runs: both runs go the full

@@ -10,59 +10,48 @@ use uwbnav_types::LaunchFile;
 
 use super::draw::{DResult, Frame, GM_COLOUR, TM_COLOUR, area_of, fit_size, legend, render};
 
+/// One step of the CSV of `uwbnav simulate --trajectory`, the columns this plot draws.
+#[derive(serde::Deserialize)]
 struct TrajRow {
+    #[serde(rename = "x_m")]
     x: f64,
+    #[serde(rename = "y_m")]
     y: f64,
+    #[serde(rename = "est_x_m")]
     ex: f64,
+    #[serde(rename = "est_y_m")]
     ey: f64,
+    #[serde(rename = "cov_xx")]
     cxx: f64,
+    #[serde(rename = "cov_xy")]
     cxy: f64,
+    #[serde(rename = "cov_yy")]
     cyy: f64,
 }
 
+/// The columns [`TrajRow`] reads.
+const COLUMNS: [&str; 7] = [
+    "x_m", "y_m", "est_x_m", "est_y_m", "cov_xx", "cov_xy", "cov_yy",
+];
+
 fn read_trajectory(path: &Path) -> Result<Vec<TrajRow>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .with_context(|| format!("{} is empty", path.display()))?
-        .split(',')
-        .collect();
-    let col = |name: &str| {
-        header.iter().position(|h| *h == name).with_context(|| {
-            format!(
-                "{}: no column `{name}`: expected the CSV of `uwbnav simulate --trajectory`",
-                path.display()
-            )
-        })
-    };
-    let idx = [
-        col("x_m")?,
-        col("y_m")?,
-        col("est_x_m")?,
-        col("est_y_m")?,
-        col("cov_xx")?,
-        col("cov_xy")?,
-        col("cov_yy")?,
-    ];
+    let mut reader = csv::Reader::from_path(path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let header = reader
+        .headers()
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    if header.is_empty() {
+        bail!("{} is empty", path.display());
+    }
+    if let Some(name) = COLUMNS.iter().find(|c| !header.iter().any(|h| h == **c)) {
+        bail!(
+            "{}: no column `{name}`: expected the CSV of `uwbnav simulate --trajectory`",
+            path.display()
+        );
+    }
     let mut rows = Vec::new();
-    for (n, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        let get = |i: usize| -> Result<f64> {
-            f.get(i)
-                .and_then(|s| s.parse().ok())
-                .with_context(|| format!("{} line {}: bad number", path.display(), n + 2))
-        };
-        rows.push(TrajRow {
-            x: get(idx[0])?,
-            y: get(idx[1])?,
-            ex: get(idx[2])?,
-            ey: get(idx[3])?,
-            cxx: get(idx[4])?,
-            cxy: get(idx[5])?,
-            cyy: get(idx[6])?,
-        });
+    for (n, row) in reader.deserialize::<TrajRow>().enumerate() {
+        rows.push(row.with_context(|| format!("{} line {}: bad row", path.display(), n + 2))?);
     }
     if rows.is_empty() {
         bail!("{}: no steps", path.display());

@@ -24,24 +24,39 @@ pub struct Input<'a> {
     pub text: &'a str,
 }
 
-/// Rows of numbers of one file, with their line numbers.
+/// Rows of numbers of one file, with their line numbers: the `csv` crate splits the fields
+/// (quoting, `#` comments, blank lines, surrounding spaces), this checks their count and that
+/// each is a finite number.
 fn rows(input: Input<'_>, min: usize, max: usize) -> Result<Vec<(usize, Vec<f64>)>, ParseError> {
+    let mut reader = ::csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(::csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_reader(input.text.as_bytes());
     let mut out = Vec::new();
     let mut first = true;
-    for (i, raw) in input.text.lines().enumerate() {
-        let ln = i + 1;
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
+    let mut record = ::csv::StringRecord::new();
+    loop {
+        let more = reader.read_record(&mut record).map_err(|e| {
+            let ln = e.position().map_or(0, |p| p.line() as usize);
+            ParseError::new(input.name, ln, format!("not CSV: {e}"))
+        })?;
+        if !more {
+            break;
+        }
+        let ln = record.position().map_or(0, |p| p.line() as usize);
+        // a line of spaces alone is blank; an indented `#` a comment
+        if (record.len() == 1 && record[0].is_empty()) || record[0].starts_with('#') {
             continue;
         }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let parsed: Vec<Option<f64>> = fields.iter().map(|f| f.parse::<f64>().ok()).collect();
+        let parsed: Vec<Option<f64>> = record.iter().map(|f| f.parse::<f64>().ok()).collect();
         if first && parsed.first().is_some_and(|p| p.is_none()) {
             first = false;
             continue; // header row
         }
         first = false;
-        if fields.len() < min || fields.len() > max {
+        if record.len() < min || record.len() > max {
             return Err(ParseError::new(
                 input.name,
                 ln,
@@ -52,11 +67,11 @@ fn rows(input: Input<'_>, min: usize, max: usize) -> Result<Vec<(usize, Vec<f64>
                     } else {
                         format!("{min} to {max}")
                     },
-                    fields.len()
+                    record.len()
                 ),
             ));
         }
-        let mut vals = Vec::with_capacity(fields.len());
+        let mut vals = Vec::with_capacity(record.len());
         for (k, p) in parsed.iter().enumerate() {
             match p {
                 Some(v) if v.is_finite() => vals.push(*v),
@@ -67,7 +82,7 @@ fn rows(input: Input<'_>, min: usize, max: usize) -> Result<Vec<(usize, Vec<f64>
                         format!(
                             "column {}: expected a finite number, got {:?}",
                             k + 1,
-                            fields[k]
+                            &record[k]
                         ),
                     ));
                 }
