@@ -1,10 +1,11 @@
 //! The fake robot of hardware-in-the-loop runs: its physics, its tag's shell and its score,
-//! pure (the process shell in `main.rs` owns the pseudo-terminals and the clock).
+//! pure (the process shell, `processes/fake-robot-process`, owns the pseudo-terminals and the
+//! clock).
 //!
 //! Why: a real robot's software must be proven before it drives a real robot. In a HIL run
 //! (`launch/robot-hil.toml`) every command and every measurement crosses a serial protocol, as
 //! on the robot: the motor-driver talks ROSArduinoBridge to a pseudo-terminal behind which
-//! [`sensor_protocols::firmware::Firmware`] plays the motor board, and the uwb-reader reads
+//! `sensor_protocols::firmware::Firmware` plays the motor board, and the uwb-reader reads
 //! `lec` lines from a pseudo-terminal behind which [`TagShell`] plays a DWM1001 tag. What the
 //! board's wheels do moves the robot ([`Physics`]): the unicycle is integrated exactly over
 //! each PID frame from the ticks the wheels turned in it, so the truth and the encoder counts

@@ -145,6 +145,16 @@ pub fn grid(g: &FieldGrid, now: Timestamp) -> Grid {
     }
 }
 
+/// A channel the SDK would not create.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot create the channel {topic}: {reason}")]
+pub struct ChannelError {
+    /// The channel's topic.
+    pub topic: &'static str,
+    /// The SDK's reason.
+    pub reason: foxglove::FoxgloveError,
+}
+
 /// The SDK's channels of the live view, on one context.
 pub struct Channels {
     /// `/scene`.
@@ -163,7 +173,7 @@ pub struct Channels {
 
 impl Channels {
     /// Create every channel on `ctx` (`simulated`: with `/truth`; on a robot there is none).
-    pub fn new(ctx: &Arc<Context>, simulated: bool) -> anyhow::Result<Self> {
+    pub fn new(ctx: &Arc<Context>, simulated: bool) -> Result<Self, ChannelError> {
         let mut json = BTreeMap::new();
         for (topic, name) in [
             (topics::HEALTH, "uwbnav.Health"),
@@ -177,7 +187,7 @@ impl Channels {
                 .message_encoding("json")
                 .schema(schema)
                 .build_raw()
-                .map_err(|e| anyhow::anyhow!("cannot create the channel {topic}: {e}"))?;
+                .map_err(|reason| ChannelError { topic, reason })?;
             json.insert(topic, ch);
         }
         let truth = ctx.channel_builder(topics::TRUTH).build();

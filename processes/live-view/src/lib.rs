@@ -1,9 +1,9 @@
 //! The live view's pure parts: what it sends, decided from samples without a socket.
 //!
-//! The process (`src/main.rs`) is an imperative shell around these: it polls the pipeline's
-//! topics, feeds a [`uwbnav_scene::SceneModel`], a [`HealthBoard`] and the [`field`] of the
-//! planner, and hands what they return to [`fox`], the thin shell that turns it into
-//! Foxglove's protobuf messages and logs them on the SDK's channels.
+//! The process (`processes/live-view-process`) is an imperative shell around these: it polls
+//! the pipeline's topics, feeds a [`uwbnav_scene::SceneModel`], a [`HealthBoard`] and the
+//! [`field`] of the planner, and hands what they return to [`fox`], the thin shell that turns
+//! it into Foxglove's protobuf messages and logs them on the SDK's channels.
 //!
 //! - [`field`]: the planner's uncertainty potential Ṽ on a grid around the robot, from the
 //!   planner's own pure function ([`apf_planner::PlannerParams::v_tilde`]), so that the

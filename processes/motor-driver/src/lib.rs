@@ -3,9 +3,9 @@
 //!
 //! Why a pure core: the layer that stands between software and a moving robot must be right
 //! in every case, and every case must be testable without a board, a clock or a planner. The
-//! process shell (`main.rs`) feeds it the planner's commands, the estimates' degraded flag and
-//! the emergency stop as they arrive, asks it every PID frame what to drive, and writes the
-//! answer to the board. It decides, in this order:
+//! process shell (`processes/motor-driver-process`) feeds it the planner's commands, the
+//! estimates' degraded flag and the emergency stop as they arrive, asks it every PID frame
+//! what to drive, and writes the answer to the board. It decides, in this order:
 //!
 //! 1. **Emergency stop** latched ([`Safety::estop`]): zero, until released; after a release
 //!    the wheels stay at zero until a command published after the release arrives (a command
