@@ -15,7 +15,7 @@ bash tests/setup.sh
 cargo build --release --workspace
 # and the Humble robot's bridge, which one build of the workspace cannot make: ros2-client fixes
 # the ROS 2 graph's GID length when it is compiled, and cargo unifies its features in one build
-cargo build --release -p ros2-bridge --no-default-features --features humble
+cargo build --release -p ros2-bridge-process --no-default-features --features humble
 t=$(mktemp -d)
 # one closing line for the whole run, whatever stops it: the cargo tests, then the Python
 # readers' check as one more test (cargo prints a line per test binary)

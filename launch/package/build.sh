@@ -129,8 +129,8 @@ if [ -z "$cross" ]; then
   strip=strip objdump=objdump
   echo "== cargo build --release --workspace"
   cargo build --release --workspace || die "cargo build --release --workspace failed"
-  echo "== cargo build --release -p ros2-bridge --no-default-features --features humble"
-  cargo build --release -p ros2-bridge --no-default-features --features humble \
+  echo "== cargo build --release -p ros2-bridge-process --no-default-features --features humble"
+  cargo build --release -p ros2-bridge-process --no-default-features --features humble \
     || die "the Humble bridge's build failed"
 else
   # a target directory of its own: the cross build never waits for (or blocks) a build of
@@ -145,8 +145,8 @@ else
   export BINDGEN_EXTRA_CLANG_ARGS_aarch64_unknown_linux_gnu="--sysroot=/usr/aarch64-linux-gnu"
   echo "== cargo build --release --workspace --target $cross (in target/cross)"
   cargo build --release --workspace --target "$cross" || die "the $cross build of the workspace failed"
-  echo "== cargo build --release -p ros2-bridge --no-default-features --features humble --target $cross"
-  cargo build --release -p ros2-bridge --no-default-features --features humble --target "$cross" \
+  echo "== cargo build --release -p ros2-bridge-process --no-default-features --features humble --target $cross"
+  cargo build --release -p ros2-bridge-process --no-default-features --features humble --target "$cross" \
     || die "the $cross build of the Humble bridge failed"
 fi
 echo "== built in $((SECONDS - start)) s"

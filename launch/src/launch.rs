@@ -94,7 +94,7 @@ pub(crate) fn ros2_bridge_program(lf: &LaunchFile, dir: &Path) -> Result<Option<
     if !exe.exists() {
         bail!(
             "[ros2] distro = \"{}\" runs {}, which is not built: build it with `cargo build \
-             --release -p ros2-bridge --no-default-features --features {}` (one build of the \
+             --release -p ros2-bridge-process --no-default-features --features {}` (one build of the \
              workspace unifies ros2-client's features, and Jazzy's 16-byte GIDs would win)",
             distro.name(),
             exe.display(),

@@ -600,7 +600,7 @@ fn a_humble_launch_without_the_humble_bridge_names_its_build_command() {
     assert!(
         e.contains(&format!(
             "[ros2] distro = \"humble\" runs {}, which is not built: build it with `cargo build \
-             --release -p ros2-bridge --no-default-features --features humble`",
+             --release -p ros2-bridge-process --no-default-features --features humble`",
             bin.join("ros2-bridge-humble").display()
         )),
         "{e}"

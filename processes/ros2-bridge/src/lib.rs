@@ -1,5 +1,5 @@
 //! The ROS 2 bridge's decisions, pure: what a ROS 2 message becomes in the pipeline and what
-//! the pipeline's samples become on ROS 2 (the process shell in `main.rs` owns DDS, iceoryx2
+//! the pipeline's samples become on ROS 2 (the process shell, `ros2-bridge-process`, owns DDS, iceoryx2
 //! and the clocks).
 //!
 //! Why a pure core: the bridge is where a foreign system's data enters a real-time pipeline

@@ -5,7 +5,7 @@
 //!
 //! Build it apart from the workspace (one build unifies ros2-client's features, and Jazzy's
 //! length would win):
-//! `cargo build --release -p ros2-bridge --no-default-features --features humble`.
+//! `cargo build --release -p ros2-bridge-process --no-default-features --features humble`.
 
 #[path = "../main.rs"]
 mod bridge;
