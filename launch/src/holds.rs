@@ -78,18 +78,10 @@ mod tests {
                 stamp_ns,
                 ..Header::default()
             },
-            v: 0.0,
-            omega: 0.0,
-            alpha: 0.0,
-            gamma: 0.0,
-            v_goal: 0.0,
-            v_tilde: 0.0,
-            grad: [0.0; 2],
-            step: 0,
             status: 2,
             hold_reason: hold,
             trigger: command_trigger::ESTIMATE,
-            reserved: 0,
+            ..PlannerCommand::default()
         }
     }
 

@@ -377,7 +377,10 @@ fn tm_vs_gm_agree_within_two_percent_and_the_readme_says_the_claim_does_not_hold
     ]);
     let s = read_json(&out.join("summary.json"));
     let claims = s["claims"].as_array().unwrap();
-    let holds: Vec<bool> = claims.iter().map(|c| c["holds"].as_bool().unwrap()).collect();
+    let holds: Vec<bool> = claims
+        .iter()
+        .map(|c| c["holds"].as_bool().unwrap())
+        .collect();
     assert_eq!(
         holds[..2],
         [false, false],
@@ -386,7 +389,11 @@ fn tm_vs_gm_agree_within_two_percent_and_the_readme_says_the_claim_does_not_hold
     let table = std::fs::read_to_string(out.join("table.csv")).unwrap();
     let mut rows = 0;
     for line in table.lines().skip(1) {
-        let v: Vec<f64> = line.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+        let v: Vec<f64> = line
+            .split(',')
+            .skip(1)
+            .map(|x| x.parse().unwrap())
+            .collect();
         let (tm_xy, gm_xy, tm_th, gm_th) = (v[0], v[1], v[2], v[3]);
         for (what, tm, gm) in [("position", tm_xy, gm_xy), ("heading", tm_th, gm_th)] {
             assert!(

@@ -324,18 +324,14 @@ fn bridge_round(
                 est_out.publish(t as i64, t, 0, |header| PoseEstimate {
                     header,
                     x,
-                    y: 0.0,
-                    theta: 0.0,
                     cov: [0.01, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.001],
                     oldest_origin_mono_ns: t,
-                    flags: 0,
                     ranges_used: 4,
-                    ranges_rejected: 0,
                     epoch: k,
                     trigger: estimate_trigger::COMPLETE,
-                    reserved: 0,
                     last_range_seq: NO_SEQ,
                     last_odometry_seq: NO_SEQ,
+                    ..PoseEstimate::default()
                 })?;
                 poses.push((k, t, x));
                 sleep_until(&ipc, t0 + period * k + period / 2)?;
@@ -344,17 +340,10 @@ fn bridge_round(
                 cmd_out.publish(t as i64, t, 0, |header| PlannerCommand {
                     header,
                     v,
-                    omega: 0.0,
-                    alpha: 0.0,
-                    gamma: 0.0,
-                    v_goal: 0.0,
-                    v_tilde: 0.0,
-                    grad: [0.0; 2],
                     step: k,
-                    status: 0,
                     hold_reason: hold_reason::NONE,
                     trigger: command_trigger::ESTIMATE,
-                    reserved: 0,
+                    ..PlannerCommand::default()
                 })?;
                 cmds.push((k, t, v));
             }
@@ -611,7 +600,9 @@ fn print_report(r: &Ros2Report) {
         verdict(r.rss_below_40_mb),
         r.lost
     );
-    println!("(a virtual machine's host pauses it at times: the medians are the figures; the tails are not)");
+    println!(
+        "(a virtual machine's host pauses it at times: the medians are the figures; the tails are not)"
+    );
 }
 
 #[cfg(test)]

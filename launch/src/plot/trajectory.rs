@@ -35,8 +35,8 @@ const COLUMNS: [&str; 7] = [
 ];
 
 fn read_trajectory(path: &Path) -> Result<Vec<TrajRow>> {
-    let mut reader = csv::Reader::from_path(path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
+    let mut reader =
+        csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
     let header = reader
         .headers()
         .with_context(|| format!("cannot read {}", path.display()))?;
