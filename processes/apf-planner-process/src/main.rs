@@ -71,8 +71,8 @@ fn run(node: NodeArgs, flags: Flags) -> Result<()> {
     let g_ctl = waker.attach(&ctl_listener, &control, Watch::plain())?;
     let g_tick = waker.interval(std::time::Duration::from_secs(1))?;
     let mut buf: Vec<PoseEstimate> = Vec::with_capacity(uwbnav_node::BUFFER);
-    // the control messages of one wake-up; rare, and an empty Vec does not allocate
-    let mut controls: Vec<Control> = Vec::new();
+    // the control messages of one wake-up, acted on after the drain (publishing returns errors)
+    let mut controls: Vec<Control> = Vec::with_capacity(uwbnav_node::BUFFER);
     let (mut stamp, mut last_seq) = (0i64, 0u64);
     let mut err = FirstError::default();
     let result = waker.run(|id| {
