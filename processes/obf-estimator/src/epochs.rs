@@ -51,7 +51,7 @@ use std::collections::VecDeque;
 
 use nalgebra::Vector3;
 use unicycle::Twist;
-use uwbnav_types::samples::{UwbRange, WheelOdometry, estimate_trigger, pose_flags};
+use uwbnav_types::samples::{UwbRange, WheelOdometry, estimate_trigger};
 use uwbnav_types::{LaunchFile, MAX_ANCHORS, UnknownAnchors};
 
 use crate::odometry::Odometry;
@@ -122,19 +122,9 @@ impl EpochInputs {
         self.ranges.len()
     }
 
-    /// The pipeline's bits of the estimate ([`pose_flags`]).
+    /// The pipeline's bits of the estimate ([`crate::step::pipeline_flags`]).
     pub fn pipeline_flags(&self) -> u32 {
-        let mut flags = 0;
-        if matches!(self.trigger, Trigger::NextSweep | Trigger::UwbDeadline) {
-            flags |= pose_flags::UWB_DEADLINE;
-        }
-        if self.fresh() < 3 {
-            flags |= pose_flags::DEGRADED;
-        }
-        if self.trigger == Trigger::OdometryDeadline || self.odometry.unobserved > 0.0 {
-            flags |= pose_flags::ODOMETRY_STALE;
-        }
-        flags
+        crate::step::pipeline_flags(self.trigger, self.fresh(), &self.odometry)
     }
 }
 
@@ -437,7 +427,7 @@ impl EpochCollector {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use uwbnav_types::samples::Header;
+    use uwbnav_types::samples::{Header, pose_flags};
 
     const LF: &str = r#"
         anchors = [

@@ -24,6 +24,8 @@
 //!   residuals ([`Estimator::residual`]) and a χ² test of them over a sliding window of
 //!   epochs, with the χ² quantile it needs.
 //!
+//! - [`step`]: one epoch's update as the pipeline makes it: the estimator, the χ² test, the
+//!   pipeline's flags; shared by the estimator process and the simulated closed loop.
 //! - [`wire`]: the `PoseEstimate` sample of an [`Estimate`] and back.
 //!
 //! Both filters implement [`Estimator`], so every comparison can run either.
@@ -37,6 +39,7 @@ pub mod obf;
 pub mod odometry;
 pub mod plausibility;
 pub mod ranges;
+pub mod step;
 pub mod wire;
 pub mod wls;
 
@@ -46,6 +49,7 @@ pub use obf::Obf;
 pub use odometry::Odometry;
 pub use plausibility::{Residual, ResidualTest};
 pub use ranges::{Range, RangeSet};
+pub use step::{EpochStep, Stepped};
 pub use uwbnav_types::MAX_ANCHORS;
 pub use wls::{FixError, PositionFix};
 
