@@ -30,7 +30,7 @@ pub use config::{
     AlphaInfoCovariance, AlphaSchedule, AnchorConfig, BaseConfig, BaseProtocol, CmdVelType,
     ConfigError, EncoderConfig, EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig,
     HeadingMode, HilConfig, LaunchFile, LiveConfig, MotorConfig, NoiseConfig, OdometryUse,
-    PipelineConfig, PlannerConfig, Potential, ProcessRtConfig, RangingMode, RatesConfig,
-    RobotConfig, Ros2Config, RosDistro, StartConfig, TmRangeVariance, UnknownAnchors, UwbConfig,
-    UwbSource, WakeStrategy, parse_live_address,
+    PipelineConfig, PlannerConfig, Potential, ProcessRtConfig, RangeOutage, RangingMode,
+    RatesConfig, RobotConfig, Ros2Config, RosDistro, StartConfig, TmRangeVariance, UnknownAnchors,
+    UwbConfig, UwbSource, WakeStrategy, parse_live_address,
 };

@@ -12,117 +12,16 @@
 
 use std::num::NonZeroUsize;
 
-use apf_planner::PlanStatus;
 use crossbeam::channel;
-use obf_estimator::EstimateFlags;
+use obf_estimator::ResidualTest;
 use robot_sim::rng::run_rng;
-use robot_sim::{ClosedLoop, Noise, NoiseTape};
-use unicycle::wrap_angle;
-use uwbnav_types::LaunchFile;
+use robot_sim::{ClosedLoop, NoiseTape};
 
 use crate::campaign::{Campaign, Condition, ReferenceConfig};
 use crate::graph::{self, CostModel, ReferenceResult};
 use crate::lanes::{self, LaneLoop, Width};
-use crate::run::RunResult;
+pub use crate::run::{RunResult, simulate, simulate_with};
 use crate::stats::{self, ConditionStats};
-
-/// Run `r` of a launch file with the campaign seed; `cost` evaluates the path's cost for the
-/// optimal reference; `path` (if given) receives the true positions.
-pub fn simulate(
-    lf: &LaunchFile,
-    seed: u64,
-    r: u64,
-    cost: Option<&CostModel>,
-    path: Option<&mut Vec<nalgebra::Vector2<f64>>>,
-) -> RunResult {
-    simulate_with(&ClosedLoop::new(lf), &mut run_rng(seed, r), cost, path)
-}
-
-/// [`simulate`] on a prepared closed loop with the random numbers of `noise` (the stream
-/// `run_rng(seed, r)`, or a [`NoiseTape`] of it: the same result bit for bit).
-pub fn simulate_with<N: Noise>(
-    cl: &ClosedLoop,
-    noise: &mut N,
-    cost: Option<&CostModel>,
-    mut path: Option<&mut Vec<nalgebra::Vector2<f64>>>,
-) -> RunResult {
-    let mut out = RunResult::default();
-    let mut cost_sum = 0.0;
-    let mut prev: Option<nalgebra::Vector2<f64>> = None;
-    let mut path_len = 0.0;
-    // what SummaryAccumulator adds up, in the same order (its path length, which a run
-    // result does not use, is left out)
-    let (mut n_xy, mut se_xy, mut n_theta, mut se_theta) = (0u32, 0.0, 0u32, 0.0);
-    // Tr Ξ, Γxx, Γyy, Γθθ
-    let mut max_var = [0.0f64; 4];
-    let last = cl.run(noise, |rec| {
-        let p = nalgebra::Vector2::new(rec.truth.x, rec.truth.y);
-        if let Some(q) = prev {
-            path_len += (p - q).norm();
-            if let Some(c) = cost {
-                cost_sum += c.segment(q, p);
-            }
-        }
-        prev = Some(p);
-        if let Some(v) = path.as_deref_mut() {
-            v.push(p);
-        }
-        let e = &rec.estimate;
-        if e.is_valid() {
-            n_xy += 1;
-            se_xy += (e.pose.x - rec.truth.x).powi(2) + (e.pose.y - rec.truth.y).powi(2);
-            // largest variances; their square roots are taken once at the end (the square
-            // root is monotonic and correctly rounded: the root of the largest is the
-            // largest root, bit for bit)
-            max_var[0] = max_var[0].max(e.xi().trace().max(0.0));
-            let heading_known = !e.flags.contains(EstimateFlags::HEADING_UNKNOWN);
-            if heading_known {
-                n_theta += 1;
-                se_theta += wrap_angle(e.pose.theta - rec.truth.theta).powi(2);
-            }
-            max_var[1] = max_var[1].max(e.cov[(0, 0)].max(0.0));
-            max_var[2] = max_var[2].max(e.cov[(1, 1)].max(0.0));
-            if heading_known {
-                max_var[3] = max_var[3].max(e.cov[(2, 2)].max(0.0));
-            }
-        }
-    });
-    let [max_std, max_x, max_y, max_theta] = max_var.map(f64::sqrt);
-    (out.max_std_x, out.max_std_y, out.max_std_theta) = (max_x, max_y, max_theta);
-    let goal = cl.planner_params().goal;
-    let end = nalgebra::Vector2::new(last.truth.x, last.truth.y);
-    out.reached = last.command.status == PlanStatus::Reached;
-    out.steps = last.k;
-    out.final_error = (end - goal).norm();
-    out.rmse_xy = if n_xy == 0 {
-        f64::NAN
-    } else {
-        (se_xy / n_xy as f64).sqrt()
-    };
-    out.rmse_theta = if n_theta == 0 {
-        f64::NAN
-    } else {
-        (se_theta / n_theta as f64).sqrt()
-    };
-    out.max_std_xy = max_std;
-    let e = &last.estimate;
-    out.final_std_xy = if e.is_valid() {
-        e.xi().trace().max(0.0).sqrt()
-    } else {
-        f64::NAN
-    };
-    out.final_std_theta = if e.is_valid() && !e.flags.contains(EstimateFlags::HEADING_UNKNOWN) {
-        e.cov[(2, 2)].max(0.0).sqrt()
-    } else {
-        f64::NAN
-    };
-    out.path_length = path_len;
-    out.path_cost = match cost {
-        Some(c) => cost_sum + c.segment(end, goal),
-        None => f64::NAN,
-    };
-    out
-}
 
 /// Shard `k` of `n` (0-based, as a Slurm array index or a Kubernetes completion index).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -231,6 +130,28 @@ struct Pending {
     reference: Option<ReferenceResult>,
 }
 
+/// The closed loops of `conds`, their χ² tests made once per `[fence] window` and
+/// `significance` (a campaign's conditions rarely vary them, and the quantiles of a test take
+/// longer than a run).
+fn closed_loops(conds: &[Condition]) -> Vec<ClosedLoop> {
+    let mut tests: Vec<((u32, u64), ResidualTest)> = Vec::new();
+    conds
+        .iter()
+        .map(|c| {
+            let key = (c.launch.fence.window, c.launch.fence.significance.to_bits());
+            let test = match tests.iter().find(|(k, _)| *k == key) {
+                Some((_, t)) => t.clone(),
+                None => {
+                    let t = ResidualTest::from_config(&c.launch);
+                    tests.push((key, t.clone()));
+                    t
+                }
+            };
+            ClosedLoop::with_plausibility(&c.launch, test)
+        })
+        .collect()
+}
+
 /// Run the conditions of `opts.shard`; `progress(done, total)` is called (on the calling
 /// thread) as runs complete. Results are in condition order.
 pub fn run_campaign(
@@ -249,7 +170,7 @@ pub fn run_campaign(
     let total = conds.len() as u64 * runs as u64;
     let (job_tx, job_rx) = channel::unbounded::<Job>();
     let (done_tx, done_rx) = channel::unbounded::<Done>();
-    let loops: Vec<ClosedLoop> = conds.iter().map(|c| ClosedLoop::new(&c.launch)).collect();
+    let loops = closed_loops(conds);
     // the lane form of the conditions that have one (those with a reference run the scalar
     // loop: it also integrates the path's cost)
     let lane_loops: Vec<Option<LaneLoop>> = loops

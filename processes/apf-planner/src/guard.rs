@@ -51,6 +51,11 @@ impl Guard {
         Self::new(lf.fence(), lf.fence.enabled)
     }
 
+    /// The guard holds at all (`[fence] enabled`).
+    pub fn enabled(&self) -> bool {
+        self.enabled
+    }
+
     /// The operating area.
     pub fn fence(&self) -> &Fence {
         &self.fence

@@ -57,7 +57,8 @@ pub const REFINE_ITERATIONS: usize = 5;
 /// The residual of a position fix from `ranges` near `p0`: the weighted least-squares
 /// position is found by Gauss-Newton from `p0` (at most [`REFINE_ITERATIONS`] steps, stopping
 /// on a step under a micrometre; `p0` itself when a step fails), and the ranges' squared
-/// normalised residuals there are summed; `n - 2` degrees of freedom for `n ≥ 3` ranges
+/// normalised residuals there are summed (or at `p0`, when that sum is smaller: the result
+/// is never above the sum at `p0`); `n - 2` degrees of freedom for `n ≥ 3` ranges
 /// ([`Residual::NONE`] for fewer).
 pub fn fix_residual(ranges: &[PlanarRange], p0: Vector2<f64>) -> Residual {
     let n = ranges.len();
@@ -79,12 +80,17 @@ pub fn fix_residual(ranges: &[PlanarRange], p0: Vector2<f64>) -> Residual {
             break;
         }
     }
-    let chi2 = ranges
-        .iter()
-        .map(|r| (r.range - (p - r.anchor).norm()).powi(2) / r.variance)
-        .sum();
+    let chi2_at = |p: Vector2<f64>| -> f64 {
+        ranges
+            .iter()
+            .map(|r| (r.range - (p - r.anchor).norm()).powi(2) / r.variance)
+            .sum()
+    };
+    // the smallest sum found: a Gauss-Newton step that overshoots (poor geometry) does not
+    // make the fix look worse than it is, and the sum at `p0` bounds it from above
+    let (at_p, at_p0) = (chi2_at(p), chi2_at(p0));
     Residual {
-        chi2,
+        chi2: if at_p <= at_p0 { at_p } else { at_p0 },
         dof: n as u32 - 2,
     }
 }

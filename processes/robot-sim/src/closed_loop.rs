@@ -4,22 +4,34 @@
 //!    (all at the epoch when ranging is simultaneous; with TDMA, anchor `j` of `m` at
 //!    `(m-1-j) · slot` before the epoch, where the robot was elsewhere) and the odometry of the
 //!    last period;
-//! 2. the estimator (ObF or EKF) turns them into an estimate with Γ;
-//! 3. the planner turns the estimate into a command;
+//! 2. the estimator (ObF or EKF) turns them into an estimate with Γ, flagged as the pipeline
+//!    flags it ([`obf_estimator::EpochStep`]: `DEGRADED` with fewer than three ranges,
+//!    `IMPLAUSIBLE` while the χ² test of the residuals fails);
+//! 3. the planner turns the estimate into a command with the pipeline planner's rules
+//!    ([`apf_planner::PlannerNode`]: the degraded streak, the fence and the implausible
+//!    estimates hold the robot, as in the pipeline);
 //! 4. the truth moves under the command for Ts (the exact unicycle step).
 //!
+//! The ranges taken in `noise.range_outage` are lost (their noise is drawn all the same, so
+//! the rest of the run draws what it would without the outage). An epoch with every range
+//! is closed as complete; with some, as the next sweep would close it in the pipeline; with
+//! none, as the uwb deadline would.
+//!
 //! The run ends when the planner reports the goal reached or its step limit, or after
-//! `planner.max_steps` periods in any case (a planner that holds does not count its steps). Nothing here
-//! allocates per step; [`run`] hands each [`StepRecord`] to an observer closure, and
-//! [`run_summary`] folds them into a [`RunSummary`].
+//! `planner.max_steps` periods in any case (a planner that holds does not count its steps).
+//! Nothing here allocates per step; [`run`] hands each [`StepRecord`] to an observer
+//! closure, and [`run_summary`] folds them into a [`RunSummary`].
 
-use apf_planner::{Command, PlanStatus, Planner, PlannerParams};
+use apf_planner::{Command, Guard, PlanStatus, Planner, PlannerNode, PlannerParams};
+use obf_estimator::epochs::Trigger;
 use obf_estimator::{
-    Ekf, Estimate, EstimateFlags, Estimator, EstimatorParams, Obf, Odometry, Range, RangeSet,
+    Ekf, EpochStep, Estimate, EstimateFlags, Estimator, EstimatorParams, Obf, Odometry, Range,
+    RangeSet, Residual, ResidualTest,
 };
 use serde::Serialize;
 use unicycle::{Pose, Twist, wrap_angle};
-use uwbnav_types::{EstimatorKind, LaunchFile, RangingMode};
+use uwbnav_types::samples::{Header, hold_reason};
+use uwbnav_types::{EstimatorKind, LaunchFile, RangeOutage, RangingMode};
 
 use crate::rng::{Noise, run_rng};
 use crate::sensors::Sensors;
@@ -39,8 +51,12 @@ pub struct StepRecord {
     pub odometry: Odometry,
     /// The estimate.
     pub estimate: Estimate,
+    /// The estimate's flags as the pipeline publishes them (`pose_flags`).
+    pub flags: u32,
     /// The planner's command for the next period.
     pub command: Command,
+    /// Why the planner held the robot (`hold_reason`; `NONE` when it planned).
+    pub hold: u8,
 }
 
 /// Short summary of a run, as `uwbnav simulate --summary-json` writes it.
@@ -74,6 +90,9 @@ pub struct RunSummary {
     pub dead_reckoning_steps: u32,
     /// Steps in which the planner probed for the heading.
     pub probing_steps: u32,
+    /// Steps in which the planner held the robot for one of the pipeline's rules (a
+    /// degraded streak, the fence, an implausible estimate).
+    pub held_steps: u32,
     /// Final true pose.
     pub final_pose: [f64; 3],
 }
@@ -85,12 +104,43 @@ enum RunEstimator {
     Ekf(Ekf),
 }
 
-impl RunEstimator {
+impl Estimator for RunEstimator {
     #[inline]
     fn update(&mut self, ranges: &RangeSet, odometry: Odometry) -> Estimate {
         match self {
             Self::Obf(e) => e.update(ranges, odometry),
             Self::Ekf(e) => e.update(ranges, odometry),
+        }
+    }
+    fn reset(&mut self) {
+        match self {
+            Self::Obf(e) => e.reset(),
+            Self::Ekf(e) => e.reset(),
+        }
+    }
+    fn resume(&mut self, last: Estimate) {
+        match self {
+            Self::Obf(e) => e.resume(last),
+            Self::Ekf(e) => e.resume(last),
+        }
+    }
+    fn name(&self) -> &'static str {
+        match self {
+            Self::Obf(e) => e.name(),
+            Self::Ekf(e) => e.name(),
+        }
+    }
+    fn last(&self) -> Estimate {
+        match self {
+            Self::Obf(e) => e.last(),
+            Self::Ekf(e) => e.last(),
+        }
+    }
+    #[inline]
+    fn residual(&self) -> Residual {
+        match self {
+            Self::Obf(e) => e.residual(),
+            Self::Ekf(e) => e.residual(),
         }
     }
 }
@@ -104,6 +154,10 @@ pub struct ClosedLoop {
     estimator: EstimatorKind,
     estimator_params: EstimatorParams,
     planner: PlannerParams,
+    guard: Guard,
+    plausibility: ResidualTest,
+    max_degraded: u32,
+    outage: Option<RangeOutage>,
     ts: f64,
     slot: f64,
     ranging: RangingMode,
@@ -115,11 +169,22 @@ pub struct ClosedLoop {
 impl ClosedLoop {
     /// The closed loop `lf` describes.
     pub fn new(lf: &LaunchFile) -> Self {
+        Self::with_plausibility(lf, ResidualTest::from_config(lf))
+    }
+
+    /// The closed loop `lf` describes, with `plausibility` as its χ² test (the test of `lf`'s
+    /// `[fence] window` and `significance`, made once for many conditions: its quantiles take
+    /// longer to compute than a run).
+    pub fn with_plausibility(lf: &LaunchFile, plausibility: ResidualTest) -> Self {
         Self {
             sensors: Sensors::from_config(lf),
             estimator: lf.estimator.kind,
             estimator_params: EstimatorParams::from_config(lf),
             planner: PlannerParams::from_config(lf),
+            guard: Guard::from_config(lf),
+            plausibility,
+            max_degraded: lf.pipeline.max_degraded_estimates,
+            outage: lf.noise.range_outage,
             ts: lf.rates.ts,
             slot: lf.rates.uwb_slot,
             ranging: lf.rates.ranging,
@@ -132,6 +197,21 @@ impl ClosedLoop {
     /// The planner's parameters (goal, limits, ...).
     pub fn planner_params(&self) -> &PlannerParams {
         &self.planner
+    }
+
+    /// The planner's guard (the fence; with `[fence] enabled = false`, none).
+    pub fn guard(&self) -> &Guard {
+        &self.guard
+    }
+
+    /// The plausibility test of the estimates (`[fence] window`, `significance`).
+    pub fn plausibility(&self) -> &ResidualTest {
+        &self.plausibility
+    }
+
+    /// `noise.range_outage`.
+    pub fn range_outage(&self) -> Option<RangeOutage> {
+        self.outage
     }
 
     /// The sensor models.
@@ -192,11 +272,18 @@ impl ClosedLoop {
     /// step.
     pub fn run<N: Noise>(&self, noise: &mut N, mut observe: impl FnMut(&StepRecord)) -> StepRecord {
         let sensors = &self.sensors;
-        let mut estimator = match self.estimator {
+        let estimator = match self.estimator {
             EstimatorKind::Obf => RunEstimator::Obf(Obf::new(self.estimator_params)),
             EstimatorKind::Ekf => RunEstimator::Ekf(Ekf::new(self.estimator_params)),
         };
-        let mut planner = Planner::new(self.planner);
+        let mut estimator = EpochStep::new(estimator, self.plausibility.clone());
+        let mut planner = PlannerNode::new(
+            Planner::new(self.planner),
+            self.guard.clone(),
+            self.max_degraded,
+            false,
+            false,
+        );
         let (ts, slot, var) = (self.ts, self.slot, self.var);
         let m = sensors.anchors().len();
         // the command applied during the last period, and the pose at its start
@@ -209,7 +296,9 @@ impl ClosedLoop {
             ranges: RangeSet::new(),
             odometry: Odometry::new(Twist::ZERO, 0.0),
             estimate: Estimate::none(),
+            flags: 0,
             command: Command::stop(PlanStatus::Holding, 0),
+            hold: hold_reason::NONE,
         };
         let mut k = 0u32;
         loop {
@@ -226,14 +315,32 @@ impl ClosedLoop {
                     unicycle::step(prev_truth, applied, ts - age)
                 };
                 let z = sensors.range_with(j, &at, noise);
+                let t = k as f64 * ts - age;
+                if self.outage.is_some_and(|o| o.covers(t)) {
+                    continue;
+                }
                 let mut r = Range::new(a.position, z, var);
                 r.age = age;
                 rec.ranges.push(r);
             }
-            rec.estimate = estimator.update(&rec.ranges, rec.odometry);
-            rec.command = planner.step(&rec.estimate);
+            let trigger = match rec.ranges.len() {
+                n if n == m => Trigger::Complete,
+                0 => Trigger::UwbDeadline,
+                _ => Trigger::NextSweep,
+            };
+            let stepped = estimator.update(&rec.ranges, rec.odometry, trigger);
             rec.k = k;
             rec.t = k as f64 * ts;
+            let header = Header {
+                seq: k.into(),
+                stamp_ns: (rec.t * 1e9).round() as i64,
+                ..Header::default()
+            };
+            let decision = planner
+                .on_estimate(&stepped.sample(header))
+                .expect("a live planner takes every estimate");
+            (rec.estimate, rec.flags) = (stepped.estimate, stepped.flags);
+            (rec.command, rec.hold) = (decision.publish.command, decision.publish.hold);
             observe(&rec);
             // The planner counts only the steps it moves; a run in which it holds (the
             // position is too uncertain) must still end, so the loop also stops after
@@ -284,6 +391,7 @@ pub struct SummaryAccumulator {
     last_truth: Option<Pose>,
     dead: u32,
     probing: u32,
+    held: u32,
 }
 
 impl SummaryAccumulator {
@@ -308,6 +416,9 @@ impl SummaryAccumulator {
         }
         if r.command.status == PlanStatus::Probing {
             self.probing += 1;
+        }
+        if r.hold != hold_reason::NONE {
+            self.held += 1;
         }
     }
 
@@ -363,6 +474,7 @@ pub fn run_summary(
         path_length_m: acc.path,
         dead_reckoning_steps: acc.dead,
         probing_steps: acc.probing,
+        held_steps: acc.held,
         final_pose: [last.truth.x, last.truth.y, wrap_angle(last.truth.theta)],
     }
 }
@@ -437,7 +549,10 @@ mod tests {
 
     #[test]
     fn gating_rejects_nlos_outliers_in_both_estimators() {
-        let nlos = "[noise]\nrange_std = 0.02\nnlos_probability = 0.1\nnlos_max = 2.0\n";
+        // the estimators alone: no fence nor implausible holds, which would stop the robot
+        // on the outliers the plain filters take
+        let nlos = "[noise]\nrange_std = 0.02\nnlos_probability = 0.1\nnlos_max = 2.0\n\
+                    [fence]\nenabled = false\n";
         for est in ["obf", "ekf"] {
             let (mut plain, mut gated) = (0.0, 0.0);
             for s in 0..10 {

@@ -103,8 +103,9 @@ fn the_per_step_path_does_not_allocate() {
     });
     assert_eq!(n, 0, "{n} heap allocations in 16 estimator + planner steps");
 
-    // a whole run allocates nothing at all (the estimator is not boxed, the step record is
-    // updated in place), however long it lasts; the counter itself sees an allocation
+    // a whole run allocates nothing per step (the estimator is not boxed, the step record is
+    // updated in place): a run of 300 steps allocates what one of 10 does, only the setting
+    // up of its fence and its χ² test's quantiles; the counter itself sees an allocation
     let seen = count(|| {
         std::hint::black_box(Vec::<u64>::with_capacity(4));
     });
@@ -117,9 +118,6 @@ fn the_per_step_path_does_not_allocate() {
     let b = count(|| {
         std::hint::black_box(robot_sim::run(&long, 1, 0, |_| {}));
     });
-    assert_eq!(
-        (a, b),
-        (0, 0),
-        "heap allocations in a run of 10 steps and one of 300"
-    );
+    assert_eq!(a, b, "heap allocations in a run of 10 steps and one of 300");
+    assert!(a <= 10, "{a} heap allocations to set up a run");
 }

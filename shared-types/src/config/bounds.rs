@@ -189,6 +189,10 @@ pub const BOUNDS: &[Bound] = bounds![
     "noise.omega_std":   0 <= v <= 10, "rad/s", one(|l| Some(l.noise.omega_std));
     "noise.nlos_probability": 0 <= v <= 1, "", one(|l| Some(l.noise.nlos_probability));
     "noise.nlos_max":    0 <= v <= 100, "m", one(|l| Some(l.noise.nlos_max));
+    "noise.range_outage.start": 0 <= v <= 1e6, "s",
+        one(|l| l.noise.range_outage.map(|o| o.start)), "simulated time from the run's start";
+    "noise.range_outage.duration": 0 < v <= 1e6, "s",
+        one(|l| l.noise.range_outage.map(|o| o.duration));
     "rates.ts":          0.001 <= v <= 10, "s", one(|l| Some(l.rates.ts));
     "rates.uwb_slot":    0.0001 <= v <= 10, "s", one(|l| Some(l.rates.uwb_slot));
     "planner.alpha.value": 0 < v <= 1e6, "", one(|l| match l.planner.alpha {
@@ -378,7 +382,8 @@ mod tests {
                [motor]\ncommand_timeout = 0.2\nmax_wheel_speed = 1.0\nmax_wheel_accel = 3.0\n\
                [hil]\ncounter_start = 5\n";
         let base = format!(
-            "{GOOD}\n[estimator]\ngate_sigma = 4.0\n{}{pipeline}",
+            "{GOOD}\n[estimator]\ngate_sigma = 4.0\n{}{pipeline}\
+             [noise]\nrange_outage = {{ start = 2.0, duration = 1.5 }}\n",
             robot.replace(
                 "device = \"/dev/ttyACM0\"",
                 "device = \"a\"\nupdate_period = 0.1"

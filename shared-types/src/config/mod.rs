@@ -66,6 +66,8 @@
 //! | `noise.omega_std` | 0 ≤ omega_std ≤ 10 rad/s |  |
 //! | `noise.nlos_probability` | 0 ≤ nlos_probability ≤ 1 | a probability |
 //! | `noise.nlos_max` | 0 ≤ nlos_max ≤ 100 m |  |
+//! | `noise.range_outage.start` | 0 ≤ start ≤ 1e6 s | simulated time from the run's start |
+//! | `noise.range_outage.duration` | 0 < duration ≤ 1e6 s |  |
 //! | `rates.ts` | 0.001 ≤ ts ≤ 10 s | 1 kHz to one step in 10 s |
 //! | `rates.uwb_slot` | 0.0001 ≤ uwb_slot ≤ 10 s |  |
 //! | `planner.alpha.value` | 0 < value ≤ 1e6 |  |
@@ -154,7 +156,7 @@ pub use fence::{
 pub use hil::HilConfig;
 pub use live::{LiveConfig, parse_live_address};
 pub use motor::MotorConfig;
-pub use noise::NoiseConfig;
+pub use noise::{NoiseConfig, RangeOutage};
 pub use pipeline::{PipelineConfig, ProcessRtConfig, RestartPolicy, WakeStrategy};
 pub use planner::{AlphaInfoCovariance, AlphaSchedule, PlannerConfig, Potential, TmRangeVariance};
 pub use rates::{RangingMode, RatesConfig};

@@ -17,6 +17,29 @@ pub struct NoiseConfig {
     pub nlos_probability: f64,
     /// Simulation only: an outlier adds a positive error drawn uniformly from `[0, nlos_max]`, m.
     pub nlos_max: f64,
+    /// Simulation only: a stretch of simulated time in which no range is taken (a radio
+    /// shadow, a tag that stalls), so that the estimator dead-reckons and the planner's
+    /// degraded streak (`pipeline.max_degraded_estimates`) holds the robot: the same stretch
+    /// in `uwbnav simulate`, the campaigns and the pipeline's simulated uwb-reader.
+    pub range_outage: Option<RangeOutage>,
+}
+
+/// `[noise] range_outage = { start = .., duration = .. }`: no range is taken at a time `t`
+/// (s of simulated time from the run's start) with `start <= t < start + duration`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RangeOutage {
+    /// When the outage begins, s.
+    pub start: f64,
+    /// How long it lasts, s.
+    pub duration: f64,
+}
+
+impl RangeOutage {
+    /// A range taken at `t` (s) falls in the outage.
+    pub fn covers(&self, t: f64) -> bool {
+        t >= self.start && t < self.start + self.duration
+    }
 }
 
 impl Default for NoiseConfig {
@@ -27,6 +50,7 @@ impl Default for NoiseConfig {
             omega_std: 0.01,
             nlos_probability: 0.0,
             nlos_max: 1.0,
+            range_outage: None,
         }
     }
 }

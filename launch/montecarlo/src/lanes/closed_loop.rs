@@ -23,25 +23,37 @@
 //! - an angle function on an argument its lane form leaves to the C library
 //!   ([`super::math`]).
 //!
+//! The planner's guard (`[fence] enabled`, on by default) is tested, not run: a lane whose
+//! run could hold is handed to the scalar loop whole ([`crate::run::simulate_with`] on its
+//! tape), which holds it as the pipeline does. Could hold means, at some epoch: its
+//! estimate is neither inside the fence's hull nor clearly within the margin of it (the
+//! fence hold), or the χ² window of its residuals, each bounded from above by the sum at
+//! the fix itself ([`obf_estimator::plausibility::fix_residual`] is never above it), comes
+//! within 0.1 % of the test's threshold (the implausible hold), or its estimator left the
+//! lanes' path. Runs whose estimates stay well inside and consistent, nearly all of a
+//! campaign's, never reach the guard's code.
+//!
 //! [`LaneLoop::new`] says which conditions qualify (ObF, simultaneous ranging, no outliers
-//! nor gating, the TM potential or none, a constant or eq. (27) α); the others run the
-//! scalar loop.
+//! nor gating nor range outage, the TM potential or none, a constant or eq. (27) α, a fence
+//! that is the hull grown by a margin or none); the others run the scalar loop.
 
 use apf_planner::gamma::INV_PHI;
 use apf_planner::{PlanStatus, Planner, PlannerParams};
 use obf_estimator::estimate::UNKNOWN_HEADING_VAR;
 use obf_estimator::obf::MIN_CHORD_SQ;
+use obf_estimator::plausibility::MAX_WINDOW;
 use obf_estimator::wls::MIN_INFORMATION_RATIO;
 use obf_estimator::{Estimate, EstimateFlags, Estimator, Obf, Odometry, Range, RangeSet};
-use robot_sim::ClosedLoop;
+use robot_sim::{ClosedLoop, Noise};
 use unicycle::{PHI_FORWARD_MAX, Twist};
+use uwbnav_types::geometry::Fence;
 use uwbnav_types::{
     AlphaSchedule, EstimatorKind, HeadingMode, MAX_ANCHORS, Potential, RangingMode, TmRangeVariance,
 };
 
 use super::math::{atan2, sin_cos, sinc, wrap_angle};
 use super::simd::{Lanes, Mask, ScalarOps};
-use crate::run::RunResult;
+use crate::run::{RunResult, simulate_with};
 
 /// One anchor as the sensors and the estimator see it.
 #[derive(Debug, Clone, Copy, Default)]
@@ -70,15 +82,93 @@ struct GeoAnchor {
     var: f64,
 }
 
+/// One edge of the fence's hull: its start `a`, `b - a` and `1 / |b - a|²`.
+type Edge = ((f64, f64), (f64, f64), f64);
+
+/// What the lanes test of the planner's guard (see the module documentation).
+#[derive(Debug, Clone)]
+struct LaneGuard {
+    /// The fence's hull (counter-clockwise): per edge its start `a`, `b - a` and
+    /// `1 / |b - a|²`; empty without a fence.
+    edges: Vec<Edge>,
+    /// A point outside the hull is clearly inside the fence below this squared distance
+    /// from it, m² (the margin, less a micrometre).
+    safe_sq: f64,
+    /// Epochs the χ² window sums.
+    window: usize,
+    /// `thresholds[n]`: 0.999 × the test's threshold for a window of `n` fixes of `m`
+    /// ranges (`n (m - 2)` degrees of freedom).
+    thresholds: Vec<f64>,
+}
+
+impl LaneGuard {
+    /// The lanes' test of `cl`'s guard; `Some(None)` when it holds nothing, `None` when the
+    /// lanes cannot test its fence (a polygon, a degenerate hull).
+    fn new(cl: &ClosedLoop, m: usize) -> Option<Option<Self>> {
+        let guard = cl.guard();
+        if !guard.enabled() {
+            return Some(None);
+        }
+        let (edges, safe_sq) = match guard.fence() {
+            Fence::Off => (Vec::new(), f64::INFINITY),
+            Fence::Hull { hull, margin } if hull.len() >= 3 && margin.is_finite() => {
+                let n = hull.len();
+                let edges = (0..n)
+                    .map(|i| {
+                        let (a, b) = (hull[i], hull[(i + 1) % n]);
+                        let e = (b[0] - a[0], b[1] - a[1]);
+                        ((a[0], a[1]), e, 1.0 / (e.0 * e.0 + e.1 * e.1))
+                    })
+                    .collect();
+                let safe = (margin - 1e-6).max(0.0);
+                (edges, safe * safe)
+            }
+            _ => return None,
+        };
+        let test = cl.plausibility();
+        let dof = m.saturating_sub(2) as u32;
+        let thresholds = (0..=test.window())
+            .map(|n| 0.999 * test.threshold(n as u32 * dof))
+            .collect();
+        Some(Some(Self {
+            edges,
+            safe_sq,
+            window: test.window(),
+            thresholds,
+        }))
+    }
+}
+
+/// A run's tape as its noise: a lane loop's run draws only normals, at most
+/// [`LaneLoop::normals`] of them, all on its tape.
+struct Tape<'a> {
+    normals: &'a [f64],
+    next: usize,
+}
+
+impl Noise for Tape<'_> {
+    fn normal(&mut self) -> f64 {
+        let n = self.normals[self.next];
+        self.next += 1;
+        n
+    }
+    fn uniform(&mut self) -> f64 {
+        unreachable!("a lane loop's condition draws no uniform (LaneLoop::new)")
+    }
+}
+
 /// A condition prepared for the batched loop.
 #[derive(Debug, Clone)]
 pub struct LaneLoop {
     /// The scalar loop, for the lanes' rare steps.
     cl: ClosedLoop,
+    /// The guard's test; `None` when it holds nothing.
+    guard: Option<LaneGuard>,
     m: usize,
     anchors: [Anchor; MAX_ANCHORS],
     range_std: f64,
     var: f64,
+    inv_var: f64,
     v_std: f64,
     omega_std: f64,
     start: (f64, f64, f64),
@@ -134,6 +224,7 @@ impl LaneLoop {
         let qualifies = cl.estimator_kind() == EstimatorKind::Obf
             && cl.ranging() == RangingMode::Simultaneous
             && cl.draws_only_normals()
+            && cl.range_outage().is_none()
             && ep.gate_sigma.is_none()
             && super::ANCHOR_COUNTS.contains(&m)
             && var > 0.0
@@ -153,6 +244,7 @@ impl LaneLoop {
         if !qualifies {
             return None;
         }
+        let guard = LaneGuard::new(cl, m)?;
         let a0 = sensors.anchors()[0].position;
         let mut anchors = [Anchor::default(); MAX_ANCHORS];
         for (o, a) in anchors.iter_mut().zip(sensors.anchors()) {
@@ -195,10 +287,12 @@ impl LaneLoop {
         let start = cl.start();
         Some(Self {
             cl: cl.clone(),
+            guard,
             m,
             anchors,
             range_std: sensors.range_std,
             var,
+            inv_var: 1.0 / var,
             v_std: sensors.v_std,
             omega_std: sensors.omega_std,
             start: (start.x, start.y, start.theta),
@@ -436,6 +530,25 @@ fn overlay<M: Mask, const L: usize>(on: M, scalar: [bool; L], lanes: M) -> M {
     M::from_fn(|i| if on.at(i) { scalar[i] } else { lanes.at(i) })
 }
 
+/// The runs of the lanes marked in `rerun`, on the scalar loop from their tapes.
+#[cold]
+fn rerun_scalar<const L: usize>(
+    ll: &LaneLoop,
+    tape: &[&[f64]; L],
+    rerun: &[bool; L],
+    out: &mut [RunResult],
+) {
+    for (i, o) in out.iter_mut().enumerate().take(L) {
+        if rerun[i] {
+            let mut noise = Tape {
+                normals: tape[i],
+                next: 0,
+            };
+            *o = simulate_with(&ll.cl, &mut noise, None, None);
+        }
+    }
+}
+
 const NO_ESTIMATE: u32 = EstimateFlags::NO_ESTIMATE.0;
 const HEADING_UNKNOWN: u32 = EstimateFlags::HEADING_UNKNOWN.0;
 
@@ -485,6 +598,11 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
     let (mut qx, mut qy) = (zero, zero);
     let mut next = 0usize;
     let mut k = 0u32;
+    // the guard's test: the χ² window of residual bounds, and the lanes handed to the
+    // scalar loop
+    let mut window = [zero; MAX_WINDOW];
+    let mut window_sum = zero;
+    let mut rerun = [false; L];
     let normal = |next: &mut usize| {
         let n = V::from_fn(|i| tape[i][*next]);
         *next += 1;
@@ -643,6 +761,55 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
         }
         (pose, cov, valid, unknown) = (new_pose, new_cov, new_valid, new_unknown);
 
+        // the guard: a lane whose run could hold here goes to the scalar loop
+        if let Some(g) = &ll.guard {
+            // every lane on the lanes' path is a fix of all N ranges: its residual bound
+            let mut bound = zero;
+            for j in 0..N {
+                let a = &ll.anchors[j];
+                let (dx, dy) = (px - a.x, py - a.y);
+                let e = pr[j] - (dx * dx + dy * dy).sqrt();
+                bound = if a.est_dz == 0.0 {
+                    bound + e * e * ll.inv_var
+                } else {
+                    bound + e * e / pv[j]
+                };
+            }
+            // a running sum: its rounding is far inside the threshold's 0.1 %
+            let slot = k as usize % g.window;
+            window_sum = window_sum - window[slot] + bound;
+            window[slot] = bound;
+            let n = (k as usize + 1).min(g.window);
+            let plausible = window_sum.lt(g.thresholds[n]);
+            let mut inside = <V::M as Mask>::splat(true);
+            for &(a, e, _) in &g.edges {
+                let cross = e.0 * (pose[1] - a.1) - e.1 * (pose[0] - a.0);
+                inside = inside & cross.ge(0.0);
+            }
+            let mut fenced = inside;
+            if (!inside & active).any() {
+                let mut d2 = V::splat(f64::INFINITY);
+                for &(a, e, inv) in &g.edges {
+                    let (wx, wy) = (pose[0] - a.0, pose[1] - a.1);
+                    let t = ((wx * e.0 + wy * e.1) * inv).max(0.0).min(1.0);
+                    let (qx, qy) = (wx - t * e.0, wy - t * e.1);
+                    d2 = d2.min(qx * qx + qy * qy);
+                }
+                fenced = fenced | d2.lt(g.safe_sq);
+            }
+            let could_hold = active & (scalar_estimator | !plausible | !fenced);
+            if could_hold.any() {
+                for (i, r) in rerun.iter_mut().enumerate() {
+                    *r |= could_hold.at(i);
+                }
+                active = active & !could_hold;
+                if !active.any() {
+                    rerun_scalar(ll, &tape, &rerun, out);
+                    return;
+                }
+            }
+        }
+
         // 3. the planner
         let heading_unknown = unknown;
         let (ex, ey) = (pose[0], pose[1]);
@@ -794,6 +961,7 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
         }
         active = active & !ended;
         if !active.any() {
+            rerun_scalar(ll, &tape, &rerun, out);
             return;
         }
 

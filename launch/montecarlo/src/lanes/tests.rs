@@ -84,6 +84,11 @@ fn random_condition(rng: &mut ChaCha8Rng) -> String {
         omega_max = {omega_max}
         max_steps = {max_steps}
         stop_at_goal = {stop}
+        [fence]
+        enabled = {fenced}
+        margin = {margin}
+        window = {window}
+        significance = {significance}
         "#,
         anchors = anchors.join(", "),
         sx = rng.random_range(0.0..size),
@@ -108,6 +113,12 @@ fn random_condition(rng: &mut ChaCha8Rng) -> String {
         omega_max = rng.random_range(0.5..6.0),
         max_steps = rng.random_range(1..160),
         stop = rng.random_bool(0.85),
+        // the guard's holds: a fence from tight to the default, a χ² test from the default
+        // to one that fails every few epochs
+        fenced = rng.random_bool(0.9),
+        margin = rng.random_range(0.0..3.0),
+        window = rng.random_range(1..20),
+        significance = 10f64.powf(rng.random_range(-7.0..-1.0)),
     )
 }
 
@@ -176,6 +187,8 @@ fn lanes_give_the_scalar_loops_bits_on_random_conditions() {
     let mut checked = 0;
     let mut runs_checked = 0;
     let mut outcomes = [0usize; 2];
+    // runs in which the planner held (fence, implausible), and runs it did not
+    let mut held = [0usize; 2];
     for case in 0..300 {
         let text = random_condition(&mut rng);
         let lf = LaunchFile::from_toml_str(&text, "random.toml")
@@ -205,6 +218,13 @@ fn lanes_give_the_scalar_loops_bits_on_random_conditions() {
         for w in &want {
             outcomes[w.reached as usize] += 1;
         }
+        for r in 0..runs {
+            let mut holds = false;
+            cl.run(&mut run_rng(case, r), |rec| {
+                holds |= rec.hold != uwbnav_types::samples::hold_reason::NONE
+            });
+            held[holds as usize] += 1;
+        }
     }
     assert_eq!(checked, 300);
     // the conditions exercise both endings
@@ -212,6 +232,9 @@ fn lanes_give_the_scalar_loops_bits_on_random_conditions() {
         outcomes[0] > 50 && outcomes[1] > 50,
         "{outcomes:?} of {runs_checked}"
     );
+    // and both the runs the guard holds (the scalar loop's, in the lanes) and those it
+    // does not
+    assert!(held[0] > 200 && held[1] > 100, "{held:?} of {runs_checked}");
 }
 
 #[test]
@@ -232,6 +255,9 @@ fn conditions_the_lanes_do_not_take_are_left_to_the_scalar_loop() {
         "[planner]\npotential = \"gm\"\n",
         "[planner]\npotential = \"trace\"\n",
         "[planner]\nalpha = { schedule = \"information\", zeta = 0.05 }\n",
+        "[noise]\nrange_outage = { start = 1.0, duration = 0.5 }\n",
+        "[fence]\npolygon = [{ x = -1.0, y = -1.0 }, { x = 11.0, y = -1.0 }, \
+         { x = 11.0, y = 11.0 }]\n",
     ] {
         assert!(
             LaneLoop::new(&ClosedLoop::new(&lf(extra))).is_none(),
