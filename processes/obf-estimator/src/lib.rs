@@ -24,6 +24,9 @@
 //!   residuals ([`Estimator::residual`]) and a χ² test of them over a sliding window of
 //!   epochs, with the χ² quantile it needs.
 //!
+//! - [`node`]: the estimator process's decisions around an epoch's update (when to update,
+//!   the stamps, what a resumed estimator skips, the lockstep control samples), so that every
+//!   rule has a unit test and the process is only its shell.
 //! - [`step`]: one epoch's update as the pipeline makes it: the estimator, the χ² test, the
 //!   pipeline's flags; shared by the estimator process and the simulated closed loop.
 //! - [`wire`]: the `PoseEstimate` sample of an [`Estimate`] and back.
@@ -35,6 +38,7 @@ pub mod ekf;
 pub mod epochs;
 pub mod estimate;
 pub mod motion;
+pub mod node;
 pub mod obf;
 pub mod odometry;
 pub mod plausibility;
@@ -45,6 +49,7 @@ pub mod wls;
 
 pub use ekf::Ekf;
 pub use estimate::{Estimate, EstimateFlags, Estimator, EstimatorParams};
+pub use node::EstimatorNode;
 pub use obf::Obf;
 pub use odometry::Odometry;
 pub use plausibility::{Residual, ResidualTest};
