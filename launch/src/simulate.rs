@@ -7,17 +7,42 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use robot_sim::{StepRecord, run_summary};
+use robot_sim::{RunSummary, StepRecord, run_summary};
+use serde::Serialize;
+use uwbnav_types::samples::{Header, PlannerCommand, command_trigger};
 use uwbnav_types::{EstimatorKind, Potential};
 
+use crate::holds::{HoldCount, holds_of, print_holds};
 use crate::scenario;
+
+/// What `--json` and `--summary-json` write: the run's summary and its holds.
+#[derive(Debug, Serialize)]
+struct Summary {
+    #[serde(flatten)]
+    run: RunSummary,
+    /// The planner's holds per reason, as `uwbnav launch` reports them.
+    holds: std::collections::BTreeMap<String, HoldCount>,
+}
+
+/// The command of a step as the planner process publishes it.
+fn command_sample(r: &StepRecord) -> PlannerCommand {
+    let header = Header {
+        seq: r.k.into(),
+        stamp_ns: (r.t * 1e9).round() as i64,
+        ..Header::default()
+    };
+    apf_planner::wire::sample_of(&r.command, header, r.hold, command_trigger::ESTIMATE)
+}
 
 /// Run one closed-loop simulation of a launch file in process.
 ///
 /// Truth, simulated sensors, estimator and planner run in one loop at the launch file's
-/// period Ts. The summary gives whether the goal was reached, the steps taken, the final
-/// distance to the goal, the position and heading RMSE against truth and the largest
-/// position standard deviation along the path. The same seed always gives the same run.
+/// period Ts, with the pipeline's rules: the estimates flagged as the estimator process
+/// flags them, and the planner holding the robot as the planner process does (a degraded
+/// streak, the fence, an implausible estimate). The summary gives whether the goal was
+/// reached, the steps taken, the final distance to the goal, the position and heading RMSE
+/// against truth, the largest position standard deviation along the path and the holds per
+/// reason (as `uwbnav launch` counts them). The same seed always gives the same run.
 ///
 /// Exit code: 0 when the goal was reached, 1 when the run ended at its step limit,
 /// 2 on an error (a bad launch file, an unwritable output).
@@ -102,12 +127,18 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     let seed = args.seed.unwrap_or(lf.seed);
     let mut rows: Vec<String> = Vec::new();
+    let mut commands: Vec<PlannerCommand> = Vec::new();
     let keep = args.trajectory.is_some();
-    let summary = run_summary(&lf, seed, 0, |r| {
+    let run = run_summary(&lf, seed, 0, |r| {
+        commands.push(command_sample(r));
         if keep {
             rows.push(trajectory_row(r));
         }
     });
+    let summary = Summary {
+        holds: holds_of(&commands),
+        run,
+    };
     if let Some(path) = &args.trajectory {
         let f = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
         let mut w = BufWriter::new(f);
@@ -126,6 +157,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     if args.json {
         println!("{json}");
     } else {
+        let (summary, holds) = (&summary.run, &summary.holds);
         println!("scenario        {} ({source})", summary.scenario);
         println!(
             "estimator       {}   potential {}   seed {}",
@@ -148,7 +180,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
         if summary.dead_reckoning_steps > 0 {
             println!("dead reckoning  {} steps", summary.dead_reckoning_steps);
         }
+        print_holds(holds);
     }
+    let summary = &summary.run;
     if !summary.final_error_m.is_finite() {
         bail!("the run produced a non-finite final error");
     }

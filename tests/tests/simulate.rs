@@ -1,9 +1,82 @@
 //! `uwbnav simulate` as a user runs it: every shipped scenario reaches its goal, runs are
-//! reproducible from their seed, and bad launch files are refused with a clear message.
+//! reproducible from their seed, bad launch files are refused with a clear message, and the
+//! planner's rules hold the robot as they do in the pipeline.
 
 use uwbnav_system_tests::{
-    PipelineArgs, project_root, read_json, run, scratch, stderr, stdout, uwbnav,
+    PipelineArgs, launch, project_root, read_json, run, scratch, show, stderr, stdout, uwbnav,
 };
+
+#[test]
+fn a_range_outage_holds_the_robot_the_same_way_in_simulate_and_in_the_pipeline() {
+    // the Section V arena with no range from 1.0 s to 2.0 s: the estimator dead-reckons,
+    // its estimates are degraded, and after `pipeline.max_degraded_estimates` (1) of them
+    // in a row the planner holds the robot until a sweep brings ranges again
+    let dir = scratch("outage");
+    let text = std::fs::read_to_string(project_root().join("launch/arena-6m-tdma.toml")).unwrap();
+    let file = dir.join("outage.toml");
+    let noise = "[noise]\n";
+    assert!(text.contains(noise), "{text}");
+    std::fs::write(
+        &file,
+        text.replace(
+            noise,
+            &format!("{noise}range_outage = {{ start = 1.0, duration = 1.0 }}\n"),
+        ),
+    )
+    .unwrap();
+    let sim_json = dir.join("simulate.json");
+    let o = run(uwbnav()
+        .arg("simulate")
+        .arg(&file)
+        .arg("--summary-json")
+        .arg(&sim_json));
+    assert!(o.status.success(), "{}", show(&o));
+    assert!(
+        stdout(&o)
+            .lines()
+            .any(|l| l.starts_with("holds") && l.contains("degraded ")),
+        "{}",
+        show(&o)
+    );
+    let pipe_json = dir.join("launch.json");
+    let domain = format!("so{}", std::process::id());
+    let o = run(
+        launch(&["--time-scale", "5", "--duration", "8", "--domain", &domain])
+            .arg(&file)
+            .summary_json(&pipe_json),
+    );
+    assert!(o.status.success(), "{}", show(&o));
+    let (sim, pipe) = (read_json(&sim_json), read_json(&pipe_json));
+    for s in [&sim, &pipe] {
+        assert_eq!(s["goal_reached"], true, "{s:#}");
+    }
+    let degraded = |s: &serde_json::Value| {
+        let h = &s["holds"]["degraded"];
+        (
+            h["commands"].as_u64().unwrap(),
+            h["episodes"].as_u64().unwrap(),
+            h["first_at_s"].as_f64().unwrap_or(f64::NAN),
+        )
+    };
+    let (sim_d, pipe_d) = (degraded(&sim), degraded(&pipe));
+    // one hold, from the second degraded estimate (1.2 s) through the last epoch whose
+    // sweep the outage cut short (2.0 s): nine commands in both
+    assert_eq!(sim_d, (9, 1, sim_d.2), "simulate {sim:#}");
+    assert!((sim_d.2 - 1.2).abs() < 1e-6, "simulate {sim:#}");
+    assert_eq!(pipe_d.1, 1, "pipeline {pipe:#}");
+    assert!(
+        pipe_d.0.abs_diff(sim_d.0) <= 1 && (pipe_d.2 - sim_d.2).abs() < 0.15,
+        "simulate {sim_d:?}, pipeline {pipe_d:?}"
+    );
+    // and no other rule held either run
+    for s in [&sim, &pipe] {
+        for (reason, h) in s["holds"].as_object().unwrap() {
+            if reason != "degraded" {
+                assert_eq!(h["commands"], 0, "{reason}: {s:#}");
+            }
+        }
+    }
+}
 
 fn shipped_scenarios() -> Vec<std::path::PathBuf> {
     let mut v: Vec<_> = std::fs::read_dir(project_root().join("launch"))

@@ -12,7 +12,8 @@
 //! `uwbnav simulate` does with `ranging = "tdma"`, with the launch file's noise
 //! ([`robot_sim::sensors::Sensors`]) from its own random stream `(seed, 1)`. Each range says
 //! which epoch (sweep) and slot it belongs to, so the estimator knows when a sweep is complete.
-//! The ranges of epoch 0 fall before time 0, when the robot stood at its start pose.
+//! The ranges of epoch 0 fall before time 0, when the robot stood at its start pose. A range
+//! whose time falls in `noise.range_outage` is not published, as `uwbnav simulate` loses it.
 
 use anyhow::Result;
 use robot_sim::rng::run_rng;
@@ -87,6 +88,7 @@ fn run_sim(node: &NodeArgs, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
     let mut rng = run_rng(seed, RNG_STREAM);
     let sensors = Sensors::from_config(lf);
     let variance = lf.noise.range_std * lf.noise.range_std;
+    let outage = lf.noise.range_outage;
     let mut schedule = Schedule::new(sensors.anchors().len(), lf.rates.ts, lf.rates.uwb_slot);
     let mut out = ipc.publisher::<UwbRange>(TOPIC_UWB_RANGE)?;
     run_on_truth(ROLE, lf, ipc, node.time_scale, |s| {
@@ -101,6 +103,11 @@ fn run_sim(node: &NodeArgs, lf: &LaunchFile, ipc: &Ipc) -> Result<()> {
             let a = sensors.anchors()[j];
             let z = sensors.range(j, &pose, &mut rng);
             let (epoch, epoch_ns, t) = (schedule.epoch, schedule.epoch_ns(), schedule.time_ns());
+            if outage.is_some_and(|o| o.covers(t as f64 * 1e-9)) {
+                // lost in the outage: drawn all the same, so the later ranges are unchanged
+                schedule.advance();
+                continue;
+            }
             out.publish(t, mono_ns(), s.header.seq, |header| UwbRange {
                 header,
                 anchor_id: a.id,
