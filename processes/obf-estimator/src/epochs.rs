@@ -51,7 +51,7 @@ use std::collections::VecDeque;
 
 use nalgebra::Vector3;
 use unicycle::Twist;
-use uwbnav_types::samples::{UwbRange, WheelOdometry, estimate_trigger};
+use uwbnav_types::samples::{UwbRange, WheelOdometry};
 use uwbnav_types::{LaunchFile, MAX_ANCHORS, UnknownAnchors};
 
 use crate::odometry::Odometry;
@@ -67,30 +67,7 @@ const ODOMETRY_QUEUE: usize = 64;
 /// not lost samples, ns.
 pub const ODOMETRY_GAP_NS: i64 = 1_000_000;
 
-/// Why an epoch is closed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Trigger {
-    /// The sweep is complete and the odometry has caught up with its epoch.
-    Complete,
-    /// A range of the next sweep arrived before this one was complete.
-    NextSweep,
-    /// The uwb stream missed its deadline (a wall-clock event).
-    UwbDeadline,
-    /// The odometry stream missed its deadline with a complete sweep waiting (wall clock).
-    OdometryDeadline,
-}
-
-impl Trigger {
-    /// The `PoseEstimate::trigger` value.
-    pub fn code(self) -> u32 {
-        match self {
-            Trigger::Complete => estimate_trigger::COMPLETE,
-            Trigger::NextSweep => estimate_trigger::NEXT_SWEEP,
-            Trigger::UwbDeadline => estimate_trigger::UWB_DEADLINE,
-            Trigger::OdometryDeadline => estimate_trigger::ODOMETRY_DEADLINE,
-        }
-    }
-}
+pub use crate::step::Trigger;
 
 /// What the estimator is updated with, and what the pipeline says about it.
 #[derive(Debug, Clone, Copy)]

@@ -6,15 +6,40 @@
 //! planner's holds follow the flags: `DEGRADED` (fewer than three fresh ranges),
 //! `UWB_DEADLINE`, `ODOMETRY_STALE` ([`pipeline_flags`]) and `IMPLAUSIBLE` (the
 //! [`ResidualTest`] over the last `fence.window` epochs fails). [`EpochStep::update`] is that
-//! update; nothing else computes those bits.
+//! update; nothing else computes those bits. [`Trigger`], why an epoch was closed, is here
+//! with the flags it sets; [`crate::epochs`] closes the pipeline's epochs with it.
 //!
 //! Pure and allocation-free per update: the estimator is any [`Estimator`] (a box in the
 //! process, an enum in the closed loop), the test a fixed ring.
 
-use uwbnav_types::samples::{Header, PoseEstimate, pose_flags};
+use uwbnav_types::samples::{Header, PoseEstimate, estimate_trigger, pose_flags};
 
-use crate::epochs::Trigger;
 use crate::{Estimate, Estimator, Odometry, RangeSet, ResidualTest, wire};
+
+/// Why an epoch is closed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Trigger {
+    /// The sweep is complete and the odometry has caught up with its epoch.
+    Complete,
+    /// A range of the next sweep arrived before this one was complete.
+    NextSweep,
+    /// The uwb stream missed its deadline (a wall-clock event).
+    UwbDeadline,
+    /// The odometry stream missed its deadline with a complete sweep waiting (wall clock).
+    OdometryDeadline,
+}
+
+impl Trigger {
+    /// The `PoseEstimate::trigger` value.
+    pub fn code(self) -> u32 {
+        match self {
+            Trigger::Complete => estimate_trigger::COMPLETE,
+            Trigger::NextSweep => estimate_trigger::NEXT_SWEEP,
+            Trigger::UwbDeadline => estimate_trigger::UWB_DEADLINE,
+            Trigger::OdometryDeadline => estimate_trigger::ODOMETRY_DEADLINE,
+        }
+    }
+}
 
 /// The pipeline's bits of an estimate ([`pose_flags`]) updated on `fresh` ranges and
 /// `odometry`, its epoch closed by `trigger`:
