@@ -11,10 +11,11 @@
 //! one: merged, they are equal byte for byte.
 
 use std::num::NonZeroUsize;
+use std::sync::Arc;
 
 use crossbeam::channel;
 use obf_estimator::ResidualTest;
-use robot_sim::rng::run_rng;
+use robot_sim::rng::{RunRng, run_rng};
 use robot_sim::{ClosedLoop, NoiseTape};
 
 use crate::campaign::{Campaign, Condition, ReferenceConfig};
@@ -102,19 +103,29 @@ const CHUNK: u32 = 64;
 const COND_BLOCK: usize = 64;
 
 enum Job {
-    Runs {
-        conds: (usize, usize),
-        lo: u32,
-        hi: u32,
-    },
-    Reference {
-        cond: usize,
-    },
+    Runs { block: Arc<Block>, lo: u32, hi: u32 },
+    Reference { cond: usize },
+}
+
+/// Up to [`COND_BLOCK`] conditions prepared to run: the conditions `first..` of the shard.
+struct Block {
+    first: usize,
+    conds: Vec<Prepared>,
+}
+
+/// A condition's closed loop, its lane form when it has one, and its cost model when the
+/// campaign asks for the optimal reference.
+struct Prepared {
+    cl: ClosedLoop,
+    lanes: Option<LaneLoop>,
+    cost: Option<CostModel>,
 }
 
 enum Done {
+    /// The runs `lo..lo + n` of the conditions `conds`, condition after condition (`n` runs
+    /// each): one message per job, so that the channel's wake-ups are not a cost.
     Runs {
-        cond: usize,
+        conds: (usize, usize),
         lo: u32,
         results: Vec<RunResult>,
     },
@@ -130,30 +141,43 @@ struct Pending {
     reference: Option<ReferenceResult>,
 }
 
-/// The closed loops of `conds`, their χ² tests made once per `[fence] window` and
+/// Prepares the conditions to run, with their χ² tests made once per `[fence] window` and
 /// `significance` (a campaign's conditions rarely vary them, and the quantiles of a test take
 /// longer than a run).
-fn closed_loops(conds: &[Condition]) -> Vec<ClosedLoop> {
-    let mut tests: Vec<((u32, u64), ResidualTest)> = Vec::new();
-    conds
-        .iter()
-        .map(|c| {
-            let key = (c.launch.fence.window, c.launch.fence.significance.to_bits());
-            let test = match tests.iter().find(|(k, _)| *k == key) {
-                Some((_, t)) => t.clone(),
-                None => {
-                    let t = ResidualTest::from_config(&c.launch);
-                    tests.push((key, t.clone()));
-                    t
-                }
-            };
-            ClosedLoop::with_plausibility(&c.launch, test)
-        })
-        .collect()
+struct Preparer {
+    tests: Vec<((u32, u64), ResidualTest)>,
+    /// Whether the lane loop may run (not with [`Width::Scalar`], nor with the reference:
+    /// the scalar loop also integrates the path's cost).
+    lanes: bool,
+    reference: bool,
+}
+
+impl Preparer {
+    fn prepare(&mut self, c: &Condition) -> Prepared {
+        let key = (c.launch.fence.window, c.launch.fence.significance.to_bits());
+        let test = match self.tests.iter().find(|(k, _)| *k == key) {
+            Some((_, t)) => t.clone(),
+            None => {
+                let t = ResidualTest::from_config(&c.launch);
+                self.tests.push((key, t.clone()));
+                t
+            }
+        };
+        let cl = ClosedLoop::with_plausibility(&c.launch, test);
+        Prepared {
+            lanes: self.lanes.then(|| LaneLoop::new(&cl)).flatten(),
+            cost: self.reference.then(|| CostModel::from_launch(&c.launch)),
+            cl,
+        }
+    }
 }
 
 /// Run the conditions of `opts.shard`; `progress(done, total)` is called (on the calling
 /// thread) as runs complete. Results are in condition order.
+///
+/// The calling thread prepares the conditions block by block and hands each block's jobs to
+/// the workers as soon as it is ready, so that the preparation overlaps the runs; it then
+/// collects the results.
 pub fn run_campaign(
     campaign: &Campaign,
     opts: &RunOptions,
@@ -163,46 +187,14 @@ pub fn run_campaign(
     let conds = &campaign.conditions[lo..hi];
     let reference = campaign.spec.reference;
     let runs = opts.runs.max(1);
-    let costs: Vec<Option<CostModel>> = conds
-        .iter()
-        .map(|c| reference.map(|_| CostModel::from_launch(&c.launch)))
-        .collect();
     let total = conds.len() as u64 * runs as u64;
     let (job_tx, job_rx) = channel::unbounded::<Job>();
     let (done_tx, done_rx) = channel::unbounded::<Done>();
-    let loops = closed_loops(conds);
-    // the lane form of the conditions that have one (those with a reference run the scalar
-    // loop: it also integrates the path's cost)
-    let lane_loops: Vec<Option<LaneLoop>> = loops
-        .iter()
-        .map(|cl| {
-            (opts.width != Width::Scalar && reference.is_none())
-                .then(|| LaneLoop::new(cl))
-                .flatten()
-        })
-        .collect();
-    let width = opts.width;
-    let mut c0 = 0;
-    while c0 < conds.len() {
-        let c1 = (c0 + COND_BLOCK).min(conds.len());
-        if reference.is_some() {
-            for i in c0..c1 {
-                let _ = job_tx.send(Job::Reference { cond: i });
-            }
-        }
-        let mut r = 0;
-        while r < runs {
-            let e = (r + CHUNK).min(runs);
-            let _ = job_tx.send(Job::Runs {
-                conds: (c0, c1),
-                lo: r,
-                hi: e,
-            });
-            r = e;
-        }
-        c0 = c1;
-    }
-    drop(job_tx);
+    let mut preparer = Preparer {
+        tests: Vec::new(),
+        lanes: opts.width != Width::Scalar,
+        reference: reference.is_some(),
+    };
     let mut pending: Vec<Option<Pending>> = (0..conds.len())
         .map(|_| {
             Some(Pending {
@@ -214,65 +206,24 @@ pub fn run_campaign(
         .collect();
     let mut out: Vec<Option<ConditionResult>> = (0..conds.len()).map(|_| None).collect();
     let seed = opts.seed;
+    let width = opts.width;
     crossbeam::scope(|s| {
         for _ in 0..opts.threads.get() {
             let job_rx = job_rx.clone();
             let done_tx = done_tx.clone();
-            let costs = &costs;
-            let loops = &loops;
-            let lane_loops = &lane_loops;
             s.spawn(move |_| {
                 // the tapes of the runs lo..hi of the current item, reused from item to item
                 let mut tape = Vec::new();
                 let mut rests = Vec::new();
                 for job in job_rx.iter() {
-                    match job {
-                        Job::Runs {
-                            conds: (c0, c1),
-                            lo,
-                            hi,
-                        } => {
-                            let taped = loops[c0..c1].iter().filter(|l| l.draws_only_normals());
-                            let len = taped.map(ClosedLoop::max_normals).max().unwrap_or(0);
-                            rests.clear();
-                            tape.resize(len * (hi - lo) as usize, 0.0);
-                            if len > 0 {
-                                for (r, normals) in (lo..hi).zip(tape.chunks_mut(len)) {
-                                    rests.push(NoiseTape::record(run_rng(seed, r as u64), normals));
-                                }
-                            }
-                            for cond in c0..c1 {
-                                let cl = &loops[cond];
-                                let cost = costs[cond].as_ref();
-                                let lane_loop = lane_loops[cond].as_ref();
-                                let results = if let Some(ll) = lane_loop.filter(|_| len > 0) {
-                                    let tapes: Vec<&[f64]> = tape.chunks(len).collect();
-                                    let mut results = Vec::with_capacity(tapes.len());
-                                    lanes::simulate(ll, width, &tapes, &mut results);
-                                    results
-                                } else if len > 0 && cl.draws_only_normals() {
-                                    (lo..hi)
-                                        .zip(tape.chunks(len).zip(&rests))
-                                        .map(|(_, (normals, rest))| {
-                                            let mut noise = NoiseTape::new(normals, rest.clone());
-                                            simulate_with(cl, &mut noise, cost, None)
-                                        })
-                                        .collect()
-                                } else {
-                                    (lo..hi)
-                                        .map(|r| {
-                                            simulate_with(
-                                                cl,
-                                                &mut run_rng(seed, r as u64),
-                                                cost,
-                                                None,
-                                            )
-                                        })
-                                        .collect()
-                                };
-                                if done_tx.send(Done::Runs { cond, lo, results }).is_err() {
-                                    return;
-                                }
+                    let done = match job {
+                        Job::Runs { block, lo, hi } => {
+                            let results =
+                                run_block(&block, lo, hi, seed, width, &mut tape, &mut rests);
+                            Done::Runs {
+                                conds: (block.first, block.first + block.conds.len()),
+                                lo,
+                                results,
                             }
                         }
                         Job::Reference { cond } => {
@@ -282,40 +233,43 @@ pub fn run_campaign(
                                 apf_paths: 0,
                             });
                             let result = reference_for(&conds[cond], &cfg, seed, runs);
-                            if done_tx.send(Done::Reference { cond, result }).is_err() {
-                                return;
-                            }
+                            Done::Reference { cond, result }
                         }
+                    };
+                    if done_tx.send(done).is_err() {
+                        return;
                     }
                 }
             });
         }
         drop(done_tx);
+        let mut c0 = 0;
+        while c0 < conds.len() {
+            let c1 = (c0 + COND_BLOCK).min(conds.len());
+            if reference.is_some() {
+                for i in c0..c1 {
+                    let _ = job_tx.send(Job::Reference { cond: i });
+                }
+            }
+            let block = Arc::new(Block {
+                first: c0,
+                conds: conds[c0..c1].iter().map(|c| preparer.prepare(c)).collect(),
+            });
+            let mut r = 0;
+            while r < runs {
+                let e = (r + CHUNK).min(runs);
+                let _ = job_tx.send(Job::Runs {
+                    block: Arc::clone(&block),
+                    lo: r,
+                    hi: e,
+                });
+                r = e;
+            }
+            c0 = c1;
+        }
+        drop(job_tx);
         let mut done_runs = 0u64;
-        for d in done_rx.iter() {
-            let cond = match d {
-                Done::Runs { cond, lo, results } => {
-                    if let Some(p) = pending[cond].as_mut() {
-                        // allocated when the condition's first results arrive: only the
-                        // conditions in flight hold memory
-                        if p.runs.is_empty() {
-                            p.runs = vec![RunResult::default(); runs as usize];
-                        }
-                        let n = results.len() as u32;
-                        p.runs[lo as usize..lo as usize + results.len()].copy_from_slice(&results);
-                        p.filled += n;
-                        done_runs += n as u64;
-                        progress(done_runs, total);
-                    }
-                    cond
-                }
-                Done::Reference { cond, result } => {
-                    if let Some(p) = pending[cond].as_mut() {
-                        p.reference = Some(result);
-                    }
-                    cond
-                }
-            };
+        let mut finish = |cond: usize, pending: &mut [Option<Pending>]| {
             let complete = pending[cond].as_ref().is_some_and(|p| {
                 p.filled == runs && (reference.is_none() || p.reference.is_some())
             });
@@ -328,10 +282,87 @@ pub fn run_campaign(
                     reference: p.reference,
                 });
             }
+        };
+        for d in done_rx.iter() {
+            match d {
+                Done::Runs {
+                    conds: (c0, c1),
+                    lo,
+                    results,
+                } => {
+                    let n = results.len() / (c1 - c0);
+                    for (cond, results) in (c0..c1).zip(results.chunks(n)) {
+                        if let Some(p) = pending[cond].as_mut() {
+                            // allocated when the condition's first results arrive: only the
+                            // conditions in flight hold memory
+                            if p.runs.is_empty() {
+                                p.runs = vec![RunResult::default(); runs as usize];
+                            }
+                            p.runs[lo as usize..lo as usize + n].copy_from_slice(results);
+                            p.filled += n as u32;
+                        }
+                        finish(cond, &mut pending);
+                    }
+                    done_runs += results.len() as u64;
+                    progress(done_runs, total);
+                }
+                Done::Reference { cond, result } => {
+                    if let Some(p) = pending[cond].as_mut() {
+                        p.reference = Some(result);
+                    }
+                    finish(cond, &mut pending);
+                }
+            }
         }
     })
     .unwrap_or_else(|_| panic!("a campaign worker thread panicked"));
     out.into_iter().flatten().collect()
+}
+
+/// The runs `lo..hi` of every condition of `block`, condition after condition. The runs of
+/// a block share their random streams (common random numbers): each stream's normals are
+/// drawn once onto `tape` (and the rest of the stream kept in `rests`) and replayed for
+/// every condition that draws only normals.
+fn run_block(
+    block: &Block,
+    lo: u32,
+    hi: u32,
+    seed: u64,
+    width: Width,
+    tape: &mut Vec<f64>,
+    rests: &mut Vec<RunRng>,
+) -> Vec<RunResult> {
+    let taped = block.conds.iter().filter(|p| p.cl.draws_only_normals());
+    let len = taped.map(|p| p.cl.max_normals()).max().unwrap_or(0);
+    rests.clear();
+    tape.resize(len * (hi - lo) as usize, 0.0);
+    if len > 0 {
+        for (r, normals) in (lo..hi).zip(tape.chunks_mut(len)) {
+            rests.push(NoiseTape::record(run_rng(seed, r as u64), normals));
+        }
+    }
+    let tapes: Vec<&[f64]> = if len > 0 {
+        tape.chunks(len).collect()
+    } else {
+        Vec::new()
+    };
+    let mut results = Vec::with_capacity(block.conds.len() * (hi - lo) as usize);
+    for p in &block.conds {
+        let cost = p.cost.as_ref();
+        if let Some(ll) = p.lanes.as_ref().filter(|_| len > 0) {
+            lanes::simulate(ll, width, &tapes, &mut results);
+        } else if len > 0 && p.cl.draws_only_normals() {
+            results.extend(tapes.iter().zip(rests.iter()).map(|(normals, rest)| {
+                let mut noise = NoiseTape::new(normals, rest.clone());
+                simulate_with(&p.cl, &mut noise, cost, None)
+            }));
+        } else {
+            results.extend(
+                (lo..hi).map(|r| simulate_with(&p.cl, &mut run_rng(seed, r as u64), cost, None)),
+            );
+        }
+    }
+    results
 }
 
 /// The optimal reference of a condition: the lattice plus the true paths of its first

@@ -10,8 +10,11 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
+/// A run's random stream.
+pub type RunRng = ChaCha8Rng;
+
 /// The random stream of run `run` of a campaign seeded with `seed`.
-pub fn run_rng(seed: u64, run: u64) -> ChaCha8Rng {
+pub fn run_rng(seed: u64, run: u64) -> RunRng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(run);
     rng
