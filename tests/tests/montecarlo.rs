@@ -271,7 +271,7 @@ fn every_shipped_campaign_writes_the_same_bytes_at_every_lane_width() {
     let d = scratch("mc-lanes");
     for c in &campaigns() {
         let name = c.file_stem().unwrap().to_str().unwrap();
-        let dirs: Vec<PathBuf> = ["1", "2", "4", "auto"]
+        let dirs: Vec<PathBuf> = ["1", "2", "4", "8", "auto"]
             .iter()
             .map(|w| {
                 let out = d.join(format!("{name}-{w}"));
@@ -291,13 +291,14 @@ fn every_shipped_campaign_writes_the_same_bytes_at_every_lane_width() {
                     "1" => "lanes scalar (",
                     "2" => "lanes f64x2 (",
                     "4" => "lanes f64x4",
+                    "8" => "lanes f64x8",
                     _ => " lanes f64x",
                 };
                 assert!(e.contains(want) && e.contains(" trajectories/s)"), "{e}");
                 out
             })
             .collect();
-        for (w, dir) in ["scalar", "f64x2", "f64x4"].iter().zip(&dirs) {
+        for (w, dir) in ["scalar", "f64x2", "f64x4", "f64x8"].iter().zip(&dirs) {
             let meta = read_json(&dir.join("meta.json"));
             let lanes = meta["lanes"]
                 .as_str()

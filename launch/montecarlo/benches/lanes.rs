@@ -61,7 +61,7 @@ fn main() {
         "scalar        {:>9.0} trajectories/s",
         trajectories / scalar
     );
-    for width in [Width::X2, Width::X4] {
+    for width in [Width::X2, Width::X4, Width::X8] {
         let mut out = Vec::with_capacity(runs);
         let t = best(&mut || {
             for ll in &lane_loops {

@@ -209,5 +209,9 @@ mod tests {
         if std::arch::is_x86_feature_detected!("avx2") {
             check::<super::super::simd::Avx4>(&xs, &ys);
         }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            check::<super::super::simd::Avx8>(&xs, &ys);
+        }
     }
 }

@@ -1,11 +1,14 @@
 //! Monte Carlo runs in SIMD lanes: `L` runs of one condition step together, one per lane of
-//! `f64` vectors (four on AVX2, two elsewhere), and each gives the scalar loop's result bit for
-//! bit.
+//! `f64` vectors (eight on AVX-512, four on AVX2, two elsewhere), and each gives the scalar
+//! loop's result bit for bit.
 //!
 //! Why: a campaign runs the closed loop some 10⁸ times, and one step is a few hundred
 //! floating-point operations on data that fits in registers. The scalar loop spends its time
 //! in the latency of long dependent chains (divisions, square roots, the angle polynomials);
-//! independent runs side by side fill the vector units instead.
+//! independent runs side by side fill the vector units instead. For the same reason eight
+//! lanes beat four even where the CPU executes a 512-bit operation as two 256-bit halves
+//! (AMD Zen 4): a step is one long chain, and twice the lanes put twice the independent work
+//! in flight.
 //!
 //! How bit-identity holds: [`simd`]'s lane operations are the scalar IEEE operations lane by
 //! lane, [`math`] repeats the unicycle crate's angle functions operation for operation, and
@@ -16,9 +19,10 @@
 //! not depend on which lane, batch, thread or shard runs it. Tests run both loops on random
 //! conditions and compare the bits.
 //!
-//! [`Width`] is chosen at run time: [`Width::detect`] takes four lanes where the CPU has AVX2
-//! (the four-lane loop is then compiled for it, behind `is_x86_feature_detected!`), two
-//! elsewhere. `uwbnav montecarlo --lanes` overrides it; `--lanes 1` is the scalar loop.
+//! [`Width`] is chosen at run time: [`Width::detect`] takes eight lanes where the CPU has
+//! AVX-512F, four where it has AVX2 (each loop is then compiled for its instructions, behind
+//! `is_x86_feature_detected!`), two elsewhere. `uwbnav montecarlo --lanes` overrides it;
+//! `--lanes 1` is the scalar loop.
 
 // lane loops index every array they touch by the lane: `for i in 0..L` says so
 #[allow(clippy::needless_range_loop)]
@@ -40,12 +44,21 @@ pub enum Width {
     X2,
     /// Four lanes (AVX2 where the CPU has it).
     X4,
+    /// Eight lanes (AVX-512 where the CPU has it, else the portable array form).
+    X8,
 }
 
 impl Width {
-    /// The widest this CPU runs natively: four lanes with AVX2, two otherwise.
+    /// The widest this CPU runs natively: eight lanes with AVX-512, four with AVX2, two
+    /// otherwise.
     pub fn detect() -> Self {
-        if avx2() { Self::X4 } else { Self::X2 }
+        if avx512() {
+            Self::X8
+        } else if avx2() {
+            Self::X4
+        } else {
+            Self::X2
+        }
     }
 
     /// Runs per batch.
@@ -54,28 +67,46 @@ impl Width {
             Self::Scalar => 1,
             Self::X2 => 2,
             Self::X4 => 4,
+            Self::X8 => 8,
         }
     }
 
-    /// What ran, for meta.json and the log: `f64x4 (AVX2)`, `f64x2`, `scalar`.
+    /// What ran, for meta.json and the log: `f64x8 (AVX-512)`, `f64x4 (AVX2)`, `f64x2`,
+    /// `scalar`.
     pub fn describe(self) -> String {
         match self {
             Self::Scalar => "scalar".into(),
             Self::X2 => "f64x2".into(),
             Self::X4 if avx2() => "f64x4 (AVX2)".into(),
             Self::X4 => "f64x4 (as 2 x f64x2: no AVX2)".into(),
+            Self::X8 if avx512() => "f64x8 (AVX-512)".into(),
+            Self::X8 => "f64x8 (the portable array form: no AVX-512)".into(),
         }
     }
 
-    /// `auto`, `1` (scalar), `2` or `4`.
+    /// `auto`, `1` (scalar), `2`, `4` or `8`.
     pub fn parse(s: &str) -> Result<Self, String> {
         match s.trim() {
             "auto" => Ok(Self::detect()),
             "1" | "scalar" => Ok(Self::Scalar),
             "2" => Ok(Self::X2),
             "4" => Ok(Self::X4),
-            _ => Err(format!("`{s}`: expected auto, 1 (the scalar loop), 2 or 4")),
+            "8" => Ok(Self::X8),
+            _ => Err(format!(
+                "`{s}`: expected auto, 1 (the scalar loop), 2, 4 or 8"
+            )),
         }
+    }
+}
+
+fn avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
@@ -115,6 +146,13 @@ fn run4_avx2(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult]) {
     run_lanes::<simd::Avx4, 4>(ll, tapes, out)
 }
 
+/// The eight-lane loop compiled for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn run8_avx512(ll: &LaneLoop, tapes: &[&[f64]], out: &mut [RunResult]) {
+    run_lanes::<simd::Avx8, 8>(ll, tapes, out)
+}
+
 /// Run `ll` once per tape (`tapes[i]`: the normals of run `i`, at least
 /// [`LaneLoop::normals`] of them) in batches of `width`, appending the results to `out` in
 /// tape order. [`Width::Scalar`] is taken as two lanes: the scalar loop is the engine's.
@@ -125,22 +163,31 @@ pub fn simulate(ll: &LaneLoop, width: Width, tapes: &[&[f64]], out: &mut Vec<Run
         "a tape shorter than the {need} normals a run may read"
     );
     let l = width.lanes().max(2);
-    let fast = width == Width::X4 && avx2();
-    let mut res = [RunResult::default(); 4];
+    let mut res = [RunResult::default(); 8];
     for batch in tapes.chunks(l) {
         let res = &mut res[..batch.len()];
-        match (l, fast) {
+        match width {
             #[cfg(target_arch = "x86_64")]
-            (4, true) => {
-                // SAFETY: `fast` holds only when the CPU has AVX2, the one precondition of
-                // calling a function compiled with `target_feature(enable = "avx2")`.
+            Width::X8 if avx512() => {
+                // SAFETY: the CPU has AVX-512F, the one precondition of calling a function
+                // compiled with `target_feature(enable = "avx512f")`.
+                #[allow(unsafe_code)]
+                unsafe {
+                    run8_avx512(ll, batch, res)
+                }
+            }
+            #[cfg(target_arch = "x86_64")]
+            Width::X4 if avx2() => {
+                // SAFETY: the CPU has AVX2, the one precondition of calling a function
+                // compiled with `target_feature(enable = "avx2")`.
                 #[allow(unsafe_code)]
                 unsafe {
                     run4_avx2(ll, batch, res)
                 }
             }
-            (4, _) => run_lanes::<simd::F<4>, 4>(ll, batch, res),
-            _ => run_lanes::<simd::F<2>, 2>(ll, batch, res),
+            Width::X8 => run_lanes::<simd::F<8>, 8>(ll, batch, res),
+            Width::X4 => run_lanes::<simd::F<4>, 4>(ll, batch, res),
+            Width::X2 | Width::Scalar => run_lanes::<simd::F<2>, 2>(ll, batch, res),
         }
         out.extend_from_slice(res);
     }

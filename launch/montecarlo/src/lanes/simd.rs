@@ -4,6 +4,8 @@
 //! - [`Avx4`] (x86-64): four lanes in one AVX register, each operation one AVX instruction.
 //!   LLVM does not vectorise the array form of a loop this size cleanly (it mixes halves and
 //!   single lanes, and spills), so the four-lane loop is written on the instructions.
+//! - [`Avx8`] (x86-64): eight lanes in one AVX-512 register, the same operations on AVX-512F
+//!   instructions, with bit masks (`__mmask8`) for the masks.
 //!
 //! Both compute on every lane exactly what the scalar operation computes: the same IEEE
 //! operation (`+ - * /` and `sqrt` are correctly rounded on every form), the sign bit for
@@ -336,6 +338,8 @@ impl<const L: usize> Not for MF<L> {
 
 #[cfg(target_arch = "x86_64")]
 pub use avx::Avx4;
+#[cfg(target_arch = "x86_64")]
+pub use avx512::Avx8;
 
 /// Four lanes in an AVX register.
 ///
@@ -589,6 +593,267 @@ mod avx {
         fn not(self) -> Self {
             // SAFETY: AVX2 is present
             Self(unsafe { _mm256_xor_pd(self.0, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) })
+        }
+    }
+}
+
+/// Eight lanes in an AVX-512 register.
+///
+/// Safety: the intrinsics need a CPU with AVX-512F. Values of these types are made only by
+/// the lane loop compiled for it (`lanes::run8_avx512`), which runs only after
+/// `is_x86_feature_detected!("avx512f")`, and by tests that check the same first.
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use std::arch::x86_64::*;
+    use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
+
+    use super::{Lanes, Mask};
+
+    /// Eight `f64` lanes (see the module documentation for when they may be used).
+    #[derive(Clone, Copy, Debug)]
+    pub struct Avx8(__m512d);
+
+    /// The mask of [`Avx8`]: bit `i` for lane `i`.
+    #[derive(Clone, Copy, Debug)]
+    pub struct Avx8Mask(__mmask8);
+
+    macro_rules! binop {
+        ($tr:ident, $f:ident, $intr:ident) => {
+            impl $tr for Avx8 {
+                type Output = Self;
+                #[inline(always)]
+                fn $f(self, b: Self) -> Self {
+                    // SAFETY: AVX-512F is present (see the type's documentation)
+                    Self(unsafe { $intr(self.0, b.0) })
+                }
+            }
+            impl $tr<f64> for Avx8 {
+                type Output = Self;
+                #[inline(always)]
+                fn $f(self, b: f64) -> Self {
+                    self.$f(Avx8::splat(b))
+                }
+            }
+            impl $tr<Avx8> for f64 {
+                type Output = Avx8;
+                #[inline(always)]
+                fn $f(self, b: Avx8) -> Avx8 {
+                    Avx8::splat(self).$f(b)
+                }
+            }
+        };
+    }
+
+    binop!(Add, add, _mm512_add_pd);
+    binop!(Sub, sub, _mm512_sub_pd);
+    binop!(Mul, mul, _mm512_mul_pd);
+    binop!(Div, div, _mm512_div_pd);
+
+    /// The sign bit of every lane, as integers (AVX-512F has the bitwise operations on
+    /// integers only).
+    #[inline(always)]
+    fn sign() -> __m512i {
+        // SAFETY: AVX-512F is present
+        unsafe { _mm512_set1_epi64(i64::MIN) }
+    }
+
+    #[inline(always)]
+    fn bits(x: __m512d) -> __m512i {
+        // SAFETY: AVX-512F is present
+        unsafe { _mm512_castpd_si512(x) }
+    }
+
+    #[inline(always)]
+    fn float(x: __m512i) -> __m512d {
+        // SAFETY: AVX-512F is present
+        unsafe { _mm512_castsi512_pd(x) }
+    }
+
+    impl Neg for Avx8 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            // SAFETY: AVX-512F is present
+            Self(float(unsafe { _mm512_xor_si512(bits(self.0), sign()) }))
+        }
+    }
+
+    impl From<f64> for Avx8 {
+        #[inline(always)]
+        fn from(x: f64) -> Self {
+            Self::splat(x)
+        }
+    }
+
+    impl Avx8 {
+        #[inline(always)]
+        fn cmp<const P: i32>(self, b: Self) -> Avx8Mask {
+            // SAFETY: AVX-512F is present
+            Avx8Mask(unsafe { _mm512_cmp_pd_mask::<P>(self.0, b.0) })
+        }
+
+        #[inline(always)]
+        fn to_array(self) -> [f64; 8] {
+            let mut a = [0.0; 8];
+            // SAFETY: AVX-512F is present; `a` has room for eight f64
+            unsafe { _mm512_storeu_pd(a.as_mut_ptr(), self.0) };
+            a
+        }
+
+        #[inline(always)]
+        fn from_array(a: [f64; 8]) -> Self {
+            // SAFETY: AVX-512F is present; `a` holds eight f64
+            Self(unsafe { _mm512_loadu_pd(a.as_ptr()) })
+        }
+    }
+
+    impl Lanes for Avx8 {
+        const L: usize = 8;
+        type M = Avx8Mask;
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: AVX-512F is present
+            Self(unsafe { _mm512_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+            Self::from_array(std::array::from_fn(f))
+        }
+        #[inline(always)]
+        fn get(self, i: usize) -> f64 {
+            self.to_array()[i]
+        }
+        #[inline(always)]
+        fn set(&mut self, i: usize, v: f64) {
+            let mut a = self.to_array();
+            a[i] = v;
+            *self = Self::from_array(a);
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            // SAFETY: AVX-512F is present
+            Self(unsafe { _mm512_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            // SAFETY: AVX-512F is present
+            Self(float(unsafe { _mm512_andnot_si512(sign(), bits(self.0)) }))
+        }
+        #[inline(always)]
+        fn max(self, b: impl Into<Self>) -> Self {
+            // as Avx4::max: `maxpd(b, a)`, then `b` where `a` is NaN
+            let b = b.into();
+            // SAFETY: AVX-512F is present
+            unsafe {
+                let m = _mm512_max_pd(b.0, self.0);
+                let a_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(self.0, self.0);
+                Self(_mm512_mask_blend_pd(a_nan, m, b.0))
+            }
+        }
+        #[inline(always)]
+        fn min(self, b: impl Into<Self>) -> Self {
+            let b = b.into();
+            // SAFETY: AVX-512F is present
+            unsafe {
+                let m = _mm512_min_pd(b.0, self.0);
+                let a_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(self.0, self.0);
+                Self(_mm512_mask_blend_pd(a_nan, m, b.0))
+            }
+        }
+        #[inline(always)]
+        fn copysign(self, s: Self) -> Self {
+            // SAFETY: AVX-512F is present
+            Self(float(unsafe {
+                _mm512_or_si512(
+                    _mm512_andnot_si512(sign(), bits(self.0)),
+                    _mm512_and_si512(sign(), bits(s.0)),
+                )
+            }))
+        }
+        #[inline(always)]
+        fn lt(self, b: impl Into<Self>) -> Avx8Mask {
+            self.cmp::<_CMP_LT_OQ>(b.into())
+        }
+        #[inline(always)]
+        fn le(self, b: impl Into<Self>) -> Avx8Mask {
+            self.cmp::<_CMP_LE_OQ>(b.into())
+        }
+        #[inline(always)]
+        fn gt(self, b: impl Into<Self>) -> Avx8Mask {
+            self.cmp::<_CMP_GT_OQ>(b.into())
+        }
+        #[inline(always)]
+        fn ge(self, b: impl Into<Self>) -> Avx8Mask {
+            self.cmp::<_CMP_GE_OQ>(b.into())
+        }
+        #[inline(always)]
+        fn eq(self, b: impl Into<Self>) -> Avx8Mask {
+            self.cmp::<_CMP_EQ_OQ>(b.into())
+        }
+        #[inline(always)]
+        fn is_finite(self) -> Avx8Mask {
+            // `f64::is_finite`: |x| < ∞ (false for NaN)
+            self.abs().lt(f64::INFINITY)
+        }
+        #[inline(always)]
+        fn low_bits(self) -> (Avx8Mask, Avx8Mask) {
+            // SAFETY: AVX-512F is present
+            unsafe {
+                let b = bits(self.0);
+                (
+                    Avx8Mask(_mm512_test_epi64_mask(b, _mm512_set1_epi64(1))),
+                    Avx8Mask(_mm512_test_epi64_mask(b, _mm512_set1_epi64(2))),
+                )
+            }
+        }
+    }
+
+    impl Mask for Avx8Mask {
+        type V = Avx8;
+        #[inline(always)]
+        fn splat(b: bool) -> Self {
+            Self(if b { 0xff } else { 0 })
+        }
+        #[inline(always)]
+        fn from_fn(mut f: impl FnMut(usize) -> bool) -> Self {
+            Self((0..8).fold(0, |k, i| k | (u8::from(f(i)) << i)))
+        }
+        #[inline(always)]
+        fn at(self, i: usize) -> bool {
+            (self.0 >> i) & 1 != 0
+        }
+        #[inline(always)]
+        fn any(self) -> bool {
+            self.0 != 0
+        }
+        #[inline(always)]
+        fn select(self, a: impl Into<Avx8>, b: impl Into<Avx8>) -> Avx8 {
+            // SAFETY: AVX-512F is present
+            Avx8(unsafe { _mm512_mask_blend_pd(self.0, b.into().0, a.into().0) })
+        }
+    }
+
+    impl BitAnd for Avx8Mask {
+        type Output = Self;
+        #[inline(always)]
+        fn bitand(self, b: Self) -> Self {
+            Self(self.0 & b.0)
+        }
+    }
+
+    impl BitOr for Avx8Mask {
+        type Output = Self;
+        #[inline(always)]
+        fn bitor(self, b: Self) -> Self {
+            Self(self.0 | b.0)
+        }
+    }
+
+    impl Not for Avx8Mask {
+        type Output = Self;
+        #[inline(always)]
+        fn not(self) -> Self {
+            Self(!self.0)
         }
     }
 }

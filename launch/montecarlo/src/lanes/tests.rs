@@ -198,10 +198,10 @@ fn lanes_give_the_scalar_loops_bits_on_random_conditions() {
             panic!("case {case}: the lane loop should take this condition\n{text}");
         };
         // an odd count: the last batch has idle lanes
-        let runs = rng.random_range(1..12u64);
+        let runs = rng.random_range(1..20u64);
         let (want, tapes) = scalar(&cl, case, runs);
         let tapes: Vec<&[f64]> = tapes.iter().map(Vec::as_slice).collect();
-        for width in [Width::X2, Width::X4] {
+        for width in [Width::X2, Width::X4, Width::X8] {
             let mut got = Vec::new();
             simulate(&ll, width, &tapes, &mut got);
             assert_eq!(got.len(), want.len());
