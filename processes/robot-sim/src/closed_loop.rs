@@ -12,10 +12,11 @@
 //!    estimates hold the robot, as in the pipeline);
 //! 4. the truth moves under the command for Ts (the exact unicycle step).
 //!
-//! The ranges taken in `noise.range_outage` are lost (their noise is drawn all the same, so
-//! the rest of the run draws what it would without the outage). An epoch with every range
-//! is closed as complete; with some, as the next sweep would close it in the pipeline; with
-//! none, as the uwb deadline would.
+//! When each range is taken and whether `noise.range_outage` loses it is decided by the
+//! [`RangeSchedule`] that the pipeline's simulated uwb-reader walks too. A lost range's noise
+//! is drawn all the same, so the rest of the run draws what it would without the outage. An
+//! epoch with every range is closed as complete; with some, as the next sweep would close it
+//! in the pipeline; with none, as the uwb deadline would.
 //!
 //! The run ends when the planner reports the goal reached or its step limit, or after
 //! `planner.max_steps` periods in any case (a planner that holds does not count its steps).
@@ -34,6 +35,7 @@ use uwbnav_types::samples::{Header, hold_reason};
 use uwbnav_types::{EstimatorKind, LaunchFile, RangeOutage, RangingMode};
 
 use crate::rng::{Noise, run_rng};
+use crate::schedule::RangeSchedule;
 use crate::sensors::Sensors;
 
 /// Everything known about one step of a run.
@@ -157,10 +159,8 @@ pub struct ClosedLoop {
     guard: Guard,
     plausibility: ResidualTest,
     max_degraded: u32,
-    outage: Option<RangeOutage>,
+    schedule: RangeSchedule,
     ts: f64,
-    slot: f64,
-    ranging: RangingMode,
     var: f64,
     start: Pose,
     max_steps: u32,
@@ -184,10 +184,8 @@ impl ClosedLoop {
             guard: Guard::from_config(lf),
             plausibility,
             max_degraded: lf.pipeline.max_degraded_estimates,
-            outage: lf.noise.range_outage,
+            schedule: RangeSchedule::from_config(lf),
             ts: lf.rates.ts,
-            slot: lf.rates.uwb_slot,
-            ranging: lf.rates.ranging,
             var: lf.noise.range_std * lf.noise.range_std,
             start: Pose::new(lf.start.x, lf.start.y, lf.start.theta),
             max_steps: lf.planner.max_steps,
@@ -211,7 +209,12 @@ impl ClosedLoop {
 
     /// `noise.range_outage`.
     pub fn range_outage(&self) -> Option<RangeOutage> {
-        self.outage
+        self.schedule.outage()
+    }
+
+    /// When each range is taken and which the outage loses.
+    pub fn range_schedule(&self) -> &RangeSchedule {
+        &self.schedule
     }
 
     /// The sensor models.
@@ -231,7 +234,7 @@ impl ClosedLoop {
 
     /// How the anchors are ranged.
     pub fn ranging(&self) -> RangingMode {
-        self.ranging
+        self.schedule.ranging()
     }
 
     /// The variance every range is reported with, m² (σρ²).
@@ -284,7 +287,7 @@ impl ClosedLoop {
             false,
             false,
         );
-        let (ts, slot, var) = (self.ts, self.slot, self.var);
+        let (ts, var, schedule) = (self.ts, self.var, &self.schedule);
         let m = sensors.anchors().len();
         // the command applied during the last period, and the pose at its start
         let mut applied = Twist::ZERO;
@@ -305,18 +308,14 @@ impl ClosedLoop {
             let truth = rec.truth;
             rec.ranges.clear();
             for (j, a) in sensors.anchors().iter().enumerate() {
-                let age = match self.ranging {
-                    RangingMode::Simultaneous => 0.0,
-                    RangingMode::Tdma => (m - 1 - j) as f64 * slot,
-                };
+                let age = schedule.age(j);
                 let at = if age == 0.0 || k == 0 {
                     truth
                 } else {
                     unicycle::step(prev_truth, applied, ts - age)
                 };
                 let z = sensors.range_with(j, &at, noise);
-                let t = k as f64 * ts - age;
-                if self.outage.is_some_and(|o| o.covers(t)) {
+                if schedule.is_lost(k.into(), j) {
                     continue;
                 }
                 let mut r = Range::new(a.position, z, var);

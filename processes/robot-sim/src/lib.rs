@@ -7,13 +7,18 @@
 //!
 //! - [`sensors`]: UWB ranges with Gaussian noise σρ, per-anchor bias and NLOS outliers;
 //!   encoder v, ω with noise σv, σω.
+//! - [`schedule`]: when the sensors sample: each range of a sweep (simultaneous or TDMA),
+//!   the ranges `noise.range_outage` loses and the uwb-reader's round robin over them; the
+//!   closed loop and the pipeline's simulated uwb-reader step the same types.
 //! - [`closed_loop`]: truth → measurements → estimate (ObF or EKF) → planner command → truth,
 //!   once per Ts, with simultaneous or TDMA ranging; per-step records and a run summary.
 #![forbid(unsafe_code)]
 
 pub mod closed_loop;
 pub mod rng;
+pub mod schedule;
 pub mod sensors;
 
 pub use closed_loop::{ClosedLoop, RunSummary, StepRecord, run, run_summary};
 pub use rng::{Noise, NoiseTape};
+pub use schedule::{RangeSchedule, RoundRobin};
