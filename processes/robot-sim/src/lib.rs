@@ -8,8 +8,9 @@
 //! - [`sensors`]: UWB ranges with Gaussian noise σρ, per-anchor bias and NLOS outliers;
 //!   encoder v, ω with noise σv, σω.
 //! - [`schedule`]: when the sensors sample: each range of a sweep (simultaneous or TDMA),
-//!   the ranges `noise.range_outage` loses and the uwb-reader's round robin over them; the
-//!   closed loop and the pipeline's simulated uwb-reader step the same types.
+//!   the ranges `noise.range_outage` loses, the uwb-reader's round robin over them, and the
+//!   encoder-reader's odometry periods; the closed loop and the pipeline's simulated readers
+//!   step the same types.
 //! - [`closed_loop`]: truth → measurements → estimate (ObF or EKF) → planner command → truth,
 //!   once per Ts, with simultaneous or TDMA ranging; per-step records and a run summary.
 #![forbid(unsafe_code)]
@@ -21,4 +22,4 @@ pub mod sensors;
 
 pub use closed_loop::{ClosedLoop, RunSummary, StepRecord, run, run_summary};
 pub use rng::{Noise, NoiseTape};
-pub use schedule::{RangeSchedule, RoundRobin};
+pub use schedule::{OdometrySchedule, RangeSchedule, RoundRobin};

@@ -1,10 +1,11 @@
-//! When the simulated sensors take their samples: the ranges of each sweep and the ranges
-//! `noise.range_outage` loses.
+//! When the simulated sensors take their samples: the ranges of each sweep, the ranges
+//! `noise.range_outage` loses, and the odometry of each period.
 //!
 //! Why a module of its own: the closed loop ([`crate::ClosedLoop`], behind `uwbnav simulate`
-//! and the campaigns) and the pipeline's simulated uwb-reader (source `sim`) must range each
-//! anchor at the same instant and lose the same ranges, or a simulation and a live run of
-//! one launch file disagree. This is the one definition they both step.
+//! and the campaigns) and the pipeline's simulated readers (the uwb-reader and the
+//! encoder-reader, source `sim`) must take each sample at the same instant and lose the same
+//! ranges, or a simulation and a live run of one launch file disagree. This is the one
+//! definition they both step.
 //!
 //! - [`RangeSchedule`]: the sweep of epoch `k` ends at `k·Ts`. Ranged simultaneously, every
 //!   anchor is taken at the epoch; with TDMA, anchor `j` of `m` is taken `(m-1-j)` slots
@@ -13,6 +14,10 @@
 //!   `start <= t < start + duration`.
 //! - [`RoundRobin`]: the uwb-reader's cursor over that schedule, one range after another in
 //!   time order; a reader restarted mid-run resumes at the next sweep.
+//! - [`OdometrySchedule`]: when the encoder-reader's odometry sample is due: at time 0, then
+//!   at the end of every period; a reader restarted mid-run resumes at the next period end.
+//!   The closed loop needs no such schedule: it takes one odometry sample per step of Ts by
+//!   construction, the first (at time 0) over no time, as this schedule's first.
 //!
 //! Time is the pipeline's: integer nanoseconds (`header.stamp_ns`), Ts, the slot and the
 //! outage each rounded to the nanosecond once. The ranges the uwb-reader publishes carry
@@ -251,6 +256,52 @@ impl RoundRobin {
     }
 }
 
+/// When the simulated encoder-reader's odometry sample is due: at time 0, then at the end of
+/// every period Ts, in pipeline nanoseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OdometrySchedule {
+    ts_ns: i64,
+    due_ns: i64,
+}
+
+impl OdometrySchedule {
+    /// A period of `ts` s; the first sample due at time 0.
+    pub fn new(ts: f64) -> Self {
+        Self {
+            ts_ns: ns(ts),
+            due_ns: 0,
+        }
+    }
+
+    /// When the next sample is due, ns.
+    pub fn due_ns(&self) -> i64 {
+        self.due_ns
+    }
+
+    /// At a truth sample of `stamp_ns`, the sample due not yet taken stays due, unless a
+    /// whole period has passed since (the reader was restarted mid-run, or stalled): then
+    /// the first period end at or after `stamp_ns` is. The periods missed are skipped, not
+    /// made up for with a burst of samples.
+    pub fn catch_up(&mut self, stamp_ns: i64) {
+        if stamp_ns >= self.due_ns + self.ts_ns {
+            let ts = self.ts_ns;
+            self.due_ns = stamp_ns.div_euclid(ts) * ts + if stamp_ns % ts == 0 { 0 } else { ts };
+        }
+    }
+
+    /// At a truth sample of `stamp_ns`: whether the sample is due, once
+    /// [`OdometrySchedule::catch_up`] has skipped the periods missed; if it is, it is taken,
+    /// and the next is due a period later.
+    pub fn take(&mut self, stamp_ns: i64) -> bool {
+        self.catch_up(stamp_ns);
+        if stamp_ns < self.due_ns {
+            return false;
+        }
+        self.due_ns += self.ts_ns;
+        true
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -406,5 +457,38 @@ mod tests {
             assert_eq!(s.outage(), lf.noise.range_outage);
         }
         assert_eq!(tag.time_ns(1, 0), 50 * MS);
+    }
+
+    #[test]
+    fn odometry_is_due_at_time_zero_then_every_period() {
+        let mut o = OdometrySchedule::new(0.1);
+        assert!(o.take(0));
+        assert_eq!(o.due_ns(), 100 * MS);
+        assert!(!o.take(5 * MS) && !o.take(95 * MS));
+        assert!(o.take(100 * MS));
+        // a truth a little late: still that period's sample, and the next on the grid
+        assert!(!o.take(195 * MS));
+        assert!(o.take(203 * MS));
+        assert_eq!(o.due_ns(), 300 * MS);
+    }
+
+    #[test]
+    fn a_reader_that_missed_periods_skips_them_instead_of_bursting() {
+        let at = |due_ns: i64, stamp_ns: i64| {
+            let mut o = OdometrySchedule::new(0.1);
+            o.due_ns = due_ns;
+            o.catch_up(stamp_ns);
+            o.due_ns()
+        };
+        // on schedule: the sample due is still due
+        assert_eq!(at(0, 0), 0);
+        assert_eq!(at(100 * MS, 95 * MS), 100 * MS);
+        assert_eq!(at(100 * MS, 103 * MS), 100 * MS);
+        // restarted at 9.095 s, nothing taken since 0: the next is at 9.1 s (not at once,
+        // 5 ms before it, and not the 90 periods missed)
+        assert_eq!(at(0, 9_095 * MS), 9_100 * MS);
+        // on a period end after missed ones: that one
+        assert_eq!(at(100 * MS, 900 * MS), 900 * MS);
+        assert_eq!(at(100 * MS, 200 * MS), 200 * MS);
     }
 }

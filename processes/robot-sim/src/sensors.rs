@@ -3,7 +3,7 @@
 //! - UWB: `z = |p_tag - a| + bias_a + n`, `n ~ N(0, σρ²)`, the tag at `robot.tag_height`;
 //!   with probability `nlos_probability` a non-line-of-sight outlier adds `U(0, nlos_max)`.
 //!   A range is never negative (clamped at 0, as a device would report).
-//! - Encoders: `v̂ = v + N(0, σv²)`, `ω̂ = ω + N(0, σω²)`.
+//! - Encoders: `v̂ = v + N(0, σv²)`, `ω̂ = ω + N(0, σω²)`; over no time, zero.
 
 use nalgebra::Vector3;
 use rand::{Rng, RngExt};
@@ -115,11 +115,52 @@ impl Sensors {
         Twist::new(twist.v + self.v_std * nv, twist.omega + self.omega_std * nw)
     }
 
+    /// The measured odometry of the mean twist `twist` over `dt` s: [`Sensors::odometry`]
+    /// when time passed; over no time (the first sample, at time 0) nothing was driven, so
+    /// zero, with nothing drawn, as in the closed loop's first update.
+    #[inline]
+    pub fn odometry_over<R: Rng + ?Sized>(&self, twist: Twist, dt: f64, rng: &mut R) -> Twist {
+        if dt > 0.0 {
+            self.odometry(twist, rng)
+        } else {
+            Twist::ZERO
+        }
+    }
+
     /// [`Sensors::odometry`] with the random numbers of `noise`.
     #[inline]
     pub fn odometry_with<N: Noise + ?Sized>(&self, twist: Twist, noise: &mut N) -> Twist {
         let nv = noise.normal();
         let nw = noise.normal();
         Twist::new(twist.v + self.v_std * nv, twist.omega + self.omega_std * nw)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::run_rng;
+
+    #[test]
+    fn odometry_over_no_time_is_zero_and_draws_nothing() {
+        let lf = LaunchFile::from_toml_str(
+            r#"
+            anchors = [ { id = 1, x = 0.0, y = 0.0 }, { id = 2, x = 10.0, y = 0.0 },
+                        { id = 3, x = 10.0, y = 10.0 } ]
+            start = { x = 1.0, y = 1.0 }
+            goal = { x = 9.0, y = 8.0 }
+            "#,
+            "t.toml",
+        )
+        .expect("a valid launch file");
+        let s = Sensors::from_config(&lf);
+        let twist = Twist::new(0.5, 0.2);
+        let (mut a, mut b) = (run_rng(3, 2), run_rng(3, 2));
+        assert_eq!(s.odometry_over(twist, 0.0, &mut a), Twist::ZERO);
+        // the stream is where it was: the next draw is the first
+        assert_eq!(
+            s.odometry_over(twist, 0.1, &mut a),
+            s.odometry(twist, &mut b)
+        );
     }
 }
