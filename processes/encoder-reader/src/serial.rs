@@ -6,14 +6,17 @@
 //! speed and turn rate over the interval between them (tick and clock differences taken
 //! modulo their counter widths; the wheel geometry is the launch file's `robot.wheel_radius`,
 //! `robot.wheel_base`, `robot.ticks_per_rev`, the counters' width `encoder.counter_bits`).
-//! Every Ts of CLOCK_MONOTONIC (pipeline time on a robot) the intervals that arrived since the
-//! last publication become one [`WheelOdometry`]: their interval-weighted mean `v`, `ω` and the
-//! sum of their intervals `dt`, stamped with the arrival of the newest line. A period without
-//! any line publishes nothing: the estimator's odometry deadline handles it.
+//! Every Ts of CLOCK_MONOTONIC (pipeline time on a robot) from the start signal
+//! (`sensor_protocols::timing::Cadence`; far behind, the periods start again from now) the
+//! intervals that arrived since the last publication become one [`WheelOdometry`]: their
+//! interval-weighted mean `v`, `ω` and the sum of their intervals `dt`, stamped with the
+//! arrival of the newest line. A period without any line publishes nothing: the estimator's
+//! odometry deadline handles it.
 //!
 //! Health stream `encoder`: `received` good lines, `rejected` malformed, checksum-failed,
 //! partial, duplicate, backwards or spiking ones, `missed_deadlines` each Ts ×
-//! `pipeline.deadline_tolerance` of silence after the first line. A lost device is logged and
+//! `pipeline.deadline_tolerance` of silence after the first line
+//! (`sensor_protocols::timing::SilenceWatch`). A lost device is logged and
 //! reopened by its path every `encoder.reopen_interval`; the first line after a reopen starts
 //! a new interval (the gap cannot be bridged). No read waits longer than 10 ms. As for every
 //! real source, nothing is published before the launcher's start signal.
@@ -23,6 +26,7 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use sensor_protocols::encoder::{Odometer, RateWindow, WheelGeometry, parse_enc};
 use sensor_protocols::framer::LineFramer;
+use sensor_protocols::timing::{Cadence, SilenceWatch};
 use uwbnav_node::serial::{DeviceKeys, ReadEvent};
 use uwbnav_node::{HealthReporter, Ipc, mono_ns};
 use uwbnav_types::LaunchFile;
@@ -66,8 +70,8 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
     let mut window = RateWindow::default();
     let mut newest_ns = 0i64;
     let mut started = false;
-    let mut next_publish = Instant::now() + ts;
-    let mut silent_since = Instant::now();
+    let mut cadence = Cadence::new(ts.as_nanos() as u64, mono_ns());
+    let mut silence = SilenceWatch::new(deadline.as_nanos() as u64, mono_ns());
     let mut last_health = Instant::now();
     let mut buf = [0u8; 512];
     let result = (|| -> Result<()> {
@@ -77,9 +81,9 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
                     started = true;
                     framer.resync();
                     odometer.reset();
-                    let now = Instant::now();
-                    silent_since = now;
-                    next_publish = now + ts;
+                    let now = mono_ns();
+                    silence.restart(now);
+                    cadence.restart(now);
                 }
             })?;
             match dev.read(&mut buf, poll) {
@@ -100,7 +104,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
                         match odometer.update(sample) {
                             Ok(rates) => {
                                 stream.received += 1;
-                                silent_since = Instant::now();
+                                silence.heard(mono_ns());
                                 if let Some(r) = rates {
                                     window.add(r);
                                     newest_ns = arrival;
@@ -124,27 +128,23 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
                     odometer.reset();
                 }
             }
-            let now = Instant::now();
-            if started && now >= next_publish {
-                if let Some(r) = window.take() {
-                    let (v, omega, dt) = (r.v, r.omega, r.dt);
-                    out.publish(newest_ns, newest_ns as u64, 0, |header| WheelOdometry {
-                        header,
-                        v,
-                        omega,
-                        dt,
-                    })?;
-                    health.cycles += 1;
-                }
-                next_publish += ts;
-                if next_publish < now {
-                    // far behind (the process was stopped): start the periods again from now
-                    next_publish = now + ts;
-                }
+            let now = mono_ns();
+            // a period without a line publishes nothing
+            if started
+                && cadence.due(now)
+                && let Some(r) = window.take()
+            {
+                let (v, omega, dt) = (r.v, r.omega, r.dt);
+                out.publish(newest_ns, newest_ns as u64, 0, |header| WheelOdometry {
+                    header,
+                    v,
+                    omega,
+                    dt,
+                })?;
+                health.cycles += 1;
             }
-            if started && stream.received > 0 && silent_since.elapsed() >= deadline {
+            if started && silence.missed(now) {
                 stream.missed_deadlines += 1;
-                silent_since = Instant::now();
             }
             if last_health.elapsed() >= Duration::from_secs(1) {
                 last_health = Instant::now();

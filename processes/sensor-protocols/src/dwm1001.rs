@@ -14,6 +14,10 @@
 //! [`LecError`] saying why, and never panics. A distance that is not a finite number is an
 //! error for the whole line: a device that prints garbage in one field is not trusted for the
 //! others.
+//!
+//! What the uwb-reader takes of a line is decided here too: [`sweep_of`], its ranges of the
+//! launch file's anchors, in the order printed (their slots); [`SweepEpochs`], which epoch
+//! that sweep is.
 
 use uwbnav_types::MAX_ANCHORS;
 
@@ -225,6 +229,27 @@ pub fn sweep_of(line: &LecLine, known: &[KnownAnchor], adopt_unknown: bool) -> L
     out
 }
 
+/// The epochs of a tag's sweeps: each line that brings at least one range is the next
+/// epoch, numbered from 0 in the order the lines arrive and never reset (a reopened device
+/// continues the count, so the estimator never sees an epoch twice); a line that brings no
+/// range is no epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SweepEpochs {
+    next: u64,
+}
+
+impl SweepEpochs {
+    /// The epoch of `sweep`, none when it brings no range.
+    pub fn number(&mut self, sweep: &LineSweep) -> Option<u64> {
+        if sweep.ranges().is_empty() {
+            return None;
+        }
+        let epoch = self.next;
+        self.next += 1;
+        Some(epoch)
+    }
+}
+
 /// A line of the UART shell itself (its prompt, the echo of a command, a blank line), not
 /// a malformed measurement.
 pub fn is_shell_chatter(line: &str) -> bool {
@@ -370,6 +395,29 @@ AN2,0A3F,6.00,6.00,2.00,5.10,AN3,D2E1,0.00,6.00,2.00,4.44,POS,2.31,2.05,0.00,87"
         assert_eq!((s.ranges().len(), s.duplicate), (1, 1));
         assert!(is_shell_chatter("dwm> ") && is_shell_chatter("") && is_shell_chatter("dwm> lec"));
         assert!(!is_shell_chatter("DIST,1"));
+    }
+
+    #[test]
+    fn every_line_with_a_range_is_the_next_epoch_and_one_without_is_none() {
+        let known = [KnownAnchor {
+            id: 0x1C2B,
+            position: [0.5, 0.5, 2.0],
+        }];
+        let taken = sweep_of(
+            &parse_lec("DIST,1,AN0,1C2B,0,0,0,1.0").unwrap(),
+            &known,
+            false,
+        );
+        let unlisted = sweep_of(
+            &parse_lec("DIST,1,AN0,0A3F,0,0,0,1.0").unwrap(),
+            &known,
+            false,
+        );
+        let mut e = SweepEpochs::default();
+        assert_eq!(e.number(&taken), Some(0));
+        assert_eq!(e.number(&unlisted), None);
+        assert_eq!(e.number(&taken), Some(1));
+        assert_eq!(e.number(&taken), Some(2));
     }
 
     proptest! {

@@ -1,4 +1,5 @@
-//! Pure parsers of the serial line protocols the robot's devices speak.
+//! Pure parsers of the serial line protocols the robot's devices speak, and the decisions of
+//! the readers that speak them.
 //!
 //! Why a crate of its own: serial input is where the outside world enters the pipeline
 //! byte by byte: garbage, partial lines, unplugged cables. The parsing is kept apart from
@@ -8,7 +9,8 @@
 //! - [`framer`]: bytes to complete lines, with a length cap, discarding partial and overlong
 //!   lines and counting what it discards.
 //! - [`dwm1001`]: the `lec` CSV stream of the Decawave/Qorvo DWM1001 UART shell
-//!   (`DIST,<n>,AN0,<id>,<x>,<y>,<z>,<dist>,...[,POS,<x>,<y>,<z>,<qf>]`).
+//!   (`DIST,<n>,AN0,<id>,<x>,<y>,<z>,<dist>,...[,POS,<x>,<y>,<z>,<qf>]`), and the sweep and
+//!   the epoch a line is to the uwb-reader.
 //! - [`encoder`]: uwbnav's documented encoder line protocol
 //!   (`ENC,<device_time_us>,<left_ticks>,<right_ticks>[*<checksum>]`) and the conversion of
 //!   tick differences, with counter wrap-around, to forward and turn rates.
@@ -19,6 +21,8 @@
 //!   (its byte parser, replies, PID frames and auto-stop, with an ideal PID) for
 //!   hardware-in-the-loop runs: bytes and the board's `millis()` in, replies and per-frame
 //!   wheel ticks out.
+//! - [`timing`]: when a real-sensor reader publishes (the encoder board's odometry, once per
+//!   Ts) and when a silent device misses its deadline, on a clock the reader hands in.
 #![forbid(unsafe_code)]
 
 pub mod dwm1001;
@@ -26,6 +30,7 @@ pub mod encoder;
 pub mod firmware;
 pub mod framer;
 pub mod rosarduino;
+pub mod timing;
 
 /// What the tests of several modules share.
 #[cfg(test)]

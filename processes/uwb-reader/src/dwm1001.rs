@@ -4,14 +4,15 @@
 //! stream (`lec\r`), unless `uwb.start_shell = false`. Every `DIST` line is one sweep: each
 //! range of a listed anchor becomes one [`UwbRange`], all of them stamped with the line's
 //! arrival (pipeline time is CLOCK_MONOTONIC on a robot), with the line's epoch (counted from
-//! 0, continued across reopens) and their slot in the line, so the estimator updates as soon as
-//! the line is in. Ranges of anchors the launch file does not list are counted and dropped, or,
+//! 0, continued across reopens: `sensor_protocols::dwm1001::SweepEpochs`) and their slot in the
+//! line, so the estimator updates as soon as the line is in. Ranges of anchors the launch file does not list are counted and dropped, or,
 //! with `uwb.unknown_anchors = "device"`, taken at the coordinates the device reports; listed
 //! anchors are always at the launch file's coordinates.
 //!
 //! Health streams: `dwm1001` (lines: `received` good ones, `rejected` malformed, partial,
 //! overlong or binary ones, `missed_deadlines` each `uwb.update_period` ×
-//! `pipeline.deadline_tolerance` of silence after the first line) and `dwm1001/ranges`
+//! `pipeline.deadline_tolerance` of silence after the first line,
+//! `sensor_protocols::timing::SilenceWatch`) and `dwm1001/ranges`
 //! (`received` ranges published, `rejected` ranges of unlisted anchors or repeated in a line).
 //! A lost device (unplugged: a read fails or hits end of file) is logged and reopened by its
 //! path every `uwb.reopen_interval`; the pipeline meanwhile sees a silent stream. No read waits
@@ -24,8 +25,9 @@
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use sensor_protocols::dwm1001::{KnownAnchor, is_shell_chatter, parse_lec, sweep_of};
+use sensor_protocols::dwm1001::{KnownAnchor, SweepEpochs, is_shell_chatter, parse_lec, sweep_of};
 use sensor_protocols::framer::LineFramer;
+use sensor_protocols::timing::SilenceWatch;
 use uwbnav_node::serial::{DeviceKeys, ReadEvent, SerialDevice};
 use uwbnav_node::{HealthReporter, Ipc, mono_ns};
 use uwbnav_types::samples::*;
@@ -60,7 +62,7 @@ struct Publisher {
     known: Vec<KnownAnchor>,
     adopt_unknown: bool,
     variance: f64,
-    epoch: u64,
+    epochs: SweepEpochs,
 }
 
 impl Publisher {
@@ -80,13 +82,13 @@ impl Publisher {
         c.lines.received += 1;
         let sweep = sweep_of(&parsed, &self.known, self.adopt_unknown);
         c.ranges.rejected += (sweep.unknown + sweep.duplicate) as u64;
-        let n = sweep.ranges().len();
-        if n == 0 {
+        let Some(epoch) = self.epochs.number(&sweep) else {
             return Ok(true);
-        }
+        };
+        let n = sweep.ranges().len();
         let origin = arrival_ns as u64;
         for (slot, r) in sweep.ranges().iter().enumerate() {
-            let (epoch, variance) = (self.epoch, self.variance);
+            let variance = self.variance;
             self.out.publish(arrival_ns, origin, 0, |header| UwbRange {
                 header,
                 anchor_id: r.anchor_id,
@@ -101,7 +103,6 @@ impl Publisher {
             })?;
             c.ranges.received += 1;
         }
-        self.epoch += 1;
         Ok(true)
     }
 }
@@ -129,7 +130,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
             .collect(),
         adopt_unknown: lf.uwb.unknown_anchors == UnknownAnchors::Device,
         variance: lf.noise.range_std * lf.noise.range_std,
-        epoch: 0,
+        epochs: SweepEpochs::default(),
     };
     let mut health = HealthReporter::new(ipc, ROLE)?;
     let mut c = Counters {
@@ -154,7 +155,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
         lec_due = wake_shell(&mut dev);
     }
     let mut started = false;
-    let mut silent_since = Instant::now();
+    let mut silence = SilenceWatch::new(deadline.as_nanos() as u64, mono_ns());
     let mut last_health = Instant::now();
     let mut stamp = 0i64;
     let mut buf = [0u8; 512];
@@ -164,7 +165,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
                 if s.command == control_command::START && !started {
                     started = true;
                     framer.resync();
-                    silent_since = Instant::now();
+                    silence.restart(mono_ns());
                 }
             })?;
             match dev.read(&mut buf, poll) {
@@ -177,7 +178,7 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
                         }
                         match publisher.line(line, arrival, &mut c) {
                             Ok(true) => {
-                                silent_since = Instant::now();
+                                silence.heard(mono_ns());
                                 stamp = arrival;
                             }
                             Ok(false) => {}
@@ -207,9 +208,8 @@ pub fn run(lf: &LaunchFile, ipc: &Ipc, time_scale: f64) -> Result<()> {
                     tracing::warn!("{ROLE}: {} lost ({why})", dev.path());
                 }
             }
-            if started && c.lines.received > 0 && silent_since.elapsed() >= deadline {
+            if started && silence.missed(mono_ns()) {
                 c.lines.missed_deadlines += 1;
-                silent_since = Instant::now();
             }
             if last_health.elapsed() >= Duration::from_secs(1) {
                 last_health = Instant::now();
