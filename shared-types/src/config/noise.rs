@@ -25,7 +25,9 @@ pub struct NoiseConfig {
 }
 
 /// `[noise] range_outage = { start = .., duration = .. }`: no range is taken at a time `t`
-/// (s of simulated time from the run's start) with `start <= t < start + duration`.
+/// (s of simulated time from the run's start) with `start <= t < start + duration`. The
+/// simulated sensors' schedule (`robot_sim::schedule::RangeSchedule`) decides it, on the
+/// ranges' stamps in nanoseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RangeOutage {
@@ -33,13 +35,6 @@ pub struct RangeOutage {
     pub start: f64,
     /// How long it lasts, s.
     pub duration: f64,
-}
-
-impl RangeOutage {
-    /// A range taken at `t` (s) falls in the outage.
-    pub fn covers(&self, t: f64) -> bool {
-        t >= self.start && t < self.start + self.duration
-    }
 }
 
 impl Default for NoiseConfig {
