@@ -321,7 +321,7 @@ fn every_shipped_campaign_writes_the_same_bytes_at_every_lane_width() {
     let o = run(uwbnav().args(["montecarlo", "x.toml", "--lanes", "3", "--out", "y"]));
     assert!(!o.status.success());
     assert!(
-        stderr(&o).contains("expected auto, 1 (the scalar loop), 2 or 4"),
+        stderr(&o).contains("expected auto, 1 (the scalar loop), 2, 4 or 8"),
         "{}",
         stderr(&o)
     );

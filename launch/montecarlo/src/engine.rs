@@ -192,7 +192,7 @@ pub fn run_campaign(
     let (done_tx, done_rx) = channel::unbounded::<Done>();
     let mut preparer = Preparer {
         tests: Vec::new(),
-        lanes: opts.width != Width::Scalar,
+        lanes: opts.width != Width::Scalar && reference.is_none(),
         reference: reference.is_some(),
     };
     let mut pending: Vec<Option<Pending>> = (0..conds.len())
