@@ -5,10 +5,8 @@
 //! Why: a campaign runs the closed loop some 10⁸ times, and one step is a few hundred
 //! floating-point operations on data that fits in registers. The scalar loop spends its time
 //! in the latency of long dependent chains (divisions, square roots, the angle polynomials);
-//! independent runs side by side fill the vector units instead. For the same reason eight
-//! lanes beat four even where the CPU executes a 512-bit operation as two 256-bit halves
-//! (AMD Zen 4): a step is one long chain, and twice the lanes put twice the independent work
-//! in flight.
+//! independent runs side by side fill the vector units instead, and eight lanes in one
+//! AVX-512 register do more of it than four in an AVX2 one.
 //!
 //! How bit-identity holds: [`simd`]'s lane operations are the scalar IEEE operations lane by
 //! lane, [`math`] repeats the unicycle crate's angle functions operation for operation, and
