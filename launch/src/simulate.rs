@@ -28,7 +28,7 @@ struct Summary {
 fn command_sample(r: &StepRecord) -> PlannerCommand {
     let header = Header {
         seq: r.k.into(),
-        stamp_ns: (r.t * 1e9).round() as i64,
+        stamp_ns: uwbnav_types::s_to_ns(r.t),
         ..Header::default()
     };
     apf_planner::wire::sample_of(&r.command, header, r.hold, command_trigger::ESTIMATE)

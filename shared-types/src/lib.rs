@@ -26,6 +26,8 @@ pub mod samples;
 /// the stack; 16 covers every deployment of the paper (3 and 4 anchors) with room to spare.
 pub const MAX_ANCHORS: usize = 16;
 
+pub use samples::s_to_ns;
+
 pub use config::{
     AlphaInfoCovariance, AlphaSchedule, AnchorConfig, BaseConfig, BaseProtocol, CmdVelType,
     ConfigError, EncoderConfig, EncoderSource, EstimatorConfig, EstimatorKind, GoalConfig,

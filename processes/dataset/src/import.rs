@@ -25,8 +25,8 @@
 
 use std::fmt::Write as _;
 
-use uwbnav_types::LaunchFile;
 use uwbnav_types::samples::{GroundTruth, Header, UwbRange, WheelOdometry};
+use uwbnav_types::{LaunchFile, s_to_ns as ns};
 
 use crate::sweep::{SweepAssembler, mean_twist};
 use crate::{Dataset, ParseError};
@@ -85,10 +85,6 @@ pub struct Imported {
     pub trailing: usize,
     /// The dataset had no odometry: none is imported (`estimator.odometry = "none"`).
     pub no_odometry: bool,
-}
-
-fn ns(t: f64) -> i64 {
-    (t * 1e9).round() as i64
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {

@@ -15,10 +15,7 @@ pub fn mono_ns() -> u64 {
     }
 }
 
-/// Seconds to pipeline nanoseconds, rounded.
-pub fn s_to_ns(s: f64) -> i64 {
-    (s * 1e9).round() as i64
-}
+pub use uwbnav_types::s_to_ns;
 
 /// How long an input stream may stay silent, in real time: its period (pipeline time) times
 /// the tolerance, divided by the time scale.

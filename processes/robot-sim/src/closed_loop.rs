@@ -332,7 +332,7 @@ impl ClosedLoop {
             rec.t = k as f64 * ts;
             let header = Header {
                 seq: k.into(),
-                stamp_ns: (rec.t * 1e9).round() as i64,
+                stamp_ns: uwbnav_types::s_to_ns(rec.t),
                 ..Header::default()
             };
             let decision = planner

@@ -30,12 +30,7 @@
 //!
 //! Everything here is `Copy`, allocation-free and reads no clock.
 
-use uwbnav_types::{LaunchFile, MAX_ANCHORS, RangeOutage, RangingMode};
-
-/// Seconds to pipeline nanoseconds, rounded (as the pipeline's shells convert).
-fn ns(s: f64) -> i64 {
-    (s * 1e9).round() as i64
-}
+use uwbnav_types::{LaunchFile, MAX_ANCHORS, RangeOutage, RangingMode, s_to_ns as ns};
 
 /// When each range of a sweep is taken, and whether the outage loses it.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -477,7 +477,7 @@ impl LaunchFile {
 
 /// Whether `step` divides `period` into a whole number of steps (to 1 ns).
 fn divides(step: f64, period: f64) -> bool {
-    let (s, p) = ((step * 1e9).round() as i64, (period * 1e9).round() as i64);
+    let (s, p) = (crate::s_to_ns(step), crate::s_to_ns(period));
     s > 0 && p % s == 0
 }
 
