@@ -356,6 +356,23 @@ impl<E: Estimator> EstimatorNode<E> {
         }
     }
 
+    /// Whether sample `seq` of `stream` is used (not skipped), announcing the skip
+    /// ([`Event::Skipped`]) at the stream's first sample when the resume asked for it.
+    fn admit<X>(
+        &mut self,
+        stream: Stream,
+        seq: u64,
+        emit: &mut impl FnMut(Event) -> Result<(), X>,
+    ) -> Result<bool, X> {
+        let skip = self.skip_mut(stream);
+        let first = skip.first(seq);
+        let used = !skip.skips(seq);
+        if let Some(up_to) = first {
+            emit(Event::Skipped { stream, up_to })?;
+        }
+        Ok(used)
+    }
+
     /// Take an odometry sample (unless it is skipped), then update if that completes the
     /// sweep.
     pub fn on_odometry<X>(
@@ -363,14 +380,7 @@ impl<E: Estimator> EstimatorNode<E> {
         o: &WheelOdometry,
         emit: &mut impl FnMut(Event) -> Result<(), X>,
     ) -> Result<(), X> {
-        let seq = o.header.seq;
-        if let Some(up_to) = self.skip_odometry.first(seq) {
-            emit(Event::Skipped {
-                stream: Stream::Odometry,
-                up_to,
-            })?;
-        }
-        if !self.skip_odometry.skips(seq) && !self.epochs.on_odometry(*o) {
+        if self.admit(Stream::Odometry, o.header.seq, emit)? && !self.epochs.on_odometry(*o) {
             emit(Event::Rejected(Stream::Odometry))?;
         }
         self.try_complete(emit)
@@ -383,14 +393,7 @@ impl<E: Estimator> EstimatorNode<E> {
         r: &UwbRange,
         emit: &mut impl FnMut(Event) -> Result<(), X>,
     ) -> Result<(), X> {
-        let seq = r.header.seq;
-        if let Some(up_to) = self.skip_range.first(seq) {
-            emit(Event::Skipped {
-                stream: Stream::Range,
-                up_to,
-            })?;
-        }
-        if !self.skip_range.skips(seq) {
+        if self.admit(Stream::Range, r.header.seq, emit)? {
             let (accepted, closed) = self.epochs.on_range(*r);
             if let Some(inputs) = closed {
                 self.publish(inputs, emit)?;
