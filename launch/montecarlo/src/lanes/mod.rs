@@ -20,7 +20,8 @@
 //! [`Width`] is chosen at run time: [`Width::detect`] takes eight lanes where the CPU has
 //! AVX-512F, four where it has AVX2 (each loop is then compiled for its instructions, behind
 //! `is_x86_feature_detected!`), two elsewhere. `uwbnav montecarlo --lanes` overrides it;
-//! `--lanes 1` is the scalar loop.
+//! `--lanes 1` is the scalar loop. Without AVX-512, `--lanes 8` runs each batch of eight as
+//! two of four: there is no portable eight-lane copy of the loop to compile.
 
 // lane loops index every array they touch by the lane: `for i in 0..L` says so
 #[allow(clippy::needless_range_loop)]
@@ -42,7 +43,7 @@ pub enum Width {
     X2,
     /// Four lanes (AVX2 where the CPU has it).
     X4,
-    /// Eight lanes (AVX-512 where the CPU has it, else the portable array form).
+    /// Eight lanes (AVX-512 where the CPU has it, else two four-lane batches).
     X8,
 }
 
@@ -78,7 +79,8 @@ impl Width {
             Self::X4 if avx2() => "f64x4 (AVX2)".into(),
             Self::X4 => "f64x4 (as 2 x f64x2: no AVX2)".into(),
             Self::X8 if avx512() => "f64x8 (AVX-512)".into(),
-            Self::X8 => "f64x8 (the portable array form: no AVX-512)".into(),
+            Self::X8 if avx2() => "f64x8 (as 2 x f64x4 (AVX2): no AVX-512)".into(),
+            Self::X8 => "f64x8 (as 4 x f64x2: no AVX-512)".into(),
         }
     }
 
@@ -174,21 +176,33 @@ pub fn simulate(ll: &LaneLoop, width: Width, tapes: &[&[f64]], out: &mut Vec<Run
                     run8_avx512(ll, batch, res)
                 }
             }
-            #[cfg(target_arch = "x86_64")]
-            Width::X4 if avx2() => {
-                // SAFETY: the CPU has AVX2, the one precondition of calling a function
-                // compiled with `target_feature(enable = "avx2")`.
-                #[allow(unsafe_code)]
-                unsafe {
-                    run4_avx2(ll, batch, res)
+            // no AVX-512: the eight runs as two four-lane batches (every lane gives the
+            // scalar loop's bits, so the grouping changes nothing but the speed), which spares
+            // the build a portable eight-lane copy of the loop
+            Width::X8 => {
+                for (b, r) in batch.chunks(4).zip(res.chunks_mut(4)) {
+                    run4(ll, b, r)
                 }
             }
-            Width::X8 => run_lanes::<simd::F<8>, 8>(ll, batch, res),
-            Width::X4 => run_lanes::<simd::F<4>, 4>(ll, batch, res),
+            Width::X4 => run4(ll, batch, res),
             Width::X2 | Width::Scalar => run_lanes::<simd::F<2>, 2>(ll, batch, res),
         }
         out.extend_from_slice(res);
     }
+}
+
+/// One batch of at most four runs: on AVX2 where the CPU has it, else as two pairs.
+fn run4(ll: &LaneLoop, batch: &[&[f64]], res: &mut [RunResult]) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2() {
+        // SAFETY: the CPU has AVX2, the one precondition of calling a function compiled
+        // with `target_feature(enable = "avx2")`.
+        #[allow(unsafe_code)]
+        unsafe {
+            return run4_avx2(ll, batch, res);
+        }
+    }
+    run_lanes::<simd::F<4>, 4>(ll, batch, res)
 }
 
 #[cfg(test)]
