@@ -27,21 +27,28 @@
 //! run could hold is handed to the scalar loop whole ([`crate::run::simulate_with`] on its
 //! tape), which holds it as the pipeline does. Could hold means, at some epoch: its
 //! estimate is neither inside the fence's hull nor clearly within the margin of it (the
-//! fence hold), or the χ² window of its residuals, each bounded from above by the sum at
-//! the fix itself ([`obf_estimator::plausibility::fix_residual`] is never above it), comes
-//! within 0.1 % of the test's threshold (the implausible hold), or its estimator left the
-//! lanes' path. Runs whose estimates stay well inside and consistent, nearly all of a
-//! campaign's, never reach the guard's code.
+//! fence hold), or the χ² window of its residuals comes within 0.1 % of the test's
+//! threshold (the implausible hold), or its estimator left the lanes' path. Each epoch's
+//! residual is first bounded from above by the sum at the fix itself
+//! ([`obf_estimator::plausibility::fix_residual`] is never above it); a lane whose window
+//! reaches the threshold on these bounds takes the residuals `fix_residual` computes, for
+//! the epochs in its window (the lanes keep their inputs) and every later one. The bound is
+//! tight where the geometry is good and loose outside the anchors' hull, where the
+//! linearised fix lies off the least-squares position. Runs whose estimates stay well inside
+//! and consistent, nearly all of a campaign's, never reach the guard's code.
 //!
 //! [`LaneLoop::new`] says which conditions qualify (ObF, simultaneous ranging, no outliers
 //! nor gating nor range outage, the TM potential or none, a constant or eq. (27) α, a fence
-//! that is the hull grown by a margin or none); the others run the scalar loop.
+//! that is the hull grown by a margin or none, a plausibility window of at most
+//! [`FIX_RING`] epochs); the others run the scalar loop.
 
 use apf_planner::gamma::INV_PHI;
 use apf_planner::{PlanStatus, Planner, PlannerParams};
+use nalgebra::Vector2;
 use obf_estimator::estimate::UNKNOWN_HEADING_VAR;
 use obf_estimator::obf::MIN_CHORD_SQ;
-use obf_estimator::plausibility::MAX_WINDOW;
+use obf_estimator::plausibility::{MAX_WINDOW, fix_residual};
+use obf_estimator::ranges::PlanarRange;
 use obf_estimator::wls::MIN_INFORMATION_RATIO;
 use obf_estimator::{Estimate, EstimateFlags, Estimator, Obf, Odometry, Range, RangeSet};
 use robot_sim::{ClosedLoop, Noise};
@@ -81,6 +88,10 @@ struct GeoAnchor {
     rel_y: f64,
     var: f64,
 }
+
+/// The longest plausibility window (`fence.window`) the lanes test: they keep the inputs of
+/// that many epoch residuals (longer windows run the scalar loop).
+const FIX_RING: usize = 16;
 
 /// One edge of the fence's hull: its start `a`, `b - a` and `1 / |b - a|²`.
 type Edge = ((f64, f64), (f64, f64), f64);
@@ -126,6 +137,9 @@ impl LaneGuard {
             _ => return None,
         };
         let test = cl.plausibility();
+        if test.window() > FIX_RING {
+            return None;
+        }
         let dof = m.saturating_sub(2) as u32;
         let thresholds = (0..=test.window())
             .map(|n| 0.999 * test.threshold(n as u32 * dof))
@@ -603,6 +617,11 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
     let mut window = [zero; MAX_WINDOW];
     let mut window_sum = zero;
     let mut rerun = [false; L];
+    // lanes whose epoch residuals are the scalar estimator's own (see the guard below)
+    let mut exact = [false; L];
+    // the inputs of the window's epoch residuals: the fixes and their planar ranges
+    let mut fixes = [[zero; 2]; FIX_RING];
+    let mut planar = [([zero; N], [zero; N]); FIX_RING];
     let normal = |next: &mut usize| {
         let n = V::from_fn(|i| tape[i][*next]);
         *next += 1;
@@ -777,9 +796,45 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
             }
             // a running sum: its rounding is far inside the threshold's 0.1 %
             let slot = k as usize % g.window;
+            let n = (k as usize + 1).min(g.window);
             window_sum = window_sum - window[slot] + bound;
             window[slot] = bound;
-            let n = (k as usize + 1).min(g.window);
+            (fixes[slot], planar[slot]) = ([px, py], (pr, pv));
+            // The bound is loose where the geometry is poor (outside the anchors' hull the
+            // linearised fix lies well off the least-squares position). A lane whose window
+            // reaches the threshold on bounds takes, from then on, the epoch residuals the
+            // scalar estimator computes ([`fix_residual`]), its window's too: only a lane
+            // whose own residuals come near the threshold is handed over.
+            let near = active & !window_sum.lt(g.thresholds[n]);
+            let newly: [bool; L] = std::array::from_fn(|i| near.at(i) && !exact[i]);
+            if newly.contains(&true) || exact.contains(&true) {
+                let residual = |i: usize, s: usize| {
+                    let (pr, pv) = &planar[s];
+                    let ranges: [PlanarRange; N] = std::array::from_fn(|j| {
+                        let a = &ll.anchors[j];
+                        PlanarRange::new(Vector2::new(a.x, a.y), pr[j].get(i), pv[j].get(i))
+                    });
+                    let [px, py] = fixes[s];
+                    fix_residual(&ranges, Vector2::new(px.get(i), py.get(i))).chi2
+                };
+                for s in 0..n {
+                    if s != slot && !newly.contains(&true) {
+                        continue;
+                    }
+                    let w = window[s];
+                    window[s] = V::from_fn(|i| {
+                        if newly[i] || (exact[i] && s == slot) {
+                            residual(i, s)
+                        } else {
+                            w.get(i)
+                        }
+                    });
+                }
+                for (e, n) in exact.iter_mut().zip(newly) {
+                    *e |= n;
+                }
+                window_sum = window[..n].iter().fold(zero, |a, &w| a + w);
+            }
             let plausible = window_sum.lt(g.thresholds[n]);
             let mut inside = <V::M as Mask>::splat(true);
             for &(a, e, _) in &g.edges {

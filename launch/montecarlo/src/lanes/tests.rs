@@ -117,7 +117,7 @@ fn random_condition(rng: &mut ChaCha8Rng) -> String {
         // to one that fails every few epochs
         fenced = rng.random_bool(0.9),
         margin = rng.random_range(0.0..3.0),
-        window = rng.random_range(1..20),
+        window = rng.random_range(1..=16),
         significance = 10f64.powf(rng.random_range(-7.0..-1.0)),
     )
 }
@@ -258,10 +258,61 @@ fn conditions_the_lanes_do_not_take_are_left_to_the_scalar_loop() {
         "[noise]\nrange_outage = { start = 1.0, duration = 0.5 }\n",
         "[fence]\npolygon = [{ x = -1.0, y = -1.0 }, { x = 11.0, y = -1.0 }, \
          { x = 11.0, y = 11.0 }]\n",
+        // the lanes keep the inputs of at most 16 epoch residuals
+        "[fence]\nwindow = 17\n",
     ] {
         assert!(
             LaneLoop::new(&ClosedLoop::new(&lf(extra))).is_none(),
             "{extra}"
         );
     }
+}
+
+/// Outside the anchors' hull the bound at the linearised fix is loose, and the lanes take the
+/// scalar estimator's epoch residuals (`fix_residual`) for a lane whose window reaches the
+/// threshold on bounds: the runs of alpha-exp's asymmetric layout, target 2, at medium noise,
+/// where about one run in ten gets there and one in twelve leaves the fence.
+#[test]
+fn lanes_give_the_scalar_loops_bits_where_the_fix_is_poor() {
+    let text = r#"
+        anchors = [ { id = 1, x = -0.5, y = -0.5 }, { id = 2, x = 6.0, y = -0.5 },
+                    { id = 3, x = 10.5, y = 7.0 }, { id = 4, x = -0.5, y = 4.0 } ]
+        start = { x = 1.0, y = 1.0, theta = 0.0 }
+        goal = { x = 10.0, y = 10.0, tolerance = 0.3 }
+        [noise]
+        range_std = 0.3
+        v_std = 0.1
+        omega_std = 0.06
+        [planner]
+        alpha = { schedule = "exponential", phi = 0.3, tau = 0.3 }
+        gamma_min = 0.01
+        v_max = 2.5
+        omega_max = 3.0
+        max_steps = 70
+    "#;
+    let lf = LaunchFile::from_toml_str(text, "poor.toml").unwrap();
+    let cl = ClosedLoop::new(&lf);
+    let ll = LaneLoop::new(&cl).expect("the lanes take this condition");
+    let runs = 203;
+    let (want, tapes) = scalar(&cl, 7, runs);
+    let tapes: Vec<&[f64]> = tapes.iter().map(Vec::as_slice).collect();
+    for width in [Width::X2, Width::X4, Width::X8] {
+        let mut got = Vec::new();
+        simulate(&ll, width, &tapes, &mut got);
+        for (r, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(bits(g), bits(w), "run {r} width {width:?}");
+        }
+    }
+    // the scalar loop holds some of these runs at the fence, and none as implausible
+    let mut holds = [0usize; 2];
+    for r in 0..runs {
+        let mut reasons = (false, false);
+        cl.run(&mut run_rng(7, r), |rec| {
+            reasons.0 |= rec.hold == uwbnav_types::samples::hold_reason::FENCE;
+            reasons.1 |= rec.hold == uwbnav_types::samples::hold_reason::IMPLAUSIBLE;
+        });
+        holds[0] += reasons.0 as usize;
+        holds[1] += reasons.1 as usize;
+    }
+    assert!(holds[0] > 0 && holds[1] == 0, "{holds:?} of {runs}");
 }
