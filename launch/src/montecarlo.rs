@@ -58,8 +58,8 @@ pub struct Args {
     /// Skip the plots.
     #[arg(long)]
     pub no_plots: bool,
-    /// Runs that step together in SIMD lanes: `auto` (4 with AVX2, else 2), 4, 2, or 1 (the
-    /// scalar loop). Every width gives the same results, bit for bit.
+    /// Runs that step together in SIMD lanes: `auto` (8 with AVX-512, 4 with AVX2, else 2),
+    /// 8, 4, 2, or 1 (the scalar loop). Every width gives the same results, bit for bit.
     #[arg(long, default_value = "auto", value_parser = Width::parse)]
     pub lanes: Width,
 }
