@@ -30,14 +30,14 @@ use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
+use crate::MAX_ANCHORS;
+
 /// Seconds to pipeline nanoseconds (`stamp_ns`), rounded to the nearest. The one conversion
 /// of every shell and library, so that an instant computed in two places (a slot, an epoch,
 /// a deadline period) is the same integer in both.
 pub fn s_to_ns(s: f64) -> i64 {
     (s * 1e9).round() as i64
 }
-
-use crate::MAX_ANCHORS;
 
 /// Topic of [`UwbRange`]: one range per UWB slot.
 pub const TOPIC_UWB_RANGE: &str = "uwb/range";

@@ -6,6 +6,8 @@
 
 use std::time::Duration;
 
+pub use uwbnav_types::s_to_ns;
+
 /// CLOCK_MONOTONIC now, ns. System-wide, so stamps compare across processes.
 pub fn mono_ns() -> u64 {
     match nix::time::clock_gettime(nix::time::ClockId::CLOCK_MONOTONIC) {
@@ -14,8 +16,6 @@ pub fn mono_ns() -> u64 {
         Err(_) => 0,
     }
 }
-
-pub use uwbnav_types::s_to_ns;
 
 /// How long an input stream may stay silent, in real time: its period (pipeline time) times
 /// the tolerance, divided by the time scale.

@@ -807,7 +807,8 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
             // whose own residuals come near the threshold is handed over.
             let near = active & !window_sum.lt(g.thresholds[n]);
             let newly: [bool; L] = std::array::from_fn(|i| near.at(i) && !exact[i]);
-            if newly.contains(&true) || exact.contains(&true) {
+            let any_new = newly.contains(&true);
+            if any_new || exact.contains(&true) {
                 let residual = |i: usize, s: usize| {
                     let (pr, pv) = &planar[s];
                     let ranges: [PlanarRange; N] = std::array::from_fn(|j| {
@@ -817,10 +818,9 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
                     let [px, py] = fixes[s];
                     fix_residual(&ranges, Vector2::new(px.get(i), py.get(i))).chi2
                 };
-                for s in 0..n {
-                    if s != slot && !newly.contains(&true) {
-                        continue;
-                    }
+                // a newly exact lane recomputes its whole window, the others this epoch's
+                let slots = if any_new { 0..n } else { slot..slot + 1 };
+                for s in slots {
                     let w = window[s];
                     window[s] = V::from_fn(|i| {
                         if newly[i] || (exact[i] && s == slot) {
@@ -830,8 +830,8 @@ pub fn run<V: Lanes, const L: usize, const N: usize>(
                         }
                     });
                 }
-                for (e, n) in exact.iter_mut().zip(newly) {
-                    *e |= n;
+                for (e, new) in exact.iter_mut().zip(newly) {
+                    *e |= new;
                 }
                 window_sum = window[..n].iter().fold(zero, |a, &w| a + w);
             }

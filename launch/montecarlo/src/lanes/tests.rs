@@ -271,7 +271,7 @@ fn conditions_the_lanes_do_not_take_are_left_to_the_scalar_loop() {
 /// Outside the anchors' hull the bound at the linearised fix is loose, and the lanes take the
 /// scalar estimator's epoch residuals (`fix_residual`) for a lane whose window reaches the
 /// threshold on bounds: the runs of alpha-exp's asymmetric layout, target 2, at medium noise,
-/// where about one run in ten gets there and one in twelve leaves the fence.
+/// some of which also leave the fence.
 #[test]
 fn lanes_give_the_scalar_loops_bits_where_the_fix_is_poor() {
     let text = r#"
